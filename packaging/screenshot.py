@@ -1,0 +1,64 @@
+"""Render the main window offscreen on the simulated rig and save it as a PNG (for README).
+
+    QT_QPA_PLATFORM=offscreen python packaging/screenshot.py docs/screenshot.png
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+
+def main(out: str) -> int:
+    """Calibrate, place a fruit, close the fingers, and grab the window."""
+    from PySide6 import QtCore, QtWidgets
+
+    from spectrogui.app import build_context
+    from spectrogui.core.calibration_flow import CalibrationStep
+    from spectrogui.ui.main_window import MainWindow
+
+    app = QtWidgets.QApplication.instance() or QtWidgets.QApplication([])
+
+    def pump(seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents, 20)
+            time.sleep(0.005)
+
+    def until(cond, timeout=15.0) -> None:
+        end = time.monotonic() + timeout
+        while not cond() and time.monotonic() < end:
+            pump(0.05)
+
+    with tempfile.TemporaryDirectory() as home:
+        ctx = build_context(home=home)
+        win = MainWindow(ctx)
+        win.resize(1400, 860)
+        win.show()
+        win.start()
+        pump(1.0)
+        panel = win.calibration_panel
+        panel.start()
+        panel.record()
+        until(lambda: ctx.calibration.step is CalibrationStep.WHITE_PROMPT)
+        panel.record()
+        until(lambda: ctx.calibration.step is CalibrationStep.DONE)
+        sim = win.sim_panel
+        sim.object_combo.setCurrentIndex(sim.object_combo.findText("Green apple (real)"))
+        sim.opening.setValue(0)
+        pump(2.5)
+        Path(out).parent.mkdir(parents=True, exist_ok=True)
+        win.grab().save(out)
+        win.close()
+    print(f"saved {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1] if len(sys.argv) > 1 else "docs/screenshot.png"))

@@ -1,0 +1,47 @@
+"""Command line: ``spectrogui`` opens the app; headless subcommands come alongside."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+
+from . import __version__
+
+__all__ = ["build_parser", "main"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``spectrogui`` command."""
+    p = argparse.ArgumentParser(
+        prog="spectrogui",
+        description="Record, calibrate and classify pre-grasp spectra from a robot gripper. "
+                    "Without arguments the app opens on the simulated rig.")
+    p.add_argument("--version", action="version", version=f"spectrogui {__version__}")
+    p.add_argument("--rig", default="sim", help="rig to drive: 'sim' (default) is simulated")
+    p.add_argument("--home", metavar="DIR",
+                   help="folder for settings, layout and calibration "
+                        "(default $SPECTROGUI_HOME or ~/.local/share/spectrogui)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the simulated rig (default 0)")
+    p.add_argument("--rate", type=float, default=100.0, metavar="HZ",
+                   help="simulated spectrometer rate in spectra/s (default 100)")
+    p.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
+    return p
+
+
+def main(argv: list[str]) -> int:
+    """Run the command line; returns the process exit code."""
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
+                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    from .app import build_context
+
+    try:
+        ctx = build_context(rig=args.rig, home=args.home, seed=args.seed,
+                            spectrometer_rate_hz=args.rate)
+    except ValueError as err:
+        print(f"spectrogui: {err}", file=sys.stderr)
+        return 2
+    from .ui.qt_app import run_gui
+
+    return run_gui(ctx)

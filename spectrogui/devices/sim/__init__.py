@@ -1,0 +1,60 @@
+"""The simulated rig: every device of a gripper station, acting on one shared world.
+
+``build_sim_rig()`` is what the app starts on without a rig config. Nothing here imports Qt,
+pyqtgraph or ``spectrogui.core``.
+"""
+
+from __future__ import annotations
+
+from ..rig import Rig
+from .arm import SimArm
+from .camera import SimCamera
+from .gripper import SimGripper
+from .materials import (CALIBRATION_TARGETS, DARK_CAP, MATERIALS, WHITE_TILE,
+                        CalibrationTarget, Material, get_target, material_ids)
+from .spectrometer import SimSpectrometer
+from .world import SimWorld
+
+__all__ = [
+    "build_sim_rig",
+    "SimWorld",
+    "SimSpectrometer",
+    "SimCamera",
+    "SimGripper",
+    "SimArm",
+    "Material",
+    "CalibrationTarget",
+    "MATERIALS",
+    "CALIBRATION_TARGETS",
+    "WHITE_TILE",
+    "DARK_CAP",
+    "material_ids",
+    "get_target",
+]
+
+
+def build_sim_rig(*, seed: int = 0, spectrometer_rate_hz: float = 100.0,
+                  camera_fps: float = 30.0, initial_target: str | None = "green apple/real",
+                  gripper_activation_s: float = 0.5) -> Rig:
+    """A :class:`~spectrogui.devices.rig.Rig` of simulated devices sharing one world.
+
+    The world (``rig.world``, a :class:`SimWorld` seeded with ``seed``) starts with
+    ``initial_target`` on the table (None = empty), the arm at GRASP and the fingers open
+    (85 mm), so the spectrometer shows the object's signal as soon as it is opened.
+    Devices: "spectrometer" (free-running at ``spectrometer_rate_hz``, 10 ms, 1 scan),
+    "scene camera" and "endoscope camera" (640x480 at ``camera_fps``), "gripper" (not yet
+    activated; activation takes ``gripper_activation_s``) and "arm". Every device's seed
+    derives from ``seed``. The devices are not opened: call ``rig.open_all()``.
+    """
+    world = SimWorld(seed=seed, target=initial_target)
+    spectrometer = SimSpectrometer(world, seed=world.derive_seed("spectrometer"),
+                                   rate_hz=spectrometer_rate_hz, name="spectrometer")
+    scene = SimCamera(world, "scene", fps=camera_fps, seed=world.derive_seed("scene camera"),
+                      name="scene camera")
+    endoscope = SimCamera(world, "endoscope", fps=camera_fps,
+                          seed=world.derive_seed("endoscope camera"), name="endoscope camera")
+    gripper = SimGripper(world, name="gripper", seed=world.derive_seed("gripper"),
+                         activation_s=gripper_activation_s)
+    arm = SimArm(world, name="arm", seed=world.derive_seed("arm"))
+    return Rig(spectrometer=spectrometer, scene_camera=scene, endoscope_camera=endoscope,
+               gripper=gripper, arm=arm, world=world, name="simulated rig")

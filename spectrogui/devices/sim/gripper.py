@@ -1,0 +1,247 @@
+"""Simulated Robotiq 2F-85: activation, motion at speed, contact detection, faults.
+
+No thread: the finger position is computed from the elapsed time whenever anyone asks
+(:meth:`SimGripper.status`, or the world on behalf of the spectrometer and cameras).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+from ..base import (DeviceConfigError, DeviceFault, DeviceIdentity, DeviceState, DeviceTimeout,
+                    Gripper, GripperStatus, ObjectDetection)
+from .motion import Motion
+from .world import SimWorld
+
+__all__ = ["SimGripper", "FAULT_MESSAGES"]
+
+#: Robotiq gFLT codes and what they mean (hardware.md).
+FAULT_MESSAGES: dict[int, str] = {
+    0x00: "",
+    0x05: "action delayed: activation must complete first",
+    0x07: "activate first",
+    0x08: "maximum operating temperature exceeded: let the gripper cool down",
+    0x09: "no communication for 1 s",
+    0x0A: "under minimum operating voltage",
+    0x0B: "automatic release in progress",
+    0x0C: "internal fault: contact Robotiq support",
+    0x0D: "activation fault: check that nothing obstructs the fingers",
+    0x0E: "overcurrent triggered",
+    0x0F: "automatic release completed",
+}
+
+_MIN_SPEED_MM_S = 20.0  # speed 0.0
+_MAX_SPEED_MM_S = 150.0  # speed 1.0
+_FORCE_RAMP_S = 0.15  # time for the grip force to build up after contact
+
+
+class SimGripper(Gripper):
+    """A simulated Robotiq 2F-85 acting on a :class:`SimWorld`.
+
+    ``SimGripper(world, *, name="gripper", seed=0, activation_s=0.5, initial_opening_mm=None)``
+    (default: the world's current finger opening).
+
+    * :meth:`activate` takes ``activation_s`` (the status says activated afterwards); moving
+      before that raises :class:`DeviceFault` code 0x07 "activate first".
+    * :meth:`move` runs at ``20 + 130 * speed`` mm/s (speed 0..1, full speed 150 mm/s).
+      Closing on an object between the fingers stops at its width with
+      ``ObjectDetection.CONTACT_CLOSING``, and the force ramps to the requested force over
+      0.15 s; otherwise the fingers reach the request with ``AT_POSITION``.
+    * ``current_ma`` follows the motion and the grip force.
+    * :meth:`inject_fault` sets a Robotiq fault code for tests (0x0A-0x0F are major faults
+      that also deactivate the gripper); :meth:`clear_fault` clears it, re-activating if
+      needed.
+    """
+
+    def __init__(self, world: SimWorld, *, name: str = "gripper", seed: int = 0,
+                 activation_s: float = 0.5, initial_opening_mm: float | None = None) -> None:
+        super().__init__(name)
+        self._world = world
+        self._activation_ns = int(activation_s * 1e9)
+        self._lock = threading.RLock()
+        opening = world.finger_opening_mm if initial_opening_mm is None \
+            else float(initial_opening_mm)
+        self._motion = Motion.still([opening])
+        world.set_finger_motion(self._motion)
+        self._contact_ns: int | None = None  # when the current motion meets the object
+        self._requested = opening
+        self._force_req = 0.0
+        self._speed = 1.0
+        self._activated_at_ns: int | None = None  # activation completes at this time
+        self._fault = 0
+        self._identity = DeviceIdentity(
+            kind="gripper", model="Robotiq 2F-85 (simulated)",
+            serial=f"SIM-2F85-{int(seed) % 9999 + 1:04d}", backend="sim", firmware="sim-1")
+
+    @property
+    def identity(self) -> DeviceIdentity:
+        """Model "Robotiq 2F-85 (simulated)", backend "sim"."""
+        return self._identity
+
+    def open(self) -> None:
+        """Connect (the gripper keeps its activation state across reconnects)."""
+        with self._lock:
+            self._state = DeviceState.FAULT if self._fault else DeviceState.OPEN
+
+    def close(self) -> None:
+        """Disconnect. Like the real gripper, a motion under way runs to its end."""
+        with self._lock:
+            self._state = DeviceState.CLOSED
+
+    # ------------------------------------------------------------------ activation
+    def _is_activated(self, now: int) -> bool:
+        return self._activated_at_ns is not None and now >= self._activated_at_ns
+
+    def activate(self, timeout_s: float = 5.0) -> None:
+        """Run the activation routine (``activation_s``); blocks until activated.
+
+        Raises :class:`DeviceTimeout` if ``timeout_s`` is shorter than the routine (it keeps
+        running: the status shows activated once done), :class:`DeviceFault` while a major
+        fault is active.
+        """
+        with self._lock:
+            self._require_open()
+            now = time.monotonic_ns()
+            if self._fault >= 0x0A:
+                raise self._fault_error(self._fault)
+            if self._activated_at_ns is None:
+                self._activated_at_ns = now + self._activation_ns
+            if self._fault in (0x05, 0x07):
+                self._fault = 0
+                self._state = DeviceState.OPEN
+            wait_ns = self._activated_at_ns - now
+        if wait_ns <= 0:
+            return
+        if wait_ns > timeout_s * 1e9:
+            time.sleep(max(0.0, timeout_s))
+            raise DeviceTimeout(f"activation did not finish within {timeout_s:g} s.",
+                                device=self.name, hint="Wait for it, then check the status.")
+        time.sleep(wait_ns / 1e9)
+
+    # ------------------------------------------------------------------ motion
+    def _speed_mm_s(self, speed: float) -> float:
+        return _MIN_SPEED_MM_S + (_MAX_SPEED_MM_S - _MIN_SPEED_MM_S) * speed
+
+    def _freeze(self, now: int) -> None:
+        """(lock held) Stop the fingers where they are at ``now``, keeping a grip."""
+        pos = float(self._motion.at(now)[0])
+        holding = self._contact_ns is not None and now >= self._contact_ns
+        self._motion = Motion.still([pos], now)
+        self._requested = pos if not holding else self._requested
+        if not holding:
+            self._contact_ns = None
+        self._world.set_finger_motion(self._motion, contact_ns=self._contact_ns)
+
+    def move(self, opening_mm: float, *, speed: float = 1.0, force_n: float = 5.9) -> None:
+        """Start moving to ``opening_mm`` (0..85 mm) at ``speed`` (0..1) with grip force
+        ``force_n`` (0..235 N); returns at once. Raises :class:`DeviceConfigError` for values
+        out of range, :class:`DeviceFault` while faulted or not activated (code 0x07)."""
+        for label, value, lo, hi, unit in (("opening", opening_mm, 0.0, self.max_opening_mm, "mm"),
+                                           ("speed", speed, 0.0, 1.0, ""),
+                                           ("force", force_n, 0.0, self.max_force_n, "N")):
+            try:
+                ok = math.isfinite(float(value)) and lo <= float(value) <= hi
+            except (TypeError, ValueError):
+                ok = False
+            if not ok:
+                raise DeviceConfigError(
+                    f"{label} {value!r} {unit} is outside the allowed range {lo:g}-{hi:g} {unit}.",
+                    device=self.name, hint=f"Choose a {label} from {lo:g} to {hi:g} {unit}.")
+        target = float(opening_mm)
+        with self._lock:
+            self._require_open()
+            now = time.monotonic_ns()
+            if self._fault:
+                raise self._fault_error(self._fault)
+            if not self._is_activated(now):
+                self._fault = 0x07
+                self._state = DeviceState.FAULT
+                raise self._fault_error(0x07)
+            start = float(self._motion.at(now)[0])
+            v = self._speed_mm_s(float(speed))
+            end = target
+            contact_ns = None
+            width = self._world.contact_width_mm(now)
+            if width is not None and target < width <= start:
+                end = width  # the object stops the fingers
+            motion = Motion.linear([start], [end], v, now)
+            if end != target:
+                contact_ns = motion.end_ns
+            self._motion = motion
+            self._contact_ns = contact_ns
+            self._requested = target
+            self._force_req = float(force_n)
+            self._speed = float(speed)
+            self._world.set_finger_motion(motion, contact_ns=contact_ns)
+
+    def stop(self) -> None:
+        """Stop the fingers where they are (a grip already made is kept)."""
+        with self._lock:
+            self._require_open()
+            self._freeze(time.monotonic_ns())
+
+    # ------------------------------------------------------------------ status, faults
+    def status(self) -> GripperStatus:
+        """Decoded state now: position from the elapsed time of the current motion."""
+        with self._lock:
+            self._require_open()
+            now = time.monotonic_ns()
+            pos = float(self._motion.at(now)[0])
+            activated = self._is_activated(now)
+            moving = self._motion.moving(now)
+            contact = self._contact_ns is not None and now >= self._contact_ns
+            force = 0.0
+            if contact:
+                obj = ObjectDetection.CONTACT_CLOSING
+                ramp = min(1.0, (now - self._contact_ns) / (_FORCE_RAMP_S * 1e9))
+                force = self._force_req * ramp
+                moving = False
+            elif moving:
+                obj = ObjectDetection.MOVING
+            else:
+                obj = ObjectDetection.AT_POSITION
+            if moving:
+                current = 120.0 + 150.0 * self._speed
+            elif contact:
+                current = 20.0 + 1.6 * force
+            else:
+                current = 0.0
+            return GripperStatus(
+                activated=activated, moving=moving, object=obj, position_mm=pos,
+                requested_mm=self._requested, force_n=force, current_ma=current,
+                fault=self._fault, fault_message=FAULT_MESSAGES.get(self._fault, "fault"),
+                device_time_ns=now)
+
+    def _fault_error(self, code: int) -> DeviceFault:
+        msg = FAULT_MESSAGES.get(code, f"fault 0x{code:02X}")
+        hint = "Activate the gripper first." if code in (0x05, 0x07) \
+            else "Clear the fault, then try again."
+        return DeviceFault(f"fault 0x{code:02X}: {msg}.", code=code, device=self.name, hint=hint)
+
+    def inject_fault(self, code: int) -> None:
+        """Make the gripper report Robotiq fault ``code`` (e.g. 0x08 over temperature,
+        0x0E overcurrent). The fingers stop; 0x0A-0x0F also deactivate the gripper. Moves
+        raise :class:`DeviceFault` until :meth:`clear_fault`."""
+        code = int(code)
+        if code not in FAULT_MESSAGES or code == 0:
+            raise ValueError(f"unknown Robotiq fault code 0x{code:02X}")
+        with self._lock:
+            self._freeze(time.monotonic_ns())
+            self._fault = code
+            if code >= 0x0A:
+                self._activated_at_ns = None
+            if self._state is not DeviceState.CLOSED:
+                self._state = DeviceState.FAULT
+
+    def clear_fault(self) -> None:
+        """Clear the fault; re-activates (blocking ``activation_s``) after a major fault or
+        when the gripper is not activated."""
+        with self._lock:
+            self._require_open()
+            self._fault = 0
+            self._state = DeviceState.OPEN
+            need_activation = not self._is_activated(time.monotonic_ns())
+        if need_activation:
+            self.activate()

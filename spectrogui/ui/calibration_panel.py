@@ -1,0 +1,117 @@
+"""The calibration workflow on screen: prompts, record buttons, progress, staleness."""
+
+from __future__ import annotations
+
+import time
+
+from PySide6 import QtCore, QtWidgets
+
+from ..core.calibration_flow import CalibrationFlow, CalibrationStep
+
+__all__ = ["CalibrationPanel"]
+
+
+class CalibrationPanel(QtWidgets.QWidget):
+    """Drives a :class:`CalibrationFlow`; :meth:`refresh` is called by the display timer."""
+
+    calibrationChanged = QtCore.Signal()  # a new calibration is in force
+
+    def __init__(self, flow: CalibrationFlow, max_age_min, parent=None) -> None:
+        super().__init__(parent)
+        self.flow = flow
+        self.max_age_min = max_age_min  # Setting
+        self._last_step = flow.step
+        self.prompt = QtWidgets.QLabel(flow.prompt)
+        self.prompt.setObjectName("calibrationPrompt")
+        self.prompt.setWordWrap(True)
+        self.start_button = QtWidgets.QPushButton("Calibrate…")
+        self.start_button.setObjectName("calibrateButton")
+        self.start_button.setToolTip("Record new dark and white references (Ctrl+K)")
+        self.record_button = QtWidgets.QPushButton("Record dark")
+        self.record_button.setObjectName("recordReferenceButton")
+        self.record_button.setToolTip("Record the reference the prompt asks for (Ctrl+R)")
+        self.cancel_button = QtWidgets.QPushButton("Cancel")
+        self.progress = QtWidgets.QProgressBar()
+        self.progress.setRange(0, 100)
+        self.progress.setTextVisible(True)
+        self.state_label = QtWidgets.QLabel("")
+        self.state_label.setObjectName("calibrationState")
+        self.state_label.setWordWrap(True)
+        self.error_label = QtWidgets.QLabel("")
+        self.error_label.setObjectName("calibrationError")
+        self.error_label.setWordWrap(True)
+        self.error_label.setStyleSheet("color: #c62828;")
+
+        buttons = QtWidgets.QHBoxLayout()
+        buttons.addWidget(self.start_button)
+        buttons.addWidget(self.record_button)
+        buttons.addWidget(self.cancel_button)
+        layout = QtWidgets.QVBoxLayout(self)
+        layout.addWidget(self.prompt)
+        layout.addLayout(buttons)
+        layout.addWidget(self.progress)
+        layout.addWidget(self.state_label)
+        layout.addWidget(self.error_label)
+        layout.addStretch(1)
+
+        self.start_button.clicked.connect(self.start)
+        self.record_button.clicked.connect(self.record)
+        self.cancel_button.clicked.connect(self.cancel)
+        if flow.load_error:
+            self.error_label.setText(f"Stored calibration not loaded: {flow.load_error}")
+        self.refresh()
+
+    def start(self) -> None:
+        """Begin at the dark step."""
+        self.flow.start()
+        self.refresh()
+
+    def record(self) -> None:
+        """Record the reference the prompt asks for."""
+        self.flow.record()
+        self.refresh()
+
+    def cancel(self) -> None:
+        """Abandon the workflow; the previous calibration stays."""
+        self.flow.cancel()
+        self.refresh()
+
+    def refresh(self) -> None:
+        """Advance the flow and redraw; cheap enough for every display tick."""
+        flow = self.flow
+        flow.poll()
+        step = flow.step
+        if step is not self._last_step:
+            if step is CalibrationStep.DONE:
+                self.calibrationChanged.emit()
+            self._last_step = step
+        self.prompt.setText(flow.prompt)
+        prompting = step in (CalibrationStep.DARK_PROMPT, CalibrationStep.WHITE_PROMPT)
+        # An instruction to act stands out; a status line does not.
+        self.prompt.setStyleSheet("font-weight: bold; font-size: 11pt; color: #0b4f8a;"
+                                  if prompting or flow.recording else "")
+        self.record_button.setEnabled(prompting)
+        self.record_button.setText("Record white" if step in (
+            CalibrationStep.WHITE_PROMPT, CalibrationStep.WHITE_RECORDING) else "Record dark")
+        self.cancel_button.setEnabled(step not in (CalibrationStep.IDLE, CalibrationStep.DONE))
+        self.start_button.setEnabled(not flow.recording)
+        self.progress.setVisible(flow.recording)
+        self.progress.setValue(int(flow.progress * 100))
+        if flow.error:
+            self.error_label.setText(flow.error)
+        elif not flow.load_error:
+            self.error_label.setText("")
+        self.state_label.setText(self._describe_state())
+
+    def _describe_state(self) -> str:
+        cal = self.flow.calibration
+        if cal is None:
+            return "<b>Not calibrated</b>: reflectance is unavailable."
+        age_min = (time.time() - cal.white.acquired_at) / 60.0
+        text = (f"References from {time.strftime('%H:%M', time.localtime(cal.white.acquired_at))}"
+                f" ({age_min:.0f} min ago), {cal.integration_time_ms:g} ms x "
+                f"{cal.scans_to_average}, {int(cal.mask.sum())} of {cal.n_pixels} pixels usable.")
+        stale = self.flow.staleness(max_age_s=self.max_age_min.value * 60.0)
+        if stale:
+            text += "<br><span style='color:#d97a00'><b>Stale:</b> " + "; ".join(stale) + "</span>"
+        return text

@@ -1,0 +1,250 @@
+"""The main window: docked panes around the live spectrum, fed by a display timer.
+
+The window pulls the newest samples from the hub's ring buffers about 30 times a second and
+redraws what changed; it never waits on a device. Layout (dock positions, sizes) is saved to
+QSettings every few seconds when it changed and on close, so a crash keeps it too.
+"""
+
+from __future__ import annotations
+
+import logging
+
+from PySide6 import QtCore, QtGui, QtWidgets
+
+from ..app import AppContext
+from ..core.acquisition import ENDOSCOPE, SCENE, SPECTRUM
+from ..core.spectrum_display import DisplayMode
+from .calibration_panel import CalibrationPanel
+from .camera_view import CameraView
+from .device_settings_panel import DeviceSettingsPanel
+from .sim_table_panel import SimTablePanel
+from .spectrum_plot import SpectrumPlot
+from .status_bar import DeviceStatusBar
+
+log = logging.getLogger(__name__)
+
+__all__ = ["MainWindow"]
+
+DISPLAY_HZ = 30
+LAYOUT_VERSION = 1
+
+
+class MainWindow(QtWidgets.QMainWindow):
+    """SpectroGUI's main window for one :class:`AppContext`.
+
+    Owns the context's life cycle from :meth:`start` to close: closing the window stops
+    every acquisition thread and closes every device.
+    """
+
+    def __init__(self, ctx: AppContext, parent: QtWidgets.QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.ctx = ctx
+        self.setWindowTitle("SpectroGUI" + (" — simulated rig" if ctx.rig.is_simulated else ""))
+        self.setObjectName("SpectroGUIMainWindow")
+        self.setDockOptions(QtWidgets.QMainWindow.DockOption.AnimatedDocks
+                            | QtWidgets.QMainWindow.DockOption.AllowNestedDocks
+                            | QtWidgets.QMainWindow.DockOption.AllowTabbedDocks)
+        self.qsettings = QtCore.QSettings(str(ctx.home / "window.ini"),
+                                          QtCore.QSettings.Format.IniFormat)
+        self._shut_down = False
+        self._last_spectrum_seq = -1
+
+        self.spectrum_plot = SpectrumPlot(ctx.hub.wavelengths, ctx.settings)
+        self.setCentralWidget(self.spectrum_plot)
+        self.scene_view = CameraView("Scene camera")
+        self.endoscope_view = CameraView("Endoscope")
+        self.device_panel = DeviceSettingsPanel(ctx.settings)
+        self.calibration_panel = CalibrationPanel(ctx.calibration,
+                                                  ctx.settings["calibration.max_age_min"])
+        self.calibration_panel.calibrationChanged.connect(self._calibration_changed)
+        self.spectrum_plot.set_calibration(ctx.calibration.calibration)
+
+        self.docks: dict[str, QtWidgets.QDockWidget] = {}
+        right = QtCore.Qt.DockWidgetArea.RightDockWidgetArea
+        left = QtCore.Qt.DockWidgetArea.LeftDockWidgetArea
+        self._add_dock("scene", "Scene camera", self.scene_view, right)
+        self._add_dock("endoscope", "Endoscope camera", self.endoscope_view, right)
+        self._add_dock("calibration", "Calibration", self.calibration_panel, left)
+        self._add_dock("device", "Spectrometer", self.device_panel, left)
+        self.sim_panel: SimTablePanel | None = None
+        if ctx.world is not None:
+            self.sim_panel = SimTablePanel(ctx.world, ctx.manual)
+            self._add_dock("sim", "Simulated table", self.sim_panel, left)
+
+        self.status = DeviceStatusBar(ctx.hub.streams)
+        self.setStatusBar(self.status)
+        self._build_menus()
+        self.resize(1400, 860)
+        self._restore_layout()
+
+        self.display_timer = QtCore.QTimer(self)
+        self.display_timer.setInterval(int(1000 / DISPLAY_HZ))
+        self.display_timer.timeout.connect(self.refresh)
+        self.layout_timer = QtCore.QTimer(self)
+        self.layout_timer.setInterval(3000)
+        self.layout_timer.timeout.connect(self._save_layout_if_changed)
+        self._saved_state = b""
+
+    # -- construction ----------------------------------------------------------------------
+    def _add_dock(self, key: str, title: str, widget: QtWidgets.QWidget, area) -> None:
+        dock = QtWidgets.QDockWidget(title, self)
+        dock.setObjectName(f"dock_{key}")  # saveState() identifies docks by objectName
+        dock.setWidget(widget)
+        self.addDockWidget(area, dock)
+        self.docks[key] = dock
+
+    def _build_menus(self) -> None:
+        bar = self.menuBar()
+        file_menu = bar.addMenu("&File")
+        quit_action = file_menu.addAction("&Quit")
+        quit_action.setShortcut(QtGui.QKeySequence.StandardKey.Quit)
+        quit_action.triggered.connect(self.close)
+
+        view = bar.addMenu("&View")
+        group = QtGui.QActionGroup(self)
+        self.mode_actions: dict[DisplayMode, QtGui.QAction] = {}
+        for i, mode in enumerate(DisplayMode, start=1):
+            act = view.addAction(mode.label)
+            act.setCheckable(True)
+            act.setShortcut(QtGui.QKeySequence(f"Ctrl+{i}"))
+            act.triggered.connect(lambda _c=False, m=mode: self.set_display_mode(m))
+            group.addAction(act)
+            self.mode_actions[mode] = act
+        self._sync_mode_actions()
+        self.ctx.settings["display.mode"].add_listener(
+            lambda _v: QtCore.QMetaObject.invokeMethod(self, "_sync_mode_actions",
+                                                       QtCore.Qt.ConnectionType.QueuedConnection))
+        view.addSeparator()
+        for dock in self.docks.values():
+            view.addAction(dock.toggleViewAction())
+        view.addSeparator()
+        reset = view.addAction("Reset layout")
+        reset.triggered.connect(self.reset_layout)
+        full = view.addAction("Full screen")
+        full.setShortcut(QtGui.QKeySequence("F11"))
+        full.triggered.connect(lambda: self.showNormal() if self.isFullScreen()
+                               else self.showFullScreen())
+
+        cal = bar.addMenu("&Calibration")
+        start = cal.addAction("Start calibration")
+        start.setShortcut(QtGui.QKeySequence("Ctrl+K"))
+        start.triggered.connect(self.calibration_panel.start)
+        record = cal.addAction("Record reference")
+        record.setShortcut(QtGui.QKeySequence("Ctrl+R"))
+        record.triggered.connect(self.calibration_panel.record)
+
+        help_menu = bar.addMenu("&Help")
+        keys = help_menu.addAction("Keyboard shortcuts")
+        keys.setShortcut(QtGui.QKeySequence.StandardKey.HelpContents)
+        keys.triggered.connect(self._show_shortcuts)
+
+    @QtCore.Slot()
+    def _sync_mode_actions(self) -> None:
+        mode = DisplayMode(self.ctx.settings["display.mode"].value)
+        self.mode_actions[mode].setChecked(True)
+
+    def set_display_mode(self, mode: DisplayMode) -> None:
+        """Switch the plot to ``mode`` (also Ctrl+1/2/3)."""
+        self.ctx.settings["display.mode"].set(DisplayMode(mode).value)
+        idx = self.spectrum_plot.mode_combo.findData(DisplayMode(mode).value)
+        self.spectrum_plot.mode_combo.setCurrentIndex(idx)
+
+    def _show_shortcuts(self) -> None:
+        QtWidgets.QMessageBox.information(self, "Keyboard shortcuts", (
+            "Ctrl+1 / Ctrl+2 / Ctrl+3: raw counts / dark-corrected / reflectance\n"
+            "Ctrl+K: start calibration\nCtrl+R: record the reference asked for\n"
+            "F11: full screen\nCtrl+Q: quit"))
+
+    # -- life cycle ----------------------------------------------------------------------------
+    def start(self) -> None:
+        """Start acquisition and the display timer."""
+        self.ctx.start()
+        self.display_timer.start()
+        self.layout_timer.start()
+
+    def shutdown(self) -> None:
+        """Stop timers, save the layout, stop all threads and close devices. Idempotent."""
+        if self._shut_down:
+            return
+        self._shut_down = True
+        self.display_timer.stop()
+        self.layout_timer.stop()
+        self._save_layout()
+        self.ctx.shutdown()
+
+    def closeEvent(self, event: QtGui.QCloseEvent) -> None:  # noqa: N802 (Qt API)
+        self.hide()  # the window goes at once; threads are joined behind it
+        self.shutdown()
+        super().closeEvent(event)
+
+    # -- layout persistence ------------------------------------------------------------------
+    def _restore_layout(self) -> None:
+        geometry = self.qsettings.value("window/geometry")
+        state = self.qsettings.value("window/state")
+        if geometry is not None:
+            self.restoreGeometry(geometry)
+        if state is None or not self.restoreState(state, LAYOUT_VERSION):
+            self._default_sizes()
+
+    def _default_sizes(self) -> None:
+        """Camera column wide enough for 4:3 video, control column for the forms."""
+        horizontal = QtCore.Qt.Orientation.Horizontal
+        self.resizeDocks([self.docks["scene"]], [420], horizontal)
+        self.resizeDocks([self.docks["calibration"]], [300], horizontal)
+
+    def _save_layout(self) -> None:
+        self.qsettings.setValue("window/geometry", self.saveGeometry())
+        state = self.saveState(LAYOUT_VERSION)
+        self.qsettings.setValue("window/state", state)
+        self.qsettings.sync()
+        self._saved_state = bytes(state)
+
+    def _save_layout_if_changed(self) -> None:
+        if bytes(self.saveState(LAYOUT_VERSION)) != self._saved_state:
+            self._save_layout()
+
+    def reset_layout(self) -> None:
+        """Put every pane back where it starts."""
+        right = QtCore.Qt.DockWidgetArea.RightDockWidgetArea
+        left = QtCore.Qt.DockWidgetArea.LeftDockWidgetArea
+        for key, dock in self.docks.items():
+            dock.setFloating(False)
+            dock.show()
+            self.addDockWidget(right if key in ("scene", "endoscope") else left, dock)
+        self._default_sizes()
+        self._save_layout()
+
+    # -- display ---------------------------------------------------------------------------------
+    def _calibration_changed(self) -> None:
+        self.spectrum_plot.set_calibration(self.ctx.calibration.calibration)
+        if self.ctx.calibration.calibration is not None and \
+                self.spectrum_plot.mode is DisplayMode.RAW:
+            self.set_display_mode(DisplayMode.REFLECTANCE)
+
+    def refresh(self) -> None:
+        """Pull the newest samples and redraw what changed (the display timer's tick)."""
+        hub = self.ctx.hub
+        sample = hub.latest(SPECTRUM)
+        if sample is not None and sample.seq != self._last_spectrum_seq:
+            self._last_spectrum_seq = sample.seq
+            reading = sample.data
+            self.spectrum_plot.show_spectrum(reading.counts, reading.integration_time_ms)
+        for stream, view in ((SCENE, self.scene_view), (ENDOSCOPE, self.endoscope_view)):
+            frame = hub.latest(stream)
+            if frame is not None:
+                view.show_frame(frame.data.image, frame.t_ns, frame.seq)
+        stats = hub.stats()
+        for stream, view in ((SCENE, self.scene_view), (ENDOSCOPE, self.endoscope_view)):
+            st = stats[stream]
+            if st.state != "running" and st.error:
+                view.show_message(st.error)
+        self.status.update_stats(stats, hub.identities())
+        self.device_panel.show_applied(*hub.spectrometer_settings())
+        self.calibration_panel.refresh()
+        if self.sim_panel is not None:
+            self.sim_panel.refresh()
+        for event in hub.drain_events():
+            if event.kind == "error":
+                self.status.showMessage(event.message, 10000)
+        for message in self.ctx.manual.drain_messages():
+            self.status.showMessage(message, 10000)

@@ -1,0 +1,35 @@
+"""Start Qt, show the main window, run until the operator quits."""
+
+from __future__ import annotations
+
+import signal
+import sys
+
+from PySide6 import QtCore, QtGui, QtWidgets
+
+from ..app import AppContext
+from ..resources import resource_path
+from .main_window import MainWindow
+
+__all__ = ["run_gui"]
+
+
+def run_gui(ctx: AppContext) -> int:
+    """Show SpectroGUI for ``ctx`` and block until the window closes; returns the exit code."""
+    app = QtWidgets.QApplication.instance() or QtWidgets.QApplication(sys.argv[:1])
+    app.setApplicationName("SpectroGUI")
+    app.setOrganizationName("SpectroGUI")
+    app.setWindowIcon(QtGui.QIcon(str(resource_path("spectrogui.svg"))))
+    window = MainWindow(ctx)
+    window.show()
+    window.start()
+    # Ctrl+C in the terminal closes the window cleanly (Python handles signals only when the
+    # interpreter runs, hence the idle timer).
+    signal.signal(signal.SIGINT, lambda *_: window.close())
+    tick = QtCore.QTimer()
+    tick.start(250)
+    tick.timeout.connect(lambda: None)
+    try:
+        return app.exec()
+    finally:
+        window.shutdown()

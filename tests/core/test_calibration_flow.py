@@ -1,0 +1,107 @@
+"""The calibration workflow against the simulated rig, without a display."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from spectrogui.app import build_context
+from spectrogui.core.acquisition import SPECTRUM
+from spectrogui.core.calibration_flow import CalibrationStep
+from spectrogui.core.spectrum import Calibration
+
+
+def run_until(flow, step, timeout=10.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        flow.poll()
+        if flow.step is step:
+            return
+        time.sleep(0.01)
+    raise AssertionError(f"flow stuck at {flow.step}, wanted {step}; error {flow.error!r}")
+
+
+@pytest.fixture
+def ctx(app_home):
+    c = build_context(home=app_home, spectrometer_rate_hz=200.0)
+    c.settings["calibration.n_scans"].set(10)
+    c.start()
+    yield c
+    c.shutdown()
+
+
+def test_dark_then_white_gives_a_saved_calibration(ctx, app_home):
+    flow = ctx.calibration
+    before = ctx.world.target
+    flow.start()
+    assert flow.step is CalibrationStep.DARK_PROMPT and "Cover the probe" in flow.prompt
+    assert ctx.world.target == "dark_cap"  # the sim acts out the prompt
+    flow.record()
+    assert flow.recording
+    run_until(flow, CalibrationStep.WHITE_PROMPT)
+    assert ctx.world.target == "white_tile"
+    flow.record()
+    run_until(flow, CalibrationStep.DONE)
+    assert ctx.world.target == before
+    cal = flow.calibration
+    assert cal.n_pixels == 2048 and cal.dark.n_scans == 10
+    assert cal.mask.sum() > 1500
+    assert np.median(cal.white.counts[cal.mask] - cal.dark.counts[cal.mask]) > 1000
+    # Stored on disk for the next start.
+    again = Calibration.load(app_home / "calibration.json")
+    assert again.integration_time_ms == cal.integration_time_ms
+    assert np.allclose(again.white.counts, cal.white.counts)
+    assert flow.staleness() == []
+
+
+def test_changed_integration_makes_references_stale(ctx):
+    flow = ctx.calibration
+    flow.start()
+    flow.record()
+    run_until(flow, CalibrationStep.WHITE_PROMPT)
+    flow.record()
+    run_until(flow, CalibrationStep.DONE)
+    ctx.hub.configure_spectrometer(integration_time_ms=25.0)
+    deadline = time.monotonic() + 5
+    while ctx.hub.spectrometer_settings()[0] != 25.0 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    reasons = flow.staleness()
+    assert reasons and "integration" in reasons[0]
+
+
+def test_settings_change_during_recording_fails_the_step_with_a_message(ctx):
+    flow = ctx.calibration
+    flow.n_scans = 200
+    flow.start()
+    flow.record()
+    deadline = time.monotonic() + 5
+    while flow.progress < 0.05 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    ctx.hub.configure_spectrometer(integration_time_ms=20.0)
+    run_until(flow, CalibrationStep.DARK_PROMPT)
+    assert "integration" in flow.error.lower()
+    assert flow.calibration is None
+
+
+def test_cancel_keeps_the_previous_calibration(ctx):
+    flow = ctx.calibration
+    flow.start()
+    flow.record()
+    run_until(flow, CalibrationStep.WHITE_PROMPT)
+    flow.record()
+    run_until(flow, CalibrationStep.DONE)
+    first = flow.calibration
+    flow.start()
+    flow.record()
+    flow.cancel()
+    assert flow.step is CalibrationStep.IDLE and flow.calibration is first
+    assert ctx.hub.stats()[SPECTRUM].state == "running"
+
+
+def test_corrupt_stored_calibration_is_reported_not_fatal(app_home):
+    (app_home / "calibration.json").write_text("{ not json")
+    c = build_context(home=app_home)
+    assert c.calibration.calibration is None
+    assert "calibration.json" in c.calibration.load_error

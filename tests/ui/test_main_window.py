@@ -1,0 +1,175 @@
+"""The main window on the simulated rig, driven like a technician would."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+from PySide6 import QtCore, QtWidgets
+
+from spectrogui.core.calibration_flow import CalibrationStep
+from spectrogui.core.spectrum_display import DisplayMode
+
+from .conftest import shown_curve, wait_new_spectra
+
+
+def choose(qtbot, combo: QtWidgets.QComboBox, text: str) -> None:
+    """Pick the entry of ``combo`` whose text is ``text``, by keyboard like a person."""
+    idx = combo.findText(text)
+    assert idx >= 0, f"{text!r} not offered; have {[combo.itemText(i) for i in range(combo.count())]}"
+    combo.setFocus()
+    while combo.currentIndex() != idx:
+        qtbot.keyClick(combo, QtCore.Qt.Key.Key_Down if combo.currentIndex() < idx
+                       else QtCore.Qt.Key.Key_Up)
+
+
+def type_value(qtbot, spin, value: str) -> None:
+    """Select the spin box's text, type ``value`` and press Enter."""
+    spin.setFocus()
+    spin.selectAll()
+    qtbot.keyClicks(spin.lineEdit(), value)
+    qtbot.keyClick(spin.lineEdit(), QtCore.Qt.Key.Key_Return)
+
+
+def calibrate_by_clicks(qtbot, win) -> None:
+    panel = win.calibration_panel
+    qtbot.mouseClick(panel.start_button, QtCore.Qt.MouseButton.LeftButton)
+    assert "Cover the probe" in panel.prompt.text()
+    qtbot.mouseClick(panel.record_button, QtCore.Qt.MouseButton.LeftButton)
+    qtbot.waitUntil(lambda: "white reference tile" in panel.prompt.text(), timeout=10000)
+    assert panel.record_button.text() == "Record white"
+    qtbot.mouseClick(panel.record_button, QtCore.Qt.MouseButton.LeftButton)
+    qtbot.waitUntil(lambda: panel.flow.step is CalibrationStep.DONE, timeout=10000)
+    qtbot.waitUntil(lambda: "References from" in panel.state_label.text(), timeout=2000)
+
+
+def test_live_spectrum_updates_on_screen(qtbot, open_window):
+    win = open_window()
+    wait_new_spectra(qtbot, win, 2)
+    first = shown_curve(win).copy()
+    assert first.shape == (2048,)
+    wait_new_spectra(qtbot, win, 2)
+    assert not np.array_equal(first, shown_curve(win)), "the curve did not change"
+    qtbot.waitUntil(lambda: "Spectrometer" in win.status.labels["spectrometer"].text()
+                    and "/s" in win.status.labels["spectrometer"].text(), timeout=3000)
+    qtbot.waitUntil(lambda: win.scene_view.fps > 5 and win.endoscope_view.fps > 5, timeout=5000)
+    assert win.scene_view.frame_shape == (480, 640, 3)
+    assert win.endoscope_view.frame_shape == (480, 640, 3)
+
+
+def test_calibration_by_clicks_gives_reflectance_of_tile_near_one(qtbot, open_window):
+    win = open_window()
+    wait_new_spectra(qtbot, win, 2)
+    assert "Not calibrated" in win.calibration_panel.state_label.text()
+    calibrate_by_clicks(qtbot, win)
+    # After calibration the plot switches to reflectance.
+    assert win.spectrum_plot.mode is DisplayMode.REFLECTANCE
+    sim = win.sim_panel
+    choose(qtbot, sim.object_combo, "White reference tile")
+    wait_new_spectra(qtbot, win, 3)
+    curve = win.spectrum_plot.curve
+    assert curve.mode is DisplayMode.REFLECTANCE
+    usable = np.isfinite(curve.y)
+    assert usable.sum() > 1500
+    assert abs(np.median(curve.y[usable]) - 1.0) < 0.03
+    # A fruit at grasp distance: reflectance stays physical.
+    names = [sim.object_combo.itemText(i) for i in range(sim.object_combo.count())]
+    fruit = next(n for n in names if n.endswith("(real)"))
+    choose(qtbot, sim.object_combo, fruit)
+    qtbot.mouseClick(sim.object_combo, QtCore.Qt.MouseButton.LeftButton)  # focus moves on
+    sim.object_combo.hidePopup()
+    sim.opening.setFocus()
+    qtbot.keyClick(sim.opening, QtCore.Qt.Key.Key_Home)  # close the fingers fully
+    qtbot.waitUntil(lambda: sim.distance_label.text() not in ("", "-")
+                    and float(sim.distance_label.text().split()[0]) <= 12, timeout=5000)
+    wait_new_spectra(qtbot, win, 3)
+    y = win.spectrum_plot.curve.y
+    y = y[np.isfinite(y)]
+    assert y.size > 1500
+    assert np.percentile(y, 0.5) >= -0.02 and np.percentile(y, 99.5) <= 1.2
+    assert np.median(y) > 0.05, "a fruit at grasp distance should reflect clearly"
+
+
+def test_saturation_is_marked_when_integration_time_is_raised(qtbot, open_window):
+    win = open_window()
+    choose(qtbot, win.sim_panel.object_combo, "White reference tile")
+    wait_new_spectra(qtbot, win, 2)
+    assert win.spectrum_plot.saturation_label.text() == ""
+    type_value(qtbot, win.device_panel.integration, "60")
+    qtbot.waitUntil(lambda: win.device_panel.applied.text().startswith("60 ms"), timeout=5000)
+    qtbot.waitUntil(lambda: "SATURATED" in win.spectrum_plot.saturation_label.text(),
+                    timeout=5000)
+    xs, ys = win.spectrum_plot.saturated_item.getData()
+    assert len(xs) > 10
+    assert np.all(np.asarray(ys) >= 65500)
+
+
+def test_stale_references_are_flagged_when_integration_changes(qtbot, open_window):
+    win = open_window()
+    wait_new_spectra(qtbot, win, 2)
+    calibrate_by_clicks(qtbot, win)
+    assert "Stale" not in win.calibration_panel.state_label.text()
+    type_value(qtbot, win.device_panel.integration, "12")
+    qtbot.waitUntil(lambda: "Stale" in win.calibration_panel.state_label.text(), timeout=5000)
+    assert "integration" in win.calibration_panel.state_label.text().lower()
+    # Reflectance is refused rather than computed against the wrong references.
+    wait_new_spectra(qtbot, win, 2)
+    assert win.spectrum_plot.curve.mode is DisplayMode.RAW
+    assert "record the references again" in win.spectrum_plot.note.text()
+
+
+def test_settings_layout_and_calibration_survive_a_restart(qtbot, open_window):
+    win = open_window()
+    wait_new_spectra(qtbot, win, 2)
+    calibrate_by_clicks(qtbot, win)
+    type_value(qtbot, win.device_panel.integration, "8")
+    type_value(qtbot, win.device_panel.scans, "4")
+    win.docks["endoscope"].toggleViewAction().trigger()  # hide a pane
+    assert not win.docks["endoscope"].isVisible()
+    win.close()
+
+    again = open_window()
+    assert again.device_panel.integration.value() == 8.0
+    assert again.device_panel.scans.value() == 4
+    assert not again.docks["endoscope"].isVisible()
+    assert again.docks["scene"].isVisible()
+    assert "References from" in again.calibration_panel.state_label.text()
+    qtbot.waitUntil(lambda: again.device_panel.applied.text() == "8 ms x 4", timeout=5000)
+
+
+def test_quit_with_devices_running_leaves_no_thread(qtbot, open_window):
+    win = open_window()
+    wait_new_spectra(qtbot, win, 5)
+    win.sim_panel.opening.setValue(20)  # a jog command starts the control worker too
+    qtbot.waitUntil(lambda: any(t.name == "manual-control" for t in threading.enumerate()))
+    ours = [t for t in threading.enumerate() if t.name.startswith(("acq-", "manual-"))]
+    assert len(ours) >= 6
+    quit_action = next(a for a in win.menuBar().actions()[0].menu().actions()
+                       if a.text() == "&Quit")
+    quit_action.trigger()
+    assert not win.isVisible()
+    left = [t.name for t in threading.enumerate() if t.is_alive() and t.name.startswith(
+        ("acq-", "manual-"))]
+    assert left == []
+
+
+def test_display_mode_shortcuts_switch_the_plot(qtbot, open_window):
+    win = open_window()
+    wait_new_spectra(qtbot, win, 2)
+    calibrate_by_clicks(qtbot, win)
+    win.activateWindow()
+    qtbot.keyClick(win, QtCore.Qt.Key.Key_1, QtCore.Qt.KeyboardModifier.ControlModifier)
+    qtbot.waitUntil(lambda: win.spectrum_plot.mode_combo.currentText() == "Raw counts")
+    qtbot.keyClick(win, QtCore.Qt.Key.Key_2, QtCore.Qt.KeyboardModifier.ControlModifier)
+    qtbot.waitUntil(lambda: win.spectrum_plot.mode_combo.currentText() == "Dark-corrected")
+    wait_new_spectra(qtbot, win, 2)
+    assert win.spectrum_plot.curve.mode is DisplayMode.DARK_CORRECTED
+    assert win.spectrum_plot.plot.getPlotItem().getAxis("left").labelText == "Counts - dark"
+
+
+def test_crosshair_reads_out_wavelength_and_value(qtbot, open_window):
+    win = open_window()
+    wait_new_spectra(qtbot, win, 2)
+    win.spectrum_plot.set_crosshair(617.0)
+    text = win.spectrum_plot.readout.text()
+    assert text.startswith("61") and "nm" in text and "counts" in text
