@@ -145,8 +145,8 @@ def main(argv=None) -> int:
                                                           Path(tmp) / "base")
         gui = run_window(args.seconds, args.rate, Path(tmp) / "gui")
     print(f"simulated rig, spectrometer at {args.rate:g}/s "
-          f"(integration {integration_for(args.rate):g} ms), {args.seconds:g} s measured, "
-          f"{os.cpu_count()} cores")
+          f"(integration {integration_for(args.rate):g} ms, device buffer 0.25 s), "
+          f"{args.seconds:g} s measured, {os.cpu_count()} cores")
     print(f"{'stream':<14}{'hub only /s':>12}{'lost':>7}{'with window /s':>16}{'lost':>7}")
     for s in (SPECTRUM, SCENE, ENDOSCOPE):
         b = f"{base['rates'][s]:.1f}" if base else "-"

@@ -11,6 +11,12 @@ from ..core.calibration_flow import CalibrationFlow, CalibrationStep
 __all__ = ["CalibrationPanel"]
 
 
+def _set_text(widget, text: str) -> None:
+    """Set a label's or button's text only when it changed (avoids relayout per tick)."""
+    if widget.text() != text:
+        widget.setText(text)
+
+
 class CalibrationPanel(QtWidgets.QWidget):
     """Drives a :class:`CalibrationFlow`; :meth:`refresh` is called by the display timer."""
 
@@ -85,23 +91,25 @@ class CalibrationPanel(QtWidgets.QWidget):
             if step is CalibrationStep.DONE:
                 self.calibrationChanged.emit()
             self._last_step = step
-        self.prompt.setText(flow.prompt)
+        _set_text(self.prompt, flow.prompt)
         prompting = step in (CalibrationStep.DARK_PROMPT, CalibrationStep.WHITE_PROMPT)
         # An instruction to act stands out; a status line does not.
-        self.prompt.setStyleSheet("font-weight: bold; font-size: 11pt; color: #0b4f8a;"
-                                  if prompting or flow.recording else "")
+        style = ("font-weight: bold; font-size: 11pt; color: #0b4f8a;"
+                 if prompting or flow.recording else "")
+        if self.prompt.styleSheet() != style:  # re-styling every tick is costly
+            self.prompt.setStyleSheet(style)
         self.record_button.setEnabled(prompting)
-        self.record_button.setText("Record white" if step in (
+        _set_text(self.record_button, "Record white" if step in (
             CalibrationStep.WHITE_PROMPT, CalibrationStep.WHITE_RECORDING) else "Record dark")
         self.cancel_button.setEnabled(step not in (CalibrationStep.IDLE, CalibrationStep.DONE))
         self.start_button.setEnabled(not flow.recording)
         self.progress.setVisible(flow.recording)
         self.progress.setValue(int(flow.progress * 100))
         if flow.error:
-            self.error_label.setText(flow.error)
+            _set_text(self.error_label, flow.error)
         elif not flow.load_error:
-            self.error_label.setText("")
-        self.state_label.setText(self._describe_state())
+            _set_text(self.error_label, "")
+        _set_text(self.state_label, self._describe_state())
 
     def _describe_state(self) -> str:
         cal = self.flow.calibration

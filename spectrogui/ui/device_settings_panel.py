@@ -33,4 +33,6 @@ class DeviceSettingsPanel(QtWidgets.QWidget):
 
     def show_applied(self, integration_time_ms: float, scans: int) -> None:
         """Show the settings the device actually runs with."""
-        self.applied.setText(f"{integration_time_ms:g} ms x {scans}")
+        text = f"{integration_time_ms:g} ms x {scans}"
+        if self.applied.text() != text:
+            self.applied.setText(text)

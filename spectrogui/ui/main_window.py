@@ -26,6 +26,7 @@ log = logging.getLogger(__name__)
 __all__ = ["MainWindow"]
 
 DISPLAY_HZ = 30
+STATUS_EVERY_TICKS = 6  # status bar and panels at 5 Hz: numbers people read, not watch
 LAYOUT_VERSION = 1
 
 
@@ -48,6 +49,7 @@ class MainWindow(QtWidgets.QMainWindow):
                                           QtCore.QSettings.Format.IniFormat)
         self._shut_down = False
         self._last_spectrum_seq = -1
+        self._tick = 0
 
         self.spectrum_plot = SpectrumPlot(ctx.hub.wavelengths, ctx.settings)
         self.setCentralWidget(self.spectrum_plot)
@@ -233,6 +235,21 @@ class MainWindow(QtWidgets.QMainWindow):
             frame = hub.latest(stream)
             if frame is not None:
                 view.show_frame(frame.data.image, frame.t_ns, frame.seq)
+        self.calibration_panel.refresh()
+        if self.sim_panel is not None:
+            self.sim_panel.refresh()  # follows the world at once (calibration moves things)
+        self._tick += 1
+        if self._tick % STATUS_EVERY_TICKS == 0:
+            self._refresh_status()
+        for event in hub.drain_events():
+            if event.kind == "error":
+                self.status.showMessage(event.message, 10000)
+        for message in self.ctx.manual.drain_messages():
+            self.status.showMessage(message, 10000)
+
+    def _refresh_status(self) -> None:
+        """Numbers people read rather than watch: status bar, applied settings."""
+        hub = self.ctx.hub
         stats = hub.stats()
         for stream, view in ((SCENE, self.scene_view), (ENDOSCOPE, self.endoscope_view)):
             st = stats[stream]
@@ -240,11 +257,3 @@ class MainWindow(QtWidgets.QMainWindow):
                 view.show_message(st.error)
         self.status.update_stats(stats, hub.identities())
         self.device_panel.show_applied(*hub.spectrometer_settings())
-        self.calibration_panel.refresh()
-        if self.sim_panel is not None:
-            self.sim_panel.refresh()
-        for event in hub.drain_events():
-            if event.kind == "error":
-                self.status.showMessage(event.message, 10000)
-        for message in self.ctx.manual.drain_messages():
-            self.status.showMessage(message, 10000)

@@ -59,7 +59,7 @@ class SimTablePanel(QtWidgets.QWidget):
             blocked = self.object_combo.blockSignals(True)
             self.object_combo.setCurrentIndex(idx)
             self.object_combo.blockSignals(blocked)
-        try:
-            self.distance_label.setText(f"{self.world.probe_distance_mm():.0f} mm")
-        except Exception:  # the sim world may not know a distance for every target
-            self.distance_label.setText("-")
+        d = self.world.probe_distance_mm()
+        text = "-" if d != d or d == float("inf") else f"{d:.0f} mm"
+        if self.distance_label.text() != text:
+            self.distance_label.setText(text)

@@ -13,7 +13,7 @@ from .bindings import bind
 
 __all__ = ["SpectrumPlot"]
 
-CURVE_PEN = pg.mkPen("#1f77b4", width=1.5)
+CURVE_PEN = pg.mkPen("#1f77b4", width=1)  # width 1: Qt's fast line path
 DARK_PEN = pg.mkPen("#555555", width=1, style=QtCore.Qt.PenStyle.DashLine)
 WHITE_PEN = pg.mkPen("#d4a017", width=1, style=QtCore.Qt.PenStyle.DashLine)
 SATURATED_BRUSH = pg.mkBrush(220, 30, 30, 200)
@@ -70,6 +70,12 @@ class SpectrumPlot(QtWidgets.QWidget):
         self.plot.addLegend(offset=(-10, 10))
         self.plot.setXRange(float(self.wavelengths[0]), float(self.wavelengths[-1]), padding=0)
         self.curve_item = self.plot.plot(pen=CURVE_PEN, name="spectrum", connect="finite")
+        # Peak downsampling keeps narrow features (saturation, lines) at any zoom while the
+        # curve never draws more points than the plot has pixels.
+        self.curve_item.setDownsampling(auto=True, method="peak")
+        self.curve_item.setClipToView(True)
+        self.plot.enableAutoRange("y", False)
+        self._y_range: tuple[float, float] | None = None
         self.dark_item = self.plot.plot(pen=DARK_PEN, name="dark ref", connect="finite")
         self.white_item = self.plot.plot(pen=WHITE_PEN, name="white ref", connect="finite")
         self.saturated_item = pg.ScatterPlotItem(size=6, brush=SATURATED_BRUSH, pen=None,
@@ -122,8 +128,10 @@ class SpectrumPlot(QtWidgets.QWidget):
                               smooth_window=self.settings["display.smooth_window"].value)
         if self.curve is None or self.curve.mode is not curve.mode:
             self._apply_axis_label(curve.mode)
+            self._y_range = None
         self.curve = curve
         self.curve_item.setData(self.wavelengths, curve.y)
+        self._follow_y(curve.y, self._reference_top(curve.mode))
         if curve.saturated.any():
             self.saturated_item.setData(self.wavelengths[curve.saturated],
                                         curve.y[curve.saturated])
@@ -134,6 +142,43 @@ class SpectrumPlot(QtWidgets.QWidget):
             self.saturation_label.setText("")
         self._draw_references(curve.mode)
         self.note.setText(curve.note)
+
+    def _reference_top(self, mode: DisplayMode) -> float:
+        cal = self.calibration
+        if cal is None or not self.settings["display.show_references"].value:
+            return -np.inf
+        if mode is DisplayMode.RAW:
+            return float(cal.white.counts.max())
+        if mode is DisplayMode.DARK_CORRECTED:
+            return float((cal.white.counts - cal.dark.counts).max())
+        return 1.0
+
+    def _follow_y(self, y: np.ndarray, top: float = -np.inf) -> None:
+        """Sticky y range: grow at once to fit, shrink only when the data uses < 40 % of it.
+
+        Autoranging every frame would re-lay out the axis 30 times a second for noise.
+        """
+        finite = y[np.isfinite(y)]
+        if finite.size == 0:
+            return
+        lo, hi = float(finite.min()), max(float(finite.max()), top)
+        if self.curve is not None and self.curve.mode is DisplayMode.REFLECTANCE:
+            lo, hi = min(lo, 0.0), max(hi, 1.05)
+        else:
+            lo = min(lo, 0.0)
+        span = max(hi - lo, 1e-9)
+        cur = self._y_range
+        if (cur is None or lo < cur[0] or hi > cur[1]
+                or span < 0.4 * (cur[1] - cur[0])):
+            pad = 0.05 * span
+            self._y_range = (lo - pad if lo < 0 else lo, hi + pad)
+            self.plot.setYRange(*self._y_range, padding=0)
+
+    def autorange(self) -> None:
+        """Fit the y axis to the curve now (the plot's context menu also offers it)."""
+        self._y_range = None
+        if self.curve is not None:
+            self._follow_y(self.curve.y, self._reference_top(self.curve.mode))
 
     def _draw_references(self, mode: DisplayMode) -> None:
         cal = self.calibration

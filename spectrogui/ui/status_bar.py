@@ -48,7 +48,9 @@ class DeviceStatusBar(QtWidgets.QStatusBar):
             if label is None:
                 continue
             colour = STATE_COLOURS.get(st.state, "#777777")
-            label.setText(f"<span style='color:{colour}'>&#9679;</span> {format_stats(st)}")
+            text = f"<span style='color:{colour}'>&#9679;</span> {format_stats(st)}"
+            if label.text() != text:
+                label.setText(text)
             ident = identities.get(name)
             tip = [ident.describe() if ident else f"{st.device} (not open)",
                    f"state: {st.state}", f"samples: {st.count:,}", f"lost: {st.lost:,}"]
@@ -57,4 +59,6 @@ class DeviceStatusBar(QtWidgets.QStatusBar):
                            f"{st.latency_p99_ms:.2f} ms")
             if st.error:
                 tip.append(f"last error: {st.error}")
-            label.setToolTip("\n".join(tip))
+            tip_text = "\n".join(tip)
+            if label.toolTip() != tip_text:
+                label.setToolTip(tip_text)

@@ -116,8 +116,8 @@ def test_endoscope_dims_and_blurs_with_distance_and_sees_the_references(world):
     assert white.mean() > 200
 
 
-def test_frames_are_paced_and_a_late_reader_gets_the_newest(world):
-    cam = SimCamera(world, "scene", fps=50.0)
+def test_frames_are_paced_and_a_late_reader_loses_frames_beyond_the_queue(world):
+    cam = SimCamera(world, "scene", fps=50.0, buffers=2)
     with opened(cam):
         t0 = time.monotonic()
         seqs = []
@@ -125,10 +125,12 @@ def test_frames_are_paced_and_a_late_reader_gets_the_newest(world):
             seqs.append(cam.read_frame().device_seq)
         assert 15 <= len(seqs) <= 30  # ~25 at 50 fps
         assert np.all(np.diff(seqs) >= 1)
-        time.sleep(0.1)  # five frames' worth
+        time.sleep(0.2)  # ten frames' worth; the queue holds two
         late = cam.read_frame()
-        assert late.device_seq - seqs[-1] >= 3  # skipped to the newest frame
-        assert abs(late.device_time_ns - time.monotonic_ns()) < 0.05e9
+        assert late.device_seq - seqs[-1] >= 7  # the older frames are gone
+        newest = cam.read_frame()
+        assert newest.device_seq == late.device_seq + 1  # the queued one comes next
+        assert abs(newest.device_time_ns - time.monotonic_ns()) < 0.05e9
 
 
 def test_camera_unplug_and_reopen(world):

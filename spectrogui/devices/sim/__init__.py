@@ -6,6 +6,8 @@ pyqtgraph or ``spectrogui.core``.
 
 from __future__ import annotations
 
+import math
+
 from ..rig import Rig
 from .arm import SimArm
 from .camera import SimCamera
@@ -35,7 +37,8 @@ __all__ = [
 
 def build_sim_rig(*, seed: int = 0, spectrometer_rate_hz: float = 100.0,
                   camera_fps: float = 30.0, initial_target: str | None = "green apple/real",
-                  gripper_activation_s: float = 0.5) -> Rig:
+                  gripper_activation_s: float = 0.5,
+                  spectrometer_buffer_s: float = 0.25) -> Rig:
     """A :class:`~spectrogui.devices.rig.Rig` of simulated devices sharing one world.
 
     The world (``rig.world``, a :class:`SimWorld` seeded with ``seed``) starts with
@@ -45,10 +48,17 @@ def build_sim_rig(*, seed: int = 0, spectrometer_rate_hz: float = 100.0,
     "scene camera" and "endoscope camera" (640x480 at ``camera_fps``), "gripper" (not yet
     activated; activation takes ``gripper_activation_s``) and "arm". Every device's seed
     derives from ``seed``. The devices are not opened: call ``rig.open_all()``.
+
+    The spectrometer buffers ``spectrometer_buffer_s`` of scans (at least 64), as fast
+    spectrometers with an on-board buffer do, so that a host that stalls briefly (virtual
+    machines here pause a process for 30-150 ms several times a minute) catches up instead of
+    losing scans; a reader that falls further behind loses them, and the hub counts them.
     """
+    fifo_depth = max(64, math.ceil(spectrometer_buffer_s * spectrometer_rate_hz))
     world = SimWorld(seed=seed, target=initial_target)
     spectrometer = SimSpectrometer(world, seed=world.derive_seed("spectrometer"),
-                                   rate_hz=spectrometer_rate_hz, name="spectrometer")
+                                   rate_hz=spectrometer_rate_hz, name="spectrometer",
+                                   fifo_depth=fifo_depth)
     scene = SimCamera(world, "scene", fps=camera_fps, seed=world.derive_seed("scene camera"),
                       name="scene camera")
     endoscope = SimCamera(world, "endoscope", fps=camera_fps,

@@ -36,7 +36,7 @@ class SimCamera(Camera):
 
     def __init__(self, world: SimWorld, role: str = "scene", *, fps: float = 30.0,
                  size: tuple[int, int] = (640, 480), seed: int = 0, name: str | None = None,
-                 label: bool = True) -> None:
+                 label: bool = True, buffers: int = 4) -> None:
         if role not in _ROLES:
             raise ValueError(f"role must be one of {_ROLES}, got {role!r}")
         super().__init__(name or f"{role} camera")
@@ -59,6 +59,9 @@ class SimCamera(Camera):
         self._fps = fps_f
         self._period_ns = int(round(1e9 / fps_f))
         self._label = bool(label)
+        # Like V4L2's driver queue (OpenCV asks for 4 buffers): a reader that falls behind
+        # gets the oldest frame still queued; frames older than that are gone.
+        self._buffers = max(1, int(buffers))
         self._seed = int(seed)
         self._renderer = SceneRenderer(self._size) if role == "scene" \
             else EndoscopeRenderer(self._size)
@@ -128,7 +131,10 @@ class SimCamera(Camera):
         return self._t0_ns + (k + 1) * self._period_ns
 
     def read_frame(self, timeout_s: float = 1.0) -> FrameReading:
-        """Block until the next frame is due and return it (the newest if several are).
+        """Block until the next frame is due and return it.
+
+        A reader more than ``buffers`` frames behind loses the older ones: it gets the
+        oldest frame still queued and ``device_seq`` skips.
 
         ``image``: uint8 (height, width, 3), RGB. Raises :class:`DeviceTimeout` after
         ``timeout_s`` without a frame, :class:`DeviceDisconnected` if closed or unplugged.
@@ -142,7 +148,7 @@ class SimCamera(Camera):
                     deadline = now + int(max(0.0, timeout_s) * 1e9)
                 if now >= self._due(self._next):
                     newest = (now - self._t0_ns) // self._period_ns - 1
-                    k = max(self._next, int(newest))
+                    k = max(self._next, int(newest) - (self._buffers - 1))
                     self._next = k + 1
                     due = self._due(k)
                     break
