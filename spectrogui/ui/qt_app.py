@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import signal
 import sys
 
@@ -13,6 +14,8 @@ from .main_window import MainWindow
 
 __all__ = ["run_gui"]
 
+log = logging.getLogger(__name__)
+
 
 def run_gui(ctx: AppContext) -> int:
     """Show SpectroGUI for ``ctx`` and block until the window closes; returns the exit code."""
@@ -23,6 +26,7 @@ def run_gui(ctx: AppContext) -> int:
     window = MainWindow(ctx)
     window.show()
     window.start()
+    log.info("SpectroGUI running on the %s; settings in %s", ctx.rig.name, ctx.home)
     # Ctrl+C in the terminal closes the window cleanly (Python handles signals only when the
     # interpreter runs, hence the idle timer).
     signal.signal(signal.SIGINT, lambda *_: window.close())
@@ -30,6 +34,8 @@ def run_gui(ctx: AppContext) -> int:
     tick.start(250)
     tick.timeout.connect(lambda: None)
     try:
-        return app.exec()
+        code = app.exec()
     finally:
         window.shutdown()
+    log.info("SpectroGUI stopped cleanly")
+    return code

@@ -106,7 +106,15 @@ class SpectrumPlot(QtWidgets.QWidget):
         self._redraw()
 
     def show_spectrum(self, counts: np.ndarray, integration_time_ms: float) -> None:
-        """Display one raw reading, (n_pixels,) counts, in the selected mode."""
+        """Display one raw reading, (n_pixels,) counts, in the selected mode.
+
+        A reading of the wrong length is not drawn; the note under the plot says so.
+        """
+        counts = np.asarray(counts, dtype=float)
+        if counts.shape != self.wavelengths.shape:
+            self.note.setText(f"The spectrometer sent {counts.size} pixels, expected "
+                              f"{self.wavelengths.size}: reading not shown.")
+            return
         self._last = (counts, integration_time_ms)
         self._redraw()
 

@@ -173,3 +173,28 @@ def test_crosshair_reads_out_wavelength_and_value(qtbot, open_window):
     win.spectrum_plot.set_crosshair(617.0)
     text = win.spectrum_plot.readout.text()
     assert text.startswith("61") and "nm" in text and "counts" in text
+
+
+def test_unplugged_spectrometer_is_shown_then_recovers(qtbot, open_window):
+    win = open_window()
+    wait_new_spectra(qtbot, win, 2)
+    label = win.status.labels["spectrometer"]
+    win.ctx.rig.spectrometer.inject_disconnect()  # the USB cable comes out
+    qtbot.waitUntil(lambda: "reconnecting" in label.text(), timeout=5000)
+    assert "USB" in win.status.currentMessage()
+    assert "USB" in label.toolTip()
+    # The cameras keep running meanwhile.
+    seq = win.scene_view.last_seq
+    qtbot.waitUntil(lambda: win.scene_view.last_seq > seq + 3, timeout=3000)
+    qtbot.waitUntil(lambda: "/s" in label.text(), timeout=10000)  # plugged back in
+    wait_new_spectra(qtbot, win, 2)
+
+
+def test_a_reading_of_the_wrong_length_is_refused_with_a_note(qtbot, open_window):
+    win = open_window()
+    wait_new_spectra(qtbot, win, 1)
+    win.display_timer.stop()
+    before = shown_curve(win).copy()
+    win.spectrum_plot.show_spectrum(np.zeros(1024), 10.0)
+    assert "sent 1024 pixels, expected 2048" in win.spectrum_plot.note.text()
+    assert np.array_equal(shown_curve(win), before)
