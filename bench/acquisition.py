@@ -71,7 +71,7 @@ def run_window(seconds: float, rate: float, home: Path) -> dict:
 
     from spectrogui.ui.main_window import MainWindow
 
-    app = QtWidgets.QApplication.instance() or QtWidgets.QApplication([])
+    app = QtWidgets.QApplication.instance() or QtWidgets.QApplication([])  # noqa: F841 (kept alive)
     ctx = build_context(home=home, spectrometer_rate_hz=rate)
     ctx.settings["spectrometer.integration_time_ms"].set(integration_for(rate))
     window = MainWindow(ctx)

@@ -22,7 +22,8 @@ from collections.abc import Callable
 from pathlib import Path
 
 from .acquisition import SPECTRUM, AcquisitionHub, Sample, Subscription
-from .spectrum import Calibration, ReferenceAccumulator, SpectrumError
+from .calibration import Calibration, ReferenceAccumulator
+from .spectrum import SpectrumError
 
 __all__ = ["CalibrationStep", "CalibrationFlow"]
 

@@ -10,13 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .spectrum import (
-    Calibration,
-    SpectrumError,
-    dark_correct,
-    saturated_mask,
-    savgol_smooth,
-)
+from .calibration import Calibration, dark_correct
+from .spectrum import SpectrumError, saturated_mask, savgol_smooth
 
 __all__ = ["DisplayMode", "DisplayCurve", "display_curve"]
 

@@ -7,7 +7,7 @@ import pyqtgraph as pg
 from PySide6 import QtCore, QtWidgets
 
 from ..core.settings import SettingsStore
-from ..core.spectrum import Calibration
+from ..core.calibration import Calibration
 from ..core.spectrum_display import DisplayCurve, DisplayMode, display_curve
 from .bindings import bind
 

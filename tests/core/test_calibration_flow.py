@@ -10,7 +10,7 @@ import pytest
 from spectrogui.app import build_context
 from spectrogui.core.acquisition import SPECTRUM
 from spectrogui.core.calibration_flow import CalibrationStep
-from spectrogui.core.spectrum import Calibration
+from spectrogui.core.calibration import Calibration
 
 
 def run_until(flow, step, timeout=10.0):

@@ -17,14 +17,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
+from spectrogui.core.calibration import Calibration, Reference, ReferenceAccumulator, dark_correct
 from spectrogui.core.spectrum import (
     SATURATION_COUNTS,
-    Calibration,
-    Reference,
-    ReferenceAccumulator,
     SpectrumError,
     as_spectrum,
-    dark_correct,
     saturated_mask,
     savgol_smooth,
 )

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from spectrogui.core.spectrum import Calibration, Reference
+from spectrogui.core.calibration import Calibration, Reference
 from spectrogui.core.spectrum_display import DisplayMode, display_curve
 
 PX = 64
