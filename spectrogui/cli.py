@@ -1,4 +1,4 @@
-"""Command line: ``spectrogui`` opens the app; headless subcommands come alongside."""
+"""Command line: ``spectrogui`` opens the app; ``spectrogui COMMAND`` runs a headless command."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import logging
 import sys
 
 from . import __version__
+from .commands import COMMANDS, load
 
 __all__ = ["build_parser", "main"]
 
@@ -26,6 +27,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rate", type=float, default=100.0, metavar="HZ",
                    help="simulated spectrometer rate in spectra/s (default 100)")
     p.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
+    if COMMANDS:
+        sub = p.add_subparsers(dest="command", metavar="COMMAND",
+                               title="headless commands (no display needed)")
+        for name in COMMANDS:
+            mod = load(name)
+            cmd = sub.add_parser(mod.NAME, help=mod.HELP, description=mod.HELP)
+            mod.add_arguments(cmd)
+            cmd.set_defaults(run=mod.run)
     return p
 
 
@@ -34,6 +43,17 @@ def main(argv: list[str]) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    if getattr(args, "run", None) is not None:
+        from .core.session import SessionError
+
+        try:
+            return args.run(args)
+        except SessionError as err:
+            print(f"spectrogui {args.command}: {err}", file=sys.stderr)
+            return 1
+        except KeyboardInterrupt:
+            print(f"spectrogui {args.command}: interrupted", file=sys.stderr)
+            return 130
     from .app import build_context
 
     try:

@@ -1,0 +1,12 @@
+"""The session store: one crash-safe SQLite file per recording session.
+
+See :mod:`.store` for the file API and :mod:`.schema` for the layout.
+"""
+
+from .errors import SessionError
+from .models import Exclusion, LabelEvent, Note, RangeLabel, SpectraTable, TrialInfo
+from .schema import SCHEMA_VERSION
+from .store import SESSION_SUFFIX, Session, default_author
+
+__all__ = ["Session", "SessionError", "SCHEMA_VERSION", "SESSION_SUFFIX", "TrialInfo",
+           "LabelEvent", "Exclusion", "Note", "RangeLabel", "SpectraTable", "default_author"]
