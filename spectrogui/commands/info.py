@@ -1,16 +1,190 @@
-"""``spectrogui info``: (being built)."""
+"""``spectrogui info FILE [--json]``: what a session file holds.
+
+Prints the format and app version, time span, streams with their sample counts, exit
+statuses, labels, and one line per trial (id, label, object, status, duration, samples per
+stream). ``--json`` prints one JSON object instead (see :func:`summarize`). The file is opened
+read-only, so it may be still recording; a missing, empty, truncated, foreign or newer file is
+one line naming the file and the problem (exit status 1) and is left untouched.
+"""
 
 from __future__ import annotations
 
+import json
+import sqlite3
+import time
+from collections import Counter
+from typing import Any
+
 NAME = "info"
-HELP = "(not available yet)"
+HELP = "print a session's trials, labels, counts per stream, time span and exit statuses"
 
 
 def add_arguments(parser) -> None:
-    """Arguments of the command."""
+    """Arguments: FILE and ``--json``."""
+    parser.add_argument("file", metavar="FILE", help="session file (.sgsession)")
+    parser.add_argument("--json", action="store_true",
+                        help="print one JSON object (schema_version, streams, trials, ...)")
+
+
+def summarize(session) -> dict[str, Any]:
+    """A session as one JSON-serialisable dict.
+
+    Keys: ``file``, ``schema_version``, ``app_version``, ``created_at`` (Unix s), ``rig``,
+    ``time_span_ns`` ([first, last] or None), ``duration_s``, ``streams`` ({stream: total
+    samples}, every declared stream included), ``stream_details`` ({stream: {kind, count,
+    n_pixels, wavelength_min_nm, wavelength_max_nm}}), ``events``, ``statuses`` ({status:
+    trials}), ``labels`` ([{label, trials, spectra}], label None = unlabelled), ``trials``
+    ([{id, label, object_id, rotation_deg, status, reason, start_ns, stop_ns, duration_s,
+    excluded, source, counts: {stream: samples}, attributes}]), ``calibrations``, ``notes``,
+    ``recorder_progress``.
+    """
+    from ..core.session.importers import trial_attributes
+
+    meta = session.meta
+    declared = session.streams()
+    totals = session.counts()
+    names = list(dict.fromkeys([*declared, *totals]))
+    streams = {n: int(totals.get(n, 0)) for n in names}
+    details = {}
+    for n in names:
+        d = declared.get(n) or {}
+        info: dict[str, Any] = {"kind": d.get("kind") or _kind_of(n), "count": streams[n]}
+        wl = d.get("wavelengths")
+        row = session.conn.execute("SELECT n_pixels FROM spectra WHERE stream=? LIMIT 1",
+                                   (n,)).fetchone()
+        if row is not None:
+            info["n_pixels"] = int(row[0])
+        if wl is not None and len(wl):
+            info["wavelength_min_nm"] = float(wl.min())
+            info["wavelength_max_nm"] = float(wl.max())
+        details[n] = info
+    trials = session.trials()
+    attrs = trial_attributes(session)
+    span = session.time_span()
+    by_label: dict[Any, list[int]] = {}
+    for t in trials:
+        entry = by_label.setdefault(t.label, [0, 0])
+        entry[0] += 1
+        entry[1] += sum(v for k, v in t.counts.items()
+                        if details.get(k, {}).get("kind") == "spectrum")
+    return {
+        "file": str(session.path),
+        "schema_version": session.schema_version,
+        "app_version": meta.get("app_version"),
+        "created_at": meta.get("created_at"),
+        "rig": meta.get("rig"),
+        "time_span_ns": list(span) if span else None,
+        "duration_s": (span[1] - span[0]) / 1e9 if span else None,
+        "streams": streams,
+        "stream_details": details,
+        "events": int(session.conn.execute("SELECT count(*) FROM events").fetchone()[0]),
+        "statuses": dict(Counter(t.status for t in trials)),
+        "labels": [{"label": lab, "trials": n, "spectra": m}
+                   for lab, (n, m) in sorted(by_label.items(),
+                                             key=lambda kv: (kv[0] is None, str(kv[0])))],
+        "trials": [{
+            "id": t.id, "label": t.label, "object_id": t.object_id,
+            "rotation_deg": t.rotation_deg, "status": t.status, "reason": t.reason,
+            "start_ns": t.start_ns, "stop_ns": t.stop_ns, "duration_s": t.duration_s,
+            "excluded": t.excluded, "source": t.source,
+            "counts": {n: int(t.counts.get(n, 0)) for n in names},
+            "attributes": attrs.get(t.id, {}),
+        } for t in trials],
+        "calibrations": int(session.conn.execute("SELECT count(*) FROM calibrations"
+                                                 ).fetchone()[0]),
+        "notes": len(session.notes()),
+        "recorder_progress": session.recorder_progress(),
+    }
+
+
+def _kind_of(stream: str) -> str:
+    return {"gripper": "gripper", "arm": "arm"}.get(stream, "")
+
+
+def _duration(seconds: float | None) -> str:
+    if seconds is None:
+        return "-"
+    if seconds < 120:
+        return f"{seconds:.1f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.1f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
+def _table(rows: list[list[str]], right: set[int]) -> list[str]:
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    return ["  " + "  ".join(c.rjust(w) if i in right else c.ljust(w)
+                             for i, (c, w) in enumerate(zip(r, widths))).rstrip()
+            for r in rows]
+
+
+def render(summary: dict[str, Any]) -> str:
+    """The human-readable report of :func:`summarize`'s dict."""
+    out = [summary["file"]]
+    created = summary.get("created_at")
+    when = time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(created)) \
+        if isinstance(created, (int, float)) else "?"
+    out.append(f"  session format {summary['schema_version']}, SpectroGUI "
+               f"{summary.get('app_version') or '?'}, created {when}"
+               + (f", rig {summary['rig']}" if summary.get("rig") else ""))
+    out.append(f"  time span {_duration(summary['duration_s'])}"
+               if summary["duration_s"] is not None else "  no samples")
+    out.append("streams")
+    if summary["streams"]:
+        rows = []
+        for name, d in summary["stream_details"].items():
+            extra = []
+            if "n_pixels" in d:
+                unit = "px" if "wavelength_min_nm" in d else "channels"
+                extra.append(f"{d['n_pixels']} {unit}")
+            if "wavelength_min_nm" in d:
+                extra.append(f"{d['wavelength_min_nm']:.1f}-{d['wavelength_max_nm']:.1f} nm")
+            rows.append([name, d["kind"], f"{d['count']:,}", ", ".join(extra)])
+        out += _table(rows, {2})
+    else:
+        out.append("  (none)")
+    if summary["events"]:
+        out.append(f"  events {summary['events']:,}")
+    trials = summary["trials"]
+    statuses = ", ".join(f"{k} {v:,}" for k, v in sorted(summary["statuses"].items()))
+    out.append(f"exit statuses: {statuses or '(no trials)'}")
+    labels = ", ".join(f"{lab['label'] if lab['label'] is not None else '(unlabelled)'} "
+                       f"{lab['trials']:,}" for lab in summary["labels"])
+    out.append(f"labels (trials): {labels or '(none)'}")
+    out.append(f"trials ({len(trials):,})")
+    if trials:
+        names = list(summary["streams"])
+        # imported attributes (SLURP content, ...) unless they just repeat the label
+        extra = [a for a in dict.fromkeys(k for t in trials for k in t["attributes"])
+                 if any(t["attributes"].get(a) != t["label"] for t in trials)]
+        head = ["id", "label", *extra, "object", "status", "duration", *names]
+        rows = [head] + [[str(t["id"]), t["label"] or "-",
+                          *(str(t["attributes"].get(a, "-")) for a in extra),
+                          t["object_id"] or "-",
+                          t["status"] + (" (excluded)" if t["excluded"] else ""),
+                          _duration(t["duration_s"]),
+                          *(f"{t['counts'][n]:,}" for n in names)] for t in trials]
+        k = 5 + len(extra)
+        out += _table(rows, {0, k - 1, *range(k, k + len(names))})
+    return "\n".join(out)
 
 
 def run(args) -> int:
-    """Run the command; returns the exit code."""
-    print(f"spectrogui {NAME}: not available yet")
-    return 2
+    """Print the report; returns the exit code (SessionError is reported by the caller)."""
+    from ..core.session import Session, SessionError
+
+    session = Session.open(args.file, read_only=True)
+    try:
+        summary = summarize(session)
+    except sqlite3.DatabaseError as err:
+        raise SessionError(args.file, f"is damaged or truncated ({err}).") from None
+    finally:
+        try:
+            session.close()
+        except sqlite3.Error:
+            pass
+    if args.json:
+        print(json.dumps(summary, sort_keys=False))
+    else:
+        print(render(summary))
+    return 0

@@ -1,16 +1,206 @@
-"""``spectrogui record``: (being built)."""
+"""``spectrogui record``: record the simulated rig into a session file, headless.
+
+``spectrogui record --sim --seconds S --out FILE [--label CLASS] [--rate HZ]
+[--frame-rate HZ] [--seed N]`` records every stream of the simulated rig for S seconds as
+one trial labelled CLASS (default: the object the simulated table holds, "green apple/real"
+unless ``--label`` names another simulated object, which is then placed on the table). An
+existing FILE is opened and the trial is added to it.
+
+Output: a progress line per second on stderr (seconds, spectra committed, queue depth); after
+every commit one machine-readable line on stdout, flushed::
+
+    committed spectrometer=N scene=N endoscope=N gripper=N arm=N
+
+(samples this run has committed so far), and a summary at the end. Ctrl+C (or SIGTERM) stops
+cleanly: the trial is stopped as "aborted" and everything received is written (exit 130).
+No Qt is imported.
+"""
 
 from __future__ import annotations
 
+import argparse
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+
 NAME = "record"
-HELP = "(not available yet)"
+HELP = "record the simulated rig into a session file (headless)"
+
+_STREAM_ORDER = ("spectrometer", "scene", "endoscope", "gripper", "arm")
 
 
-def add_arguments(parser) -> None:
-    """Arguments of the command."""
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``spectrogui record``."""
+    parser.add_argument("--sim", action="store_true",
+                        help="record the simulated rig (the only rig in this version)")
+    parser.add_argument("--seconds", type=float, default=10.0, metavar="S",
+                        help="how long to record, in seconds (default 10)")
+    parser.add_argument("--out", required=True, metavar="FILE",
+                        help="session file to write (.sgsession); an existing one gets a "
+                             "new trial")
+    parser.add_argument("--label", metavar="CLASS",
+                        help="class label of the trial (default: the simulated object on "
+                             "the table); a simulated object id also puts it on the table")
+    # SUPPRESS: without the option the top-level --rate/--seed (or their defaults) apply.
+    parser.add_argument("--rate", type=float, metavar="HZ", default=argparse.SUPPRESS,
+                        help="simulated spectrometer rate in spectra/s (default 100)")
+    parser.add_argument("--frame-rate", type=float, default=10.0, metavar="HZ",
+                        help="camera frames stored per second per camera (default 10; "
+                             "0 stores every frame)")
+    parser.add_argument("--seed", type=int, metavar="N", default=argparse.SUPPRESS,
+                        help="seed of the simulated rig (default 0)")
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM arrived: stop like Ctrl+C (also where ``cli.main`` catches Ctrl+C)."""
+
+
+def integration_for(rate_hz: float) -> float:
+    """Integration time in ms short enough for the simulated spectrometer to reach
+    ``rate_hz`` spectra/s (10 ms, the default, up to 80 spectra/s)."""
+    return round(min(10.0, 0.8 * 1000.0 / rate_hz), 2)
+
+
+def _fail(message: str, code: int = 2) -> int:
+    print(f"spectrogui {NAME}: {message}", file=sys.stderr)
+    return code
+
+
+def _counts_line(counts: dict[str, int]) -> str:
+    names = list(_STREAM_ORDER) + sorted(set(counts) - set(_STREAM_ORDER))
+    return "committed " + " ".join(f"{n}={counts.get(n, 0)}" for n in names)
 
 
 def run(args) -> int:
-    """Run the command; returns the exit code."""
-    print(f"spectrogui {NAME}: not available yet")
-    return 2
+    """Record; returns 0 on success, 130 after Ctrl+C, 1 if samples could not be written,
+    2 for bad arguments."""
+    if not args.sim:
+        return _fail("only the simulated rig is available in this version: add --sim.")
+    rate = float(getattr(args, "rate", 100.0))
+    seed = int(getattr(args, "seed", 0))
+    seconds = float(args.seconds)
+    if not (seconds > 0 and seconds < float("inf")):
+        return _fail(f"--seconds must be a positive number, not {args.seconds:g}.")
+    if not (0 < rate <= 20_000):
+        return _fail(f"--rate must be between 0 and 20000 spectra/s, not {rate:g}.")
+    if not (args.frame_rate >= 0 and args.frame_rate < float("inf")):
+        return _fail(f"--frame-rate must be 0 or more frames/s, not {args.frame_rate:g}.")
+    out = Path(args.out)
+
+    from ..core.acquisition import SPECTRUM, AcquisitionHub
+    from ..core.session import Session
+    from ..core.session.recorder import Recorder, RecorderError
+    from ..devices.sim import build_sim_rig
+
+    rig = build_sim_rig(seed=seed, spectrometer_rate_hz=rate)
+    world = rig.world
+    label = args.label
+    if label is not None:
+        if not label.strip():
+            return _fail("--label must not be empty.")
+        if label in world.target_ids:
+            world.place(label)
+    else:
+        label = world.target
+    # Open (or create) only after the arguments are known good: a bad call leaves no file.
+    existed = out.exists()
+    session = Session.open(out) if existed else Session.create(
+        out, metadata={"rig": rig.name, "seed": seed, "created_by": "spectrogui record"})
+    hub = AcquisitionHub(rig)
+    hub.configure_spectrometer(integration_time_ms=integration_for(rate))
+    print_lock = threading.Lock()
+
+    def on_commit(committed: dict[str, int]) -> None:
+        with print_lock:
+            print(_counts_line(committed), flush=True)
+
+    recorder = Recorder(hub, session, frame_rate_hz=args.frame_rate or None,
+                        on_commit=on_commit)
+    previous = _install_sigterm()
+    status, reason, code = "completed", "", 0
+    trial_id = None
+    t_start = time.monotonic()
+    try:
+        try:
+            recorder.start()
+            trial_id = recorder.start_trial(label=label)
+            print(f"recording trial {trial_id} ({label}) into {out}"
+                  f"{' (appending)' if existed else ''} for {seconds:g} s: spectrometer "
+                  f"{rate:g}/s at {integration_for(rate):g} ms, frames "
+                  f"{args.frame_rate:g}/s per camera", file=sys.stderr, flush=True)
+            hub.start()
+            t_start = time.monotonic()
+            next_report = 1.0
+            while True:
+                elapsed = time.monotonic() - t_start
+                if elapsed >= next_report:
+                    _progress(recorder, elapsed, SPECTRUM)
+                    next_report += 1.0
+                if elapsed >= seconds:
+                    break
+                time.sleep(min(0.1, max(0.0, seconds - elapsed)))
+        except (KeyboardInterrupt, _Terminated):
+            status, reason, code = "aborted", "interrupted by the operator", 130
+            print(f"spectrogui {NAME}: interrupted; stopping the trial as aborted",
+                  file=sys.stderr, flush=True)
+        except RecorderError as err:
+            status, reason, code = "failed", str(err), 1
+            print(f"spectrogui {NAME}: {err}", file=sys.stderr, flush=True)
+        # Stop the devices first, so the trial holds every sample they delivered.
+        hub.stop()
+        if recorder.trial_open:
+            try:
+                recorder.stop_trial(status, reason)
+            except RecorderError:
+                pass
+        complete = recorder.stop(timeout_s=30.0)
+    finally:
+        hub.stop()
+        recorder.stop(timeout_s=5.0)
+        _restore_sigterm(previous)
+        session.close()
+    elapsed = time.monotonic() - t_start
+    committed = recorder.committed
+    if not complete:
+        print(f"spectrogui {NAME}: {recorder.queue_depth} samples could not be written: "
+              f"{recorder.last_error}", file=sys.stderr)
+        code = 1
+    if trial_id is None:
+        return code or 1
+    size_mb = sum(p.stat().st_size for p in (out, Path(f"{out}-wal")) if p.exists()) / 1e6
+    parts = ", ".join(f"{committed.get(n, 0)} {n}" for n in _STREAM_ORDER)
+    print(f"trial {trial_id} ({label}) {status}: {parts} in {elapsed:.1f} s "
+          f"-> {out} ({size_mb:.1f} MB)", flush=True)
+    return code
+
+
+def _progress(recorder, elapsed: float, spectrum_stream: str) -> None:
+    st = recorder.stats()
+    line = (f"{elapsed:5.0f} s  spectra committed {st.committed.get(spectrum_stream, 0):>8}  "
+            f"queue {st.queue_depth:>6}  {st.mb_per_s:5.1f} MB/s")
+    if st.failing:
+        line += f"  WRITE ERROR: {st.last_error}"
+    print(line, file=sys.stderr, flush=True)
+
+
+def _install_sigterm():
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def handler(signum, frame):
+        raise _Terminated()
+
+    try:
+        return signal.signal(signal.SIGTERM, handler)
+    except (ValueError, OSError):  # pragma: no cover
+        return None
+
+
+def _restore_sigterm(previous) -> None:
+    if previous is not None:
+        try:
+            signal.signal(signal.SIGTERM, previous)
+        except (ValueError, OSError):  # pragma: no cover
+            pass

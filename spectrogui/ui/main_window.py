@@ -17,6 +17,7 @@ from ..core.spectrum_display import DisplayMode
 from .calibration_panel import CalibrationPanel
 from .camera_view import CameraView
 from .device_settings_panel import DeviceSettingsPanel
+from .review import open_session_dialog
 from .sim_table_panel import SimTablePanel
 from .spectrum_plot import SpectrumPlot
 from .status_bar import DeviceStatusBar
@@ -98,6 +99,10 @@ class MainWindow(QtWidgets.QMainWindow):
     def _build_menus(self) -> None:
         bar = self.menuBar()
         file_menu = bar.addMenu("&File")
+        open_action = file_menu.addAction("&Open session\u2026")
+        open_action.setShortcut(QtGui.QKeySequence.StandardKey.Open)
+        open_action.triggered.connect(lambda: open_session_dialog(self, self.ctx.home))
+        file_menu.addSeparator()
         quit_action = file_menu.addAction("&Quit")
         quit_action.setShortcut(QtGui.QKeySequence.StandardKey.Quit)
         quit_action.triggered.connect(self.close)

@@ -127,3 +127,22 @@ def test_bad_files_give_one_clear_message_and_are_not_modified(tmp_path):
             assert path.read_bytes() == before
     with pytest.raises(SessionError, match="does not exist"):
         Session.open(tmp_path / "missing.sgsession")
+
+
+def test_refused_files_leave_no_sqlite_side_files(tmp_path):
+    good = tmp_path / "good.sgsession"
+    with Session.create(good) as s:
+        s.begin_trial(t_ns=0, label="a")
+    newer = tmp_path / "newer.sgsession"
+    newer.write_bytes(good.read_bytes())
+    c = sqlite3.connect(newer)
+    c.execute(f"PRAGMA user_version = {SCHEMA_VERSION + 1}")
+    c.commit()
+    c.close()  # the last connection checkpoints and removes -wal and -shm
+    trunc = tmp_path / "trunc.sgsession"
+    trunc.write_bytes(good.read_bytes()[:2000])
+    for path in (newer, trunc):
+        before = sorted(p.name for p in tmp_path.iterdir())
+        with pytest.raises(SessionError):
+            Session.open(path, read_only=True)
+        assert sorted(p.name for p in tmp_path.iterdir()) == before

@@ -66,12 +66,16 @@ def test_calibration_by_clicks_gives_reflectance_of_tile_near_one(qtbot, open_wi
     assert win.spectrum_plot.mode is DisplayMode.REFLECTANCE
     sim = win.sim_panel
     choose(qtbot, sim.object_combo, "White reference tile")
-    wait_new_spectra(qtbot, win, 3)
-    curve = win.spectrum_plot.curve
-    assert curve.mode is DisplayMode.REFLECTANCE
-    usable = np.isfinite(curve.y)
-    assert usable.sum() > 1500
-    assert abs(np.median(curve.y[usable]) - 1.0) < 0.03
+    assert win.ctx.world.target == "white_tile"
+
+    def tile_median():
+        curve = win.spectrum_plot.curve
+        assert curve.mode is DisplayMode.REFLECTANCE
+        usable = np.isfinite(curve.y)
+        assert usable.sum() > 1500
+        return float(np.median(curve.y[usable]))
+    # The plot shows the newest spectrum taken after the tile was put in front of the probe.
+    qtbot.waitUntil(lambda: abs(tile_median() - 1.0) < 0.03, timeout=5000)
     # A fruit at grasp distance: reflectance stays physical.
     names = [sim.object_combo.itemText(i) for i in range(sim.object_combo.count())]
     fruit = next(n for n in names if n.endswith("(real)"))

@@ -10,3 +10,7 @@ from .store import SESSION_SUFFIX, Session, default_author
 
 __all__ = ["Session", "SessionError", "SCHEMA_VERSION", "SESSION_SUFFIX", "TrialInfo",
            "LabelEvent", "Exclusion", "Note", "RangeLabel", "SpectraTable", "default_author"]
+
+from .recorder import Recorder  # noqa: E402 (the recorder builds on the store above)
+
+__all__ += ["Recorder"]

@@ -102,6 +102,8 @@ class Session:
             head = fh.read(16)
         if head != b"SQLite format 3\x00":
             raise SessionError(path, "is not a SpectroGUI session (not an SQLite file).")
+        if not Path(f"{path}-wal").exists():
+            cls._check_untouched(path)
         conn = cls._connect(path, read_only=read_only)
         try:
             if read_only:
@@ -118,6 +120,25 @@ class Session:
             conn.close()
             raise
         return session
+
+    @staticmethod
+    def _check_untouched(path: Path) -> None:
+        """Validate a file nobody is writing without creating SQLite's -wal/-shm beside it.
+
+        ``immutable=1`` reads the file as it is on disk, which is all of it when no write-ahead
+        log exists; a file that fails here is refused leaving its folder as it was.
+        """
+        try:
+            probe = sqlite3.connect(f"file:{path.resolve()}?mode=ro&immutable=1", uri=True)
+        except sqlite3.Error as err:
+            raise SessionError(path, f"could not be opened ({err}).") from None
+        try:
+            check_schema(probe, path)
+            probe.execute("PRAGMA quick_check(1)").fetchone()
+        except sqlite3.DatabaseError as err:
+            raise SessionError(path, f"is damaged or truncated ({err}).") from None
+        finally:
+            probe.close()
 
     @classmethod
     def open_or_create(cls, path: str | os.PathLike, *,

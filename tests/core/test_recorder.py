@@ -1,0 +1,392 @@
+"""The recorder against a live simulated hub, and the ``spectrogui record`` command."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from spectrogui.core.acquisition import ARM, ENDOSCOPE, GRIPPER, SCENE, SPECTRUM, AcquisitionHub
+from spectrogui.core.session import Session, SessionError
+from spectrogui.core.session.recorder import Recorder, RecorderError, RecordingStats
+from spectrogui.devices.sim import build_sim_rig
+
+STREAMS = (SPECTRUM, SCENE, ENDOSCOPE, GRIPPER, ARM)
+
+
+def wait_for(cond, timeout=10.0, step=0.01):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if cond():
+            return True
+        time.sleep(step)
+    return False
+
+
+class Collector:
+    """A second subscriber: what the hub delivered, with the time it arrived here."""
+
+    def __init__(self) -> None:
+        self.samples = {s: [] for s in STREAMS}
+        self.lock = threading.Lock()
+
+    def __call__(self, sample) -> None:
+        with self.lock:
+            self.samples[sample.stream].append(sample)
+
+    def of(self, stream):
+        with self.lock:
+            return list(self.samples[stream])
+
+
+@pytest.fixture
+def hub():
+    h = AcquisitionHub(build_sim_rig(seed=3, spectrometer_rate_hz=400.0))
+    h.configure_spectrometer(integration_time_ms=1.0)
+    yield h
+    h.stop()
+
+
+@pytest.fixture
+def session(tmp_path):
+    s = Session.create(tmp_path / "rec.sgsession")
+    yield s
+    s.close()
+
+
+@pytest.fixture
+def collector(hub):
+    c = Collector()
+    sub = hub.subscribe(c)
+    yield c
+    sub.close()
+
+
+def spectra_rows(session):
+    """(seq, t_ns, trial_id, phase) of every spectrum in the file, in insertion order."""
+    return session.conn.execute(
+        "SELECT seq, t_ns, trial_id, phase FROM spectra ORDER BY id").fetchall()
+
+
+def test_every_spectrum_is_in_the_file_once_in_order_with_its_trial_and_phase(
+        hub, session, collector):
+    rec = Recorder(hub, session)
+    rec.start()
+    hub.start()
+    assert wait_for(lambda: rec.committed[SPECTRUM] > 50)  # some spectra before the trial
+    rec.mark_phase("HOME")
+    tid = rec.start_trial("kiwi/real", object_id="kiwi-2", rotation_deg=20, plan_index=7)
+    assert rec.trial_id == tid and rec.trial_open
+    time.sleep(0.6)
+    rec.phase = "CLOSE"
+    rec.add_event("operator", "fingers closing")
+    time.sleep(0.6)
+    rec.stop_trial("completed")
+    assert not rec.trial_open and rec.trial_id is None
+    time.sleep(0.3)  # and some after it
+    hub.stop()
+    assert rec.stop() is True
+    assert not rec.running
+
+    delivered = collector.of(SPECTRUM)
+    rows = spectra_rows(session)
+    # Exactly once, in order: the same (seq, t_ns) sequence the hub delivered.
+    assert [(r[0], r[1]) for r in rows] == [(s.seq, s.t_ns) for s in delivered]
+    assert rec.received[SPECTRUM] == rec.committed[SPECTRUM] == len(delivered)
+    # The trial holds exactly the spectra that arrived between its start and stop.
+    trial = session.trial(tid)
+    assert (trial.label, trial.object_id, trial.rotation_deg, trial.plan_index,
+            trial.status) == ("kiwi/real", "kiwi-2", 20.0, 7, "completed")
+    inside = [s for s in delivered if trial.start_ns <= s.t_ns < trial.stop_ns]
+    assert len(inside) > 100
+    assert [(r[0], r[1]) for r in rows if r[2] == tid] == [(s.seq, s.t_ns) for s in inside]
+    assert all(r[2] is None for r in rows if not trial.start_ns <= r[1] < trial.stop_ns)
+    assert sum(r[2] is None for r in rows) > 50
+    # Raw counts stored as given.
+    table = session.spectra(tid)
+    assert table.counts.dtype == np.float64
+    np.testing.assert_array_equal(table.counts, np.stack([s.data.counts for s in inside]))
+    np.testing.assert_array_equal(table.t_ns, [s.t_ns for s in inside])
+    # Phases: HOME from the trial's start (set before it), CLOSE from the mark on.
+    phases = session.phases(tid)
+    assert [p for p, _ in phases] == ["HOME", "CLOSE"] and phases[0][1] == trial.start_ns
+    t_close = phases[1][1]
+    assert all(r[3] == ("CLOSE" if r[1] >= t_close else "HOME")
+               for r in rows if r[2] == tid)
+    assert [e[1:] for e in session.events(tid)] == [("operator", "", "fingers closing")]
+    # The file says what the recorder committed, and the streams are declared.
+    assert session.recorder_progress()[SPECTRUM] == len(delivered)
+    streams = session.streams()
+    assert streams[SPECTRUM]["kind"] == "spectrum"
+    np.testing.assert_array_equal(session.wavelengths(), hub.wavelengths)
+    assert streams[SPECTRUM]["identity"]["serial"] == hub.rig.spectrometer.identity.serial
+    assert streams[SCENE]["kind"] == "frame" and streams[ARM]["kind"] == "arm"
+    # Batched: a few commits a second, not one per sample.
+    assert rec.stats().commits < len(delivered) / 20
+
+
+def test_frames_are_decimated_to_the_rate_and_decode_to_the_picture(hub, session, collector):
+    rec = Recorder(hub, session, frame_rate_hz={SCENE: 5.0, ENDOSCOPE: 10.0}, jpeg_quality=90)
+    rec.start()
+    tid = rec.start_trial("green apple/real")
+    hub.start()
+    time.sleep(2.5)
+    hub.stop()
+    rec.stop_trial()
+    assert rec.stop()
+    trial = session.trial(tid)
+    duration = trial.duration_s
+    for stream, hz in ((SCENE, 5.0), (ENDOSCOPE, 10.0)):
+        delivered = collector.of(stream)
+        stored = session.frame_index(tid, stream)
+        # Decimated to the configured rate; the skipped frames counted, not lost.
+        assert abs(len(stored) - hz * duration) <= 2, (stream, len(stored), duration)
+        assert len(delivered) > 2 * len(stored)
+        assert rec.committed[stream] + rec.decimated[stream] == rec.received[stream] \
+            == len(delivered)
+        gaps = np.diff([t for _, t in stored]) / 1e9
+        assert gaps.min() >= 0.45 / hz  # no bursts
+    # Decodable to the right size, and the colours are the camera's (RGB in, RGB out).
+    by_t = {s.t_ns: s.data.image for s in collector.of(ENDOSCOPE)}
+    for frame_id, t_ns in session.frame_index(tid, ENDOSCOPE)[:5]:
+        image = session.frame_image(frame_id)
+        original = by_t[t_ns]
+        assert image.shape == original.shape == (480, 640, 3)
+        assert np.abs(image.reshape(-1, 3).mean(0) - original.reshape(-1, 3).mean(0)).max() < 3
+        assert np.abs(image.astype(int) - original).mean() < 6
+    assert rec.queue_depth == 0
+
+
+def test_gripper_and_arm_states_are_recorded_every_sample(hub, session, collector):
+    rec = Recorder(hub, session)
+    rec.start()
+    tid = rec.start_trial("kiwi/fake")
+    hub.start()
+    assert wait_for(lambda: rec.committed[ARM] >= 20 and rec.committed[GRIPPER] >= 20)
+    hub.stop()
+    rec.stop_trial()
+    rec.stop()
+    grip = session.gripper_states(tid)
+    arm = session.arm_states(tid)
+    assert grip["t_ns"].tolist() == [s.t_ns for s in collector.of(GRIPPER)]
+    assert arm["t_ns"].tolist() == [s.t_ns for s in collector.of(ARM)]
+    last_grip = collector.of(GRIPPER)[-1].data
+    assert grip["position_mm"][-1] == pytest.approx(last_grip.position_mm)
+    last_arm = collector.of(ARM)[-1].data
+    assert arm["z"][-1] == pytest.approx(last_arm.tcp_pose[2])
+    joints = session.conn.execute("SELECT joints FROM arm_states ORDER BY id DESC LIMIT 1"
+                                  ).fetchone()[0]
+    np.testing.assert_allclose(np.frombuffer(joints, "<f8"), last_arm.joints)
+
+
+def test_a_second_reader_sees_data_within_half_a_second(hub, session, collector):
+    rec = Recorder(hub, session, commit_interval_s=0.25)
+    rec.start()
+    rec.start_trial("kiwi/real")
+    hub.start()
+    reader = Session.open(session.path, read_only=True)
+    waits = []
+    try:
+        assert wait_for(lambda: rec.committed[SPECTRUM] > 0)
+        for _ in range(8):
+            target = collector.of(SPECTRUM)[-1].seq  # arrived by now
+            t0 = time.monotonic()
+            assert wait_for(lambda target=target: (reader.conn.execute(
+                "SELECT max(seq) FROM spectra").fetchone()[0] or -1) >= target, timeout=5)
+            waits.append(time.monotonic() - t0)
+            time.sleep(0.13)
+        assert reader.trials()[-1].status == "interrupted"  # still running, reads as open
+    finally:
+        reader.close()
+        hub.stop()
+        rec.stop()
+    # A commit at least every 250 ms: every sample readable within about half a second
+    # (one slow probe allowed: virtual machines pause processes now and then).
+    assert sorted(waits)[-2] < 0.5, waits
+
+
+def test_stop_flushes_everything_and_aborts_an_open_trial(hub, session):
+    rec = Recorder(hub, session, commit_interval_s=60.0)  # nothing commits on the timer
+    rec.start()
+    tid = rec.start_trial("kiwi/real")
+    hub.start()
+    assert wait_for(lambda: rec.received[SPECTRUM] > 200)
+    hub.stop()
+    reader = Session.open(session.path, read_only=True)
+    try:
+        assert reader.counts().get(SPECTRUM, 0) == 0  # all of it still in memory
+        assert rec.queue_depth > 200
+        assert rec.stop() is True
+        counts = reader.counts(tid)
+        trial = reader.trial(tid)
+    finally:
+        reader.close()
+    received = rec.received
+    for stream in STREAMS:
+        assert counts.get(stream, 0) == received[stream] - rec.decimated[stream]
+    assert rec.queue_depth == 0
+    assert (trial.status, trial.reason) == ("aborted", "recording stopped")
+    with pytest.raises(RecorderError):
+        rec.start_trial("again")
+
+
+def test_disk_full_keeps_samples_in_memory_and_writes_them_when_space_returns(hub, session):
+    pages = session.conn.execute("PRAGMA page_count").fetchone()[0]
+    session.conn.execute(f"PRAGMA max_page_count = {pages + 8}")  # the "disk" is nearly full
+    rec = Recorder(hub, session, retry_interval_s=0.05)
+    rec.start()
+    tid = rec.start_trial("kiwi/real")
+    hub.start()
+    assert wait_for(lambda: rec.failing)
+    assert "full" in rec.last_error and str(session.path) in rec.last_error
+    depth = rec.queue_depth
+    assert wait_for(lambda: rec.queue_depth > depth + 100)  # still receiving, not dropping
+    st = rec.stats()
+    assert isinstance(st, RecordingStats) and st.failing and st.queue_depth > 100
+    assert rec.committed[SPECTRUM] == 0
+    hub.stop()
+    session.conn.execute("PRAGMA max_page_count = 1073741823")  # space freed
+    assert wait_for(lambda: not rec.failing)
+    rec.stop_trial()
+    assert rec.stop() is True
+    for stream in STREAMS:
+        assert session.counts(tid).get(stream, 0) == \
+            rec.received[stream] - rec.decimated[stream] > 0
+    assert rec.last_error is not None  # still says what happened
+    assert any("recovered, no samples lost" in e[3] for e in session.events())
+    assert session.trial(tid).status == "completed"
+
+
+def test_a_closed_file_is_reported_and_stop_returns_without_hanging(hub, tmp_path):
+    session = Session.create(tmp_path / "gone.sgsession")
+    rec = Recorder(hub, session, retry_interval_s=0.05)
+    rec.start()
+    session.conn.close()  # the file is gone from under the recorder
+    hub.start()
+    assert wait_for(lambda: rec.failing)
+    assert "closed" in rec.last_error
+    hub.stop()
+    t0 = time.monotonic()
+    assert rec.stop(timeout_s=0.5) is False
+    assert time.monotonic() - t0 < 5
+    assert not rec.running
+    assert rec.queue_depth == sum(rec.received.values()) - sum(rec.decimated.values()) > 0
+
+
+def test_a_read_only_session_is_refused_with_one_clear_line(hub, session):
+    ro = Session.open(session.path, read_only=True)
+    try:
+        with pytest.raises(SessionError, match="read-only"):
+            Recorder(hub, ro).start()
+    finally:
+        ro.close()
+
+
+def test_controls_need_a_running_recorder_and_one_trial_at_a_time(hub, session):
+    rec = Recorder(hub, session)
+    with pytest.raises(RecorderError, match="not recording"):
+        rec.start_trial("x")
+    rec.start()
+    try:
+        with pytest.raises(RecorderError, match="no trial"):
+            rec.stop_trial()
+        rec.start_trial("x")
+        with pytest.raises(RecorderError, match="already open"):
+            rec.start_trial("y")
+        with pytest.raises(ValueError):
+            rec.stop_trial("finished")
+        rec.add_calibration({"kind": "test", "dark": [1, 2]})
+        rec.stop_trial("failed", "gripper fault")
+        t2 = rec.start_trial("y")
+    finally:
+        rec.stop()
+    assert session.calibration() == {"kind": "test", "dark": [1, 2]}
+    cal_of = dict(session.conn.execute("SELECT id, calibration_id FROM trials"))
+    assert cal_of[t2] is not None and cal_of[t2 - 1] is None
+    assert [(t.status, t.reason) for t in session.trials()] == \
+        [("failed", "gripper fault"), ("aborted", "recording stopped")]
+
+
+# -- the ``spectrogui record`` command -------------------------------------------------------------
+def run_cli(*args, timeout=60):
+    env = dict(os.environ, QT_QPA_PLATFORM="offscreen")
+    return subprocess.run([sys.executable, "-m", "spectrogui", *args], capture_output=True,
+                          text=True, timeout=timeout, env=env)
+
+
+def test_record_command_writes_a_trial_and_appends_the_next(tmp_path):
+    out = tmp_path / "cli.sgsession"
+    first = run_cli("record", "--sim", "--seconds", "1", "--out", str(out), "--rate", "300")
+    assert first.returncode == 0, first.stderr
+    lines = first.stdout.splitlines()
+    committed = [ln for ln in lines if ln.startswith("committed ")]
+    assert committed and committed[-1].split()[1].startswith("spectrometer=")
+    assert "trial 1 (green apple/real) completed" in lines[-1]
+    assert "spectra committed" in first.stderr and "Traceback" not in first.stderr
+    second = run_cli("record", "--sim", "--seconds", "1", "--out", str(out), "--label",
+                     "kiwi/fake", "--frame-rate", "5")
+    assert second.returncode == 0, second.stderr
+    with Session.open(out, read_only=True) as s:
+        t1, t2 = s.trials()
+        assert (t1.label, t1.status, t2.label, t2.status) == \
+            ("green apple/real", "completed", "kiwi/fake", "completed")
+        last = dict(p.split("=") for p in committed[-1].split()[1:])
+        assert t1.counts[SPECTRUM] == int(last[SPECTRUM]) > 200
+        assert t2.counts[SCENE] <= 7 and t2.counts[GRIPPER] > 20
+        # The second run measured the kiwi/fake the label names, not the apple.
+        a, b = s.spectra(t1.id).counts.mean(0), s.spectra(t2.id).counts.mean(0)
+        assert np.abs(a - b).max() > 1000
+
+
+def test_record_command_refuses_bad_input_with_one_line(tmp_path):
+    out = tmp_path / "x.sgsession"
+    no_sim = run_cli("record", "--seconds", "1", "--out", str(out))
+    assert no_sim.returncode == 2 and "only the simulated rig" in no_sim.stderr
+    bad = run_cli("record", "--sim", "--seconds", "-1", "--out", str(out))
+    assert bad.returncode == 2 and "--seconds" in bad.stderr and "Traceback" not in bad.stderr
+    assert not out.exists()
+    junk = tmp_path / "junk.sgsession"
+    junk.write_bytes(b"this is not a session")
+    res = run_cli("record", "--sim", "--seconds", "1", "--out", str(junk))
+    assert res.returncode == 1 and len(res.stderr.strip().splitlines()) == 1
+    assert str(junk) in res.stderr and "Traceback" not in res.stderr
+    assert junk.read_bytes() == b"this is not a session"
+
+
+def test_record_command_stops_cleanly_on_ctrl_c(tmp_path):
+    out = tmp_path / "int.sgsession"
+    env = dict(os.environ, QT_QPA_PLATFORM="offscreen")
+    proc = subprocess.Popen([sys.executable, "-m", "spectrogui", "record", "--sim", "--seconds",
+                             "60", "--out", str(out)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        assert proc.stdout.readline().startswith("committed ")
+        time.sleep(0.8)
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=30)
+    finally:
+        proc.kill()
+        proc.wait()
+    assert proc.returncode == 130, stderr
+    assert "aborted" in stdout.splitlines()[-1] and "Traceback" not in stderr
+    with Session.open(out, read_only=True) as s:
+        (trial,) = s.trials()
+        assert trial.status == "aborted" and trial.counts[SPECTRUM] > 0
+        assert s.counts() == {k: v for k, v in s.recorder_progress().items() if v}
+
+
+def test_record_command_imports_no_qt(tmp_path):
+    out = tmp_path / "noqt.sgsession"
+    code = ("import sys; from spectrogui.cli import main; "
+            f"rc = main(['record', '--sim', '--seconds', '0.5', '--out', {str(out)!r}]); "
+            "assert not [m for m in sys.modules if m.startswith(('PySide6', 'pyqtgraph'))], "
+            "'Qt imported'; sys.exit(rc)")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=60, env=dict(os.environ, QT_QPA_PLATFORM="offscreen"))
+    assert res.returncode == 0, res.stderr
