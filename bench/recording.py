@@ -255,16 +255,31 @@ def open_and_list(path: Path) -> tuple[float, int]:
     return dt, n
 
 
-def measure_review_window(path: Path) -> float | None:
-    """HOOK (GUI time, not measured yet): seconds for the review window to open ``path`` and
-    show its trial list.
+def measure_review_window(path: Path, repeats: int = 3) -> float | None:
+    """Median seconds for the review window to open ``path`` and show its trial list
+    (offscreen: from constructing the window to the list model holding every trial)."""
+    os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+    try:
+        from PySide6 import QtCore, QtWidgets
 
-    The review window (``spectrogui/ui/review/``, ``ReviewWindow``) is being built by another
-    engineer; once its API settles, construct it here offscreen with a QApplication, show
-    it, and time until the trial list is populated. Until then this returns None and the
-    benchmark reports the headless open (``Session.open`` + ``trials()``) only.
-    """
-    return None
+        from spectrogui.ui.review import ReviewWindow
+    except ImportError:
+        return None
+    app = QtWidgets.QApplication.instance() or QtWidgets.QApplication([])
+    with Session.open(path, read_only=True) as s:
+        n = len(s.trials())
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        win = ReviewWindow(path)
+        win.show()
+        deadline = t0 + 60
+        while win.trial_list.model.rowCount() < n and time.perf_counter() < deadline:
+            app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents, 10)
+        times.append(time.perf_counter() - t0)
+        win.close()
+        app.processEvents()
+    return statistics.median(times)
 
 
 def _clear(folder: Path) -> None:
@@ -339,7 +354,9 @@ def main(argv=None) -> int:
             "baseline_spectra_per_s": base,
             "mb_per_s": rec["mb_per_s"],
             "commit_p99_ms": rec["commit_p99_ms"],
-            "open_seconds": open_s,
+            # "show its trial list": the review window's time where Qt is available.
+            "open_seconds": gui_s if gui_s is not None else open_s,
+            "open_headless_seconds": open_s,
             "commit_p50_ms": rec["commit_p50_ms"],
             "recorder_capacity_spectra_per_s": cap["spectra_per_s"],
             "max_queue_depth": rec["max_queue_depth"],

@@ -14,6 +14,7 @@ from pathlib import Path
 from .core.acquisition import AcquisitionHub
 from .core.calibration_flow import CalibrationFlow, CalibrationStep
 from .core.manual_control import ManualControl
+from .core.session.recording import RecordingControl
 from .core.settings import Setting, SettingsStore
 from .core.spectrum_display import DisplayMode
 from .devices.rig import Rig
@@ -55,6 +56,9 @@ def make_settings(path: Path | None) -> SettingsStore:
                 label="Scans per reference"),
         Setting("calibration.max_age_min", 30.0, minimum=1.0, maximum=24 * 60.0, unit="min",
                 label="References valid for"),
+        Setting("recording.folder", str((path.parent if path else Path.cwd()) / "sessions"),
+                label="Session folder"),
+        Setting("recording.label", "", label="Trial label"),
     ])
     store.load()
     return store
@@ -70,6 +74,7 @@ class AppContext:
     calibration: CalibrationFlow
     manual: ManualControl
     home: Path
+    recording: RecordingControl
     _unlisten: list = field(default_factory=list)
 
     @property
@@ -98,6 +103,7 @@ class AppContext:
             unlisten()
         self._unlisten.clear()
         self.calibration.cancel()
+        self.recording.shutdown()  # before the hub: every sample it received is written
         self.manual.stop()
         self.hub.stop()
 
@@ -136,4 +142,5 @@ def build_context(*, rig: str = "sim", home: str | os.PathLike | None = None, se
     calibration = CalibrationFlow(hub, n_scans=settings["calibration.n_scans"].value,
                                   path=home_dir / "calibration.json", prepare_step=prepare)
     manual = ManualControl(the_rig.gripper, the_rig.arm)
-    return AppContext(the_rig, hub, settings, calibration, manual, home_dir)
+    recording = RecordingControl(hub)
+    return AppContext(the_rig, hub, settings, calibration, manual, home_dir, recording)

@@ -14,10 +14,12 @@ from PySide6 import QtCore, QtGui, QtWidgets
 from ..app import AppContext
 from ..core.acquisition import ENDOSCOPE, SCENE, SPECTRUM
 from ..core.spectrum_display import DisplayMode
+from ..core.taxonomy import default_taxonomy
 from .calibration_panel import CalibrationPanel
 from .camera_view import CameraView
 from .device_settings_panel import DeviceSettingsPanel
-from .review import open_session_dialog
+from .recording_panel import RecordingPanel
+from .review import open_review, open_session_dialog
 from .sim_table_panel import SimTablePanel
 from .spectrum_plot import SpectrumPlot
 from .status_bar import DeviceStatusBar
@@ -61,6 +63,10 @@ class MainWindow(QtWidgets.QMainWindow):
                                                   ctx.settings["calibration.max_age_min"])
         self.calibration_panel.calibrationChanged.connect(self._calibration_changed)
         self.spectrum_plot.set_calibration(ctx.calibration.calibration)
+        self.recording_panel = RecordingPanel(
+            ctx.recording, ctx.settings, default_taxonomy(),
+            calibration=lambda: ctx.calibration.calibration,
+            review=lambda path: open_review(path, home=ctx.home))
 
         self.docks: dict[str, QtWidgets.QDockWidget] = {}
         right = QtCore.Qt.DockWidgetArea.RightDockWidgetArea
@@ -69,6 +75,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self._add_dock("endoscope", "Endoscope camera", self.endoscope_view, right)
         self._add_dock("calibration", "Calibration", self.calibration_panel, left)
         self._add_dock("device", "Spectrometer", self.device_panel, left)
+        self._add_dock("recording", "Recording", self.recording_panel, left)
         self.sim_panel: SimTablePanel | None = None
         if ctx.world is not None:
             self.sim_panel = SimTablePanel(ctx.world, ctx.manual)
@@ -140,6 +147,13 @@ class MainWindow(QtWidgets.QMainWindow):
         record.setShortcut(QtGui.QKeySequence("Ctrl+R"))
         record.triggered.connect(self.calibration_panel.record)
 
+        rec = bar.addMenu("&Recording")
+        rec.addAction("Record to session…").triggered.connect(self.recording_panel.choose_file)
+        trial = rec.addAction("Start / stop trial")
+        trial.setShortcut(QtGui.QKeySequence("Ctrl+T"))
+        trial.triggered.connect(self.recording_panel.toggle_trial)
+        rec.addAction("Stop recording").triggered.connect(self.recording_panel.stop_recording)
+
         help_menu = bar.addMenu("&Help")
         keys = help_menu.addAction("Keyboard shortcuts")
         keys.setShortcut(QtGui.QKeySequence.StandardKey.HelpContents)
@@ -160,6 +174,7 @@ class MainWindow(QtWidgets.QMainWindow):
         QtWidgets.QMessageBox.information(self, "Keyboard shortcuts", (
             "Ctrl+1 / Ctrl+2 / Ctrl+3: raw counts / dark-corrected / reflectance\n"
             "Ctrl+K: start calibration\nCtrl+R: record the reference asked for\n"
+            "Ctrl+T: start / stop a trial\nCtrl+O: open a session for review\n"
             "F11: full screen\nCtrl+Q: quit"))
 
     # -- life cycle ----------------------------------------------------------------------------
@@ -241,6 +256,7 @@ class MainWindow(QtWidgets.QMainWindow):
             if frame is not None:
                 view.show_frame(frame.data.image, frame.t_ns, frame.seq)
         self.calibration_panel.refresh()
+        self.recording_panel.refresh()
         if self.sim_panel is not None:
             self.sim_panel.refresh()  # follows the world at once (calibration moves things)
         self._tick += 1

@@ -202,3 +202,41 @@ def test_a_reading_of_the_wrong_length_is_refused_with_a_note(qtbot, open_window
     win.spectrum_plot.show_spectrum(np.zeros(1024), 10.0)
     assert "sent 1024 pixels, expected 2048" in win.spectrum_plot.note.text()
     assert np.array_equal(shown_curve(win), before)
+
+
+def test_record_a_labelled_trial_from_the_window_and_review_it_live(qtbot, open_window, tmp_path):
+    from spectrogui.core.session import Session
+
+    win = open_window()
+    wait_new_spectra(qtbot, win, 2)
+    panel = win.recording_panel
+    assert not panel.trial_button.isEnabled()
+    path = tmp_path / "demo.sgsession"
+    assert panel.start_recording(path)  # what "Record to…" does after the file dialog
+    assert "Recording to" in panel.file_label.text()
+    combo = panel.label_combo
+    combo.setFocus()
+    combo.lineEdit().selectAll()
+    qtbot.keyClicks(combo.lineEdit(), "Kiwi (fake)")
+    qtbot.keyClick(combo.lineEdit(), QtCore.Qt.Key.Key_Return)
+    qtbot.mouseClick(panel.trial_button, QtCore.Qt.MouseButton.LeftButton)
+    qtbot.waitUntil(lambda: "trial 1 running" in panel.stats_label.text(), timeout=5000)
+    qtbot.mouseClick(panel.review_button, QtCore.Qt.MouseButton.LeftButton)
+    review = next(w for w in QtWidgets.QApplication.topLevelWidgets()
+                  if type(w).__name__ == "ReviewWindow" and w.isVisible())
+    model = review.trial_list.model
+    qtbot.waitUntil(lambda: model.rowCount() == 1, timeout=10000)
+    # The review follows the recording: the running trial's spectra keep arriving.
+    qtbot.waitUntil(lambda: review.trial_view.data is not None
+                    and len(review.trial_view.data.t_s) > 20, timeout=10000)
+    review.close()
+    win.activateWindow()
+    qtbot.waitUntil(lambda: QtWidgets.QApplication.activeWindow() is win, timeout=3000)
+    qtbot.keyClick(win, QtCore.Qt.Key.Key_T, QtCore.Qt.KeyboardModifier.ControlModifier)
+    qtbot.waitUntil(lambda: "between trials" in panel.stats_label.text(), timeout=5000)
+    qtbot.mouseClick(panel.stop_button, QtCore.Qt.MouseButton.LeftButton)
+    qtbot.waitUntil(lambda: not win.ctx.recording.stopping, timeout=10000)
+    with Session.open(path, read_only=True) as s:
+        (trial,) = s.trials()
+        assert trial.label == "kiwi/fake" and trial.status == "completed"
+        assert trial.counts["spectrometer"] > 10

@@ -1,0 +1,128 @@
+"""Start and stop recording a session from an interactive app, without blocking its caller.
+
+:class:`RecordingControl` owns the :class:`~.recorder.Recorder` and its session file for the
+live window. Stopping flushes and closes on a thread of its own (a flush can take a few
+commits), which :meth:`RecordingControl.shutdown` joins.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+from ..acquisition import AcquisitionHub
+from .errors import SessionError
+from .recorder import Recorder, RecordingStats
+from .store import Session
+
+__all__ = ["RecordingControl"]
+
+
+class RecordingControl:
+    """One recording at a time into a ``.sgsession`` file, fed by ``hub``.
+
+    ``frame_rate_hz`` is how many frames per camera per second are stored as JPEG.
+    """
+
+    def __init__(self, hub: AcquisitionHub, *, frame_rate_hz: float = 10.0) -> None:
+        self.hub = hub
+        self.frame_rate_hz = frame_rate_hz
+        self.recorder: Recorder | None = None
+        self.session: Session | None = None
+        self.path: Path | None = None
+        self.last_error = ""
+        self._stopper: threading.Thread | None = None
+
+    @property
+    def recording(self) -> bool:
+        """True from :meth:`start` until :meth:`stop` is called."""
+        return self.recorder is not None
+
+    @property
+    def stopping(self) -> bool:
+        """True while a stopped recording is still being flushed to disk."""
+        return self._stopper is not None and self._stopper.is_alive()
+
+    def start(self, path: str | Path, *, metadata: dict[str, Any] | None = None,
+              calibration: Any = None) -> None:
+        """Open (or create) ``path`` and record every stream into it.
+
+        Raises :class:`SessionError` for a file that cannot be used; nothing is left running.
+        """
+        if self.recording:
+            raise SessionError(self.path, "is already being recorded; stop it first.")
+        self._join_stopper()
+        path = Path(path)
+        session = Session.open_or_create(path, metadata=metadata)
+        recorder = Recorder(self.hub, session, frame_rate_hz=self.frame_rate_hz)
+        try:
+            if calibration is not None:
+                recorder.add_calibration(calibration)
+            recorder.start()
+        except Exception:
+            session.close()
+            raise
+        self.session, self.recorder, self.path = session, recorder, path
+        self.last_error = ""
+
+    def start_trial(self, label: str | None, **fields) -> None:
+        """Start a trial now (returns at once; the trial id appears in :meth:`stats`)."""
+        if self.recorder is None:
+            raise SessionError(None, "Not recording: choose a session file first.")
+        if self.recorder.trial_open:
+            self.recorder.stop_trial("completed")
+        self.recorder.start_trial_nowait(label, **fields)
+
+    def stop_trial(self, status: str = "completed", reason: str = "") -> None:
+        """Stop the open trial (no-op when none is open)."""
+        if self.recorder is not None and self.recorder.trial_open:
+            self.recorder.stop_trial(status, reason)
+
+    @property
+    def trial_open(self) -> bool:
+        """True while a trial is being recorded."""
+        return self.recorder is not None and self.recorder.trial_open
+
+    def stats(self) -> RecordingStats | None:
+        """The recorder's statistics, or None when not recording."""
+        return None if self.recorder is None else self.recorder.stats()
+
+    def stop(self) -> None:
+        """Stop recording: the open trial ends as completed, the file is flushed and closed
+        on a background thread. Returns at once."""
+        recorder, session = self.recorder, self.session
+        if recorder is None:
+            return
+        self.recorder = None
+        self.session = None
+        if recorder.trial_open:
+            recorder.stop_trial("completed")
+
+        def finish() -> None:
+            try:
+                if not recorder.stop():
+                    self.last_error = (f"{self.path}: not every sample could be written "
+                                       f"({recorder.last_error}).")
+            finally:
+                session.close()
+
+        self._stopper = threading.Thread(target=finish, name="recording-stop", daemon=False)
+        self._stopper.start()
+
+    def _join_stopper(self, timeout_s: float = 15.0) -> None:
+        if self._stopper is not None:
+            self._stopper.join(timeout_s)
+            self._stopper = None
+
+    def shutdown(self) -> None:
+        """Stop any recording and wait until it is on disk (the app is quitting)."""
+        self.stop()
+        self._join_stopper()
+
+
+def default_session_path(folder: Path) -> Path:
+    """A new file name in ``folder`` from the date and time, e.g. ``2026-12-12_1530.sgsession``."""
+    stem = time.strftime("%Y-%m-%d_%H%M%S")
+    return Path(folder) / f"{stem}.sgsession"
