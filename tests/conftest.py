@@ -9,8 +9,12 @@ import time
 from pathlib import Path
 
 import pytest
+from hypothesis import settings as hypothesis_settings
 
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+# These machines stall for 100 ms at times: no hypothesis example may fail on its duration.
+hypothesis_settings.register_profile("spectrogui", deadline=None)
+hypothesis_settings.load_profile("spectrogui")
 
 #: ../shared/data beside the repository (present on developer machines and in CI).
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"

@@ -11,7 +11,6 @@ from __future__ import annotations
 import json
 import logging
 import os
-import tempfile
 import threading
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -19,7 +18,9 @@ from typing import Any
 
 log = logging.getLogger(__name__)
 
-__all__ = ["SettingError", "Setting", "SettingsStore", "atomic_write_text"]
+from .atomic_file import atomic_write_text
+
+__all__ = ["SettingError", "Setting", "SettingsStore"]
 
 
 class SettingError(ValueError):
@@ -124,28 +125,6 @@ class Setting:
 
     def __repr__(self) -> str:
         return f"Setting({self.name}={self._value!r})"
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` so that readers see the old or the new file, never half.
-
-    Writes a temporary file in the same folder, flushes it to disk, then renames it over.
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
 
 
 class SettingsStore:

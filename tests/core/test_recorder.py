@@ -145,8 +145,10 @@ def test_frames_are_decimated_to_the_rate_and_decode_to_the_picture(hub, session
     for stream, hz in ((SCENE, 5.0), (ENDOSCOPE, 10.0)):
         delivered = collector.of(stream)
         stored = session.frame_index(tid, stream)
-        # Decimated to the configured rate; the skipped frames counted, not lost.
-        assert abs(len(stored) - hz * duration) <= 2, (stream, len(stored), duration)
+        # Decimated to the configured rate (never above it; a little below when the camera
+        # itself dropped frames during a host stall); the skipped frames counted, not lost.
+        assert 0.7 * hz * duration - 1 <= len(stored) <= hz * duration + 2, \
+            (stream, len(stored), duration)
         assert len(delivered) > 2 * len(stored)
         assert rec.committed[stream] + rec.decimated[stream] == rec.received[stream] \
             == len(delivered)

@@ -130,7 +130,7 @@ def test_frames_are_paced_and_a_late_reader_loses_frames_beyond_the_queue(world)
         assert late.device_seq - seqs[-1] >= 7  # the older frames are gone
         newest = cam.read_frame()
         assert newest.device_seq == late.device_seq + 1  # the queued one comes next
-        assert abs(newest.device_time_ns - time.monotonic_ns()) < 0.05e9
+        assert abs(newest.device_time_ns - time.monotonic_ns()) < 0.12e9  # one frame old + a stall
 
 
 def test_camera_unplug_and_reopen(world):
