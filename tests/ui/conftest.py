@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from PySide6 import QtWidgets
 
 from spectrogui.app import build_context
 
@@ -20,6 +21,8 @@ def open_window(qtbot, app_home):
         win = MainWindow(ctx)
         qtbot.addWidget(win)
         win.show()
+        win.activateWindow()  # keyboard shortcuts reach the active window only
+        qtbot.waitUntil(lambda: QtWidgets.QApplication.activeWindow() is win, timeout=3000)
         win.start()
         windows.append(win)
         return win

@@ -161,7 +161,8 @@ def test_display_mode_shortcuts_switch_the_plot(qtbot, open_window):
     win = open_window()
     wait_new_spectra(qtbot, win, 2)
     calibrate_by_clicks(qtbot, win)
-    win.activateWindow()
+    win.activateWindow()  # shortcuts go to the active window, as for a person
+    qtbot.waitUntil(lambda: QtWidgets.QApplication.activeWindow() is win, timeout=3000)
     qtbot.keyClick(win, QtCore.Qt.Key.Key_1, QtCore.Qt.KeyboardModifier.ControlModifier)
     qtbot.waitUntil(lambda: win.spectrum_plot.mode_combo.currentText() == "Raw counts")
     qtbot.keyClick(win, QtCore.Qt.Key.Key_2, QtCore.Qt.KeyboardModifier.ControlModifier)

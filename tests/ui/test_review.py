@@ -30,6 +30,9 @@ def open_review(qtbot, tmp_path):
         win.show()
         windows.append(win)
         if wait:
+            win.activateWindow()  # keyboard shortcuts reach the active window only
+            qtbot.waitUntil(lambda: QtWidgets.QApplication.activeWindow() is win,
+                            timeout=3000)
             qtbot.waitUntil(lambda: win.trial_list.model.rowCount() > 0, timeout=10000)
             qtbot.waitUntil(lambda: win.trial_view.data is not None, timeout=10000)
         return win
