@@ -519,6 +519,16 @@ class Session:
              None if new is None else str(new), reason, author, time.time(), reverts))
         return int(cur.lastrowid)
 
+    def add_label_event(self, trial_id: int, new: str | float | None, *, old=None,
+                        field: str = "label", reason: str = "", author: str | None = None,
+                        start_ns: int | None = None, end_ns: int | None = None) -> int:
+        """Append a label event inside the caller's transaction (for batch writers such as
+        importers; not committed until :meth:`commit`). Interactive changes use
+        :meth:`set_label`, which works out ``old`` and commits at once."""
+        self._need_writable()
+        return self._insert_label_event(trial_id, field, old, new, reason,
+                                        author or default_author(), start_ns, end_ns)
+
     def set_label(self, trial_id: int, new: str | float | None, *, field: str = "label",
                   reason: str = "", author: str | None = None,
                   start_ns: int | None = None, end_ns: int | None = None) -> int:

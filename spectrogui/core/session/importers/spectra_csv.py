@@ -129,8 +129,8 @@ def import_spectra_csv(src: str | os.PathLike, out: str | os.PathLike, *, label_
                                             f"{prev[0]!r} and {labels[i]!r}: a time can "
                                             "have one label per group.")
                 if labels[i] != main:
-                    s._insert_label_event(tid, "label", main, labels[i], "imported",
-                                          IMPORT_AUTHOR, t_ns[i], t_ns[i])
+                    s.add_label_event(tid, labels[i], old=main, reason="imported",
+                                      author=IMPORT_AUTHOR, start_ns=t_ns[i], end_ns=t_ns[i])
             s.end_trial(tid, t_ns=max(ts), status="completed")
         s.insert_spectra(spectra_rows)
         s.set_meta("import", {**meta["import"], "notes": notes})
