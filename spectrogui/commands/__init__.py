@@ -12,7 +12,7 @@ import importlib
 __all__ = ["COMMANDS", "load"]
 
 #: Module names of the subcommands, in the order ``--help`` lists them.
-COMMANDS: list[str] = ["record", "info", "export", "import_data", "review"]
+COMMANDS: list[str] = ["record", "info", "export", "import_data", "review", "collect"]
 
 
 def load(name: str):

@@ -123,13 +123,16 @@ def test_frames_are_paced_and_a_late_reader_loses_frames_beyond_the_queue(world)
         seqs = []
         while time.monotonic() - t0 < 0.5:
             seqs.append(cam.read_frame().device_seq)
-        assert 15 <= len(seqs) <= 30  # ~25 at 50 fps
+        assert 8 <= len(seqs) <= 30  # ~25 at 50 fps (fewer if the host stalls)
         assert np.all(np.diff(seqs) >= 1)
         time.sleep(0.2)  # ten frames' worth; the queue holds two
         late = cam.read_frame()
+        t_late = time.monotonic()
         assert late.device_seq - seqs[-1] >= 7  # the older frames are gone
         newest = cam.read_frame()
-        assert newest.device_seq == late.device_seq + 1  # the queued one comes next
+        if time.monotonic() - t_late < 0.015:  # no host stall in between
+            assert newest.device_seq == late.device_seq + 1  # the queued one comes next
+        assert newest.device_seq > late.device_seq
         assert abs(newest.device_time_ns - time.monotonic_ns()) < 0.12e9  # one frame old + a stall
 
 

@@ -1,0 +1,266 @@
+"""``spectrogui collect``: run a dataset plan's grasps one after another, headless.
+
+``spectrogui collect --rig sim --plan PLAN.toml --out SESSION [--yes] [--speed M/S]
+[--hold S] [--grip-speed F] [--rate HZ] [--frame-rate HZ] [--seed N]`` runs every trial of
+the plan (see ``resources/example_plan.toml``) with the grasp sequence on the rig, recording
+every stream into SESSION. Before each trial (so also before the first motion) it asks on
+the terminal: "Place Kiwi (real), rotated 20°, then press Enter". ``--yes`` answers every
+prompt (allowed only on the simulated rig). On the simulated rig, placing the object is
+done for you (the simulated table gets the class's material).
+
+An existing SESSION holding the same plan is resumed at the first trial that has not
+completed; failed trials are offered again ("r" retry, "s" skip with a reason, "q" quit).
+Ctrl+C (or SIGTERM) aborts the trial in progress: the arm stops, the trial is stored as
+"aborted" with its data, and the command exits with 130.
+
+Progress lines go to stdout: ``trial 3/4 kiwi/fake rotated 0°: CLOSE`` while running and
+``trial 3/4 kiwi/fake rotated 0°: completed in 2.1 s`` after each. Exit codes: 0 plan done
+(or stopped by "q" with nothing failed), 1 an error (device, file, a failed trial left),
+2 bad arguments or plan file, 130 interrupted. No Qt is imported.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+from pathlib import Path
+
+NAME = "collect"
+HELP = "run a dataset plan's grasps on the rig, headless, resuming an unfinished plan"
+
+#: Attempts per plan entry when --yes answers "retry" by itself.
+_AUTO_RETRIES = 2
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``spectrogui collect``."""
+    parser.add_argument("--rig", metavar="sim|FILE", default=argparse.SUPPRESS,
+                        help="rig to drive: 'sim' (default) is the simulated rig")
+    parser.add_argument("--plan", required=True, metavar="PLAN.toml",
+                        help="dataset plan (see resources/example_plan.toml)")
+    parser.add_argument("--out", required=True, metavar="SESSION",
+                        help="session file (.sgsession); an existing one is resumed")
+    parser.add_argument("--yes", action="store_true",
+                        help="answer every prompt (simulated rig only)")
+    parser.add_argument("--speed", type=float, default=0.1, metavar="M/S",
+                        help="arm speed in m/s (default 0.1)")
+    parser.add_argument("--hold", type=float, default=1.0, metavar="S",
+                        help="HOLD duration in seconds (default 1)")
+    parser.add_argument("--grip-speed", type=float, default=0.5, metavar="F",
+                        help="finger speed, 0-1 of the maximum (default 0.5)")
+    parser.add_argument("--rate", type=float, metavar="HZ", default=argparse.SUPPRESS,
+                        help="simulated spectrometer rate in spectra/s (default 100)")
+    parser.add_argument("--frame-rate", type=float, default=10.0, metavar="HZ",
+                        help="camera frames stored per second per camera (default 10; 0 "
+                             "stores every frame)")
+    parser.add_argument("--seed", type=int, metavar="N", default=argparse.SUPPRESS,
+                        help="seed of the simulated rig (default 0)")
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM arrived: stop like Ctrl+C."""
+
+
+class _Quit(Exception):
+    """The operator answered "q" (or the input ended)."""
+
+
+def _fail(message: str, code: int = 2) -> int:
+    print(f"spectrogui {NAME}: {message}", file=sys.stderr, flush=True)
+    return code
+
+
+def _ask(prompt: str, yes: bool, answer: str = "") -> str:
+    """Ask on the terminal; with ``yes`` print the prompt and return ``answer``."""
+    if yes:
+        print(f"{prompt} [--yes]", flush=True)
+        return answer
+    try:
+        return input(prompt + " ").strip()
+    except EOFError:
+        raise _Quit("no answer (end of input); use --yes on the simulated rig to answer "
+                    "prompts automatically.") from None
+
+
+def run(args) -> int:
+    """Run the plan; see the module docstring for the exit codes."""
+    rig_name = getattr(args, "rig", "sim")
+    if args.yes and rig_name != "sim":
+        return _fail("--yes is allowed only on the simulated rig ('--rig sim'): on a real "
+                     "rig the operator answers every prompt.")
+    if rig_name != "sim":
+        return _fail(f"rig {rig_name!r}: only the simulated rig ('--rig sim') is available "
+                     "in this version.")
+    rate = float(getattr(args, "rate", 100.0))
+    seed = int(getattr(args, "seed", 0))
+    if not 0 < rate <= 20_000:
+        return _fail(f"--rate must be between 0 and 20000 spectra/s, not {rate:g}.")
+    if not (args.frame_rate >= 0 and args.frame_rate < float("inf")):
+        return _fail(f"--frame-rate must be 0 or more frames/s, not {args.frame_rate:g}.")
+
+    from ..core.plan import PlanError, attach_plan, entry_status, load_plan, skip_entry
+    from ..core.sequence import GraspSequence, SequenceConfig
+    from ..core.taxonomy import default_taxonomy
+
+    try:
+        config = SequenceConfig(speed_m_s=args.speed, hold_s=args.hold,
+                                grip_speed=args.grip_speed).checked()
+    except ValueError as err:
+        return _fail(f"bad motion setting: {err}.")
+    try:
+        plan = load_plan(args.plan)
+    except PlanError as err:
+        return _fail(str(err))
+    taxonomy = default_taxonomy()
+
+    from ..core.acquisition import AcquisitionHub
+    from ..core.session import Session
+    from ..core.session.recorder import Recorder
+    from ..devices.sim import build_sim_rig
+    from .record import integration_for
+
+    out = Path(args.out)
+    rig = build_sim_rig(seed=seed, spectrometer_rate_hz=rate)
+    existed = out.exists()
+    session = Session.open(out) if existed else Session.create(
+        out, metadata={"rig": rig.name, "seed": seed, "created_by": "spectrogui collect"})
+    try:
+        attach_plan(session, plan)
+    except PlanError as err:
+        session.close()
+        return _fail(str(err), 1)
+    status = entry_status(session, plan)
+    total = len(plan)
+    todo = [e for e in plan.entries if status[e.index] not in ("completed", "skipped")]
+    done = total - len(todo)
+    name = f" {plan.name!r}" if plan.name else ""
+    if not todo:
+        session.close()
+        print(f"plan{name} is already complete in {out}: {total} of {total} trials.",
+              flush=True)
+        return 0
+    first = todo[0]
+    if existed and done:
+        print(f"resuming plan{name} in {out} at trial {first.index + 1} of {total} "
+              f"({done} done"
+              + (f", the last attempt {status[first.index]}" if status[first.index]
+                 not in ("pending",) else "") + ")", flush=True)
+    else:
+        print(f"plan{name}: {total} trials into {out}", flush=True)
+
+    hub = AcquisitionHub(rig)
+    hub.configure_spectrometer(integration_time_ms=integration_for(rate))
+    recorder = Recorder(hub, session, frame_rate_hz=args.frame_rate or None)
+    current = {"tag": ""}
+    print_lock = threading.Lock()
+
+    def on_change(state, message) -> None:
+        if state.value == "running" and message.isupper():
+            with print_lock:
+                print(f"{current['tag']}: {message}", flush=True)
+
+    seq = GraspSequence(rig.arm, rig.gripper, recorder=recorder, hub=hub, config=config,
+                        on_change=on_change)
+    previous = _install_sigterm()
+    code = 0
+    skip_session = None
+    try:
+        try:
+            recorder.start()
+            hub.start()
+            for entry in todo:
+                tag = f"trial {entry.index + 1}/{total} {entry.label} rotated " \
+                      f"{entry.rotation_deg:g}°"
+                current["tag"] = tag
+                attempts = 0
+                while True:
+                    attempts += 1
+                    answer = _ask(f"Place {entry.describe(taxonomy)}, then press Enter "
+                                  f"(q to quit):", args.yes)
+                    if answer.lower().startswith("q"):
+                        raise _Quit("stopped by the operator")
+                    if rig.world is not None:
+                        rig.world.place(entry.label)
+                    seq.start(entry.label, object_id=entry.object_id,
+                              rotation_deg=entry.rotation_deg, plan_index=entry.index)
+                    while seq.join(0.05) is None or seq.running:
+                        pass
+                    result = seq.result
+                    if result.status == "completed":
+                        print(f"{tag}: completed in {result.duration_s:.1f} s", flush=True)
+                        break
+                    print(f"{tag}: {result.status}: {result.reason}", flush=True)
+                    if args.yes:
+                        if attempts > _AUTO_RETRIES:
+                            raise _Quit(f"trial {entry.index + 1} failed {attempts} times; "
+                                        "stopping.")
+                        choice = _ask("[r]etry, [s]kip or [q]uit?", True, "r")
+                    else:
+                        choice = _ask("[r]etry, [s]kip or [q]uit?", False).lower()
+                    if choice.startswith("s"):
+                        reason = _ask("Reason for skipping:", args.yes, "skipped") or \
+                            "skipped by the operator"
+                        if skip_session is None:
+                            skip_session = Session.open(out)
+                        skip_entry(skip_session, entry.index, reason)
+                        seq.confirm_after_abort()
+                        print(f"{tag}: skipped ({reason})", flush=True)
+                        break
+                    if choice.startswith("q"):
+                        raise _Quit(f"stopped after trial {entry.index + 1} {result.status}")
+                    seq.confirm_after_abort()  # the operator's answer confirms the retry
+        except (KeyboardInterrupt, _Terminated):
+            if seq.running:
+                seq.abort("interrupted by the operator (Ctrl+C)")
+                seq.join(10.0)
+            code = 130
+            print(f"spectrogui {NAME}: interrupted; the trial in progress is stored as "
+                  "aborted", file=sys.stderr, flush=True)
+        except _Quit as err:
+            code = 1 if seq.needs_confirmation or "failed" in str(err) or \
+                "no answer" in str(err) else 0
+            print(f"spectrogui {NAME}: {err}", file=sys.stderr, flush=True)
+        seq.close()
+        hub.stop()
+        complete = recorder.stop(timeout_s=30.0)
+        if not complete:
+            print(f"spectrogui {NAME}: {recorder.queue_depth} samples could not be written: "
+                  f"{recorder.last_error}", file=sys.stderr, flush=True)
+            code = code or 1
+    finally:
+        seq.close()
+        hub.stop()
+        recorder.stop(timeout_s=5.0)
+        _restore_sigterm(previous)
+        if skip_session is not None:
+            skip_session.close()
+        session.close()
+    if code == 0:
+        with Session.open(out, read_only=True) as s:
+            st = entry_status(s, plan)
+        n_done = sum(v in ("completed", "skipped") for v in st.values())
+        print(f"plan{name}: {n_done} of {total} trials done -> {out}", flush=True)
+    return code
+
+
+def _install_sigterm():
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def handler(signum, frame):
+        raise _Terminated()
+
+    try:
+        return signal.signal(signal.SIGTERM, handler)
+    except (ValueError, OSError):  # pragma: no cover
+        return None
+
+
+def _restore_sigterm(previous) -> None:
+    if previous is not None:
+        try:
+            signal.signal(signal.SIGTERM, previous)
+        except (ValueError, OSError):  # pragma: no cover
+            pass
