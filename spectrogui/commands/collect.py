@@ -22,10 +22,11 @@ Progress lines go to stdout: ``trial 3/4 kiwi/fake rotated 0°: CLOSE`` while ru
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 import threading
 from pathlib import Path
+
+from .termination import Terminated, install_sigterm, restore_sigterm
 
 NAME = "collect"
 HELP = "run a dataset plan's grasps on the rig, headless, resuming an unfinished plan"
@@ -58,9 +59,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, metavar="N", default=argparse.SUPPRESS,
                         help="seed of the simulated rig (default 0)")
 
-
-class _Terminated(KeyboardInterrupt):
-    """SIGTERM arrived: stop like Ctrl+C."""
 
 
 class _Quit(Exception):
@@ -163,7 +161,7 @@ def run(args) -> int:
 
     seq = GraspSequence(rig.arm, rig.gripper, recorder=recorder, hub=hub, config=config,
                         on_change=on_change)
-    previous = _install_sigterm()
+    previous = install_sigterm()
     code = 0
     skip_session = None
     try:
@@ -211,7 +209,7 @@ def run(args) -> int:
                     if choice.startswith("q"):
                         raise _Quit(f"stopped after trial {entry.index + 1} {result.status}")
                     seq.confirm_after_abort()  # the operator's answer confirms the retry
-        except (KeyboardInterrupt, _Terminated):
+        except (KeyboardInterrupt, Terminated):
             if seq.running:
                 seq.abort("interrupted by the operator (Ctrl+C)")
                 seq.join(10.0)
@@ -233,7 +231,7 @@ def run(args) -> int:
         seq.close()
         hub.stop()
         recorder.stop(timeout_s=5.0)
-        _restore_sigterm(previous)
+        restore_sigterm(previous)
         if skip_session is not None:
             skip_session.close()
         session.close()
@@ -243,24 +241,3 @@ def run(args) -> int:
         n_done = sum(v in ("completed", "skipped") for v in st.values())
         print(f"plan{name}: {n_done} of {total} trials done -> {out}", flush=True)
     return code
-
-
-def _install_sigterm():
-    if threading.current_thread() is not threading.main_thread():
-        return None
-
-    def handler(signum, frame):
-        raise _Terminated()
-
-    try:
-        return signal.signal(signal.SIGTERM, handler)
-    except (ValueError, OSError):  # pragma: no cover
-        return None
-
-
-def _restore_sigterm(previous) -> None:
-    if previous is not None:
-        try:
-            signal.signal(signal.SIGTERM, previous)
-        except (ValueError, OSError):  # pragma: no cover
-            pass

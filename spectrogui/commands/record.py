@@ -19,11 +19,12 @@ No Qt is imported.
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 import threading
 import time
 from pathlib import Path
+
+from .termination import Terminated, install_sigterm, restore_sigterm
 
 NAME = "record"
 HELP = "record the simulated rig into a session file (headless)"
@@ -52,9 +53,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, metavar="N", default=argparse.SUPPRESS,
                         help="seed of the simulated rig (default 0)")
 
-
-class _Terminated(KeyboardInterrupt):
-    """SIGTERM arrived: stop like Ctrl+C (also where ``cli.main`` catches Ctrl+C)."""
 
 
 def integration_for(rate_hz: float) -> float:
@@ -118,7 +116,7 @@ def run(args) -> int:
 
     recorder = Recorder(hub, session, frame_rate_hz=args.frame_rate or None,
                         on_commit=on_commit)
-    previous = _install_sigterm()
+    previous = install_sigterm()
     status, reason, code = "completed", "", 0
     trial_id = None
     t_start = time.monotonic()
@@ -141,7 +139,7 @@ def run(args) -> int:
                 if elapsed >= seconds:
                     break
                 time.sleep(min(0.1, max(0.0, seconds - elapsed)))
-        except (KeyboardInterrupt, _Terminated):
+        except (KeyboardInterrupt, Terminated):
             status, reason, code = "aborted", "interrupted by the operator", 130
             print(f"spectrogui {NAME}: interrupted; stopping the trial as aborted",
                   file=sys.stderr, flush=True)
@@ -159,7 +157,7 @@ def run(args) -> int:
     finally:
         hub.stop()
         recorder.stop(timeout_s=5.0)
-        _restore_sigterm(previous)
+        restore_sigterm(previous)
         session.close()
     elapsed = time.monotonic() - t_start
     committed = recorder.committed
@@ -183,24 +181,3 @@ def _progress(recorder, elapsed: float, spectrum_stream: str) -> None:
     if st.failing:
         line += f"  WRITE ERROR: {st.last_error}"
     print(line, file=sys.stderr, flush=True)
-
-
-def _install_sigterm():
-    if threading.current_thread() is not threading.main_thread():
-        return None
-
-    def handler(signum, frame):
-        raise _Terminated()
-
-    try:
-        return signal.signal(signal.SIGTERM, handler)
-    except (ValueError, OSError):  # pragma: no cover
-        return None
-
-
-def _restore_sigterm(previous) -> None:
-    if previous is not None:
-        try:
-            signal.signal(signal.SIGTERM, previous)
-        except (ValueError, OSError):  # pragma: no cover
-            pass

@@ -11,14 +11,7 @@ from spectrogui.core.acquisition import ARM, GRIPPER, SCENE, SPECTRUM, Acquisiti
 from spectrogui.core.ring_buffer import RingBuffer
 from spectrogui.devices.sim import build_sim_rig
 
-
-def wait_for(cond, timeout=5.0, step=0.01):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if cond():
-            return True
-        time.sleep(step)
-    return False
+from ..waiting import wait_for
 
 
 @pytest.fixture

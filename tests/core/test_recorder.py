@@ -12,21 +12,22 @@ import time
 import numpy as np
 import pytest
 
-from spectrogui.core.acquisition import ARM, ENDOSCOPE, GRIPPER, SCENE, SPECTRUM, AcquisitionHub
+from spectrogui.core.acquisition import (
+    ARM,
+    ENDOSCOPE,
+    GRIPPER,
+    SCENE,
+    SPECTRUM,
+    AcquisitionHub,
+)
 from spectrogui.core.session import Session, SessionError
 from spectrogui.core.session.recorder import Recorder, RecorderError, RecordingStats
 from spectrogui.devices.sim import build_sim_rig
 
+from ..waiting import wait_for
+
 STREAMS = (SPECTRUM, SCENE, ENDOSCOPE, GRIPPER, ARM)
 
-
-def wait_for(cond, timeout=10.0, step=0.01):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if cond():
-            return True
-        time.sleep(step)
-    return False
 
 
 class Collector:

@@ -9,23 +9,21 @@ import pytest
 
 from spectrogui.core.acquisition import AcquisitionHub
 from spectrogui.core.plan import Plan, entry_status, next_entry, skip_entry
-from spectrogui.core.sequence import (GraspSequence, SequenceConfig, SequenceError,
-                                      SequenceState)
+from spectrogui.core.sequence import (
+    GraspSequence,
+    SequenceConfig,
+    SequenceError,
+    SequenceState,
+)
 from spectrogui.core.session import Session
 from spectrogui.core.session.recorder import Recorder
 from spectrogui.devices.sim import build_sim_rig
 
+from ..waiting import wait_for
+
 TRIAL_PHASES = ["CLOSE", "LIFT", "HOLD", "LOWER", "RELEASE"]
 FAST = dict(speed_m_s=1.0, grip_speed=1.0, hold_s=0.1)
 
-
-def wait_for(cond, timeout=10.0, step=0.005):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if cond():
-            return True
-        time.sleep(step)
-    return False
 
 
 class Env:
