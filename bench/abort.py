@@ -35,8 +35,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import numpy as np  # noqa: E402
 
 from _stats import summary_ms  # noqa: E402
-from spectrogui.core.acquisition import AcquisitionHub  # noqa: E402
-from spectrogui.core.sequence import GraspSequence, SequenceConfig  # noqa: E402
+from spectrogui.core.acquisition.hub import AcquisitionHub  # noqa: E402
+from spectrogui.core.grasp.sequence import GraspSequence, SequenceConfig  # noqa: E402
 from spectrogui.core.session import Session  # noqa: E402
 from spectrogui.core.session.recorder import Recorder  # noqa: E402
 from spectrogui.devices.sim import build_sim_rig  # noqa: E402

@@ -29,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np  # noqa: E402
 
 from spectrogui.app import build_context  # noqa: E402
-from spectrogui.core.acquisition import ENDOSCOPE, SCENE, SPECTRUM  # noqa: E402
+from spectrogui.core.acquisition.hub import ENDOSCOPE, SCENE, SPECTRUM  # noqa: E402
 
 WARMUP_S = 1.0
 

@@ -29,12 +29,12 @@ os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from spectrogui.app import _sim_prepare_step  # noqa: E402
-from spectrogui.core.acquisition import AcquisitionHub  # noqa: E402
-from spectrogui.core.calibration_flow import CalibrationFlow, CalibrationStep  # noqa: E402
-from spectrogui.core.live_classification import LiveClassification  # noqa: E402
+from spectrogui.core.acquisition.hub import AcquisitionHub  # noqa: E402
+from spectrogui.core.spectra.calibration_procedure import CalibrationFlow, CalibrationStep  # noqa: E402
+from spectrogui.core.model.live_engine import LiveClassification  # noqa: E402
 from spectrogui.core.model.synthetic import make_sim_dataset  # noqa: E402
 from spectrogui.core.model.training import TrainingConfig, train  # noqa: E402
-from spectrogui.core.sequence import GraspSequence, SequenceConfig  # noqa: E402
+from spectrogui.core.grasp.sequence import GraspSequence, SequenceConfig  # noqa: E402
 from spectrogui.core.session import Session  # noqa: E402
 from spectrogui.core.session.recorder import Recorder  # noqa: E402
 from spectrogui.devices.sim import build_sim_rig, material_ids  # noqa: E402

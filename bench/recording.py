@@ -44,7 +44,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
 
-from spectrogui.core import acquisition  # noqa: E402
+import spectrogui.core.acquisition.hub as acquisition  # noqa: E402
 from spectrogui.core.session import Session  # noqa: E402
 from spectrogui.core.session.recorder import Recorder  # noqa: E402
 from spectrogui.devices.base import SpectrumReading  # noqa: E402

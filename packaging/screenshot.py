@@ -20,7 +20,7 @@ def main(out: str) -> int:
     from PySide6 import QtCore, QtWidgets
 
     from spectrogui.app import build_context
-    from spectrogui.core.calibration_flow import CalibrationStep
+    from spectrogui.core.spectra.calibration_procedure import CalibrationStep
     from spectrogui.ui.main_window import MainWindow
 
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication([])

@@ -7,7 +7,7 @@ import sys
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point: parse the command line and run the app or a headless command."""
-    from .cli import main as cli_main
+    from spectrogui.cli import main as cli_main
 
     return cli_main(sys.argv[1:] if argv is None else argv)
 

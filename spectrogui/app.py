@@ -11,17 +11,17 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .core.acquisition import AcquisitionHub
-from .core.calibration_flow import CalibrationFlow, CalibrationStep
-from .core.live_classification import LiveClassification
-from .core.collection import CollectionControl
-from .core.manual_control import ManualControl
-from .core.session.recording import RecordingControl
-from .core.settings import Setting, SettingsStore
-from .core.spectrum_display import DisplayMode
-from .core.taxonomy_store import TAXONOMY_FILE, TaxonomyStore
-from .core.waypoints import WaypointBook
-from .devices.rig import Rig
+from spectrogui.core.acquisition.hub import AcquisitionHub
+from spectrogui.core.spectra.calibration_procedure import CalibrationFlow, CalibrationStep
+from spectrogui.core.model.live_engine import LiveClassification
+from spectrogui.core.grasp.collection_control import CollectionControl
+from spectrogui.core.grasp.manual_control import ManualControl
+from spectrogui.core.session.recording import RecordingControl
+from spectrogui.core.settings import Setting, SettingsStore
+from spectrogui.core.spectra.display import DisplayMode
+from spectrogui.core.taxonomy.editing import TAXONOMY_FILE, TaxonomyStore
+from spectrogui.core.grasp.waypoints import WaypointBook
+from spectrogui.devices.rig import Rig
 
 log = logging.getLogger(__name__)
 
@@ -104,7 +104,7 @@ class AppContext:
         """The class taxonomy as edited in the app (``taxonomy.toml``), else the default."""
         if self.taxonomy is not None:
             return self.taxonomy.taxonomy
-        from .core.taxonomy import default_taxonomy
+        from spectrogui.core.taxonomy.classes import default_taxonomy
 
         return default_taxonomy()
 
@@ -166,7 +166,7 @@ def build_context(*, rig: str = "sim", home: str | os.PathLike | None = None, se
     Raises ValueError (``RigConfigError``) for a bad rig file and ``DeviceError`` when the
     emulated rig cannot start; both carry a one-line message.
     """
-    from .devices.factory import rig_from_spec
+    from spectrogui.devices.factory import rig_from_spec
 
     home_dir = app_home(home)
     home_dir.mkdir(parents=True, exist_ok=True)
@@ -209,7 +209,7 @@ def _rig_config_collection(rig: Rig) -> dict:
     if config is None:
         box = rig.extras.get("workspace")
         return {"check": box.check} if box is not None else {}
-    from .devices.sim.world import SimWorld
+    from spectrogui.devices.sim.world import SimWorld
 
     # Waypoints the file does not set yet start at the simulated poses, to be taught.
     defaults = {"HOME": SimWorld.HOME, "PRE_GRASP": SimWorld.PRE_GRASP,
@@ -244,17 +244,17 @@ def _add_collection(ctx: AppContext, *, waypoint_defaults=None, stored_waypoints
     On the simulated rig waypoints default to the simulated world's poses and are saved in
     ``home/waypoints_sim.json``; a rig config passes its own defaults, check and saver.
     """
-    from .core.waypoints import load_json, json_saver
+    from spectrogui.core.grasp.waypoints import load_json, json_saver
 
     ctx.taxonomy = TaxonomyStore(ctx.home / TAXONOMY_FILE)
     world = ctx.rig.world
     if waypoint_defaults is None:
-        from .devices.sim.world import SimWorld
+        from spectrogui.devices.sim.world import SimWorld
 
         waypoint_defaults = {"HOME": SimWorld.HOME, "PRE_GRASP": SimWorld.PRE_GRASP,
                              "GRASP": SimWorld.GRASP}
         if check is None:
-            from .devices.workspace import WorkspaceBox
+            from spectrogui.devices.workspace import WorkspaceBox
 
             # The simulated table: in front of the base, above the table top.
             check = WorkspaceBox((-0.1, -0.4, 0.0), (0.5, 0.4, 0.32)).check

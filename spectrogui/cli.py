@@ -6,8 +6,8 @@ import argparse
 import logging
 import sys
 
-from . import __version__
-from .commands import COMMANDS, load
+from spectrogui import __version__
+from spectrogui.commands import COMMANDS, load
 
 __all__ = ["build_parser", "main"]
 
@@ -47,7 +47,7 @@ def main(argv: list[str]) -> int:
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     if getattr(args, "run", None) is not None:
-        from .core.session import SessionError
+        from spectrogui.core.session import SessionError
 
         try:
             return args.run(args)
@@ -57,8 +57,8 @@ def main(argv: list[str]) -> int:
         except KeyboardInterrupt:
             print(f"spectrogui {args.command}: interrupted", file=sys.stderr)
             return 130
-    from .app import build_context
-    from .devices.base import DeviceError
+    from spectrogui.app import build_context
+    from spectrogui.devices.base import DeviceError
 
     try:
         ctx = build_context(rig=args.rig, home=args.home, seed=args.seed,
@@ -66,6 +66,6 @@ def main(argv: list[str]) -> int:
     except (ValueError, DeviceError) as err:
         print(f"spectrogui: {err}", file=sys.stderr)
         return 2
-    from .ui.qt_app import run_gui
+    from spectrogui.ui.qt_app import run_gui
 
     return run_gui(ctx)

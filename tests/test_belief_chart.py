@@ -9,12 +9,12 @@ import pytest
 from PySide6 import QtCore, QtWidgets
 
 from spectrogui.app import build_context
-from spectrogui.core.calibration_flow import CalibrationStep
+from spectrogui.core.spectra.calibration_procedure import CalibrationStep
 from spectrogui.core.model.model_file import save_model
 from spectrogui.core.model.synthetic import make_sim_dataset
 from spectrogui.core.model.training import TrainingConfig, train
-from spectrogui.core.sequence import GraspSequence, SequenceConfig
-from spectrogui.core.taxonomy import default_taxonomy
+from spectrogui.core.grasp.sequence import GraspSequence, SequenceConfig
+from spectrogui.core.taxonomy.classes import default_taxonomy
 
 CLASSES = ["green apple/real", "green apple/fake", "banana/real", "banana/fake",
            "kiwi/real", "lemon/fake"]

@@ -8,7 +8,7 @@ import subprocess
 import sys
 import time
 
-from spectrogui.core.plan import load_plan, next_entry
+from spectrogui.core.grasp.plan import load_plan, next_entry
 from spectrogui.core.session import Session
 
 FAST = ["--speed", "1.0", "--hold", "0.1", "--grip-speed", "1.0", "--rate", "150"]

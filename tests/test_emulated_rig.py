@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from spectrogui.core.acquisition import AcquisitionHub
+from spectrogui.core.acquisition.hub import AcquisitionHub
 from spectrogui.devices.emulated_rig import build_emulated_rig
 from spectrogui.devices.robotiq.modbus import RobotiqModbusGripper
 from spectrogui.devices.ur.rtde_arm import URArm

@@ -11,12 +11,12 @@ import pytest
 
 from spectrogui.app import _sim_prepare_step
 from spectrogui.commands.info import render, summarize
-from spectrogui.core.acquisition import AcquisitionHub
-from spectrogui.core.calibration_flow import CalibrationFlow, CalibrationStep
-from spectrogui.core.live_classification import LiveClassification, SignalGate
+from spectrogui.core.acquisition.hub import AcquisitionHub
+from spectrogui.core.spectra.calibration_procedure import CalibrationFlow, CalibrationStep
+from spectrogui.core.model.live_engine import LiveClassification, SignalGate
 from spectrogui.core.model.synthetic import make_sim_dataset
 from spectrogui.core.model.training import TrainingConfig, train
-from spectrogui.core.sequence import GraspSequence, SequenceConfig
+from spectrogui.core.grasp.sequence import GraspSequence, SequenceConfig
 from spectrogui.core.session import SCHEMA_VERSION, Session
 from spectrogui.core.session.recorder import Recorder
 from spectrogui.core.session.schema import DDL, PREDICTIONS_DDL
@@ -217,7 +217,7 @@ def test_while_a_grasp_runs_the_belief_moves_only_from_close_to_release(make_rig
     from types import SimpleNamespace
 
     from spectrogui.app import _grasp_phase
-    from spectrogui.core.live_classification import CLASSIFY_PHASES
+    from spectrogui.core.model.live_engine import CLASSIFY_PHASES
 
     holder = {}
     rig = make_rig(record=True, phase=lambda: _grasp_phase(holder["ctx"]))

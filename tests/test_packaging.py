@@ -33,8 +33,8 @@ def test_core_and_devices_do_not_import_qt():
 
 
 def test_core_imports_without_qt_loaded():
-    code = ("import sys, spectrogui.core.acquisition, spectrogui.core.spectrum, "
-            "spectrogui.core.calibration_flow, spectrogui.devices.sim, spectrogui.app; "
+    code = ("import sys, spectrogui.core.acquisition.hub, spectrogui.core.spectra.spectrum, "
+            "spectrogui.core.spectra.calibration_procedure, spectrogui.devices.sim, spectrogui.app; "
             "assert 'PySide6' not in sys.modules, 'Qt was imported'")
     subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)
 

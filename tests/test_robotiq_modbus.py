@@ -9,7 +9,7 @@ import pytest
 from pymodbus import FramerType
 from pymodbus.client import ModbusSerialClient
 
-from spectrogui.core.acquisition import GRIPPER, SPECTRUM, AcquisitionHub
+from spectrogui.core.acquisition.hub import GRIPPER, SPECTRUM, AcquisitionHub
 from spectrogui.devices.base import (DeviceConfigError, DeviceDisconnected, DeviceError,
                                      DeviceFault, DeviceNotFound, DeviceState, DeviceTimeout,
                                      GripperStatus, ObjectDetection)

@@ -12,7 +12,7 @@ from PySide6 import QtCore, QtWidgets
 
 from spectrogui.core.model.synthetic import make_sim_dataset
 from spectrogui.core.settings import SettingsStore
-from spectrogui.core.taxonomy import default_taxonomy
+from spectrogui.core.taxonomy.classes import default_taxonomy
 from spectrogui.ui.training import TrainingTab
 
 CLASSES = ["kiwi/real", "kiwi/fake", "banana/real", "lemon/fake"]

@@ -8,7 +8,7 @@ import time
 import numpy as np
 import pytest
 
-from spectrogui.core.acquisition import ARM, SPECTRUM, AcquisitionHub
+from spectrogui.core.acquisition.hub import ARM, SPECTRUM, AcquisitionHub
 from spectrogui.devices.base import (
     Arm,
     ArmState,

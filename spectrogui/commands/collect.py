@@ -28,7 +28,7 @@ import threading
 from types import SimpleNamespace
 from pathlib import Path
 
-from .termination import Terminated, install_sigterm, restore_sigterm
+from spectrogui.commands.termination import Terminated, install_sigterm, restore_sigterm
 
 NAME = "collect"
 HELP = "run a dataset plan's grasps on the rig, headless, resuming an unfinished plan"
@@ -103,7 +103,7 @@ def _rig_config(rig_name: str):
     """The RigConfig of ``--rig FILE`` (None for "sim" and "emulated")."""
     if rig_name in ("sim", "emulated"):
         return None
-    from ..devices.config import RigConfig
+    from spectrogui.devices.config import RigConfig
 
     return RigConfig.load(rig_name)
 
@@ -111,14 +111,14 @@ def _rig_config(rig_name: str):
 def _build_rig(rig_name: str, rig_config, seed: int, rate: float):
     """The rig ``--rig`` names: simulated, emulated, or built from the rig file."""
     if rig_name == "sim":
-        from ..devices.sim import build_sim_rig
+        from spectrogui.devices.sim import build_sim_rig
 
         return build_sim_rig(seed=seed, spectrometer_rate_hz=rate)
     if rig_name == "emulated":
-        from ..devices.emulated_rig import build_emulated_rig
+        from spectrogui.devices.emulated_rig import build_emulated_rig
 
         return build_emulated_rig(seed, spectrometer_rate_hz=rate)
-    from ..devices.factory import build_rig
+    from spectrogui.devices.factory import build_rig
 
     return build_rig(rig_config, spectrometer_rate_hz=rate)
 
@@ -128,7 +128,7 @@ def _run(args, owned: list) -> int:
     if args.yes and rig_name != "sim":
         return _fail("--yes is allowed only on the simulated rig ('--rig sim'): on a real "
                      "rig the operator answers every prompt.")
-    from ..devices.base import DeviceError
+    from spectrogui.devices.base import DeviceError
 
     try:
         rig_config = _rig_config(rig_name)
@@ -146,10 +146,10 @@ def _run(args, owned: list) -> int:
     if not (args.frame_rate >= 0 and args.frame_rate < float("inf")):
         return _fail(f"--frame-rate must be 0 or more frames/s, not {args.frame_rate:g}.")
 
-    from ..core.plan import PlanError, attach_plan, entry_status, load_plan
-    from ..core.plan_run import PlanRun
-    from ..core.sequence import SequenceConfig
-    from ..core.taxonomy import default_taxonomy
+    from spectrogui.core.grasp.plan import PlanError, attach_plan, entry_status, load_plan
+    from spectrogui.core.grasp.plan_run import PlanRun
+    from spectrogui.core.grasp.sequence import SequenceConfig
+    from spectrogui.core.taxonomy.classes import default_taxonomy
 
     try:
         config = SequenceConfig(speed_m_s=args.speed, hold_s=args.hold,
@@ -163,10 +163,10 @@ def _run(args, owned: list) -> int:
         return _fail(str(err))
     taxonomy = default_taxonomy()
 
-    from ..core.acquisition import AcquisitionHub
-    from ..core.session import Session
-    from ..core.session.recorder import Recorder
-    from .record import integration_for
+    from spectrogui.core.acquisition.hub import AcquisitionHub
+    from spectrogui.core.session import Session
+    from spectrogui.core.session.recorder import Recorder
+    from spectrogui.commands.record import integration_for
 
     out = Path(args.out)
     try:

@@ -41,9 +41,9 @@ def format_confusion(conf, classes) -> str:
 
 def run(args) -> int:
     """Load model and data, evaluate, print; 0 on success, 1 on bad input."""
-    from ..core.model.dataset import DatasetError, load_dataset
-    from ..core.model.evaluation import evaluate
-    from ..core.model.model_file import ModelFileError, load_model
+    from spectrogui.core.model.dataset import DatasetError, load_dataset
+    from spectrogui.core.model.evaluation import evaluate
+    from spectrogui.core.model.model_file import ModelFileError, load_model
 
     def fail(msg: str) -> int:
         sys.stderr.write(f"spectrogui evaluate: {msg}\n")

@@ -24,7 +24,7 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     """Run the export; returns the exit code (SessionError is reported by the caller)."""
-    from ..core.session.exporters import export_session
+    from spectrogui.core.session.exporters import export_session
 
     res = export_session(args.file, args.format, args.out)
     for note in res.notes:

@@ -53,7 +53,7 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     """Run the import; returns the exit code (SessionError is reported by the caller)."""
-    from ..core.session import importers
+    from spectrogui.core.session import importers
 
     fmt = args.source_format
     if fmt == "labcsv":

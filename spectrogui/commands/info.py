@@ -39,7 +39,7 @@ def summarize(session) -> dict[str, Any]:
     ``recorder_progress``, ``predictions`` ([{model_id, name, classes, predictions,
     trials}] of the live classifier).
     """
-    from ..core.session.importers import trial_attributes
+    from spectrogui.core.session.importers import trial_attributes
 
     meta = session.meta
     declared = session.streams()
@@ -192,7 +192,7 @@ def render(summary: dict[str, Any]) -> str:
 
 def run(args) -> int:
     """Print the report; returns the exit code (SessionError is reported by the caller)."""
-    from ..core.session import Session, SessionError
+    from spectrogui.core.session import Session, SessionError
 
     session = Session.open(args.file, read_only=True)
     try:

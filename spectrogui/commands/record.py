@@ -24,7 +24,7 @@ import threading
 import time
 from pathlib import Path
 
-from .termination import Terminated, install_sigterm, restore_sigterm
+from spectrogui.commands.termination import Terminated, install_sigterm, restore_sigterm
 
 NAME = "record"
 HELP = "record the simulated rig into a session file (headless)"
@@ -87,10 +87,10 @@ def run(args) -> int:
         return _fail(f"--frame-rate must be 0 or more frames/s, not {args.frame_rate:g}.")
     out = Path(args.out)
 
-    from ..core.acquisition import SPECTRUM, AcquisitionHub
-    from ..core.session import Session
-    from ..core.session.recorder import Recorder, RecorderError
-    from ..devices.sim import build_sim_rig
+    from spectrogui.core.acquisition.hub import SPECTRUM, AcquisitionHub
+    from spectrogui.core.session import Session
+    from spectrogui.core.session.recorder import Recorder, RecorderError
+    from spectrogui.devices.sim import build_sim_rig
 
     rig = build_sim_rig(seed=seed, spectrometer_rate_hz=rate)
     world = rig.world

@@ -18,8 +18,8 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     """Show the review window until it is closed; returns the exit code."""
-    from ..app import app_home
-    from ..core.session import Session, SessionError
+    from spectrogui.app import app_home
+    from spectrogui.core.session import Session, SessionError
 
     try:  # a bad file is one line on the terminal, before any window opens
         Session.open(args.file, read_only=True).close()
@@ -28,13 +28,13 @@ def run(args) -> int:
         return 1
     from PySide6 import QtWidgets
 
-    from ..ui.review import open_review
+    from spectrogui.ui.review import open_review
 
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication(sys.argv[:1])
     app.setApplicationName("SpectroGUI")
     home = app_home(getattr(args, "home", None))
     home.mkdir(parents=True, exist_ok=True)
-    from ..core.taxonomy_store import TAXONOMY_FILE, TaxonomyStore
+    from spectrogui.core.taxonomy.editing import TAXONOMY_FILE, TaxonomyStore
 
     kwargs = {"read_only": True} if args.read_only else {}
     # Class names and colours as edited in the app (the home's taxonomy.toml).

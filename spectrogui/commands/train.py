@@ -40,7 +40,7 @@ def parse_components(text: str) -> tuple[int, ...]:
 def add_arguments(parser) -> None:
     """Arguments: DATA..., --out, --models, --split, --label-column, --group-column,
     --components, --folds, --seed, --json."""
-    from ..core.model.estimators import MODELS
+    from spectrogui.core.model.estimators import MODELS
 
     parser.add_argument("data", nargs="+", metavar="DATA",
                         help="session files (.sgsession) and/or spectra CSV files")
@@ -85,9 +85,9 @@ def run(args) -> int:
     """Load, train, save, print; 0 on success, 1 on bad input."""
     import numpy as np
 
-    from ..core.model.dataset import DatasetError, load_dataset
-    from ..core.model.model_file import save_model
-    from ..core.model.training import TrainingConfig, TrainingError, train
+    from spectrogui.core.model.dataset import DatasetError, load_dataset
+    from spectrogui.core.model.model_file import save_model
+    from spectrogui.core.model.training import TrainingConfig, TrainingError, train
 
     def fail(msg: str) -> int:
         sys.stderr.write(f"\nspectrogui train: {msg}\n" if bar.last >= 0 else

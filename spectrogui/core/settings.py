@@ -18,7 +18,7 @@ from typing import Any
 
 log = logging.getLogger(__name__)
 
-from ..atomic_file import atomic_write_text
+from spectrogui.atomic_file import atomic_write_text
 
 __all__ = ["SettingError", "Setting", "SettingsStore"]
 

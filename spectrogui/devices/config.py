@@ -30,8 +30,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from ..atomic_file import atomic_write_text
-from .base import DeviceConfigError, Gripper
+from spectrogui.atomic_file import atomic_write_text
+from spectrogui.devices.base import DeviceConfigError, Gripper
 
 try:  # Python 3.11+
     import tomllib
@@ -171,7 +171,7 @@ class Workspace:
 
     def box(self):
         """The :class:`~spectrogui.devices.workspace.WorkspaceBox` the arm drivers check."""
-        from .workspace import WorkspaceBox
+        from spectrogui.devices.workspace import WorkspaceBox
 
         return WorkspaceBox(self.min_xyz, self.max_xyz)
 

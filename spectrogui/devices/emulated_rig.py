@@ -9,8 +9,8 @@ the emulators: ``rig.close_all()`` (which the hub's ``stop`` calls) stops them.
 
 from __future__ import annotations
 
-from .base import DeviceError, DeviceNotFound
-from .rig import Rig
+from spectrogui.devices.base import DeviceError, DeviceNotFound
+from spectrogui.devices.rig import Rig
 
 __all__ = ["build_emulated_rig", "EMULATED_WORKSPACE"]
 
@@ -34,14 +34,14 @@ def build_emulated_rig(seed: int = 0, *, spectrometer_rate_hz: float = 100.0,
     Raises :class:`DeviceNotFound` when an emulator or driver module is missing or an
     emulator does not start; anything already started is stopped first.
     """
-    from .sim import build_sim_rig
+    from spectrogui.devices.sim import build_sim_rig
 
     try:
-        from .emulators.robotiq import RobotiqEmulator
-        from .emulators.rtde_process import RTDEEmulatorProcess, pick_free_host
-        from .robotiq.modbus import RobotiqModbusGripper
-        from .ur.rtde_arm import URArm
-        from .workspace import WorkspaceBox
+        from spectrogui.devices.emulators.robotiq import RobotiqEmulator
+        from spectrogui.devices.emulators.rtde_process import RTDEEmulatorProcess, pick_free_host
+        from spectrogui.devices.robotiq.modbus import RobotiqModbusGripper
+        from spectrogui.devices.ur.rtde_arm import URArm
+        from spectrogui.devices.workspace import WorkspaceBox
     except ImportError as err:
         raise DeviceNotFound(f"the emulated rig needs {err.name or err} ({err}).",
                              device="emulated rig",

@@ -11,10 +11,10 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from .base import (Arm, Camera, DeviceDisconnected, DeviceIdentity, DeviceNotFound, Gripper,
+from spectrogui.devices.base import (Arm, Camera, DeviceDisconnected, DeviceIdentity, DeviceNotFound, Gripper,
                    Spectrometer)
-from .config import DEVICE_SECTIONS, DeviceConfig, RigConfig, RigConfigError
-from .rig import Rig
+from spectrogui.devices.config import DEVICE_SECTIONS, DeviceConfig, RigConfig, RigConfigError
+from spectrogui.devices.rig import Rig
 
 __all__ = ["build_rig", "rig_from_spec", "DEVICE_NAMES", "BACKEND_CLASSES"]
 
@@ -72,7 +72,7 @@ def _unavailable(section: str, backend: str, name: str, error: DeviceNotFound):
         if prop in namespace:
             namespace[prop] = property(lambda self, v=value: v)
     if "wavelengths" in namespace:
-        from .stellarnet.protocol import nominal_wavelengths
+        from spectrogui.devices.stellarnet.protocol import nominal_wavelengths
 
         namespace["wavelengths"] = property(lambda self: nominal_wavelengths())
     cls = type(f"Unavailable{base.__name__}", (base,), namespace)
@@ -140,7 +140,7 @@ def build_rig(config: RigConfig, *, spectrometer_rate_hz: float = 100.0,
     """
     sim = None
     if any(d.is_sim for d in config.devices.values()):
-        from .sim import build_sim_rig
+        from spectrogui.devices.sim import build_sim_rig
 
         sim = build_sim_rig(seed=config.seed, spectrometer_rate_hz=spectrometer_rate_hz,
                             camera_fps=camera_fps)
@@ -170,12 +170,12 @@ def rig_from_spec(spec: str, *, seed: int = 0, spectrometer_rate_hz: float = 100
     """
     spec = str(spec)
     if spec == "sim":
-        from .sim import build_sim_rig
+        from spectrogui.devices.sim import build_sim_rig
 
         return build_sim_rig(seed=seed, spectrometer_rate_hz=spectrometer_rate_hz,
                              camera_fps=camera_fps)
     if spec == "emulated":
-        from .emulated_rig import build_emulated_rig
+        from spectrogui.devices.emulated_rig import build_emulated_rig
 
         return build_emulated_rig(seed=seed, spectrometer_rate_hz=spectrometer_rate_hz,
                                   camera_fps=camera_fps)

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .base import (Camera, DeviceConfigError, DeviceDisconnected, DeviceError, DeviceIdentity,
+from spectrogui.devices.base import (Camera, DeviceConfigError, DeviceDisconnected, DeviceError, DeviceIdentity,
                    DeviceNotFound, DeviceState, DeviceTimeout, FrameReading)
 
 log = logging.getLogger(__name__)

@@ -7,7 +7,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from .base import Arm, Camera, Device, DeviceError, Gripper, Spectrometer
+from spectrogui.devices.base import Arm, Camera, Device, DeviceError, Gripper, Spectrometer
 
 __all__ = ["Rig"]
 

@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from .base import (DeviceConfigError, DeviceDisconnected, DeviceIdentity, DeviceNotFound,
+from spectrogui.devices.base import (DeviceConfigError, DeviceDisconnected, DeviceIdentity, DeviceNotFound,
                    DeviceState, Spectrometer, SpectrumReading)
 
 __all__ = ["OceanSpectrometer"]

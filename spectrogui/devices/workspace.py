@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .base import DeviceConfigError
+from spectrogui.devices.base import DeviceConfigError
 
 __all__ = ["WorkspaceBox"]
 

@@ -12,7 +12,7 @@ from typing import Any
 
 from PySide6 import QtCore, QtWidgets
 
-from ..core.settings import Setting, SettingError
+from spectrogui.core.settings import Setting, SettingError
 
 __all__ = ["bind"]
 

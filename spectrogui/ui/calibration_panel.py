@@ -6,7 +6,7 @@ import time
 
 from PySide6 import QtCore, QtWidgets
 
-from ..core.calibration_flow import CalibrationFlow, CalibrationStep
+from spectrogui.core.spectra.calibration_procedure import CalibrationFlow, CalibrationStep
 
 __all__ = ["CalibrationPanel"]
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from PySide6 import QtWidgets
 
-from ..core.settings import SettingsStore
-from .bindings import bind
+from spectrogui.core.settings import SettingsStore
+from spectrogui.ui.bindings import bind
 
 __all__ = ["DeviceSettingsPanel"]
 

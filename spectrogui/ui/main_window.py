@@ -11,20 +11,20 @@ import logging
 
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from ..app import AppContext
-from ..core.acquisition import ENDOSCOPE, SCENE, SPECTRUM
-from ..core.spectrum_display import DisplayMode
-from .calibration_panel import CalibrationPanel
-from .camera_view import CameraView
-from .device_settings_panel import DeviceSettingsPanel
-from .recording_panel import RecordingPanel
-from .review import open_review, open_session_dialog
-from .sim_table_panel import SimTablePanel
-from .spectrum_plot import SpectrumPlot
-from .status_bar import DeviceStatusBar
-from .window_layout import WindowLayout
-from .wizard.install import install_wizard
-from .live import install_training_and_live
+from spectrogui.app import AppContext
+from spectrogui.core.acquisition.hub import ENDOSCOPE, SCENE, SPECTRUM
+from spectrogui.core.spectra.display import DisplayMode
+from spectrogui.ui.calibration_panel import CalibrationPanel
+from spectrogui.ui.camera_view import CameraView
+from spectrogui.ui.device_settings_panel import DeviceSettingsPanel
+from spectrogui.ui.recording_panel import RecordingPanel
+from spectrogui.ui.review import open_review, open_session_dialog
+from spectrogui.ui.sim_table_panel import SimTablePanel
+from spectrogui.ui.spectrum_plot import SpectrumPlot
+from spectrogui.ui.status_bar import DeviceStatusBar
+from spectrogui.ui.window_layout import WindowLayout
+from spectrogui.ui.wizard.install import install_wizard
+from spectrogui.ui.live import install_training_and_live
 
 log = logging.getLogger(__name__)
 

@@ -8,9 +8,9 @@ import sys
 
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from ..app import AppContext
-from ..resources import resource_path
-from .main_window import MainWindow
+from spectrogui.app import AppContext
+from spectrogui.resources import resource_path
+from spectrogui.ui.main_window import MainWindow
 
 __all__ = ["run_gui"]
 

@@ -6,10 +6,10 @@ from pathlib import Path
 
 from PySide6 import QtCore, QtWidgets
 
-from ..core.session import SESSION_SUFFIX, SessionError
-from ..core.session.recording import RecordingControl, default_session_path
-from ..core.settings import SettingsStore
-from ..core.taxonomy import Taxonomy
+from spectrogui.core.session import SESSION_SUFFIX, SessionError
+from spectrogui.core.session.recording import RecordingControl, default_session_path
+from spectrogui.core.settings import SettingsStore
+from spectrogui.core.taxonomy.classes import Taxonomy
 
 __all__ = ["RecordingPanel"]
 

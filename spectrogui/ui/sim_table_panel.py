@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from PySide6 import QtCore, QtWidgets
 
-from ..core.manual_control import ManualControl
+from spectrogui.core.grasp.manual_control import ManualControl
 
 __all__ = ["SimTablePanel"]
 

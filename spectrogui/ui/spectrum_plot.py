@@ -6,10 +6,10 @@ import numpy as np
 import pyqtgraph as pg
 from PySide6 import QtCore, QtWidgets
 
-from ..core.settings import SettingsStore
-from ..core.calibration import Calibration
-from ..core.spectrum_display import DisplayCurve, DisplayMode, display_curve
-from .bindings import bind
+from spectrogui.core.settings import SettingsStore
+from spectrogui.core.spectra.calibration import Calibration
+from spectrogui.core.spectra.display import DisplayCurve, DisplayMode, display_curve
+from spectrogui.ui.bindings import bind
 
 __all__ = ["SpectrumPlot"]
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from PySide6 import QtWidgets
 
-from ..core.acquisition import StreamStats
-from ..devices.base import DeviceIdentity
+from spectrogui.core.acquisition.hub import StreamStats
+from spectrogui.devices.base import DeviceIdentity
 
 __all__ = ["DeviceStatusBar"]
 

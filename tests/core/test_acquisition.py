@@ -7,8 +7,8 @@ import time
 
 import pytest
 
-from spectrogui.core.acquisition import ARM, GRIPPER, SCENE, SPECTRUM, AcquisitionHub
-from spectrogui.core.ring_buffer import RingBuffer
+from spectrogui.core.acquisition.hub import ARM, GRIPPER, SCENE, SPECTRUM, AcquisitionHub
+from spectrogui.core.acquisition.ring_buffer import RingBuffer
 from spectrogui.devices.sim import build_sim_rig
 
 from ..waiting import wait_for

@@ -11,7 +11,7 @@ import h5py
 import numpy as np
 import pytest
 
-from spectrogui.core.calibration import Calibration, Reference
+from spectrogui.core.spectra.calibration import Calibration, Reference
 from spectrogui.core.session import Session, SessionError
 from spectrogui.core.session.exporters import export_csv, export_hdf5, export_labcsv
 from spectrogui.core.session.importers import import_labcsv, import_spectra_csv

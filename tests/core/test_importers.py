@@ -20,7 +20,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from spectrogui.core.calibration import Calibration
+from spectrogui.core.spectra.calibration import Calibration
 from spectrogui.core.session import Session, SessionError
 from spectrogui.core.session.exporters import export_labcsv
 from spectrogui.core.session.importers import (import_labcsv, import_slurp,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from spectrogui.core.plan import (Plan, PlanError, attach_plan, entry_status, load_plan,
+from spectrogui.core.grasp.plan import (Plan, PlanError, attach_plan, entry_status, load_plan,
                                   next_entry, skip_entry, stored_plan)
 from spectrogui.core.session import Session
 from spectrogui.resources import resource_path

@@ -12,7 +12,7 @@ import time
 import numpy as np
 import pytest
 
-from spectrogui.core.acquisition import (
+from spectrogui.core.acquisition.hub import (
     ARM,
     ENDOSCOPE,
     GRIPPER,

@@ -3,7 +3,7 @@ force, trials referring to it, stop in the background."""
 
 from __future__ import annotations
 
-from spectrogui.core.acquisition import AcquisitionHub
+from spectrogui.core.acquisition.hub import AcquisitionHub
 from spectrogui.core.session import Session
 from spectrogui.core.session.recording import RecordingControl
 from spectrogui.devices.sim import build_sim_rig

@@ -9,7 +9,7 @@ import time
 import numpy as np
 import pytest
 
-from spectrogui.core.acquisition import AcquisitionHub
+from spectrogui.core.acquisition.hub import AcquisitionHub
 from spectrogui.core.session import Session
 from spectrogui.core.session.recorder import Recorder
 

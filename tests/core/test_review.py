@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
-from spectrogui.core.calibration import Calibration, Reference
+from spectrogui.core.spectra.calibration import Calibration, Reference
 from spectrogui.core.review import (RAW, REFLECTANCE, SessionFollower, TrialFilter,
                                     class_overview, count_in_range, display_values,
                                     excluded_intervals, exclusion_rows, label_choices,
@@ -19,7 +19,7 @@ from spectrogui.core.review import (RAW, REFLECTANCE, SessionFollower, TrialFilt
                                     waterfall)
 from spectrogui.core.session import Session
 from spectrogui.core.session.models import Exclusion
-from spectrogui.core.taxonomy import default_taxonomy
+from spectrogui.core.taxonomy.classes import default_taxonomy
 
 PHASES = ("CLOSE", "LIFT", "HOLD", "RELEASE")
 T0 = 5_000_000_000  # trials start at 5 s on the monotonic clock, then every 10 s

@@ -7,9 +7,9 @@ import time
 import numpy as np
 import pytest
 
-from spectrogui.core.acquisition import AcquisitionHub
-from spectrogui.core.plan import Plan, entry_status, next_entry, skip_entry
-from spectrogui.core.sequence import (
+from spectrogui.core.acquisition.hub import AcquisitionHub
+from spectrogui.core.grasp.plan import Plan, entry_status, next_entry, skip_entry
+from spectrogui.core.grasp.sequence import (
     GraspSequence,
     SequenceConfig,
     SequenceError,

@@ -8,8 +8,8 @@ import time
 import numpy as np
 import pytest
 
-from spectrogui.core.acquisition import AcquisitionHub
-from spectrogui.core.sequence import GraspSequence, SequenceConfig, SequenceError, SequenceState
+from spectrogui.core.acquisition.hub import AcquisitionHub
+from spectrogui.core.grasp.sequence import GraspSequence, SequenceConfig, SequenceError, SequenceState
 from spectrogui.core.session import Session
 from spectrogui.core.session.recorder import Recorder
 

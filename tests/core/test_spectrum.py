@@ -1,4 +1,4 @@
-"""Tests for spectrogui.core.spectrum: references, reflectance, masking, smoothing, files."""
+"""Tests for spectrogui.core.spectra.spectrum: references, reflectance, masking, smoothing, files."""
 
 from __future__ import annotations
 
@@ -17,8 +17,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from spectrogui.core.calibration import Calibration, Reference, ReferenceAccumulator, dark_correct
-from spectrogui.core.spectrum import (
+from spectrogui.core.spectra.calibration import Calibration, Reference, ReferenceAccumulator, dark_correct
+from spectrogui.core.spectra.spectrum import (
     SATURATION_COUNTS,
     SpectrumError,
     as_spectrum,

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from spectrogui.core.calibration import Calibration, Reference
-from spectrogui.core.spectrum_display import DisplayMode, display_curve
+from spectrogui.core.spectra.calibration import Calibration, Reference
+from spectrogui.core.spectra.display import DisplayMode, display_curve
 
 PX = 64
 

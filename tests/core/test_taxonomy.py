@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from spectrogui.core.taxonomy import (TaxonomyError, default_taxonomy, load_taxonomy,
+from spectrogui.core.taxonomy.classes import (TaxonomyError, default_taxonomy, load_taxonomy,
                                       parse_taxonomy)
 from spectrogui.devices.sim.materials import MATERIALS, material_ids
 from spectrogui.resources import resource_path

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from spectrogui.core.taxonomy import TaxonomyError, load_taxonomy
-from spectrogui.core.taxonomy_store import TaxonomyStore
+from spectrogui.core.taxonomy.classes import TaxonomyError, load_taxonomy
+from spectrogui.core.taxonomy.editing import TaxonomyStore
 
 
 def test_edits_are_saved_and_ids_survive_a_rename(tmp_path):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from spectrogui.core.waypoints import WaypointBook, WaypointError, json_saver, load_json
+from spectrogui.core.grasp.waypoints import WaypointBook, WaypointError, json_saver, load_json
 from spectrogui.devices.base import ArmState
 from spectrogui.devices.workspace import WorkspaceBox
 

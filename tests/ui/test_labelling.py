@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from spectrogui.core.taxonomy import load_taxonomy
+from spectrogui.core.taxonomy.classes import load_taxonomy
 
 LEFT = QtCore.Qt.MouseButton.LeftButton
 

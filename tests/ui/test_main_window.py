@@ -7,8 +7,8 @@ import threading
 import numpy as np
 from PySide6 import QtCore, QtWidgets
 
-from spectrogui.core.calibration_flow import CalibrationStep
-from spectrogui.core.spectrum_display import DisplayMode
+from spectrogui.core.spectra.calibration_procedure import CalibrationStep
+from spectrogui.core.spectra.display import DisplayMode
 
 from .conftest import shown_curve, wait_new_spectra
 

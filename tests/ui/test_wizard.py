@@ -235,7 +235,7 @@ def test_gripper_fault_mid_trial_fails_it_with_the_reason_then_skip_needs_one(
         (trial,) = s.trials()
         assert trial.status == "failed" and "fault" in trial.reason.lower()
         assert len(s.spectra(trial.id)) > 0, "the failed trial keeps its data"
-        from spectrogui.core.plan import skips
+        from spectrogui.core.grasp.plan import skips
         assert skips(s) == {0: "fruit bruised"}
     finally:
         s.close()

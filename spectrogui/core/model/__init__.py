@@ -8,15 +8,15 @@ Contract used by the UI: :mod:`.dataset` (``Dataset``, ``load_dataset``, ``load_
 :mod:`.chain` (``ChainConfig``).
 """
 
-from .bayes import BayesFilter
-from .chain import ChainConfig
-from .dataset import Dataset, DatasetError, load_dataset, load_slurp
-from .evaluation import EvaluationResult, evaluate, sequence_accuracy
-from .live import LiveClassifier
-from .model_file import ModelFileError, load_model, save_model
-from .results import ResultRow, TrainingResult
-from .trained import TrainedModel
-from .training import TrainingCancelled, TrainingConfig, TrainingError, train
+from spectrogui.core.model.bayes import BayesFilter
+from spectrogui.core.model.chain import ChainConfig
+from spectrogui.core.model.dataset import Dataset, DatasetError, load_dataset, load_slurp
+from spectrogui.core.model.evaluation import EvaluationResult, evaluate, sequence_accuracy
+from spectrogui.core.model.live_classifier import LiveClassifier
+from spectrogui.core.model.model_file import ModelFileError, load_model, save_model
+from spectrogui.core.model.results import ResultRow, TrainingResult
+from spectrogui.core.model.trained import TrainedModel
+from spectrogui.core.model.training import TrainingCancelled, TrainingConfig, TrainingError, train
 
 __all__ = ["BayesFilter", "ChainConfig", "Dataset", "DatasetError", "load_dataset",
            "load_slurp", "EvaluationResult", "evaluate", "sequence_accuracy",

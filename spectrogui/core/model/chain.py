@@ -2,7 +2,7 @@
 
 Steps, in order (one definition for training, live inference and review):
 
-1. *calibrate* - done before the chain (:mod:`spectrogui.core.calibration` turns counts
+1. *calibrate* - done before the chain (:mod:`spectrogui.core.spectra.calibration` turns counts
    into reflectance ``(S - D) / (W - D)``; :class:`Chain` takes reflectance, or counts plus
    a ``Calibration`` in :meth:`Chain.transform_counts`).
 2. *mask* - wavelengths the calibration masked (NaN in more than 1 % of the training

@@ -12,7 +12,7 @@ grid:
 * CSV: numeric headers are wavelengths in nm, ``label_column`` (default: a column named
   ``label`` or ``class``, any case), optional ``group_column`` (default: each row is its own
   group), values taken as reflectance, or as raw counts when ``dark``/``white`` (a
-  :class:`~spectrogui.core.calibration.Calibration`, or dark and white count arrays) are given.
+  :class:`~spectrogui.core.spectra.calibration.Calibration`, or dark and white count arrays) are given.
   Rows with NaN/empty values are dropped and counted in :attr:`Dataset.notes`.
 * every source is interpolated linearly onto the grid (``wavelengths`` or the first
   source's), over the overlap of the grids: wavelengths outside a source's range become NaN.
@@ -101,7 +101,7 @@ class Dataset:
     @property
     def classes(self) -> list[str]:
         """Distinct labels: taxonomy ids in taxonomy order first, then others by name."""
-        from ..taxonomy import default_taxonomy
+        from spectrogui.core.taxonomy.classes import default_taxonomy
 
         tax = default_taxonomy()
         return sorted(set(self.y.tolist()), key=tax.order_key)
@@ -172,8 +172,8 @@ def _interp_rows(X: np.ndarray, wl_from: np.ndarray, wl_to: np.ndarray) -> np.nd
 
 def _calibration_from(dark: Any, white: Any, where: str):
     """A Calibration from a Calibration, or dark/white count arrays; DatasetError if bad."""
-    from ..calibration import Calibration, Reference
-    from ..spectrum import SpectrumError
+    from spectrogui.core.spectra.calibration import Calibration, Reference
+    from spectrogui.core.spectra.spectrum import SpectrumError
 
     if isinstance(dark, Calibration):
         return dark
@@ -198,9 +198,9 @@ def _check_labels(y: list, where: str) -> None:
 
 # ------------------------------------------------------------------------------- sessions
 def _load_session(path: Path) -> Dataset:
-    from ..calibration import Calibration
-    from ..session import Session, SessionError
-    from ..spectrum import SpectrumError
+    from spectrogui.core.spectra.calibration import Calibration
+    from spectrogui.core.session import Session, SessionError
+    from spectrogui.core.spectra.spectrum import SpectrumError
 
     try:
         s = Session.open(path, read_only=True)
@@ -282,8 +282,8 @@ def _load_session(path: Path) -> Dataset:
 # ------------------------------------------------------------------------------- CSV
 def _load_csv(path: Path, label_column: str | None, group_column: str | None,
               calibration) -> Dataset:
-    from ..session import SessionError
-    from ..session.importers.common import _read_csv, _read_text, _wavelength_columns
+    from spectrogui.core.session import SessionError
+    from spectrogui.core.session.importers.common import _read_csv, _read_text, _wavelength_columns
 
     try:
         names, rows, lines = _read_csv(path, _read_text(path))
@@ -461,11 +461,11 @@ def load_slurp(root: str | os.PathLike, target: str = "container", *,
     plain NMF(10) + RBF SVM drops from 0.80 to 0.64 on the spectrum split). The floor is
     label-free (no information about classes leaks from it).
     """
-    from ..calibration import Calibration, Reference
-    from ..session import SessionError
-    from ..session.importers.common import _natural_key, _read_csv, _read_text
-    from ..session.importers.slurp import SLURP_AXIS, _read_slurp_table
-    from ..spectrum import SpectrumError
+    from spectrogui.core.spectra.calibration import Calibration, Reference
+    from spectrogui.core.session import SessionError
+    from spectrogui.core.session.importers.common import _natural_key, _read_csv, _read_text
+    from spectrogui.core.session.importers.slurp import SLURP_AXIS, _read_slurp_table
+    from spectrogui.core.spectra.spectrum import SpectrumError
 
     if target not in SLURP_TARGETS:
         raise DatasetError(f"SLURP target must be one of {SLURP_TARGETS}, got {target!r}.")

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .dataset import Dataset
+from spectrogui.core.model.dataset import Dataset
 
 __all__ = ["EvaluationResult", "evaluate", "sequence_accuracy"]
 
@@ -90,7 +90,7 @@ def evaluate(model, dataset: Dataset, *, max_n: int = 10) -> EvaluationResult:
     """Accuracy, macro-F1, confusion and the filter's sequence accuracy of ``model`` on
     ``dataset`` (whose spectra must be on the model's grid: use ``load_dataset(...,
     wavelengths=model.wavelengths)``)."""
-    from .training import _macro_f1
+    from spectrogui.core.model.training import _macro_f1
 
     if len(dataset) == 0:
         raise ValueError("no spectra to evaluate.")

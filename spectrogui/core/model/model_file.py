@@ -31,10 +31,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ...atomic_file import atomic_write_bytes
-from .chain import Chain, ChainConfig, ChainError
-from .estimators import MODELS, Softmax
-from .trained import TrainedModel, content_hash
+from spectrogui.atomic_file import atomic_write_bytes
+from spectrogui.core.model.chain import Chain, ChainConfig, ChainError
+from spectrogui.core.model.estimators import MODELS, Softmax
+from spectrogui.core.model.trained import TrainedModel, content_hash
 
 __all__ = ["save_model", "load_model", "model_bytes", "load_model_bytes", "wrap_payload",
            "unwrap_payload", "ModelFileError", "MODEL_FORMAT",

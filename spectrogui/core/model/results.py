@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from .estimators import MODEL_NAMES
+from spectrogui.core.model.estimators import MODEL_NAMES
 
 __all__ = ["ResultRow", "TrainingResult"]
 

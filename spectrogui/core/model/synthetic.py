@@ -12,16 +12,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from .dataset import Dataset
+from spectrogui.core.model.dataset import Dataset
 
 __all__ = ["make_sim_dataset", "sim_calibration"]
 
 
 def sim_calibration(wavelengths=None, *, integration_time_ms: float = 10.0, seed: int = 0):
     """``(Calibration, DetectorModel)`` of a simulated spectrometer (dark cap, white tile)."""
-    from ...devices.sim.materials import WHITE_TILE
-    from ...devices.sim.optics import DetectorModel, wavelength_axis
-    from ..calibration import Calibration, Reference
+    from spectrogui.devices.sim.materials import WHITE_TILE
+    from spectrogui.devices.sim.optics import DetectorModel, wavelength_axis
+    from spectrogui.core.spectra.calibration import Calibration, Reference
 
     wl = wavelength_axis() if wavelengths is None else np.asarray(wavelengths, float)
     det = DetectorModel(wl, seed=seed)
@@ -50,9 +50,9 @@ def make_sim_dataset(n_spectra: int = 3200, *, trials_per_class: int = 5,
     fixed-pattern noise and references): keep it fixed to draw new spectra from the same
     instrument.
     """
-    from ...devices.sim.materials import get_target, material_ids
-    from ...devices.sim.optics import FULL_SCALE, wavelength_axis
-    from ...devices.sim.world import AMBIENT_SHADOW
+    from spectrogui.devices.sim.materials import get_target, material_ids
+    from spectrogui.devices.sim.optics import FULL_SCALE, wavelength_axis
+    from spectrogui.devices.sim.world import AMBIENT_SHADOW
 
     classes = list(classes or material_ids())
     wl = wavelength_axis() if wavelengths is None else np.asarray(wavelengths, float)

@@ -13,8 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from .chain import Chain
-from .estimators import MODEL_NAMES, Decision, Softmax
+from spectrogui.core.model.chain import Chain
+from spectrogui.core.model.estimators import MODEL_NAMES, Decision, Softmax
 
 __all__ = ["TrainedModel", "content_hash"]
 
@@ -145,7 +145,7 @@ class TrainedModel:
 
     def live_classifier(self):
         """A :class:`~.live.LiveClassifier` (fast single-spectrum path) of this model."""
-        from .live import LiveClassifier
+        from spectrogui.core.model.live_classifier import LiveClassifier
 
         return LiveClassifier(self)
 
@@ -162,7 +162,7 @@ class TrainedModel:
 
 
 def _taxonomy_info(classes: list[str]) -> dict:
-    from ..taxonomy import default_taxonomy
+    from spectrogui.core.taxonomy.classes import default_taxonomy
 
     tax = default_taxonomy()
     return {"source": "default", "names": {c: tax.display_name(c) for c in classes},

@@ -28,13 +28,13 @@ from typing import Any
 
 import numpy as np
 
-from .chain import ChainConfig, ChainError
-from .dataset import Dataset
-from .estimators import (MODELS, Decision, Softmax, compile_estimator, default_grids,
+from spectrogui.core.model.chain import ChainConfig, ChainError
+from spectrogui.core.model.dataset import Dataset
+from spectrogui.core.model.estimators import (MODELS, Decision, Softmax, compile_estimator, default_grids,
                          fit_quietly, make_estimator, param_list)
-from .nmf import Compressed, fit_nmf, ls_projection
-from .results import ResultRow, TrainingResult
-from .trained import TrainedModel
+from spectrogui.core.model.nmf import Compressed, fit_nmf, ls_projection
+from spectrogui.core.model.results import ResultRow, TrainingResult
+from spectrogui.core.model.trained import TrainedModel
 
 __all__ = ["TrainingConfig", "TrainingCancelled", "TrainingError", "train", "split_indices",
            "cv_folds"]
@@ -406,7 +406,7 @@ def train(dataset: Dataset, config: TrainingConfig | None = None, *,
     settings.update({"n_train": int(tr.size), "n_test": int(te.size),
                      "n_folds": len(folds), "classes": classes})
     data_hash = dataset.fingerprint()
-    from .model_file import model_bytes
+    from spectrogui.core.model.model_file import model_bytes
 
     for m in config.models:
         k, pi, cv_acc = best_cfg[m]

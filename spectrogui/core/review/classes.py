@@ -12,9 +12,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..calibration import Calibration
-from ..session.store import Session
-from .values import RAW, REFLECTANCE, display_values
+from spectrogui.core.spectra.calibration import Calibration
+from spectrogui.core.session.store import Session
+from spectrogui.core.review.values import RAW, REFLECTANCE, display_values
 
 __all__ = ["ClassSpectrum", "ClassOverview", "mean_and_spread", "class_overview"]
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass
 
-from ..session.models import TRIAL_STATUSES, TrialInfo
-from ..taxonomy import Taxonomy
+from spectrogui.core.session.models import TRIAL_STATUSES, TrialInfo
+from spectrogui.core.taxonomy.classes import Taxonomy
 
 __all__ = ["TrialFilter", "label_choices", "status_choices"]
 

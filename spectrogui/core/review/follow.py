@@ -10,8 +10,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from ..session.models import TrialInfo
-from ..session.store import Session
+from spectrogui.core.session.models import TrialInfo
+from spectrogui.core.session.store import Session
 
 __all__ = ["PollResult", "SessionFollower"]
 

@@ -10,8 +10,8 @@ import time
 from collections.abc import Iterable
 from dataclasses import dataclass
 
-from ..session.models import Exclusion, LabelEvent, Note
-from ..taxonomy import Taxonomy
+from spectrogui.core.session.models import Exclusion, LabelEvent, Note
+from spectrogui.core.taxonomy.classes import Taxonomy
 
 __all__ = ["HistoryRow", "format_when", "format_span", "label_rows", "exclusion_rows",
            "note_rows"]

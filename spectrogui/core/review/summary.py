@@ -5,10 +5,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..calibration import Calibration
-from ..session.models import TrialInfo
-from ..session.store import Session
-from .values import session_calibration
+from spectrogui.core.spectra.calibration import Calibration
+from spectrogui.core.session.models import TrialInfo
+from spectrogui.core.session.store import Session
+from spectrogui.core.review.values import session_calibration
 
 __all__ = ["SessionSummary", "summarize"]
 

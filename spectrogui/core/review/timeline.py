@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..session.models import Exclusion
+from spectrogui.core.session.models import Exclusion
 
 __all__ = ["to_seconds", "nearest_index", "nearest_indices", "step_index", "Band",
            "phase_bands", "excluded_intervals", "count_in_range", "Waterfall", "waterfall"]

@@ -11,11 +11,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..calibration import Calibration
-from ..session.models import Exclusion, LabelEvent, Note, SpectraTable, TrialInfo
-from ..session.store import Session
-from .timeline import Band, Waterfall, excluded_intervals, phase_bands, to_seconds, waterfall
-from .values import RAW, display_values
+from spectrogui.core.spectra.calibration import Calibration
+from spectrogui.core.session.models import Exclusion, LabelEvent, Note, SpectraTable, TrialInfo
+from spectrogui.core.session.store import Session
+from spectrogui.core.review.timeline import Band, Waterfall, excluded_intervals, phase_bands, to_seconds, waterfall
+from spectrogui.core.review.values import RAW, display_values
 
 __all__ = ["TrialData", "load_trial", "SPECTRUM_STREAM", "CAMERA_STREAMS"]
 

@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from ..calibration import Calibration
-from ..spectrum import SpectrumError
+from spectrogui.core.spectra.calibration import Calibration
+from spectrogui.core.spectra.spectrum import SpectrumError
 
 __all__ = ["RAW", "REFLECTANCE", "DisplayValues", "session_calibration", "display_values",
            "value_label"]

@@ -69,10 +69,10 @@ from typing import Any
 
 import numpy as np
 
-from .errors import SessionError
-from .importers import (LAB_FOLDERS, TORQUE_EVENT, TRIAL_ATTRIBUTES_KEY, ns_to_seconds,
+from spectrogui.core.session.errors import SessionError
+from spectrogui.core.session.importers import (LAB_FOLDERS, TORQUE_EVENT, TRIAL_ATTRIBUTES_KEY, ns_to_seconds,
                         trial_attributes)
-from .store import Session
+from spectrogui.core.session.store import Session
 
 __all__ = ["ExportResult", "export_session", "export_hdf5", "export_csv", "export_labcsv",
            "FORMATS", "HDF5_FORMAT", "HDF5_FORMAT_VERSION"]
@@ -490,7 +490,7 @@ def _write_calibration(f, s: Session, meta: dict, result: ExportResult) -> None:
                 _ds(g, f"{kind}_std", np.asarray(ref["std"], dtype=np.float64),
                     f"Scan-to-scan standard deviation of the {kind} reference.", "counts")
         try:
-            from ..calibration import Calibration
+            from spectrogui.core.spectra.calibration import Calibration
 
             c = Calibration.from_dict(cal)
             _ds(g, "mask", c.mask.astype(np.uint8), "1 = pixel usable for reflectance (white "

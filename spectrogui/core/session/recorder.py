@@ -1,6 +1,6 @@
 """The recorder: every sample of every stream of an acquisition hub, into a session file.
 
-A :class:`Recorder` subscribes to an :class:`~spectrogui.core.acquisition.AcquisitionHub`
+A :class:`Recorder` subscribes to an :class:`~spectrogui.core.acquisition.hub.AcquisitionHub`
 (all streams) and writes what it receives to a :class:`~spectrogui.core.session.Session` on
 its own writer thread, in batches, committing at least every ``commit_interval_s`` (250 ms
 by default) and sooner when a batch gets large. A crash (even SIGKILL) therefore loses at
@@ -49,16 +49,16 @@ from typing import Any
 
 import numpy as np
 
-from ...devices.base import ArmState, DeviceError, FrameReading, GripperStatus, SpectrumReading
-from ..acquisition import ARM, ENDOSCOPE, GRIPPER, SCENE, SPECTRUM, AcquisitionHub, Sample
-from .errors import SessionError
-from .recorder_ops import CalibrationRef as _CalibrationRef
-from .recorder_ops import Control as _Control
-from .recorder_ops import TrialRef as _TrialRef
-from .recorder_ops import run_op
-from .recorder_stats import RecordingStats
-from .recorder_stats import Window as _Window
-from .store import Session
+from spectrogui.devices.base import ArmState, DeviceError, FrameReading, GripperStatus, SpectrumReading
+from spectrogui.core.acquisition.hub import ARM, ENDOSCOPE, GRIPPER, SCENE, SPECTRUM, AcquisitionHub, Sample
+from spectrogui.core.session.errors import SessionError
+from spectrogui.core.session.recorder_ops import CalibrationRef as _CalibrationRef
+from spectrogui.core.session.recorder_ops import Control as _Control
+from spectrogui.core.session.recorder_ops import TrialRef as _TrialRef
+from spectrogui.core.session.recorder_ops import run_op
+from spectrogui.core.session.recorder_stats import RecordingStats
+from spectrogui.core.session.recorder_stats import Window as _Window
+from spectrogui.core.session.store import Session
 
 log = logging.getLogger(__name__)
 

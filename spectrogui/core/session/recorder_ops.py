@@ -14,7 +14,7 @@ from concurrent.futures import Future
 from dataclasses import dataclass
 from typing import Any
 
-from .store import Session
+from spectrogui.core.session.store import Session
 
 __all__ = ["TrialRef", "CalibrationRef", "Control", "run_op"]
 

@@ -12,10 +12,10 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ..acquisition import AcquisitionHub
-from .errors import SessionError
-from .recorder import Recorder, RecordingStats
-from .store import Session
+from spectrogui.core.acquisition.hub import AcquisitionHub
+from spectrogui.core.session.errors import SessionError
+from spectrogui.core.session.recorder import Recorder, RecordingStats
+from spectrogui.core.session.store import Session
 
 __all__ = ["RecordingControl"]
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import sqlite3
 
-from .errors import SessionError
+from spectrogui.core.session.errors import SessionError
 
 __all__ = ["SCHEMA_VERSION", "APPLICATION_ID", "create_schema", "check_schema", "migrate"]
 

@@ -25,10 +25,10 @@ from typing import Any
 
 import numpy as np
 
-from .errors import SessionError
-from .models import Exclusion, LabelEvent, Note, RangeLabel, SpectraTable, TrialInfo
-from .predictions import ModelRecord, Prediction, from_blob, to_blob
-from .schema import SCHEMA_VERSION, check_schema, create_schema, migrate
+from spectrogui.core.session.errors import SessionError
+from spectrogui.core.session.models import Exclusion, LabelEvent, Note, RangeLabel, SpectraTable, TrialInfo
+from spectrogui.core.session.predictions import ModelRecord, Prediction, from_blob, to_blob
+from spectrogui.core.session.schema import SCHEMA_VERSION, check_schema, create_schema, migrate
 
 __all__ = ["Session", "SESSION_SUFFIX", "default_author"]
 
@@ -75,7 +75,7 @@ class Session:
             now = time.time()
             base = {"schema_version": SCHEMA_VERSION, "created_at": now,
                     "monotonic_origin_ns": time.monotonic_ns(), "wall_origin": now}
-            from ... import __version__
+            from spectrogui import __version__
             base["app_version"] = __version__
             base.update(metadata or {})
             conn.executemany("INSERT INTO meta(key, value) VALUES (?, ?)",

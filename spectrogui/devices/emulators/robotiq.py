@@ -38,7 +38,7 @@ import threading
 import time
 from dataclasses import dataclass, replace
 
-from ..robotiq.registers import (COMMAND_ADDRESS, FAULT_MESSAGES, MAJOR_FAULTS, MAX_FORCE_N,
+from spectrogui.devices.robotiq.registers import (COMMAND_ADDRESS, FAULT_MESSAGES, MAJOR_FAULTS, MAX_FORCE_N,
                                  MAX_OPENING_MM, MIN_SPEED_MM_S, REGISTER_COUNT, STATUS_ADDRESS,
                                  Command, Status, byte_to_force, byte_to_speed,
                                  byte_to_speed_mm_s, decode_command, encode_status,

@@ -58,9 +58,9 @@ import time
 
 import numpy as np
 
-from .rtde_motion import Motion as _Motion
-from .rtde_motion import Profile as _Profile
-from .rtde_motion import fake_pose, path_length as _path_length
+from spectrogui.devices.emulators.rtde_motion import Motion as _Motion
+from spectrogui.devices.emulators.rtde_motion import Profile as _Profile
+from spectrogui.devices.emulators.rtde_motion import fake_pose, path_length as _path_length
 
 __all__ = ["CONTROL_PORT", "DASHBOARD_PORT", "RTDE_PORT", "RTDEEmulator", "fake_pose", "main"]
 

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from ..sim.arm import fake_joints
+from spectrogui.devices.sim.arm import fake_joints
 
 __all__ = ["Profile", "Motion", "fake_pose", "path_length"]
 

@@ -16,7 +16,7 @@ import sys
 import threading
 import time
 
-from .rtde import CONTROL_PORT, DASHBOARD_PORT, RTDE_PORT, SCRIPT_PORTS
+from spectrogui.devices.emulators.rtde import CONTROL_PORT, DASHBOARD_PORT, RTDE_PORT, SCRIPT_PORTS
 
 __all__ = ["EmulatorError", "RTDEEmulatorProcess", "pick_free_host"]
 

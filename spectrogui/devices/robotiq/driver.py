@@ -24,11 +24,11 @@ import logging
 import threading
 import time
 
-from ..base import (DeviceConfigError, DeviceDisconnected, DeviceError, DeviceNotFound,
+from spectrogui.devices.base import (DeviceConfigError, DeviceDisconnected, DeviceError, DeviceNotFound,
                     DeviceState, DeviceTimeout, Gripper, GripperStatus)
-from .registers import (MAJOR_FAULTS, Command, Status, force_to_byte, mm_to_position,
+from spectrogui.devices.robotiq.registers import (MAJOR_FAULTS, Command, Status, force_to_byte, mm_to_position,
                         speed_to_byte)
-from .status import StatusTracker, check_move_args, fault_error
+from spectrogui.devices.robotiq.status import StatusTracker, check_move_args, fault_error
 
 log = logging.getLogger(__name__)
 

@@ -17,10 +17,10 @@ import logging
 import os
 import select
 
-from ..base import DeviceConfigError, DeviceDisconnected, DeviceError, DeviceIdentity, \
+from spectrogui.devices.base import DeviceConfigError, DeviceDisconnected, DeviceError, DeviceIdentity, \
     DeviceNotFound, DeviceTimeout
-from .driver import PolledRobotiqGripper
-from .registers import (COMMAND_ADDRESS, REGISTER_COUNT, STATUS_ADDRESS, Command,
+from spectrogui.devices.robotiq.driver import PolledRobotiqGripper
+from spectrogui.devices.robotiq.registers import (COMMAND_ADDRESS, REGISTER_COUNT, STATUS_ADDRESS, Command,
                         Status, decode_status, encode_command)
 
 try:  # FIONREAD: bytes waiting on a socket (Linux, macOS)

@@ -6,8 +6,8 @@ from __future__ import annotations
 import math
 import threading
 
-from ..base import DeviceConfigError, DeviceFault, GripperStatus, ObjectDetection
-from .registers import (CURRENT_MA_PER_UNIT, MAX_FORCE_N, MAX_OPENING_MM, Status,
+from spectrogui.devices.base import DeviceConfigError, DeviceFault, GripperStatus, ObjectDetection
+from spectrogui.devices.robotiq.registers import (CURRENT_MA_PER_UNIT, MAX_FORCE_N, MAX_OPENING_MM, Status,
                         byte_to_force, fault_hint, fault_message, position_to_mm)
 
 __all__ = ["StatusTracker", "fault_error", "check_move_args"]

@@ -17,10 +17,10 @@ import select
 import socket
 import time
 
-from ..base import DeviceConfigError, DeviceDisconnected, DeviceError, DeviceIdentity, \
+from spectrogui.devices.base import DeviceConfigError, DeviceDisconnected, DeviceError, DeviceIdentity, \
     DeviceNotFound, DeviceTimeout
-from .driver import PolledRobotiqGripper
-from .registers import Command, Status
+from spectrogui.devices.robotiq.driver import PolledRobotiqGripper
+from spectrogui.devices.robotiq.registers import Command, Status
 
 __all__ = ["RobotiqSocketGripper", "URCAP_PORT"]
 

@@ -8,14 +8,14 @@ from __future__ import annotations
 
 import math
 
-from ..rig import Rig
-from .arm import SimArm
-from .camera import SimCamera
-from .gripper import SimGripper
-from .materials import (CALIBRATION_TARGETS, DARK_CAP, MATERIALS, WHITE_TILE,
+from spectrogui.devices.rig import Rig
+from spectrogui.devices.sim.arm import SimArm
+from spectrogui.devices.sim.camera import SimCamera
+from spectrogui.devices.sim.gripper import SimGripper
+from spectrogui.devices.sim.materials import (CALIBRATION_TARGETS, DARK_CAP, MATERIALS, WHITE_TILE,
                         CalibrationTarget, Material, get_target, material_ids)
-from .spectrometer import SimSpectrometer
-from .world import SimWorld
+from spectrogui.devices.sim.spectrometer import SimSpectrometer
+from spectrogui.devices.sim.world import SimWorld
 
 __all__ = [
     "build_sim_rig",

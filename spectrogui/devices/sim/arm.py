@@ -12,9 +12,9 @@ import time
 
 import numpy as np
 
-from ..base import (Arm, ArmState, DeviceConfigError, DeviceFault, DeviceIdentity, DeviceState)
-from .motion import Motion
-from .world import SimWorld
+from spectrogui.devices.base import (Arm, ArmState, DeviceConfigError, DeviceFault, DeviceIdentity, DeviceState)
+from spectrogui.devices.sim.motion import Motion
+from spectrogui.devices.sim.world import SimWorld
 
 __all__ = ["SimArm", "fake_joints"]
 

@@ -8,10 +8,10 @@ import time
 
 import numpy as np
 
-from ..base import (Camera, DeviceConfigError, DeviceDisconnected, DeviceIdentity,
+from spectrogui.devices.base import (Camera, DeviceConfigError, DeviceDisconnected, DeviceIdentity,
                     DeviceState, DeviceTimeout, FrameReading)
-from .render import EndoscopeRenderer, NoiseBank, SceneRenderer, put_label
-from .world import SimWorld
+from spectrogui.devices.sim.render import EndoscopeRenderer, NoiseBank, SceneRenderer, put_label
+from spectrogui.devices.sim.world import SimWorld
 
 __all__ = ["SimCamera"]
 

@@ -9,12 +9,12 @@ from __future__ import annotations
 import threading
 import time
 
-from ..base import (DeviceFault, DeviceIdentity, DeviceState, DeviceTimeout,
+from spectrogui.devices.base import (DeviceFault, DeviceIdentity, DeviceState, DeviceTimeout,
                     Gripper, GripperStatus, ObjectDetection)
-from ..robotiq.registers import FAULT_MESSAGES, MAX_SPEED_MM_S, MIN_SPEED_MM_S
-from ..robotiq.status import check_move_args
-from .motion import Motion
-from .world import SimWorld
+from spectrogui.devices.robotiq.registers import FAULT_MESSAGES, MAX_SPEED_MM_S, MIN_SPEED_MM_S
+from spectrogui.devices.robotiq.status import check_move_args
+from spectrogui.devices.sim.motion import Motion
+from spectrogui.devices.sim.world import SimWorld
 
 __all__ = ["SimGripper", "FAULT_MESSAGES"]
 

@@ -17,8 +17,8 @@ import math
 import cv2
 import numpy as np
 
-from .materials import CalibrationTarget, Material, Texture
-from .world import SimWorld, WorldSnapshot
+from spectrogui.devices.sim.materials import CalibrationTarget, Material, Texture
+from spectrogui.devices.sim.world import SimWorld, WorldSnapshot
 
 __all__ = ["NoiseBank", "SceneRenderer", "EndoscopeRenderer", "make_texture", "put_label"]
 

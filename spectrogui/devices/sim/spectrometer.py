@@ -8,11 +8,11 @@ import time
 
 import numpy as np
 
-from ..base import (DeviceConfigError, DeviceDisconnected, DeviceIdentity, DeviceState,
+from spectrogui.devices.base import (DeviceConfigError, DeviceDisconnected, DeviceIdentity, DeviceState,
                     DeviceTimeout, Spectrometer, SpectrumReading)
-from .materials import Material
-from .optics import DetectorModel, DetectorParams, ScanPlan, wavelength_axis
-from .world import SimWorld, WorldSnapshot
+from spectrogui.devices.sim.materials import Material
+from spectrogui.devices.sim.optics import DetectorModel, DetectorParams, ScanPlan, wavelength_axis
+from spectrogui.devices.sim.world import SimWorld, WorldSnapshot
 
 __all__ = ["SimSpectrometer"]
 

@@ -28,8 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .materials import CALIBRATION_TARGETS, MATERIALS, CalibrationTarget, Material, get_target
-from .motion import Motion
+from spectrogui.devices.sim.materials import CALIBRATION_TARGETS, MATERIALS, CalibrationTarget, Material, get_target
+from spectrogui.devices.sim.motion import Motion
 
 __all__ = [
     "MAX_OPENING_MM",

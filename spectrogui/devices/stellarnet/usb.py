@@ -15,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..base import (DeviceConfigError, DeviceDisconnected, DeviceError, DeviceIdentity,
+from spectrogui.devices.base import (DeviceConfigError, DeviceDisconnected, DeviceError, DeviceIdentity,
                     DeviceNotFound, DeviceState, DeviceTimeout, Spectrometer,
                     SpectrumReading)
-from . import protocol as P
+from spectrogui.devices.stellarnet import protocol as P
 
 __all__ = ["StellarNetUSB", "UDEV_HINT"]
 

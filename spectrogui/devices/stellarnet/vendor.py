@@ -16,9 +16,9 @@ import time
 
 import numpy as np
 
-from ..base import (DeviceConfigError, DeviceDisconnected, DeviceError, DeviceIdentity,
+from spectrogui.devices.base import (DeviceConfigError, DeviceDisconnected, DeviceError, DeviceIdentity,
                     DeviceNotFound, DeviceState, Spectrometer, SpectrumReading)
-from .protocol import (INTEGRATION_MAX_MS, INTEGRATION_MIN_MS, X_TIMING_VALUES,
+from spectrogui.devices.stellarnet.protocol import (INTEGRATION_MAX_MS, INTEGRATION_MIN_MS, X_TIMING_VALUES,
                        nominal_wavelengths)
 
 __all__ = ["StellarNetVendor", "VENDOR_MODULE"]

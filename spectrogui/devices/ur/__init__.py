@@ -10,7 +10,7 @@ __all__ = ["URArm"]
 
 def __getattr__(name: str):
     if name == "URArm":
-        from .rtde_arm import URArm
+        from spectrogui.devices.ur.rtde_arm import URArm
 
         return URArm
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -45,7 +45,7 @@ import time
 
 import numpy as np
 
-from ..base import (
+from spectrogui.devices.base import (
     Arm,
     ArmState,
     DeviceConfigError,
@@ -57,8 +57,8 @@ from ..base import (
     DeviceState,
     DeviceTimeout,
 )
-from ..workspace import WorkspaceBox
-from .rtde_client import RemoteError, RTDEWorkerProcess, WorkerDied
+from spectrogui.devices.workspace import WorkspaceBox
+from spectrogui.devices.ur.rtde_client import RemoteError, RTDEWorkerProcess, WorkerDied
 
 __all__ = ["ROBOT_MODES", "URArm"]
 

@@ -1,7 +1,7 @@
 """The labelling panel: pick the class of the object in the fingers, edit the taxonomy."""
 
-from .class_picker import ClassPicker
-from .labelling_panel import LabellingPanel
-from .taxonomy_editor import TaxonomyEditor
+from spectrogui.ui.labelling.class_picker import ClassPicker
+from spectrogui.ui.labelling.labelling_panel import LabellingPanel
+from spectrogui.ui.labelling.taxonomy_editor import TaxonomyEditor
 
 __all__ = ["ClassPicker", "LabellingPanel", "TaxonomyEditor"]

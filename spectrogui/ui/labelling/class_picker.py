@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from ...core.taxonomy import Taxonomy
+from spectrogui.core.taxonomy.classes import Taxonomy
 
 __all__ = ["ClassPicker"]
 

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from ...core.taxonomy import Taxonomy
-from ...core.taxonomy_store import TaxonomyStore
-from .class_picker import ClassPicker
-from .taxonomy_editor import TaxonomyEditor
+from spectrogui.core.taxonomy.classes import Taxonomy
+from spectrogui.core.taxonomy.editing import TaxonomyStore
+from spectrogui.ui.labelling.class_picker import ClassPicker
+from spectrogui.ui.labelling.taxonomy_editor import TaxonomyEditor
 
 __all__ = ["LabellingPanel"]
 

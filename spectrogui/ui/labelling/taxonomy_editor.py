@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from PySide6 import QtGui, QtWidgets
 
-from ...core.taxonomy import TaxonomyError
-from ...core.taxonomy_store import TaxonomyStore
+from spectrogui.core.taxonomy.classes import TaxonomyError
+from spectrogui.core.taxonomy.editing import TaxonomyStore
 
 __all__ = ["TaxonomyEditor"]
 

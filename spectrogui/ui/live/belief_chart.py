@@ -11,7 +11,7 @@ import numpy as np
 import pyqtgraph as pg
 from PySide6 import QtGui, QtWidgets
 
-from ...core.taxonomy import Taxonomy
+from spectrogui.core.taxonomy.classes import Taxonomy
 
 __all__ = ["BeliefChart", "kind_colour"]
 

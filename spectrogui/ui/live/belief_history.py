@@ -7,8 +7,8 @@ import numpy as np
 import pyqtgraph as pg
 from PySide6 import QtCore, QtWidgets
 
-from ...core.taxonomy import Taxonomy
-from .belief_chart import kind_colour
+from spectrogui.core.taxonomy.classes import Taxonomy
+from spectrogui.ui.live.belief_chart import kind_colour
 
 __all__ = ["BeliefHistory"]
 

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from ..training import TrainingTab
-from .live_panel import LivePanel
+from spectrogui.ui.training import TrainingTab
+from spectrogui.ui.live.live_panel import LivePanel
 
 __all__ = ["install_training_and_live", "TRAINING_SHORTCUT", "LIVE_SHORTCUT"]
 

@@ -8,14 +8,14 @@ import math
 
 from PySide6 import QtCore, QtWidgets
 
-from ...core.live_classification import LiveClassification, LiveSnapshot
-from ...core.settings import SettingsStore
-from ...core.taxonomy import Taxonomy
-from ..bindings import bind
-from .belief_chart import BeliefChart
-from .belief_history import BeliefHistory
-from .decision_banner import DecisionBanner
-from .live_settings import apply_live_settings, live_settings
+from spectrogui.core.model.live_engine import LiveClassification, LiveSnapshot
+from spectrogui.core.settings import SettingsStore
+from spectrogui.core.taxonomy.classes import Taxonomy
+from spectrogui.ui.bindings import bind
+from spectrogui.ui.live.belief_chart import BeliefChart
+from spectrogui.ui.live.belief_history import BeliefHistory
+from spectrogui.ui.live.decision_banner import DecisionBanner
+from spectrogui.ui.live.live_settings import apply_live_settings, live_settings
 
 __all__ = ["LivePanel", "REFRESH_HZ", "latency_text"]
 

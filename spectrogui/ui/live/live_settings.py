@@ -6,7 +6,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable
 
-from ...core.settings import Setting, SettingsStore
+from spectrogui.core.settings import Setting, SettingsStore
 
 log = logging.getLogger(__name__)
 

@@ -7,8 +7,8 @@ from pathlib import Path
 
 from PySide6 import QtCore, QtWidgets
 
-from ...core.session import SESSION_SUFFIX
-from .window import ReviewWindow
+from spectrogui.core.session import SESSION_SUFFIX
+from spectrogui.ui.review.window import ReviewWindow
 
 __all__ = ["ReviewWindow", "open_review", "open_session_dialog"]
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from ...core.review import HistoryRow
+from spectrogui.core.review import HistoryRow
 
 __all__ = ["EventListPanel", "NotesPanel"]
 

@@ -7,8 +7,8 @@ import numpy as np
 import pyqtgraph as pg
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from ...core.review import ClassOverview, value_label
-from ...core.taxonomy import Taxonomy
+from spectrogui.core.review import ClassOverview, value_label
+from spectrogui.core.taxonomy.classes import Taxonomy
 
 __all__ = ["ClassOverviewPanel", "KIND_COLOURS"]
 

@@ -15,11 +15,11 @@ from pathlib import Path
 import numpy as np
 from PySide6 import QtCore
 
-from ...core.review import (RAW, SessionFollower, SessionSummary, TrialData, class_overview,
+from spectrogui.core.review import (RAW, SessionFollower, SessionSummary, TrialData, class_overview,
                             load_trial, summarize)
-from ...core.session import Session, default_author
-from ...core.taxonomy import Taxonomy
-from .worker import SessionWorker
+from spectrogui.core.session import Session, default_author
+from spectrogui.core.taxonomy.classes import Taxonomy
+from spectrogui.ui.review.worker import SessionWorker
 
 log = logging.getLogger(__name__)
 

@@ -6,8 +6,8 @@ import numpy as np
 import pyqtgraph as pg
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from ...core.review import value_label
-from ..camera_view import CameraView
+from spectrogui.core.review import value_label
+from spectrogui.ui.camera_view import CameraView
 
 __all__ = ["CursorSpectrumPlot", "FrameView"]
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import pyqtgraph as pg
 from PySide6 import QtCore, QtGui
 
-from ...core.review import TrialData, value_label
+from spectrogui.core.review import TrialData, value_label
 
 __all__ = ["TimelineView", "phase_colour"]
 

@@ -7,9 +7,9 @@ from __future__ import annotations
 
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from ...core.review import TrialFilter, label_choices, status_choices
-from ...core.session import TrialInfo
-from ...core.taxonomy import Taxonomy
+from spectrogui.core.review import TrialFilter, label_choices, status_choices
+from spectrogui.core.session import TrialInfo
+from spectrogui.core.taxonomy.classes import Taxonomy
 
 __all__ = ["TrialTableModel", "TrialFilterProxy", "TrialListPanel"]
 

@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from ...core.review import (CAMERA_STREAMS, RAW, REFLECTANCE, TrialData, count_in_range,
+from spectrogui.core.review import (CAMERA_STREAMS, RAW, REFLECTANCE, TrialData, count_in_range,
                             nearest_index, step_index)
-from ...core.taxonomy import Taxonomy
-from .cursor_views import CursorSpectrumPlot, FrameView
-from .timeline import TimelineView
+from spectrogui.core.taxonomy.classes import Taxonomy
+from spectrogui.ui.review.cursor_views import CursorSpectrumPlot, FrameView
+from spectrogui.ui.review.timeline import TimelineView
 
 __all__ = ["TrialView"]
 

@@ -13,15 +13,15 @@ from pathlib import Path
 
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from ...core.review import (count_in_range, exclusion_rows, label_rows, note_rows)
-from ...core.taxonomy import Taxonomy, default_taxonomy
-from ..window_layout import WindowLayout
-from .annotations import EventListPanel, NotesPanel
-from .class_overview import ClassOverviewPanel
-from .controller import ReviewController
-from .relabel_dialog import RelabelDialog
-from .trial_list import TrialListPanel
-from .trial_view import TrialView
+from spectrogui.core.review import (count_in_range, exclusion_rows, label_rows, note_rows)
+from spectrogui.core.taxonomy.classes import Taxonomy, default_taxonomy
+from spectrogui.ui.window_layout import WindowLayout
+from spectrogui.ui.review.annotations import EventListPanel, NotesPanel
+from spectrogui.ui.review.class_overview import ClassOverviewPanel
+from spectrogui.ui.review.controller import ReviewController
+from spectrogui.ui.review.relabel_dialog import RelabelDialog
+from spectrogui.ui.review.trial_list import TrialListPanel
+from spectrogui.ui.review.trial_view import TrialView
 
 log = logging.getLogger(__name__)
 

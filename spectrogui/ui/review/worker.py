@@ -13,7 +13,7 @@ from typing import Any
 
 from PySide6 import QtCore
 
-from ...core.session import Session, SessionError
+from spectrogui.core.session import Session, SessionError
 
 log = logging.getLogger(__name__)
 

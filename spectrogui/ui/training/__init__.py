@@ -4,6 +4,6 @@ The work is done by :mod:`spectrogui.core.model` on background threads."""
 
 from __future__ import annotations
 
-from .training_tab import MessageBar, TrainingTab
+from spectrogui.ui.training.training_tab import MessageBar, TrainingTab
 
 __all__ = ["TrainingTab", "MessageBar"]

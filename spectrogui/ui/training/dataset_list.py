@@ -12,9 +12,9 @@ from pathlib import Path
 
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from ...core.session import SESSION_SUFFIX
-from ...core.taxonomy import Taxonomy
-from .training_worker import TrainingController
+from spectrogui.core.session import SESSION_SUFFIX
+from spectrogui.core.taxonomy.classes import Taxonomy
+from spectrogui.ui.training.training_worker import TrainingController
 
 __all__ = ["DatasetList"]
 
@@ -110,7 +110,7 @@ class DatasetList(QtWidgets.QWidget):
     def reload(self) -> None:
         """Read the CSV files again (the CSV column choice changed); sessions, which have
         no such columns, are left as read."""
-        from ...core.model.dataset import is_session_file
+        from spectrogui.core.model.dataset import is_session_file
 
         for path in self._files:
             if not is_session_file(path):

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from PySide6 import QtCore, QtWidgets
 
-from .results_view import model_label
+from spectrogui.ui.training.results_view import model_label
 
 __all__ = ["ModelBox", "MODEL_SUFFIX"]
 
@@ -115,7 +115,7 @@ class ModelBox(QtWidgets.QGroupBox):
     # -- actions ---------------------------------------------------------------------------------
     def save(self) -> None:
         """Ask for a file name and save the chosen model there."""
-        from ...core.model.model_file import ModelFileError, save_model
+        from spectrogui.core.model.model_file import ModelFileError, save_model
 
         m = self.model
         if m is None:
@@ -137,7 +137,7 @@ class ModelBox(QtWidgets.QGroupBox):
 
     def load(self) -> None:
         """Ask for a model file and load it (a bad file is reported, nothing changes)."""
-        from ...core.model.model_file import ModelFileError, load_model
+        from spectrogui.core.model.model_file import ModelFileError, load_model
 
         path, _f = QtWidgets.QFileDialog.getOpenFileName(self, "Load model", self.last_dir,
                                                          MODEL_FILTER)

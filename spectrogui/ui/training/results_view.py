@@ -8,7 +8,7 @@ import math
 import pyqtgraph as pg
 from PySide6 import QtCore, QtWidgets
 
-from .settings import MODEL_NAMES
+from spectrogui.ui.training.settings import MODEL_NAMES
 
 __all__ = ["ResultsTable", "CurvesPlot", "MODEL_COLOURS", "model_label", "format_size",
            "TABLE_COLUMNS"]

@@ -6,7 +6,7 @@ composition root needs no change when the tab is added.
 
 from __future__ import annotations
 
-from ...core.settings import Setting, SettingsStore
+from spectrogui.core.settings import Setting, SettingsStore
 
 __all__ = ["MODEL_NAMES", "training_settings"]
 

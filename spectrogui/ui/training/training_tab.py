@@ -9,15 +9,15 @@ from __future__ import annotations
 
 from PySide6 import QtCore, QtWidgets
 
-from ...core.settings import SettingsStore
-from ...core.taxonomy import Taxonomy
-from ..bindings import bind
-from .confusion_view import ConfusionView
-from .dataset_list import DatasetList
-from .model_box import ModelBox
-from .results_view import CurvesPlot, ResultsTable
-from .settings import MODEL_NAMES, training_settings
-from .training_worker import TrainingController
+from spectrogui.core.settings import SettingsStore
+from spectrogui.core.taxonomy.classes import Taxonomy
+from spectrogui.ui.bindings import bind
+from spectrogui.ui.training.confusion_view import ConfusionView
+from spectrogui.ui.training.dataset_list import DatasetList
+from spectrogui.ui.training.model_box import ModelBox
+from spectrogui.ui.training.results_view import CurvesPlot, ResultsTable
+from spectrogui.ui.training.settings import MODEL_NAMES, training_settings
+from spectrogui.ui.training.training_worker import TrainingController
 
 __all__ = ["TrainingTab", "MessageBar"]
 
@@ -194,7 +194,7 @@ class TrainingTab(QtWidgets.QWidget):
     # -- training ------------------------------------------------------------------------------
     def config(self):
         """A ``TrainingConfig`` from the settings on screen; ValueError says what is wrong."""
-        from ...core.model.training import TrainingConfig
+        from spectrogui.core.model.training import TrainingConfig
 
         models = tuple(name for name, _l in MODEL_NAMES
                        if self.settings[f"model.{name}"].value)

@@ -77,8 +77,8 @@ class TrainingController(QtCore.QObject):
         paths = [str(p) for p in paths]
 
         def run() -> None:
-            from ...core.model.dataset import DatasetError, load_dataset
-            from ...core.model.training import TrainingCancelled, train
+            from spectrogui.core.model.dataset import DatasetError, load_dataset
+            from spectrogui.core.model.training import TrainingCancelled, train
 
             try:
                 self.progress.emit(0.0, "Reading the data…")
@@ -131,7 +131,7 @@ class TrainingController(QtCore.QObject):
             self._load_thread.start()
 
     def _load_all(self) -> None:
-        from ...core.model.dataset import DatasetError, load_dataset
+        from spectrogui.core.model.dataset import DatasetError, load_dataset
 
         while True:
             with self._load_lock:

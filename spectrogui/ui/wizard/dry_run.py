@@ -12,8 +12,8 @@ import sys
 
 from PySide6 import QtCore
 
-from ...core.plan import Plan
-from .plan_editor import plan_to_toml
+from spectrogui.core.grasp.plan import Plan
+from spectrogui.ui.wizard.plan_editor import plan_to_toml
 
 __all__ = ["DryRun"]
 

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from ...core.acquisition import ARM
-from ..labelling import LabellingPanel
-from .waypoints_panel import WaypointsPanel
-from .wizard_panel import WizardPanel
+from spectrogui.core.acquisition.hub import ARM
+from spectrogui.ui.labelling import LabellingPanel
+from spectrogui.ui.wizard.waypoints_panel import WaypointsPanel
+from spectrogui.ui.wizard.wizard_panel import WizardPanel
 
 __all__ = ["install_wizard"]
 

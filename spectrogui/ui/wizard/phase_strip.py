@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from PySide6 import QtWidgets
 
-from ...core.sequence import PHASES
+from spectrogui.core.grasp.sequence import PHASES
 
 __all__ = ["PhaseStrip"]
 

@@ -6,9 +6,9 @@ from pathlib import Path
 
 from PySide6 import QtCore, QtWidgets
 
-from ...atomic_file import atomic_write_text
-from ...core.plan import ORDERS, Plan, PlanError, load_plan
-from ...core.taxonomy import Taxonomy
+from spectrogui.atomic_file import atomic_write_text
+from spectrogui.core.grasp.plan import ORDERS, Plan, PlanError, load_plan
+from spectrogui.core.taxonomy.classes import Taxonomy
 
 __all__ = ["PlanEditor", "plan_to_toml"]
 

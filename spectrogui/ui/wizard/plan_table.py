@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from ...core.plan_run import ClassProgress
+from spectrogui.core.grasp.plan_run import ClassProgress
 
 __all__ = ["PlanTable", "format_duration"]
 

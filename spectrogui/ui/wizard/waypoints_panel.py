@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from PySide6 import QtCore, QtWidgets
 
-from ...core.waypoints import WAYPOINT_NAMES, WaypointBook, WaypointError
+from spectrogui.core.grasp.waypoints import WAYPOINT_NAMES, WaypointBook, WaypointError
 
 __all__ = ["WaypointsPanel"]
 
@@ -13,7 +13,7 @@ class WaypointsPanel(QtWidgets.QWidget):
     """One row per waypoint (its pose, *Set from robot*, *Go to*) and jog buttons.
 
     ``arm_state()`` returns the arm's newest reported state (from the hub, never a device
-    call); ``manual`` is the :class:`~spectrogui.core.manual_control.ManualControl` that
+    call); ``manual`` is the :class:`~spectrogui.core.grasp.manual_control.ManualControl` that
     carries jog and go-to moves off the GUI thread.
     """
 

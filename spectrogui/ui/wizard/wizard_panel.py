@@ -4,7 +4,7 @@ Shows the plan with per-class progress and an ETA; for the current trial the cla
 the prompt (place / rotate / swap), what the robot does next and the live phase; asks once
 before the plan's first motion; a big Stop (also Esc and Space) aborts at once; a stopped or
 failed trial shows why and offers retry or skip (with a reason). Everything runs through a
-:class:`~spectrogui.core.collection.CollectionControl`; the panel's :meth:`refresh` is called
+:class:`~spectrogui.core.grasp.collection_control.CollectionControl`; the panel's :meth:`refresh` is called
 by the window's display timer and only reads state.
 """
 
@@ -14,17 +14,17 @@ from pathlib import Path
 
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from ...core.collection import CollectionControl, find_unfinished
-from ...core.plan import PlanError
-from ...core.plan_run import PlanRun, PlanRunError
-from ...core.sequence import PHASES, SequenceState
-from ...core.session import SESSION_SUFFIX, SessionError
-from ...core.session.recording import default_session_path
-from ..bindings import bind
-from .dry_run import DryRun
-from .phase_strip import PhaseStrip
-from .plan_editor import PlanEditor
-from .plan_table import PlanTable
+from spectrogui.core.grasp.collection_control import CollectionControl, find_unfinished
+from spectrogui.core.grasp.plan import PlanError
+from spectrogui.core.grasp.plan_run import PlanRun, PlanRunError
+from spectrogui.core.grasp.sequence import PHASES, SequenceState
+from spectrogui.core.session import SESSION_SUFFIX, SessionError
+from spectrogui.core.session.recording import default_session_path
+from spectrogui.ui.bindings import bind
+from spectrogui.ui.wizard.dry_run import DryRun
+from spectrogui.ui.wizard.phase_strip import PhaseStrip
+from spectrogui.ui.wizard.plan_editor import PlanEditor
+from spectrogui.ui.wizard.plan_table import PlanTable
 
 __all__ = ["WizardPanel"]
 

@@ -62,7 +62,7 @@ Three sources, each into a new ``.sgsession`` file (never into an existing one):
       without a wavelength axis (channel names in its identity).
     * The Hamamatsu white and dark references (``calibration/hamamatsu_{white,black}_ref
       .csv``, aligned to the data by column name) are the session calibration (a
-      :class:`~spectrogui.core.calibration.Calibration` dict, integration time from the data).
+      :class:`~spectrogui.core.spectra.calibration.Calibration` dict, integration time from the data).
       The Mantispectra references are kept in metadata ``mantispectra_references``.
     * ``Lamp_Power``, ``Humidity``, ``Temperature``: an ``environment`` event (JSON) at the
       first spectrum of a file and wherever one of them changes.
@@ -75,7 +75,7 @@ into place when complete, so a failed import leaves nothing behind. Samples are 
 with ``executemany`` in a single transaction.
 """
 
-from .common import (
+from spectrogui.core.session.importers.common import (
                      ENVIRONMENT_EVENT,
                      IMPORT_AUTHOR,
                      JPEG_QUALITY,
@@ -87,9 +87,9 @@ from .common import (
                      seconds_to_ns,
                      trial_attributes,
 )
-from .labcsv import import_labcsv
-from .slurp import import_slurp
-from .spectra_csv import import_spectra_csv
+from spectrogui.core.session.importers.labcsv import import_labcsv
+from spectrogui.core.session.importers.slurp import import_slurp
+from spectrogui.core.session.importers.spectra_csv import import_spectra_csv
 
 __all__ = ["ImportResult", "import_labcsv", "import_spectra_csv", "import_slurp",
            "trial_attributes", "TRIAL_ATTRIBUTES_KEY", "TORQUE_EVENT", "ENVIRONMENT_EVENT",

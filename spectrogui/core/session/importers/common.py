@@ -20,8 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import SessionError
-from ..store import Session
+from spectrogui.core.session.errors import SessionError
+from spectrogui.core.session.store import Session
 
 #: Metadata key holding ``{str(trial_id): {name: value}}``: per-trial facts of an imported
 #: dataset that are not label fields (SLURP's material/content, ...). Not annotations: they

@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import SessionError
-from .common import (
+from spectrogui.core.session.errors import SessionError
+from spectrogui.core.session.importers.common import (
     _INT_TEXT,
     _NUMERIC_HEADER,
     _PNG_MAGIC,

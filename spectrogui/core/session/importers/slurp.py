@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import SessionError
-from .common import (
+from spectrogui.core.session.errors import SessionError
+from spectrogui.core.session.importers.common import (
     ENVIRONMENT_EVENT,
     IMPORT_AUTHOR,
     SPECTRUM_STREAM,
@@ -73,10 +73,10 @@ def _read_slurp_table(path: Path) -> dict[str, tuple[str, str, str]]:
 
 
 def _read_slurp_reference(path: Path, wanted: Sequence[str], kind: str, it_ms: float):
-    """A :class:`~spectrogui.core.calibration.Reference` from a SLURP reference file's
+    """A :class:`~spectrogui.core.spectra.calibration.Reference` from a SLURP reference file's
     ``wanted`` columns (aligned by name)."""
-    from ...calibration import Reference
-    from ...spectrum import SpectrumError
+    from spectrogui.core.spectra.calibration import Reference
+    from spectrogui.core.spectra.spectrum import SpectrumError
 
     names, rows, lines = _read_csv(path, _read_text(path))
     missing = [w for w in wanted if w not in names]
@@ -101,8 +101,8 @@ def import_slurp(src: str | os.PathLike, out: str | os.PathLike) -> ImportResult
     276 files of 30 spectra become 276 trials, 8,280 spectra per stream; see the module
     docstring for labels, streams, calibration and times.
     """
-    from ...calibration import Calibration
-    from ...spectrum import SpectrumError
+    from spectrogui.core.spectra.calibration import Calibration
+    from spectrogui.core.spectra.spectrum import SpectrumError
 
     t0 = time.perf_counter()
     src = Path(src)

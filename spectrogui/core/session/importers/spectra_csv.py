@@ -7,8 +7,8 @@ import time
 from collections import Counter
 from pathlib import Path
 
-from ..errors import SessionError
-from .common import (
+from spectrogui.core.session.errors import SessionError
+from spectrogui.core.session.importers.common import (
     IMPORT_AUTHOR,
     SPECTRUM_STREAM,
     ImportResult,

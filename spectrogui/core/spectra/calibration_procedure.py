@@ -21,9 +21,9 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from .acquisition import SPECTRUM, AcquisitionHub, Sample, Subscription
-from .calibration import Calibration, ReferenceAccumulator
-from .spectrum import SpectrumError
+from spectrogui.core.acquisition.hub import SPECTRUM, AcquisitionHub, Sample, Subscription
+from spectrogui.core.spectra.calibration import Calibration, ReferenceAccumulator
+from spectrogui.core.spectra.spectrum import SpectrumError
 
 __all__ = ["CalibrationStep", "CalibrationFlow"]
 

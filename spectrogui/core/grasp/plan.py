@@ -20,7 +20,7 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
-from .toml_file import read_toml
+from spectrogui.core.toml_file import read_toml
 
 __all__ = ["PLAN_FORMAT", "PlanError", "PlanEntry", "Plan", "load_plan", "attach_plan",
            "stored_plan", "entry_status", "next_entry", "skip_entry", "skips", "ORDERS"]
@@ -101,7 +101,7 @@ class Plan:
         """Parse and check plan data; ``taxonomy`` (default: the shipped one) must hold
         every class id. Raises :class:`PlanError` naming the key."""
         if taxonomy is None:
-            from .taxonomy import default_taxonomy
+            from spectrogui.core.taxonomy.classes import default_taxonomy
 
             taxonomy = default_taxonomy()
         if not isinstance(data, dict):

@@ -2,7 +2,7 @@
 
 :class:`CollectionControl` is what the grasp wizard is handed. It opens (or resumes) a
 session with a plan, starts recording into it, and builds the
-:class:`~spectrogui.core.plan_run.PlanRun` whose grasp sequence uses the taught waypoints and
+:class:`~spectrogui.core.grasp.plan_run.PlanRun` whose grasp sequence uses the taught waypoints and
 the motion settings. It also finds an unfinished plan left by a crash or a restart
 (:func:`find_unfinished`), so the wizard can offer to resume it. Qt-free.
 """
@@ -14,10 +14,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from .plan import Plan, PlanError, entry_status, stored_plan
-from .plan_run import PlanRun, PlanRunError
-from .sequence import SequenceConfig
-from .session import SESSION_SUFFIX, Session, SessionError
+from spectrogui.core.grasp.plan import Plan, PlanError, entry_status, stored_plan
+from spectrogui.core.grasp.plan_run import PlanRun, PlanRunError
+from spectrogui.core.grasp.sequence import SequenceConfig
+from spectrogui.core.session import SESSION_SUFFIX, Session, SessionError
 
 log = logging.getLogger(__name__)
 
@@ -72,7 +72,7 @@ class CollectionControl:
     """Starts and ends plan runs on the rig for the wizard.
 
     ``recording``: the app's :class:`~spectrogui.core.session.recording.RecordingControl`;
-    ``waypoints``: the :class:`~spectrogui.core.waypoints.WaypointBook`; ``motion()`` returns
+    ``waypoints``: the :class:`~spectrogui.core.grasp.waypoints.WaypointBook`; ``motion()`` returns
     the current :class:`SequenceConfig` keyword arguments (speeds, hold, force...);
     ``calibration()`` the calibration in force (stored with the session); ``place`` puts a
     class's object on the simulated table (None on a real rig).

@@ -2,7 +2,7 @@
 
 :class:`TaxonomyStore` holds the taxonomy in use, starting from the user's own file (in the
 app's home folder) when there is one, else the shipped default. Every edit is validated by
-:func:`~spectrogui.core.taxonomy.parse_taxonomy` (so an edit can never produce a file the app
+:func:`~spectrogui.core.taxonomy.classes.parse_taxonomy` (so an edit can never produce a file the app
 cannot read again), written atomically, and announced to listeners. Class ids never change
 on a rename (sessions store ids), only display names and colours.
 """
@@ -15,8 +15,8 @@ import re
 from collections.abc import Callable
 from pathlib import Path
 
-from ..atomic_file import atomic_write_text
-from .taxonomy import TAXONOMY_FORMAT, Taxonomy, TaxonomyError, default_taxonomy, \
+from spectrogui.atomic_file import atomic_write_text
+from spectrogui.core.taxonomy.classes import TAXONOMY_FORMAT, Taxonomy, TaxonomyError, default_taxonomy, \
     load_taxonomy, parse_taxonomy
 
 log = logging.getLogger(__name__)

@@ -14,7 +14,7 @@ import threading
 from collections import deque
 from collections.abc import Callable
 
-from ..devices.base import Arm, DeviceError, Gripper
+from spectrogui.devices.base import Arm, DeviceError, Gripper
 
 log = logging.getLogger(__name__)
 

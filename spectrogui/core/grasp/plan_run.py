@@ -1,7 +1,7 @@
 """Collecting one dataset plan into one session, trial after trial, for an interactive app.
 
-:class:`PlanRun` ties a :class:`~spectrogui.core.plan.Plan` to the session being recorded and
-to a :class:`~spectrogui.core.sequence.GraspSequence`: which trial is current, progress per
+:class:`PlanRun` ties a :class:`~spectrogui.core.grasp.plan.Plan` to the session being recorded and
+to a :class:`~spectrogui.core.grasp.sequence.GraspSequence`: which trial is current, progress per
 class, an ETA from the trials done so far, the one-time confirmation before the plan's first
 motion, retry and skip (with a reason) of a failed trial, and what to tell the operator
 after each trial (rotate the object, or swap it for the next class). Qt-free: the wizard
@@ -19,9 +19,9 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from .plan import Plan, PlanEntry, attach_plan, entry_status, skips
-from .plan import _META_SKIPS as META_SKIPS
-from .sequence import GraspSequence, SequenceConfig, SequenceResult, SequenceState
+from spectrogui.core.grasp.plan import Plan, PlanEntry, attach_plan, entry_status, skips
+from spectrogui.core.grasp.plan import _META_SKIPS as META_SKIPS
+from spectrogui.core.grasp.sequence import GraspSequence, SequenceConfig, SequenceResult, SequenceState
 
 __all__ = ["PlanRun", "PlanRunError", "ClassProgress", "ResumePoint"]
 

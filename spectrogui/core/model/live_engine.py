@@ -52,8 +52,8 @@ from typing import Any
 
 import numpy as np
 
-from .acquisition import SPECTRUM, AcquisitionHub, Sample
-from .spectrum import SpectrumError
+from spectrogui.core.acquisition.hub import SPECTRUM, AcquisitionHub, Sample
+from spectrogui.core.spectra.spectrum import SpectrumError
 
 log = logging.getLogger(__name__)
 
@@ -311,7 +311,7 @@ class LiveClassification:
         the likelihood ``floor`` or the default gate's ``min_level`` (mean NIR
         reflectance). A change starts a new belief; ValueError for bad values (the old
         settings stay)."""
-        from .model.bayes import BayesFilter
+        from spectrogui.core.model.bayes import BayesFilter
 
         with self._lock:
             k = self.kappa if kappa is None else float(kappa)
@@ -339,7 +339,7 @@ class LiveClassification:
         self._phase_source = phase
 
     def _new_filter(self, n: int):
-        from .model.bayes import BayesFilter
+        from spectrogui.core.model.bayes import BayesFilter
 
         return BayesFilter(n, floor=self.floor, kappa=self.kappa, max_samples=self.max_samples)
 
@@ -530,7 +530,7 @@ class LiveClassification:
         self._hist_n = n + 1
 
     def _record(self, recorder, model, sample: Sample, p, belief, decision) -> None:
-        from .session.recorder import RecorderError
+        from spectrogui.core.session.recorder import RecorderError
 
         model_id = str(getattr(model, "model_id", ""))
         try:

@@ -3,7 +3,7 @@
 Each stream's reader thread reads its device, stamps every sample with
 ``time.monotonic_ns()`` at arrival and a per-stream sequence number, and hands it to
 
-* a bounded :class:`~spectrogui.core.ring_buffer.RingBuffer` that the display pulls from on
+* a bounded :class:`~spectrogui.core.acquisition.ring_buffer.RingBuffer` that the display pulls from on
   its own timer (display never slows acquisition down), and
 * every subscriber (recorder, live classifier), called on the reader thread with each sample.
   Subscribers must return quickly (push into their own queue); an exception in one is counted
@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from ..devices.base import (
+from spectrogui.devices.base import (
     Arm,
     Camera,
     Device,
@@ -41,8 +41,8 @@ from ..devices.base import (
     Gripper,
     Spectrometer,
 )
-from ..devices.rig import Rig
-from .ring_buffer import RingBuffer
+from spectrogui.devices.rig import Rig
+from spectrogui.core.acquisition.ring_buffer import RingBuffer
 
 log = logging.getLogger(__name__)
 

@@ -46,7 +46,7 @@ class LiveClassifier:
                 self._s = None
         self._mean = model.scaler_mean
         self._inv_scale = 1.0 / model.scaler_scale
-        from .estimators import Decision
+        from spectrogui.core.model.estimators import Decision
 
         # its own Decision: the RBF path keeps scratch buffers, one set per classifier
         self._decision = Decision(model.estimator, model.estimator_arrays, len(self.classes))
@@ -89,7 +89,7 @@ class LiveClassifier:
 
     def predict_proba_counts(self, counts: np.ndarray, calibration) -> np.ndarray:
         """Probabilities (n_classes,) of one raw-count spectrum (n_pixels,) calibrated with
-        a :class:`~spectrogui.core.calibration.Calibration` (masked pixels become NaN and
+        a :class:`~spectrogui.core.spectra.calibration.Calibration` (masked pixels become NaN and
         are left out)."""
         return self.predict_proba_one(calibration.reflectance(counts))
 

@@ -20,7 +20,7 @@ from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
-from .toml_file import read_toml
+from spectrogui.core.toml_file import read_toml
 
 __all__ = ["TaxonClass", "Variety", "Taxonomy", "TaxonomyError", "load_taxonomy",
            "parse_taxonomy", "default_taxonomy", "TAXONOMY_FORMAT", "UNLABELLED_NAME",
@@ -243,7 +243,7 @@ def load_taxonomy(path: str | os.PathLike | None = None) -> Taxonomy:
     Raises :class:`TaxonomyError` for a missing, unreadable or invalid file.
     """
     if path is None:
-        from ..resources import resource_path
+        from spectrogui.resources import resource_path
 
         path = resource_path("taxonomy.toml")
     data = read_toml(path, TaxonomyError, "taxonomy")

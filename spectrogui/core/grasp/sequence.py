@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..devices.base import Arm, DeviceError, Gripper
+from spectrogui.devices.base import Arm, DeviceError, Gripper
 
 log = logging.getLogger(__name__)
 
@@ -184,7 +184,7 @@ class SequenceConfig:
     def poses(self) -> dict[str, np.ndarray]:
         """The waypoints as (6,) float arrays; ValueError naming a missing or bad one."""
         if self.waypoints is None:
-            from ..devices.sim.world import SimWorld
+            from spectrogui.devices.sim.world import SimWorld
 
             src = {"HOME": SimWorld.HOME, "PRE_GRASP": SimWorld.PRE_GRASP,
                    "GRASP": SimWorld.GRASP, "RELEASE": SimWorld.RELEASE}
@@ -221,7 +221,7 @@ class _Fail(Exception):
 class GraspSequence:
     """Runs grasps on ``arm`` and ``gripper``, recording through ``recorder`` (optional).
 
-    ``hub`` (optional, an :class:`~spectrogui.core.acquisition.AcquisitionHub`) supplies the
+    ``hub`` (optional, an :class:`~spectrogui.core.acquisition.hub.AcquisitionHub`) supplies the
     scene and endoscope frames that the snapshots mark. ``config``: a
     :class:`SequenceConfig`. ``on_change(state, message)`` is called at every change.
 

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..atomic_file import atomic_write_text
+from spectrogui.atomic_file import atomic_write_text
 
 __all__ = ["WAYPOINT_NAMES", "WaypointError", "WaypointBook", "json_saver"]
 

@@ -5,9 +5,9 @@ reference barely rises above the dark one (detector edges) that ratio is noise d
 noise, so :class:`Calibration` masks those pixels and returns NaN there instead of a huge
 number.
 
-Shapes and units as in :mod:`spectrogui.core.spectrum`: spectra are float64 ``(n_pixels,)``
+Shapes and units as in :mod:`spectrogui.core.spectra.spectrum`: spectra are float64 ``(n_pixels,)``
 or ``(n, n_pixels)`` raw counts, integration times in milliseconds, times in Unix seconds.
-Bad input raises :class:`~spectrogui.core.spectrum.SpectrumError` with a message for a
+Bad input raises :class:`~spectrogui.core.spectra.spectrum.SpectrumError` with a message for a
 technician. :class:`ReferenceAccumulator` is fed from an acquisition thread and read from the
 GUI thread; everything else is thread-agnostic.
 """
@@ -26,8 +26,8 @@ from typing import Any
 
 import numpy as np
 
-from ..atomic_file import atomic_write_text
-from .spectrum import (  # shared validation and wording helpers
+from spectrogui.atomic_file import atomic_write_text
+from spectrogui.core.spectra.spectrum import (  # shared validation and wording helpers
     SpectrumError,
     as_spectrum,
     saturated_mask,

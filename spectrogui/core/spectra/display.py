@@ -10,8 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .calibration import Calibration, dark_correct
-from .spectrum import SpectrumError, saturated_mask, savgol_smooth
+from spectrogui.core.spectra.calibration import Calibration, dark_correct
+from spectrogui.core.spectra.spectrum import SpectrumError, saturated_mask, savgol_smooth
 
 __all__ = ["DisplayMode", "DisplayCurve", "display_curve"]
 

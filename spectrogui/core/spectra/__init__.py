@@ -1,0 +1,1 @@
+"""Spectra: validation, smoothing, dark/white calibration, its procedure, and what the plot shows."""
