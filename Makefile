@@ -7,7 +7,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: run test bench screenshot clean system-deps
+.PHONY: run test lint bench screenshot clean system-deps
 
 $(STAMP): pyproject.toml
 	@test -n "$(PYTHON)" || { echo "Python 3.10, 3.11 or 3.12 is needed (ur-rtde has no wheels beyond 3.12)."; exit 1; }
@@ -25,8 +25,14 @@ run: $(STAMP) system-deps
 	  echo "No display found (DISPLAY is empty): run this on a desktop, or try 'xvfb-run make run'."
 	$(PY) -m spectrogui $(ARGS)
 
-test: $(STAMP)
+test: $(STAMP) lint
 	QT_QPA_PLATFORM=offscreen $(PY) -m pytest $(PYTEST_ARGS)
+
+# Style (ruff) and layer rules (import-linter contracts in pyproject.toml).
+lint: $(STAMP)
+	$(VENV)/bin/ruff check spectrogui tests bench packaging
+	$(VENV)/bin/ruff format --check spectrogui tests bench packaging
+	$(VENV)/bin/lint-imports
 
 bench: $(STAMP)
 	QT_QPA_PLATFORM=offscreen $(PY) bench/acquisition.py

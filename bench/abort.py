@@ -33,14 +33,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import numpy as np  # noqa: E402
-
 from _stats import summary_ms  # noqa: E402
+
 from spectrogui.core.acquisition.hub import AcquisitionHub  # noqa: E402
 from spectrogui.core.grasp.sequence import GraspSequence, SequenceConfig  # noqa: E402
 from spectrogui.core.session import Session  # noqa: E402
 from spectrogui.core.session.recorder import Recorder  # noqa: E402
 from spectrogui.devices.sim import build_sim_rig  # noqa: E402
-
 
 TOL_M = 1e-4
 
@@ -59,17 +58,18 @@ def _settled_ms(arm, t0: int, watch_s: float = 0.4) -> float:
     return (trace[-1][0] - t0) / 1e6
 
 
-def measure(n: int, speed: float, seed: int = 0, arm_kind: str = "sim"
-            ) -> tuple[list[float], list[float]]:
+def measure(
+    n: int, speed: float, seed: int = 0, arm_kind: str = "sim"
+) -> tuple[list[float], list[float]]:
     """``n`` aborts; returns (Stop-to-standstill ms, Stop-to-sequence-ended ms) per run."""
     rng = random.Random(seed)
     standstill, ended = [], []
-    rig = build_sim_rig(seed=seed, spectrometer_rate_hz=150.0, camera_fps=10.0,
-                        gripper_activation_s=0.05)
+    rig = build_sim_rig(
+        seed=seed, spectrometer_rate_hz=150.0, camera_fps=10.0, gripper_activation_s=0.05
+    )
     emulator = None
     if arm_kind == "rtde":
-        from spectrogui.devices.emulators.rtde_process import RTDEEmulatorProcess, \
-            pick_free_host
+        from spectrogui.devices.emulators.rtde_process import RTDEEmulatorProcess, pick_free_host
         from spectrogui.devices.ur import URArm
 
         emulator = RTDEEmulatorProcess(pick_free_host())
@@ -81,8 +81,13 @@ def measure(n: int, speed: float, seed: int = 0, arm_kind: str = "sim"
     with tempfile.TemporaryDirectory() as tmp:
         session = Session.create(Path(tmp) / "abort.sgsession")
         recorder = Recorder(hub, session)
-        seq = GraspSequence(rig.arm, rig.gripper, recorder=recorder, hub=hub,
-                            config=SequenceConfig(speed_m_s=speed, grip_speed=1.0))
+        seq = GraspSequence(
+            rig.arm,
+            rig.gripper,
+            recorder=recorder,
+            hub=hub,
+            config=SequenceConfig(speed_m_s=speed, grip_speed=1.0),
+        )
         try:
             recorder.start()
             hub.start()
@@ -121,8 +126,12 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("-n", type=int, default=20, help="number of aborts (default 20)")
     p.add_argument("--speed", type=float, default=0.1, help="arm speed in m/s (default 0.1)")
-    p.add_argument("--arm", choices=("sim", "rtde", "both"), default="sim",
-                   help="simulated arm, URArm on the RTDE emulator, or both (default sim)")
+    p.add_argument(
+        "--arm",
+        choices=("sim", "rtde", "both"),
+        default="sim",
+        help="simulated arm, URArm on the RTDE emulator, or both (default sim)",
+    )
     p.add_argument("--json", action="store_true", help="also print one JSON line")
     a = p.parse_args(argv)
     kinds = ["sim", "rtde"] if a.arm == "both" else [a.arm]
@@ -133,10 +142,14 @@ def main(argv: list[str] | None = None) -> int:
         standstill, ended = measure(a.n, a.speed, arm_kind=kind)
         s, e = summary_ms(standstill), summary_ms(ended)
         name = "simulated arm" if kind == "sim" else "URArm -> RTDE emulator"
-        print(f"{name + ': Stop -> standstill':40}{s['median_ms']:10.3f}{s['p90_ms']:10.3f}"
-              f"{s['max_ms']:10.3f}")
-        print(f"{name + ': Stop -> sequence ended':40}{e['median_ms']:10.3f}"
-              f"{e['p90_ms']:10.3f}{e['max_ms']:10.3f}")
+        print(
+            f"{name + ': Stop -> standstill':40}{s['median_ms']:10.3f}{s['p90_ms']:10.3f}"
+            f"{s['max_ms']:10.3f}"
+        )
+        print(
+            f"{name + ': Stop -> sequence ended':40}{e['median_ms']:10.3f}"
+            f"{e['p90_ms']:10.3f}{e['max_ms']:10.3f}"
+        )
         out[kind] = {"standstill": s, "sequence_ended": e}
     if a.json:
         print(json.dumps(out))

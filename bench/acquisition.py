@@ -50,8 +50,12 @@ def measure_hub(ctx, seconds: float, wait) -> dict:
     dt = time.monotonic() - t0
     rates = {s: (last[s].count - first[s].count) / dt for s in last}
     lost = {s: last[s].lost for s in last}
-    return {"rates": rates, "lost": lost, "duration_s": dt,
-            "latency_p99_ms": {s: last[s].latency_p99_ms for s in last}}
+    return {
+        "rates": rates,
+        "lost": lost,
+        "duration_s": dt,
+        "latency_p99_ms": {s: last[s].latency_p99_ms for s in last},
+    }
 
 
 def run_baseline(seconds: float, rate: float, home: Path) -> dict:
@@ -137,35 +141,46 @@ def main(argv=None) -> int:
     p.add_argument("--seconds", type=float, default=30.0)
     p.add_argument("--rate", type=float, default=2000.0, help="spectra per second")
     p.add_argument("--json", action="store_true")
-    p.add_argument("--no-baseline", action="store_true",
-                   help="skip the hub-only baseline run")
+    p.add_argument("--no-baseline", action="store_true", help="skip the hub-only baseline run")
     args = p.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
-        base = None if args.no_baseline else run_baseline(args.seconds, args.rate,
-                                                          Path(tmp) / "base")
+        base = (
+            None if args.no_baseline else run_baseline(args.seconds, args.rate, Path(tmp) / "base")
+        )
         gui = run_window(args.seconds, args.rate, Path(tmp) / "gui")
-    print(f"simulated rig, spectrometer at {args.rate:g}/s "
-          f"(integration {integration_for(args.rate):g} ms, device buffer 0.25 s), "
-          f"{args.seconds:g} s measured, {os.cpu_count()} cores")
+    print(
+        f"simulated rig, spectrometer at {args.rate:g}/s "
+        f"(integration {integration_for(args.rate):g} ms, device buffer 0.25 s), "
+        f"{args.seconds:g} s measured, {os.cpu_count()} cores"
+    )
     print(f"{'stream':<14}{'hub only /s':>12}{'lost':>7}{'with window /s':>16}{'lost':>7}")
     for s in (SPECTRUM, SCENE, ENDOSCOPE):
         b = f"{base['rates'][s]:.1f}" if base else "-"
         bl = f"{base['lost'][s]}" if base else "-"
         print(f"{s:<14}{b:>12}{bl:>7}{gui['rates'][s]:>16.1f}{gui['lost'][s]:>7}")
-    print(f"GUI event-loop latency: p50 {gui['gui_latency_p50_ms']:.2f} ms, "
-          f"p99 {gui['gui_latency_p99_ms']:.2f} ms ({gui['gui_latency_samples']} probes)")
+    print(
+        f"GUI event-loop latency: p50 {gui['gui_latency_p50_ms']:.2f} ms, "
+        f"p99 {gui['gui_latency_p99_ms']:.2f} ms ({gui['gui_latency_samples']} probes)"
+    )
     if base:
         ratio = gui["rates"][SPECTRUM] / base["rates"][SPECTRUM]
         print(f"spectra with window / hub only: {ratio:.3f}")
     if args.json:
-        print(json.dumps({
-            "spectra_per_s": gui["rates"][SPECTRUM],
-            "frames_per_s": {SCENE: gui["rates"][SCENE], ENDOSCOPE: gui["rates"][ENDOSCOPE]},
-            "lost": sum(gui["lost"][s] for s in (SPECTRUM, SCENE, ENDOSCOPE)),
-            "gui_latency_p50_ms": gui["gui_latency_p50_ms"],
-            "gui_latency_p99_ms": gui["gui_latency_p99_ms"],
-            "baseline_spectra_per_s": base["rates"][SPECTRUM] if base else None,
-        }))
+        print(
+            json.dumps(
+                {
+                    "spectra_per_s": gui["rates"][SPECTRUM],
+                    "frames_per_s": {
+                        SCENE: gui["rates"][SCENE],
+                        ENDOSCOPE: gui["rates"][ENDOSCOPE],
+                    },
+                    "lost": sum(gui["lost"][s] for s in (SPECTRUM, SCENE, ENDOSCOPE)),
+                    "gui_latency_p50_ms": gui["gui_latency_p50_ms"],
+                    "gui_latency_p99_ms": gui["gui_latency_p99_ms"],
+                    "baseline_spectra_per_s": base["rates"][SPECTRUM] if base else None,
+                }
+            )
+        )
     return 0
 
 

@@ -58,7 +58,7 @@ def measure(arm, n: int, speed: float, deceleration: float, seed: int = 0) -> di
     rng = random.Random(seed)
     start = arm.state().tcp_pose.copy()
     call_ms, still_ms, brake_mm, read_ms = [], [], [], []
-    for k in range(n):
+    for _k in range(n):
         here = arm.state().tcp_pose
         direction = 1.0 if here[0] <= start[0] else -1.0
         target = here.copy()
@@ -85,8 +85,12 @@ def measure(arm, n: int, speed: float, deceleration: float, seed: int = 0) -> di
         deadline = time.monotonic() + 5
         while arm.state().moving and time.monotonic() < deadline:
             time.sleep(0.005)
-    return {"stop_call_ms": call_ms, "standstill_ms": still_ms, "braking_mm": brake_mm,
-            "state_read_ms": read_ms}
+    return {
+        "stop_call_ms": call_ms,
+        "standstill_ms": still_ms,
+        "braking_mm": brake_mm,
+        "state_read_ms": read_ms,
+    }
 
 
 def _stats(values: list[float]) -> dict:
@@ -100,8 +104,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("-n", type=int, default=20, help="repetitions per arm (default 20)")
     ap.add_argument("--speed", type=float, default=0.1, help="move speed, m/s (default 0.1)")
-    ap.add_argument("--deceleration", type=float, default=2.0,
-                    help="stop deceleration, m/s^2 (default 2.0)")
+    ap.add_argument(
+        "--deceleration", type=float, default=2.0, help="stop deceleration, m/s^2 (default 2.0)"
+    )
     ap.add_argument("--json", action="store_true", help="end with one JSON line")
     args = ap.parse_args(argv)
 
@@ -121,23 +126,36 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         sim.close()
 
-    summary = {name: {key: _stats(vals) for key, vals in r.items()}
-               for name, r in results.items()}
-    print(f"stop during a {args.speed:g} m/s moveL, decel {args.deceleration:g} m/s^2, "
-          f"n={args.n} (median / p90 / max)")
-    print(f"{'':18s}{'stop() call ms':>24s}{'to standstill ms':>24s}{'braking mm':>22s}"
-          f"{'state() read ms':>24s}")
+    summary = {name: {key: _stats(vals) for key, vals in r.items()} for name, r in results.items()}
+    print(
+        f"stop during a {args.speed:g} m/s moveL, decel {args.deceleration:g} m/s^2, "
+        f"n={args.n} (median / p90 / max)"
+    )
+    print(
+        f"{'':18s}{'stop() call ms':>24s}{'to standstill ms':>24s}{'braking mm':>22s}"
+        f"{'state() read ms':>24s}"
+    )
     for name, s in summary.items():
-        cells = ["{median:6.2f} /{p90:6.2f} /{max:6.1f}".format(**s[k])
-                 for k in ("stop_call_ms", "standstill_ms", "braking_mm", "state_read_ms")]
+        cells = [
+            "{median:6.2f} /{p90:6.2f} /{max:6.1f}".format(**s[k])
+            for k in ("stop_call_ms", "standstill_ms", "braking_mm", "state_read_ms")
+        ]
         print(f"{name:18s}{cells[0]:>24s}{cells[1]:>24s}{cells[2]:>22s}{cells[3]:>24s}")
     ur, sm = summary["ur-rtde emulator"], summary["sim"]
     ratio = ur["standstill_ms"]["median"] / max(1e-9, sm["standstill_ms"]["median"])
     print(f"median standstill ratio ur-rtde/sim: {ratio:.1f}x")
     if args.json:
-        print(json.dumps({"n": args.n, "speed_m_s": args.speed,
-                          "deceleration_m_s2": args.deceleration, "summary": summary,
-                          "standstill_ratio_ur_vs_sim": ratio}))
+        print(
+            json.dumps(
+                {
+                    "n": args.n,
+                    "speed_m_s": args.speed,
+                    "deceleration_m_s2": args.deceleration,
+                    "summary": summary,
+                    "standstill_ratio_ur_vs_sim": ratio,
+                }
+            )
+        )
     return 0
 
 

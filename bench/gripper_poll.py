@@ -67,7 +67,8 @@ def main(argv: list[str] | None = None) -> int:
         bare.connect()
         try:
             baseline = percentiles_ms(
-                lambda: bare.read_input_registers(STATUS_ADDRESS, count=3, device_id=9), args.n)
+                lambda: bare.read_input_registers(STATUS_ADDRESS, count=3, device_id=9), args.n
+            )
         finally:
             bare.close()
 
@@ -84,26 +85,37 @@ def main(argv: list[str] | None = None) -> int:
 
             floor = percentiles_ms(raw, args.n)
 
-    rows = [("driver client (RobotiqModbusGripper)", driver),
-            ("baseline: stock ModbusSerialClient", baseline),
-            ("floor: raw TCP socket, same frame", floor)]
-    print(f"Robotiq status poll round trip, FC04 x3 registers, emulator on loopback, "
-          f"N={args.n}")
+    rows = [
+        ("driver client (RobotiqModbusGripper)", driver),
+        ("baseline: stock ModbusSerialClient", baseline),
+        ("floor: raw TCP socket, same frame", floor),
+    ]
+    print(f"Robotiq status poll round trip, FC04 x3 registers, emulator on loopback, N={args.n}")
     print(f"{'':40s} {'p50 ms':>8s} {'p90 ms':>8s} {'p99 ms':>8s}")
     for label, (p50, p90, p99) in rows:
         print(f"{label:40s} {p50:8.3f} {p90:8.3f} {p99:8.3f}")
     ratio = baseline[0] / driver[0] if driver[0] > 0 else float("nan")
-    print(f"baseline p50 / driver p50 = {ratio:.1f}x; at 50 Hz the driver's poll keeps the "
-          f"link busy {driver[0] * 50 / 10:.1f} % of the time")
+    print(
+        f"baseline p50 / driver p50 = {ratio:.1f}x; at 50 Hz the driver's poll keeps the "
+        f"link busy {driver[0] * 50 / 10:.1f} % of the time"
+    )
     if args.json:
-        print(json.dumps({
-            "n": args.n,
-            "driver_p50_ms": driver[0], "driver_p90_ms": driver[1], "driver_p99_ms": driver[2],
-            "baseline_p50_ms": baseline[0], "baseline_p90_ms": baseline[1],
-            "baseline_p99_ms": baseline[2],
-            "raw_socket_p50_ms": floor[0], "raw_socket_p99_ms": floor[2],
-            "baseline_over_driver_p50": ratio,
-        }))
+        print(
+            json.dumps(
+                {
+                    "n": args.n,
+                    "driver_p50_ms": driver[0],
+                    "driver_p90_ms": driver[1],
+                    "driver_p99_ms": driver[2],
+                    "baseline_p50_ms": baseline[0],
+                    "baseline_p90_ms": baseline[1],
+                    "baseline_p99_ms": baseline[2],
+                    "raw_socket_p50_ms": floor[0],
+                    "raw_socket_p99_ms": floor[2],
+                    "baseline_over_driver_p50": ratio,
+                }
+            )
+        )
     return 0
 
 

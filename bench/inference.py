@@ -56,31 +56,43 @@ def main() -> int:
 
     ds = make_sim_dataset(args.n, trials_per_class=5, seed=0, integration_time_ms=1.0)
     # new spectra from the same simulated spectrometer (same references), as live
-    test = make_sim_dataset(640, trials_per_class=1, seed=11, detector_seed=0,
-                            integration_time_ms=1.0)
-    cfg = TrainingConfig(models=("rbf_svm",), components=(10,), folds=3,
-                         grids={"rbf_svm": {"C": [100.0], "gamma": [0.1]}},
-                         measure_latency=False)
+    test = make_sim_dataset(
+        640, trials_per_class=1, seed=11, detector_seed=0, integration_time_ms=1.0
+    )
+    cfg = TrainingConfig(
+        models=("rbf_svm",),
+        components=(10,),
+        folds=3,
+        grids={"rbf_svm": {"C": [100.0], "gamma": [0.1]}},
+        measure_latency=False,
+    )
     res = train(ds, cfg)
     model = res.model
     live = model.live_classifier()
     chain = model.chain
     index = {c: i for i, c in enumerate(model.classes)}
     y = np.array([index[c] for c in ds.y])
+
     def chain_nonneg(X):
         return np.maximum(chain.transform(X), 0.0)  # sklearn's NMF refuses tiny negatives
 
-    pipe = Pipeline([("chain", FunctionTransformer(chain_nonneg)),
-                     ("nmf", NMF(n_components=10, init="nndsvda", max_iter=200,
-                                 random_state=0)),
-                     ("scale", StandardScaler()),
-                     ("svm", CalibratedClassifierCV(SVC(C=100.0, gamma=0.1), cv=3))])
+    pipe = Pipeline(
+        [
+            ("chain", FunctionTransformer(chain_nonneg)),
+            ("nmf", NMF(n_components=10, init="nndsvda", max_iter=200, random_state=0)),
+            ("scale", StandardScaler()),
+            ("svm", CalibratedClassifierCV(SVC(C=100.0, gamma=0.1), cv=3)),
+        ]
+    )
     # the lighter plain way (libsvm's own Platt scaling), the conservative baseline
-    plain = Pipeline([("chain", FunctionTransformer(chain_nonneg)),
-                      ("nmf", NMF(n_components=10, init="nndsvda", max_iter=200,
-                                  random_state=0)),
-                      ("scale", StandardScaler()),
-                      ("svm", SVC(C=100.0, gamma=0.1, probability=True, random_state=0))])
+    plain = Pipeline(
+        [
+            ("chain", FunctionTransformer(chain_nonneg)),
+            ("nmf", NMF(n_components=10, init="nndsvda", max_iter=200, random_state=0)),
+            ("scale", StandardScaler()),
+            ("svm", SVC(C=100.0, gamma=0.1, probability=True, random_state=0)),
+        ]
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
         pipe.fit(ds.X, y)
@@ -117,24 +129,42 @@ def main() -> int:
     b50, b99 = percentiles(light)
     agree = float(np.mean(model.predict_proba(X).argmax(1) == pipe.predict_proba(X).argmax(1)))
     n_sv = int(model.estimator_arrays["support_vectors"].shape[0])
-    print(f"model: {model.name}, {n_sv} support vectors, {len(model.classes)} classes, "
-          f"test accuracy {res.best.test_accuracy:.3f}")
-    print(f"ours     LiveClassifier.predict_proba_one: p50 {p50:7.1f} us  p99 {p99:7.1f} us "
-          f"({len(ours)} calls)")
-    print(f"baseline Pipeline(chain, NMF, scaler, SVC(probability=True)).predict_proba: "
-          f"p50 {b50:7.1f} us  p99 {b99:7.1f} us ({len(light)} calls)")
-    print(f"         same with CalibratedClassifierCV(SVC, cv=3):                   "
-          f"p50 {c50:7.1f} us  p99 {c99:7.1f} us ({len(base)} calls)")
-    print(f"speedup (p50) vs the SVC(probability=True) pipeline: {b50 / p50:.1f}x, vs the "
-          f"calibrated one: {c50 / p50:.1f}x; ours and the calibrated pipeline agree on "
-          f"{100 * agree:.1f} % of test spectra")
+    print(
+        f"model: {model.name}, {n_sv} support vectors, {len(model.classes)} classes, "
+        f"test accuracy {res.best.test_accuracy:.3f}"
+    )
+    print(
+        f"ours     LiveClassifier.predict_proba_one: p50 {p50:7.1f} us  p99 {p99:7.1f} us "
+        f"({len(ours)} calls)"
+    )
+    print(
+        f"baseline Pipeline(chain, NMF, scaler, SVC(probability=True)).predict_proba: "
+        f"p50 {b50:7.1f} us  p99 {b99:7.1f} us ({len(light)} calls)"
+    )
+    print(
+        f"         same with CalibratedClassifierCV(SVC, cv=3):                   "
+        f"p50 {c50:7.1f} us  p99 {c99:7.1f} us ({len(base)} calls)"
+    )
+    print(
+        f"speedup (p50) vs the SVC(probability=True) pipeline: {b50 / p50:.1f}x, vs the "
+        f"calibrated one: {c50 / p50:.1f}x; ours and the calibrated pipeline agree on "
+        f"{100 * agree:.1f} % of test spectra"
+    )
     if args.json:
-        print(json.dumps({"p50_us": round(p50, 2), "p99_us": round(p99, 2),
-                          "baseline_p50_us": round(b50, 2), "baseline_p99_us": round(b99, 2),
-                          "speedup": round(b50 / p50, 2),
-                          "calibrated_baseline_p50_us": round(c50, 2),
-                          "calibrated_speedup": round(c50 / p50, 2),
-                          "n_support_vectors": n_sv}))
+        print(
+            json.dumps(
+                {
+                    "p50_us": round(p50, 2),
+                    "p99_us": round(p99, 2),
+                    "baseline_p50_us": round(b50, 2),
+                    "baseline_p99_us": round(b99, 2),
+                    "speedup": round(b50 / p50, 2),
+                    "calibrated_baseline_p50_us": round(c50, 2),
+                    "calibrated_speedup": round(c50 / p50, 2),
+                    "n_support_vectors": n_sv,
+                }
+            )
+        )
     return 0
 
 

@@ -30,13 +30,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from spectrogui.app import _sim_prepare_step  # noqa: E402
 from spectrogui.core.acquisition.hub import AcquisitionHub  # noqa: E402
-from spectrogui.core.spectra.calibration_procedure import CalibrationFlow, CalibrationStep  # noqa: E402
+from spectrogui.core.grasp.sequence import GraspSequence, SequenceConfig  # noqa: E402
 from spectrogui.core.model.live_engine import LiveClassification  # noqa: E402
 from spectrogui.core.model.synthetic import make_sim_dataset  # noqa: E402
 from spectrogui.core.model.training import TrainingConfig, train  # noqa: E402
-from spectrogui.core.grasp.sequence import GraspSequence, SequenceConfig  # noqa: E402
 from spectrogui.core.session import Session  # noqa: E402
 from spectrogui.core.session.recorder import Recorder  # noqa: E402
+from spectrogui.core.spectra.calibration_procedure import CalibrationFlow, CalibrationStep  # noqa: E402
 from spectrogui.devices.sim import build_sim_rig, material_ids  # noqa: E402
 
 
@@ -51,11 +51,11 @@ def _wait(cond, timeout: float) -> None:
 def measure(n: int, rate: float, model_name: str, seed: int = 0) -> dict:
     """Run ``n`` grasps; returns the engine's latency figures and the decisions."""
     data = make_sim_dataset(3200, seed=seed)
-    result = train(data, TrainingConfig(models=(model_name,), components=(10,), folds=3,
-                                        seed=seed))
+    result = train(data, TrainingConfig(models=(model_name,), components=(10,), folds=3, seed=seed))
     model = result.model
-    rig = build_sim_rig(seed=seed + 1, spectrometer_rate_hz=rate, camera_fps=10.0,
-                        gripper_activation_s=0.05)
+    rig = build_sim_rig(
+        seed=seed + 1, spectrometer_rate_hz=rate, camera_fps=10.0, gripper_activation_s=0.05
+    )
     hub = AcquisitionHub(rig)
     flow = CalibrationFlow(hub, n_scans=20, prepare_step=_sim_prepare_step(rig.world))
     with tempfile.TemporaryDirectory() as tmp:
@@ -63,8 +63,13 @@ def measure(n: int, rate: float, model_name: str, seed: int = 0) -> dict:
         recorder = Recorder(hub, session, frame_rate_hz=1.0)
         recorder.start()
         live = LiveClassification(hub, flow, recorder=lambda: recorder)
-        seq = GraspSequence(rig.arm, rig.gripper, recorder=recorder, hub=hub,
-                            config=SequenceConfig(speed_m_s=0.5, grip_speed=0.3, hold_s=0.5))
+        seq = GraspSequence(
+            rig.arm,
+            rig.gripper,
+            recorder=recorder,
+            hub=hub,
+            config=SequenceConfig(speed_m_s=0.5, grip_speed=0.3, hold_s=0.5),
+        )
         hub.start()
         live.start()
         try:
@@ -91,33 +96,50 @@ def measure(n: int, rate: float, model_name: str, seed: int = 0) -> dict:
             recorder.stop()
             session.close()
     lat = snap.latency
-    return {"model": model.name, "rate_hz": rate, "grasps": n, "decisions_right": right,
-            "latency_p50_ms": lat.p50_ms, "latency_p99_ms": lat.p99_ms,
-            "compute_p50_ms": lat.compute_p50_ms, "compute_p99_ms": lat.compute_p99_ms,
-            "classified": snap.processed, "dropped": snap.dropped,
-            "p50_over_sample_period": lat.p50_ms / (1000.0 / rate)}
+    return {
+        "model": model.name,
+        "rate_hz": rate,
+        "grasps": n,
+        "decisions_right": right,
+        "latency_p50_ms": lat.p50_ms,
+        "latency_p99_ms": lat.p99_ms,
+        "compute_p50_ms": lat.compute_p50_ms,
+        "compute_p99_ms": lat.compute_p99_ms,
+        "classified": snap.processed,
+        "dropped": snap.dropped,
+        "p50_over_sample_period": lat.p50_ms / (1000.0 / rate),
+    }
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("-n", type=int, default=5, help="grasps (default 5)")
     ap.add_argument("--rate", type=float, default=100.0, help="spectra per second (100)")
-    ap.add_argument("--model", default="rbf_svm",
-                    choices=("logistic", "linear_svm", "rbf_svm", "mlp"))
+    ap.add_argument(
+        "--model", default="rbf_svm", choices=("logistic", "linear_svm", "rbf_svm", "mlp")
+    )
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     out = measure(args.n, args.rate, args.model)
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
-    print(f"{out['model']}, {out['rate_hz']:g} spectra/s, {out['grasps']} grasps "
-          f"({out['decisions_right']} decided right)")
-    print(f"  arrival -> belief: p50 {out['latency_p50_ms']:.2f} ms, "
-          f"p99 {out['latency_p99_ms']:.2f} ms")
-    print(f"  compute only:      p50 {out['compute_p50_ms']:.2f} ms, "
-          f"p99 {out['compute_p99_ms']:.2f} ms")
-    print(f"  classified {out['classified']}, dropped {out['dropped']}; p50 / sample period "
-          f"= {out['p50_over_sample_period']:.3f}")
+    print(
+        f"{out['model']}, {out['rate_hz']:g} spectra/s, {out['grasps']} grasps "
+        f"({out['decisions_right']} decided right)"
+    )
+    print(
+        f"  arrival -> belief: p50 {out['latency_p50_ms']:.2f} ms, "
+        f"p99 {out['latency_p99_ms']:.2f} ms"
+    )
+    print(
+        f"  compute only:      p50 {out['compute_p50_ms']:.2f} ms, "
+        f"p99 {out['compute_p99_ms']:.2f} ms"
+    )
+    print(
+        f"  classified {out['classified']}, dropped {out['dropped']}; p50 / sample period "
+        f"= {out['p50_over_sample_period']:.3f}"
+    )
     return 0
 
 

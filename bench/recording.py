@@ -96,8 +96,12 @@ def bench_recording(seconds: float, rate: float, frame_rate: float, folder: Path
         "spectra_per_s": (c1[SPECTRUM] - c0[SPECTRUM]) / dt,
         "frames_per_s": {s: (c1[s] - c0[s]) / dt for s in (SCENE, ENDOSCOPE)},
         "mb_per_s": (b1 - b0) / dt / 1e6,
-        "commit_p50_ms": p50, "commit_p99_ms": p99, "max_queue_depth": max_depth,
-        "lost": lost, "complete": complete, "duration_s": dt,
+        "commit_p50_ms": p50,
+        "commit_p99_ms": p99,
+        "max_queue_depth": max_depth,
+        "lost": lost,
+        "complete": complete,
+        "duration_s": dt,
     }
 
 
@@ -118,6 +122,7 @@ class _FeedHub:
         class _Sub:
             def close(self_inner):
                 hub.callback = None
+
         return _Sub()
 
     def identities(self):
@@ -175,10 +180,12 @@ def bench_baseline(seconds: float, folder: Path, index: int) -> float:
     conn = sqlite3.connect(path)
     conn.execute("PRAGMA journal_mode=WAL")
     conn.execute("PRAGMA synchronous=NORMAL")
-    conn.execute("CREATE TABLE spectra (id INTEGER PRIMARY KEY, stream TEXT, trial_id INTEGER, "
-                 "seq INTEGER, t_ns INTEGER, device_seq INTEGER, device_t_ns INTEGER, "
-                 "integration_ms REAL, scans INTEGER, phase TEXT, dtype TEXT, "
-                 "n_pixels INTEGER, counts BLOB)")
+    conn.execute(
+        "CREATE TABLE spectra (id INTEGER PRIMARY KEY, stream TEXT, trial_id INTEGER, "
+        "seq INTEGER, t_ns INTEGER, device_seq INTEGER, device_t_ns INTEGER, "
+        "integration_ms REAL, scans INTEGER, phase TEXT, dtype TEXT, "
+        "n_pixels INTEGER, counts BLOB)"
+    )
     rng = np.random.default_rng(index)
     blobs = [rng.uniform(1000, 40000, N_PIXELS).tobytes() for _ in range(BASELINE_BATCH)]
     n = 0
@@ -189,8 +196,24 @@ def bench_baseline(seconds: float, folder: Path, index: int) -> float:
             "INSERT INTO spectra(stream, trial_id, seq, t_ns, device_seq, device_t_ns, "
             "integration_ms, scans, phase, dtype, n_pixels, counts) "
             "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-            [("spectrometer", 1, n + i, now + i, n + i, now + i, 0.4, 1, "CLOSE", "<f8",
-              N_PIXELS, b) for i, b in enumerate(blobs)])
+            [
+                (
+                    "spectrometer",
+                    1,
+                    n + i,
+                    now + i,
+                    n + i,
+                    now + i,
+                    0.4,
+                    1,
+                    "CLOSE",
+                    "<f8",
+                    N_PIXELS,
+                    b,
+                )
+                for i, b in enumerate(blobs)
+            ],
+        )
         conn.commit()
         n += BASELINE_BATCH
     rate = n / (time.perf_counter() - t0)
@@ -199,8 +222,9 @@ def bench_baseline(seconds: float, folder: Path, index: int) -> float:
 
 
 # -- 4. opening a 160-trial session ----------------------------------------------------------------
-def build_big_session(path: Path, trials: int = 160, spectra: int = 10_000,
-                      frames_per_trial: int = 2) -> None:
+def build_big_session(
+    path: Path, trials: int = 160, spectra: int = 10_000, frames_per_trial: int = 2
+) -> None:
     """A session like a day of collection: 160 trials, 10,000 spectra, 320 JPEG frames."""
     import cv2
 
@@ -212,8 +236,9 @@ def build_big_session(path: Path, trials: int = 160, spectra: int = 10_000,
         image = rig.scene_camera.read_frame().image
     finally:
         rig.close_all()
-    ok, buf = cv2.imencode(".jpg", cv2.cvtColor(image, cv2.COLOR_RGB2BGR),
-                           [cv2.IMWRITE_JPEG_QUALITY, 90])
+    ok, buf = cv2.imencode(
+        ".jpg", cv2.cvtColor(image, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 90]
+    )
     jpeg = buf.tobytes()
     h, w = image.shape[:2]
     rng = np.random.default_rng(1)
@@ -227,18 +252,37 @@ def build_big_session(path: Path, trials: int = 160, spectra: int = 10_000,
     seq = 0
     labels = [f"class{k}/{'real' if k % 2 else 'fake'}" for k in range(32)]
     for k in range(trials):
-        tid = s.begin_trial(t_ns=t, label=labels[k % 32], object_id=f"obj-{k % 32}",
-                            rotation_deg=20.0 * (k % 5), plan_index=k, author="bench")
+        tid = s.begin_trial(
+            t_ns=t,
+            label=labels[k % 32],
+            object_id=f"obj-{k % 32}",
+            rotation_deg=20.0 * (k % 5),
+            plan_index=k,
+            author="bench",
+        )
         s.add_phase(tid, "CLOSE", t)
         rows = []
         for _ in range(per_trial[k]):
             t += 10_000_000
-            rows.append((SPECTRUM, tid, seq, t, seq, t, 10.0, 1, "CLOSE",
-                         reading.counts * rng.uniform(0.95, 1.05)))
+            rows.append(
+                (
+                    SPECTRUM,
+                    tid,
+                    seq,
+                    t,
+                    seq,
+                    t,
+                    10.0,
+                    1,
+                    "CLOSE",
+                    reading.counts * rng.uniform(0.95, 1.05),
+                )
+            )
             seq += 1
         s.insert_spectra(rows)
-        s.insert_frames([((SCENE, ENDOSCOPE)[j % 2], tid, k, t, k, w, h, jpeg)
-                         for j in range(frames_per_trial)])
+        s.insert_frames(
+            [((SCENE, ENDOSCOPE)[j % 2], tid, k, t, k, w, h, jpeg) for j in range(frames_per_trial)]
+        )
         t += 1_000_000_000
         s.end_trial(tid, t_ns=t, status="completed")
         s.commit()
@@ -291,11 +335,19 @@ def _clear(folder: Path) -> None:
 def main(argv=None) -> int:
     """Run the benchmarks; prints a table (and JSON with --json)."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--seconds", type=float, default=10.0,
-                   help="seconds of sustained recording to measure (default 10)")
+    p.add_argument(
+        "--seconds",
+        type=float,
+        default=10.0,
+        help="seconds of sustained recording to measure (default 10)",
+    )
     p.add_argument("--rate", type=float, default=2000.0, help="spectra per second (sim)")
-    p.add_argument("--frame-rate", type=float, default=30.0,
-                   help="frames stored per camera per second (default 30 = every frame)")
+    p.add_argument(
+        "--frame-rate",
+        type=float,
+        default=30.0,
+        help="frames stored per camera per second (default 30 = every frame)",
+    )
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
     short = max(1.0, min(3.0, args.seconds / 3))
@@ -322,48 +374,66 @@ def main(argv=None) -> int:
         size_mb = big.stat().st_size / 1e6
         gui_s = measure_review_window(big)
 
-    print(f"simulated rig: spectrometer {args.rate:g}/s at {integration_for(args.rate):g} ms, "
-          f"cameras 30 fps stored at {args.frame_rate:g}/s each, {rec['duration_s']:.1f} s "
-          f"measured, {os.cpu_count()} cores, SQLite {sqlite3.sqlite_version}")
+    print(
+        f"simulated rig: spectrometer {args.rate:g}/s at {integration_for(args.rate):g} ms, "
+        f"cameras 30 fps stored at {args.frame_rate:g}/s each, {rec['duration_s']:.1f} s "
+        f"measured, {os.cpu_count()} cores, SQLite {sqlite3.sqlite_version}"
+    )
     rows = [
         ("recording: spectra committed /s", f"{rec['spectra_per_s']:,.0f}"),
-        ("recording: frames committed /s (scene, endoscope)",
-         f"{rec['frames_per_s'][SCENE]:.1f}, {rec['frames_per_s'][ENDOSCOPE]:.1f}"),
+        (
+            "recording: frames committed /s (scene, endoscope)",
+            f"{rec['frames_per_s'][SCENE]:.1f}, {rec['frames_per_s'][ENDOSCOPE]:.1f}",
+        ),
         ("recording: written to the file MB/s", f"{rec['mb_per_s']:.1f}"),
-        ("recording: commit latency p50 / p99 ms",
-         f"{rec['commit_p50_ms']:.1f} / {rec['commit_p99_ms']:.1f}"),
+        (
+            "recording: commit latency p50 / p99 ms",
+            f"{rec['commit_p50_ms']:.1f} / {rec['commit_p99_ms']:.1f}",
+        ),
         ("recording: largest queue depth (samples)", f"{rec['max_queue_depth']:,}"),
         ("recording: samples lost by the devices", f"{sum(rec['lost'].values())}"),
         ("recording: everything received committed", "yes" if rec["complete"] else "NO"),
-        ("recorder capacity, fed spectra as fast as it drains /s (median of 3)",
-         f"{cap['spectra_per_s']:,.0f}"),
-        ("baseline: plain executemany, WAL, 2000-row transactions /s (median of 3)",
-         f"{base:,.0f}"),
-        (f"open {n_trials}-trial session ({size_mb:.0f} MB) + list trials s (median of 5)",
-         f"{open_s:.3f}"),
+        (
+            "recorder capacity, fed spectra as fast as it drains /s (median of 3)",
+            f"{cap['spectra_per_s']:,.0f}",
+        ),
+        (
+            "baseline: plain executemany, WAL, 2000-row transactions /s (median of 3)",
+            f"{base:,.0f}",
+        ),
+        (
+            f"open {n_trials}-trial session ({size_mb:.0f} MB) + list trials s (median of 5)",
+            f"{open_s:.3f}",
+        ),
         ("  (building it with the Session API took s)", f"{t_build:.1f}"),
-        ("review window open + trial list s",
-         "not measured (hook: measure_review_window)" if gui_s is None else f"{gui_s:.3f}"),
+        (
+            "review window open + trial list s",
+            "not measured (hook: measure_review_window)" if gui_s is None else f"{gui_s:.3f}",
+        ),
     ]
     width = max(len(r[0]) for r in rows)
     for label, value in rows:
         print(f"{label:<{width}}  {value:>12}")
     if args.json:
-        print(json.dumps({
-            "spectra_per_s": rec["spectra_per_s"],
-            "baseline_spectra_per_s": base,
-            "mb_per_s": rec["mb_per_s"],
-            "commit_p99_ms": rec["commit_p99_ms"],
-            # "show its trial list": the review window's time where Qt is available.
-            "open_seconds": gui_s if gui_s is not None else open_s,
-            "open_headless_seconds": open_s,
-            "commit_p50_ms": rec["commit_p50_ms"],
-            "recorder_capacity_spectra_per_s": cap["spectra_per_s"],
-            "max_queue_depth": rec["max_queue_depth"],
-            "lost": sum(rec["lost"].values()),
-            "complete": rec["complete"],
-            "review_window_open_seconds": gui_s,
-        }))
+        print(
+            json.dumps(
+                {
+                    "spectra_per_s": rec["spectra_per_s"],
+                    "baseline_spectra_per_s": base,
+                    "mb_per_s": rec["mb_per_s"],
+                    "commit_p99_ms": rec["commit_p99_ms"],
+                    # "show its trial list": the review window's time where Qt is available.
+                    "open_seconds": gui_s if gui_s is not None else open_s,
+                    "open_headless_seconds": open_s,
+                    "commit_p50_ms": rec["commit_p50_ms"],
+                    "recorder_capacity_spectra_per_s": cap["spectra_per_s"],
+                    "max_queue_depth": rec["max_queue_depth"],
+                    "lost": sum(rec["lost"].values()),
+                    "complete": rec["complete"],
+                    "review_window_open_seconds": gui_s,
+                }
+            )
+        )
     return 0
 
 

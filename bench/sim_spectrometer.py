@@ -65,11 +65,13 @@ def main(argv: list[str] | None = None) -> int:
         snap = world.snapshot()
         results[f"{role}_frame_us"] = median_us(lambda: cam.render(snap, 1), frames)
 
-    rows = [("numpy default_rng().normal(2048)", "baseline_rng_normal_2048_us"),
-            ("sim reading, static object", "sim_reading_static_us"),
-            ("sim reading, fingers moving", "sim_reading_fingers_moving_us"),
-            ("scene frame 640x480", "scene_frame_us"),
-            ("endoscope frame 640x480", "endoscope_frame_us")]
+    rows = [
+        ("numpy default_rng().normal(2048)", "baseline_rng_normal_2048_us"),
+        ("sim reading, static object", "sim_reading_static_us"),
+        ("sim reading, fingers moving", "sim_reading_fingers_moving_us"),
+        ("scene frame 640x480", "scene_frame_us"),
+        ("endoscope frame 640x480", "endoscope_frame_us"),
+    ]
     print(f"{'what':<34}{'median us':>12}")
     for label, key in rows:
         print(f"{label:<34}{results[key]:>12.1f}")

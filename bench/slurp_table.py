@@ -51,8 +51,9 @@ def slurp_nir(root: Path, ds) -> np.ndarray:
     stems = list(dict.fromkeys(ds.groups.tolist()))  # file ids in the loader's order
     if stems != sorted(stems, key=_natural_key):
         raise RuntimeError("load_slurp's file order changed: cannot align the NIR channels")
-    counts = np.concatenate([block(root / "data" / "container_content" / f"{s}.csv")
-                             for s in stems])
+    counts = np.concatenate(
+        [block(root / "data" / "container_content" / f"{s}.csv") for s in stems]
+    )
     if counts.shape[0] != len(ds):
         raise RuntimeError("NIR rows do not match the Hamamatsu rows")
     return (counts - black) / (white - black)
@@ -72,10 +73,8 @@ def plain_baseline(ds, split: str, seed: int = 0, extra: np.ndarray | None = Non
     y = np.array([index[c] for c in ds.y])
     tr, te = split_indices(y, ds.groups, split, 0.2, seed)
     cols = np.isfinite(ds.X).all(axis=0)
-    X = np.clip(ds.X[:, cols] if extra is None else np.hstack([ds.X[:, cols], extra]),
-                0, None)
-    pipe = make_pipeline(NMF(n_components=10, init="nndsvda", max_iter=500, random_state=0),
-                         SVC())
+    X = np.clip(ds.X[:, cols] if extra is None else np.hstack([ds.X[:, cols], extra]), 0, None)
+    pipe = make_pipeline(NMF(n_components=10, init="nndsvda", max_iter=500, random_state=0), SVC())
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
         pipe.fit(X[tr], y[tr])
@@ -88,10 +87,15 @@ def main() -> int:
     ap.add_argument("--components", default="2-20")
     ap.add_argument("--folds", type=int, default=5)
     ap.add_argument("--splits", nargs="+", default=["spectrum", "trial"])
-    ap.add_argument("--dark", default="floor", choices=("floor", "reference"),
-                    help="load_slurp's dark level (default: its default, the data floor)")
-    ap.add_argument("--normalise", default=None,
-                    help="chain normalisation (default: the chain's default)")
+    ap.add_argument(
+        "--dark",
+        default="floor",
+        choices=("floor", "reference"),
+        help="load_slurp's dark level (default: its default, the data floor)",
+    )
+    ap.add_argument(
+        "--normalise", default=None, help="chain normalisation (default: the chain's default)"
+    )
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
 
@@ -103,31 +107,47 @@ def main() -> int:
     old = load_slurp(args.root, "container", dark="reference")
     nir = slurp_nir(Path(args.root), ds)
     chain = None if args.normalise is None else ChainConfig(normalise=args.normalise)
-    print(f"SLURP container material: {len(ds)} spectra x {ds.X.shape[1]} pixels, "
-          f"{len(ds.classes)} classes, {len(set(ds.groups))} files; {ds.notes[-1]}")
+    print(
+        f"SLURP container material: {len(ds)} spectra x {ds.X.shape[1]} pixels, "
+        f"{len(ds.classes)} classes, {len(set(ds.groups))} files; {ds.notes[-1]}"
+    )
     out = {}
     for split in args.splits:
         base = plain_baseline(ds, split)
         base_old = plain_baseline(old, split)
         base_nir = plain_baseline(ds, split, extra=nir)
         t0 = time.perf_counter()
-        res = train(ds, TrainingConfig(components=parse_components(args.components),
-                                       folds=args.folds, split=split, chain=chain))
+        res = train(
+            ds,
+            TrainingConfig(
+                components=parse_components(args.components),
+                folds=args.folds,
+                split=split,
+                chain=chain,
+            ),
+        )
         secs = time.perf_counter() - t0
         print(f"\n== split by {split} ==")
         print(res.format_table())
-        print(f"plain NMF(10) + RBF SVM: test accuracy {100 * base:.2f} % (dark from the black "
-              f"reference: {100 * base_old:.2f} %; with the 16 NIR channels: "
-              f"{100 * base_nir:.2f} %)")
-        print(f"ours (best by CV, {res.best.model}, {res.best.components} components, "
-              f"{res.best.params}): {100 * res.best.test_accuracy:.2f} % "
-              f"({100 * (res.best.test_accuracy - base):+.2f} points), sweep {secs:.0f} s")
-        out[split] = {"baseline_test_accuracy": base, "seconds": secs,
-                      "baseline_black_reference_dark": base_old,
-                      "baseline_with_nir": base_nir,
-                      "table": [r.to_dict() for r in res.table],
-                      "best_model": res.best.model,
-                      "best_test_accuracy": res.best.test_accuracy}
+        print(
+            f"plain NMF(10) + RBF SVM: test accuracy {100 * base:.2f} % (dark from the black "
+            f"reference: {100 * base_old:.2f} %; with the 16 NIR channels: "
+            f"{100 * base_nir:.2f} %)"
+        )
+        print(
+            f"ours (best by CV, {res.best.model}, {res.best.components} components, "
+            f"{res.best.params}): {100 * res.best.test_accuracy:.2f} % "
+            f"({100 * (res.best.test_accuracy - base):+.2f} points), sweep {secs:.0f} s"
+        )
+        out[split] = {
+            "baseline_test_accuracy": base,
+            "seconds": secs,
+            "baseline_black_reference_dark": base_old,
+            "baseline_with_nir": base_nir,
+            "table": [r.to_dict() for r in res.table],
+            "best_model": res.best.model,
+            "best_test_accuracy": res.best.test_accuracy,
+        }
     print(f"\ntotal {time.perf_counter() - t_all:.0f} s")
     if args.json:
         print(json.dumps(out))

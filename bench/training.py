@@ -47,10 +47,13 @@ def baseline_fit_seconds(Xb, y, folds, model, params, k, seed=0) -> float:
     from spectrogui.core.model.estimators import make_estimator
 
     a, v = folds[0]
-    pipe = Pipeline([("nmf", NMF(n_components=k, init="nndsvda", max_iter=200,
-                                 random_state=seed)),
-                     ("scale", StandardScaler()),
-                     ("est", make_estimator(model, params, seed))])
+    pipe = Pipeline(
+        [
+            ("nmf", NMF(n_components=k, init="nndsvda", max_iter=200, random_state=seed)),
+            ("scale", StandardScaler()),
+            ("est", make_estimator(model, params, seed)),
+        ]
+    )
     t0 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
@@ -63,13 +66,21 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--n", type=int, default=10443, help="spectra (default 10443)")
-    ap.add_argument("--samples", type=int, default=2,
-                    help="baseline fits timed per estimator (default 2)")
-    ap.add_argument("--integration-ms", type=float, default=1.0,
-                    help="simulated integration time: shorter = noisier spectra (default 1 "
-                         "ms; at 10 ms every estimator scores 100 %%)")
-    ap.add_argument("--baseline-chain", action="store_true",
-                    help="also time the baseline on our chain's 256-bin output")
+    ap.add_argument(
+        "--samples", type=int, default=2, help="baseline fits timed per estimator (default 2)"
+    )
+    ap.add_argument(
+        "--integration-ms",
+        type=float,
+        default=1.0,
+        help="simulated integration time: shorter = noisier spectra (default 1 "
+        "ms; at 10 ms every estimator scores 100 %%)",
+    )
+    ap.add_argument(
+        "--baseline-chain",
+        action="store_true",
+        help="also time the baseline on our chain's 256-bin output",
+    )
     args = ap.parse_args()
 
     from spectrogui.core.model import TrainingConfig, train
@@ -78,10 +89,14 @@ def main() -> int:
     from spectrogui.core.model.training import cv_folds, split_indices
 
     t0 = time.perf_counter()
-    ds = make_sim_dataset(args.n, trials_per_class=5, seed=0,
-                          integration_time_ms=args.integration_ms)
-    print(f"data: {ds.X.shape[0]} x {ds.X.shape[1]} simulated spectra, "
-          f"{len(ds.classes)} classes, {time.perf_counter() - t0:.1f} s to make", flush=True)
+    ds = make_sim_dataset(
+        args.n, trials_per_class=5, seed=0, integration_time_ms=args.integration_ms
+    )
+    print(
+        f"data: {ds.X.shape[0]} x {ds.X.shape[1]} simulated spectra, "
+        f"{len(ds.classes)} classes, {time.perf_counter() - t0:.1f} s to make",
+        flush=True,
+    )
     cfg = TrainingConfig()
     last = [0.0]
 
@@ -110,9 +125,10 @@ def main() -> int:
     est_total = 0.0
     inputs = [("raw", Xraw)]
     if args.baseline_chain:
-        chain = (cfg.chain or __import__("spectrogui.core.model.chain",
-                                         fromlist=["ChainConfig"]).ChainConfig()
-                 ).fit(ds.X[tr], ds.wavelengths)
+        chain = (
+            cfg.chain
+            or __import__("spectrogui.core.model.chain", fromlist=["ChainConfig"]).ChainConfig()
+        ).fit(ds.X[tr], ds.wavelengths)
         inputs.append(("chain", np.clip(chain.transform(ds.X[tr]), 0, None)))
     estimates = {}
     for label, Xb in inputs:
@@ -131,26 +147,42 @@ def main() -> int:
             est_total += float(np.mean(times)) * n_fits
             n_fits_total += n_fits
         estimates[label] = est_total
-        print(f"baseline ({label} input, {Xb.shape[1]} columns): {n_fits_total} fits, "
-              f"estimated {est_total:.0f} s ({est_total / 3600:.1f} h) single-threaded")
+        print(
+            f"baseline ({label} input, {Xb.shape[1]} columns): {n_fits_total} fits, "
+            f"estimated {est_total:.0f} s ({est_total / 3600:.1f} h) single-threaded"
+        )
     base = estimates["raw"]
     speedup = base / ours
-    print("(ours ran on 2 threads; GridSearchCV(n_jobs=2) would take about half the "
-          f"estimate: {speedup / 2:.1f}x; ours also fits each CV configuration on at most "
-          f"{cfg.search_max_rows} spectra of the fold and learns NMF from at most "
-          f"{cfg.nmf_max_rows}, the baseline on all)")
-    print(f"speedup vs plain GridSearchCV on raw pixels: {speedup:.1f}x"
-          + (f"; vs the same on our chain output: {estimates['chain'] / ours:.1f}x"
-             if "chain" in estimates else ""))
+    print(
+        "(ours ran on 2 threads; GridSearchCV(n_jobs=2) would take about half the "
+        f"estimate: {speedup / 2:.1f}x; ours also fits each CV configuration on at most "
+        f"{cfg.search_max_rows} spectra of the fold and learns NMF from at most "
+        f"{cfg.nmf_max_rows}, the baseline on all)"
+    )
+    print(
+        f"speedup vs plain GridSearchCV on raw pixels: {speedup:.1f}x"
+        + (
+            f"; vs the same on our chain output: {estimates['chain'] / ours:.1f}x"
+            if "chain" in estimates
+            else ""
+        )
+    )
     if args.json:
-        print(json.dumps({"seconds": round(ours, 2), "baseline_seconds_estimate":
-                          round(base, 1), "speedup": round(speedup, 2),
-                          "best_model": res.best.model,
-                          "best_components": res.best.components,
-                          "best_test_accuracy": res.best.test_accuracy,
-                          "baseline_chain_seconds_estimate": estimates.get("chain"),
-                          "speedup_vs_2_jobs": round(speedup / 2, 2),
-                          "n_spectra": int(ds.X.shape[0])}))
+        print(
+            json.dumps(
+                {
+                    "seconds": round(ours, 2),
+                    "baseline_seconds_estimate": round(base, 1),
+                    "speedup": round(speedup, 2),
+                    "best_model": res.best.model,
+                    "best_components": res.best.components,
+                    "best_test_accuracy": res.best.test_accuracy,
+                    "baseline_chain_seconds_estimate": estimates.get("chain"),
+                    "speedup_vs_2_jobs": round(speedup / 2, 2),
+                    "n_spectra": int(ds.X.shape[0]),
+                }
+            )
+        )
     return 0
 
 

@@ -104,8 +104,10 @@ def main(argv: list[str] | None = None) -> int:
     for label, res in (("Esc key", key), ("PlanRun.abort() (baseline)", direct)):
         for what in ("stop_issued", "standstill", "trial_ended"):
             r = res[what]
-            print(f"{label + ' -> ' + what.replace('_', ' '):44}{r['median_ms']:9.3f}"
-                  f"{r['p90_ms']:9.3f}{r['max_ms']:9.3f}")
+            print(
+                f"{label + ' -> ' + what.replace('_', ' '):44}{r['median_ms']:9.3f}"
+                f"{r['p90_ms']:9.3f}{r['max_ms']:9.3f}"
+            )
     ratio = key["standstill"]["median_ms"] / max(direct["standstill"]["median_ms"], 1e-6)
     print(f"median standstill, key / direct: {ratio:.2f}x")
     if a.json:

@@ -1,6 +1,6 @@
 """Render the main window offscreen on the simulated rig and save it as a PNG (for README).
 
-    QT_QPA_PLATFORM=offscreen python packaging/screenshot.py docs/screenshot.png
+QT_QPA_PLATFORM=offscreen python packaging/screenshot.py docs/screenshot.png
 """
 
 from __future__ import annotations
@@ -53,8 +53,10 @@ def main(out: str) -> int:
         from spectrogui.core.model.synthetic import make_sim_dataset
         from spectrogui.core.model.training import TrainingConfig, train
 
-        result = train(make_sim_dataset(1920, trials_per_class=3, seed=1),
-                       TrainingConfig(models=("logistic",), components=(8,), folds=3))
+        result = train(
+            make_sim_dataset(1920, trials_per_class=3, seed=1),
+            TrainingConfig(models=("logistic",), components=(8,), folds=3),
+        )
         ctx.live.set_model(result.model)
         ctx.settings["sequence.speed_m_s"].set(0.25)
         ctx.settings["sequence.hold_s"].set(3.0)

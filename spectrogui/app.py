@@ -12,15 +12,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from spectrogui.core.acquisition.hub import AcquisitionHub
-from spectrogui.core.spectra.calibration_procedure import CalibrationFlow, CalibrationStep
-from spectrogui.core.model.live_engine import LiveClassification
 from spectrogui.core.grasp.collection_control import CollectionControl
 from spectrogui.core.grasp.manual_control import ManualControl
+from spectrogui.core.grasp.waypoints import WaypointBook
+from spectrogui.core.model.live_engine import LiveClassification
 from spectrogui.core.session.recording import RecordingControl
 from spectrogui.core.settings import Setting, SettingsStore
+from spectrogui.core.spectra.calibration_procedure import CalibrationFlow, CalibrationStep
 from spectrogui.core.spectra.display import DisplayMode
 from spectrogui.core.taxonomy.editing import TAXONOMY_FILE, TaxonomyStore
-from spectrogui.core.grasp.waypoints import WaypointBook
 from spectrogui.devices.rig import Rig
 
 log = logging.getLogger(__name__)
@@ -44,36 +44,94 @@ def app_home(override: str | os.PathLike | None = None) -> Path:
 
 def make_settings(path: Path | None) -> SettingsStore:
     """The app's persistent settings, loaded from ``path`` when it exists."""
-    store = SettingsStore(path, [
-        Setting("spectrometer.integration_time_ms", 10.0, minimum=0.1, maximum=65535.0,
-                unit="ms", label="Integration time",
-                description="Exposure of one scan. Longer: more signal, risk of saturation."),
-        Setting("spectrometer.scans_to_average", 1, minimum=1, maximum=1000,
+    store = SettingsStore(
+        path,
+        [
+            Setting(
+                "spectrometer.integration_time_ms",
+                10.0,
+                minimum=0.1,
+                maximum=65535.0,
+                unit="ms",
+                label="Integration time",
+                description="Exposure of one scan. Longer: more signal, risk of saturation.",
+            ),
+            Setting(
+                "spectrometer.scans_to_average",
+                1,
+                minimum=1,
+                maximum=1000,
                 label="Scans to average",
-                description="Scans averaged into one spectrum: noise falls as 1/sqrt(N)."),
-        Setting("display.mode", DisplayMode.RAW.value,
-                choices=[m.value for m in DisplayMode], label="Display"),
-        Setting("display.smooth_window", 0, minimum=0, maximum=201, label="Smoothing",
-                description="Savitzky-Golay window in pixels (order 5); 0 is off."),
-        Setting("display.show_references", True, label="Show references"),
-        Setting("calibration.n_scans", 20, minimum=1, maximum=1000,
-                label="Scans per reference"),
-        Setting("calibration.max_age_min", 30.0, minimum=1.0, maximum=24 * 60.0, unit="min",
-                label="References valid for"),
-        Setting("recording.folder", str((path.parent if path else Path.cwd()) / "sessions"),
-                label="Session folder"),
-        Setting("recording.label", "", label="Trial label"),
-        Setting("wizard.session_path", "", label="Session of the plan in progress"),
-        Setting("sequence.speed_m_s", 0.1, minimum=0.005, maximum=1.0, unit="m/s",
-                label="Arm speed", description="Speed of the arm's moves in the grasp."),
-        Setting("sequence.hold_s", 1.0, minimum=0.0, maximum=60.0, unit="s",
-                label="Hold", description="How long the object is held lifted (paper: 1 s)."),
-        Setting("sequence.grip_speed", 0.5, minimum=0.01, maximum=1.0, label="Finger speed",
-                description="Closing speed, 0-1 of the gripper's maximum."),
-        Setting("sequence.check_held", True, label="Fail if the object slips",
+                description="Scans averaged into one spectrum: noise falls as 1/sqrt(N).",
+            ),
+            Setting(
+                "display.mode",
+                DisplayMode.RAW.value,
+                choices=[m.value for m in DisplayMode],
+                label="Display",
+            ),
+            Setting(
+                "display.smooth_window",
+                0,
+                minimum=0,
+                maximum=201,
+                label="Smoothing",
+                description="Savitzky-Golay window in pixels (order 5); 0 is off.",
+            ),
+            Setting("display.show_references", True, label="Show references"),
+            Setting(
+                "calibration.n_scans", 20, minimum=1, maximum=1000, label="Scans per reference"
+            ),
+            Setting(
+                "calibration.max_age_min",
+                30.0,
+                minimum=1.0,
+                maximum=24 * 60.0,
+                unit="min",
+                label="References valid for",
+            ),
+            Setting(
+                "recording.folder",
+                str((path.parent if path else Path.cwd()) / "sessions"),
+                label="Session folder",
+            ),
+            Setting("recording.label", "", label="Trial label"),
+            Setting("wizard.session_path", "", label="Session of the plan in progress"),
+            Setting(
+                "sequence.speed_m_s",
+                0.1,
+                minimum=0.005,
+                maximum=1.0,
+                unit="m/s",
+                label="Arm speed",
+                description="Speed of the arm's moves in the grasp.",
+            ),
+            Setting(
+                "sequence.hold_s",
+                1.0,
+                minimum=0.0,
+                maximum=60.0,
+                unit="s",
+                label="Hold",
+                description="How long the object is held lifted (paper: 1 s).",
+            ),
+            Setting(
+                "sequence.grip_speed",
+                0.5,
+                minimum=0.01,
+                maximum=1.0,
+                label="Finger speed",
+                description="Closing speed, 0-1 of the gripper's maximum.",
+            ),
+            Setting(
+                "sequence.check_held",
+                True,
+                label="Fail if the object slips",
                 description="LIFT, HOLD and LOWER fail the trial as soon as the gripper no "
-                            "longer holds the object."),
-    ])
+                "longer holds the object.",
+            ),
+        ],
+    )
     store.load()
     return store
 
@@ -113,14 +171,22 @@ class AppContext:
         s = self.settings
         self.hub.configure_spectrometer(
             integration_time_ms=s["spectrometer.integration_time_ms"].value,
-            scans_to_average=s["spectrometer.scans_to_average"].value)
-        self._unlisten.append(s["spectrometer.integration_time_ms"].add_listener(
-            lambda v: self.hub.configure_spectrometer(integration_time_ms=v)))
-        self._unlisten.append(s["spectrometer.scans_to_average"].add_listener(
-            lambda v: self.hub.configure_spectrometer(scans_to_average=v)))
+            scans_to_average=s["spectrometer.scans_to_average"].value,
+        )
+        self._unlisten.append(
+            s["spectrometer.integration_time_ms"].add_listener(
+                lambda v: self.hub.configure_spectrometer(integration_time_ms=v)
+            )
+        )
+        self._unlisten.append(
+            s["spectrometer.scans_to_average"].add_listener(
+                lambda v: self.hub.configure_spectrometer(scans_to_average=v)
+            )
+        )
         self.calibration.n_scans = s["calibration.n_scans"].value
-        self._unlisten.append(s["calibration.n_scans"].add_listener(
-            lambda v: setattr(self.calibration, "n_scans", v)))
+        self._unlisten.append(
+            s["calibration.n_scans"].add_listener(lambda v: setattr(self.calibration, "n_scans", v))
+        )
         self.hub.start()
         if self.live is not None:
             self.live.start()
@@ -155,11 +221,18 @@ def _sim_prepare_step(world):
         elif step in (CalibrationStep.DONE, CalibrationStep.IDLE):
             if world.target in ("dark_cap", "white_tile"):
                 world.place(state["before"])
+
     return prepare
 
 
-def build_context(*, rig: str = "sim", home: str | os.PathLike | None = None, seed: int = 0,
-                  spectrometer_rate_hz: float = 100.0, camera_fps: float = 30.0) -> AppContext:
+def build_context(
+    *,
+    rig: str = "sim",
+    home: str | os.PathLike | None = None,
+    seed: int = 0,
+    spectrometer_rate_hz: float = 100.0,
+    camera_fps: float = 30.0,
+) -> AppContext:
     """Build the app for ``rig``: "sim" (the simulated rig), "emulated" (real gripper and arm
     drivers against protocol emulators) or the path of a rig file. Nothing is started yet.
 
@@ -170,13 +243,18 @@ def build_context(*, rig: str = "sim", home: str | os.PathLike | None = None, se
 
     home_dir = app_home(home)
     home_dir.mkdir(parents=True, exist_ok=True)
-    the_rig = rig_from_spec(rig, seed=seed, spectrometer_rate_hz=spectrometer_rate_hz,
-                            camera_fps=camera_fps)
+    the_rig = rig_from_spec(
+        rig, seed=seed, spectrometer_rate_hz=spectrometer_rate_hz, camera_fps=camera_fps
+    )
     hub = AcquisitionHub(the_rig)
     settings = make_settings(home_dir / "settings.json")
     prepare = _sim_prepare_step(the_rig.world) if the_rig.world is not None else None
-    calibration = CalibrationFlow(hub, n_scans=settings["calibration.n_scans"].value,
-                                  path=home_dir / "calibration.json", prepare_step=prepare)
+    calibration = CalibrationFlow(
+        hub,
+        n_scans=settings["calibration.n_scans"].value,
+        path=home_dir / "calibration.json",
+        prepare_step=prepare,
+    )
     manual = ManualControl(the_rig.gripper, the_rig.arm)
     recording = RecordingControl(hub)
     ctx = AppContext(the_rig, hub, settings, calibration, manual, home_dir, recording)
@@ -189,9 +267,13 @@ def _live_classification(ctx: AppContext) -> LiveClassification:
     """The live classifier: spectra of the hub, reflectance with the current calibration,
     gated by the recorded grasp phase, predictions into the running recording (no model
     until the user picks one)."""
-    return LiveClassification(ctx.hub, ctx.calibration, taxonomy=ctx.current_taxonomy(),
-                              recorder=lambda: ctx.recording.recorder,
-                              phase=lambda: _grasp_phase(ctx))
+    return LiveClassification(
+        ctx.hub,
+        ctx.calibration,
+        taxonomy=ctx.current_taxonomy(),
+        recorder=lambda: ctx.recording.recorder,
+        phase=lambda: _grasp_phase(ctx),
+    )
 
 
 def _grasp_phase(ctx: AppContext) -> str | None:
@@ -212,47 +294,63 @@ def _rig_config_collection(rig: Rig) -> dict:
     from spectrogui.devices.sim.world import SimWorld
 
     # Waypoints the file does not set yet start at the simulated poses, to be taught.
-    defaults = {"HOME": SimWorld.HOME, "PRE_GRASP": SimWorld.PRE_GRASP,
-                "GRASP": SimWorld.GRASP}
+    defaults = {"HOME": SimWorld.HOME, "PRE_GRASP": SimWorld.PRE_GRASP, "GRASP": SimWorld.GRASP}
     defaults.update({k: list(v) for k, v in config.waypoints.items() if k in defaults})
     settings = config.sequence_settings()
     settings.pop("waypoints")
-    return {"waypoint_defaults": defaults, "stored_waypoints": {},
-            "check": config.workspace.box().check if config.workspace is not None else None,
-            "save": config.waypoint_saver() if config.path is not None else None,
-            "limits": settings}
+    return {
+        "waypoint_defaults": defaults,
+        "stored_waypoints": {},
+        "check": config.workspace.box().check if config.workspace is not None else None,
+        "save": config.waypoint_saver() if config.path is not None else None,
+        "limits": settings,
+    }
 
 
 def _motion(settings: SettingsStore, limits: dict | None = None):
     """The grasp settings from ``settings`` (and the rig's speed/force limits)."""
+
     def motion() -> dict:
-        kw = {"speed_m_s": settings["sequence.speed_m_s"].value,
-              "hold_s": settings["sequence.hold_s"].value,
-              "grip_speed": settings["sequence.grip_speed"].value,
-              "check_held": settings["sequence.check_held"].value}
+        kw = {
+            "speed_m_s": settings["sequence.speed_m_s"].value,
+            "hold_s": settings["sequence.hold_s"].value,
+            "grip_speed": settings["sequence.grip_speed"].value,
+            "check_held": settings["sequence.check_held"].value,
+        }
         kw.update(limits or {})
         if "max_speed_m_s" in kw:
             kw["speed_m_s"] = min(kw["speed_m_s"], kw["max_speed_m_s"])
         return kw
+
     return motion
 
 
-def _add_collection(ctx: AppContext, *, waypoint_defaults=None, stored_waypoints=None,
-                    check=None, save=None, limits: dict | None = None) -> None:
+def _add_collection(
+    ctx: AppContext,
+    *,
+    waypoint_defaults=None,
+    stored_waypoints=None,
+    check=None,
+    save=None,
+    limits: dict | None = None,
+) -> None:
     """Give ``ctx`` the taxonomy store, the waypoints and the grasp wizard's control.
 
     On the simulated rig waypoints default to the simulated world's poses and are saved in
     ``home/waypoints_sim.json``; a rig config passes its own defaults, check and saver.
     """
-    from spectrogui.core.grasp.waypoints import load_json, json_saver
+    from spectrogui.core.grasp.waypoints import json_saver, load_json
 
     ctx.taxonomy = TaxonomyStore(ctx.home / TAXONOMY_FILE)
     world = ctx.rig.world
     if waypoint_defaults is None:
         from spectrogui.devices.sim.world import SimWorld
 
-        waypoint_defaults = {"HOME": SimWorld.HOME, "PRE_GRASP": SimWorld.PRE_GRASP,
-                             "GRASP": SimWorld.GRASP}
+        waypoint_defaults = {
+            "HOME": SimWorld.HOME,
+            "PRE_GRASP": SimWorld.PRE_GRASP,
+            "GRASP": SimWorld.GRASP,
+        }
         if check is None:
             from spectrogui.devices.workspace import WorkspaceBox
 
@@ -261,12 +359,17 @@ def _add_collection(ctx: AppContext, *, waypoint_defaults=None, stored_waypoints
         path = ctx.home / "waypoints_sim.json"
         stored_waypoints = load_json(path) if stored_waypoints is None else stored_waypoints
         save = save or json_saver(path)
-    ctx.waypoints = WaypointBook(waypoint_defaults, stored=stored_waypoints, check=check,
-                                 save=save)
+    ctx.waypoints = WaypointBook(waypoint_defaults, stored=stored_waypoints, check=check, save=save)
     # The emulated rig's spectrometer and cameras are simulated: its table gets the object.
     table = world if world is not None else getattr(ctx.rig, "extras", {}).get("sim world")
     place = table.place if table is not None else None
     ctx.collection = CollectionControl(
-        ctx.rig, ctx.hub, ctx.recording, ctx.waypoints, taxonomy=lambda: ctx.taxonomy.taxonomy,
-        motion=_motion(ctx.settings, limits), calibration=lambda: ctx.calibration.calibration,
-        place=place)
+        ctx.rig,
+        ctx.hub,
+        ctx.recording,
+        ctx.waypoints,
+        taxonomy=lambda: ctx.taxonomy.taxonomy,
+        motion=_motion(ctx.settings, limits),
+        calibration=lambda: ctx.calibration.calibration,
+        place=place,
+    )

@@ -35,8 +35,9 @@ def no_leaked_threads():
     yield
     deadline = time.monotonic() + 2.0
     while True:
-        leaked = [t for t in threading.enumerate()
-                  if t not in before and t.is_alive() and not t.daemon]
+        leaked = [
+            t for t in threading.enumerate() if t not in before and t.is_alive() and not t.daemon
+        ]
         if not leaked or time.monotonic() > deadline:
             break
         time.sleep(0.02)
@@ -61,9 +62,11 @@ def no_leaked_widgets(request):
         app.sendPostedEvents(None, QtCore.QEvent.Type.DeferredDelete)
         app.processEvents()
         gc.collect()
-    leaked = [w for w in app.topLevelWidgets()
-              if id(w) not in before and w.isVisible()
-              and not isinstance(w, (QtWidgets.QMenu,))]
+    leaked = [
+        w
+        for w in app.topLevelWidgets()
+        if id(w) not in before and w.isVisible() and not isinstance(w, (QtWidgets.QMenu,))
+    ]
     assert not leaked, f"widgets left open: {[type(w).__name__ for w in leaked]}"
 
 

@@ -23,7 +23,9 @@ def check_grasp_trials(s, trials) -> None:
         assert times == sorted(times) and times[0] == tr.start_ns
         mine = [(t, stream, msg) for t, stream, msg in snaps if prev_stop <= t < tr.start_ns]
         assert [(stream, msg.split()[0]) for _, stream, msg in mine] == [
-            ("scene", "PRE_GRASP"), ("endoscope", "GRASP")]
+            ("scene", "PRE_GRASP"),
+            ("endoscope", "GRASP"),
+        ]
         for _t, stream, msg in mine:
             frame_t = int(msg.split("t_ns=")[1].split()[0])
             assert frame_t in frames[stream], "the snapshot frame is stored"
@@ -36,5 +38,4 @@ def check_grasp_trials(s, trials) -> None:
         assert np.all(all_spectra.trial_id[inside] == tr.id)
     outside = all_spectra.trial_id == -1
     assert outside.any(), "spectra before CLOSE and after RELEASE belong to no trial"
-    assert not set(p for p, o in zip(all_spectra.phase, outside) if o) & {"LIFT", "HOLD",
-                                                                          "LOWER"}
+    assert not set(p for p, o in zip(all_spectra.phase, outside) if o) & {"LIFT", "HOLD", "LOWER"}

@@ -9,15 +9,21 @@ import pytest
 from PySide6 import QtCore, QtWidgets
 
 from spectrogui.app import build_context
-from spectrogui.core.spectra.calibration_procedure import CalibrationStep
+from spectrogui.core.grasp.sequence import GraspSequence, SequenceConfig
 from spectrogui.core.model.model_file import save_model
 from spectrogui.core.model.synthetic import make_sim_dataset
 from spectrogui.core.model.training import TrainingConfig, train
-from spectrogui.core.grasp.sequence import GraspSequence, SequenceConfig
+from spectrogui.core.spectra.calibration_procedure import CalibrationStep
 from spectrogui.core.taxonomy.classes import default_taxonomy
 
-CLASSES = ["green apple/real", "green apple/fake", "banana/real", "banana/fake",
-           "kiwi/real", "lemon/fake"]
+CLASSES = [
+    "green apple/real",
+    "green apple/fake",
+    "banana/real",
+    "banana/fake",
+    "kiwi/real",
+    "lemon/fake",
+]
 LEFT = QtCore.Qt.MouseButton.LeftButton
 
 
@@ -58,7 +64,8 @@ def calibrate(qtbot, win) -> None:
 
 
 def test_belief_bars_follow_a_grasp_and_the_banner_names_the_object(
-        qtbot, monkeypatch, tmp_path, window, model_file):
+    qtbot, monkeypatch, tmp_path, window, model_file
+):
     win, seqs = window
     ctx = win.ctx
     tax = default_taxonomy()
@@ -69,11 +76,17 @@ def test_belief_bars_follow_a_grasp_and_the_banner_names_the_object(
     ctx.world.tcp_pose = ctx.world.HOME
 
     # Training tab (Ctrl+Shift+T): load the model file and use it for live classification.
-    qtbot.keyClick(win, QtCore.Qt.Key.Key_T, QtCore.Qt.KeyboardModifier.ControlModifier
-                   | QtCore.Qt.KeyboardModifier.ShiftModifier)
+    qtbot.keyClick(
+        win,
+        QtCore.Qt.Key.Key_T,
+        QtCore.Qt.KeyboardModifier.ControlModifier | QtCore.Qt.KeyboardModifier.ShiftModifier,
+    )
     qtbot.waitUntil(lambda: not win.docks["training"].visibleRegion().isEmpty(), timeout=3000)
-    monkeypatch.setattr(QtWidgets.QFileDialog, "getOpenFileName",
-                        staticmethod(lambda *a, **k: (str(model_file), "")))
+    monkeypatch.setattr(
+        QtWidgets.QFileDialog,
+        "getOpenFileName",
+        staticmethod(lambda *a, **k: (str(model_file), "")),
+    )
     qtbot.mouseClick(win.training_tab.model_box.load_button, LEFT)
     qtbot.mouseClick(win.training_tab.model_box.use_button, LEFT)
     qtbot.waitUntil(lambda: "Model:" in panel.model_label.text(), timeout=3000)
@@ -84,9 +97,13 @@ def test_belief_bars_follow_a_grasp_and_the_banner_names_the_object(
 
     # Record into a session so the grasp is a trial (the engine resets at its start).
     ctx.recording.start(tmp_path / "demo.sgsession")
-    seq = GraspSequence(ctx.rig.arm, ctx.rig.gripper, recorder=ctx.recording.recorder,
-                        hub=ctx.hub, config=SequenceConfig(speed_m_s=1.0, grip_speed=0.3,
-                                                           hold_s=0.3))
+    seq = GraspSequence(
+        ctx.rig.arm,
+        ctx.rig.gripper,
+        recorder=ctx.recording.recorder,
+        hub=ctx.hub,
+        config=SequenceConfig(speed_m_s=1.0, grip_speed=0.3, hold_s=0.3),
+    )
     seqs.append(seq)
     for label in ("banana/fake", "green apple/real"):
         ctx.world.place(label)
@@ -96,6 +113,7 @@ def test_belief_bars_follow_a_grasp_and_the_banner_names_the_object(
         def ended():
             heights.add(tuple(np.round(chart.heights, 3)))
             return seq.result is not None and not seq.running
+
         qtbot.waitUntil(ended, timeout=40000)
         assert seq.result.status == "completed"
         qtbot.waitUntil(lambda: panel.banner.decision == label, timeout=5000)

@@ -16,21 +16,42 @@ ENV = dict(os.environ, QT_QPA_PLATFORM="offscreen")
 
 
 def write_plan(path, classes='["kiwi/real", "banana/fake"]', extra=""):
-    path.write_text(f'format = "spectrogui-plan"\nrepeats = 2\nrotation_step_deg = 20\n'
-                    f'{extra}classes = {classes}\n')
+    path.write_text(
+        f'format = "spectrogui-plan"\nrepeats = 2\nrotation_step_deg = 20\n'
+        f"{extra}classes = {classes}\n"
+    )
     return path
 
 
 def collect(*args, timeout=90):
-    return subprocess.run([sys.executable, "-m", "spectrogui", "collect", *args],
-                          capture_output=True, text=True, timeout=timeout, env=ENV)
+    return subprocess.run(
+        [sys.executable, "-m", "spectrogui", "collect", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=ENV,
+    )
 
 
 def test_killed_during_trial_3_a_second_run_resumes_and_finishes_the_plan(tmp_path):
     plan_path = write_plan(tmp_path / "plan.toml")
     out = tmp_path / "c.sgsession"
-    args = [sys.executable, "-m", "spectrogui", "collect", "--rig", "sim", "--plan",
-            str(plan_path), "--out", str(out), "--yes", *FAST, "--hold", "1.5"]
+    args = [
+        sys.executable,
+        "-m",
+        "spectrogui",
+        "collect",
+        "--rig",
+        "sim",
+        "--plan",
+        str(plan_path),
+        "--out",
+        str(out),
+        "--yes",
+        *FAST,
+        "--hold",
+        "1.5",
+    ]
     with open(tmp_path / "stderr.txt", "w") as err:
         proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=err, text=True, env=ENV)
         seen = []
@@ -64,10 +85,14 @@ def test_killed_during_trial_3_a_second_run_resumes_and_finishes_the_plan(tmp_pa
         trials = s.trials()
         done = [t for t in trials if t.status == "completed"]
         assert [(t.plan_index, t.label, t.rotation_deg) for t in done] == [
-            (0, "kiwi/real", 0.0), (1, "kiwi/real", 20.0), (2, "banana/fake", 0.0),
-            (3, "banana/fake", 20.0)]
+            (0, "kiwi/real", 0.0),
+            (1, "kiwi/real", 20.0),
+            (2, "banana/fake", 0.0),
+            (3, "banana/fake", 20.0),
+        ]
         assert [(t.status, t.plan_index) for t in trials if t.status != "completed"] == [
-            ("interrupted", 2)]
+            ("interrupted", 2)
+        ]
         assert len(trials) == 5
         assert all(t.counts.get("spectrometer", 0) > 0 for t in done)
         assert next_entry(s, plan) is None
@@ -96,9 +121,24 @@ def test_bad_plans_and_rigs_are_usage_errors_with_one_line(tmp_path):
 def test_without_yes_the_prompts_wait_for_the_operator_and_q_quits(tmp_path):
     plan = write_plan(tmp_path / "plan.toml")
     out = tmp_path / "q.sgsession"
-    res = subprocess.run([sys.executable, "-m", "spectrogui", "collect", "--plan", str(plan),
-                          "--out", str(out), *FAST], input="\nq\n", capture_output=True,
-                         text=True, timeout=60, env=ENV)
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "spectrogui",
+            "collect",
+            "--plan",
+            str(plan),
+            "--out",
+            str(out),
+            *FAST,
+        ],
+        input="\nq\n",
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=ENV,
+    )
     assert res.returncode == 0, res.stderr
     assert "trial 1/4 kiwi/real rotated 0°: completed" in res.stdout
     assert "trial 2/4" not in res.stdout
@@ -109,9 +149,26 @@ def test_without_yes_the_prompts_wait_for_the_operator_and_q_quits(tmp_path):
 def test_ctrl_c_aborts_the_trial_in_progress_and_keeps_its_data(tmp_path):
     plan = write_plan(tmp_path / "plan.toml")
     out = tmp_path / "i.sgsession"
-    proc = subprocess.Popen([sys.executable, "-m", "spectrogui", "collect", "--plan",
-                             str(plan), "--out", str(out), "--yes", *FAST, "--hold", "1.0"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "spectrogui",
+            "collect",
+            "--plan",
+            str(plan),
+            "--out",
+            str(out),
+            "--yes",
+            *FAST,
+            "--hold",
+            "1.0",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=ENV,
+    )
     try:
         for line in proc.stdout:
             if line.rstrip().endswith(": LIFT"):

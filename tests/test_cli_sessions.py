@@ -25,8 +25,14 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def cli(*args, timeout: float = 120) -> subprocess.CompletedProcess:
     env = {**os.environ, "QT_QPA_PLATFORM": "offscreen"}
-    return subprocess.run([sys.executable, "-m", "spectrogui", *map(str, args)], cwd=ROOT,
-                          env=env, capture_output=True, text=True, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-m", "spectrogui", *map(str, args)],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
 
 
 def assert_one_clear_line(res: subprocess.CompletedProcess, command: str, *words: str):
@@ -48,11 +54,27 @@ def make_session(path: Path, *, n_trials=2, n=30, px=256) -> Path:
         for k in range(n_trials):
             t0 = k * 10_000_000_000
             t = s.begin_trial(t_ns=t0, label=f"class{k}", object_id=f"obj{k}")
-            s.insert_spectra([("spectrometer", t, i, t0 + i * 10_000_000, i, None, 10.0, 1,
-                               None, rng.uniform(0, 6e4, px)) for i in range(n)])
+            s.insert_spectra(
+                [
+                    (
+                        "spectrometer",
+                        t,
+                        i,
+                        t0 + i * 10_000_000,
+                        i,
+                        None,
+                        10.0,
+                        1,
+                        None,
+                        rng.uniform(0, 6e4, px),
+                    )
+                    for i in range(n)
+                ]
+            )
             s.insert_frames([("scene", t, k, t0, None, 4, 4, b"\xff\xd8 not decoded here")])
-            s.insert_gripper_states([(t, i, t0 + i, 80.0, 0.0, 1.0, 0.0, 0, 1, 0, 0)
-                                     for i in range(3)])
+            s.insert_gripper_states(
+                [(t, i, t0 + i, 80.0, 0.0, 1.0, 0.0, 0, 1, 0, 0) for i in range(3)]
+            )
             if k == 0:
                 s.end_trial(t, t_ns=t0 + n * 10_000_000, status="completed")
         s.commit()
@@ -72,20 +94,21 @@ def bad_files(tmp_path_factory) -> dict[str, tuple[Path, tuple[str, ...]]]:
         cases[name] = (p, words)
 
     for frac in (0.002, 0.3, 0.7, 0.98):
-        add(f"truncated{frac}.sgsession", data[: int(len(data) * frac)],
-            "damaged or truncated")
+        add(f"truncated{frac}.sgsession", data[: int(len(data) * frac)], "damaged or truncated")
     add("truncated_header.sgsession", data[:40], "damaged or truncated")
     add("zero.sgsession", b"", "is empty (0 bytes)")
     add("text.sgsession", b"trial,label\n1,kiwi\n" * 50, "not an SQLite file")
     add("random.sgsession", np.random.default_rng(0).bytes(8192), "not an SQLite file")
     foreign = d / "foreign.sgsession"
     c = sqlite3.connect(foreign)  # closed at once: a connection left to the GC could write
-    with c:                       # its WAL back into the file later, mid-test
+    with c:  # its WAL back into the file later, mid-test
         c.execute("CREATE TABLE measurements (t REAL, value REAL)")
     c.close()
     cases["foreign.sgsession"] = (foreign, ("not a SpectroGUI session", "no meta"))
-    for name, version, words in (("newer.sgsession", SCHEMA_VERSION + 1, "newer SpectroGUI"),
-                                 ("version0.sgsession", 0, "unknown session format version 0")):
+    for name, version, words in (
+        ("newer.sgsession", SCHEMA_VERSION + 1, "newer SpectroGUI"),
+        ("version0.sgsession", 0, "unknown session format version 0"),
+    ):
         p = d / name
         p.write_bytes(data)
         c = sqlite3.connect(p)
@@ -97,14 +120,19 @@ def bad_files(tmp_path_factory) -> dict[str, tuple[Path, tuple[str, ...]]]:
 
 
 BAD_NAMES = [f"truncated{f}.sgsession" for f in (0.002, 0.3, 0.7, 0.98)] + [
-    "truncated_header.sgsession", "zero.sgsession", "text.sgsession", "random.sgsession",
-    "foreign.sgsession", "newer.sgsession", "version0.sgsession"]
+    "truncated_header.sgsession",
+    "zero.sgsession",
+    "text.sgsession",
+    "random.sgsession",
+    "foreign.sgsession",
+    "newer.sgsession",
+    "version0.sgsession",
+]
 
 
 @pytest.mark.parametrize("name", BAD_NAMES)
 @pytest.mark.parametrize("as_json", [False, True])
-def test_info_on_a_bad_file_is_one_clear_line_and_the_file_is_untouched(bad_files, name,
-                                                                        as_json):
+def test_info_on_a_bad_file_is_one_clear_line_and_the_file_is_untouched(bad_files, name, as_json):
     path, words = bad_files[name]
     before = path.read_bytes()
     res = cli("info", path, *(["--json"] if as_json else []))
@@ -113,8 +141,9 @@ def test_info_on_a_bad_file_is_one_clear_line_and_the_file_is_untouched(bad_file
 
 
 def test_info_on_a_missing_file_or_a_folder(tmp_path):
-    assert_one_clear_line(cli("info", tmp_path / "nope.sgsession"), "info", "nope.sgsession",
-                          "does not exist")
+    assert_one_clear_line(
+        cli("info", tmp_path / "nope.sgsession"), "info", "nope.sgsession", "does not exist"
+    )
     assert_one_clear_line(cli("info", tmp_path), "info", "is a folder")
 
 
@@ -127,8 +156,10 @@ def test_info_json_has_schema_trials_with_counts_and_stream_totals(tmp_path):
     info = json.loads(out[0])
     assert info["schema_version"] == SCHEMA_VERSION
     assert info["streams"] == {"spectrometer": 60, "scene": 2, "gripper": 6}
-    assert [(t["id"], t["label"], t["status"]) for t in info["trials"]] == \
-        [(1, "class0", "completed"), (2, "class1", "interrupted")]
+    assert [(t["id"], t["label"], t["status"]) for t in info["trials"]] == [
+        (1, "class0", "completed"),
+        (2, "class1", "interrupted"),
+    ]
     assert info["trials"][0]["counts"] == {"spectrometer": 30, "scene": 1, "gripper": 3}
     assert info["trials"][0]["duration_s"] == pytest.approx(0.3)
     assert info["statuses"] == {"completed": 1, "interrupted": 1}
@@ -144,29 +175,38 @@ def test_info_text_shows_trials_labels_counts_span_and_statuses(tmp_path):
     assert "exit statuses: completed 1, interrupted 1" in out
     assert "labels (trials): class0 1, class1 1" in out
     rows = [line.split() for line in out.splitlines() if line.strip().startswith(("1 ", "2 "))]
-    assert rows == [["1", "class0", "obj0", "completed", "0.3", "s", "30", "1", "3"],
-                    ["2", "class1", "obj1", "interrupted", "-", "30", "1", "3"]]
+    assert rows == [
+        ["1", "class0", "obj0", "completed", "0.3", "s", "30", "1", "3"],
+        ["2", "class1", "obj1", "interrupted", "-", "30", "1", "3"],
+    ]
 
 
 def test_import_csv_bad_input_is_one_line_and_leaves_nothing_behind(tmp_path):
     src = tmp_path / "ragged.csv"
     src.write_text("label,400,500\nkiwi,1,2\npear,3\n")
-    res = cli("import", "csv", src, "--out", tmp_path / "x.sgsession", "--label-column",
-              "label")
+    res = cli("import", "csv", src, "--out", tmp_path / "x.sgsession", "--label-column", "label")
     assert_one_clear_line(res, "import", "ragged.csv", "line 3 has 2 fields")
     assert src.read_text() == "label,400,500\nkiwi,1,2\npear,3\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ragged.csv"]
     src.write_text("label,400,500\nkiwi,1,2\n")
-    res = cli("import", "csv", src, "--out", tmp_path / "x.sgsession", "--label-column",
-              "class")
+    res = cli("import", "csv", src, "--out", tmp_path / "x.sgsession", "--label-column", "class")
     assert_one_clear_line(res, "import", "no label column 'class'", "'label', '400', '500'")
 
 
 def test_import_then_export_through_the_command_line(tmp_path):
     src = tmp_path / "s.csv"
     src.write_text("id,label,400,450.5\nA,kiwi,1,2\nA,kiwi,3,4\nB,pear,5,6\n")
-    res = cli("import", "csv", src, "--out", tmp_path / "s.sgsession", "--label-column",
-              "label", "--group-column", "id")
+    res = cli(
+        "import",
+        "csv",
+        src,
+        "--out",
+        tmp_path / "s.sgsession",
+        "--label-column",
+        "label",
+        "--group-column",
+        "id",
+    )
     assert res.returncode == 0, res.stderr
     assert "imported 2 trials (3 spectrometer)" in res.stdout
     res = cli("export", tmp_path / "s.sgsession", "--format", "hdf5", "--out", tmp_path / "h")
@@ -197,15 +237,15 @@ def test_import_slurp_command_and_info(tmp_path):
 
 def test_record_sim_then_export_hdf5_gives_identical_spectra_labels_and_times(tmp_path):
     out = tmp_path / "rec.sgsession"
-    res = cli("record", "--sim", "--seconds", "2", "--out", out, "--label", "kiwi/real",
-              timeout=120)
+    res = cli(
+        "record", "--sim", "--seconds", "2", "--out", out, "--label", "kiwi/real", timeout=120
+    )
     if res.returncode == 2 and "not available" in res.stdout + res.stderr:
         pytest.skip("spectrogui record is not available yet")
     assert res.returncode == 0, res.stderr
     res = cli("export", out, "--format", "hdf5", "--out", tmp_path / "h")
     assert res.returncode == 0, res.stderr
-    with Session.open(out, read_only=True) as s, \
-            h5py.File(tmp_path / "h" / "rec.h5", "r") as f:
+    with Session.open(out, read_only=True) as s, h5py.File(tmp_path / "h" / "rec.h5", "r") as f:
         sp = s.spectra()
         assert len(sp) > 0
         assert np.array_equal(f["spectra/counts"][...], sp.counts)
@@ -213,5 +253,4 @@ def test_record_sim_then_export_hdf5_gives_identical_spectra_labels_and_times(tm
         labels = [x.decode() for x in f["spectra/label"][...]]
         assert labels == [lab or "" for lab in s.sample_labels(sp)]
         assert "kiwi/real" in labels
-        assert [x.decode() for x in f["trials/label"][...]] == [t.label or "" for t in
-                                                                 s.trials()]
+        assert [x.decode() for x in f["trials/label"][...]] == [t.label or "" for t in s.trials()]

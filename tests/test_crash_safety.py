@@ -28,8 +28,19 @@ SEED = 20261212
 
 
 def record_cmd(path: Path, seconds: float) -> list[str]:
-    return [sys.executable, "-m", "spectrogui", "record", "--sim", "--seconds", str(seconds),
-            "--out", str(path), "--rate", "500"]
+    return [
+        sys.executable,
+        "-m",
+        "spectrogui",
+        "record",
+        "--sim",
+        "--seconds",
+        str(seconds),
+        "--out",
+        str(path),
+        "--rate",
+        "500",
+    ]
 
 
 def env_for(tmp_path: Path) -> dict[str, str]:
@@ -80,8 +91,14 @@ def test_sigkill_at_20_random_moments_loses_nothing_committed(tmp_path):
         delay = rng.uniform(0.3, 2.5)
         log_path = tmp_path / f"run{run}.stderr"
         with open(log_path, "w") as err:
-            proc = subprocess.Popen(record_cmd(path, 60), stdout=subprocess.PIPE, stderr=err,
-                                    env=env, text=True, cwd=tmp_path)
+            proc = subprocess.Popen(
+                record_cmd(path, 60),
+                stdout=subprocess.PIPE,
+                stderr=err,
+                env=env,
+                text=True,
+                cwd=tmp_path,
+            )
             try:
                 lines = read_until_first_commit(proc)
                 time.sleep(delay)
@@ -100,32 +117,43 @@ def test_sigkill_at_20_random_moments_loses_nothing_committed(tmp_path):
         # ... and read-write, and both agree.
         trials_rw, counts_rw, progress_rw = snapshot(path, read_only=False)
         assert (counts_rw, progress_rw) == (counts, progress), where
-        assert [(t.id, t.status, t.counts) for t in trials_rw] == \
-            [(t.id, t.status, t.counts) for t in trials], where
+        assert [(t.id, t.status, t.counts) for t in trials_rw] == [
+            (t.id, t.status, t.counts) for t in trials
+        ], where
 
         # Every committed sample is there: rows == what the recorder wrote as committed.
         for stream in STREAMS:
-            assert counts.get(stream, 0) == progress.get(stream, 0), (where, stream, counts,
-                                                                      progress)
+            assert counts.get(stream, 0) == progress.get(stream, 0), (
+                where,
+                stream,
+                counts,
+                progress,
+            )
         # One more trial than before, the killed one interrupted, earlier ones untouched.
         assert len(trials) == run + 1, (where, [t.id for t in trials])
         killed = trials[-1]
         assert killed.status == "interrupted", where
         assert killed.label == "green apple/real"
-        assert [(t.id, t.status, t.counts) for t in trials[:-1]] == \
-            [(t.id, t.status, t.counts) for t in earlier], where
+        assert [(t.id, t.status, t.counts) for t in trials[:-1]] == [
+            (t.id, t.status, t.counts) for t in earlier
+        ], where
         # At least what stdout last reported, and nothing outside the trials.
         for stream in STREAMS:
-            assert killed.counts.get(stream, 0) >= reported[stream], (where, stream, reported,
-                                                                      killed.counts)
+            assert killed.counts.get(stream, 0) >= reported[stream], (
+                where,
+                stream,
+                reported,
+                killed.counts,
+            )
             assert sum(t.counts.get(stream, 0) for t in trials) == counts.get(stream, 0)
         if delay > 1.0:  # long enough that the kill hit a recording with data in it
             assert reported["spectrometer"] > 0 and killed.counts["spectrometer"] > 0, where
         earlier = trials
 
     # After all that, a normal run still appends and completes.
-    done = subprocess.run(record_cmd(path, 1), capture_output=True, text=True, env=env,
-                          timeout=60, cwd=tmp_path)
+    done = subprocess.run(
+        record_cmd(path, 1), capture_output=True, text=True, env=env, timeout=60, cwd=tmp_path
+    )
     assert done.returncode == 0, done.stderr
     trials, counts, progress = snapshot(path, read_only=True)
     assert len(trials) == KILLS + 1

@@ -26,15 +26,21 @@ def test_emulated_rig_streams_gripper_and_arm_and_stops_its_emulators():
         hub = AcquisitionHub(rig)
         hub.start()
         try:
-            assert wait_for(lambda: all(st.count > 3 and st.state == "running"
-                                        for st in hub.stats().values()),
-                            timeout=20.0), hub.stats()
+            assert wait_for(
+                lambda: all(st.count > 3 and st.state == "running" for st in hub.stats().values()),
+                timeout=20.0,
+            ), hub.stats()
             assert {"gripper", "arm"} <= {st.device for st in hub.stats().values()}
             rig.gripper.activate(timeout_s=10.0)
             assert rig.gripper.status().activated
             rig.gripper.move(70.0, speed=1.0, force_n=5.9)
-            assert wait_for(lambda: abs(rig.gripper.status().position_mm - 70.0) < 2.0
-                            and not rig.gripper.status().moving, timeout=10.0)
+            assert wait_for(
+                lambda: (
+                    abs(rig.gripper.status().position_mm - 70.0) < 2.0
+                    and not rig.gripper.status().moving
+                ),
+                timeout=10.0,
+            )
             # The emulator holds a 50 mm object between the fingers: closing stops on it.
             rig.gripper.close_fingers(speed=1.0, force_n=5.9)
             assert wait_for(lambda: rig.gripper.status().object_held, timeout=10.0)
@@ -43,8 +49,13 @@ def test_emulated_rig_streams_gripper_and_arm_and_stops_its_emulators():
             target = np.array(start, dtype=float)
             target[2] += 0.02
             rig.arm.move_linear(target, speed=0.2, acceleration=1.0)
-            assert wait_for(lambda: not rig.arm.state().moving and
-                            abs(rig.arm.state().tcp_pose[2] - target[2]) < 2e-3, timeout=15.0)
+            assert wait_for(
+                lambda: (
+                    not rig.arm.state().moving
+                    and abs(rig.arm.state().tcp_pose[2] - target[2]) < 2e-3
+                ),
+                timeout=15.0,
+            )
         finally:
             hub.stop()  # closes the rig, which stops the emulators
     finally:
@@ -74,13 +85,36 @@ def test_collect_runs_a_grasp_on_the_emulated_rig(tmp_path):
     from spectrogui.core.session import Session
 
     plan = tmp_path / "plan.toml"
-    plan.write_text('format = "spectrogui-plan"\nrepeats = 1\nrotation_step_deg = 20\n'
-                    'classes = ["kiwi/real"]\n')
+    plan.write_text(
+        'format = "spectrogui-plan"\nrepeats = 1\nrotation_step_deg = 20\nclasses = ["kiwi/real"]\n'
+    )
     out = tmp_path / "c.sgsession"
-    res = subprocess.run([sys.executable, "-m", "spectrogui", "collect", "--rig", "emulated",
-                          "--plan", str(plan), "--out", str(out), "--speed", "0.25",
-                          "--hold", "0.2", "--grip-speed", "1.0", "--rate", "100"],
-                         input="\n", capture_output=True, text=True, timeout=100)
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "spectrogui",
+            "collect",
+            "--rig",
+            "emulated",
+            "--plan",
+            str(plan),
+            "--out",
+            str(out),
+            "--speed",
+            "0.25",
+            "--hold",
+            "0.2",
+            "--grip-speed",
+            "1.0",
+            "--rate",
+            "100",
+        ],
+        input="\n",
+        capture_output=True,
+        text=True,
+        timeout=100,
+    )
     assert res.returncode == 0, res.stdout + res.stderr
     assert "trial 1/1 kiwi/real rotated 0°: completed" in res.stdout
     with Session.open(out, read_only=True) as s:

@@ -14,10 +14,23 @@ from tests.test_train_command import CLASSES, cli, one_clear_line, write_csv
 
 @pytest.fixture(scope="module")
 def model_file(tmp_path_factory):
-    ds = make_sim_dataset(480, classes=CLASSES, trials_per_class=4, seed=1,
-                          wavelengths=np.linspace(420, 1000, 150), integration_time_ms=0.3)
-    res = train(ds, TrainingConfig(models=("rbf_svm",), components=(4,), folds=2,
-                                   grids={"rbf_svm": {"C": [10.0], "gamma": [0.1]}}))
+    ds = make_sim_dataset(
+        480,
+        classes=CLASSES,
+        trials_per_class=4,
+        seed=1,
+        wavelengths=np.linspace(420, 1000, 150),
+        integration_time_ms=0.3,
+    )
+    res = train(
+        ds,
+        TrainingConfig(
+            models=("rbf_svm",),
+            components=(4,),
+            folds=2,
+            grids={"rbf_svm": {"C": [10.0], "gamma": [0.1]}},
+        ),
+    )
     return save_model(res.model, tmp_path_factory.mktemp("m") / "rbf.sgmodel")
 
 
@@ -47,5 +60,4 @@ def test_evaluate_refuses_tampered_and_foreign_models(model_file, tmp_path):
     assert "not a SpectroGUI model" in line
     nolabel = tmp_path / "nolabel.csv"
     nolabel.write_text("450,500,550\n0.1,0.2,0.3\n")
-    assert "no label column" in one_clear_line(cli("evaluate", model_file, nolabel),
-                                               "evaluate")
+    assert "no label column" in one_clear_line(cli("evaluate", model_file, nolabel), "evaluate")

@@ -12,21 +12,27 @@ import pytest
 from spectrogui.app import _sim_prepare_step
 from spectrogui.commands.info import render, summarize
 from spectrogui.core.acquisition.hub import AcquisitionHub
-from spectrogui.core.spectra.calibration_procedure import CalibrationFlow, CalibrationStep
+from spectrogui.core.grasp.sequence import GraspSequence, SequenceConfig
 from spectrogui.core.model.live_engine import LiveClassification, SignalGate
 from spectrogui.core.model.synthetic import make_sim_dataset
 from spectrogui.core.model.training import TrainingConfig, train
-from spectrogui.core.grasp.sequence import GraspSequence, SequenceConfig
 from spectrogui.core.session import SCHEMA_VERSION, Session
 from spectrogui.core.session.recorder import Recorder
 from spectrogui.core.session.schema import DDL, PREDICTIONS_DDL
+from spectrogui.core.spectra.calibration_procedure import CalibrationFlow, CalibrationStep
 from spectrogui.devices.sim import build_sim_rig
 
 from .waiting import wait_for
 
 #: Visually similar pairs (real vs fake twin) and two other fruits.
-CLASSES = ["green apple/real", "green apple/fake", "banana/real", "banana/fake",
-           "kiwi/real", "lemon/fake"]
+CLASSES = [
+    "green apple/real",
+    "green apple/fake",
+    "banana/real",
+    "banana/fake",
+    "kiwi/real",
+    "lemon/fake",
+]
 FAST = dict(speed_m_s=1.0, grip_speed=0.3, hold_s=0.3)
 
 
@@ -34,8 +40,10 @@ FAST = dict(speed_m_s=1.0, grip_speed=0.3, hold_s=0.3)
 def model():
     """A small real model: logistic regression on simulated grasps of six classes."""
     data = make_sim_dataset(960, classes=CLASSES, trials_per_class=4, seed=3)
-    result = train(data, TrainingConfig(models=("logistic",), components=(6, 8), folds=3,
-                                        split="trial", seed=0))
+    result = train(
+        data,
+        TrainingConfig(models=("logistic",), components=(6, 8), folds=3, split="trial", seed=0),
+    )
     assert result.best.test_accuracy > 0.9, result.format_table()
     return result.model
 
@@ -45,20 +53,23 @@ class Rig:
     order."""
 
     def __init__(self, tmp_path, *, record: bool = False, **engine_kw) -> None:
-        self.rig = build_sim_rig(seed=11, spectrometer_rate_hz=100.0, camera_fps=5.0,
-                                 gripper_activation_s=0.05)
+        self.rig = build_sim_rig(
+            seed=11, spectrometer_rate_hz=100.0, camera_fps=5.0, gripper_activation_s=0.05
+        )
         self.world = self.rig.world
         self.hub = AcquisitionHub(self.rig)
-        self.flow = CalibrationFlow(self.hub, n_scans=10,
-                                    prepare_step=_sim_prepare_step(self.world))
+        self.flow = CalibrationFlow(
+            self.hub, n_scans=10, prepare_step=_sim_prepare_step(self.world)
+        )
         self.session = self.recorder = None
         if record:
             self.path = tmp_path / "live.sgsession"
             self.session = Session.create(self.path)
             self.recorder = Recorder(self.hub, self.session, frame_rate_hz=1.0)
             self.recorder.start()
-        self.live = LiveClassification(self.hub, self.flow, recorder=lambda: self.recorder,
-                                       **engine_kw)
+        self.live = LiveClassification(
+            self.hub, self.flow, recorder=lambda: self.recorder, **engine_kw
+        )
         self.seq = None
         self.hub.start()
         self.live.start()
@@ -67,16 +78,23 @@ class Rig:
         flow = self.flow
         flow.start()
         flow.record()
-        assert wait_for(lambda: (flow.poll(), flow.step)[1] is CalibrationStep.WHITE_PROMPT,
-                        timeout=10)
+        assert wait_for(
+            lambda: (flow.poll(), flow.step)[1] is CalibrationStep.WHITE_PROMPT, timeout=10
+        )
         flow.record()
-        assert wait_for(lambda: (flow.poll(), flow.step)[1] is CalibrationStep.DONE,
-                        timeout=10), flow.error
+        assert wait_for(lambda: (flow.poll(), flow.step)[1] is CalibrationStep.DONE, timeout=10), (
+            flow.error
+        )
 
     def sequence(self) -> GraspSequence:
         if self.seq is None:
-            self.seq = GraspSequence(self.rig.arm, self.rig.gripper, recorder=self.recorder,
-                                     hub=self.hub, config=SequenceConfig(**FAST))
+            self.seq = GraspSequence(
+                self.rig.arm,
+                self.rig.gripper,
+                recorder=self.recorder,
+                hub=self.hub,
+                config=SequenceConfig(**FAST),
+            )
         return self.seq
 
     def grasp(self, label: str):
@@ -105,6 +123,7 @@ def make_rig(tmp_path):
         r = Rig(tmp_path, **kw)
         rigs.append(r)
         return r
+
     yield factory
     for r in rigs:
         r.close()
@@ -200,8 +219,9 @@ def test_grasp_classifies_the_placed_object_and_records_predictions(make_rig, mo
             decided = [p.decision for p in preds if p.decision is not None]
             assert decided and set(decided) == {t.label}
             # every prediction is of a spectrum of that trial
-            seqs = set(s.conn.execute("SELECT seq FROM spectra WHERE trial_id=?",
-                                      (t.id,)).fetchall())
+            seqs = set(
+                s.conn.execute("SELECT seq FROM spectra WHERE trial_id=?", (t.id,)).fetchall()
+            )
             assert {(p.spectrum_seq,) for p in preds} <= seqs
         # `spectrogui info` reports them
         summary = summarize(s)
@@ -227,8 +247,13 @@ def test_while_a_grasp_runs_the_belief_moves_only_from_close_to_release(make_rig
     rig.world.place(None)
     rig.world.tcp_pose = rig.world.HOME
     # The trial (and the belief's reset) starts at GRASP; the arm pauses there in view.
-    rig.seq = GraspSequence(rig.rig.arm, rig.rig.gripper, recorder=rig.recorder, hub=rig.hub,
-                            config=SequenceConfig(**FAST, trial_from="GRASP", settle_s=0.6))
+    rig.seq = GraspSequence(
+        rig.rig.arm,
+        rig.rig.gripper,
+        recorder=rig.recorder,
+        hub=rig.hub,
+        config=SequenceConfig(**FAST, trial_from="GRASP", settle_s=0.6),
+    )
     rig.grasp("banana/real")
     assert wait_for(lambda: rig.live.snapshot().decision == "banana/real", timeout=5)
     assert rig.recorder.phase is None  # the run cleared it: no grasp phase any more
@@ -246,8 +271,9 @@ def test_while_a_grasp_runs_the_belief_moves_only_from_close_to_release(make_rig
     rig.session = None
     with Session.open(rig.path, read_only=True) as s:
         (trial,) = s.trials()
-        rows = s.conn.execute("SELECT seq, phase FROM spectra WHERE trial_id=?",
-                              (trial.id,)).fetchall()
+        rows = s.conn.execute(
+            "SELECT seq, phase FROM spectra WHERE trial_id=?", (trial.id,)
+        ).fetchall()
         phase_of = dict(rows)
         assert "GRASP" in set(phase_of.values())  # the trial has spectra before CLOSE
         preds = s.predictions(trial.id)

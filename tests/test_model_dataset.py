@@ -14,12 +14,14 @@ from tests.conftest import shared_data
 
 def test_csv_auto_label_column_groups_nan_rows_and_grid(tmp_path):
     p = tmp_path / "a.csv"
-    p.write_text("Class,trial,400,500,600,700\n"
-                 "kiwi/real,t1,0.1,0.2,0.3,0.4\n"
-                 "kiwi/real,t1,0.1,,0.3,0.4\n"
-                 "kiwi/fake,t2,0.2,0.3,0.4,0.5\n"
-                 "kiwi/fake,t2,0.2,nan,0.4,0.5\n"
-                 "kiwi/fake,t3,0.3,0.3,0.3,0.3\n")
+    p.write_text(
+        "Class,trial,400,500,600,700\n"
+        "kiwi/real,t1,0.1,0.2,0.3,0.4\n"
+        "kiwi/real,t1,0.1,,0.3,0.4\n"
+        "kiwi/fake,t2,0.2,0.3,0.4,0.5\n"
+        "kiwi/fake,t2,0.2,nan,0.4,0.5\n"
+        "kiwi/fake,t3,0.3,0.3,0.3,0.3\n"
+    )
     ds = load_dataset([p], group_column="trial")
     assert len(ds) == 3 and ds.classes == ["kiwi/real", "kiwi/fake"]
     assert ds.class_counts() == {"kiwi/real": 1, "kiwi/fake": 2}
@@ -52,8 +54,23 @@ def _session(path, *, calibrate: bool, values):
         ids = []
         for k, lab in enumerate(["kiwi/real", "kiwi/fake", None]):
             t = s.begin_trial(t_ns=k * 10**9, label=lab)
-            s.insert_spectra([("spectrometer", t, 3 * k + i, k * 10**9 + i, i, None, 0.0, 1,
-                               None, np.asarray(values, float) + i) for i in range(3)])
+            s.insert_spectra(
+                [
+                    (
+                        "spectrometer",
+                        t,
+                        3 * k + i,
+                        k * 10**9 + i,
+                        i,
+                        None,
+                        0.0,
+                        1,
+                        None,
+                        np.asarray(values, float) + i,
+                    )
+                    for i in range(3)
+                ]
+            )
             ids.append(t)
         s.commit()
         s.exclude(ids[0], reason="test")
@@ -70,15 +87,17 @@ def test_session_labels_exclusions_and_calibration(tmp_path):
     ds = load_dataset([refl])
     assert len(ds) == 3 and set(ds.y) == {"kiwi/fake"}  # excluded and unlabelled left out
     assert any("unlabelled" in n for n in ds.notes)
-    counts = make_sim_dataset(64, classes=["kiwi/real", "kiwi/fake"], trials_per_class=1,
-                              counts=True, seed=1)
+    counts = make_sim_dataset(
+        64, classes=["kiwi/real", "kiwi/fake"], trials_per_class=1, counts=True, seed=1
+    )
     cal, _ = sim_calibration(seed=1)
     with Session.create(tmp_path / "cal.sgsession") as s:
         s.register_stream("spectrometer", "spectrum", wavelengths=counts.wavelengths)
         cid = s.add_calibration(cal.to_dict(), t_ns=0)
         t = s.begin_trial(t_ns=0, label="kiwi/real", calibration_id=cid)
-        s.insert_spectra([("spectrometer", t, i, i, i, None, 10.0, 1, None, counts.X[i])
-                          for i in range(5)])
+        s.insert_spectra(
+            [("spectrometer", t, i, i, i, None, 10.0, 1, None, counts.X[i]) for i in range(5)]
+        )
         s.commit()
     ds = load_dataset([tmp_path / "cal.sgsession"])
     np.testing.assert_allclose(ds.X, cal.reflectance(counts.X[:5]))

@@ -16,12 +16,23 @@ from spectrogui.core.model.synthetic import make_sim_dataset
 
 @pytest.fixture(scope="module")
 def models():
-    ds = make_sim_dataset(640, classes=["kiwi/real", "kiwi/fake", "plum/real", "plum/fake"],
-                          trials_per_class=4, seed=4, integration_time_ms=0.2)
-    cfg = TrainingConfig(components=(3, 5), folds=3,
-                         grids={"logistic": {"C": [1.0]}, "linear_svm": {"C": [1.0]},
-                                "rbf_svm": {"C": [10.0], "gamma": [0.1]},
-                                "mlp": {"hidden_layer_sizes": [[16]]}})
+    ds = make_sim_dataset(
+        640,
+        classes=["kiwi/real", "kiwi/fake", "plum/real", "plum/fake"],
+        trials_per_class=4,
+        seed=4,
+        integration_time_ms=0.2,
+    )
+    cfg = TrainingConfig(
+        components=(3, 5),
+        folds=3,
+        grids={
+            "logistic": {"C": [1.0]},
+            "linear_svm": {"C": [1.0]},
+            "rbf_svm": {"C": [10.0], "gamma": [0.1]},
+            "mlp": {"hidden_layer_sizes": [[16]]},
+        },
+    )
     return ds, train(ds, cfg)
 
 
@@ -31,8 +42,9 @@ def test_saved_and_loaded_models_give_identical_probabilities(models, tmp_path):
         path = save_model(model, tmp_path / f"{name}.sgmodel")
         back = load_model(path)
         assert back.classes == model.classes and back.model_id == model.model_id
-        assert back.estimator == name and back.metrics["test_accuracy"] == \
-            pytest.approx(model.metrics["test_accuracy"])
+        assert back.estimator == name and back.metrics["test_accuracy"] == pytest.approx(
+            model.metrics["test_accuracy"]
+        )
         np.testing.assert_array_equal(back.predict_proba(ds.X), model.predict_proba(ds.X))
         np.testing.assert_array_equal(back.wavelengths, model.wavelengths)
         assert back.display_name("kiwi/real") == "Kiwi (real)"

@@ -7,8 +7,14 @@ import threading
 import numpy as np
 import pytest
 
-from spectrogui.core.model import (BayesFilter, TrainingCancelled, TrainingConfig,
-                                   TrainingError, evaluate, train)
+from spectrogui.core.model import (
+    BayesFilter,
+    TrainingCancelled,
+    TrainingConfig,
+    TrainingError,
+    evaluate,
+    train,
+)
 from spectrogui.core.model.synthetic import make_sim_dataset
 from spectrogui.core.model.training import cv_folds, split_indices
 
@@ -18,9 +24,12 @@ NOISY = dict(integration_time_ms=0.1, min_coupling=0.03)
 @pytest.fixture(scope="module")
 def rbf_result():
     ds = make_sim_dataset(1920, trials_per_class=4, seed=3, **NOISY)
-    cfg = TrainingConfig(models=("rbf_svm", "logistic"), components=(6, 10), folds=3,
-                         grids={"rbf_svm": {"C": [10.0], "gamma": [0.1]},
-                                "logistic": {"C": [1.0]}})
+    cfg = TrainingConfig(
+        models=("rbf_svm", "logistic"),
+        components=(6, 10),
+        folds=3,
+        grids={"rbf_svm": {"C": [10.0], "gamma": [0.1]}, "logistic": {"C": [1.0]}},
+    )
     return ds, train(ds, cfg)
 
 
@@ -64,21 +73,24 @@ def test_live_classifier_equals_predict_proba(rbf_result):
         np.testing.assert_allclose(one.sum(axis=1), 1.0)
         x = ds.X[5].copy()
         x[model.chain.usable[[3, 4, 500]]] = np.nan  # pixels masked by another calibration
-        np.testing.assert_allclose(live.predict_proba_one(x), model.predict_proba(x)[0],
-                                   atol=1e-9, rtol=0)
+        np.testing.assert_allclose(
+            live.predict_proba_one(x), model.predict_proba(x)[0], atol=1e-9, rtol=0
+        )
 
 
 def test_live_classifier_from_counts(rbf_result):
     from spectrogui.core.model.synthetic import sim_calibration
 
     ds, res = rbf_result
-    counts = make_sim_dataset(64, classes=["kiwi/fake", "lemon/real"], trials_per_class=1,
-                              seed=5, counts=True, **NOISY)
+    counts = make_sim_dataset(
+        64, classes=["kiwi/fake", "lemon/real"], trials_per_class=1, seed=5, counts=True, **NOISY
+    )
     cal, _ = sim_calibration(integration_time_ms=NOISY["integration_time_ms"], seed=5)
     live = res.model.live_classifier()
     p = live.predict_proba_counts(counts.X[-1], cal)
-    np.testing.assert_allclose(p, res.model.predict_proba(cal.reflectance(counts.X[-1]))[0],
-                               atol=1e-9)
+    np.testing.assert_allclose(
+        p, res.model.predict_proba(cal.reflectance(counts.X[-1]))[0], atol=1e-9
+    )
 
 
 def test_trial_split_never_puts_a_trial_on_both_sides():
@@ -108,8 +120,12 @@ def test_cancel_stops_training_promptly():
 
     t0 = time.monotonic()
     with pytest.raises(TrainingCancelled):
-        train(ds, TrainingConfig(components=tuple(range(2, 21)), folds=5), progress=progress,
-              cancel=cancel)
+        train(
+            ds,
+            TrainingConfig(components=tuple(range(2, 21)), folds=5),
+            progress=progress,
+            cancel=cancel,
+        )
     assert time.monotonic() - t0 < 60  # the whole sweep would take minutes
     assert seen and all(0.0 <= f <= 1.0 for f in seen)
 

@@ -9,8 +9,12 @@ import cv2
 import numpy as np
 import pytest
 
-from spectrogui.devices.base import DeviceConfigError, DeviceDisconnected, DeviceNotFound, \
-    DeviceTimeout
+from spectrogui.devices.base import (
+    DeviceConfigError,
+    DeviceDisconnected,
+    DeviceNotFound,
+    DeviceTimeout,
+)
 from spectrogui.devices.opencv_camera import OpenCVCamera
 
 W, H, FPS, N = 160, 120, 25.0, 20

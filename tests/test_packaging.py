@@ -15,10 +15,13 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_every_subpackage_is_listed_in_pyproject():
-    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
-                 ["packages"])
-    found = {".".join(p.parent.relative_to(ROOT).parts)
-             for p in (ROOT / "spectrogui").rglob("__init__.py")}
+    listed = set(
+        tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"]
+    )
+    found = {
+        ".".join(p.parent.relative_to(ROOT).parts)
+        for p in (ROOT / "spectrogui").rglob("__init__.py")
+    }
     missing = found - listed
     assert not missing, f"add these to [tool.setuptools] packages: {sorted(missing)}"
 
@@ -28,29 +31,40 @@ def test_core_and_devices_do_not_import_qt():
         for path in (ROOT / "spectrogui" / layer).rglob("*.py"):
             text = path.read_text()
             for qt in ("PySide6", "pyqtgraph", "shiboken6"):
-                assert f"import {qt}" not in text and f"from {qt}" not in text, \
+                assert f"import {qt}" not in text and f"from {qt}" not in text, (
                     f"{path.relative_to(ROOT)} imports {qt}: core/ and devices/ stay Qt-free"
+                )
 
 
 def test_core_imports_without_qt_loaded():
-    code = ("import sys, spectrogui.core.acquisition.hub, spectrogui.core.spectra.spectrum, "
-            "spectrogui.core.spectra.calibration_procedure, spectrogui.devices.sim, spectrogui.app; "
-            "assert 'PySide6' not in sys.modules, 'Qt was imported'")
+    code = (
+        "import sys, spectrogui.core.acquisition.hub, spectrogui.core.spectra.spectrum, "
+        "spectrogui.core.spectra.calibration_procedure, spectrogui.devices.sim, spectrogui.app; "
+        "assert 'PySide6' not in sys.modules, 'Qt was imported'"
+    )
     subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)
 
 
 def test_command_line_help_and_version():
-    out = subprocess.run([sys.executable, "-m", "spectrogui", "--help"], check=True,
-                         capture_output=True, text=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-m", "spectrogui", "--help"], check=True, capture_output=True, text=True
+    ).stdout
     assert "simulated rig" in out
-    out = subprocess.run([sys.executable, "-m", "spectrogui", "--version"], check=True,
-                         capture_output=True, text=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-m", "spectrogui", "--version"],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
     assert out.startswith("spectrogui ")
 
 
 def test_unknown_rig_is_a_clear_message_not_a_traceback(tmp_path):
-    res = subprocess.run([sys.executable, "-m", "spectrogui", "--rig", "nonsense",
-                          "--home", str(tmp_path)], capture_output=True, text=True)
+    res = subprocess.run(
+        [sys.executable, "-m", "spectrogui", "--rig", "nonsense", "--home", str(tmp_path)],
+        capture_output=True,
+        text=True,
+    )
     assert res.returncode == 2
     assert "unknown rig 'nonsense'" in res.stderr
     assert "Traceback" not in res.stderr

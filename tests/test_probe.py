@@ -28,9 +28,14 @@ def test_probe_runs_here_and_lists_every_section(capsys):
 def _usb_device(root, name, vid, pid, bus, dev, product="", serial="", node=True):
     d = root / "sys/bus/usb/devices" / name
     d.mkdir(parents=True)
-    for key, value in (("idVendor", f"{vid:04x}"), ("idProduct", f"{pid:04x}"),
-                       ("busnum", str(bus)), ("devnum", str(dev)), ("product", product),
-                       ("serial", serial)):
+    for key, value in (
+        ("idVendor", f"{vid:04x}"),
+        ("idProduct", f"{pid:04x}"),
+        ("busnum", str(bus)),
+        ("devnum", str(dev)),
+        ("product", product),
+        ("serial", serial),
+    ):
         (d / key).write_text(value + "\n")
     if node:
         n = root / f"dev/bus/usb/{bus:03d}/{dev:03d}"
@@ -67,8 +72,9 @@ def test_probe_finds_spectrometers_and_cameras_in_a_fake_tree(tmp_path):
     assert cams[1]["name"] == "HD USB Camera"
     assert cams[1]["by_id"] == [str(root / "dev/v4l/by-id/usb-Endo_Cam_01-video-index0")]
 
-    text = probe.format_text({"serial_ports": [], "usb_spectrometers": spectros,
-                              "cameras": cams, "libraries": []})
+    text = probe.format_text(
+        {"serial_ports": [], "usb_spectrometers": spectros, "cameras": cams, "libraries": []}
+    )
     assert "0bd7:a012 StellarNet spectrometer (USB2EPP): backend stellarnet-usb" in text
     assert "04b4:8613" in text and "no permission" in text
     assert "usb-Endo_Cam_01-video-index0" in text and "'HD USB Camera'" in text

@@ -54,49 +54,86 @@ def test_the_example_documents_every_key():
             assert lines[j].startswith("#"), f"undocumented key on line {i + 1}: {line!r}"
 
 
-@pytest.mark.parametrize("edit, expected", [
-    (('backend = "robotiq-modbus"', 'backend = "robotik"'),
-     'rig.toml: [gripper] backend = "robotik": must be one of "sim", "robotiq-modbus", '
-     '"robotiq-socket".'),
-    (('backend = "stellarnet-usb"', 'backend = "stellarnet"'),
-     '[spectrometer] backend = "stellarnet": must be one of "sim", "stellarnet-usb", '
-     '"stellarnet-vendor", "ocean".'),
-    (("device_id = 9", "device_id = 300"),
-     "[gripper] device_id = 300: must be between 1 and 247."),
-    (("device_id = 9", 'device_id = "9"'),
-     '[gripper] device_id = "9": must be a whole number.'),
-    (("baudrate = 115200", "baudrate = 115000"),
-     "[gripper] baudrate = 115000: must be one of 9600, 19200, 38400, 57600, 115200."),
-    (("x_timing = 3", "x_timing = 4"), "[spectrometer] x_timing = 4: must be one of 1, 2, 3."),
-    (("fps = 30.0\n# Pixel", "fps = -1.0\n# Pixel"),
-     "[scene_camera] fps = -1.0: must be between"),
-    (('api = "auto"', 'api = "gstreamer"'),
-     '[scene_camera] api = "gstreamer": must be one of "auto", "v4l2", "any".'),
-    (("timeout_s = 0.5", "timout_s = 0.5"),
-     '[gripper] unknown key "timout_s" for backend "robotiq-modbus"; allowed: "backend", '
-     '"port", "device_id"'),
-    (('host = "192.168.1.10"\n', ''),
-     '[arm] host is missing (backend "ur-rtde"): it is required.'),
-    (("watchdog_hz = 2.0", "watchdog_hz = -1.0"),
-     "[arm] watchdog_hz = -1.0: must be between 0 and 125."),
-    (("force_percent = 2.5", "force_percent = 2.5\nforce_n = 5.9"),
-     "[gripper] set force_n or force_percent, not both."),
-    (("force_percent = 2.5", "force_percent = 250"),
-     "[gripper] force_percent = 250: must be between 0.1 and 100."),
-    (("force_percent = 2.5", "force_n = 500.0"),
-     "[gripper] force_n = 500.0: must be between 0.1 and 235."),
-    (("max_speed_m_s = 0.25", "max_speed_m_s = 3.0"),
-     "[limits] max_speed_m_s = 3.0: must be between 0.0001 and 1.5."),
-    (("HOME = [0.12, -0.25, 0.30, 3.14159265, 0.0, 0.0]", "HOME = [0.12, -0.25, 0.30]"),
-     "[waypoints] HOME = [0.12, -0.25, 0.3]: must be 6 numbers (x, y, z in metres, rx, ry, "
-     "rz axis-angle in radians)."),
-    (("RELEASE = ", "LIFT = "),
-     '[waypoints] unknown waypoint "LIFT"; allowed: "HOME", "PRE_GRASP", "GRASP", '
-     '"RELEASE".'),
-    (("min_xyz = [0.05, -0.40, 0.01]", "min_xyz = [0.6, -0.40, 0.01]"),
-     "[workspace] min_xyz x (0.6 m) must be below max_xyz x (0.5 m)."),
-    (("[limits]", "[limit]"), "unknown table [limit]; allowed: [rig], [waypoints]"),
-])
+@pytest.mark.parametrize(
+    "edit, expected",
+    [
+        (
+            ('backend = "robotiq-modbus"', 'backend = "robotik"'),
+            'rig.toml: [gripper] backend = "robotik": must be one of "sim", "robotiq-modbus", '
+            '"robotiq-socket".',
+        ),
+        (
+            ('backend = "stellarnet-usb"', 'backend = "stellarnet"'),
+            '[spectrometer] backend = "stellarnet": must be one of "sim", "stellarnet-usb", '
+            '"stellarnet-vendor", "ocean".',
+        ),
+        (
+            ("device_id = 9", "device_id = 300"),
+            "[gripper] device_id = 300: must be between 1 and 247.",
+        ),
+        (
+            ("device_id = 9", 'device_id = "9"'),
+            '[gripper] device_id = "9": must be a whole number.',
+        ),
+        (
+            ("baudrate = 115200", "baudrate = 115000"),
+            "[gripper] baudrate = 115000: must be one of 9600, 19200, 38400, 57600, 115200.",
+        ),
+        (("x_timing = 3", "x_timing = 4"), "[spectrometer] x_timing = 4: must be one of 1, 2, 3."),
+        (
+            ("fps = 30.0\n# Pixel", "fps = -1.0\n# Pixel"),
+            "[scene_camera] fps = -1.0: must be between",
+        ),
+        (
+            ('api = "auto"', 'api = "gstreamer"'),
+            '[scene_camera] api = "gstreamer": must be one of "auto", "v4l2", "any".',
+        ),
+        (
+            ("timeout_s = 0.5", "timout_s = 0.5"),
+            '[gripper] unknown key "timout_s" for backend "robotiq-modbus"; allowed: "backend", '
+            '"port", "device_id"',
+        ),
+        (
+            ('host = "192.168.1.10"\n', ""),
+            '[arm] host is missing (backend "ur-rtde"): it is required.',
+        ),
+        (
+            ("watchdog_hz = 2.0", "watchdog_hz = -1.0"),
+            "[arm] watchdog_hz = -1.0: must be between 0 and 125.",
+        ),
+        (
+            ("force_percent = 2.5", "force_percent = 2.5\nforce_n = 5.9"),
+            "[gripper] set force_n or force_percent, not both.",
+        ),
+        (
+            ("force_percent = 2.5", "force_percent = 250"),
+            "[gripper] force_percent = 250: must be between 0.1 and 100.",
+        ),
+        (
+            ("force_percent = 2.5", "force_n = 500.0"),
+            "[gripper] force_n = 500.0: must be between 0.1 and 235.",
+        ),
+        (
+            ("max_speed_m_s = 0.25", "max_speed_m_s = 3.0"),
+            "[limits] max_speed_m_s = 3.0: must be between 0.0001 and 1.5.",
+        ),
+        (
+            ("HOME = [0.12, -0.25, 0.30, 3.14159265, 0.0, 0.0]", "HOME = [0.12, -0.25, 0.30]"),
+            "[waypoints] HOME = [0.12, -0.25, 0.3]: must be 6 numbers (x, y, z in metres, rx, ry, "
+            "rz axis-angle in radians).",
+        ),
+        (
+            ("RELEASE = ", "LIFT = "),
+            '[waypoints] unknown waypoint "LIFT"; allowed: "HOME", "PRE_GRASP", "GRASP", '
+            '"RELEASE".',
+        ),
+        (
+            ("min_xyz = [0.05, -0.40, 0.01]", "min_xyz = [0.6, -0.40, 0.01]"),
+            "[workspace] min_xyz x (0.6 m) must be below max_xyz x (0.5 m).",
+        ),
+        (("[limits]", "[limit]"), "unknown table [limit]; allowed: [rig], [waypoints]"),
+    ],
+)
 def test_bad_values_name_the_key_and_what_is_allowed(tmp_path, edit, expected):
     old, new = edit
     text = example_text()
@@ -115,8 +152,9 @@ def test_a_waypoint_outside_the_workspace_is_refused(tmp_path):
     text = example_text().replace("GRASP = [0.30, 0.0, 0.03,", "GRASP = [0.30, 0.0, -0.05,")
     with pytest.raises(RigConfigError) as info:
         RigConfig.load(write(tmp_path, text))
-    assert "[waypoints] GRASP: z = -0.05 m is outside the [workspace] box (0.01 to 0.45 m)" \
-        in str(info.value)
+    assert "[waypoints] GRASP: z = -0.05 m is outside the [workspace] box (0.01 to 0.45 m)" in str(
+        info.value
+    )
     cfg = RigConfig.load(EXAMPLE)
     with pytest.raises(RigConfigError, match=r"HOME: y = 0.9 m is outside"):
         cfg.with_waypoints({"HOME": [0.1, 0.9, 0.2, 0, 0, 0]})
@@ -138,17 +176,22 @@ def test_left_out_devices_are_simulated_and_defaults_apply(tmp_path):
     assert cfg.all_sim and cfg.name == "bench" and cfg.seed == 4
     assert cfg.force_threshold_n == pytest.approx(5.875)
     assert cfg.sequence_settings()["waypoints"] is None
-    cfg = RigConfig.load(write(tmp_path, '[gripper]\nforce_n = 12.5\n'))
+    cfg = RigConfig.load(write(tmp_path, "[gripper]\nforce_n = 12.5\n"))
     assert cfg.force_threshold_n == 12.5
 
 
 def test_relative_paths_are_relative_to_the_rig_file(tmp_path):
     sub = tmp_path / "conf"
     sub.mkdir()
-    cfg = RigConfig.load(write(sub, '[spectrometer]\nbackend = "stellarnet-usb"\n'
-                                    'firmware = "fw/stellarnet.hex"\n'
-                                    '[scene_camera]\nbackend = "opencv"\n'
-                                    'source = "clips/scene.avi"\n'))
+    cfg = RigConfig.load(
+        write(
+            sub,
+            '[spectrometer]\nbackend = "stellarnet-usb"\n'
+            'firmware = "fw/stellarnet.hex"\n'
+            '[scene_camera]\nbackend = "opencv"\n'
+            'source = "clips/scene.avi"\n',
+        )
+    )
     assert cfg.spectrometer.params["firmware"] == str(sub / "fw/stellarnet.hex")
     assert cfg.scene_camera.params["source"] == str(sub / "clips/scene.avi")
 
@@ -156,8 +199,10 @@ def test_relative_paths_are_relative_to_the_rig_file(tmp_path):
 def test_taught_waypoints_survive_save_and_load(tmp_path):
     path = write(tmp_path, example_text())
     cfg = RigConfig.load(path)
-    taught = {"GRASP": [0.31, 0.02, 0.025, math.pi, 0.01, -0.02],
-              "HOME": [0.1, -0.2, 0.3, math.pi, 0.0, 0.0]}
+    taught = {
+        "GRASP": [0.31, 0.02, 0.025, math.pi, 0.01, -0.02],
+        "HOME": [0.1, -0.2, 0.3, math.pi, 0.0, 0.0],
+    }
     saver = cfg.waypoint_saver()
     saver(taught)
     again = RigConfig.load(path)
@@ -167,8 +212,12 @@ def test_taught_waypoints_survive_save_and_load(tmp_path):
     # Everything else survives the rewrite too.
     for section in ("spectrometer", "scene_camera", "endoscope_camera", "gripper", "arm"):
         assert getattr(again, section) == getattr(cfg, section)
-    assert (again.workspace, again.limits, again.force_threshold_n, again.name) == \
-        (cfg.workspace, cfg.limits, cfg.force_threshold_n, cfg.name)
+    assert (again.workspace, again.limits, again.force_threshold_n, again.name) == (
+        cfg.workspace,
+        cfg.limits,
+        cfg.force_threshold_n,
+        cfg.name,
+    )
     # A second teach step builds on the first.
     saver({"PRE_GRASP": [0.31, 0.02, 0.12, math.pi, 0.0, 0.0]})
     third = RigConfig.load(path)

@@ -21,13 +21,27 @@ MODULE = "spectrogui.devices.emulators.robotiq"
 
 
 def start(*args: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", MODULE, *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", MODULE, *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 def test_standalone_emulator_serves_modbus_and_urcap_until_sigterm():
-    proc = start("--host", "127.0.0.1", "--port", "0", "--socket-port", "0",
-                 "--object-width", "50", "--activation-s", "0.2")
+    proc = start(
+        "--host",
+        "127.0.0.1",
+        "--port",
+        "0",
+        "--socket-port",
+        "0",
+        "--object-width",
+        "50",
+        "--activation-s",
+        "0.2",
+    )
     try:
         first = proc.stdout.readline()
         second = proc.stdout.readline()
@@ -36,23 +50,32 @@ def test_standalone_emulator_serves_modbus_and_urcap_until_sigterm():
         modbus_port = int(m.group(1))
         m2 = re.match(r"urcap-text 127\.0\.0\.1:(\d+)", second)
         assert m2, second
-        client = ModbusSerialClient(f"socket://127.0.0.1:{modbus_port}", framer=FramerType.RTU,
-                                    baudrate=115200, timeout=1.0, retries=1)
+        client = ModbusSerialClient(
+            f"socket://127.0.0.1:{modbus_port}",
+            framer=FramerType.RTU,
+            baudrate=115200,
+            timeout=1.0,
+            retries=1,
+        )
         assert client.connect()
         try:
+
             def status():
                 rr = client.read_input_registers(R.STATUS_ADDRESS, count=3, device_id=9)
                 assert not rr.isError(), rr
                 return R.decode_status(rr.registers)
 
             assert not status().activated
-            client.write_registers(R.COMMAND_ADDRESS, R.encode_command(R.Command()),
-                                   device_id=9)
-            client.write_registers(R.COMMAND_ADDRESS, R.encode_command(R.Command(rACT=True)),
-                                   device_id=9)
+            client.write_registers(R.COMMAND_ADDRESS, R.encode_command(R.Command()), device_id=9)
+            client.write_registers(
+                R.COMMAND_ADDRESS, R.encode_command(R.Command(rACT=True)), device_id=9
+            )
             assert wait_for(lambda: status().activated, 3)
-            client.write_registers(R.COMMAND_ADDRESS, R.encode_command(
-                R.Command(rACT=True, rGTO=True, rPR=255, rSP=255, rFR=6)), device_id=9)
+            client.write_registers(
+                R.COMMAND_ADDRESS,
+                R.encode_command(R.Command(rACT=True, rGTO=True, rPR=255, rSP=255, rFR=6)),
+                device_id=9,
+            )
             assert wait_for(lambda: status().gOBJ == 2, 3)  # stopped on the 50 mm object
             assert status().position_mm == pytest.approx(50.0, abs=0.4)
         finally:

@@ -10,9 +10,17 @@ from pymodbus import FramerType
 from pymodbus.client import ModbusSerialClient
 
 from spectrogui.core.acquisition.hub import GRIPPER, SPECTRUM, AcquisitionHub
-from spectrogui.devices.base import (DeviceConfigError, DeviceDisconnected, DeviceError,
-                                     DeviceFault, DeviceNotFound, DeviceState, DeviceTimeout,
-                                     GripperStatus, ObjectDetection)
+from spectrogui.devices.base import (
+    DeviceConfigError,
+    DeviceDisconnected,
+    DeviceError,
+    DeviceFault,
+    DeviceNotFound,
+    DeviceState,
+    DeviceTimeout,
+    GripperStatus,
+    ObjectDetection,
+)
 from spectrogui.devices.emulators.robotiq import RobotiqEmulator
 from spectrogui.devices.robotiq import registers as R
 from spectrogui.devices.robotiq.modbus import RobotiqModbusGripper
@@ -52,13 +60,13 @@ def settled(g, timeout: float = 5.0) -> GripperStatus:
         s = g.status()
         got[:] = [s]
         return s.device_time_ns > since and not s.moving
+
     assert wait_for(done, timeout)
     return got[0]
 
 
 def raw_client(emu: RobotiqEmulator) -> ModbusSerialClient:
-    c = ModbusSerialClient(url(emu), framer=FramerType.RTU, baudrate=115200, timeout=0.5,
-                           retries=0)
+    c = ModbusSerialClient(url(emu), framer=FramerType.RTU, baudrate=115200, timeout=0.5, retries=0)
     assert c.connect()
     return c
 
@@ -237,8 +245,9 @@ def test_activation_in_progress_refuses_a_move_with_0x05():
         g.open()
         other = raw_client(emu)  # another master starts the activation routine
         try:
-            other.write_registers(R.COMMAND_ADDRESS, R.encode_command(R.Command(rACT=True)),
-                                  device_id=9)
+            other.write_registers(
+                R.COMMAND_ADDRESS, R.encode_command(R.Command(rACT=True)), device_id=9
+            )
             with pytest.raises(DeviceFault, match="0x05") as info:
                 g.move(20.0)
             assert info.value.code == 0x05
@@ -382,15 +391,22 @@ def test_emulator_refuses_writes_to_status_registers_and_runs_automatic_release(
         assert rr.isError()
         c.write_registers(R.COMMAND_ADDRESS, R.encode_command(R.Command(rACT=True)), device_id=9)
         assert wait_for(lambda: emu.state.activated, 2)
-        c.write_registers(R.COMMAND_ADDRESS, R.encode_command(
-            R.Command(rACT=True, rGTO=True, rPR=60, rSP=255)), device_id=9)
+        c.write_registers(
+            R.COMMAND_ADDRESS,
+            R.encode_command(R.Command(rACT=True, rGTO=True, rPR=60, rSP=255)),
+            device_id=9,
+        )
         assert wait_for(lambda: not emu.state.moving, 2)
-        c.write_registers(R.COMMAND_ADDRESS, R.encode_command(
-            R.Command(rACT=True, rATR=True, rARD=True)), device_id=9)
+        c.write_registers(
+            R.COMMAND_ADDRESS,
+            R.encode_command(R.Command(rACT=True, rATR=True, rARD=True)),
+            device_id=9,
+        )
 
         def fault():
-            return R.decode_status(c.read_input_registers(
-                R.STATUS_ADDRESS, count=3, device_id=9).registers).gFLT
+            return R.decode_status(
+                c.read_input_registers(R.STATUS_ADDRESS, count=3, device_id=9).registers
+            ).gFLT
 
         assert fault() == 0x0B  # automatic release in progress
         assert wait_for(lambda: fault() == 0x0F, 5)  # completed: fingers fully open
@@ -437,7 +453,6 @@ def test_driver_runs_as_the_hub_gripper_stream_through_silence(emu):
     assert not rig.gripper.poll_thread_alive
 
 
-
 def test_hub_reconnects_the_gripper_after_the_link_comes_back(emu):
     port = emu.modbus_port
     rig = build_sim_rig(seed=4, spectrometer_rate_hz=20.0, camera_fps=5.0)
@@ -452,8 +467,11 @@ def test_hub_reconnects_the_gripper_after_the_link_comes_back(emu):
         assert f"127.0.0.1:{port}" in hub.stats()[GRIPPER].error
         second = RobotiqEmulator(modbus_port=port, activation_s=0.1).start()
         assert wait_for(lambda: hub.stats()[GRIPPER].state == "running", 8)
-        assert any(e.kind == "info" and "reconnected" in e.message
-                   for e in hub.drain_events() if e.stream == GRIPPER)
+        assert any(
+            e.kind == "info" and "reconnected" in e.message
+            for e in hub.drain_events()
+            if e.stream == GRIPPER
+        )
         rig.gripper.activate()
         assert wait_for(lambda: hub.latest(GRIPPER).data.activated, 3)
     finally:

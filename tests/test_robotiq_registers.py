@@ -17,13 +17,23 @@ def test_activation_and_move_commands_have_the_documented_bytes():
     assert R.encode_command(R.Command()) == [0, 0, 0]
     assert R.encode_command(R.Command(rACT=True)) == [0x0100, 0, 0]
     # rACT + rGTO, close fully (255), full speed (255), force byte 6 (the paper's 2.5 %).
-    assert R.encode_command(R.Command(rACT=True, rGTO=True, rPR=255, rSP=255, rFR=6)) \
-        == [0x0900, 0x00FF, 0xFF06]
+    assert R.encode_command(R.Command(rACT=True, rGTO=True, rPR=255, rSP=255, rFR=6)) == [
+        0x0900,
+        0x00FF,
+        0xFF06,
+    ]
     assert R.encode_command(R.Command(rACT=True, rATR=True, rARD=True)) == [0x3100, 0, 0]
 
 
-@given(act=st.booleans(), gto=st.booleans(), atr=st.booleans(), ard=st.booleans(),
-       pr=byte, sp=byte, fr=byte)
+@given(
+    act=st.booleans(),
+    gto=st.booleans(),
+    atr=st.booleans(),
+    ard=st.booleans(),
+    pr=byte,
+    sp=byte,
+    fr=byte,
+)
 def test_command_round_trips(act, gto, atr, ard, pr, sp, fr):
     cmd = R.Command(rACT=act, rGTO=gto, rATR=atr, rARD=ard, rPR=pr, rSP=sp, rFR=fr)
     regs = R.encode_command(cmd)
@@ -43,11 +53,21 @@ def test_status_bytes_decode_as_the_manual_says():
     assert st_.position_mm == pytest.approx(60.0) and st_.current_ma == 30.0
 
 
-@given(act=st.booleans(), gto=st.booleans(), sta=st.integers(0, 3), obj=st.integers(0, 3),
-       flt=st.integers(0, 15), kflt=st.integers(0, 15), pr=byte, po=byte, cu=byte)
+@given(
+    act=st.booleans(),
+    gto=st.booleans(),
+    sta=st.integers(0, 3),
+    obj=st.integers(0, 3),
+    flt=st.integers(0, 15),
+    kflt=st.integers(0, 15),
+    pr=byte,
+    po=byte,
+    cu=byte,
+)
 def test_status_round_trips(act, gto, sta, obj, flt, kflt, pr, po, cu):
-    status = R.Status(gACT=act, gGTO=gto, gSTA=sta, gOBJ=obj, gFLT=flt, kFLT=kflt,
-                      gPR=pr, gPO=po, gCU=cu)
+    status = R.Status(
+        gACT=act, gGTO=gto, gSTA=sta, gOBJ=obj, gFLT=flt, kFLT=kflt, gPR=pr, gPO=po, gCU=cu
+    )
     assert R.decode_status(R.encode_status(status)) == status
 
 

@@ -7,8 +7,14 @@ import time
 
 import pytest
 
-from spectrogui.devices.base import (DeviceConfigError, DeviceFault, DeviceNotFound, DeviceState,
-                                     GripperStatus, ObjectDetection)
+from spectrogui.devices.base import (
+    DeviceConfigError,
+    DeviceFault,
+    DeviceNotFound,
+    DeviceState,
+    GripperStatus,
+    ObjectDetection,
+)
 from spectrogui.devices.emulators.robotiq import RobotiqEmulator
 from spectrogui.devices.robotiq import registers as R
 from spectrogui.devices.robotiq.urcap import RobotiqSocketGripper
@@ -40,6 +46,7 @@ def settled(g, timeout: float = 5.0) -> GripperStatus:
         s = g.status()
         got[:] = [s]
         return s.device_time_ns > since and not s.moving
+
     assert wait_for(done, timeout)
     return got[0]
 
@@ -120,8 +127,9 @@ def test_silence_is_a_timeout_and_the_link_recovers(grip, emu):
 def test_refused_connection_and_bad_settings():
     with RobotiqEmulator(modbus_port=None, socket_port=0) as emu:
         port = emu.socket_port
-    with pytest.raises(DeviceNotFound, match=f"cannot connect to the Robotiq URCap at "
-                                             f"127.0.0.1:{port}"):
+    with pytest.raises(
+        DeviceNotFound, match=f"cannot connect to the Robotiq URCap at 127.0.0.1:{port}"
+    ):
         RobotiqSocketGripper("127.0.0.1", port).open()
     with pytest.raises(DeviceConfigError, match="port 0 is outside"):
         RobotiqSocketGripper("127.0.0.1", 0)

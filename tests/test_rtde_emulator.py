@@ -117,8 +117,7 @@ def test_move_during_protective_stop_is_refused(emu, control, receive):
     assert emu.state()["moves_started"] == 0
 
 
-def test_dropped_link_disconnects_both_interfaces_and_reconnect_resumes(emu, control,
-                                                                         receive):
+def test_dropped_link_disconnects_both_interfaces_and_reconnect_resumes(emu, control, receive):
     emu.drop_connections(1.0)
     assert wait_for(lambda: not receive.isConnected() and not control.isConnected(), 5)
     time.sleep(1.2)  # the emulator accepts connections again
@@ -172,9 +171,12 @@ def test_kill_reaps_the_process():
 
 def test_standalone_module_stops_cleanly_on_sigterm():
     host = pick_free_host()
-    p = subprocess.Popen([sys.executable, "-u", "-m", "spectrogui.devices.emulators.rtde",
-                          "--host", host], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                         text=True)
+    p = subprocess.Popen(
+        [sys.executable, "-u", "-m", "spectrogui.devices.emulators.rtde", "--host", host],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         line = p.stdout.readline()
         assert line.strip() == f"RTDE emulator ready on {host}"

@@ -14,8 +14,12 @@ import numpy as np
 import pytest
 import usb.core
 
-from spectrogui.devices.base import (DeviceConfigError, DeviceDisconnected, DeviceNotFound,
-                                     DeviceTimeout)
+from spectrogui.devices.base import (
+    DeviceConfigError,
+    DeviceDisconnected,
+    DeviceNotFound,
+    DeviceTimeout,
+)
 from spectrogui.devices.stellarnet import protocol as P
 from spectrogui.devices.stellarnet.usb import StellarNetUSB
 
@@ -58,13 +62,12 @@ class FakeStellarNet:
         self.stalled = False  # stops saying "ready"
         self.unplugged = False
         self.deny = False
-        self.scan = scan or (lambda k: (np.arange(2048) % 1000 + 10 * k))
+        self.scan = scan or (lambda k: np.arange(2048) % 1000 + 10 * k)
         self.log: list[tuple[int, int]] = []
 
     def _check(self):
         if self.unplugged:
-            raise usb.core.USBError("No such device (it may have been disconnected)", -4,
-                                    19)
+            raise usb.core.USBError("No such device (it may have been disconnected)", -4, 19)
 
     def get_active_configuration(self):
         self._check()
@@ -78,8 +81,9 @@ class FakeStellarNet:
             raise usb.core.USBError("Access denied (insufficient permissions)", -3, 13)
         self.configured = 1
 
-    def ctrl_transfer(self, bmRequestType, bRequest, wValue=0, wIndex=0,
-                      data_or_wLength=None, timeout=None):
+    def ctrl_transfer(
+        self, bmRequestType, bRequest, wValue=0, wIndex=0, data_or_wLength=None, timeout=None
+    ):
         self._check()
         self.log.append((bmRequestType, bRequest))
         if bmRequestType == P.CTRL_OUT:
@@ -98,7 +102,7 @@ class FakeStellarNet:
             return len(data)
         assert bmRequestType == P.CTRL_IN
         if bRequest == P.REQ_EEPROM_DATA:
-            return bytes([P.REQ_EEPROM_DATA]) + self.eeprom[self.selected][:data_or_wLength - 1]
+            return bytes([P.REQ_EEPROM_DATA]) + self.eeprom[self.selected][: data_or_wLength - 1]
         if bRequest == P.REQ_READY:
             self.polls += 1
             ready = not self.stalled and self.polls >= self.polls_until_ready
@@ -128,8 +132,9 @@ class FakeCypress:
     def set_configuration(self, value=None):
         pass
 
-    def ctrl_transfer(self, bmRequestType, bRequest, wValue=0, wIndex=0,
-                      data_or_wLength=None, timeout=None):
+    def ctrl_transfer(
+        self, bmRequestType, bRequest, wValue=0, wIndex=0, data_or_wLength=None, timeout=None
+    ):
         assert (bmRequestType, bRequest) == (P.CTRL_OUT, P.REQ_FIRMWARE)
         self.writes.append((wValue, bytes(data_or_wLength)))
         if wValue == P.CPUCS and bytes(data_or_wLength) == b"\x00":
@@ -147,8 +152,9 @@ class FakeBus:
     def find(self, *, find_all=True, idVendor=None, idProduct=None):
         if self.error is not None:
             raise self.error
-        return iter([d for d in self.devices
-                     if d.idVendor == idVendor and d.idProduct == idProduct])
+        return iter(
+            [d for d in self.devices if d.idVendor == idVendor and d.idProduct == idProduct]
+        )
 
     def renumerate(self, chip):
         self.devices.remove(chip)
@@ -300,9 +306,16 @@ def _hex_record(addr: int, data: bytes, rtype: int = 0) -> str:
 
 def test_firmware_is_loaded_when_a_file_is_configured(tmp_path):
     fw = tmp_path / "stellarnet.hex"
-    fw.write_text("\n".join([_hex_record(0x0000, b"\x02\x00\x06"),
-                             _hex_record(0x0010, bytes(range(16))),
-                             _hex_record(0, b"", 1)]) + "\n")
+    fw.write_text(
+        "\n".join(
+            [
+                _hex_record(0x0000, b"\x02\x00\x06"),
+                _hex_record(0x0010, bytes(range(16))),
+                _hex_record(0, b"", 1),
+            ]
+        )
+        + "\n"
+    )
     bus = FakeBus()
     chip = FakeCypress(bus)
     bus.devices.append(chip)

@@ -21,8 +21,14 @@ FAST = ["--components", "3-5", "--folds", "3"]
 
 def cli(*args, timeout: float = 300) -> subprocess.CompletedProcess:
     env = {**os.environ, "QT_QPA_PLATFORM": "offscreen"}
-    return subprocess.run([sys.executable, "-m", "spectrogui", *map(str, args)], cwd=ROOT,
-                          env=env, capture_output=True, text=True, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-m", "spectrogui", *map(str, args)],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
 
 
 def one_clear_line(res, command):
@@ -35,8 +41,14 @@ def one_clear_line(res, command):
 
 
 def write_csv(path: Path, seed: int, nan_rows: int = 0) -> Path:
-    ds = make_sim_dataset(480, classes=CLASSES, trials_per_class=4, seed=seed,
-                          wavelengths=np.linspace(420, 1000, 150), integration_time_ms=0.3)
+    ds = make_sim_dataset(
+        480,
+        classes=CLASSES,
+        trials_per_class=4,
+        seed=seed,
+        wavelengths=np.linspace(420, 1000, 150),
+        integration_time_ms=0.3,
+    )
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["label", "trial"] + [f"{x:.3f}" for x in ds.wavelengths])
@@ -51,8 +63,9 @@ def make_session(path: Path, seed: int) -> Path:
     excluded trial."""
     it = 0.3
     cal, _ = sim_calibration(integration_time_ms=it, seed=seed)
-    ds = make_sim_dataset(480, classes=CLASSES, trials_per_class=4, seed=seed, counts=True,
-                          integration_time_ms=it)
+    ds = make_sim_dataset(
+        480, classes=CLASSES, trials_per_class=4, seed=seed, counts=True, integration_time_ms=it
+    )
     with Session.create(path, metadata={"rig": "sim"}) as s:
         s.register_stream("spectrometer", "spectrum", wavelengths=ds.wavelengths)
         cid = s.add_calibration(cal.to_dict(), t_ns=0)
@@ -62,8 +75,23 @@ def make_session(path: Path, seed: int) -> Path:
             rows = np.flatnonzero(ds.groups == g)
             t0 = (k + 1) * 10_000_000_000
             tid = s.begin_trial(t_ns=t0, label=str(ds.y[rows[0]]), calibration_id=cid)
-            s.insert_spectra([("spectrometer", tid, seq + i, t0 + i * 10_000_000, i, None, it,
-                               1, None, ds.X[r]) for i, r in enumerate(rows)])
+            s.insert_spectra(
+                [
+                    (
+                        "spectrometer",
+                        tid,
+                        seq + i,
+                        t0 + i * 10_000_000,
+                        i,
+                        None,
+                        it,
+                        1,
+                        None,
+                        ds.X[r],
+                    )
+                    for i, r in enumerate(rows)
+                ]
+            )
             seq += rows.size
             s.end_trial(tid, t_ns=t0 + rows.size * 10_000_000, status="completed")
             tids.append(tid)
@@ -114,24 +142,38 @@ def test_train_and_evaluate_on_recorded_sessions(tmp_path):
 
 def test_bad_input_gives_one_clear_line(tmp_path):
     data = write_csv(tmp_path / "d.csv", seed=1)
-    line = one_clear_line(cli("train", tmp_path / "missing.csv", "--out", tmp_path / "x"),
-                          "train")
+    line = one_clear_line(cli("train", tmp_path / "missing.csv", "--out", tmp_path / "x"), "train")
     assert "does not exist" in line
     nolabel = tmp_path / "nolabel.csv"
     nolabel.write_text("400,500,600\n0.1,0.2,0.3\n0.2,0.3,0.4\n")
     assert "no label column" in one_clear_line(
-        cli("train", nolabel, "--out", tmp_path / "x"), "train")
+        cli("train", nolabel, "--out", tmp_path / "x"), "train"
+    )
     single = tmp_path / "single.csv"
     single.write_text("label,400,500,600,700\n" + "a,0.1,0.2,0.3,0.4\n" * 5)
     assert "two classes" in one_clear_line(
-        cli("train", single, "--out", tmp_path / "x", "--split", "spectrum"), "train")
-    res = cli("train", data, "--out", tmp_path / "m.sgmodel", "--group-column", "trial",
-              "--models", "logistic", "--components", "3", "--folds", "2")
+        cli("train", single, "--out", tmp_path / "x", "--split", "spectrum"), "train"
+    )
+    res = cli(
+        "train",
+        data,
+        "--out",
+        tmp_path / "m.sgmodel",
+        "--group-column",
+        "trial",
+        "--models",
+        "logistic",
+        "--components",
+        "3",
+        "--folds",
+        "2",
+    )
     assert res.returncode == 0, res.stderr
     short = tmp_path / "short.csv"
     short.write_text("label,1500,1600,1700\nkiwi/real,0.1,0.2,0.3\n")
     assert "do not overlap" in one_clear_line(
-        cli("evaluate", tmp_path / "m.sgmodel", short), "evaluate")
+        cli("evaluate", tmp_path / "m.sgmodel", short), "evaluate"
+    )
     tampered = tmp_path / "t.sgmodel"
     raw = bytearray((tmp_path / "m.sgmodel").read_bytes())
     raw[len(raw) // 3] ^= 0x55

@@ -23,8 +23,9 @@ def write_csv(path, n_spectra: int, seed: int = 1) -> dict[str, int]:
     """A spectra CSV (wavelength headers, label column) of simulated grasps; returns the
     spectra per class."""
     wl = np.linspace(420.0, 1100.0, 120)
-    data = make_sim_dataset(n_spectra, classes=CLASSES, trials_per_class=3, seed=seed,
-                            wavelengths=wl)
+    data = make_sim_dataset(
+        n_spectra, classes=CLASSES, trials_per_class=3, seed=seed, wavelengths=wl
+    )
     with open(path, "w", encoding="utf-8") as fh:
         fh.write(",".join(["label"] + [f"{w:.2f}" for w in wl]) + "\n")
         for label, row in zip(data.y, data.X):
@@ -51,8 +52,9 @@ def type_into(qtbot, spin, value: int) -> None:
 
 
 def add_file(qtbot, monkeypatch, tab, path) -> None:
-    monkeypatch.setattr(QtWidgets.QFileDialog, "getOpenFileNames",
-                        staticmethod(lambda *a, **k: ([str(path)], "")))
+    monkeypatch.setattr(
+        QtWidgets.QFileDialog, "getOpenFileNames", staticmethod(lambda *a, **k: ([str(path)], ""))
+    )
     qtbot.mouseClick(tab.data.add_button, LEFT)
 
 
@@ -119,16 +121,18 @@ def test_train_save_load_and_bad_file(qtbot, monkeypatch, tmp_path, tab):
 
     # save
     saved = tmp_path / "models" / "best"
-    monkeypatch.setattr(QtWidgets.QFileDialog, "getSaveFileName",
-                        staticmethod(lambda *a, **k: (str(saved), "")))
+    monkeypatch.setattr(
+        QtWidgets.QFileDialog, "getSaveFileName", staticmethod(lambda *a, **k: (str(saved), ""))
+    )
     qtbot.mouseClick(tab.model_box.save_button, LEFT)
     path = saved.with_suffix(".sgmodel")
     assert path.is_file() and path.stat().st_size > 100
     assert "saved" in tab.messages.label.text() and not tab.messages.is_error
 
     # load it back
-    monkeypatch.setattr(QtWidgets.QFileDialog, "getOpenFileName",
-                        staticmethod(lambda *a, **k: (str(path), "")))
+    monkeypatch.setattr(
+        QtWidgets.QFileDialog, "getOpenFileName", staticmethod(lambda *a, **k: (str(path), ""))
+    )
     qtbot.mouseClick(tab.model_box.load_button, LEFT)
     loaded = tab.model_box.model
     assert loaded is not result.model and loaded.model_id == result.model.model_id
@@ -143,8 +147,11 @@ def test_train_save_load_and_bad_file(qtbot, monkeypatch, tmp_path, tab):
     garbage = tmp_path / "garbage.sgmodel"
     garbage.write_bytes(b"this is not a model\n" * 10)
     for wrong in (bad, garbage):
-        monkeypatch.setattr(QtWidgets.QFileDialog, "getOpenFileName",
-                            staticmethod(lambda *a, _p=wrong, **k: (str(_p), "")))
+        monkeypatch.setattr(
+            QtWidgets.QFileDialog,
+            "getOpenFileName",
+            staticmethod(lambda *a, _p=wrong, **k: (str(_p), "")),
+        )
         qtbot.mouseClick(tab.model_box.load_button, LEFT)
         assert tab.messages.isVisible() and tab.messages.is_error
         text = tab.messages.label.text()
@@ -209,8 +216,10 @@ def test_csv_label_and_group_columns_are_chosen_on_screen(qtbot, monkeypatch, tm
     with open(csv, "w", encoding="utf-8") as fh:
         fh.write(",".join(["fruit", "grasp", "variety"] + [f"{w:.2f}" for w in wl]) + "\n")
         for label, group, row in zip(data.y, data.groups, data.X):
-            fh.write(",".join([label, f"g{group}", label.split("/")[0]]
-                              + [f"{v:.5f}" for v in row]) + "\n")
+            fh.write(
+                ",".join([label, f"g{group}", label.split("/")[0]] + [f"{v:.5f}" for v in row])
+                + "\n"
+            )
     n_grasps = len(set(data.groups.tolist()))
     assert n_grasps == 12
     add_file(qtbot, monkeypatch, tab, csv)
@@ -228,8 +237,9 @@ def test_csv_label_and_group_columns_are_chosen_on_screen(qtbot, monkeypatch, tm
     files = tab.data.files_table
     assert files.item(0, 1).text() == "240" and files.item(0, 3).text() == "240"  # row = group
     enter(tab.group_column, "variety")  # one group per fruit: too few for a grouped split
-    qtbot.waitUntil(lambda: files.item(0, 3) is not None and files.item(0, 3).text() == "3",
-                    timeout=10000)
+    qtbot.waitUntil(
+        lambda: files.item(0, 3) is not None and files.item(0, 3).text() == "3", timeout=10000
+    )
     choose_models(qtbot, tab, {"logistic"})
     type_into(qtbot, tab.components_max, 3)
     type_into(qtbot, tab.components_min, 2)
@@ -238,8 +248,10 @@ def test_csv_label_and_group_columns_are_chosen_on_screen(qtbot, monkeypatch, tm
         qtbot.mouseClick(tab.train_button, LEFT)
     assert "trial" in failed.args[0]
     enter(tab.group_column, "grasp")
-    qtbot.waitUntil(lambda: files.item(0, 3) is not None
-                    and files.item(0, 3).text() == str(n_grasps), timeout=10000)
+    qtbot.waitUntil(
+        lambda: files.item(0, 3) is not None and files.item(0, 3).text() == str(n_grasps),
+        timeout=10000,
+    )
     with qtbot.waitSignal(tab.trainingFinished, timeout=90000) as done:
         qtbot.mouseClick(tab.train_button, LEFT)
     result = done.args[0]

@@ -66,8 +66,12 @@ def test_connects_and_reports_state(arm, emu):
     s = arm.state()
     np.testing.assert_allclose(s.tcp_pose, HOME, atol=1e-9)
     assert s.joints.shape == (6,)
-    assert (s.moving, s.protective_stop, s.emergency_stop, s.mode) == (False, False, False,
-                                                                       "running")
+    assert (s.moving, s.protective_stop, s.emergency_stop, s.mode) == (
+        False,
+        False,
+        False,
+        "running",
+    )
 
 
 def test_move_linear_is_asynchronous_and_reaches_target(arm, emu):
@@ -244,8 +248,11 @@ def test_base_arm_clear_protective_stop_defaults_to_not_supported():
 def test_workspace_box_contains_and_check():
     assert BOX.contains(HOME) and BOX.contains(HOME[:3])
     assert not BOX.contains([0.3, 0.5, 0.2, 0, 0, 0])
-    with pytest.raises(DeviceConfigError, match=r"y = 0\.5000 m is above the workspace limit "
-                                                r"0\.4 m \(box x 0\.1\.\.0\.5"):
+    with pytest.raises(
+        DeviceConfigError,
+        match=r"y = 0\.5000 m is above the workspace limit "
+        r"0\.4 m \(box x 0\.1\.\.0\.5",
+    ):
         BOX.check([0.3, 0.5, 0.2, 0, 0, 0])
 
 
@@ -270,8 +277,9 @@ def test_urarm_in_acquisition_hub_faults_and_reconnects(emu):
         assert wait_for(lambda: hub.latest(ARM) is not None, timeout=5)
         np.testing.assert_allclose(hub.latest(ARM).data.tcp_pose, HOME, atol=1e-9)
         rig.arm.move_linear(pose_at(dy=0.05), speed=0.25, acceleration=1.2)
-        assert wait_for(lambda: abs(hub.latest(ARM).data.tcp_pose[1] - (HOME[1] + 0.05))
-                        < 1e-4, timeout=5)
+        assert wait_for(
+            lambda: abs(hub.latest(ARM).data.tcp_pose[1] - (HOME[1] + 0.05)) < 1e-4, timeout=5
+        )
         emu.drop_connections(1.5)
         assert wait_for(lambda: hub.stats()[ARM].state == "reconnecting", timeout=3)
         assert "lost the connection" in hub.stats()[ARM].error
@@ -279,10 +287,13 @@ def test_urarm_in_acquisition_hub_faults_and_reconnects(emu):
         spectra_before = hub.stats()[SPECTRUM].count
         assert wait_for(lambda: hub.stats()[SPECTRUM].count > spectra_before + 5, timeout=5)
         count = hub.stats()[ARM].count
-        assert wait_for(lambda: hub.stats()[ARM].state == "running"
-                        and hub.stats()[ARM].count > count + 5, timeout=10)
-        np.testing.assert_allclose(hub.latest(ARM).data.tcp_pose[:3],
-                                   pose_at(dy=0.05)[:3], atol=1e-4)
+        assert wait_for(
+            lambda: hub.stats()[ARM].state == "running" and hub.stats()[ARM].count > count + 5,
+            timeout=10,
+        )
+        np.testing.assert_allclose(
+            hub.latest(ARM).data.tcp_pose[:3], pose_at(dy=0.05)[:3], atol=1e-4
+        )
 
 
 def test_hub_survives_a_dying_controller_and_resumes_when_it_is_back(emu):
@@ -298,8 +309,10 @@ def test_hub_survives_a_dying_controller_and_resumes_when_it_is_back(emu):
         assert "127.0.0" in hub.stats()[ARM].error
         with RTDEEmulatorProcess(emu.host) as again:
             count = hub.stats()[ARM].count
-            assert wait_for(lambda: hub.stats()[ARM].state == "running"
-                            and hub.stats()[ARM].count > count + 5, timeout=10)
+            assert wait_for(
+                lambda: hub.stats()[ARM].state == "running" and hub.stats()[ARM].count > count + 5,
+                timeout=10,
+            )
             np.testing.assert_allclose(hub.latest(ARM).data.tcp_pose, HOME, atol=1e-9)
             rig.arm.move_linear(pose_at(dz=0.02), speed=0.25, acceleration=1.2)
             assert wait_for(lambda: abs(again.state()["pose"][2] - HOME[2] - 0.02) < 1e-4, 5)

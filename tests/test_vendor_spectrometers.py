@@ -41,9 +41,11 @@ def fake_stellarnet_driver3(*, modern=True):
     mod.array_spectrum = array_spectrum
     mod.getDeviceId = lambda spec: "BW-2048-42"
     if modern:
+
         def setParam(spec, int_time, scans_to_avg, smooth, xtiming, clear):
             mod.calls.append(("setParam", (int_time, scans_to_avg, smooth, xtiming, clear)))
             spec["avg"] = scans_to_avg
+
         mod.setParam = setParam
     return mod
 
@@ -78,8 +80,10 @@ def test_vendor_backend_uses_the_older_set_config(monkeypatch):
     mod = fake_stellarnet_driver3(modern=False)
     monkeypatch.setitem(sys.modules, "stellarnet_driver3", mod)
     with StellarNetVendor(integration_time_ms=30):
-        assert mod.calls[-1] == ("set_config", {"int_time": 30, "scans_to_avg": 1,
-                                                "x_smooth": 0, "x_timing": 3})
+        assert mod.calls[-1] == (
+            "set_config",
+            {"int_time": 30, "scans_to_avg": 1, "x_smooth": 0, "x_timing": 3},
+        )
 
 
 def test_vendor_backend_without_the_module_says_where_to_get_it(monkeypatch):
@@ -105,6 +109,7 @@ def fake_seabreeze(serials=("FLMS01234",)):
         if pkg.backend is not None and pkg.backend != name:
             raise RuntimeError("backend already loaded")
         pkg.backend = name
+
     pkg.use = use
     specs = types.ModuleType("seabreeze.spectrometers")
 

@@ -12,8 +12,17 @@ import importlib
 __all__ = ["COMMANDS", "load"]
 
 #: Module names of the subcommands, in the order ``--help`` lists them.
-COMMANDS: list[str] = ["record", "info", "export", "import_data", "review", "collect",
-                       "probe", "train", "evaluate"]
+COMMANDS: list[str] = [
+    "record",
+    "info",
+    "export",
+    "import_data",
+    "review",
+    "collect",
+    "probe",
+    "train",
+    "evaluate",
+]
 
 
 def load(name: str):

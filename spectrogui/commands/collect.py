@@ -25,8 +25,8 @@ from __future__ import annotations
 import argparse
 import sys
 import threading
-from types import SimpleNamespace
 from pathlib import Path
+from types import SimpleNamespace
 
 from spectrogui.commands.termination import Terminated, install_sigterm, restore_sigterm
 
@@ -39,33 +39,70 @@ _AUTO_RETRIES = 2
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``spectrogui collect``."""
-    parser.add_argument("--rig", metavar="sim|emulated|FILE", default=argparse.SUPPRESS,
-                        help="rig to drive: 'sim' (default) is the simulated rig, 'emulated' "
-                             "the real gripper/arm drivers on protocol emulators, FILE a rig "
-                             "file (waypoints, limits and force come from it)")
-    parser.add_argument("--plan", required=True, metavar="PLAN.toml",
-                        help="dataset plan (see resources/example_plan.toml)")
-    parser.add_argument("--out", required=True, metavar="SESSION",
-                        help="session file (.sgsession); an existing one is resumed")
-    parser.add_argument("--yes", action="store_true",
-                        help="answer every prompt (simulated rig only)")
-    parser.add_argument("--speed", type=float, default=0.1, metavar="M/S",
-                        help="arm speed in m/s (default 0.1)")
-    parser.add_argument("--hold", type=float, default=1.0, metavar="S",
-                        help="HOLD duration in seconds (default 1)")
-    parser.add_argument("--grip-speed", type=float, default=0.5, metavar="F",
-                        help="finger speed, 0-1 of the maximum (default 0.5)")
-    parser.add_argument("--no-held-check", dest="check_held", action="store_false",
-                        help="do not fail a trial when the object slips out of the fingers "
-                             "during LIFT, HOLD or LOWER")
-    parser.add_argument("--rate", type=float, metavar="HZ", default=argparse.SUPPRESS,
-                        help="simulated spectrometer rate in spectra/s (default 100)")
-    parser.add_argument("--frame-rate", type=float, default=10.0, metavar="HZ",
-                        help="camera frames stored per second per camera (default 10; 0 "
-                             "stores every frame)")
-    parser.add_argument("--seed", type=int, metavar="N", default=argparse.SUPPRESS,
-                        help="seed of the simulated rig (default 0)")
-
+    parser.add_argument(
+        "--rig",
+        metavar="sim|emulated|FILE",
+        default=argparse.SUPPRESS,
+        help="rig to drive: 'sim' (default) is the simulated rig, 'emulated' "
+        "the real gripper/arm drivers on protocol emulators, FILE a rig "
+        "file (waypoints, limits and force come from it)",
+    )
+    parser.add_argument(
+        "--plan",
+        required=True,
+        metavar="PLAN.toml",
+        help="dataset plan (see resources/example_plan.toml)",
+    )
+    parser.add_argument(
+        "--out",
+        required=True,
+        metavar="SESSION",
+        help="session file (.sgsession); an existing one is resumed",
+    )
+    parser.add_argument(
+        "--yes", action="store_true", help="answer every prompt (simulated rig only)"
+    )
+    parser.add_argument(
+        "--speed", type=float, default=0.1, metavar="M/S", help="arm speed in m/s (default 0.1)"
+    )
+    parser.add_argument(
+        "--hold", type=float, default=1.0, metavar="S", help="HOLD duration in seconds (default 1)"
+    )
+    parser.add_argument(
+        "--grip-speed",
+        type=float,
+        default=0.5,
+        metavar="F",
+        help="finger speed, 0-1 of the maximum (default 0.5)",
+    )
+    parser.add_argument(
+        "--no-held-check",
+        dest="check_held",
+        action="store_false",
+        help="do not fail a trial when the object slips out of the fingers "
+        "during LIFT, HOLD or LOWER",
+    )
+    parser.add_argument(
+        "--rate",
+        type=float,
+        metavar="HZ",
+        default=argparse.SUPPRESS,
+        help="simulated spectrometer rate in spectra/s (default 100)",
+    )
+    parser.add_argument(
+        "--frame-rate",
+        type=float,
+        default=10.0,
+        metavar="HZ",
+        help="camera frames stored per second per camera (default 10; 0 stores every frame)",
+    )
+    parser.add_argument(
+        "--seed",
+        type=int,
+        metavar="N",
+        default=argparse.SUPPRESS,
+        help="seed of the simulated rig (default 0)",
+    )
 
 
 class _Quit(Exception):
@@ -85,8 +122,10 @@ def _ask(prompt: str, yes: bool, answer: str = "") -> str:
     try:
         return input(prompt + " ").strip()
     except EOFError:
-        raise _Quit("no answer (end of input); use --yes on the simulated rig to answer "
-                    "prompts automatically.") from None
+        raise _Quit(
+            "no answer (end of input); use --yes on the simulated rig to answer "
+            "prompts automatically."
+        ) from None
 
 
 def run(args) -> int:
@@ -126,8 +165,10 @@ def _build_rig(rig_name: str, rig_config, seed: int, rate: float):
 def _run(args, owned: list) -> int:
     rig_name = getattr(args, "rig", "sim")
     if args.yes and rig_name != "sim":
-        return _fail("--yes is allowed only on the simulated rig ('--rig sim'): on a real "
-                     "rig the operator answers every prompt.")
+        return _fail(
+            "--yes is allowed only on the simulated rig ('--rig sim'): on a real "
+            "rig the operator answers every prompt."
+        )
     from spectrogui.devices.base import DeviceError
 
     try:
@@ -135,10 +176,11 @@ def _run(args, owned: list) -> int:
     except ValueError as err:  # RigConfigError: one line naming the file and key
         return _fail(str(err))
     rig_sequence = rig_config.sequence_settings() if rig_config is not None else {}
-    if rig_config is not None and rig_sequence["waypoints"] is None and \
-            not rig_config.arm.is_sim:
-        return _fail(f"{rig_name}: [waypoints] is missing: a real arm needs HOME, PRE_GRASP "
-                     "and GRASP (teach them in the grasp wizard or write them in the file).")
+    if rig_config is not None and rig_sequence["waypoints"] is None and not rig_config.arm.is_sim:
+        return _fail(
+            f"{rig_name}: [waypoints] is missing: a real arm needs HOME, PRE_GRASP "
+            "and GRASP (teach them in the grasp wizard or write them in the file)."
+        )
     rate = float(getattr(args, "rate", 100.0))
     seed = int(getattr(args, "seed", 0))
     if not 0 < rate <= 20_000:
@@ -152,9 +194,13 @@ def _run(args, owned: list) -> int:
     from spectrogui.core.taxonomy.classes import default_taxonomy
 
     try:
-        config = SequenceConfig(speed_m_s=args.speed, hold_s=args.hold,
-                                grip_speed=args.grip_speed, check_held=args.check_held,
-                                **rig_sequence).checked()
+        config = SequenceConfig(
+            speed_m_s=args.speed,
+            hold_s=args.hold,
+            grip_speed=args.grip_speed,
+            check_held=args.check_held,
+            **rig_sequence,
+        ).checked()
     except ValueError as err:
         return _fail(f"bad motion setting: {err}.")
     try:
@@ -163,10 +209,10 @@ def _run(args, owned: list) -> int:
         return _fail(str(err))
     taxonomy = default_taxonomy()
 
+    from spectrogui.commands.record import integration_for
     from spectrogui.core.acquisition.hub import AcquisitionHub
     from spectrogui.core.session import Session
     from spectrogui.core.session.recorder import Recorder
-    from spectrogui.commands.record import integration_for
 
     out = Path(args.out)
     try:
@@ -191,15 +237,21 @@ def _run(args, owned: list) -> int:
     name = f" {plan.name!r}" if plan.name else ""
     if not todo:
         session.close()
-        print(f"plan{name} is already complete in {out}: {total} of {total} trials.",
-              flush=True)
+        print(f"plan{name} is already complete in {out}: {total} of {total} trials.", flush=True)
         return 0
     first = todo[0]
     if existed and done:
-        print(f"resuming plan{name} in {out} at trial {first.index + 1} of {total} "
-              f"({done} done"
-              + (f", the last attempt {status[first.index]}" if status[first.index]
-                 not in ("pending",) else "") + ")", flush=True)
+        print(
+            f"resuming plan{name} in {out} at trial {first.index + 1} of {total} "
+            f"({done} done"
+            + (
+                f", the last attempt {status[first.index]}"
+                if status[first.index] not in ("pending",)
+                else ""
+            )
+            + ")",
+            flush=True,
+        )
     else:
         print(f"plan{name}: {total} trials into {out}", flush=True)
 
@@ -216,9 +268,16 @@ def _run(args, owned: list) -> int:
 
     # The simulated table (also the emulated rig's) gets each trial's object.
     table = rig.world if rig.world is not None else rig.extras.get("sim world")
-    run = PlanRun(plan, SimpleNamespace(recorder=recorder, session=session), rig.arm,
-                  rig.gripper, hub, config=config, taxonomy=taxonomy,
-                  place=table.place if table is not None else None)
+    run = PlanRun(
+        plan,
+        SimpleNamespace(recorder=recorder, session=session),
+        rig.arm,
+        rig.gripper,
+        hub,
+        config=config,
+        taxonomy=taxonomy,
+        place=table.place if table is not None else None,
+    )
     seq = run.sequence
     seq.on_change = on_change
     run.confirm_first_motion()  # the terminal prompt before every trial is the confirmation
@@ -230,12 +289,14 @@ def _run(args, owned: list) -> int:
             hub.start()
             attempts: dict[int, int] = {}
             while (entry := run.current) is not None:
-                tag = f"trial {entry.index + 1}/{total} {entry.label} rotated " \
-                      f"{entry.rotation_deg:g}°"
+                tag = (
+                    f"trial {entry.index + 1}/{total} {entry.label} rotated {entry.rotation_deg:g}°"
+                )
                 current["tag"] = tag
                 attempts[entry.index] = attempts.get(entry.index, 0) + 1
-                answer = _ask(f"Place {entry.describe(taxonomy)}, then press Enter "
-                              f"(q to quit):", args.yes)
+                answer = _ask(
+                    f"Place {entry.describe(taxonomy)}, then press Enter (q to quit):", args.yes
+                )
                 if answer.lower().startswith("q"):
                     raise _Quit("stopped by the operator")
                 run.start_current()
@@ -247,14 +308,18 @@ def _run(args, owned: list) -> int:
                 print(f"{tag}: {result.status}: {result.reason}", flush=True)
                 if args.yes:
                     if attempts[entry.index] > _AUTO_RETRIES:
-                        raise _Quit(f"trial {entry.index + 1} failed {attempts[entry.index]} "
-                                    "times; stopping.")
+                        raise _Quit(
+                            f"trial {entry.index + 1} failed {attempts[entry.index]} "
+                            "times; stopping."
+                        )
                     choice = _ask("[r]etry, [s]kip or [q]uit?", True, "r")
                 else:
                     choice = _ask("[r]etry, [s]kip or [q]uit?", False).lower()
                 if choice.startswith("s"):
-                    reason = _ask("Reason for skipping:", args.yes, "skipped") or \
-                        "skipped by the operator"
+                    reason = (
+                        _ask("Reason for skipping:", args.yes, "skipped")
+                        or "skipped by the operator"
+                    )
                     run.skip(reason)  # stored in the session by the recorder
                     print(f"{tag}: skipped ({reason})", flush=True)
                 elif choice.startswith("q"):
@@ -266,18 +331,28 @@ def _run(args, owned: list) -> int:
                 seq.abort("interrupted by the operator (Ctrl+C)")
                 seq.join(10.0)
             code = 130
-            print(f"spectrogui {NAME}: interrupted; the trial in progress is stored as "
-                  "aborted", file=sys.stderr, flush=True)
+            print(
+                f"spectrogui {NAME}: interrupted; the trial in progress is stored as aborted",
+                file=sys.stderr,
+                flush=True,
+            )
         except _Quit as err:
-            code = 1 if seq.needs_confirmation or "failed" in str(err) or \
-                "no answer" in str(err) else 0
+            code = (
+                1
+                if seq.needs_confirmation or "failed" in str(err) or "no answer" in str(err)
+                else 0
+            )
             print(f"spectrogui {NAME}: {err}", file=sys.stderr, flush=True)
         run.close()
         hub.stop()
         complete = recorder.stop(timeout_s=30.0)
         if not complete:
-            print(f"spectrogui {NAME}: {recorder.queue_depth} samples could not be written: "
-                  f"{recorder.last_error}", file=sys.stderr, flush=True)
+            print(
+                f"spectrogui {NAME}: {recorder.queue_depth} samples could not be written: "
+                f"{recorder.last_error}",
+                file=sys.stderr,
+                flush=True,
+            )
             code = code or 1
     finally:
         run.close()

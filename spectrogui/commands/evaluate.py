@@ -20,8 +20,9 @@ HELP = "score a saved model on sessions or spectra CSV files (accuracy, F1, conf
 def add_arguments(parser) -> None:
     """Arguments: MODEL, DATA..., --label-column, --group-column, --json."""
     parser.add_argument("model", metavar="MODEL", help="model file (.sgmodel)")
-    parser.add_argument("data", nargs="+", metavar="DATA",
-                        help="session files and/or spectra CSV files")
+    parser.add_argument(
+        "data", nargs="+", metavar="DATA", help="session files and/or spectra CSV files"
+    )
     parser.add_argument("--label-column", metavar="NAME", help="CSV label column")
     parser.add_argument("--group-column", metavar="NAME", help="CSV group (trial) column")
     parser.add_argument("--json", action="store_true", help="end with one JSON object")
@@ -33,8 +34,7 @@ def format_confusion(conf, classes) -> str:
     width = max(3, len(str(int(conf.max()) if conf.size else 0)))
     lines = ["confusion (rows: true class, columns: predicted, numbered as listed):"]
     for i, c in enumerate(classes):
-        lines.append(f"  {i:>2} {c:<22.22} " + " ".join(f"{int(v):>{width}}"
-                                                        for v in conf[i]))
+        lines.append(f"  {i:>2} {c:<22.22} " + " ".join(f"{int(v):>{width}}" for v in conf[i]))
     lines.append(f"     {'':<22} " + " ".join(f"{j:>{width}}" for j in range(k)))
     return "\n".join(lines)
 
@@ -54,8 +54,12 @@ def run(args) -> int:
     except ModelFileError as err:
         return fail(str(err))
     try:
-        ds = load_dataset(args.data, label_column=args.label_column,
-                          group_column=args.group_column, wavelengths=model.wavelengths)
+        ds = load_dataset(
+            args.data,
+            label_column=args.label_column,
+            group_column=args.group_column,
+            wavelengths=model.wavelengths,
+        )
     except (DatasetError, ValueError) as err:
         return fail(str(err))
     for note in ds.notes:
@@ -74,8 +78,10 @@ def run(args) -> int:
     print(format_confusion(res.confusion, res.classes))
     if res.sequence_accuracy:
         print("Bayes filter decision accuracy by consecutive spectra per trial:")
-        print("  " + "  ".join(f"{i + 1}: {100 * a:.1f}%"
-                               for i, a in enumerate(res.sequence_accuracy)))
+        print(
+            "  "
+            + "  ".join(f"{i + 1}: {100 * a:.1f}%" for i, a in enumerate(res.sequence_accuracy))
+        )
     if args.json:
         print(json.dumps(res.to_dict()))
     return 0

@@ -16,9 +16,13 @@ HELP = "export a session to HDF5 (h5py/MATLAB), spectra CSV, or the lab's CSV la
 def add_arguments(parser) -> None:
     """Arguments: FILE, ``--format`` and ``--out DIR``."""
     parser.add_argument("file", metavar="FILE", help="session file (.sgsession)")
-    parser.add_argument("--format", choices=("hdf5", "csv", "labcsv"), default="hdf5",
-                        help="hdf5 (default): <DIR>/<name>.h5; csv: <DIR>/<name>.csv, one "
-                             "spectrum per row; labcsv: the lab's layout written into DIR")
+    parser.add_argument(
+        "--format",
+        choices=("hdf5", "csv", "labcsv"),
+        default="hdf5",
+        help="hdf5 (default): <DIR>/<name>.h5; csv: <DIR>/<name>.csv, one "
+        "spectrum per row; labcsv: the lab's layout written into DIR",
+    )
     parser.add_argument("--out", required=True, metavar="DIR", help="output folder")
 
 

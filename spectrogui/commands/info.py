@@ -22,8 +22,11 @@ HELP = "print a session's trials, labels, counts per stream, time span and exit 
 def add_arguments(parser) -> None:
     """Arguments: FILE and ``--json``."""
     parser.add_argument("file", metavar="FILE", help="session file (.sgsession)")
-    parser.add_argument("--json", action="store_true",
-                        help="print one JSON object (schema_version, streams, trials, ...)")
+    parser.add_argument(
+        "--json",
+        action="store_true",
+        help="print one JSON object (schema_version, streams, trials, ...)",
+    )
 
 
 def summarize(session) -> dict[str, Any]:
@@ -51,8 +54,9 @@ def summarize(session) -> dict[str, Any]:
         d = declared.get(n) or {}
         info: dict[str, Any] = {"kind": d.get("kind") or _kind_of(n), "count": streams[n]}
         wl = d.get("wavelengths")
-        row = session.conn.execute("SELECT n_pixels FROM spectra WHERE stream=? LIMIT 1",
-                                   (n,)).fetchone()
+        row = session.conn.execute(
+            "SELECT n_pixels FROM spectra WHERE stream=? LIMIT 1", (n,)
+        ).fetchone()
         if row is not None:
             info["n_pixels"] = int(row[0])
         if wl is not None and len(wl):
@@ -66,8 +70,9 @@ def summarize(session) -> dict[str, Any]:
     for t in trials:
         entry = by_label.setdefault(t.label, [0, 0])
         entry[0] += 1
-        entry[1] += sum(v for k, v in t.counts.items()
-                        if details.get(k, {}).get("kind") == "spectrum")
+        entry[1] += sum(
+            v for k, v in t.counts.items() if details.get(k, {}).get("kind") == "spectrum"
+        )
     return {
         "file": str(session.path),
         "schema_version": session.schema_version,
@@ -80,19 +85,31 @@ def summarize(session) -> dict[str, Any]:
         "stream_details": details,
         "events": int(session.conn.execute("SELECT count(*) FROM events").fetchone()[0]),
         "statuses": dict(Counter(t.status for t in trials)),
-        "labels": [{"label": lab, "trials": n, "spectra": m}
-                   for lab, (n, m) in sorted(by_label.items(),
-                                             key=lambda kv: (kv[0] is None, str(kv[0])))],
-        "trials": [{
-            "id": t.id, "label": t.label, "object_id": t.object_id,
-            "rotation_deg": t.rotation_deg, "status": t.status, "reason": t.reason,
-            "start_ns": t.start_ns, "stop_ns": t.stop_ns, "duration_s": t.duration_s,
-            "excluded": t.excluded, "source": t.source,
-            "counts": {n: int(t.counts.get(n, 0)) for n in names},
-            "attributes": attrs.get(t.id, {}),
-        } for t in trials],
-        "calibrations": int(session.conn.execute("SELECT count(*) FROM calibrations"
-                                                 ).fetchone()[0]),
+        "labels": [
+            {"label": lab, "trials": n, "spectra": m}
+            for lab, (n, m) in sorted(by_label.items(), key=lambda kv: (kv[0] is None, str(kv[0])))
+        ],
+        "trials": [
+            {
+                "id": t.id,
+                "label": t.label,
+                "object_id": t.object_id,
+                "rotation_deg": t.rotation_deg,
+                "status": t.status,
+                "reason": t.reason,
+                "start_ns": t.start_ns,
+                "stop_ns": t.stop_ns,
+                "duration_s": t.duration_s,
+                "excluded": t.excluded,
+                "source": t.source,
+                "counts": {n: int(t.counts.get(n, 0)) for n in names},
+                "attributes": attrs.get(t.id, {}),
+            }
+            for t in trials
+        ],
+        "calibrations": int(
+            session.conn.execute("SELECT count(*) FROM calibrations").fetchone()[0]
+        ),
         "notes": len(session.notes()),
         "recorder_progress": session.recorder_progress(),
         "predictions": _predictions(session),
@@ -107,11 +124,19 @@ def _predictions(session) -> list[dict[str, Any]]:
     models = session.models()
     out = []
     for mid, n, trials in session.conn.execute(
-            "SELECT model_id, count(*), count(DISTINCT trial_id) FROM predictions "
-            "GROUP BY model_id ORDER BY min(id)"):
+        "SELECT model_id, count(*), count(DISTINCT trial_id) FROM predictions "
+        "GROUP BY model_id ORDER BY min(id)"
+    ):
         m = models.get(mid)
-        out.append({"model_id": mid, "name": m.name if m else "", "predictions": int(n),
-                    "classes": len(m.classes) if m else None, "trials": int(trials)})
+        out.append(
+            {
+                "model_id": mid,
+                "name": m.name if m else "",
+                "predictions": int(n),
+                "classes": len(m.classes) if m else None,
+                "trials": int(trials),
+            }
+        )
     return out
 
 
@@ -131,22 +156,34 @@ def _duration(seconds: float | None) -> str:
 
 def _table(rows: list[list[str]], right: set[int]) -> list[str]:
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
-    return ["  " + "  ".join(c.rjust(w) if i in right else c.ljust(w)
-                             for i, (c, w) in enumerate(zip(r, widths))).rstrip()
-            for r in rows]
+    return [
+        "  "
+        + "  ".join(
+            c.rjust(w) if i in right else c.ljust(w) for i, (c, w) in enumerate(zip(r, widths))
+        ).rstrip()
+        for r in rows
+    ]
 
 
 def render(summary: dict[str, Any]) -> str:
     """The human-readable report of :func:`summarize`'s dict."""
     out = [summary["file"]]
     created = summary.get("created_at")
-    when = time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(created)) \
-        if isinstance(created, (int, float)) else "?"
-    out.append(f"  session format {summary['schema_version']}, SpectroGUI "
-               f"{summary.get('app_version') or '?'}, created {when}"
-               + (f", rig {summary['rig']}" if summary.get("rig") else ""))
-    out.append(f"  time span {_duration(summary['duration_s'])}"
-               if summary["duration_s"] is not None else "  no samples")
+    when = (
+        time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(created))
+        if isinstance(created, (int, float))
+        else "?"
+    )
+    out.append(
+        f"  session format {summary['schema_version']}, SpectroGUI "
+        f"{summary.get('app_version') or '?'}, created {when}"
+        + (f", rig {summary['rig']}" if summary.get("rig") else "")
+    )
+    out.append(
+        f"  time span {_duration(summary['duration_s'])}"
+        if summary["duration_s"] is not None
+        else "  no samples"
+    )
     out.append("streams")
     if summary["streams"]:
         rows = []
@@ -164,27 +201,40 @@ def render(summary: dict[str, Any]) -> str:
     if summary["events"]:
         out.append(f"  events {summary['events']:,}")
     for m in summary.get("predictions", []):
-        out.append(f"  predictions {m['predictions']:,} by {m['name'] or 'model'} "
-                   f"(id {m['model_id']}) in {m['trials']:,} trial(s)")
+        out.append(
+            f"  predictions {m['predictions']:,} by {m['name'] or 'model'} "
+            f"(id {m['model_id']}) in {m['trials']:,} trial(s)"
+        )
     trials = summary["trials"]
     statuses = ", ".join(f"{k} {v:,}" for k, v in sorted(summary["statuses"].items()))
     out.append(f"exit statuses: {statuses or '(no trials)'}")
-    labels = ", ".join(f"{lab['label'] if lab['label'] is not None else '(unlabelled)'} "
-                       f"{lab['trials']:,}" for lab in summary["labels"])
+    labels = ", ".join(
+        f"{lab['label'] if lab['label'] is not None else '(unlabelled)'} {lab['trials']:,}"
+        for lab in summary["labels"]
+    )
     out.append(f"labels (trials): {labels or '(none)'}")
     out.append(f"trials ({len(trials):,})")
     if trials:
         names = list(summary["streams"])
         # imported attributes (SLURP content, ...) unless they just repeat the label
-        extra = [a for a in dict.fromkeys(k for t in trials for k in t["attributes"])
-                 if any(t["attributes"].get(a) != t["label"] for t in trials)]
+        extra = [
+            a
+            for a in dict.fromkeys(k for t in trials for k in t["attributes"])
+            if any(t["attributes"].get(a) != t["label"] for t in trials)
+        ]
         head = ["id", "label", *extra, "object", "status", "duration", *names]
-        rows = [head] + [[str(t["id"]), t["label"] or "-",
-                          *(str(t["attributes"].get(a, "-")) for a in extra),
-                          t["object_id"] or "-",
-                          t["status"] + (" (excluded)" if t["excluded"] else ""),
-                          _duration(t["duration_s"]),
-                          *(f"{t['counts'][n]:,}" for n in names)] for t in trials]
+        rows = [head] + [
+            [
+                str(t["id"]),
+                t["label"] or "-",
+                *(str(t["attributes"].get(a, "-")) for a in extra),
+                t["object_id"] or "-",
+                t["status"] + (" (excluded)" if t["excluded"] else ""),
+                _duration(t["duration_s"]),
+                *(f"{t['counts'][n]:,}" for n in names),
+            ]
+            for t in trials
+        ]
         k = 5 + len(extra)
         out += _table(rows, {0, k - 1, *range(k, k + len(names))})
     return "\n".join(out)

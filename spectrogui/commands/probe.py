@@ -19,25 +19,36 @@ from pathlib import Path
 NAME = "probe"
 HELP = "list the serial ports, USB spectrometers and cameras this machine sees"
 
-UDEV_HINT = ("no permission: install packaging/udev/99-spectrogui.rules "
-             "(see README, 'udev rules'), then replug")
+UDEV_HINT = (
+    "no permission: install packaging/udev/99-spectrogui.rules "
+    "(see README, 'udev rules'), then replug"
+)
 
 #: (vendor id, product id or None for any) -> what it is and which backend drives it.
 SPECTROMETER_IDS = {
     (0x0BD7, 0xA012): ("StellarNet spectrometer", "stellarnet-usb or stellarnet-vendor"),
-    (0x04B4, 0x8613): ("StellarNet without firmware (bare Cypress EZ-USB)",
-                       "stellarnet-usb with firmware = \"...hex\", or run the vendor "
-                       "software once"),
+    (0x04B4, 0x8613): (
+        "StellarNet without firmware (bare Cypress EZ-USB)",
+        'stellarnet-usb with firmware = "...hex", or run the vendor software once',
+    ),
     (0x2457, None): ("Ocean Insight spectrometer", "ocean"),
 }
 #: USB-serial chips common in RS-485 adapters.
-SERIAL_CHIPS = {(0x0403, 0x6001): "FTDI FT232R", (0x0403, 0x6015): "FTDI FT-X",
-                (0x1A86, 0x7523): "CH340", (0x10C4, 0xEA60): "CP210x"}
+SERIAL_CHIPS = {
+    (0x0403, 0x6001): "FTDI FT232R",
+    (0x0403, 0x6015): "FTDI FT-X",
+    (0x1A86, 0x7523): "CH340",
+    (0x10C4, 0xEA60): "CP210x",
+}
 
 LIBRARIES = (
     ("usb", "pyusb", "stellarnet-usb (needs libusb 1.0 too)", "pip install pyusb"),
-    ("stellarnet_driver3", "stellarnet_driver3", "stellarnet-vendor",
-     "vendor library from StellarNet's SDK (stellarnet-usb needs none)"),
+    (
+        "stellarnet_driver3",
+        "stellarnet_driver3",
+        "stellarnet-vendor",
+        "vendor library from StellarNet's SDK (stellarnet-usb needs none)",
+    ),
     ("seabreeze", "seabreeze", "ocean", "pip install 'spectrogui[ocean]'"),
     ("pymodbus", "pymodbus", "robotiq-modbus", "pip install pymodbus"),
     ("rtde_control", "ur_rtde", "ur-rtde", "pip install ur-rtde (x86-64, CPython <= 3.12)"),
@@ -47,8 +58,7 @@ LIBRARIES = (
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``spectrogui probe``."""
-    parser.add_argument("--json", action="store_true",
-                        help="print one JSON object instead of text")
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of text")
 
 
 def _read(path: Path) -> str:
@@ -72,11 +82,16 @@ def serial_ports() -> list[dict]:
     out = []
     for port in sorted(list_ports.comports(), key=lambda p: p.device):
         vid, pid = port.vid, port.pid
-        out.append({"device": port.device, "by_id": by_id.get(os.path.realpath(port.device)),
-                    "description": port.description or "",
-                    "usb_id": f"{vid:04x}:{pid:04x}" if vid is not None else None,
-                    "chip": SERIAL_CHIPS.get((vid, pid)) if vid is not None else None,
-                    "access": os.access(port.device, os.R_OK | os.W_OK)})
+        out.append(
+            {
+                "device": port.device,
+                "by_id": by_id.get(os.path.realpath(port.device)),
+                "description": port.description or "",
+                "usb_id": f"{vid:04x}:{pid:04x}" if vid is not None else None,
+                "chip": SERIAL_CHIPS.get((vid, pid)) if vid is not None else None,
+                "access": os.access(port.device, os.R_OK | os.W_OK),
+            }
+        )
     return out
 
 
@@ -100,10 +115,18 @@ def usb_spectrometers(root: str | os.PathLike = "/") -> list[dict]:
         bus, num = _read(dev / "busnum"), _read(dev / "devnum")
         node = root / f"dev/bus/usb/{int(bus or 0):03d}/{int(num or 0):03d}"
         access = node.exists() and os.access(node, os.R_OK | os.W_OK)
-        out.append({"usb_id": f"{vid:04x}:{pid:04x}", "what": match[0], "backend": match[1],
-                    "product": _read(dev / "product"), "serial": _read(dev / "serial"),
-                    "node": str(node), "access": access,
-                    "problem": None if access else UDEV_HINT})
+        out.append(
+            {
+                "usb_id": f"{vid:04x}:{pid:04x}",
+                "what": match[0],
+                "backend": match[1],
+                "product": _read(dev / "product"),
+                "serial": _read(dev / "serial"),
+                "node": str(node),
+                "access": access,
+                "problem": None if access else UDEV_HINT,
+            }
+        )
     return out
 
 
@@ -118,12 +141,17 @@ def cameras(root: str | os.PathLike = "/") -> list[dict]:
             links.setdefault(os.path.basename(target), []).append(str(link))
     out = []
     dev = root / "dev"
-    nodes = sorted(dev.glob("video*"), key=lambda p: (len(p.name), p.name)) \
-        if dev.is_dir() else []
+    nodes = sorted(dev.glob("video*"), key=lambda p: (len(p.name), p.name)) if dev.is_dir() else []
     for node in nodes:
         name = _read(root / "sys/class/video4linux" / node.name / "name")
-        out.append({"device": str(node), "name": name, "by_id": links.get(node.name, []),
-                    "access": os.access(node, os.R_OK | os.W_OK)})
+        out.append(
+            {
+                "device": str(node),
+                "name": name,
+                "by_id": links.get(node.name, []),
+                "access": os.access(node, os.R_OK | os.W_OK),
+            }
+        )
     return out
 
 
@@ -135,8 +163,13 @@ def libraries() -> list[dict]:
             found = importlib.util.find_spec(module) is not None
         except (ImportError, ValueError):
             found = False
-        entry = {"name": label, "module": module, "importable": found, "backend": backend,
-                 "install": None if found else install}
+        entry = {
+            "name": label,
+            "module": module,
+            "importable": found,
+            "backend": backend,
+            "install": None if found else install,
+        }
         if module == "usb" and found:
             entry["libusb"] = _libusb_available()
         out.append(entry)
@@ -156,35 +189,51 @@ def _libusb_available() -> bool:
 
 def probe(root: str | os.PathLike = "/") -> dict:
     """Everything :func:`run` reports, as plain data (the ``--json`` output)."""
-    return {"serial_ports": serial_ports(), "usb_spectrometers": usb_spectrometers(root),
-            "cameras": cameras(root), "libraries": libraries()}
+    return {
+        "serial_ports": serial_ports(),
+        "usb_spectrometers": usb_spectrometers(root),
+        "cameras": cameras(root),
+        "libraries": libraries(),
+    }
 
 
 def format_text(report: dict) -> str:
     """The human-readable report."""
-    lines = ["Serial ports (Robotiq gripper over RS-485; or port = \"socket://<ur-ip>:54321\"):"]
+    lines = ['Serial ports (Robotiq gripper over RS-485; or port = "socket://<ur-ip>:54321"):']
     for p in report["serial_ports"]:
-        extra = ", ".join(x for x in (p["chip"], p["usb_id"] and f"USB {p['usb_id']}",
-                                      p["description"]) if x)
-        lines.append(f"  {p['by_id'] or p['device']}" + (f"  ({extra})" if extra else "")
-                     + ("" if p["access"] else f"  [{UDEV_HINT}]"))
+        extra = ", ".join(
+            x for x in (p["chip"], p["usb_id"] and f"USB {p['usb_id']}", p["description"]) if x
+        )
+        lines.append(
+            f"  {p['by_id'] or p['device']}"
+            + (f"  ({extra})" if extra else "")
+            + ("" if p["access"] else f"  [{UDEV_HINT}]")
+        )
     if not report["serial_ports"]:
         lines.append("  none found")
     lines.append("USB spectrometers:")
     for s in report["usb_spectrometers"]:
         ident = " ".join(x for x in (s["product"], s["serial"] and f"#{s['serial']}") if x)
-        lines.append(f"  {s['usb_id']} {s['what']}" + (f" ({ident})" if ident else "")
-                     + f": backend {s['backend']}" + (f"  [{s['problem']}]" if s["problem"]
-                                                      else ""))
+        lines.append(
+            f"  {s['usb_id']} {s['what']}"
+            + (f" ({ident})" if ident else "")
+            + f": backend {s['backend']}"
+            + (f"  [{s['problem']}]" if s["problem"] else "")
+        )
     if not report["usb_spectrometers"]:
-        lines.append("  none found (looked for StellarNet 0bd7:a012, unprogrammed Cypress "
-                     "04b4:8613, Ocean Insight 2457:*)")
+        lines.append(
+            "  none found (looked for StellarNet 0bd7:a012, unprogrammed Cypress "
+            "04b4:8613, Ocean Insight 2457:*)"
+        )
     lines.append("Cameras (use the by-id path as source):")
     for c in report["cameras"]:
         where = ", ".join(c["by_id"]) or "no /dev/v4l/by-id link"
-        lines.append(f"  {c['device']}" + (f" {c['name']!r}" if c["name"] else "")
-                     + f": {where}" + ("" if c["access"] else "  [no permission: add "
-                                                             "yourself to group video]"))
+        lines.append(
+            f"  {c['device']}"
+            + (f" {c['name']!r}" if c["name"] else "")
+            + f": {where}"
+            + ("" if c["access"] else "  [no permission: add yourself to group video]")
+        )
     if not report["cameras"]:
         lines.append("  none found")
     lines.append("Libraries:")

@@ -34,25 +34,50 @@ _STREAM_ORDER = ("spectrometer", "scene", "endoscope", "gripper", "arm")
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``spectrogui record``."""
-    parser.add_argument("--sim", action="store_true",
-                        help="record the simulated rig (the only rig in this version)")
-    parser.add_argument("--seconds", type=float, default=10.0, metavar="S",
-                        help="how long to record, in seconds (default 10)")
-    parser.add_argument("--out", required=True, metavar="FILE",
-                        help="session file to write (.sgsession); an existing one gets a "
-                             "new trial")
-    parser.add_argument("--label", metavar="CLASS",
-                        help="class label of the trial (default: the simulated object on "
-                             "the table); a simulated object id also puts it on the table")
+    parser.add_argument(
+        "--sim", action="store_true", help="record the simulated rig (the only rig in this version)"
+    )
+    parser.add_argument(
+        "--seconds",
+        type=float,
+        default=10.0,
+        metavar="S",
+        help="how long to record, in seconds (default 10)",
+    )
+    parser.add_argument(
+        "--out",
+        required=True,
+        metavar="FILE",
+        help="session file to write (.sgsession); an existing one gets a new trial",
+    )
+    parser.add_argument(
+        "--label",
+        metavar="CLASS",
+        help="class label of the trial (default: the simulated object on "
+        "the table); a simulated object id also puts it on the table",
+    )
     # SUPPRESS: without the option the top-level --rate/--seed (or their defaults) apply.
-    parser.add_argument("--rate", type=float, metavar="HZ", default=argparse.SUPPRESS,
-                        help="simulated spectrometer rate in spectra/s (default 100)")
-    parser.add_argument("--frame-rate", type=float, default=10.0, metavar="HZ",
-                        help="camera frames stored per second per camera (default 10; "
-                             "0 stores every frame)")
-    parser.add_argument("--seed", type=int, metavar="N", default=argparse.SUPPRESS,
-                        help="seed of the simulated rig (default 0)")
-
+    parser.add_argument(
+        "--rate",
+        type=float,
+        metavar="HZ",
+        default=argparse.SUPPRESS,
+        help="simulated spectrometer rate in spectra/s (default 100)",
+    )
+    parser.add_argument(
+        "--frame-rate",
+        type=float,
+        default=10.0,
+        metavar="HZ",
+        help="camera frames stored per second per camera (default 10; 0 stores every frame)",
+    )
+    parser.add_argument(
+        "--seed",
+        type=int,
+        metavar="N",
+        default=argparse.SUPPRESS,
+        help="seed of the simulated rig (default 0)",
+    )
 
 
 def integration_for(rate_hz: float) -> float:
@@ -104,8 +129,13 @@ def run(args) -> int:
         label = world.target
     # Open (or create) only after the arguments are known good: a bad call leaves no file.
     existed = out.exists()
-    session = Session.open(out) if existed else Session.create(
-        out, metadata={"rig": rig.name, "seed": seed, "created_by": "spectrogui record"})
+    session = (
+        Session.open(out)
+        if existed
+        else Session.create(
+            out, metadata={"rig": rig.name, "seed": seed, "created_by": "spectrogui record"}
+        )
+    )
     hub = AcquisitionHub(rig)
     hub.configure_spectrometer(integration_time_ms=integration_for(rate))
     print_lock = threading.Lock()
@@ -114,8 +144,7 @@ def run(args) -> int:
         with print_lock:
             print(_counts_line(committed), flush=True)
 
-    recorder = Recorder(hub, session, frame_rate_hz=args.frame_rate or None,
-                        on_commit=on_commit)
+    recorder = Recorder(hub, session, frame_rate_hz=args.frame_rate or None, on_commit=on_commit)
     previous = install_sigterm()
     status, reason, code = "completed", "", 0
     trial_id = None
@@ -124,10 +153,14 @@ def run(args) -> int:
         try:
             recorder.start()
             trial_id = recorder.start_trial(label=label)
-            print(f"recording trial {trial_id} ({label}) into {out}"
-                  f"{' (appending)' if existed else ''} for {seconds:g} s: spectrometer "
-                  f"{rate:g}/s at {integration_for(rate):g} ms, frames "
-                  f"{args.frame_rate:g}/s per camera", file=sys.stderr, flush=True)
+            print(
+                f"recording trial {trial_id} ({label}) into {out}"
+                f"{' (appending)' if existed else ''} for {seconds:g} s: spectrometer "
+                f"{rate:g}/s at {integration_for(rate):g} ms, frames "
+                f"{args.frame_rate:g}/s per camera",
+                file=sys.stderr,
+                flush=True,
+            )
             hub.start()
             t_start = time.monotonic()
             next_report = 1.0
@@ -141,8 +174,11 @@ def run(args) -> int:
                 time.sleep(min(0.1, max(0.0, seconds - elapsed)))
         except (KeyboardInterrupt, Terminated):
             status, reason, code = "aborted", "interrupted by the operator", 130
-            print(f"spectrogui {NAME}: interrupted; stopping the trial as aborted",
-                  file=sys.stderr, flush=True)
+            print(
+                f"spectrogui {NAME}: interrupted; stopping the trial as aborted",
+                file=sys.stderr,
+                flush=True,
+            )
         except RecorderError as err:
             status, reason, code = "failed", str(err), 1
             print(f"spectrogui {NAME}: {err}", file=sys.stderr, flush=True)
@@ -162,22 +198,30 @@ def run(args) -> int:
     elapsed = time.monotonic() - t_start
     committed = recorder.committed
     if not complete:
-        print(f"spectrogui {NAME}: {recorder.queue_depth} samples could not be written: "
-              f"{recorder.last_error}", file=sys.stderr)
+        print(
+            f"spectrogui {NAME}: {recorder.queue_depth} samples could not be written: "
+            f"{recorder.last_error}",
+            file=sys.stderr,
+        )
         code = 1
     if trial_id is None:
         return code or 1
     size_mb = sum(p.stat().st_size for p in (out, Path(f"{out}-wal")) if p.exists()) / 1e6
     parts = ", ".join(f"{committed.get(n, 0)} {n}" for n in _STREAM_ORDER)
-    print(f"trial {trial_id} ({label}) {status}: {parts} in {elapsed:.1f} s "
-          f"-> {out} ({size_mb:.1f} MB)", flush=True)
+    print(
+        f"trial {trial_id} ({label}) {status}: {parts} in {elapsed:.1f} s "
+        f"-> {out} ({size_mb:.1f} MB)",
+        flush=True,
+    )
     return code
 
 
 def _progress(recorder, elapsed: float, spectrum_stream: str) -> None:
     st = recorder.stats()
-    line = (f"{elapsed:5.0f} s  spectra committed {st.committed.get(spectrum_stream, 0):>8}  "
-            f"queue {st.queue_depth:>6}  {st.mb_per_s:5.1f} MB/s")
+    line = (
+        f"{elapsed:5.0f} s  spectra committed {st.committed.get(spectrum_stream, 0):>8}  "
+        f"queue {st.queue_depth:>6}  {st.mb_per_s:5.1f} MB/s"
+    )
     if st.failing:
         line += f"  WRITE ERROR: {st.last_error}"
     print(line, file=sys.stderr, flush=True)

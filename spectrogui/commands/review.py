@@ -12,8 +12,11 @@ HELP = "open a session file in the review window (also one still being recorded)
 def add_arguments(parser) -> None:
     """Arguments of the command."""
     parser.add_argument("file", type=Path, help="the .sgsession file")
-    parser.add_argument("--read-only", action="store_true",
-                        help="open without annotating (relabel, exclude, notes disabled)")
+    parser.add_argument(
+        "--read-only",
+        action="store_true",
+        help="open without annotating (relabel, exclude, notes disabled)",
+    )
 
 
 def run(args) -> int:

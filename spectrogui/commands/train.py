@@ -42,22 +42,41 @@ def add_arguments(parser) -> None:
     --components, --folds, --seed, --json."""
     from spectrogui.core.model.estimators import MODELS
 
-    parser.add_argument("data", nargs="+", metavar="DATA",
-                        help="session files (.sgsession) and/or spectra CSV files")
-    parser.add_argument("--out", required=True, metavar="MODEL",
-                        help="model file to write (.sgmodel)")
-    parser.add_argument("--models", nargs="+", choices=MODELS, default=list(MODELS),
-                        help="estimators to try (default: all four)")
-    parser.add_argument("--split", choices=("trial", "spectrum"), default="trial",
-                        help="hold out whole trials (default) or random spectra (paper)")
+    parser.add_argument(
+        "data",
+        nargs="+",
+        metavar="DATA",
+        help="session files (.sgsession) and/or spectra CSV files",
+    )
+    parser.add_argument(
+        "--out", required=True, metavar="MODEL", help="model file to write (.sgmodel)"
+    )
+    parser.add_argument(
+        "--models",
+        nargs="+",
+        choices=MODELS,
+        default=list(MODELS),
+        help="estimators to try (default: all four)",
+    )
+    parser.add_argument(
+        "--split",
+        choices=("trial", "spectrum"),
+        default="trial",
+        help="hold out whole trials (default) or random spectra (paper)",
+    )
     parser.add_argument("--label-column", metavar="NAME", help="CSV label column")
     parser.add_argument("--group-column", metavar="NAME", help="CSV group (trial) column")
-    parser.add_argument("--components", default="2-20", metavar="LIST",
-                        help="NMF sizes, e.g. 2-20 or 5,10,15 (default 2-20)")
+    parser.add_argument(
+        "--components",
+        default="2-20",
+        metavar="LIST",
+        help="NMF sizes, e.g. 2-20 or 5,10,15 (default 2-20)",
+    )
     parser.add_argument("--folds", type=int, default=5, help="CV folds (default 5)")
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    parser.add_argument("--json", action="store_true",
-                        help="end with one JSON object summarising the run")
+    parser.add_argument(
+        "--json", action="store_true", help="end with one JSON object summarising the run"
+    )
 
 
 class _Bar:
@@ -90,8 +109,9 @@ def run(args) -> int:
     from spectrogui.core.model.training import TrainingConfig, TrainingError, train
 
     def fail(msg: str) -> int:
-        sys.stderr.write(f"\nspectrogui train: {msg}\n" if bar.last >= 0 else
-                         f"spectrogui train: {msg}\n")
+        sys.stderr.write(
+            f"\nspectrogui train: {msg}\n" if bar.last >= 0 else f"spectrogui train: {msg}\n"
+        )
         return 1
 
     bar = _Bar(sys.stderr)
@@ -100,15 +120,19 @@ def run(args) -> int:
     except ValueError as err:
         return fail(f"--components: {err}.")
     try:
-        ds = load_dataset(args.data, label_column=args.label_column,
-                          group_column=args.group_column)
+        ds = load_dataset(args.data, label_column=args.label_column, group_column=args.group_column)
     except (DatasetError, ValueError) as err:
         return fail(str(err))
     for note in ds.notes:
         if "dropped" in note or "left out" in note:
             sys.stderr.write(f"spectrogui train: warning: {note}\n")
-    config = TrainingConfig(models=tuple(args.models), components=comps, folds=args.folds,
-                            split=args.split, seed=args.seed)
+    config = TrainingConfig(
+        models=tuple(args.models),
+        components=comps,
+        folds=args.folds,
+        split=args.split,
+        seed=args.seed,
+    )
     try:
         result = train(ds, config, progress=bar)
     except (TrainingError, ValueError) as err:
@@ -123,6 +147,5 @@ def run(args) -> int:
     if args.json:
         d = result.to_dict()
         d["model_file"] = str(path)
-        print(json.dumps(d, default=lambda o: o.tolist() if isinstance(o, np.ndarray)
-                         else str(o)))
+        print(json.dumps(d, default=lambda o: o.tolist() if isinstance(o, np.ndarray) else str(o)))
     return 0

@@ -16,9 +16,9 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-log = logging.getLogger(__name__)
-
 from spectrogui.atomic_file import atomic_write_text
+
+log = logging.getLogger(__name__)
 
 __all__ = ["SettingError", "Setting", "SettingsStore"]
 
@@ -35,10 +35,19 @@ class Setting:
     Listeners are called as ``listener(value)`` on the thread that changed the value.
     """
 
-    def __init__(self, name: str, default: Any, *, dtype: type | None = None,
-                 minimum: float | None = None, maximum: float | None = None,
-                 choices: Sequence[str] | None = None, unit: str = "", label: str = "",
-                 description: str = "") -> None:
+    def __init__(
+        self,
+        name: str,
+        default: Any,
+        *,
+        dtype: type | None = None,
+        minimum: float | None = None,
+        maximum: float | None = None,
+        choices: Sequence[str] | None = None,
+        unit: str = "",
+        label: str = "",
+        description: str = "",
+    ) -> None:
         self.name = name
         self.dtype = dtype or type(default)
         if self.dtype not in (float, int, bool, str):
@@ -75,14 +84,19 @@ class Setting:
                 value = str(value)
         except (TypeError, ValueError):
             raise SettingError(
-                f"{self.label}: {value!r} is not a valid {self.dtype.__name__}.") from None
+                f"{self.label}: {value!r} is not a valid {self.dtype.__name__}."
+            ) from None
         if self.dtype in (int, float):
             if self.minimum is not None and value < self.minimum:
-                raise SettingError(f"{self.label}: {value:g} {self.unit} is below the minimum "
-                                   f"{self.minimum:g} {self.unit}.".replace("  ", " "))
+                raise SettingError(
+                    f"{self.label}: {value:g} {self.unit} is below the minimum "
+                    f"{self.minimum:g} {self.unit}.".replace("  ", " ")
+                )
             if self.maximum is not None and value > self.maximum:
-                raise SettingError(f"{self.label}: {value:g} {self.unit} is above the maximum "
-                                   f"{self.maximum:g} {self.unit}.".replace("  ", " "))
+                raise SettingError(
+                    f"{self.label}: {value:g} {self.unit} is above the maximum "
+                    f"{self.maximum:g} {self.unit}.".replace("  ", " ")
+                )
         if self.choices is not None and value not in self.choices:
             raise SettingError(f"{self.label}: {value!r} is not one of {', '.join(self.choices)}.")
         return value
@@ -117,6 +131,7 @@ class Setting:
             with self._lock:
                 if listener in self._listeners:
                     self._listeners.remove(listener)
+
         return remove
 
     def reset(self) -> None:
@@ -189,7 +204,8 @@ class SettingsStore:
                 pass
             self.load_warnings.append(
                 f"Settings file {self.path} could not be read ({err}); it was moved to {aside} "
-                "and defaults are used.")
+                "and defaults are used."
+            )
             return
         self._loading = True
         try:

@@ -16,8 +16,9 @@ else:  # pragma: no cover - Python 3.10
 __all__ = ["read_toml"]
 
 
-def read_toml(path: str | os.PathLike, error: Callable[[str, str], Exception],
-              kind: str) -> dict[str, Any]:
+def read_toml(
+    path: str | os.PathLike, error: Callable[[str, str], Exception], kind: str
+) -> dict[str, Any]:
     """The parsed TOML of ``path``. A missing, unreadable, non-UTF-8 or invalid file raises
     ``error(source, problem)`` (e.g. :class:`~spectrogui.core.grasp.plan.PlanError`); ``kind``
     names the file in messages ("plan" -> "is a folder, not a plan file.")."""

@@ -211,8 +211,9 @@ class Spectrometer(Device):
         """How many scans the device averages into one reading (>= 1)."""
 
     @abc.abstractmethod
-    def configure(self, *, integration_time_ms: float | None = None,
-                  scans_to_average: int | None = None) -> None:
+    def configure(
+        self, *, integration_time_ms: float | None = None, scans_to_average: int | None = None
+    ) -> None:
         """Change acquisition settings; the next reading uses them.
 
         Raises :class:`DeviceConfigError` for values outside the device's limits.
@@ -373,8 +374,11 @@ class Arm(Device):
 
         The default raises :class:`DeviceError`: not every arm supports it.
         """
-        raise DeviceError("releasing a protective stop is not supported by this arm.",
-                          device=self.name, hint="Release it on the teach pendant.")
+        raise DeviceError(
+            "releasing a protective stop is not supported by this arm.",
+            device=self.name,
+            hint="Release it on the teach pendant.",
+        )
 
 
 def now_ns() -> int:

@@ -38,12 +38,26 @@ try:  # Python 3.11+
 except ModuleNotFoundError:  # pragma: no cover - 3.10
     import tomli as tomllib  # type: ignore[no-redef]
 
-__all__ = ["RigConfigError", "DeviceConfig", "Workspace", "Limits", "RigConfig",
-           "BACKENDS", "DEVICE_SECTIONS", "WAYPOINT_NAMES", "load_rig_config"]
+__all__ = [
+    "RigConfigError",
+    "DeviceConfig",
+    "Workspace",
+    "Limits",
+    "RigConfig",
+    "BACKENDS",
+    "DEVICE_SECTIONS",
+    "WAYPOINT_NAMES",
+    "load_rig_config",
+]
 
 #: Device sections, in the order of :class:`~spectrogui.devices.rig.Rig`'s fields.
-DEVICE_SECTIONS: tuple[str, ...] = ("spectrometer", "scene_camera", "endoscope_camera",
-                                    "gripper", "arm")
+DEVICE_SECTIONS: tuple[str, ...] = (
+    "spectrometer",
+    "scene_camera",
+    "endoscope_camera",
+    "gripper",
+    "arm",
+)
 WAYPOINT_NAMES: tuple[str, ...] = ("HOME", "PRE_GRASP", "GRASP", "RELEASE")
 _OTHER_SECTIONS = ("rig", "waypoints", "workspace", "limits")
 _REQUIRED = object()
@@ -82,33 +96,47 @@ _X_TIMING = _Param("int", 3, choices=(1, 2, 3))
 BACKENDS: dict[str, dict[str, dict[str, _Param]]] = {
     "spectrometer": {
         "sim": {},
-        "stellarnet-usb": {"serial": _Param("str", None), "firmware": _Param("path", None),
-                           "x_timing": _X_TIMING},
-        "stellarnet-vendor": {"index": _Param("int", 0, lo=0, hi=63), "x_timing": _X_TIMING,
-                              "smooth": _Param("int", 0, choices=(0, 1, 2, 3, 4))},
-        "ocean": {"serial": _Param("str", None),
-                  "correct_dark_counts": _Param("bool", False),
-                  "correct_nonlinearity": _Param("bool", False)},
+        "stellarnet-usb": {
+            "serial": _Param("str", None),
+            "firmware": _Param("path", None),
+            "x_timing": _X_TIMING,
+        },
+        "stellarnet-vendor": {
+            "index": _Param("int", 0, lo=0, hi=63),
+            "x_timing": _X_TIMING,
+            "smooth": _Param("int", 0, choices=(0, 1, 2, 3, 4)),
+        },
+        "ocean": {
+            "serial": _Param("str", None),
+            "correct_dark_counts": _Param("bool", False),
+            "correct_nonlinearity": _Param("bool", False),
+        },
     },
     "scene_camera": {"sim": {}, "opencv": _CAMERA},
     "endoscope_camera": {"sim": {}, "opencv": _CAMERA},
     "gripper": {
         "sim": {},
-        "robotiq-modbus": {"port": _Param("str"), "device_id": _Param("int", 9, lo=1, hi=247),
-                           "baudrate": _Param("int", 115200, choices=(
-                               9600, 19200, 38400, 57600, 115200)),
-                           "timeout_s": _Param("float", 0.5, lo=0.01, hi=10.0),
-                           "poll_hz": _Param("float", 50.0, lo=1.0, hi=1000.0)},
+        "robotiq-modbus": {
+            "port": _Param("str"),
+            "device_id": _Param("int", 9, lo=1, hi=247),
+            "baudrate": _Param("int", 115200, choices=(9600, 19200, 38400, 57600, 115200)),
+            "timeout_s": _Param("float", 0.5, lo=0.01, hi=10.0),
+            "poll_hz": _Param("float", 50.0, lo=1.0, hi=1000.0),
+        },
         "robotiq-socket": {"host": _Param("str"), "port": _Param("int", 63352, lo=1, hi=65535)},
     },
-    "arm": {"sim": {}, "ur-rtde": {"host": _Param("str"),
-                                   "watchdog_hz": _Param("float", 2.0, lo=0.0, hi=125.0)}},
+    "arm": {
+        "sim": {},
+        "ur-rtde": {"host": _Param("str"), "watchdog_hz": _Param("float", 2.0, lo=0.0, hi=125.0)},
+    },
 }
 #: Keys of a device section that are not backend parameters.
 _SECTION_KEYS = {"gripper": ("force_n", "force_percent")}
 _RIG_KEYS = {"name": _Param("str", "rig"), "seed": _Param("int", 0, lo=0, hi=2**63 - 1)}
-_LIMIT_KEYS = {"max_speed_m_s": _Param("float", 0.25, lo=1e-4, hi=1.5),
-               "max_acceleration_m_s2": _Param("float", 1.2, lo=1e-3, hi=10.0)}
+_LIMIT_KEYS = {
+    "max_speed_m_s": _Param("float", 0.25, lo=1e-4, hi=1.5),
+    "max_acceleration_m_s2": _Param("float", 1.2, lo=1e-3, hi=10.0),
+}
 
 
 def _toml_value(value) -> str:
@@ -166,8 +194,7 @@ class Workspace:
 
     def contains(self, pose) -> bool:
         """True if the position (first 3 numbers) of ``pose`` is inside, bounds included."""
-        return all(lo <= float(v) <= hi for v, lo, hi in zip(pose[:3], self.min_xyz,
-                                                            self.max_xyz))
+        return all(lo <= float(v) <= hi for v, lo, hi in zip(pose[:3], self.min_xyz, self.max_xyz))
 
     def box(self):
         """The :class:`~spectrogui.devices.workspace.WorkspaceBox` the arm drivers check."""
@@ -227,10 +254,12 @@ class RigConfig:
     def sequence_settings(self) -> dict[str, Any]:
         """Keyword arguments for ``core.sequence.SequenceConfig``: waypoints (None when the
         file sets none: the simulated world's), motion caps and force threshold."""
-        return {"waypoints": {k: list(v) for k, v in self.waypoints.items()} or None,
-                "max_speed_m_s": self.limits.max_speed_m_s,
-                "max_acceleration_m_s2": self.limits.max_acceleration_m_s2,
-                "force_threshold_n": self.force_threshold_n}
+        return {
+            "waypoints": {k: list(v) for k, v in self.waypoints.items()} or None,
+            "max_speed_m_s": self.limits.max_speed_m_s,
+            "max_acceleration_m_s2": self.limits.max_acceleration_m_s2,
+            "force_threshold_n": self.force_threshold_n,
+        }
 
     # -------------------------------------------------------------- loading
     @classmethod
@@ -251,8 +280,14 @@ class RigConfig:
         return cls.from_dict(data, source=label, base_dir=p.resolve().parent, path=p)
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any], *, source: str = "rig.toml",
-                  base_dir: Path | None = None, path: Path | None = None) -> RigConfig:
+    def from_dict(
+        cls,
+        data: Mapping[str, Any],
+        *,
+        source: str = "rig.toml",
+        base_dir: Path | None = None,
+        path: Path | None = None,
+    ) -> RigConfig:
         """Validate parsed TOML ``data``; messages start with ``source``."""
         v = _Validator(source, base_dir)
         return v.rig(data, path)
@@ -283,19 +318,27 @@ class RigConfig:
                     table["force_percent"] = self.force_percent
             out[section] = table
         if self.waypoints:
-            out["waypoints"] = {k: list(self.waypoints[k]) for k in WAYPOINT_NAMES
-                                if k in self.waypoints}
+            out["waypoints"] = {
+                k: list(self.waypoints[k]) for k in WAYPOINT_NAMES if k in self.waypoints
+            }
         if self.workspace is not None:
-            out["workspace"] = {"min_xyz": list(self.workspace.min_xyz),
-                                "max_xyz": list(self.workspace.max_xyz)}
-        out["limits"] = {"max_speed_m_s": self.limits.max_speed_m_s,
-                         "max_acceleration_m_s2": self.limits.max_acceleration_m_s2}
+            out["workspace"] = {
+                "min_xyz": list(self.workspace.min_xyz),
+                "max_xyz": list(self.workspace.max_xyz),
+            }
+        out["limits"] = {
+            "max_speed_m_s": self.limits.max_speed_m_s,
+            "max_acceleration_m_s2": self.limits.max_acceleration_m_s2,
+        }
         return out
 
     def to_toml(self) -> str:
         """The rig file text (no comments: the schema is documented in rig_example.toml)."""
-        lines = ["# SpectroGUI rig file, written by SpectroGUI (comments are not kept).",
-                 "# Every key is explained in resources/rig_example.toml.", ""]
+        lines = [
+            "# SpectroGUI rig file, written by SpectroGUI (comments are not kept).",
+            "# Every key is explained in resources/rig_example.toml.",
+            "",
+        ]
         for table, values in self.to_dict().items():
             lines.append(f"[{table}]")
             for key, value in values.items():
@@ -322,6 +365,7 @@ class RigConfig:
             cfg = state["config"].with_waypoints(poses)
             cfg.save()
             state["config"] = cfg
+
         return save
 
 
@@ -350,8 +394,10 @@ class _Validator:
     def unknown(self, section: str, table: Mapping, allowed, extra: str = "") -> None:
         for key in table:
             if key not in allowed:
-                self.fail(f"[{section}] ", f"unknown key \"{key}\"{extra}; allowed: "
-                                           f"{_one_of(allowed) or 'none'}.")
+                self.fail(
+                    f"[{section}] ",
+                    f'unknown key "{key}"{extra}; allowed: {_one_of(allowed) or "none"}.',
+                )
 
     def value(self, section: str, key: str, raw, spec: _Param):
         where = f"[{section}] {key} = {_toml_value_safe(raw)}: "
@@ -365,14 +411,15 @@ class _Validator:
                 self.fail(where, "must be a whole number.")
             val = raw
         elif kind == "float":
-            if isinstance(raw, bool) or not isinstance(raw, (int, float)) or \
-                    not math.isfinite(raw):
+            if isinstance(raw, bool) or not isinstance(raw, (int, float)) or not math.isfinite(raw):
                 self.fail(where, "must be a number.")
             val = float(raw)
         elif kind == "source":
             if isinstance(raw, bool) or not isinstance(raw, (str, int)) or raw == "":
-                self.fail(where, "must be a device path (\"/dev/v4l/by-id/...\"), a camera "
-                                 "index or a video file.")
+                self.fail(
+                    where,
+                    'must be a device path ("/dev/v4l/by-id/..."), a camera index or a video file.',
+                )
             val = raw
             if isinstance(raw, str) and not raw.startswith("/dev/") and self.base_dir:
                 val = str((self.base_dir / raw) if not Path(raw).is_absolute() else raw)
@@ -384,13 +431,13 @@ class _Validator:
                 val = str(self.base_dir / raw)
         if spec.choices is not None and val not in spec.choices:
             self.fail(where, f"must be one of {_one_of(spec.choices)}.")
-        if spec.lo is not None and isinstance(val, (int, float)) and not \
-                spec.lo <= val <= spec.hi:
+        if spec.lo is not None and isinstance(val, (int, float)) and not spec.lo <= val <= spec.hi:
             self.fail(where, f"must be between {spec.lo:g} and {spec.hi:g}.")
         return val
 
-    def params(self, section: str, table: Mapping, specs: Mapping[str, _Param],
-               backend: str | None = None) -> dict[str, Any]:
+    def params(
+        self, section: str, table: Mapping, specs: Mapping[str, _Param], backend: str | None = None
+    ) -> dict[str, Any]:
         out = {}
         for key, spec in specs.items():
             if key in table:
@@ -406,43 +453,58 @@ class _Validator:
         backends = BACKENDS[section]
         backend = table.get("backend", "sim")
         if backend not in backends:
-            self.fail(f"[{section}] backend = {_toml_value_safe(backend)}: ",
-                      f"must be one of {_one_of(backends)}.")
+            self.fail(
+                f"[{section}] backend = {_toml_value_safe(backend)}: ",
+                f"must be one of {_one_of(backends)}.",
+            )
         specs = backends[backend]
         allowed = ("backend", *specs, *_SECTION_KEYS.get(section, ()))
         self.unknown(section, table, allowed, f" for backend {_toml_value(backend)}")
         return DeviceConfig(section, backend, self.params(section, table, specs, backend))
 
     def vec(self, section: str, key: str, raw, n: int, unit: str) -> tuple[float, ...]:
-        ok = isinstance(raw, list) and len(raw) == n and all(
-            isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
-            for x in raw)
+        ok = (
+            isinstance(raw, list)
+            and len(raw) == n
+            and all(
+                isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+                for x in raw
+            )
+        )
         if not ok:
-            self.fail(f"[{section}] {key} = {_toml_value_safe(raw)}: ",
-                      f"must be {n} numbers ({unit}).")
+            self.fail(
+                f"[{section}] {key} = {_toml_value_safe(raw)}: ", f"must be {n} numbers ({unit})."
+            )
         return tuple(float(x) for x in raw)
 
     def waypoints(self, table: Mapping, workspace: Workspace | None) -> dict:
         out = {}
         for name, raw in table.items():
             if name not in WAYPOINT_NAMES:
-                self.fail("[waypoints] ", f"unknown waypoint \"{name}\"; allowed: "
-                                          f"{_one_of(WAYPOINT_NAMES)}.")
+                self.fail(
+                    "[waypoints] ",
+                    f'unknown waypoint "{name}"; allowed: {_one_of(WAYPOINT_NAMES)}.',
+                )
             if not isinstance(raw, list):
                 try:
                     raw = [float(x) for x in raw]
                 except (TypeError, ValueError):
                     pass
-            pose = self.vec("waypoints", name, raw, 6,
-                            "x, y, z in metres, rx, ry, rz axis-angle in radians")
+            pose = self.vec(
+                "waypoints", name, raw, 6, "x, y, z in metres, rx, ry, rz axis-angle in radians"
+            )
             if workspace is not None and not workspace.contains(pose):
-                axis = next(a for a, v, lo, hi in zip("xyz", pose, workspace.min_xyz,
-                                                      workspace.max_xyz)
-                            if not lo <= v <= hi)
+                axis = next(
+                    a
+                    for a, v, lo, hi in zip("xyz", pose, workspace.min_xyz, workspace.max_xyz)
+                    if not lo <= v <= hi
+                )
                 i = "xyz".index(axis)
-                self.fail(f"[waypoints] {name}: ",
-                          f"{axis} = {pose[i]:g} m is outside the [workspace] box "
-                          f"({workspace.min_xyz[i]:g} to {workspace.max_xyz[i]:g} m).")
+                self.fail(
+                    f"[waypoints] {name}: ",
+                    f"{axis} = {pose[i]:g} m is outside the [workspace] box "
+                    f"({workspace.min_xyz[i]:g} to {workspace.max_xyz[i]:g} m).",
+                )
             out[name] = pose
         return {k: out[k] for k in WAYPOINT_NAMES if k in out}
 
@@ -450,8 +512,9 @@ class _Validator:
         known = (*_OTHER_SECTIONS, *DEVICE_SECTIONS)
         for key in data:
             if key not in known:
-                self.fail("", f"unknown table [{key}]; allowed: "
-                              f"{', '.join(f'[{k}]' for k in known)}.")
+                self.fail(
+                    "", f"unknown table [{key}]; allowed: {', '.join(f'[{k}]' for k in known)}."
+                )
         rig_t = self.table(data, "rig")
         self.unknown("rig", rig_t, _RIG_KEYS)
         rig_p = self.params("rig", rig_t, _RIG_KEYS)
@@ -462,11 +525,19 @@ class _Validator:
         if "force_n" in grip_t and "force_percent" in grip_t:
             self.fail("[gripper] ", "set force_n or force_percent, not both.")
         if "force_n" in grip_t:
-            force_n = self.value("gripper", "force_n", grip_t["force_n"],
-                                 _Param("float", lo=0.1, hi=Gripper.max_force_n))
+            force_n = self.value(
+                "gripper",
+                "force_n",
+                grip_t["force_n"],
+                _Param("float", lo=0.1, hi=Gripper.max_force_n),
+            )
         if "force_percent" in grip_t:
-            force_pct = self.value("gripper", "force_percent", grip_t["force_percent"],
-                                   _Param("float", lo=0.1, hi=100.0))
+            force_pct = self.value(
+                "gripper",
+                "force_percent",
+                grip_t["force_percent"],
+                _Param("float", lo=0.1, hi=100.0),
+            )
 
         ws_t = self.table(data, "workspace")
         workspace = None
@@ -474,27 +545,43 @@ class _Validator:
             self.unknown("workspace", ws_t, ("min_xyz", "max_xyz"))
             for key in ("min_xyz", "max_xyz"):
                 if key not in ws_t:
-                    self.fail("[workspace] ", f"{key} is missing: the box needs min_xyz and "
-                                              "max_xyz (3 numbers each, metres).")
+                    self.fail(
+                        "[workspace] ",
+                        f"{key} is missing: the box needs min_xyz and "
+                        "max_xyz (3 numbers each, metres).",
+                    )
             lo = self.vec("workspace", "min_xyz", ws_t["min_xyz"], 3, "x, y, z in metres")
             hi = self.vec("workspace", "max_xyz", ws_t["max_xyz"], 3, "x, y, z in metres")
             for axis, a, b in zip("xyz", lo, hi):
                 if a >= b:
-                    self.fail("[workspace] ", f"min_xyz {axis} ({a:g} m) must be below "
-                                              f"max_xyz {axis} ({b:g} m).")
+                    self.fail(
+                        "[workspace] ",
+                        f"min_xyz {axis} ({a:g} m) must be below max_xyz {axis} ({b:g} m).",
+                    )
             workspace = Workspace(lo, hi)  # type: ignore[arg-type]
         if devices["arm"].backend != "sim" and workspace is None:
-            self.fail("", f"[workspace] is missing: a real arm (backend "
-                          f"{_toml_value(devices['arm'].backend)}) needs the box it may move "
-                          "in (min_xyz, max_xyz).")
+            self.fail(
+                "",
+                f"[workspace] is missing: a real arm (backend "
+                f"{_toml_value(devices['arm'].backend)}) needs the box it may move "
+                "in (min_xyz, max_xyz).",
+            )
 
         lim_t = self.table(data, "limits")
         self.unknown("limits", lim_t, _LIMIT_KEYS)
         lim = self.params("limits", lim_t, _LIMIT_KEYS)
         wps = self.waypoints(self.table(data, "waypoints"), workspace)
-        return RigConfig(**devices, name=rig_p["name"], seed=rig_p["seed"], waypoints=wps,
-                         workspace=workspace, limits=Limits(**lim), force_n=force_n,
-                         force_percent=force_pct, path=path)
+        return RigConfig(
+            **devices,
+            name=rig_p["name"],
+            seed=rig_p["seed"],
+            waypoints=wps,
+            workspace=workspace,
+            limits=Limits(**lim),
+            force_n=force_n,
+            force_percent=force_pct,
+            path=path,
+        )
 
 
 def _toml_value_safe(value) -> str:

@@ -19,11 +19,16 @@ __all__ = ["build_emulated_rig", "EMULATED_WORKSPACE"]
 EMULATED_WORKSPACE = ((0.05, -0.40, 0.01), (0.50, 0.40, 0.45))
 
 
-def build_emulated_rig(seed: int = 0, *, spectrometer_rate_hz: float = 100.0,
-                       camera_fps: float = 30.0, arm_host: str | None = None,
-                       object_width_mm: float | None = 50.0,
-                       max_speed_m_s: float = 0.25,
-                       max_acceleration_m_s2: float = 1.2) -> Rig:
+def build_emulated_rig(
+    seed: int = 0,
+    *,
+    spectrometer_rate_hz: float = 100.0,
+    camera_fps: float = 30.0,
+    arm_host: str | None = None,
+    object_width_mm: float | None = 50.0,
+    max_speed_m_s: float = 0.25,
+    max_acceleration_m_s2: float = 1.2,
+) -> Rig:
     """Start the emulators and return a rig whose gripper and arm are real drivers.
 
     ``arm_host``: loopback address for the RTDE emulator (default: a free 127.0.0.x).
@@ -43,13 +48,14 @@ def build_emulated_rig(seed: int = 0, *, spectrometer_rate_hz: float = 100.0,
         from spectrogui.devices.ur.rtde_arm import URArm
         from spectrogui.devices.workspace import WorkspaceBox
     except ImportError as err:
-        raise DeviceNotFound(f"the emulated rig needs {err.name or err} ({err}).",
-                             device="emulated rig",
-                             hint="pip install pymodbus ur-rtde (ur-rtde has wheels "
-                                  "for x86-64 Linux, CPython 3.9-3.12).") from None
+        raise DeviceNotFound(
+            f"the emulated rig needs {err.name or err} ({err}).",
+            device="emulated rig",
+            hint="pip install pymodbus ur-rtde (ur-rtde has wheels "
+            "for x86-64 Linux, CPython 3.9-3.12).",
+        ) from None
 
-    sim = build_sim_rig(seed=seed, spectrometer_rate_hz=spectrometer_rate_hz,
-                        camera_fps=camera_fps)
+    sim = build_sim_rig(seed=seed, spectrometer_rate_hz=spectrometer_rate_hz, camera_fps=camera_fps)
     closers: list = []
 
     def stop_all() -> None:
@@ -60,28 +66,48 @@ def build_emulated_rig(seed: int = 0, *, spectrometer_rate_hz: float = 100.0,
                 pass
 
     try:
-        gripper_emu = RobotiqEmulator(host="127.0.0.1", modbus_port=0,
-                                      object_width_mm=object_width_mm)
+        gripper_emu = RobotiqEmulator(
+            host="127.0.0.1", modbus_port=0, object_width_mm=object_width_mm
+        )
         gripper_emu.start()
         closers.append(gripper_emu.stop)
         arm_emu = RTDEEmulatorProcess(host=arm_host or pick_free_host())
         arm_emu.start()
         closers.append(arm_emu.stop)
-        gripper = RobotiqModbusGripper(f"socket://127.0.0.1:{gripper_emu.modbus_port}",
-                                       name="gripper")
+        gripper = RobotiqModbusGripper(
+            f"socket://127.0.0.1:{gripper_emu.modbus_port}", name="gripper"
+        )
         workspace = WorkspaceBox(*EMULATED_WORKSPACE)
-        arm = URArm(arm_emu.host, workspace=workspace,
-                    max_speed_m_s=max_speed_m_s, max_acceleration_m_s2=max_acceleration_m_s2,
-                    name="arm")
+        arm = URArm(
+            arm_emu.host,
+            workspace=workspace,
+            max_speed_m_s=max_speed_m_s,
+            max_acceleration_m_s2=max_acceleration_m_s2,
+            name="arm",
+        )
     except DeviceError:
         stop_all()
         raise
     except Exception as err:  # emulators raise RuntimeError/OSError when they cannot start
         stop_all()
-        raise DeviceNotFound(f"an emulator did not start ({err}).", device="emulated rig",
-                             hint="Is another emulated rig still running?") from None
-    return Rig(spectrometer=sim.spectrometer, scene_camera=sim.scene_camera,
-               endoscope_camera=sim.endoscope_camera, gripper=gripper, arm=arm, world=None,
-               name="emulated rig", closers=closers,
-               extras={"gripper emulator": gripper_emu, "arm emulator": arm_emu,
-                       "sim world": sim.world, "workspace": workspace})
+        raise DeviceNotFound(
+            f"an emulator did not start ({err}).",
+            device="emulated rig",
+            hint="Is another emulated rig still running?",
+        ) from None
+    return Rig(
+        spectrometer=sim.spectrometer,
+        scene_camera=sim.scene_camera,
+        endoscope_camera=sim.endoscope_camera,
+        gripper=gripper,
+        arm=arm,
+        world=None,
+        name="emulated rig",
+        closers=closers,
+        extras={
+            "gripper emulator": gripper_emu,
+            "arm emulator": arm_emu,
+            "sim world": sim.world,
+            "workspace": workspace,
+        },
+    )

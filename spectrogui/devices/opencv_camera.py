@@ -22,8 +22,17 @@ from pathlib import Path
 
 import numpy as np
 
-from spectrogui.devices.base import (Camera, DeviceConfigError, DeviceDisconnected, DeviceError, DeviceIdentity,
-                   DeviceNotFound, DeviceState, DeviceTimeout, FrameReading)
+from spectrogui.devices.base import (
+    Camera,
+    DeviceConfigError,
+    DeviceDisconnected,
+    DeviceError,
+    DeviceIdentity,
+    DeviceNotFound,
+    DeviceState,
+    DeviceTimeout,
+    FrameReading,
+)
 
 log = logging.getLogger(__name__)
 
@@ -38,8 +47,11 @@ def _cv2():
     try:
         import cv2
     except ImportError as err:  # pragma: no cover - opencv is a dependency
-        raise DeviceNotFound(f"OpenCV is not installed ({err}).", device="camera",
-                             hint="pip install opencv-python-headless") from None
+        raise DeviceNotFound(
+            f"OpenCV is not installed ({err}).",
+            device="camera",
+            hint="pip install opencv-python-headless",
+        ) from None
     return cv2
 
 
@@ -55,24 +67,38 @@ class OpenCVCamera(Camera):
     :class:`DeviceDisconnected`), ``playback_fps`` overrides the file's own rate.
     """
 
-    def __init__(self, source: str | int, *, width: int = 640, height: int = 480,
-                 fps: float = 30.0, fourcc: str = "MJPG", name: str = "camera",
-                 api: str = "auto", loop: bool = True, playback_fps: float | None = None,
-                 model: str = "") -> None:
+    def __init__(
+        self,
+        source: str | int,
+        *,
+        width: int = 640,
+        height: int = 480,
+        fps: float = 30.0,
+        fourcc: str = "MJPG",
+        name: str = "camera",
+        api: str = "auto",
+        loop: bool = True,
+        playback_fps: float | None = None,
+        model: str = "",
+    ) -> None:
         super().__init__(name)
         if api not in ("auto", "v4l2", "any"):
-            raise DeviceConfigError(f"api must be \"auto\", \"v4l2\" or \"any\", not {api!r}.",
-                                    device=name)
+            raise DeviceConfigError(
+                f'api must be "auto", "v4l2" or "any", not {api!r}.', device=name
+            )
         if fourcc and len(fourcc) != 4:
-            raise DeviceConfigError(f"fourcc must be 4 characters (e.g. \"MJPG\"), not "
-                                    f"{fourcc!r}.", device=name)
+            raise DeviceConfigError(
+                f'fourcc must be 4 characters (e.g. "MJPG"), not {fourcc!r}.', device=name
+            )
         for key, value in (("width", width), ("height", height), ("fps", fps)):
             if not (isinstance(value, (int, float)) and value > 0):
-                raise DeviceConfigError(f"{key} must be a positive number, not {value!r}.",
-                                        device=name)
+                raise DeviceConfigError(
+                    f"{key} must be a positive number, not {value!r}.", device=name
+                )
         if playback_fps is not None and not playback_fps > 0:
-            raise DeviceConfigError(f"playback_fps must be positive, not {playback_fps!r}.",
-                                    device=name)
+            raise DeviceConfigError(
+                f"playback_fps must be positive, not {playback_fps!r}.", device=name
+            )
         self.source = source
         self._req = (int(width), int(height), float(fps), fourcc)
         self._api = api
@@ -125,9 +151,12 @@ class OpenCVCamera(Camera):
         src = str(self.source)
         if self._is_device():
             if not os.path.exists(src):
-                raise DeviceNotFound(f"no camera at {src}.", device=self.name,
-                                     hint="Is it plugged in? `spectrogui probe` lists the "
-                                          "cameras this machine sees.")
+                raise DeviceNotFound(
+                    f"no camera at {src}.",
+                    device=self.name,
+                    hint="Is it plugged in? `spectrogui probe` lists the "
+                    "cameras this machine sees.",
+                )
             real = os.path.realpath(src)
             api = cv2.CAP_ANY if self._api == "any" else cv2.CAP_V4L2
             m = re.fullmatch(r"/dev/video(\d+)", real)
@@ -139,12 +168,13 @@ class OpenCVCamera(Camera):
             try:
                 first = [path.parent / (path.name % i) for i in (0, 1)]
             except (TypeError, ValueError):
-                raise DeviceConfigError(f"bad image-sequence pattern {src!r} (use e.g. "
-                                        f"frames/%04d.png).", device=self.name) from None
+                raise DeviceConfigError(
+                    f"bad image-sequence pattern {src!r} (use e.g. frames/%04d.png).",
+                    device=self.name,
+                ) from None
             probe = next((p for p in first if p.exists()), first[0])
         if not probe.exists():
-            raise DeviceNotFound(f"no video file or image sequence at {src}.",
-                                 device=self.name)
+            raise DeviceNotFound(f"no video file or image sequence at {src}.", device=self.name)
         api = cv2.CAP_V4L2 if self._api == "v4l2" else cv2.CAP_ANY
         return src, api
 
@@ -157,8 +187,11 @@ class OpenCVCamera(Camera):
         cap = cv2.VideoCapture(target, api)
         if not cap.isOpened():
             cap.release()
-            raise DeviceNotFound(f"OpenCV could not open {self.source}.", device=self.name,
-                                 hint="Is another program using it, or is it not a camera?")
+            raise DeviceNotFound(
+                f"OpenCV could not open {self.source}.",
+                device=self.name,
+                hint="Is another program using it, or is it not a camera?",
+            )
         try:
             self._apply_settings(cap, cv2)
         except Exception:
@@ -169,8 +202,9 @@ class OpenCVCamera(Camera):
             self._returned_seq = -1
             self._error = None
         self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, args=(cap, self._stop),
-                                        name=f"opencv camera {self.name}", daemon=True)
+        self._thread = threading.Thread(
+            target=self._run, args=(cap, self._stop), name=f"opencv camera {self.name}", daemon=True
+        )
         self._state = DeviceState.OPEN
         self._thread.start()
 
@@ -202,13 +236,21 @@ class OpenCVCamera(Camera):
         if changes:
             log.warning("%s (%s): got %s", self.name, self.source, self.settings_note)
         if self._is_device():
-            model = Path(str(self.source)).name if isinstance(self.source, str) else \
-                f"camera {self.source}"
-            self._identity = DeviceIdentity("camera", self._model or model, str(self.source),
-                                            "opencv-v4l2" if api_is_v4l2(cap) else "opencv")
+            model = (
+                Path(str(self.source)).name
+                if isinstance(self.source, str)
+                else f"camera {self.source}"
+            )
+            self._identity = DeviceIdentity(
+                "camera",
+                self._model or model,
+                str(self.source),
+                "opencv-v4l2" if api_is_v4l2(cap) else "opencv",
+            )
         else:
-            self._identity = DeviceIdentity("camera", self._model or "video file",
-                                            str(self.source), "opencv-file")
+            self._identity = DeviceIdentity(
+                "camera", self._model or "video file", str(self.source), "opencv-file"
+            )
 
     def close(self) -> None:
         """Stop the reader thread (it releases the capture) and wait for it. Safe twice."""
@@ -246,18 +288,28 @@ class OpenCVCamera(Camera):
                         cap.set(cv2.CAP_PROP_POS_FRAMES, 0)
                         rewound = True  # a file that gives nothing after a rewind is broken
                         continue
-                    what = ("end of the video file" if not device
-                            else "the camera stopped delivering frames")
-                    self._fail(DeviceDisconnected(f"{what} ({self.source}).", device=self.name,
-                                                  hint="" if not device else
-                                                  "Is the USB cable plugged in?"))
+                    what = (
+                        "end of the video file"
+                        if not device
+                        else "the camera stopped delivering frames"
+                    )
+                    self._fail(
+                        DeviceDisconnected(
+                            f"{what} ({self.source}).",
+                            device=self.name,
+                            hint="" if not device else "Is the USB cable plugged in?",
+                        )
+                    )
                     break
                 rewound = False
                 stamp = arrival
                 if device:
                     msec = cap.get(cv2.CAP_PROP_POS_MSEC)
-                    if msec and msec > 0 and abs(int(msec * 1e6) - arrival) < \
-                            _DEVICE_CLOCK_TOLERANCE_NS:
+                    if (
+                        msec
+                        and msec > 0
+                        and abs(int(msec * 1e6) - arrival) < _DEVICE_CLOCK_TOLERANCE_NS
+                    ):
                         stamp = int(msec * 1e6)
                 image = _to_rgb(frame, cv2)
                 reading = FrameReading(image=image, device_seq=seq, device_time_ns=stamp)
@@ -288,8 +340,9 @@ class OpenCVCamera(Camera):
         with self._cond:
             while True:
                 if self._state is DeviceState.CLOSED:
-                    raise DeviceDisconnected("is not open.", device=self.name,
-                                             hint="Open it first.")
+                    raise DeviceDisconnected(
+                        "is not open.", device=self.name, hint="Open it first."
+                    )
                 latest = self._latest
                 if latest is not None and latest.device_seq > self._returned_seq:
                     self._returned_seq = latest.device_seq
@@ -298,8 +351,11 @@ class OpenCVCamera(Camera):
                     raise self._error
                 remaining = deadline - time.monotonic()
                 if remaining <= 0:
-                    raise DeviceTimeout(f"no frame within {timeout_s:g} s.", device=self.name,
-                                        hint="Check the camera's cable and frame rate.")
+                    raise DeviceTimeout(
+                        f"no frame within {timeout_s:g} s.",
+                        device=self.name,
+                        hint="Check the camera's cable and frame rate.",
+                    )
                 self._cond.wait(remaining)
 
 

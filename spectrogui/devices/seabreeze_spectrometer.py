@@ -13,8 +13,15 @@ import time
 
 import numpy as np
 
-from spectrogui.devices.base import (DeviceConfigError, DeviceDisconnected, DeviceIdentity, DeviceNotFound,
-                   DeviceState, Spectrometer, SpectrumReading)
+from spectrogui.devices.base import (
+    DeviceConfigError,
+    DeviceDisconnected,
+    DeviceIdentity,
+    DeviceNotFound,
+    DeviceState,
+    Spectrometer,
+    SpectrumReading,
+)
 
 __all__ = ["OceanSpectrometer"]
 
@@ -23,9 +30,11 @@ def _import_seabreeze(device: str):
     try:
         seabreeze = importlib.import_module("seabreeze")
     except ImportError as err:
-        raise DeviceNotFound(f"python-seabreeze is not installed ({err}).", device=device,
-                             hint="pip install 'spectrogui[ocean]' (or pip install "
-                                  "seabreeze).") from None
+        raise DeviceNotFound(
+            f"python-seabreeze is not installed ({err}).",
+            device=device,
+            hint="pip install 'spectrogui[ocean]' (or pip install seabreeze).",
+        ) from None
     try:
         seabreeze.use("pyseabreeze")
     except Exception:  # already chosen (seabreeze refuses a second use()): keep that one
@@ -33,9 +42,11 @@ def _import_seabreeze(device: str):
     try:
         return importlib.import_module("seabreeze.spectrometers")
     except Exception as err:
-        raise DeviceNotFound(f"python-seabreeze could not load its backend ({err}).",
-                             device=device, hint="pip install pyusb; see the udev rules in "
-                                                 "packaging/udev.") from None
+        raise DeviceNotFound(
+            f"python-seabreeze could not load its backend ({err}).",
+            device=device,
+            hint="pip install pyusb; see the udev rules in packaging/udev.",
+        ) from None
 
 
 class OceanSpectrometer(Spectrometer):
@@ -46,9 +57,16 @@ class OceanSpectrometer(Spectrometer):
     backends): ``correct_dark_counts`` / ``correct_nonlinearity`` turn them on.
     """
 
-    def __init__(self, *, serial: str | None = None, name: str = "spectrometer",
-                 integration_time_ms: float = 10.0, scans_to_average: int = 1,
-                 correct_dark_counts: bool = False, correct_nonlinearity: bool = False) -> None:
+    def __init__(
+        self,
+        *,
+        serial: str | None = None,
+        name: str = "spectrometer",
+        integration_time_ms: float = 10.0,
+        scans_to_average: int = 1,
+        correct_dark_counts: bool = False,
+        correct_nonlinearity: bool = False,
+    ) -> None:
         super().__init__(name)
         self._serial_wanted = str(serial) if serial not in (None, "") else None
         self._dark = bool(correct_dark_counts)
@@ -60,8 +78,7 @@ class OceanSpectrometer(Spectrometer):
         self._n_avg = int(scans_to_average)
         self._seq = 0
         self._lock = threading.RLock()
-        self._identity = DeviceIdentity("spectrometer", "Ocean Insight", serial or "",
-                                        "seabreeze")
+        self._identity = DeviceIdentity("spectrometer", "Ocean Insight", serial or "", "seabreeze")
 
     @property
     def identity(self) -> DeviceIdentity:
@@ -106,23 +123,29 @@ class OceanSpectrometer(Spectrometer):
                     spec = sb.Spectrometer.from_first_available()
             except Exception as err:  # SeaBreezeError: none found / busy / no permission
                 which = f"with serial {self._serial_wanted!r} " if self._serial_wanted else ""
-                raise DeviceNotFound(f"no Ocean Insight spectrometer {which}found ({err}).",
-                                     device=self.name,
-                                     hint="Is it plugged in? Without the udev rules "
-                                          "(packaging/udev) a normal user cannot open it.") \
-                    from None
+                raise DeviceNotFound(
+                    f"no Ocean Insight spectrometer {which}found ({err}).",
+                    device=self.name,
+                    hint="Is it plugged in? Without the udev rules "
+                    "(packaging/udev) a normal user cannot open it.",
+                ) from None
             try:
                 lo_us, hi_us = spec.integration_time_micros_limits
                 self._limits = (float(lo_us) / 1000.0, float(hi_us) / 1000.0)
                 self._wl = np.asarray(spec.wavelengths(), dtype=np.float64)
-                self._identity = DeviceIdentity("spectrometer", f"Ocean Insight {spec.model}",
-                                                str(spec.serial_number), "seabreeze")
+                self._identity = DeviceIdentity(
+                    "spectrometer",
+                    f"Ocean Insight {spec.model}",
+                    str(spec.serial_number),
+                    "seabreeze",
+                )
             except Exception as err:
                 try:
                     spec.close()
                 finally:
-                    raise DeviceDisconnected(f"reading the device's calibration failed "
-                                             f"({err}).", device=self.name) from None
+                    raise DeviceDisconnected(
+                        f"reading the device's calibration failed ({err}).", device=self.name
+                    ) from None
             self._spec = spec
             self._state = DeviceState.OPEN
             t = min(max(self._t_ms, self._limits[0]), self._limits[1])
@@ -144,20 +167,27 @@ class OceanSpectrometer(Spectrometer):
         try:
             self._spec.integration_time_micros(int(round(t_ms * 1000)))
         except Exception as err:
-            raise DeviceDisconnected(f"setting the integration time failed ({err}).",
-                                     device=self.name) from None
+            raise DeviceDisconnected(
+                f"setting the integration time failed ({err}).", device=self.name
+            ) from None
 
-    def configure(self, *, integration_time_ms: float | None = None,
-                  scans_to_average: int | None = None) -> None:
+    def configure(
+        self, *, integration_time_ms: float | None = None, scans_to_average: int | None = None
+    ) -> None:
         """Integration within the device's limits and averaging >= 1."""
         lo, hi = self._limits
         if integration_time_ms is not None and not lo <= float(integration_time_ms) <= hi:
-            raise DeviceConfigError(f"integration time {integration_time_ms!r} ms is outside "
-                                    f"{lo:g}-{hi:g} ms.", device=self.name)
-        if scans_to_average is not None and (int(scans_to_average) != scans_to_average
-                                             or int(scans_to_average) < 1):
-            raise DeviceConfigError(f"scans to average must be a whole number >= 1, not "
-                                    f"{scans_to_average!r}.", device=self.name)
+            raise DeviceConfigError(
+                f"integration time {integration_time_ms!r} ms is outside {lo:g}-{hi:g} ms.",
+                device=self.name,
+            )
+        if scans_to_average is not None and (
+            int(scans_to_average) != scans_to_average or int(scans_to_average) < 1
+        ):
+            raise DeviceConfigError(
+                f"scans to average must be a whole number >= 1, not {scans_to_average!r}.",
+                device=self.name,
+            )
         with self._lock:
             if integration_time_ms is not None:
                 if self._spec is not None:
@@ -177,17 +207,25 @@ class OceanSpectrometer(Spectrometer):
             total = None
             try:
                 for _ in range(self._n_avg):
-                    scan = np.asarray(self._spec.intensities(
-                        correct_dark_counts=self._dark,
-                        correct_nonlinearity=self._nonlin), dtype=np.float64)
+                    scan = np.asarray(
+                        self._spec.intensities(
+                            correct_dark_counts=self._dark, correct_nonlinearity=self._nonlin
+                        ),
+                        dtype=np.float64,
+                    )
                     total = scan if total is None else total + scan
                     self._seq += 1
             except Exception as err:
                 self._state = DeviceState.FAULT
-                raise DeviceDisconnected(f"reading a spectrum failed ({err}).",
-                                         device=self.name,
-                                         hint="Is the USB cable plugged in?") from None
-            return SpectrumReading(counts=total / self._n_avg,
-                                   integration_time_ms=self._t_ms,
-                                   scans_averaged=self._n_avg, device_seq=self._seq,
-                                   device_time_ns=time.monotonic_ns())
+                raise DeviceDisconnected(
+                    f"reading a spectrum failed ({err}).",
+                    device=self.name,
+                    hint="Is the USB cable plugged in?",
+                ) from None
+            return SpectrumReading(
+                counts=total / self._n_avg,
+                integration_time_ms=self._t_ms,
+                scans_averaged=self._n_avg,
+                device_seq=self._seq,
+                device_time_ns=time.monotonic_ns(),
+            )

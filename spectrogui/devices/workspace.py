@@ -20,8 +20,9 @@ def _vec3(value, what: str) -> tuple[float, float, float]:
     except (TypeError, ValueError):
         arr = np.array([])
     if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-        raise DeviceConfigError(f"workspace {what} must be 3 finite numbers (x, y, z) in "
-                                f"metres, got {value!r}.")
+        raise DeviceConfigError(
+            f"workspace {what} must be 3 finite numbers (x, y, z) in metres, got {value!r}."
+        )
     return float(arr[0]), float(arr[1]), float(arr[2])
 
 
@@ -39,8 +40,9 @@ class WorkspaceBox:
         lo, hi = _vec3(self.min_xyz, "min_xyz"), _vec3(self.max_xyz, "max_xyz")
         for axis, a, b in zip(_AXES, lo, hi):
             if a >= b:
-                raise DeviceConfigError(f"workspace min {axis} ({a:g} m) must be below max "
-                                        f"{axis} ({b:g} m).")
+                raise DeviceConfigError(
+                    f"workspace min {axis} ({a:g} m) must be below max {axis} ({b:g} m)."
+                )
         object.__setattr__(self, "min_xyz", lo)
         object.__setattr__(self, "max_xyz", hi)
 
@@ -49,19 +51,23 @@ class WorkspaceBox:
         """From config: ``{"min_xyz": [x, y, z], "max_xyz": [x, y, z]}`` (``min``/``max``
         accepted too). Raises :class:`DeviceConfigError` naming what is missing or wrong."""
         if not isinstance(data, Mapping):
-            raise DeviceConfigError(f"workspace must be a table with min_xyz and max_xyz, got "
-                                    f"{data!r}.")
+            raise DeviceConfigError(
+                f"workspace must be a table with min_xyz and max_xyz, got {data!r}."
+            )
         lo = data.get("min_xyz", data.get("min"))
         hi = data.get("max_xyz", data.get("max"))
         if lo is None or hi is None:
-            raise DeviceConfigError("workspace needs both min_xyz and max_xyz "
-                                    "(metres, robot base frame).")
+            raise DeviceConfigError(
+                "workspace needs both min_xyz and max_xyz (metres, robot base frame)."
+            )
         return cls(_vec3(lo, "min_xyz"), _vec3(hi, "max_xyz"))
 
     def describe(self) -> str:
         """``"x 0.1..0.5, y -0.3..0.3, z 0.02..0.4 m"``."""
-        return ", ".join(f"{a} {lo:g}..{hi:g}" for a, lo, hi in
-                         zip(_AXES, self.min_xyz, self.max_xyz)) + " m"
+        return (
+            ", ".join(f"{a} {lo:g}..{hi:g}" for a, lo, hi in zip(_AXES, self.min_xyz, self.max_xyz))
+            + " m"
+        )
 
     def _violation(self, pose) -> str | None:
         try:
@@ -75,8 +81,10 @@ class WorkspaceBox:
             if v < self.min_xyz[i] or v > self.max_xyz[i]:
                 bound = self.min_xyz[i] if v < self.min_xyz[i] else self.max_xyz[i]
                 side = "below" if v < self.min_xyz[i] else "above"
-                return (f"{axis} = {v:.4f} m is {side} the workspace limit {bound:g} m "
-                        f"(box {self.describe()})")
+                return (
+                    f"{axis} = {v:.4f} m is {side} the workspace limit {bound:g} m "
+                    f"(box {self.describe()})"
+                )
         return None
 
     def contains(self, pose) -> bool:
@@ -89,5 +97,6 @@ class WorkspaceBox:
         if problem is not None:
             if problem.startswith("a pose"):
                 raise DeviceConfigError(f"{what}: {problem}.")
-            raise DeviceConfigError(f"{what} refused: {problem}.",
-                                    hint="Choose a pose inside the configured workspace.")
+            raise DeviceConfigError(
+                f"{what} refused: {problem}.", hint="Choose a pose inside the configured workspace."
+            )

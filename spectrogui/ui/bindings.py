@@ -46,17 +46,20 @@ def _set_from_widget(widget: QtWidgets.QWidget, setting: Setting, value: Any, re
 def _silently(widget: QtWidgets.QWidget, show: Callable[[Any], None]) -> Callable[[Any], None]:
     """``show(value)`` on ``widget`` without emitting its change signals (a value coming
     from the setting must not be written back to it)."""
+
     def apply(value: Any) -> None:
         blocked = widget.blockSignals(True)
         try:
             show(value)
         finally:
             widget.blockSignals(blocked)
+
     return apply
 
 
-def bind(setting: Setting, widget: QtWidgets.QWidget,
-         items: Sequence[tuple[Any, str]] | None = None) -> QtWidgets.QWidget:
+def bind(
+    setting: Setting, widget: QtWidgets.QWidget, items: Sequence[tuple[Any, str]] | None = None
+) -> QtWidgets.QWidget:
     """Bind ``setting`` to ``widget`` (spin box, check box, combo box or line edit) and
     return the widget. A line edit applies its text on Enter or when it loses focus.
 
@@ -73,8 +76,7 @@ def bind(setting: Setting, widget: QtWidgets.QWidget,
         widget.setKeyboardTracking(False)  # apply on Enter/focus-out, not per keystroke
         widget.setValue(setting.value)
         apply = _silently(widget, widget.setValue)
-        widget.valueChanged.connect(
-            lambda v: _set_from_widget(widget, setting, v, apply))
+        widget.valueChanged.connect(lambda v: _set_from_widget(widget, setting, v, apply))
     elif isinstance(widget, QtWidgets.QCheckBox):
         widget.setChecked(bool(setting.value))
         apply = _silently(widget, lambda v: widget.setChecked(bool(v)))
@@ -88,15 +90,18 @@ def bind(setting: Setting, widget: QtWidgets.QWidget,
             idx = widget.findData(v)
             if idx >= 0:
                 widget.setCurrentIndex(idx)
+
         apply = _silently(widget, select)
         apply(setting.value)
         widget.currentIndexChanged.connect(
-            lambda i: _set_from_widget(widget, setting, widget.itemData(i), apply))
+            lambda i: _set_from_widget(widget, setting, widget.itemData(i), apply)
+        )
     elif isinstance(widget, QtWidgets.QLineEdit):
         widget.setText(str(setting.value))
         apply = _silently(widget, lambda v: widget.setText(str(v)))
         widget.editingFinished.connect(
-            lambda: _set_from_widget(widget, setting, widget.text().strip(), apply))
+            lambda: _set_from_widget(widget, setting, widget.text().strip(), apply)
+        )
     else:
         raise TypeError(f"cannot bind a setting to {type(widget).__name__}")
     _attach(widget, setting, apply)

@@ -94,13 +94,20 @@ class CalibrationPanel(QtWidgets.QWidget):
         _set_text(self.prompt, flow.prompt)
         prompting = step in (CalibrationStep.DARK_PROMPT, CalibrationStep.WHITE_PROMPT)
         # An instruction to act stands out; a status line does not.
-        style = ("font-weight: bold; font-size: 11pt; color: #0b4f8a;"
-                 if prompting or flow.recording else "")
+        style = (
+            "font-weight: bold; font-size: 11pt; color: #0b4f8a;"
+            if prompting or flow.recording
+            else ""
+        )
         if self.prompt.styleSheet() != style:  # re-styling every tick is costly
             self.prompt.setStyleSheet(style)
         self.record_button.setEnabled(prompting)
-        _set_text(self.record_button, "Record white" if step in (
-            CalibrationStep.WHITE_PROMPT, CalibrationStep.WHITE_RECORDING) else "Record dark")
+        _set_text(
+            self.record_button,
+            "Record white"
+            if step in (CalibrationStep.WHITE_PROMPT, CalibrationStep.WHITE_RECORDING)
+            else "Record dark",
+        )
         self.cancel_button.setEnabled(step not in (CalibrationStep.IDLE, CalibrationStep.DONE))
         self.start_button.setEnabled(not flow.recording)
         self.progress.setVisible(flow.recording)
@@ -116,9 +123,11 @@ class CalibrationPanel(QtWidgets.QWidget):
         if cal is None:
             return "<b>Not calibrated</b>: reflectance is unavailable."
         age_min = (time.time() - cal.white.acquired_at) / 60.0
-        text = (f"References from {time.strftime('%H:%M', time.localtime(cal.white.acquired_at))}"
-                f" ({age_min:.0f} min ago), {cal.integration_time_ms:g} ms x "
-                f"{cal.scans_to_average}, {int(cal.mask.sum())} of {cal.n_pixels} pixels usable.")
+        text = (
+            f"References from {time.strftime('%H:%M', time.localtime(cal.white.acquired_at))}"
+            f" ({age_min:.0f} min ago), {cal.integration_time_ms:g} ms x "
+            f"{cal.scans_to_average}, {int(cal.mask.sum())} of {cal.n_pixels} pixels usable."
+        )
         stale = self.flow.staleness(max_age_s=self.max_age_min.value * 60.0)
         if stale:
             text += "<br><span style='color:#d97a00'><b>Stale:</b> " + "; ".join(stale) + "</span>"

@@ -26,8 +26,9 @@ class CameraView(QtWidgets.QWidget):
         self.last_seq: int | None = None
         self.message = "No frames yet"
         self.setMinimumSize(160, 120)
-        self.setSizePolicy(QtWidgets.QSizePolicy.Policy.Expanding,
-                           QtWidgets.QSizePolicy.Policy.Expanding)
+        self.setSizePolicy(
+            QtWidgets.QSizePolicy.Policy.Expanding, QtWidgets.QSizePolicy.Policy.Expanding
+        )
 
     @property
     def fps(self) -> float:
@@ -72,8 +73,11 @@ class CameraView(QtWidgets.QWidget):
             p.drawImage(QtCore.QRect(x, y, scaled.width(), scaled.height()), self._image)
         p.setPen(QtGui.QColor("#f0f0f0"))
         label = f"{self.title}  {self.fps:4.1f} fps" if self._image is not None else self.title
-        p.drawText(self.rect().adjusted(6, 4, -6, -4),
-                   QtCore.Qt.AlignmentFlag.AlignTop | QtCore.Qt.AlignmentFlag.AlignLeft, label)
+        p.drawText(
+            self.rect().adjusted(6, 4, -6, -4),
+            QtCore.Qt.AlignmentFlag.AlignTop | QtCore.Qt.AlignmentFlag.AlignLeft,
+            label,
+        )
         if self.message:
             p.drawText(self.rect(), QtCore.Qt.AlignmentFlag.AlignCenter, self.message)
         p.end()

@@ -15,12 +15,12 @@ class DeviceSettingsPanel(QtWidgets.QWidget):
 
     def __init__(self, settings: SettingsStore, parent: QtWidgets.QWidget | None = None) -> None:
         super().__init__(parent)
-        self.integration = bind(settings["spectrometer.integration_time_ms"],
-                                QtWidgets.QDoubleSpinBox())
+        self.integration = bind(
+            settings["spectrometer.integration_time_ms"], QtWidgets.QDoubleSpinBox()
+        )
         self.integration.setObjectName("integrationTime")
         self.integration.setDecimals(1)
-        self.integration.setStepType(
-            QtWidgets.QAbstractSpinBox.StepType.AdaptiveDecimalStepType)
+        self.integration.setStepType(QtWidgets.QAbstractSpinBox.StepType.AdaptiveDecimalStepType)
         self.scans = bind(settings["spectrometer.scans_to_average"], QtWidgets.QSpinBox())
         self.scans.setObjectName("scansToAverage")
         self.applied = QtWidgets.QLabel("")

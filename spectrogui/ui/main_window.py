@@ -17,6 +17,7 @@ from spectrogui.core.spectra.display import DisplayMode
 from spectrogui.ui.calibration_panel import CalibrationPanel
 from spectrogui.ui.camera_view import CameraView
 from spectrogui.ui.device_settings_panel import DeviceSettingsPanel
+from spectrogui.ui.live import install_training_and_live
 from spectrogui.ui.recording_panel import RecordingPanel
 from spectrogui.ui.review import open_review, open_session_dialog
 from spectrogui.ui.sim_table_panel import SimTablePanel
@@ -24,7 +25,6 @@ from spectrogui.ui.spectrum_plot import SpectrumPlot
 from spectrogui.ui.status_bar import DeviceStatusBar
 from spectrogui.ui.window_layout import WindowLayout
 from spectrogui.ui.wizard.install import install_wizard
-from spectrogui.ui.live import install_training_and_live
 
 log = logging.getLogger(__name__)
 
@@ -47,11 +47,12 @@ class MainWindow(QtWidgets.QMainWindow):
         self.ctx = ctx
         self.setWindowTitle("SpectroGUI" + (" — simulated rig" if ctx.rig.is_simulated else ""))
         self.setObjectName("SpectroGUIMainWindow")
-        self.setDockOptions(QtWidgets.QMainWindow.DockOption.AnimatedDocks
-                            | QtWidgets.QMainWindow.DockOption.AllowNestedDocks
-                            | QtWidgets.QMainWindow.DockOption.AllowTabbedDocks)
-        self.layout_keeper = WindowLayout(self, ctx.home / "window.ini", "window",
-                                          LAYOUT_VERSION)
+        self.setDockOptions(
+            QtWidgets.QMainWindow.DockOption.AnimatedDocks
+            | QtWidgets.QMainWindow.DockOption.AllowNestedDocks
+            | QtWidgets.QMainWindow.DockOption.AllowTabbedDocks
+        )
+        self.layout_keeper = WindowLayout(self, ctx.home / "window.ini", "window", LAYOUT_VERSION)
         self._shut_down = False
         self._last_spectrum_seq = -1
         self._tick = 0
@@ -61,15 +62,18 @@ class MainWindow(QtWidgets.QMainWindow):
         self.scene_view = CameraView("Scene camera")
         self.endoscope_view = CameraView("Endoscope")
         self.device_panel = DeviceSettingsPanel(ctx.settings)
-        self.calibration_panel = CalibrationPanel(ctx.calibration,
-                                                  ctx.settings["calibration.max_age_min"])
+        self.calibration_panel = CalibrationPanel(
+            ctx.calibration, ctx.settings["calibration.max_age_min"]
+        )
         self.calibration_panel.calibrationChanged.connect(self._calibration_changed)
         self.spectrum_plot.set_calibration(ctx.calibration.calibration)
         self.recording_panel = RecordingPanel(
-            ctx.recording, ctx.settings, ctx.current_taxonomy(),
+            ctx.recording,
+            ctx.settings,
+            ctx.current_taxonomy(),
             calibration=lambda: ctx.calibration.calibration,
-            review=lambda path: open_review(path, home=ctx.home,
-                                            taxonomy=ctx.current_taxonomy()))
+            review=lambda path: open_review(path, home=ctx.home, taxonomy=ctx.current_taxonomy()),
+        )
 
         self.docks: dict[str, QtWidgets.QDockWidget] = {}
         self._dock_home: dict[str, tuple] = {}  # key -> (area, tab_with) for Reset layout
@@ -99,8 +103,9 @@ class MainWindow(QtWidgets.QMainWindow):
         self.display_timer.timeout.connect(self.refresh)
 
     # -- construction ----------------------------------------------------------------------
-    def _add_dock(self, key: str, title: str, widget: QtWidgets.QWidget, area,
-                  tab_with: str | None = None) -> QtWidgets.QDockWidget:
+    def _add_dock(
+        self, key: str, title: str, widget: QtWidgets.QWidget, area, tab_with: str | None = None
+    ) -> QtWidgets.QDockWidget:
         """Add ``widget`` as dock ``key`` in ``area``, or as a tab beside dock ``tab_with``
         (remembered, so *Reset layout* puts it back there)."""
         dock = QtWidgets.QDockWidget(title, self)
@@ -118,8 +123,9 @@ class MainWindow(QtWidgets.QMainWindow):
         file_menu = bar.addMenu("&File")
         open_action = file_menu.addAction("&Open session\u2026")
         open_action.setShortcut(QtGui.QKeySequence.StandardKey.Open)
-        open_action.triggered.connect(lambda: open_session_dialog(
-            self, self.ctx.home, taxonomy=self.ctx.current_taxonomy()))
+        open_action.triggered.connect(
+            lambda: open_session_dialog(self, self.ctx.home, taxonomy=self.ctx.current_taxonomy())
+        )
         file_menu.addSeparator()
         quit_action = file_menu.addAction("&Quit")
         quit_action.setShortcut(QtGui.QKeySequence.StandardKey.Quit)
@@ -137,8 +143,10 @@ class MainWindow(QtWidgets.QMainWindow):
             self.mode_actions[mode] = act
         self._sync_mode_actions()
         self.ctx.settings["display.mode"].add_listener(
-            lambda _v: QtCore.QMetaObject.invokeMethod(self, "_sync_mode_actions",
-                                                       QtCore.Qt.ConnectionType.QueuedConnection))
+            lambda _v: QtCore.QMetaObject.invokeMethod(
+                self, "_sync_mode_actions", QtCore.Qt.ConnectionType.QueuedConnection
+            )
+        )
         view.addSeparator()
         for dock in self.docks.values():
             view.addAction(dock.toggleViewAction())
@@ -147,8 +155,9 @@ class MainWindow(QtWidgets.QMainWindow):
         reset.triggered.connect(self.reset_layout)
         full = view.addAction("Full screen")
         full.setShortcut(QtGui.QKeySequence("F11"))
-        full.triggered.connect(lambda: self.showNormal() if self.isFullScreen()
-                               else self.showFullScreen())
+        full.triggered.connect(
+            lambda: self.showNormal() if self.isFullScreen() else self.showFullScreen()
+        )
 
         cal = bar.addMenu("&Calibration")
         start = cal.addAction("Start calibration")
@@ -182,14 +191,19 @@ class MainWindow(QtWidgets.QMainWindow):
         self.spectrum_plot.mode_combo.setCurrentIndex(idx)
 
     def _show_shortcuts(self) -> None:
-        QtWidgets.QMessageBox.information(self, "Keyboard shortcuts", (
-            "Ctrl+1 / Ctrl+2 / Ctrl+3: raw counts / dark-corrected / reflectance\n"
-            "Ctrl+K: start calibration\nCtrl+R: record the reference asked for\n"
-            "Ctrl+T: start / stop a trial\nCtrl+O: open a session for review\n"
-            "Ctrl+Return: start the wizard's next trial\nEsc or Space: stop the arm\n"
-            "Ctrl+L: pick the class (type, arrows, Enter)\n"
-            "Ctrl+Shift+T / Ctrl+Shift+L: training / live classification\n"
-            "F11: full screen\nCtrl+Q: quit"))
+        QtWidgets.QMessageBox.information(
+            self,
+            "Keyboard shortcuts",
+            (
+                "Ctrl+1 / Ctrl+2 / Ctrl+3: raw counts / dark-corrected / reflectance\n"
+                "Ctrl+K: start calibration\nCtrl+R: record the reference asked for\n"
+                "Ctrl+T: start / stop a trial\nCtrl+O: open a session for review\n"
+                "Ctrl+Return: start the wizard's next trial\nEsc or Space: stop the arm\n"
+                "Ctrl+L: pick the class (type, arrows, Enter)\n"
+                "Ctrl+Shift+T / Ctrl+Shift+L: training / live classification\n"
+                "F11: full screen\nCtrl+Q: quit"
+            ),
+        )
 
     # -- life cycle ----------------------------------------------------------------------------
     def start(self) -> None:
@@ -256,11 +270,14 @@ class MainWindow(QtWidgets.QMainWindow):
     def _hide_stale_tab_bars(self) -> None:
         """Hide tab bars QMainWindow left behind after re-tabbing: empty ones, and ones
         showing part of a group that a later bar shows whole."""
-        bars = [b for b in self.findChildren(QtWidgets.QTabBar)
-                if b.parent() is self and b.isVisibleTo(self)]
+        bars = [
+            b
+            for b in self.findChildren(QtWidgets.QTabBar)
+            if b.parent() is self and b.isVisibleTo(self)
+        ]
         tabs = [{b.tabText(i) for i in range(b.count())} for b in bars]
         for i, bar in enumerate(bars):
-            later = tabs[i + 1:]
+            later = tabs[i + 1 :]
             if not tabs[i] or any(tabs[i] < other for other in later):
                 bar.hide()
         self._default_sizes()
@@ -269,8 +286,10 @@ class MainWindow(QtWidgets.QMainWindow):
     # -- display ---------------------------------------------------------------------------------
     def _calibration_changed(self) -> None:
         self.spectrum_plot.set_calibration(self.ctx.calibration.calibration)
-        if self.ctx.calibration.calibration is not None and \
-                self.spectrum_plot.mode is DisplayMode.RAW:
+        if (
+            self.ctx.calibration.calibration is not None
+            and self.spectrum_plot.mode is DisplayMode.RAW
+        ):
             self.set_display_mode(DisplayMode.REFLECTANCE)
 
     def refresh(self) -> None:

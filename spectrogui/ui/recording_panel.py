@@ -21,8 +21,16 @@ class RecordingPanel(QtWidgets.QWidget):
     session); ``review`` opens a review window for a path (it follows the recording).
     """
 
-    def __init__(self, control: RecordingControl, settings: SettingsStore, taxonomy: Taxonomy,
-                 *, calibration=lambda: None, review=None, parent=None) -> None:
+    def __init__(
+        self,
+        control: RecordingControl,
+        settings: SettingsStore,
+        taxonomy: Taxonomy,
+        *,
+        calibration=lambda: None,
+        review=None,
+        parent=None,
+    ) -> None:
         super().__init__(parent)
         self.control = control
         self.settings = settings
@@ -44,11 +52,13 @@ class RecordingPanel(QtWidgets.QWidget):
             self.label_combo.addItem(cls.display_name, cls.id)
         self.label_combo.completer().setFilterMode(QtCore.Qt.MatchFlag.MatchContains)
         self.label_combo.completer().setCompletionMode(
-            QtWidgets.QCompleter.CompletionMode.PopupCompletion)
+            QtWidgets.QCompleter.CompletionMode.PopupCompletion
+        )
         idx = self.label_combo.findData(settings["recording.label"].value)
         self.label_combo.setCurrentIndex(max(idx, 0))
         self.label_combo.currentIndexChanged.connect(
-            lambda i: settings["recording.label"].set(self.label_combo.itemData(i) or ""))
+            lambda i: settings["recording.label"].set(self.label_combo.itemData(i) or "")
+        )
         self.trial_button = QtWidgets.QPushButton("Start trial")
         self.trial_button.setObjectName("trialButton")
         self.trial_button.setToolTip("Start or stop a trial with this label (Ctrl+T)")
@@ -88,9 +98,12 @@ class RecordingPanel(QtWidgets.QWidget):
         folder = Path(self.settings["recording.folder"].value)
         folder.mkdir(parents=True, exist_ok=True)
         path, _ = QtWidgets.QFileDialog.getSaveFileName(
-            self, "Record to session", str(default_session_path(folder)),
+            self,
+            "Record to session",
+            str(default_session_path(folder)),
             f"SpectroGUI sessions (*{SESSION_SUFFIX})",
-            options=QtWidgets.QFileDialog.Option.DontConfirmOverwrite)
+            options=QtWidgets.QFileDialog.Option.DontConfirmOverwrite,
+        )
         if path:
             self.start_recording(Path(path))
 
@@ -158,8 +171,10 @@ class RecordingPanel(QtWidgets.QWidget):
             info = f"Recording to {c.path}"
             spectra = st.committed.get("spectrometer", 0)
             trial = f"trial {st.trial_id} running" if st.trial_id is not None else "between trials"
-            stats = (f"{trial} · {spectra:,} spectra written · queue {st.queue_depth:,}"
-                     f" · {st.mb_per_s:.1f} MB/s")
+            stats = (
+                f"{trial} · {spectra:,} spectra written · queue {st.queue_depth:,}"
+                f" · {st.mb_per_s:.1f} MB/s"
+            )
             if st.failing:
                 stats += f"<br><span style='color:#c62828'>Writes failing: {st.last_error}"
                 stats += " (samples kept in memory)</span>"

@@ -13,8 +13,9 @@ class SimTablePanel(QtWidgets.QWidget):
     """Only on the simulated rig. ``world`` is the sim world (``place``, ``target``,
     ``materials``); finger moves go through ``manual`` like any jog command."""
 
-    def __init__(self, world, manual: ManualControl, max_opening_mm: float = 85.0,
-                 parent=None) -> None:
+    def __init__(
+        self, world, manual: ManualControl, max_opening_mm: float = 85.0, parent=None
+    ) -> None:
         super().__init__(parent)
         self.world = world
         self.manual = manual
@@ -33,8 +34,9 @@ class SimTablePanel(QtWidgets.QWidget):
         self.opening_label = QtWidgets.QLabel(f"{max_opening_mm:.0f} mm")
         self.opening.valueChanged.connect(lambda v: self.opening_label.setText(f"{v} mm"))
         self.opening.sliderReleased.connect(self._move)
-        self.opening.valueChanged.connect(lambda _v: None if self.opening.isSliderDown()
-                                          else self._move())
+        self.opening.valueChanged.connect(
+            lambda _v: None if self.opening.isSliderDown() else self._move()
+        )
         self.distance_label = QtWidgets.QLabel("")
         self.distance_label.setObjectName("simDistance")
         row = QtWidgets.QHBoxLayout()

@@ -26,8 +26,12 @@ class SpectrumPlot(QtWidgets.QWidget):
     ``display.*`` settings of ``settings``.
     """
 
-    def __init__(self, wavelengths: np.ndarray, settings: SettingsStore,
-                 parent: QtWidgets.QWidget | None = None) -> None:
+    def __init__(
+        self,
+        wavelengths: np.ndarray,
+        settings: SettingsStore,
+        parent: QtWidgets.QWidget | None = None,
+    ) -> None:
         super().__init__(parent)
         self.wavelengths = np.asarray(wavelengths, dtype=float)
         self.settings = settings
@@ -35,11 +39,15 @@ class SpectrumPlot(QtWidgets.QWidget):
         self.curve: DisplayCurve | None = None
         self._last: tuple[np.ndarray, float] | None = None
 
-        self.mode_combo = bind(settings["display.mode"], QtWidgets.QComboBox(),
-                               [(m.value, m.label) for m in DisplayMode])
+        self.mode_combo = bind(
+            settings["display.mode"],
+            QtWidgets.QComboBox(),
+            [(m.value, m.label) for m in DisplayMode],
+        )
         self.mode_combo.setObjectName("displayMode")
-        self.refs_check = bind(settings["display.show_references"],
-                               QtWidgets.QCheckBox("References"))
+        self.refs_check = bind(
+            settings["display.show_references"], QtWidgets.QCheckBox("References")
+        )
         self.smooth_spin = bind(settings["display.smooth_window"], QtWidgets.QSpinBox())
         self.smooth_spin.setSpecialValueText("off")
         self.smooth_spin.setSingleStep(2)
@@ -78,8 +86,9 @@ class SpectrumPlot(QtWidgets.QWidget):
         self._y_range: tuple[float, float] | None = None
         self.dark_item = self.plot.plot(pen=DARK_PEN, name="dark ref", connect="finite")
         self.white_item = self.plot.plot(pen=WHITE_PEN, name="white ref", connect="finite")
-        self.saturated_item = pg.ScatterPlotItem(size=6, brush=SATURATED_BRUSH, pen=None,
-                                                 name="saturated")
+        self.saturated_item = pg.ScatterPlotItem(
+            size=6, brush=SATURATED_BRUSH, pen=None, name="saturated"
+        )
         self.plot.addItem(self.saturated_item)
         self.vline = pg.InfiniteLine(angle=90, movable=False, pen=pg.mkPen("#888", width=0.5))
         self.hline = pg.InfiniteLine(angle=0, movable=False, pen=pg.mkPen("#888", width=0.5))
@@ -112,8 +121,10 @@ class SpectrumPlot(QtWidgets.QWidget):
         """
         counts = np.asarray(counts, dtype=float)
         if counts.shape != self.wavelengths.shape:
-            self.note.setText(f"The spectrometer sent {counts.size} pixels, expected "
-                              f"{self.wavelengths.size}: reading not shown.")
+            self.note.setText(
+                f"The spectrometer sent {counts.size} pixels, expected "
+                f"{self.wavelengths.size}: reading not shown."
+            )
             return
         self._last = (counts, integration_time_ms)
         self._redraw()
@@ -132,8 +143,13 @@ class SpectrumPlot(QtWidgets.QWidget):
         if self._last is None:
             return
         counts, integration = self._last
-        curve = display_curve(counts, integration, self.mode, self.calibration,
-                              smooth_window=self.settings["display.smooth_window"].value)
+        curve = display_curve(
+            counts,
+            integration,
+            self.mode,
+            self.calibration,
+            smooth_window=self.settings["display.smooth_window"].value,
+        )
         if self.curve is None or self.curve.mode is not curve.mode:
             self._apply_axis_label(curve.mode)
             self._y_range = None
@@ -141,8 +157,7 @@ class SpectrumPlot(QtWidgets.QWidget):
         self.curve_item.setData(self.wavelengths, curve.y)
         self._follow_y(curve.y, self._reference_top(curve.mode))
         if curve.saturated.any():
-            self.saturated_item.setData(self.wavelengths[curve.saturated],
-                                        curve.y[curve.saturated])
+            self.saturated_item.setData(self.wavelengths[curve.saturated], curve.y[curve.saturated])
             n = int(curve.saturated.sum())
             self.saturation_label.setText(f"SATURATED: {n} px")
         else:
@@ -176,8 +191,7 @@ class SpectrumPlot(QtWidgets.QWidget):
             lo = min(lo, 0.0)
         span = max(hi - lo, 1e-9)
         cur = self._y_range
-        if (cur is None or lo < cur[0] or hi > cur[1]
-                or span < 0.4 * (cur[1] - cur[0])):
+        if cur is None or lo < cur[0] or hi > cur[1] or span < 0.4 * (cur[1] - cur[0]):
             pad = 0.05 * span
             self._y_range = (lo - pad if lo < 0 else lo, hi + pad)
             self.plot.setYRange(*self._y_range, padding=0)
@@ -214,8 +228,9 @@ class SpectrumPlot(QtWidgets.QWidget):
 
     def set_crosshair(self, wavelength_nm: float) -> None:
         """Move the crosshair to the pixel nearest ``wavelength_nm`` and show its value."""
-        i = int(np.clip(np.searchsorted(self.wavelengths, wavelength_nm), 0,
-                        self.wavelengths.size - 1))
+        i = int(
+            np.clip(np.searchsorted(self.wavelengths, wavelength_nm), 0, self.wavelengths.size - 1)
+        )
         wl = self.wavelengths[i]
         self.vline.setPos(wl)
         if self.curve is None:
@@ -223,6 +238,9 @@ class SpectrumPlot(QtWidgets.QWidget):
             return
         y = self.curve.y[i]
         self.hline.setPos(0 if not np.isfinite(y) else y)
-        value = "masked" if not np.isfinite(y) else (
-            f"{y:.3f}" if self.curve.mode is DisplayMode.REFLECTANCE else f"{y:.0f} counts")
+        value = (
+            "masked"
+            if not np.isfinite(y)
+            else (f"{y:.3f}" if self.curve.mode is DisplayMode.REFLECTANCE else f"{y:.0f} counts")
+        )
         self.readout.setText(f"{wl:.1f} nm  (px {i}): {value}")

@@ -9,10 +9,20 @@ from spectrogui.devices.base import DeviceIdentity
 
 __all__ = ["DeviceStatusBar"]
 
-STATE_COLOURS = {"running": "#2a9d2a", "starting": "#c9a000", "reconnecting": "#d97a00",
-                 "error": "#c62828", "stopped": "#777777"}
-TITLES = {"spectrometer": "Spectrometer", "scene": "Scene cam", "endoscope": "Endoscope",
-          "gripper": "Gripper", "arm": "Arm"}
+STATE_COLOURS = {
+    "running": "#2a9d2a",
+    "starting": "#c9a000",
+    "reconnecting": "#d97a00",
+    "error": "#c62828",
+    "stopped": "#777777",
+}
+TITLES = {
+    "spectrometer": "Spectrometer",
+    "scene": "Scene cam",
+    "endoscope": "Endoscope",
+    "gripper": "Gripper",
+    "arm": "Arm",
+}
 
 
 def format_stats(stats: StreamStats) -> str:
@@ -40,8 +50,9 @@ class DeviceStatusBar(QtWidgets.QStatusBar):
             self.addPermanentWidget(label)
             self.labels[name] = label
 
-    def update_stats(self, stats: dict[str, StreamStats],
-                     identities: dict[str, DeviceIdentity | None]) -> None:
+    def update_stats(
+        self, stats: dict[str, StreamStats], identities: dict[str, DeviceIdentity | None]
+    ) -> None:
         """Refresh every label from the hub's statistics."""
         for name, st in stats.items():
             label = self.labels.get(name)
@@ -52,11 +63,14 @@ class DeviceStatusBar(QtWidgets.QStatusBar):
             if label.text() != text:
                 label.setText(text)
             ident = identities.get(name)
-            tip = [ident.describe() if ident else f"{st.device} (not open)",
-                   f"state: {st.state}", f"samples: {st.count:,}", f"lost: {st.lost:,}"]
+            tip = [
+                ident.describe() if ident else f"{st.device} (not open)",
+                f"state: {st.state}",
+                f"samples: {st.count:,}",
+                f"lost: {st.lost:,}",
+            ]
             if st.latency_p99_ms == st.latency_p99_ms:
-                tip.append(f"latency p50/p99: {st.latency_p50_ms:.2f} / "
-                           f"{st.latency_p99_ms:.2f} ms")
+                tip.append(f"latency p50/p99: {st.latency_p50_ms:.2f} / {st.latency_p99_ms:.2f} ms")
             if st.error:
                 tip.append(f"last error: {st.error}")
             tip_text = "\n".join(tip)

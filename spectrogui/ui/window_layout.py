@@ -25,16 +25,26 @@ class WindowLayout(QtCore.QObject):
     saves once more.
     """
 
-    def __init__(self, window: QtWidgets.QMainWindow, path: str | Path | None, group: str,
-                 version: int, *, splitters: Mapping[str, QtWidgets.QSplitter] | None = None,
-                 interval_ms: int = 3000) -> None:
+    def __init__(
+        self,
+        window: QtWidgets.QMainWindow,
+        path: str | Path | None,
+        group: str,
+        version: int,
+        *,
+        splitters: Mapping[str, QtWidgets.QSplitter] | None = None,
+        interval_ms: int = 3000,
+    ) -> None:
         super().__init__(window)
         self.window = window
         self.group = group
         self.version = int(version)
         self.splitters = dict(splitters or {})
-        self.settings = (QtCore.QSettings(str(path), QtCore.QSettings.Format.IniFormat)
-                         if path is not None else None)
+        self.settings = (
+            QtCore.QSettings(str(path), QtCore.QSettings.Format.IniFormat)
+            if path is not None
+            else None
+        )
         self._saved_state = b""
         self.timer = QtCore.QTimer(self)
         self.timer.setInterval(int(interval_ms))

@@ -95,8 +95,12 @@ def test_a_failing_subscriber_is_counted_and_reported_not_fatal(hub):
 def test_settings_apply_between_readings_and_bad_ones_are_reported(hub):
     hub.start()
     hub.configure_spectrometer(integration_time_ms=3.0, scans_to_average=2)
-    assert wait_for(lambda: hub.latest(SPECTRUM) is not None
-                    and hub.latest(SPECTRUM).data.integration_time_ms == 3.0)
+    assert wait_for(
+        lambda: (
+            hub.latest(SPECTRUM) is not None
+            and hub.latest(SPECTRUM).data.integration_time_ms == 3.0
+        )
+    )
     assert hub.latest(SPECTRUM).data.scans_averaged == 2
     assert hub.spectrometer_settings() == (3.0, 2)
     hub.drain_events()
@@ -129,8 +133,13 @@ def test_unplugged_spectrometer_shows_message_then_reconnects():
 def test_stop_joins_every_reader_thread(hub):
     hub.start()
     assert wait_for(lambda: hub.stats()[SPECTRUM].count > 3)
-    assert {t.name for t in threading.enumerate()} >= {"acq-spectrometer", "acq-scene",
-                                                       "acq-endoscope", "acq-gripper", "acq-arm"}
+    assert {t.name for t in threading.enumerate()} >= {
+        "acq-spectrometer",
+        "acq-scene",
+        "acq-endoscope",
+        "acq-gripper",
+        "acq-arm",
+    }
     hub.stop()
     assert not [t for t in threading.enumerate() if t.name.startswith("acq-")]
     assert not hub.running

@@ -9,8 +9,8 @@ import pytest
 
 from spectrogui.app import build_context
 from spectrogui.core.acquisition.hub import SPECTRUM
-from spectrogui.core.spectra.calibration_procedure import CalibrationStep
 from spectrogui.core.spectra.calibration import Calibration
+from spectrogui.core.spectra.calibration_procedure import CalibrationStep
 
 
 def run_until(flow, step, timeout=10.0):

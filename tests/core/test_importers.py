@@ -20,12 +20,16 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from spectrogui.core.spectra.calibration import Calibration
 from spectrogui.core.session import Session, SessionError
 from spectrogui.core.session.exporters import export_labcsv
-from spectrogui.core.session.importers import (import_labcsv, import_slurp,
-                                               import_spectra_csv, seconds_to_ns,
-                                               trial_attributes)
+from spectrogui.core.session.importers import (
+    import_labcsv,
+    import_slurp,
+    import_spectra_csv,
+    seconds_to_ns,
+    trial_attributes,
+)
+from spectrogui.core.spectra.calibration import Calibration
 from tests.conftest import shared_data
 
 
@@ -34,14 +38,14 @@ def snapshot(root: Path) -> dict[str, bytes]:
     """Every file under ``root`` (or the file itself) with its bytes."""
     if root.is_file():
         return {root.name: root.read_bytes()}
-    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*"))
-            if p.is_file()}
+    return {
+        str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()
+    }
 
 
 def leftovers(folder: Path) -> list[str]:
     """Files in ``folder``, without the -wal/-shm files a read-only SQLite open leaves."""
-    return sorted(p.name for p in folder.iterdir()
-                  if not p.name.endswith(("-wal", "-shm")))
+    return sorted(p.name for p in folder.iterdir() if not p.name.endswith(("-wal", "-shm")))
 
 
 def write_csv(path: Path, header, rows) -> Path:
@@ -75,29 +79,49 @@ def make_lab_dataset(root: Path, *, labels=True, seed=0) -> dict:
         times = [f"{1650000000 + 100 * k}.{rng.integers(0, 10**9):09d}" for _ in range(n)]
         times.sort()
         index = [100 * k + i for i in range(n)]
-        write_csv(root / "spectral" / f"{sid}.csv", ["", "time", *map(repr, LAB_WL)],
-                  [[index[i], times[i], *map(repr, counts[i].tolist())] for i in range(n)])
+        write_csv(
+            root / "spectral" / f"{sid}.csv",
+            ["", "time", *map(repr, LAB_WL)],
+            [[index[i], times[i], *map(repr, counts[i].tolist())] for i in range(n)],
+        )
         fin_t = [f"{1650000000 + 100 * k - 1}.{i:03d}5" for i in range(6)]
         pos = rng.uniform(0, 85, 6)
         force = rng.uniform(0, 20, 6)
-        write_csv(root / "finger_pos" / f"{sid}.csv", ["time", "pos", "force"],
-                  [[fin_t[i], repr(float(pos[i])), repr(float(force[i]))] for i in range(6)])
+        write_csv(
+            root / "finger_pos" / f"{sid}.csv",
+            ["time", "pos", "force"],
+            [[fin_t[i], repr(float(pos[i])), repr(float(force[i]))] for i in range(6)],
+        )
         torque = None
         if sid != "10":
             torque = rng.normal(0, 1, (3, 3))
             tor_t = [f"{1650000000 + 100 * k}.{i}25" for i in range(3)]
-            write_csv(root / "torque" / f"{sid}.csv", ["time", "x", "y", "z"],
-                      [[tor_t[i], *map(repr, torque[i].tolist())] for i in range(3)])
+            write_csv(
+                root / "torque" / f"{sid}.csv",
+                ["time", "x", "y", "z"],
+                [[tor_t[i], *map(repr, torque[i].tolist())] for i in range(3)],
+            )
         close, full = make_image(seed=k), make_image(60, 80, seed=10 + k)
         (root / "img_close" / f"{sid}.png").write_bytes(cv2.imencode(".png", close)[1])
         if sid != "10":
             (root / "img_full" / f"{sid}.png").write_bytes(cv2.imencode(".png", full)[1])
-        truth[sid] = dict(counts=counts, times=times, index=index, pos=pos, force=force,
-                          fin_t=fin_t, torque=torque, close=close,
-                          full=full if sid != "10" else None)
+        truth[sid] = dict(
+            counts=counts,
+            times=times,
+            index=index,
+            pos=pos,
+            force=force,
+            fin_t=fin_t,
+            torque=torque,
+            close=close,
+            full=full if sid != "10" else None,
+        )
     if labels:
-        write_csv(root / "labels.csv", ["id", "label", "object_id", "rotation_deg"],
-                  [["1", "apple/real", "apple-1", "0"], ["2", "apple/fake", "apple-f", "20"]])
+        write_csv(
+            root / "labels.csv",
+            ["id", "label", "object_id", "rotation_deg"],
+            [["1", "apple/real", "apple-1", "0"], ["2", "apple/fake", "apple-f", "20"]],
+        )
     return truth
 
 
@@ -106,8 +130,12 @@ def ns(text: str) -> int:
 
 
 def device_seq(s: Session, trial_id: int) -> list:
-    return [r[0] for r in s.conn.execute(
-        "SELECT device_seq FROM spectra WHERE trial_id=? ORDER BY id", (trial_id,))]
+    return [
+        r[0]
+        for r in s.conn.execute(
+            "SELECT device_seq FROM spectra WHERE trial_id=? ORDER BY id", (trial_id,)
+        )
+    ]
 
 
 def rgb_to_bgr(img: np.ndarray) -> np.ndarray:
@@ -125,16 +153,18 @@ def test_labcsv_import_keeps_every_value_of_the_layout(tmp_path):
     with Session.open(tmp_path / "lab.sgsession", read_only=True) as s:
         trials = s.trials()
         # natural order of sample ids, one trial each, labels from labels.csv
-        assert [t.source for t in trials] == ["spectral/1.csv", "spectral/2.csv",
-                                              "spectral/10.csv"]
-        assert [(t.label, t.object_id, t.rotation_deg) for t in trials] == \
-            [("apple/real", "apple-1", 0.0), ("apple/fake", "apple-f", 20.0), (None, None, None)]
+        assert [t.source for t in trials] == ["spectral/1.csv", "spectral/2.csv", "spectral/10.csv"]
+        assert [(t.label, t.object_id, t.rotation_deg) for t in trials] == [
+            ("apple/real", "apple-1", 0.0),
+            ("apple/fake", "apple-f", 20.0),
+            (None, None, None),
+        ]
         assert all(t.status == "completed" for t in trials)
         assert np.array_equal(s.wavelengths(), np.array(LAB_WL))
         for t, sid in zip(trials, LAB_IDS):
             want = truth[sid]
             sp = s.spectra(t.id)
-            assert np.array_equal(sp.counts, want["counts"])          # to the float
+            assert np.array_equal(sp.counts, want["counts"])  # to the float
             assert sp.t_ns.tolist() == [ns(x) for x in want["times"]]  # to the ns
             assert device_seq(s, t.id) == want["index"]
             g = s.gripper_states(t.id)
@@ -145,12 +175,11 @@ def test_labcsv_import_keeps_every_value_of_the_layout(tmp_path):
             if want["torque"] is None:
                 assert torque == []
             else:
-                assert np.array_equal([[v["x"], v["y"], v["z"]] for v in torque],
-                                      want["torque"])
+                assert np.array_equal([[v["x"], v["y"], v["z"]] for v in torque], want["torque"])
             # the trial spans every time in its files (finger data starts a second early)
             assert t.start_ns == ns(want["fin_t"][0])
             assert t.started_at == pytest.approx(t.start_ns / 1e9)
-            (close_id, _), = s.frame_index(t.id, "endoscope")
+            ((close_id, _),) = s.frame_index(t.id, "endoscope")
             diff = np.abs(rgb_to_bgr(s.frame_image(close_id)).astype(int) - want["close"])
             assert diff.mean() < 1.5 and diff.max() < 24
             assert len(s.frame_index(t.id, "scene")) == (0 if want["full"] is None else 1)
@@ -175,21 +204,37 @@ def session_digest(s: Session) -> dict:
     for t in s.trials():
         sp = s.spectra(t.id)
         g = s.gripper_states(t.id)
-        out["trials"].append(dict(
-            label=t.label, object_id=t.object_id, rotation=t.rotation_deg, status=t.status,
-            start=t.start_ns, stop=t.stop_ns, started_at=t.started_at, counts=t.counts,
-            sid=Path(t.source).stem, spectra=sp.counts.tolist(), t_ns=sp.t_ns.tolist(),
-            device_seq=device_seq(s, t.id),
-            gripper={k: g[k].tolist() for k in ("t_ns", "position_mm", "force_n")},
-            events=s.events(t.id),
-            frames={st: [ts for _i, ts in s.frame_index(t.id, st)]
-                    for st in ("scene", "endoscope")}))
+        out["trials"].append(
+            dict(
+                label=t.label,
+                object_id=t.object_id,
+                rotation=t.rotation_deg,
+                status=t.status,
+                start=t.start_ns,
+                stop=t.stop_ns,
+                started_at=t.started_at,
+                counts=t.counts,
+                sid=Path(t.source).stem,
+                spectra=sp.counts.tolist(),
+                t_ns=sp.t_ns.tolist(),
+                device_seq=device_seq(s, t.id),
+                gripper={k: g[k].tolist() for k in ("t_ns", "position_mm", "force_n")},
+                events=s.events(t.id),
+                frames={
+                    st: [ts for _i, ts in s.frame_index(t.id, st)] for st in ("scene", "endoscope")
+                },
+            )
+        )
     return out
 
 
 def frames_of(s: Session) -> list[np.ndarray]:
-    return [s.frame_image(i) for t in s.trials() for st in ("scene", "endoscope")
-            for i, _ in s.frame_index(t.id, st)]
+    return [
+        s.frame_image(i)
+        for t in s.trials()
+        for st in ("scene", "endoscope")
+        for i, _ in s.frame_index(t.id, st)
+    ]
 
 
 def test_labcsv_import_export_import_is_identical(tmp_path):
@@ -198,8 +243,10 @@ def test_labcsv_import_export_import_is_identical(tmp_path):
     import_labcsv(src, tmp_path / "one.sgsession")
     export_labcsv(tmp_path / "one.sgsession", tmp_path / "exported")
     import_labcsv(tmp_path / "exported", tmp_path / "two.sgsession")
-    with Session.open(tmp_path / "one.sgsession", read_only=True) as one, \
-            Session.open(tmp_path / "two.sgsession", read_only=True) as two:
+    with (
+        Session.open(tmp_path / "one.sgsession", read_only=True) as one,
+        Session.open(tmp_path / "two.sgsession", read_only=True) as two,
+    ):
         d1, d2 = session_digest(one), session_digest(two)
         assert d1 == d2
         assert len(d1["trials"]) == 3 and d1["trials"][0]["label"] == "apple/real"
@@ -211,39 +258,51 @@ def test_labcsv_import_export_import_is_identical(tmp_path):
             assert a.shape == b.shape and diff.mean() < 1.0 and diff.max() < 16
     # the exported layout is the original one, and exporting again gives the same text
     exported = snapshot(tmp_path / "exported")
-    assert {k for k in exported if k.endswith(".csv")} == \
-        {k for k in snapshot(src) if k.endswith(".csv")}
+    assert {k for k in exported if k.endswith(".csv")} == {
+        k for k in snapshot(src) if k.endswith(".csv")
+    }
     export_labcsv(tmp_path / "two.sgsession", tmp_path / "again")
     again = snapshot(tmp_path / "again")
-    assert {k: v for k, v in again.items() if k.endswith(".csv")} == \
-        {k: v for k, v in exported.items() if k.endswith(".csv")}
+    assert {k: v for k, v in again.items() if k.endswith(".csv")} == {
+        k: v for k, v in exported.items() if k.endswith(".csv")
+    }
     orig = cv2.imread(str(src / "img_close" / "2.png"))
     back = cv2.imread(str(tmp_path / "exported" / "img_close" / "2.png"))
     assert np.abs(orig.astype(int) - back.astype(int)).mean() < 1.5
 
 
-@pytest.mark.parametrize("case, words", [
-    ("not_layout", "not the lab's recording layout"),
-    ("other_wavelengths", "other wavelengths than spectral/1.csv"),
-    ("no_time", "no 'time' column"),
-    ("bad_wavelength", "is not a wavelength"),
-    ("nan", "line 3, column 'force'"),
-    ("bad_time", "not a finite time in seconds"),
-    ("finger_no_force", "no 'force' column"),
-    ("bad_png", "is not a PNG image"),
-    ("broken_png", "damaged PNG"),
-    ("labels_twice", "listed twice"),
-    ("file_not_folder", "is a file"),
-])
+@pytest.mark.parametrize(
+    "case, words",
+    [
+        ("not_layout", "not the lab's recording layout"),
+        ("other_wavelengths", "other wavelengths than spectral/1.csv"),
+        ("no_time", "no 'time' column"),
+        ("bad_wavelength", "is not a wavelength"),
+        ("nan", "line 3, column 'force'"),
+        ("bad_time", "not a finite time in seconds"),
+        ("finger_no_force", "no 'force' column"),
+        ("bad_png", "is not a PNG image"),
+        ("broken_png", "damaged PNG"),
+        ("labels_twice", "listed twice"),
+        ("file_not_folder", "is a file"),
+    ],
+)
 def test_labcsv_bad_input_is_one_clear_message(tmp_path, case, words):
     src = tmp_path / "lab"
     make_lab_dataset(src)
-    bad = {"not_layout": None, "file_not_folder": None,
-           "other_wavelengths": "spectral/2.csv", "no_time": "spectral/1.csv",
-           "bad_wavelength": "spectral/1.csv", "nan": "finger_pos/2.csv",
-           "bad_time": "torque/1.csv", "finger_no_force": "finger_pos/1.csv",
-           "bad_png": "img_close/1.png", "broken_png": "img_full/2.png",
-           "labels_twice": "labels.csv"}[case]
+    bad = {
+        "not_layout": None,
+        "file_not_folder": None,
+        "other_wavelengths": "spectral/2.csv",
+        "no_time": "spectral/1.csv",
+        "bad_wavelength": "spectral/1.csv",
+        "nan": "finger_pos/2.csv",
+        "bad_time": "torque/1.csv",
+        "finger_no_force": "finger_pos/1.csv",
+        "bad_png": "img_close/1.png",
+        "broken_png": "img_full/2.png",
+        "labels_twice": "labels.csv",
+    }[case]
     if case == "not_layout":
         src = tmp_path / "empty_dir"
         src.mkdir()
@@ -291,34 +350,40 @@ def spectra_csv(path: Path, text: str) -> Path:
 
 
 def test_csv_rows_are_trials_without_a_group_column(tmp_path):
-    src = spectra_csv(tmp_path / "s.csv",
-                      "sample,label,400,500.5,600 nm,operator\n"
-                      "a,kiwi,1.5,2.25,3e3,ann\n"
-                      "b,pear,4,5,6,bob\n"
-                      "c,,7,8,9.000000000000001,ann\n")
+    src = spectra_csv(
+        tmp_path / "s.csv",
+        "sample,label,400,500.5,600 nm,operator\n"
+        "a,kiwi,1.5,2.25,3e3,ann\n"
+        "b,pear,4,5,6,bob\n"
+        "c,,7,8,9.000000000000001,ann\n",
+    )
     res = import_spectra_csv(src, tmp_path / "s.sgsession", label_column="label")
     assert any("'sample'" in n and "'operator'" in n for n in res.notes), res.notes
     with Session.open(tmp_path / "s.sgsession", read_only=True) as s:
         trials = s.trials()
-        assert [(t.label, t.counts) for t in trials] == \
-            [("kiwi", {"spectrometer": 1}), ("pear", {"spectrometer": 1}),
-             (None, {"spectrometer": 1})]
+        assert [(t.label, t.counts) for t in trials] == [
+            ("kiwi", {"spectrometer": 1}),
+            ("pear", {"spectrometer": 1}),
+            (None, {"spectrometer": 1}),
+        ]
         assert s.wavelengths().tolist() == [400.0, 500.5, 600.0]
         sp = s.spectra()
-        assert sp.counts.tolist() == [[1.5, 2.25, 3000.0], [4, 5, 6],
-                                      [7, 8, 9.000000000000001]]
+        assert sp.counts.tolist() == [[1.5, 2.25, 3000.0], [4, 5, 6], [7, 8, 9.000000000000001]]
         assert len(set(sp.t_ns.tolist())) == 3
 
 
 def test_csv_groups_become_trials_and_each_row_keeps_its_label(tmp_path):
-    src = spectra_csv(tmp_path / "g.csv",
-                      "obj,cls,t,700,600,500\n"
-                      "x,kiwi,0.5,1,2,3\n"
-                      "y,pear,0.6,4,5,6\n"
-                      "x,kiwi,0.7,7,8,9\n"
-                      "x,lime,0.8,10,11,12\n")
-    res = import_spectra_csv(src, tmp_path / "g.sgsession", label_column="cls",
-                             group_column="obj", time_column="t")
+    src = spectra_csv(
+        tmp_path / "g.csv",
+        "obj,cls,t,700,600,500\n"
+        "x,kiwi,0.5,1,2,3\n"
+        "y,pear,0.6,4,5,6\n"
+        "x,kiwi,0.7,7,8,9\n"
+        "x,lime,0.8,10,11,12\n",
+    )
+    res = import_spectra_csv(
+        src, tmp_path / "g.sgsession", label_column="cls", group_column="obj", time_column="t"
+    )
     assert any("sorted" in n for n in res.notes)
     with Session.open(tmp_path / "g.sgsession", read_only=True) as s:
         tx, ty = s.trials()
@@ -336,27 +401,32 @@ def test_csv_groups_become_trials_and_each_row_keeps_its_label(tmp_path):
 def test_csv_same_group_same_time_two_labels_is_refused(tmp_path):
     src = spectra_csv(tmp_path / "c.csv", "g,label,t_s,400\na,x,1,1\na,y,1,2\n")
     with pytest.raises(SessionError, match="lines 2 and 3 .* same time"):
-        import_spectra_csv(src, tmp_path / "c.sgsession", label_column="label",
-                           group_column="g")
+        import_spectra_csv(src, tmp_path / "c.sgsession", label_column="label", group_column="g")
     assert leftovers(tmp_path) == ["c.csv"]
 
 
 BAD_CSV = {
     "ragged": ("label,400,500\na,1,2\nb,3\n", "line 3 has 2 fields but the header has 3"),
     "non_numeric_header": ("label,400,5OO,600\na,1,2,3\n", "'5OO' looks like a wavelength"),
-    "word_among_wavelengths": ("label,400,abc,600\na,1,2,3\n",
-                               "'abc' sits among the wavelength columns"),
-    "duplicate_wavelength": ("label,400,500,400.0\na,1,2,3\n",
-                             "wavelength 400 nm twice (columns '400' and '400.0')"),
+    "word_among_wavelengths": (
+        "label,400,abc,600\na,1,2,3\n",
+        "'abc' sits among the wavelength columns",
+    ),
+    "duplicate_wavelength": (
+        "label,400,500,400.0\na,1,2,3\n",
+        "wavelength 400 nm twice (columns '400' and '400.0')",
+    ),
     "nan": ("label,400,500\na,1,2\nb,nan,4\n", "line 3, column '400'"),
-    "inf": ("label,400,500\na,1,-inf\n", "line 2, column '500': the value '-inf' is not "
-                                         "finite"),
-    "not_a_number": ("label,400,500\na,1,two\n", "line 2, column '500': the value 'two' is "
-                                                  "not a number"),
+    "inf": ("label,400,500\na,1,-inf\n", "line 2, column '500': the value '-inf' is not finite"),
+    "not_a_number": (
+        "label,400,500\na,1,two\n",
+        "line 2, column '500': the value 'two' is not a number",
+    ),
     "empty_value": ("label,400,500\na,1,\n", "line 2, column '500': the value is empty"),
-    "missing_label": ("name,kind,400,500\na,b,1,2\n",
-                      "no label column 'label' (--label-column); its columns are: 'name', "
-                      "'kind', '400', '500'"),
+    "missing_label": (
+        "name,kind,400,500\na,b,1,2\n",
+        "no label column 'label' (--label-column); its columns are: 'name', 'kind', '400', '500'",
+    ),
     "empty": ("", "is empty"),
     "blank": ("\n \n\n", "is empty"),
     "header_only": ("label,400,500\n", "has a header but no spectra"),
@@ -383,12 +453,15 @@ def test_csv_bad_input_is_one_clear_message(tmp_path, case):
     assert leftovers(tmp_path) == [src.name]
 
 
-@pytest.mark.parametrize("data, words", [
-    (b"label,400\n\x00\x01\x02garbage\xff\xfe", "binary data"),
-    ("label,400\ncafé,1\n".encode("latin-1"), "is not UTF-8 text (byte 0xe9"),
-    (bytes(range(256)) * 4, "binary data"),
-    ("\ufefflabel,400\na,1\n".encode(), None),  # a BOM is fine
-])
+@pytest.mark.parametrize(
+    "data, words",
+    [
+        (b"label,400\n\x00\x01\x02garbage\xff\xfe", "binary data"),
+        ("label,400\ncafé,1\n".encode("latin-1"), "is not UTF-8 text (byte 0xe9"),
+        (bytes(range(256)) * 4, "binary data"),
+        ("\ufefflabel,400\na,1\n".encode(), None),  # a BOM is fine
+    ],
+)
 def test_csv_binary_and_non_utf8_files(tmp_path, data, words):
     src = tmp_path / "b.csv"
     src.write_bytes(data)
@@ -406,8 +479,7 @@ def test_csv_binary_and_non_utf8_files(tmp_path, data, words):
 def test_csv_missing_group_column_lists_the_columns_and_existing_output_is_kept(tmp_path):
     src = spectra_csv(tmp_path / "s.csv", "label,400\na,1\n")
     with pytest.raises(SessionError, match=r"no group column 'obj' .*'label', '400'"):
-        import_spectra_csv(src, tmp_path / "o.sgsession", label_column="label",
-                           group_column="obj")
+        import_spectra_csv(src, tmp_path / "o.sgsession", label_column="label", group_column="obj")
     existing = tmp_path / "o.sgsession"
     existing.write_bytes(b"precious")
     with pytest.raises(SessionError, match="already exists"):
@@ -418,42 +490,106 @@ def test_csv_missing_group_column_lists_the_columns_and_existing_output_is_kept(
 
 
 # ---------------------------------------------------------------------------------- fuzzing
-CSV_ALPHABET = st.sampled_from(list("0123456789.,-+eE\n\r\"' ;\tabnmlNIafiy_") +
-                               ["nan", "inf", "400", "label", "g", "1e999", "\x00", "é"])
-CELLS = st.sampled_from(["1", "2.5", "", "x", "nan", "-3", "1e5", "400", "a", "inf", " 7 ",
-                         "1e999", '"4,5"', "0.1", "é"])
+CSV_ALPHABET = st.sampled_from(
+    list("0123456789.,-+eE\n\r\"' ;\tabnmlNIafiy_")
+    + ["nan", "inf", "400", "label", "g", "1e999", "\x00", "é"]
+)
+CELLS = st.sampled_from(
+    [
+        "1",
+        "2.5",
+        "",
+        "x",
+        "nan",
+        "-3",
+        "1e5",
+        "400",
+        "a",
+        "inf",
+        " 7 ",
+        "1e999",
+        '"4,5"',
+        "0.1",
+        "é",
+    ]
+)
 
 
 @st.composite
 def tables(draw, header_tokens, required):
     """Mostly well-formed CSV text: the ``required`` columns and a few wavelengths, then
     random mutations of headers and cells (so the deep checks are reached too)."""
-    wl = draw(st.lists(st.sampled_from(["400", "450.5", "500", "600 nm", "7e2", "800"]),
-                       min_size=1, max_size=4, unique=True))
+    wl = draw(
+        st.lists(
+            st.sampled_from(["400", "450.5", "500", "600 nm", "7e2", "800"]),
+            min_size=1,
+            max_size=4,
+            unique=True,
+        )
+    )
     header = [*required, *wl]
     for _ in range(draw(st.sampled_from([0, 0, 0, 1, 2]))):
         i = draw(st.integers(0, len(header)))
         header.insert(i, draw(st.sampled_from(header_tokens)))
     n = len(header)
-    good = st.lists(st.sampled_from(["1", "2.5", "-3", "1e5", "0.1", "a", "b"]),
-                    min_size=n, max_size=n)
-    row = st.one_of(good, good, good, st.lists(CELLS, min_size=n, max_size=n),
-                    st.lists(CELLS, max_size=n + 1))
+    good = st.lists(
+        st.sampled_from(["1", "2.5", "-3", "1e5", "0.1", "a", "b"]), min_size=n, max_size=n
+    )
+    row = st.one_of(
+        good, good, good, st.lists(CELLS, min_size=n, max_size=n), st.lists(CELLS, max_size=n + 1)
+    )
     rows = draw(st.lists(row, min_size=draw(st.sampled_from([0, 1, 1, 1])), max_size=5))
     sep = draw(st.sampled_from([",", ",", ",", "\t", ";"]))
     eol = draw(st.sampled_from(["\n", "\r\n"]))
     return eol.join(sep.join(r) for r in [header, *rows]) + draw(st.sampled_from(["", eol]))
 
 
-CSV_HEADERS = ["label", "label", "g", "g", "400", "500.5", "600 nm", "400.0", "5OO", "abc", "",
-               "-1", "0", "1e999", "t_s", "nan", "700", "800"]
-LAB_HEADERS = ["", "time", "time", "400", "500.5", "600 nm", "400.0", "5OO", "abc", "-1",
-               "1e999", "700", "800", "pos", "force"]
+CSV_HEADERS = [
+    "label",
+    "label",
+    "g",
+    "g",
+    "400",
+    "500.5",
+    "600 nm",
+    "400.0",
+    "5OO",
+    "abc",
+    "",
+    "-1",
+    "0",
+    "1e999",
+    "t_s",
+    "nan",
+    "700",
+    "800",
+]
+LAB_HEADERS = [
+    "",
+    "time",
+    "time",
+    "400",
+    "500.5",
+    "600 nm",
+    "400.0",
+    "5OO",
+    "abc",
+    "-1",
+    "1e999",
+    "700",
+    "800",
+    "pos",
+    "force",
+]
 
 
 def texts(header_tokens, required):
-    return st.one_of(st.lists(CSV_ALPHABET, max_size=120).map("".join), st.text(max_size=200),
-                     tables(header_tokens, required), tables(header_tokens, required))
+    return st.one_of(
+        st.lists(CSV_ALPHABET, max_size=120).map("".join),
+        st.text(max_size=200),
+        tables(header_tokens, required),
+        tables(header_tokens, required),
+    )
 
 
 def _fuzz_one(data: bytes, run) -> None:
@@ -476,17 +612,26 @@ def _fuzz_one(data: bytes, run) -> None:
 
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.one_of(texts(CSV_HEADERS, ["label", "g"]).map(str.encode), st.binary(max_size=300)),
-       st.booleans())
+@given(
+    st.one_of(texts(CSV_HEADERS, ["label", "g"]).map(str.encode), st.binary(max_size=300)),
+    st.booleans(),
+)
 def test_fuzz_spectra_csv_gives_a_session_or_one_clear_error(data, grouped):
-    _fuzz_one(data, lambda src, out: import_spectra_csv(
-        src, out, label_column="label", group_column="g" if grouped else None))
+    _fuzz_one(
+        data,
+        lambda src, out: import_spectra_csv(
+            src, out, label_column="label", group_column="g" if grouped else None
+        ),
+    )
 
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.one_of(texts(LAB_HEADERS, ["", "time"]).map(str.encode), st.binary(max_size=300)),
-       st.one_of(texts(LAB_HEADERS, ["time", "pos", "force"]).map(str.encode),
-                 st.binary(max_size=100)))
+@given(
+    st.one_of(texts(LAB_HEADERS, ["", "time"]).map(str.encode), st.binary(max_size=300)),
+    st.one_of(
+        texts(LAB_HEADERS, ["time", "pos", "force"]).map(str.encode), st.binary(max_size=100)
+    ),
+)
 def test_fuzz_lab_layout_gives_a_session_or_one_clear_error(spectral, finger):
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -505,8 +650,7 @@ def test_fuzz_lab_layout_gives_a_session_or_one_clear_error(spectral, finger):
             assert not out.exists()
         else:
             with Session.open(out, read_only=True) as s:
-                assert [t.source for t in s.trials()] == ["spectral/1.csv",
-                                                          "finger_pos/2.csv"]
+                assert [t.source for t in s.trials()] == ["spectral/1.csv", "finger_pos/2.csv"]
                 assert res.trials == 2
         assert snapshot(src) == before
         assert leftovers(tmp) in (["lab"], ["lab", "out.sgsession"])
@@ -522,13 +666,38 @@ def test_seconds_to_ns_is_exact_and_refuses_nonsense():
 
 # ------------------------------------------------------------------------------------ SLURP
 #: The container/content table as the SLURP README states it (independent of the importer).
-SLURP_MATERIAL = {**dict.fromkeys("ABC", "Silicone"), **dict.fromkeys("DEFGH", "PP"),
-                  "I": "HDPE", "J": "Acrylic", "K": "Styrofoam", "L": "PET",
-                  **dict.fromkeys("MN", "Glass"), "O": "Aluminum", "P": "Stainless Steel",
-                  "Q": "Wood", "R": "Paper"}
-SLURP_CONTENT = ["Milk", "Almond Milk", "Vinegar", "Orange Juice", "Ketchup", "Soy Sauce",
-                 "Water", "Sugar Water", "Olive oil", "Vegetable Oil", "Liquid Soap",
-                 "Tylenol (PM)", "Ibuprofen", "Salt", "Sugar", "Flour", "Coke"]
+SLURP_MATERIAL = {
+    **dict.fromkeys("ABC", "Silicone"),
+    **dict.fromkeys("DEFGH", "PP"),
+    "I": "HDPE",
+    "J": "Acrylic",
+    "K": "Styrofoam",
+    "L": "PET",
+    **dict.fromkeys("MN", "Glass"),
+    "O": "Aluminum",
+    "P": "Stainless Steel",
+    "Q": "Wood",
+    "R": "Paper",
+}
+SLURP_CONTENT = [
+    "Milk",
+    "Almond Milk",
+    "Vinegar",
+    "Orange Juice",
+    "Ketchup",
+    "Soy Sauce",
+    "Water",
+    "Sugar Water",
+    "Olive oil",
+    "Vegetable Oil",
+    "Liquid Soap",
+    "Tylenol (PM)",
+    "Ibuprofen",
+    "Salt",
+    "Sugar",
+    "Flour",
+    "Coke",
+]
 
 
 @pytest.fixture(scope="module")
@@ -577,8 +746,9 @@ def test_slurp_spectra_are_the_files_counts_on_the_readme_axis(slurp):
         sp = s.spectra(by_id[f.stem])
         assert np.array_equal(sp.counts, body[:, px]), f.name
         assert np.array_equal(sp.integration_ms, body[:, head.index("Integration_Time")])
-        assert np.array_equal(s.spectra(by_id[f.stem], stream="mantispectra").counts,
-                              body[:, ch]), f.name
+        assert np.array_equal(
+            s.spectra(by_id[f.stem], stream="mantispectra").counts, body[:, ch]
+        ), f.name
     assert s.streams()["mantispectra"]["identity"]["channels"][0] == "Channel_1"
 
 
@@ -589,7 +759,7 @@ def test_slurp_references_are_the_calibration_aligned_by_column_name(slurp):
         rows = list(csv.reader(io.StringIO((src / "calibration" / name).read_text())))
         head, body = rows[0], np.array(rows[1:], dtype=float)
         assert head[0] == "Pixel 1"
-        want = body[:, head.index("Pixel 2"):head.index("Pixel 288") + 1].mean(axis=0)
+        want = body[:, head.index("Pixel 2") : head.index("Pixel 288") + 1].mean(axis=0)
         ref = getattr(cal, kind)
         assert ref.counts.shape == (287,)
         assert np.allclose(ref.counts, want, rtol=0, atol=1e-9), kind

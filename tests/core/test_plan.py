@@ -4,8 +4,16 @@ from __future__ import annotations
 
 import pytest
 
-from spectrogui.core.grasp.plan import (Plan, PlanError, attach_plan, entry_status, load_plan,
-                                  next_entry, skip_entry, stored_plan)
+from spectrogui.core.grasp.plan import (
+    Plan,
+    PlanError,
+    attach_plan,
+    entry_status,
+    load_plan,
+    next_entry,
+    skip_entry,
+    stored_plan,
+)
 from spectrogui.core.session import Session
 from spectrogui.resources import resource_path
 
@@ -21,25 +29,37 @@ def test_the_example_plan_loads_with_the_papers_repeats_and_rotation():
 
 
 def test_interleaved_order_takes_one_of_each_class_per_round():
-    plan = Plan.from_dict({"repeats": 2, "order": "interleaved", "rotation_step_deg": 15,
-                           "classes": ["kiwi/real", "kiwi/fake"]})
+    plan = Plan.from_dict(
+        {
+            "repeats": 2,
+            "order": "interleaved",
+            "rotation_step_deg": 15,
+            "classes": ["kiwi/real", "kiwi/fake"],
+        }
+    )
     assert [(e.index, e.label, e.rotation_deg) for e in plan.entries] == [
-        (0, "kiwi/real", 0.0), (1, "kiwi/fake", 0.0), (2, "kiwi/real", 15.0),
-        (3, "kiwi/fake", 15.0)]
+        (0, "kiwi/real", 0.0),
+        (1, "kiwi/fake", 0.0),
+        (2, "kiwi/real", 15.0),
+        (3, "kiwi/fake", 15.0),
+    ]
     assert plan.entries[1].describe() == "kiwi/fake, rotated 0°"
 
 
-@pytest.mark.parametrize("data, words", [
-    ({"classes": ["kiwi/rael"]}, ["classes[0].id", "kiwi/rael", "kiwi/real"]),
-    ({"classes": [{"id": "durian/real"}]}, ["classes[0].id", "durian/real"]),
-    ({"classes": []}, ["classes"]),
-    ({"classes": ["kiwi/real", "kiwi/real"]}, ["classes[1].id", "twice"]),
-    ({"classes": ["kiwi/real"], "repeats": 0}, ["repeats"]),
-    ({"classes": ["kiwi/real"], "order": "random"}, ["order", "random"]),
-    ({"classes": ["kiwi/real"], "repeat": 3}, ["unknown key", "repeat"]),
-    ({"classes": [{"id": "kiwi/real", "object": "x"}]}, ["classes[0]", "object"]),
-    ({"classes": ["kiwi/real"], "format": "spectrogui-taxonomy"}, ["format"]),
-])
+@pytest.mark.parametrize(
+    "data, words",
+    [
+        ({"classes": ["kiwi/rael"]}, ["classes[0].id", "kiwi/rael", "kiwi/real"]),
+        ({"classes": [{"id": "durian/real"}]}, ["classes[0].id", "durian/real"]),
+        ({"classes": []}, ["classes"]),
+        ({"classes": ["kiwi/real", "kiwi/real"]}, ["classes[1].id", "twice"]),
+        ({"classes": ["kiwi/real"], "repeats": 0}, ["repeats"]),
+        ({"classes": ["kiwi/real"], "order": "random"}, ["order", "random"]),
+        ({"classes": ["kiwi/real"], "repeat": 3}, ["unknown key", "repeat"]),
+        ({"classes": [{"id": "kiwi/real", "object": "x"}]}, ["classes[0]", "object"]),
+        ({"classes": ["kiwi/real"], "format": "spectrogui-taxonomy"}, ["format"]),
+    ],
+)
 def test_invalid_plans_are_refused_naming_the_key(data, words):
     with pytest.raises(PlanError) as info:
         Plan.from_dict(data, "plan.toml")
@@ -79,8 +99,12 @@ def test_progress_is_in_the_session_and_resumes_at_the_first_unfinished_entry(tm
     with Session.open(path) as s:  # a restart
         assert stored_plan(s) == plan
         attach_plan(s, plan)  # the same plan again is fine
-        assert entry_status(s, plan) == {0: "completed", 1: "completed", 2: "interrupted",
-                                         3: "pending"}
+        assert entry_status(s, plan) == {
+            0: "completed",
+            1: "completed",
+            2: "interrupted",
+            3: "pending",
+        }
         entry = plan.next_trial(s)
         assert (entry.index, entry.label, entry.rotation_deg) == (2, "banana/fake", 0.0)
         _trial(s, 2, "failed", "gripper fault")

@@ -29,7 +29,6 @@ from ..waiting import wait_for
 STREAMS = (SPECTRUM, SCENE, ENDOSCOPE, GRIPPER, ARM)
 
 
-
 class Collector:
     """A second subscriber: what the hub delivered, with the time it arrived here."""
 
@@ -72,11 +71,13 @@ def collector(hub):
 def spectra_rows(session):
     """(seq, t_ns, trial_id, phase) of every spectrum in the file, in insertion order."""
     return session.conn.execute(
-        "SELECT seq, t_ns, trial_id, phase FROM spectra ORDER BY id").fetchall()
+        "SELECT seq, t_ns, trial_id, phase FROM spectra ORDER BY id"
+    ).fetchall()
 
 
 def test_every_spectrum_is_in_the_file_once_in_order_with_its_trial_and_phase(
-        hub, session, collector):
+    hub, session, collector
+):
     rec = Recorder(hub, session)
     rec.start()
     hub.start()
@@ -102,8 +103,13 @@ def test_every_spectrum_is_in_the_file_once_in_order_with_its_trial_and_phase(
     assert rec.received[SPECTRUM] == rec.committed[SPECTRUM] == len(delivered)
     # The trial holds exactly the spectra that arrived between its start and stop.
     trial = session.trial(tid)
-    assert (trial.label, trial.object_id, trial.rotation_deg, trial.plan_index,
-            trial.status) == ("kiwi/real", "kiwi-2", 20.0, 7, "completed")
+    assert (trial.label, trial.object_id, trial.rotation_deg, trial.plan_index, trial.status) == (
+        "kiwi/real",
+        "kiwi-2",
+        20.0,
+        7,
+        "completed",
+    )
     inside = [s for s in delivered if trial.start_ns <= s.t_ns < trial.stop_ns]
     assert len(inside) > 100
     assert [(r[0], r[1]) for r in rows if r[2] == tid] == [(s.seq, s.t_ns) for s in inside]
@@ -118,11 +124,11 @@ def test_every_spectrum_is_in_the_file_once_in_order_with_its_trial_and_phase(
     phases = session.phases(tid)
     assert [p for p, _ in phases] == ["HOME", "CLOSE"] and phases[0][1] == trial.start_ns
     t_close = phases[1][1]
-    assert all(r[3] == ("CLOSE" if r[1] >= t_close else "HOME")
-               for r in rows if r[2] == tid)
+    assert all(r[3] == ("CLOSE" if r[1] >= t_close else "HOME") for r in rows if r[2] == tid)
     # (a camera losing a frame to a host stall adds a "samples lost" warning: not ours)
     assert [e[1:] for e in session.events(tid) if "samples lost" not in e[3]] == [
-        ("operator", "", "fingers closing")]
+        ("operator", "", "fingers closing")
+    ]
     # The file says what the recorder committed, and the streams are declared.
     assert session.recorder_progress()[SPECTRUM] == len(delivered)
     streams = session.streams()
@@ -150,11 +156,15 @@ def test_frames_are_decimated_to_the_rate_and_decode_to_the_picture(hub, session
         stored = session.frame_index(tid, stream)
         # Decimated to the configured rate (never above it; a little below when the camera
         # itself dropped frames during a host stall); the skipped frames counted, not lost.
-        assert 0.7 * hz * duration - 1 <= len(stored) <= hz * duration + 2, \
-            (stream, len(stored), duration)
+        assert 0.7 * hz * duration - 1 <= len(stored) <= hz * duration + 2, (
+            stream,
+            len(stored),
+            duration,
+        )
         assert len(delivered) > 2 * len(stored)
-        assert rec.committed[stream] + rec.decimated[stream] == rec.received[stream] \
-            == len(delivered)
+        assert (
+            rec.committed[stream] + rec.decimated[stream] == rec.received[stream] == len(delivered)
+        )
         gaps = np.diff([t for _, t in stored]) / 1e9
         assert gaps.min() >= 0.45 / hz  # no bursts
     # Decodable to the right size, and the colours are the camera's (RGB in, RGB out).
@@ -185,8 +195,9 @@ def test_gripper_and_arm_states_are_recorded_every_sample(hub, session, collecto
     assert grip["position_mm"][-1] == pytest.approx(last_grip.position_mm)
     last_arm = collector.of(ARM)[-1].data
     assert arm["z"][-1] == pytest.approx(last_arm.tcp_pose[2])
-    joints = session.conn.execute("SELECT joints FROM arm_states ORDER BY id DESC LIMIT 1"
-                                  ).fetchone()[0]
+    joints = session.conn.execute(
+        "SELECT joints FROM arm_states ORDER BY id DESC LIMIT 1"
+    ).fetchone()[0]
     np.testing.assert_allclose(np.frombuffer(joints, "<f8"), last_arm.joints)
 
 
@@ -202,8 +213,13 @@ def test_a_second_reader_sees_data_within_half_a_second(hub, session, collector)
         for _ in range(8):
             target = collector.of(SPECTRUM)[-1].seq  # arrived by now
             t0 = time.monotonic()
-            assert wait_for(lambda target=target: (reader.conn.execute(
-                "SELECT max(seq) FROM spectra").fetchone()[0] or -1) >= target, timeout=5)
+            assert wait_for(
+                lambda target=target: (
+                    (reader.conn.execute("SELECT max(seq) FROM spectra").fetchone()[0] or -1)
+                    >= target
+                ),
+                timeout=5,
+            )
             waits.append(time.monotonic() - t0)
             time.sleep(0.13)
         assert reader.trials()[-1].status == "interrupted"  # still running, reads as open
@@ -261,8 +277,9 @@ def test_disk_full_keeps_samples_in_memory_and_writes_them_when_space_returns(hu
     rec.stop_trial()
     assert rec.stop() is True
     for stream in STREAMS:
-        assert session.counts(tid).get(stream, 0) == \
-            rec.received[stream] - rec.decimated[stream] > 0
+        assert (
+            session.counts(tid).get(stream, 0) == rec.received[stream] - rec.decimated[stream] > 0
+        )
     assert rec.last_error is not None  # still says what happened
     assert any("recovered, no samples lost" in e[3] for e in session.events())
     assert session.trial(tid).status == "completed"
@@ -314,15 +331,22 @@ def test_controls_need_a_running_recorder_and_one_trial_at_a_time(hub, session):
     assert session.calibration() == {"kind": "test", "dark": [1, 2]}
     cal_of = dict(session.conn.execute("SELECT id, calibration_id FROM trials"))
     assert cal_of[t2] is not None and cal_of[t2 - 1] is None
-    assert [(t.status, t.reason) for t in session.trials()] == \
-        [("failed", "gripper fault"), ("aborted", "recording stopped")]
+    assert [(t.status, t.reason) for t in session.trials()] == [
+        ("failed", "gripper fault"),
+        ("aborted", "recording stopped"),
+    ]
 
 
 # -- the ``spectrogui record`` command -------------------------------------------------------------
 def run_cli(*args, timeout=60):
     env = dict(os.environ, QT_QPA_PLATFORM="offscreen")
-    return subprocess.run([sys.executable, "-m", "spectrogui", *args], capture_output=True,
-                          text=True, timeout=timeout, env=env)
+    return subprocess.run(
+        [sys.executable, "-m", "spectrogui", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=env,
+    )
 
 
 def test_record_command_writes_a_trial_and_appends_the_next(tmp_path):
@@ -334,13 +358,27 @@ def test_record_command_writes_a_trial_and_appends_the_next(tmp_path):
     assert committed and committed[-1].split()[1].startswith("spectrometer=")
     assert "trial 1 (green apple/real) completed" in lines[-1]
     assert "spectra committed" in first.stderr and "Traceback" not in first.stderr
-    second = run_cli("record", "--sim", "--seconds", "1", "--out", str(out), "--label",
-                     "kiwi/fake", "--frame-rate", "5")
+    second = run_cli(
+        "record",
+        "--sim",
+        "--seconds",
+        "1",
+        "--out",
+        str(out),
+        "--label",
+        "kiwi/fake",
+        "--frame-rate",
+        "5",
+    )
     assert second.returncode == 0, second.stderr
     with Session.open(out, read_only=True) as s:
         t1, t2 = s.trials()
-        assert (t1.label, t1.status, t2.label, t2.status) == \
-            ("green apple/real", "completed", "kiwi/fake", "completed")
+        assert (t1.label, t1.status, t2.label, t2.status) == (
+            "green apple/real",
+            "completed",
+            "kiwi/fake",
+            "completed",
+        )
         last = dict(p.split("=") for p in committed[-1].split()[1:])
         assert t1.counts[SPECTRUM] == int(last[SPECTRUM]) > 200
         assert t2.counts[SCENE] <= 7 and t2.counts[GRIPPER] > 20
@@ -367,9 +405,23 @@ def test_record_command_refuses_bad_input_with_one_line(tmp_path):
 def test_record_command_stops_cleanly_on_ctrl_c(tmp_path):
     out = tmp_path / "int.sgsession"
     env = dict(os.environ, QT_QPA_PLATFORM="offscreen")
-    proc = subprocess.Popen([sys.executable, "-m", "spectrogui", "record", "--sim", "--seconds",
-                             "60", "--out", str(out)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "spectrogui",
+            "record",
+            "--sim",
+            "--seconds",
+            "60",
+            "--out",
+            str(out),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
     try:
         assert proc.stdout.readline().startswith("committed ")
         time.sleep(0.8)
@@ -388,10 +440,17 @@ def test_record_command_stops_cleanly_on_ctrl_c(tmp_path):
 
 def test_record_command_imports_no_qt(tmp_path):
     out = tmp_path / "noqt.sgsession"
-    code = ("import sys; from spectrogui.cli import main; "
-            f"rc = main(['record', '--sim', '--seconds', '0.5', '--out', {str(out)!r}]); "
-            "assert not [m for m in sys.modules if m.startswith(('PySide6', 'pyqtgraph'))], "
-            "'Qt imported'; sys.exit(rc)")
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         timeout=60, env=dict(os.environ, QT_QPA_PLATFORM="offscreen"))
+    code = (
+        "import sys; from spectrogui.cli import main; "
+        f"rc = main(['record', '--sim', '--seconds', '0.5', '--out', {str(out)!r}]); "
+        "assert not [m for m in sys.modules if m.startswith(('PySide6', 'pyqtgraph'))], "
+        "'Qt imported'; sys.exit(rc)"
+    )
+    res = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=dict(os.environ, QT_QPA_PLATFORM="offscreen"),
+    )
     assert res.returncode == 0, res.stderr

@@ -20,8 +20,12 @@ def test_recording_started_after_a_calibration_stores_it_and_trials_refer_to_it(
         control.start(path, calibration={"kind": "test", "dark": [1.0, 2.0]})
         assert control.recording
         control.start_trial("kiwi/real")
-        assert wait_for(lambda: control.stats() is not None and
-                        control.stats().committed.get("spectrometer", 0) > 5, timeout=10)
+        assert wait_for(
+            lambda: (
+                control.stats() is not None and control.stats().committed.get("spectrometer", 0) > 5
+            ),
+            timeout=10,
+        )
         control.stop_trial()
         control.stop()
         assert wait_for(lambda: not control.stopping, timeout=20)

@@ -31,14 +31,17 @@ def test_gripper_silence_and_arm_link_drop_while_recording_lose_nothing(tmp_path
     try:
         recorder.start()
         hub.start()
-        assert wait_for(lambda: all(st.state == "running" and st.count > 3
-                                    for st in hub.stats().values()), timeout=20.0), hub.stats()
+        assert wait_for(
+            lambda: all(st.state == "running" and st.count > 3 for st in hub.stats().values()),
+            timeout=20.0,
+        ), hub.stats()
         recorder.start_trial("kiwi/real")
         time.sleep(0.5)
         t_gripper_off = time.monotonic_ns()
         gripper_emu.set_silent(True)
-        assert wait_for(lambda: hub.stats()["gripper"].state in ("error", "reconnecting"),
-                        timeout=5.0), hub.stats()["gripper"]
+        assert wait_for(
+            lambda: hub.stats()["gripper"].state in ("error", "reconnecting"), timeout=5.0
+        ), hub.stats()["gripper"]
         assert hub.stats()["gripper"].error, "the failing stream says why"
         assert hub.stats()["spectrometer"].state == "running", "the other streams go on"
         n_spectra = hub.stats()["spectrometer"].count
@@ -47,10 +50,12 @@ def test_gripper_silence_and_arm_link_drop_while_recording_lose_nothing(tmp_path
         assert wait_for(lambda: hub.stats()["gripper"].state == "running", timeout=10.0)
         t_gripper_on = time.monotonic_ns()
         arm_emu.drop_connections(1.0)
-        assert wait_for(lambda: hub.stats()["arm"].state in ("error", "reconnecting"),
-                        timeout=5.0), hub.stats()["arm"]
-        assert wait_for(lambda: hub.stats()["arm"].state == "running", timeout=20.0), \
-            hub.stats()["arm"]
+        assert wait_for(
+            lambda: hub.stats()["arm"].state in ("error", "reconnecting"), timeout=5.0
+        ), hub.stats()["arm"]
+        assert wait_for(lambda: hub.stats()["arm"].state == "running", timeout=20.0), hub.stats()[
+            "arm"
+        ]
         t_arm_on = time.monotonic_ns()
         n_arm = hub.stats()["arm"].count
         assert wait_for(lambda: hub.stats()["arm"].count > n_arm + 5, timeout=5.0)
@@ -65,8 +70,9 @@ def test_gripper_silence_and_arm_link_drop_while_recording_lose_nothing(tmp_path
     try:
         (trial,) = s.trials()
         grip = s.gripper_states(trial.id)
-        assert (grip["t_ns"] < t_gripper_off).any() and (grip["t_ns"] > t_gripper_on).any(), \
+        assert (grip["t_ns"] < t_gripper_off).any() and (grip["t_ns"] > t_gripper_on).any(), (
             "gripper states before the silence and after it are stored"
+        )
         arm = s.arm_states(trial.id)
         assert (arm["t_ns"] > t_arm_on).any() and (arm["t_ns"] < t_gripper_off).any()
         sp = s.spectra(trial.id)
@@ -75,11 +81,13 @@ def test_gripper_silence_and_arm_link_drop_while_recording_lose_nothing(tmp_path
         kinds = [(kind, stream) for _t, kind, stream, _m in s.events()]
         assert any(stream == "gripper" and kind in ("error", "warning") for kind, stream in kinds)
         assert any(stream == "arm" and kind in ("error", "warning") for kind, stream in kinds)
-        received, committed, skipped = recorder.received, recorder.committed, \
-            recorder.decimated
+        received, committed, skipped = recorder.received, recorder.committed, recorder.decimated
         # every sample the hub delivered is in the file (camera frames: at the stored rate)
-        assert all(committed[k] + skipped.get(k, 0) == received[k] for k in received), \
-            (received, committed, skipped)
+        assert all(committed[k] + skipped.get(k, 0) == received[k] for k in received), (
+            received,
+            committed,
+            skipped,
+        )
         assert committed["gripper"] > 0 and committed["arm"] > 0
     finally:
         s.close()

@@ -9,16 +9,33 @@ import cv2
 import numpy as np
 import pytest
 
-from spectrogui.core.spectra.calibration import Calibration, Reference
-from spectrogui.core.review import (RAW, REFLECTANCE, SessionFollower, TrialFilter,
-                                    class_overview, count_in_range, display_values,
-                                    excluded_intervals, exclusion_rows, label_choices,
-                                    label_rows, load_trial, mean_and_spread, nearest_index,
-                                    nearest_indices, note_rows, phase_bands,
-                                    session_calibration, step_index, summarize, to_seconds,
-                                    waterfall)
+from spectrogui.core.review import (
+    RAW,
+    REFLECTANCE,
+    SessionFollower,
+    TrialFilter,
+    class_overview,
+    count_in_range,
+    display_values,
+    excluded_intervals,
+    exclusion_rows,
+    label_choices,
+    label_rows,
+    load_trial,
+    mean_and_spread,
+    nearest_index,
+    nearest_indices,
+    note_rows,
+    phase_bands,
+    session_calibration,
+    step_index,
+    summarize,
+    to_seconds,
+    waterfall,
+)
 from spectrogui.core.session import Session
 from spectrogui.core.session.models import Exclusion
+from spectrogui.core.spectra.calibration import Calibration, Reference
 from spectrogui.core.taxonomy.classes import default_taxonomy
 
 PHASES = ("CLOSE", "LIFT", "HOLD", "RELEASE")
@@ -53,8 +70,20 @@ def spectrum_rows(trial_id, label, t_start, n, wl, *, first_seq=0, phase="CLOSE"
         k = first_seq + i
         scale = 0.4 + 0.6 * (k + 1) / (k + 10)
         counts = DARK + scale * curve * (white_counts(wl) - DARK) + rng.normal(0, 20, wl.size)
-        rows.append(("spectrometer", trial_id, k, t_start + k * DT_NS, k, None, INTEGRATION_MS,
-                     1, phase, counts.astype(np.float64)))
+        rows.append(
+            (
+                "spectrometer",
+                trial_id,
+                k,
+                t_start + k * DT_NS,
+                k,
+                None,
+                INTEGRATION_MS,
+                1,
+                phase,
+                counts.astype(np.float64),
+            )
+        )
     return rows
 
 
@@ -67,13 +96,26 @@ def jpeg(colour, text: str, w: int = 160, h: int = 120) -> bytes:
     return buf.tobytes()
 
 
-def add_trial(s: Session, index: int, label: str, status: str | None, *, n_spectra: int,
-              wl: np.ndarray, frames: bool = True) -> int:
+def add_trial(
+    s: Session,
+    index: int,
+    label: str,
+    status: str | None,
+    *,
+    n_spectra: int,
+    wl: np.ndarray,
+    frames: bool = True,
+) -> int:
     """A trial like the grasp sequence records: phases, spectra from CLOSE, gripper and
     arm state every 20 ms, a scene frame at the start and endoscope frames during CLOSE."""
     t0 = T0 + index * 10_000_000_000
-    tid = s.begin_trial(t_ns=t0, label=label, object_id=f"{label.split('/')[0]}-1",
-                        rotation_deg=20.0 * index, author="tech")
+    tid = s.begin_trial(
+        t_ns=t0,
+        label=label,
+        object_id=f"{label.split('/')[0]}-1",
+        rotation_deg=20.0 * index,
+        author="tech",
+    )
     close = t0 + 200_000_000
     span = n_spectra * DT_NS
     bounds = [close, close + span // 2, close + 3 * span // 4, close + span]
@@ -84,24 +126,56 @@ def add_trial(s: Session, index: int, label: str, status: str | None, *, n_spect
     grip, arm = [], []
     for k, t in enumerate(range(t0, end, 20_000_000)):
         frac = min(max((t - close) / max(span // 2, 1), 0.0), 1.0)
-        grip.append((tid, k, t, 85.0 - 60.0 * frac, 25.0, 12.0 * frac, 100.0, int(frac >= 1),
-                     1, int(frac < 1), 0))
+        grip.append(
+            (
+                tid,
+                k,
+                t,
+                85.0 - 60.0 * frac,
+                25.0,
+                12.0 * frac,
+                100.0,
+                int(frac >= 1),
+                1,
+                int(frac < 1),
+                0,
+            )
+        )
         lift = 0.05 if bounds[1] <= t < bounds[3] else 0.0
         arm.append((tid, k, t, 0.3, 0.0, 0.10 + lift, 0.0, 3.14, 0.0, np.zeros(6), 0, 0))
     s.insert_gripper_states(grip)
     s.insert_arm_states(arm)
     if frames:
         s.insert_frames([("scene", tid, 0, t0, 0, 160, 120, jpeg((40, 80, 160), f"S{tid}"))])
-        s.insert_frames([("endoscope", tid, k, close + k * span // 3, k, 160, 120,
-                          jpeg((30 + 60 * k, 120, 40), f"E{tid}.{k}")) for k in range(3)])
+        s.insert_frames(
+            [
+                (
+                    "endoscope",
+                    tid,
+                    k,
+                    close + k * span // 3,
+                    k,
+                    160,
+                    120,
+                    jpeg((30 + 60 * k, 120, 40), f"E{tid}.{k}"),
+                )
+                for k in range(3)
+            ]
+        )
     if status is not None:
         s.end_trial(tid, t_ns=end, status=status)
     return tid
 
 
-def make_session(path, trials=(("kiwi/real", "completed"), ("kiwi/fake", "completed"),
-                               ("banana/real", "aborted")), *, n_spectra: int = 40,
-                 px: int = 256, calibration: bool = False, frames: bool = True) -> Session:
+def make_session(
+    path,
+    trials=(("kiwi/real", "completed"), ("kiwi/fake", "completed"), ("banana/real", "aborted")),
+    *,
+    n_spectra: int = 40,
+    px: int = 256,
+    calibration: bool = False,
+    frames: bool = True,
+) -> Session:
     """A session file with a few trials of 2-3 classes; returned open for writing."""
     s = Session.create(path, metadata={"rig": "test"})
     wl = np.linspace(350.0, 1000.0, px)
@@ -109,10 +183,12 @@ def make_session(path, trials=(("kiwi/real", "completed"), ("kiwi/fake", "comple
     s.register_stream("scene", "frame")
     s.register_stream("endoscope", "frame")
     if calibration:
-        dark = Reference.from_scans("dark", np.full((3, px), DARK),
-                                    integration_time_ms=INTEGRATION_MS)
-        white = Reference.from_scans("white", np.tile(white_counts(wl), (3, 1)),
-                                     integration_time_ms=INTEGRATION_MS)
+        dark = Reference.from_scans(
+            "dark", np.full((3, px), DARK), integration_time_ms=INTEGRATION_MS
+        )
+        white = Reference.from_scans(
+            "white", np.tile(white_counts(wl), (3, 1)), integration_time_ms=INTEGRATION_MS
+        )
         s.add_calibration(Calibration(dark, white).to_dict(), t_ns=T0 - 1)
     for i, (label, status) in enumerate(trials):
         add_trial(s, i, label, status, n_spectra=n_spectra, wl=wl, frames=frames)
@@ -144,10 +220,13 @@ def test_step_index_stays_inside_the_trial():
 
 
 def test_phase_bands_last_until_the_next_phase_or_the_end():
-    bands = phase_bands([("CLOSE", T0 + 200_000_000), ("HOLD", T0 + 1_000_000_000)], T0,
-                        T0 + 3_000_000_000)
-    assert [(b.name, b.start_s, b.end_s) for b in bands] == [("CLOSE", 0.2, 1.0),
-                                                             ("HOLD", 1.0, 3.0)]
+    bands = phase_bands(
+        [("CLOSE", T0 + 200_000_000), ("HOLD", T0 + 1_000_000_000)], T0, T0 + 3_000_000_000
+    )
+    assert [(b.name, b.start_s, b.end_s) for b in bands] == [
+        ("CLOSE", 0.2, 1.0),
+        ("HOLD", 1.0, 3.0),
+    ]
     assert phase_bands([], T0, T0 + 1) == []
 
 
@@ -156,12 +235,17 @@ def ex(i, start, end, excluded=True, reverts=None, active=True):
 
 
 def test_excluded_intervals_apply_exclusions_and_reinclusions_in_order():
-    spans = excluded_intervals([ex(1, 10, 50), ex(2, 40, 80), ex(3, 20, 30, excluded=False)],
-                               0, 100)
+    spans = excluded_intervals(
+        [ex(1, 10, 50), ex(2, 40, 80), ex(3, 20, 30, excluded=False)], 0, 100
+    )
     assert spans == [(10, 20), (30, 80)]
     # a reverted exclusion and the revert itself change nothing
-    assert excluded_intervals([ex(1, 10, 50, active=False), ex(2, 10, 50, excluded=False,
-                                                                reverts=1)], 0, 100) == []
+    assert (
+        excluded_intervals(
+            [ex(1, 10, 50, active=False), ex(2, 10, 50, excluded=False, reverts=1)], 0, 100
+        )
+        == []
+    )
     assert excluded_intervals([ex(1, None, None)], 0, 100) == [(0, 100)]
     assert count_in_range(np.array([0.0, 1.0, 2.0, 3.0]), 2.5, 0.5) == 2
 
@@ -172,8 +256,13 @@ def test_excluded_intervals_agree_with_the_store(session):
     ms = 1_000_000  # boundaries between samples (every 50 ms from 200 ms)
     session.exclude(tid, start_ns=start + 410 * ms, end_ns=start + 910 * ms, reason="a")
     e2 = session.exclude(tid, start_ns=start + 1210 * ms, end_ns=start + 1510 * ms, reason="b")
-    session.exclude(tid, start_ns=start + 610 * ms, end_ns=start + 710 * ms, excluded=False,
-                    reason="fine after all")
+    session.exclude(
+        tid,
+        start_ns=start + 610 * ms,
+        end_ns=start + 710 * ms,
+        excluded=False,
+        reason="fine after all",
+    )
     session.exclude(tid, start_ns=start + 1610 * ms, end_ns=start + 1710 * ms, reason="c")
     session.revert_exclusion(e2)
     table = session.spectra(tid)
@@ -208,8 +297,13 @@ def test_waterfall_resamples_onto_a_uniform_grid_and_leaves_gaps_empty():
 
 def test_waterfall_caps_its_size_for_long_trials():
     t = np.arange(20000) * 0.001
-    wf = waterfall(t, np.linspace(400, 1000, 2048), np.random.rand(20000, 2048).astype(
-        np.float32), max_rows=1000, max_cols=256)
+    wf = waterfall(
+        t,
+        np.linspace(400, 1000, 2048),
+        np.random.rand(20000, 2048).astype(np.float32),
+        max_rows=1000,
+        max_cols=256,
+    )
     assert wf.image.shape == (1000, 256)
     assert np.isfinite(wf.image).all()
 
@@ -222,8 +316,13 @@ def test_reflectance_with_the_session_calibration_and_raw_without(session):
     shown = display_values(table.counts, table.integration_ms, REFLECTANCE, cal)
     assert shown.kind == REFLECTANCE and shown.note == ""
     assert 0.1 < np.nanmedian(shown.values) < 1.0
-    raw = display_values(table.counts, table.integration_ms, REFLECTANCE, None,
-                         "no calibration in this session: raw counts")
+    raw = display_values(
+        table.counts,
+        table.integration_ms,
+        REFLECTANCE,
+        None,
+        "no calibration in this session: raw counts",
+    )
     assert raw.kind == RAW and "no calibration" in raw.note
     other = display_values(table.counts, np.full(len(table), 20.0), REFLECTANCE, cal)
     assert np.isnan(other.values).all() and "another integration time" in other.note
@@ -289,25 +388,35 @@ def test_history_rows_name_classes_spans_and_reverts(session):
     ev = session.set_label(tid, "pear/real", reason="wrong fruit", author="ana")
     session.revert_label_event(ev, author="ana")
     rows = label_rows(session.label_history(tid), default_taxonomy(), start)
-    labels = [r for r in rows if "\u2192" in r.change and "object" not in r.change
-              and "rotation" not in r.change]
+    labels = [
+        r
+        for r in rows
+        if "\u2192" in r.change and "object" not in r.change and "rotation" not in r.change
+    ]
     assert [r.change for r in labels] == [
-        "unlabelled \u2192 Kiwi (real)", "Kiwi (real) \u2192 Pear (real)",
-        f"Pear (real) \u2192 Kiwi (real) (reverts #{ev})"]
+        "unlabelled \u2192 Kiwi (real)",
+        "Kiwi (real) \u2192 Pear (real)",
+        f"Pear (real) \u2192 Kiwi (real) (reverts #{ev})",
+    ]
     assert [r.active for r in labels] == [True, False, True]
     assert labels[1].reason == "wrong fruit" and labels[1].author == "ana"
     assert any(r.change == "rotation: none \u2192 0\u00b0" for r in rows)
-    ex_id = session.exclude(tid, start_ns=start + 1_000_000_000, end_ns=start + 1_500_000_000,
-                            reason="bump")
+    ex_id = session.exclude(
+        tid, start_ns=start + 1_000_000_000, end_ns=start + 1_500_000_000, reason="bump"
+    )
     session.revert_exclusion(ex_id)
     erows = exclusion_rows(session.exclusions(tid), start)
-    assert [r.change for r in erows] == ["excluded 1.00\u20131.50 s",
-                                         f"included again 1.00\u20131.50 s (reverts #{ex_id})"]
+    assert [r.change for r in erows] == [
+        "excluded 1.00\u20131.50 s",
+        f"included again 1.00\u20131.50 s (reverts #{ex_id})",
+    ]
     assert not erows[0].active
     session.add_note("slipped", trial_id=tid, t_ns=start + 2_500_000_000)
     session.add_note("good grasp", trial_id=tid)
     assert [(r.change, r.reason) for r in note_rows(session.notes(tid), start)] == [
-        ("slipped", "at 2.50 s"), ("good grasp", "trial")]
+        ("slipped", "at 2.50 s"),
+        ("good grasp", "trial"),
+    ]
     assert rows[0].when[:4] == time.strftime("%Y")
 
 
@@ -358,8 +467,7 @@ def test_follower_reports_new_trials_and_growth_of_the_open_one(tmp_path):
     data = load_trial(reader, tid)
     follower.watch(tid, data.annotations_key)
     assert follower.poll(reader).trials is None  # nothing new
-    writer.insert_spectra(spectrum_rows(tid, "kiwi/real", T0, 3, writer.wavelengths(),
-                                        first_seq=5))
+    writer.insert_spectra(spectrum_rows(tid, "kiwi/real", T0, 3, writer.wavelengths(), first_seq=5))
     writer.commit()
     result = follower.poll(reader)
     assert result.open_trial_changed and result.trials[0].counts["spectrometer"] == 8

@@ -25,14 +25,14 @@ from ..waiting import wait_for
 FAST = dict(speed_m_s=1.0, grip_speed=1.0, hold_s=0.1)
 
 
-
 class Env:
     """A simulated rig, hub, session and recorder, stopped in the right order."""
 
     def __init__(self, path, **config) -> None:
         self.path = path
-        self.rig = build_sim_rig(seed=5, spectrometer_rate_hz=150.0, camera_fps=10.0,
-                                 gripper_activation_s=0.05)
+        self.rig = build_sim_rig(
+            seed=5, spectrometer_rate_hz=150.0, camera_fps=10.0, gripper_activation_s=0.05
+        )
         self.world = self.rig.world
         self.hub = AcquisitionHub(self.rig)
         self.hub.configure_spectrometer(integration_time_ms=5.0)
@@ -41,10 +41,14 @@ class Env:
         self.recorder.start()
         self.hub.start()
         self.changes = []
-        self.seq = GraspSequence(self.rig.arm, self.rig.gripper, recorder=self.recorder,
-                                 hub=self.hub, config=SequenceConfig(**{**FAST, **config}),
-                                 on_change=lambda s, m: self.changes.append(
-                                     (s, m, self.seq.next_action)))
+        self.seq = GraspSequence(
+            self.rig.arm,
+            self.rig.gripper,
+            recorder=self.recorder,
+            hub=self.hub,
+            config=SequenceConfig(**{**FAST, **config}),
+            on_change=lambda s, m: self.changes.append((s, m, self.seq.next_action)),
+        )
 
     def run(self, label, **kw):
         self.world.place(label)
@@ -78,27 +82,39 @@ def env(tmp_path):
     e.close()
 
 
-PLAN = Plan.from_dict({"repeats": 2, "rotation_step_deg": 20, "order": "by_class",
-                       "classes": [{"id": "kiwi/real", "object_id": "kiwi-1"},
-                                   {"id": "banana/fake", "object_id": "banana-9"}]})
+PLAN = Plan.from_dict(
+    {
+        "repeats": 2,
+        "rotation_step_deg": 20,
+        "order": "by_class",
+        "classes": [
+            {"id": "kiwi/real", "object_id": "kiwi-1"},
+            {"id": "banana/fake", "object_id": "banana-9"},
+        ],
+    }
+)
 
 
 def test_a_2x2_plan_gives_4_completed_trials_with_phases_snapshots_and_spectra_in_window(env):
     for entry in PLAN.entries:
-        result = env.run(entry.label, object_id=entry.object_id,
-                         rotation_deg=entry.rotation_deg, plan_index=entry.index)
+        result = env.run(
+            entry.label,
+            object_id=entry.object_id,
+            rotation_deg=entry.rotation_deg,
+            plan_index=entry.index,
+        )
         assert result.status == "completed", result.reason
         assert env.seq.state is SequenceState.COMPLETED
         assert set(result.snapshots) == {"PRE_GRASP", "GRASP"}
     s = env.finish()
     try:
         trials = s.trials()
-        assert [(t.label, t.object_id, t.rotation_deg, t.plan_index, t.status)
-                for t in trials] == [
+        assert [(t.label, t.object_id, t.rotation_deg, t.plan_index, t.status) for t in trials] == [
             ("kiwi/real", "kiwi-1", 0.0, 0, "completed"),
             ("kiwi/real", "kiwi-1", 20.0, 1, "completed"),
             ("banana/fake", "banana-9", 0.0, 2, "completed"),
-            ("banana/fake", "banana-9", 20.0, 3, "completed")]
+            ("banana/fake", "banana-9", 20.0, 3, "completed"),
+        ]
         assert next_entry(s, PLAN) is None
         check_grasp_trials(s, trials)
     finally:
@@ -123,8 +139,9 @@ def test_abort_during_close_stops_the_arm_keeps_the_data_and_waits_for_the_opera
     t0 = time.perf_counter()
     assert env.seq.abort()
     stopped = not env.rig.arm.state().moving
-    print(f"\nabort during CLOSE: arm not moving {1e3 * (time.perf_counter() - t0):.2f} ms "
-          "after Stop")
+    print(
+        f"\nabort during CLOSE: arm not moving {1e3 * (time.perf_counter() - t0):.2f} ms after Stop"
+    )
     assert stopped
     result = env.seq.join(5.0)
     assert result.status == "aborted" and result.phase == "CLOSE"
@@ -162,8 +179,10 @@ def test_abort_during_a_move_halts_the_arm_where_it_is(tmp_path):
         e.seq.abort()
         while e.rig.arm.state().moving:
             time.sleep(0.001)
-        print(f"\nabort during HOME move: standstill {1e3 * (time.perf_counter() - t0):.2f} ms "
-              "after Stop")
+        print(
+            f"\nabort during HOME move: standstill {1e3 * (time.perf_counter() - t0):.2f} ms "
+            "after Stop"
+        )
         pose = e.rig.arm.state().tcp_pose
         assert not np.allclose(pose[:3], e.world.HOME[:3], atol=1e-3), "stopped short of HOME"
         assert e.seq.join(5.0).status == "aborted"
@@ -214,8 +233,10 @@ def test_protective_stop_fails_the_trial_and_the_plan_can_skip_it(slow_env):
         skip_entry(other, 0, "fruit bruised")
     env.seq.confirm_after_abort()
     entry = plan.entries[1]
-    assert env.run(entry.label, rotation_deg=entry.rotation_deg,
-                   plan_index=entry.index).status == "completed"
+    assert (
+        env.run(entry.label, rotation_deg=entry.rotation_deg, plan_index=entry.index).status
+        == "completed"
+    )
     s = env.finish()
     try:
         failed = s.trials()[0]
@@ -293,9 +314,17 @@ def test_next_action_tells_the_operator_what_comes_next(env):
     assert actions["LIFT"] == "Hold the object still"
     messages = [m for _, m, _ in env.changes]
     assert messages[0].startswith("grasp of kiwi/real started")
-    assert [m for m in messages if m.isupper()] == ["HOME", "PRE_GRASP", "GRASP", "CLOSE",
-                                                     "LIFT", "HOLD", "LOWER", "RELEASE",
-                                                     "HOME"]
+    assert [m for m in messages if m.isupper()] == [
+        "HOME",
+        "PRE_GRASP",
+        "GRASP",
+        "CLOSE",
+        "LIFT",
+        "HOLD",
+        "LOWER",
+        "RELEASE",
+        "HOME",
+    ]
     assert messages[-1] == "grasp completed"
     assert env.seq.events.qsize() == len(messages)
 
@@ -307,7 +336,12 @@ def test_bad_settings_are_refused_naming_the_setting():
     with pytest.raises(ValueError, match="speed_m_s"):
         GraspSequence(rig.arm, rig.gripper, config=SequenceConfig(speed_m_s=5.0))
     with pytest.raises(ValueError, match="GRASP"):
-        GraspSequence(rig.arm, rig.gripper, config=SequenceConfig(
-            waypoints={"HOME": [0, 0, 0.3, 0, 0, 0], "PRE_GRASP": [0, 0, 0.2, 0, 0, 0]}))
+        GraspSequence(
+            rig.arm,
+            rig.gripper,
+            config=SequenceConfig(
+                waypoints={"HOME": [0, 0, 0.3, 0, 0, 0], "PRE_GRASP": [0, 0, 0.2, 0, 0, 0]}
+            ),
+        )
     with pytest.raises(ValueError, match="trial_from"):
         GraspSequence(rig.arm, rig.gripper, config=SequenceConfig(trial_from="HOME"))

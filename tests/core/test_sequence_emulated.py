@@ -9,7 +9,12 @@ import numpy as np
 import pytest
 
 from spectrogui.core.acquisition.hub import AcquisitionHub
-from spectrogui.core.grasp.sequence import GraspSequence, SequenceConfig, SequenceError, SequenceState
+from spectrogui.core.grasp.sequence import (
+    GraspSequence,
+    SequenceConfig,
+    SequenceError,
+    SequenceState,
+)
 from spectrogui.core.session import Session
 from spectrogui.core.session.recorder import Recorder
 
@@ -21,12 +26,9 @@ from ..grasp_checks import TRIAL_PHASES  # noqa: E402
 from ..waiting import wait_for  # noqa: E402
 
 
-
-
 @pytest.fixture
 def emulated(tmp_path):
-    rig = build_emulated_rig(seed=2, spectrometer_rate_hz=100.0, camera_fps=10.0,
-                             max_speed_m_s=0.5)
+    rig = build_emulated_rig(seed=2, spectrometer_rate_hz=100.0, camera_fps=10.0, max_speed_m_s=0.5)
     failures = rig.open_all()
     assert not failures, failures
     hub = AcquisitionHub(rig)
@@ -38,9 +40,13 @@ def emulated(tmp_path):
     hub.start()
     world = rig.extras["sim world"]
     poses = {"HOME": world.HOME, "PRE_GRASP": world.PRE_GRASP, "GRASP": world.GRASP}
-    seq = GraspSequence(rig.arm, rig.gripper, recorder=recorder, hub=hub,
-                        config=SequenceConfig(waypoints=poses, speed_m_s=0.5, hold_s=0.3,
-                                              grip_speed=0.1))
+    seq = GraspSequence(
+        rig.arm,
+        rig.gripper,
+        recorder=recorder,
+        hub=hub,
+        config=SequenceConfig(waypoints=poses, speed_m_s=0.5, hold_s=0.3, grip_speed=0.1),
+    )
     env = type("Env", (), {})()
     env.rig, env.hub, env.seq, env.recorder, env.path = rig, hub, seq, recorder, path
     yield env

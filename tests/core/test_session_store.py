@@ -12,17 +12,32 @@ from spectrogui.core.session import SCHEMA_VERSION, Session, SessionError
 
 def spectrum_rows(trial_id, n, t0=0, px=16, seed=0):
     rng = np.random.default_rng(seed)
-    return [("spectrometer", trial_id, i, t0 + i * 10_000_000, i, t0 + i * 10_000_000 - 1000,
-             10.0, 1, "CLOSE", rng.uniform(1000, 40000, px)) for i in range(n)]
+    return [
+        (
+            "spectrometer",
+            trial_id,
+            i,
+            t0 + i * 10_000_000,
+            i,
+            t0 + i * 10_000_000 - 1000,
+            10.0,
+            1,
+            "CLOSE",
+            rng.uniform(1000, 40000, px),
+        )
+        for i in range(n)
+    ]
 
 
 @pytest.fixture
 def session(tmp_path):
     s = Session.create(tmp_path / "a.sgsession", metadata={"rig": "sim"})
-    s.register_stream("spectrometer", "spectrum", identity={"serial": "X"},
-                      wavelengths=np.linspace(400, 1000, 16))
-    t1 = s.begin_trial(t_ns=0, label="kiwi/real", object_id="kiwi-1", rotation_deg=0.0,
-                       author="tech")
+    s.register_stream(
+        "spectrometer", "spectrum", identity={"serial": "X"}, wavelengths=np.linspace(400, 1000, 16)
+    )
+    t1 = s.begin_trial(
+        t_ns=0, label="kiwi/real", object_id="kiwi-1", rotation_deg=0.0, author="tech"
+    )
     s.insert_spectra(spectrum_rows(t1, 10))
     s.add_phase(t1, "CLOSE", 0)
     s.end_trial(t1, t_ns=100_000_000, status="completed")
@@ -35,8 +50,12 @@ def session(tmp_path):
 
 def test_trials_read_back_with_labels_status_and_counts(session):
     t1, t2 = session.trials()
-    assert (t1.label, t1.object_id, t1.rotation_deg, t1.status) == \
-        ("kiwi/real", "kiwi-1", 0.0, "completed")
+    assert (t1.label, t1.object_id, t1.rotation_deg, t1.status) == (
+        "kiwi/real",
+        "kiwi-1",
+        0.0,
+        "completed",
+    )
     assert t1.counts == {"spectrometer": 10} and t1.duration_s == pytest.approx(0.1)
     assert t2.status == "interrupted" and t2.duration_s is None
     sp = session.spectra(t1.id)
@@ -51,8 +70,10 @@ def test_relabel_is_an_event_with_history_and_can_be_reverted(session):
     ev = session.set_label(t1, "pear/real", reason="wrong fruit placed", author="ana")
     assert session.trial(t1).label == "pear/real"
     hist = session.label_history(t1)
-    assert [(h.old, h.new, h.author) for h in hist if h.field == "label"] == \
-        [(None, "kiwi/real", "tech"), ("kiwi/real", "pear/real", "ana")]
+    assert [(h.old, h.new, h.author) for h in hist if h.field == "label"] == [
+        (None, "kiwi/real", "tech"),
+        ("kiwi/real", "pear/real", "ana"),
+    ]
     rev = session.revert_label_event(ev, author="ana")
     assert session.trial(t1).label == "kiwi/real"
     assert not [h for h in session.label_history(t1) if h.id == ev][0].active

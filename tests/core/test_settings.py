@@ -11,20 +11,35 @@ from spectrogui.core.settings import Setting, SettingError, SettingsStore
 
 
 def make_store(path):
-    store = SettingsStore(path, [
-        Setting("spec.integration_time_ms", 10.0, minimum=0.1, maximum=100.0, unit="ms",
-                label="Integration time"),
-        Setting("spec.scans", 1, minimum=1, maximum=50),
-        Setting("display.mode", "raw", choices=["raw", "reflectance"]),
-        Setting("display.refs", True),
-    ])
+    store = SettingsStore(
+        path,
+        [
+            Setting(
+                "spec.integration_time_ms",
+                10.0,
+                minimum=0.1,
+                maximum=100.0,
+                unit="ms",
+                label="Integration time",
+            ),
+            Setting("spec.scans", 1, minimum=1, maximum=50),
+            Setting("display.mode", "raw", choices=["raw", "reflectance"]),
+            Setting("display.refs", True),
+        ],
+    )
     store.load()
     return store
 
 
 def test_values_are_validated_with_a_message_naming_the_setting():
-    s = Setting("spec.integration_time_ms", 10.0, minimum=0.1, maximum=100.0, unit="ms",
-                label="Integration time")
+    s = Setting(
+        "spec.integration_time_ms",
+        10.0,
+        minimum=0.1,
+        maximum=100.0,
+        unit="ms",
+        label="Integration time",
+    )
     with pytest.raises(SettingError, match="Integration time: 200 ms is above the maximum 100"):
         s.set(200)
     with pytest.raises(SettingError, match="not a valid float"):
@@ -90,6 +105,7 @@ def test_failed_write_keeps_previous_file(tmp_path, monkeypatch):
 
     def boom(*a, **k):
         raise OSError("disk full")
+
     monkeypatch.setattr(os, "replace", boom)
     store["spec.scans"].set(8)  # logged, not raised: the operator keeps working
     monkeypatch.undo()

@@ -17,7 +17,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from spectrogui.core.spectra.calibration import Calibration, Reference, ReferenceAccumulator, dark_correct
+from spectrogui.core.spectra.calibration import (
+    Calibration,
+    Reference,
+    ReferenceAccumulator,
+    dark_correct,
+)
 from spectrogui.core.spectra.spectrum import (
     SATURATION_COUNTS,
     SpectrumError,
@@ -44,16 +49,23 @@ class Reading:
 
 def make_ref(kind, counts, *, it=10.0, avg=1, t=T0, serial="SN1", n_scans=20):
     counts = np.asarray(counts, float)
-    return Reference(kind=kind, counts=counts, std=np.full(counts.shape, 2.0), n_scans=n_scans,
-                     integration_time_ms=it, scans_to_average=avg, acquired_at=t,
-                     device_serial=serial)
+    return Reference(
+        kind=kind,
+        counts=counts,
+        std=np.full(counts.shape, 2.0),
+        n_scans=n_scans,
+        integration_time_ms=it,
+        scans_to_average=avg,
+        acquired_at=t,
+        device_serial=serial,
+    )
 
 
 def synthetic_pair(n=N, **kw):
     """Dark ~1000 counts; white a lamp-like bump whose edges barely clear the dark."""
     px = np.arange(n)
     dark = 1000.0 + 5.0 * np.sin(px)
-    signal = 30000.0 * np.exp(-((px - n / 2) / (n / 6)) ** 2)  # ~4 counts at the edges
+    signal = 30000.0 * np.exp(-(((px - n / 2) / (n / 6)) ** 2))  # ~4 counts at the edges
     return make_ref("dark", dark, **kw), make_ref("white", dark + signal, **kw)
 
 
@@ -83,8 +95,9 @@ def test_known_reflectance_is_recovered_for_one_spectrum_and_a_batch(cal):
     batch = np.stack([D + k * R * (W - D) for k in (0.5, 1.0, 1.5)])
     got2 = cal.reflectance(batch)
     assert got2.shape == (3, N)
-    np.testing.assert_allclose(got2[:, cal.mask], np.outer([0.5, 1.0, 1.5], R)[:, cal.mask],
-                               rtol=1e-10)
+    np.testing.assert_allclose(
+        got2[:, cal.mask], np.outer([0.5, 1.0, 1.5], R)[:, cal.mask], rtol=1e-10
+    )
 
 
 def test_pixels_with_tiny_white_signal_are_nan_not_huge_numbers(cal):
@@ -123,16 +136,19 @@ def test_dark_correct_subtracts_and_checks(cal):
         dark_correct(np.ones(64), d)
     with pytest.raises(SpectrumError, match="swapped"):
         dark_correct(d.counts, cal.white)
-    with pytest.raises(SpectrumError,
-                       match="Dark reference was taken at 10 ms integration, this spectrum "
-                             "at 30 ms: record the references again"):
+    with pytest.raises(
+        SpectrumError,
+        match="Dark reference was taken at 10 ms integration, this spectrum "
+        "at 30 ms: record the references again",
+    ):
         dark_correct(d.counts, d, integration_time_ms=30)
 
 
 def test_saturation_is_flagged_above_65500_and_warned_for_the_white():
     assert SATURATION_COUNTS == 65500.0
-    np.testing.assert_array_equal(saturated_mask([0, 65500, 65501, 65535, np.nan]),
-                                  [False, False, True, True, False])
+    np.testing.assert_array_equal(
+        saturated_mask([0, 65500, 65501, 65535, np.nan]), [False, False, True, True, False]
+    )
     assert saturated_mask(np.zeros((2, 3))).shape == (2, 3)
     dark, white = synthetic_pair()
     hot = np.array(white.counts)
@@ -180,8 +196,9 @@ def _slurp():
         ref_names, table, _ = _read_pixel_table(SLURP / "calibration" / fname)
         col = {n: i for i, n in enumerate(ref_names)}
         aligned = table[:, [col[n] for n in names]]  # refs start at Pixel 1, data at Pixel 2
-        refs[kind] = Reference.from_scans(kind, aligned, integration_time_ms=it_ms,
-                                          acquired_at=T0, device_serial="C12880MA")
+        refs[kind] = Reference.from_scans(
+            kind, aligned, integration_time_ms=it_ms, acquired_at=T0, device_serial="C12880MA"
+        )
     spectra = [first] + [_read_pixel_table(p)[1] for p in data_files[1:]]
     return refs["dark"], refs["white"], np.vstack(spectra), it_ms
 
@@ -222,19 +239,22 @@ def test_as_spectrum_is_copy_free_for_float64_and_converts_integers():
     assert as_spectrum(np.ones((2, 5)), allow_2d=True, n_pixels=5).shape == (2, 5)
 
 
-@pytest.mark.parametrize("junk, kw, words", [
-    (np.ones(1024), {"n_pixels": 2048}, "Spectrum has 1024 pixels but 2048 were expected"),
-    ([1.0, np.nan, 3.0], {}, "not-a-number"),
-    ([1.0, np.inf, 3.0], {}, "infinite"),
-    (np.ones((3, 4)), {}, "not a table"),
-    (np.ones((2, 3, 4)), {"allow_2d": True}, "3 dimensions"),
-    (np.ones((0, 4)), {"allow_2d": True}, "empty"),
-    ([], {}, "empty"),
-    (5.0, {}, "single number"),
-    (["a", "b"], {}, "not a list of numbers"),
-    ([[1, 2], [3]], {"allow_2d": True}, "different lengths"),
-    (np.array([True, False]), {}, "true/false"),
-])
+@pytest.mark.parametrize(
+    "junk, kw, words",
+    [
+        (np.ones(1024), {"n_pixels": 2048}, "Spectrum has 1024 pixels but 2048 were expected"),
+        ([1.0, np.nan, 3.0], {}, "not-a-number"),
+        ([1.0, np.inf, 3.0], {}, "infinite"),
+        (np.ones((3, 4)), {}, "not a table"),
+        (np.ones((2, 3, 4)), {"allow_2d": True}, "3 dimensions"),
+        (np.ones((0, 4)), {"allow_2d": True}, "empty"),
+        ([], {}, "empty"),
+        (5.0, {}, "single number"),
+        (["a", "b"], {}, "not a list of numbers"),
+        ([[1, 2], [3]], {"allow_2d": True}, "different lengths"),
+        (np.array([True, False]), {}, "true/false"),
+    ],
+)
 def test_as_spectrum_rejects_junk_with_a_clear_message(junk, kw, words):
     with pytest.raises(SpectrumError, match=words):
         as_spectrum(junk, **kw)
@@ -259,16 +279,21 @@ def test_reflectance_rejects_wrong_length_and_nan(cal):
 
 
 def test_sample_at_another_integration_time_is_refused(cal):
-    with pytest.raises(SpectrumError, match=r"taken at 10 ms integration, this spectrum at "
-                                            r"30 ms: record the references again"):
+    with pytest.raises(
+        SpectrumError,
+        match=r"taken at 10 ms integration, this spectrum at "
+        r"30 ms: record the references again",
+    ):
         cal.reflectance(cal.white.counts, integration_time_ms=30)
     cal.reflectance(cal.white.counts, integration_time_ms=10.0000000001)  # float noise is fine
 
 
 def test_white_not_brighter_than_dark_anywhere_is_refused():
     dark = np.full(N, 1000.0)
-    with pytest.raises(SpectrumError, match="White reference is not brighter than the dark "
-                                            "reference in any pixel.*white tile"):
+    with pytest.raises(
+        SpectrumError,
+        match="White reference is not brighter than the dark reference in any pixel.*white tile",
+    ):
         Calibration(make_ref("dark", dark), make_ref("white", dark - 3.0))
     with pytest.raises(SpectrumError, match="not brighter"):
         Calibration(make_ref("dark", dark), make_ref("white", dark))
@@ -279,13 +304,16 @@ def test_white_not_brighter_than_dark_anywhere_is_refused():
 
 def test_references_with_different_settings_are_refused():
     d, w = synthetic_pair()
-    with pytest.raises(SpectrumError, match="Dark reference was taken at 10 ms integration, "
-                                            "the white reference at 30 ms"):
+    with pytest.raises(
+        SpectrumError,
+        match="Dark reference was taken at 10 ms integration, the white reference at 30 ms",
+    ):
         Calibration(d, make_ref("white", w.counts, it=30.0))
     with pytest.raises(SpectrumError, match="averaging 1 scans, the white reference averaging 4"):
         Calibration(d, make_ref("white", w.counts, avg=4))
-    with pytest.raises(SpectrumError, match="Dark reference has 128 pixels but the white "
-                                            "reference has 64"):
+    with pytest.raises(
+        SpectrumError, match="Dark reference has 128 pixels but the white reference has 64"
+    ):
         Calibration(d, make_ref("white", w.counts[:64]))
 
 
@@ -343,8 +371,10 @@ def test_reference_dict_round_trip_and_validation():
 def test_accumulator_refuses_changes_midway_and_nan():
     acc = ReferenceAccumulator("dark", 3)
     acc.add(Reading(np.ones(8)))
-    with pytest.raises(SpectrumError, match="Integration time changed from 10 ms to 30 ms "
-                                            "while recording the dark reference"):
+    with pytest.raises(
+        SpectrumError,
+        match="Integration time changed from 10 ms to 30 ms while recording the dark reference",
+    ):
         acc.add(Reading(np.ones(8), integration_time_ms=30.0))
     with pytest.raises(SpectrumError, match="Scans to average changed from 1 to 5"):
         acc.add(Reading(np.ones(8), scans_averaged=5))
@@ -363,7 +393,11 @@ def test_accumulator_refuses_changes_midway_and_nan():
     ref = acc.result(acquired_at=T0)
     np.testing.assert_array_equal(ref.counts, 1.0)
     assert (ref.kind, ref.n_scans, ref.integration_time_ms, ref.acquired_at) == (
-        "dark", 3, 10.0, T0)
+        "dark",
+        3,
+        10.0,
+        T0,
+    )
     acc.reset()
     assert acc.n_collected == 0 and not acc.done
 
@@ -372,8 +406,11 @@ def test_savgol_settings_are_validated():
     x = np.ones(50)
     with pytest.raises(SpectrumError, match="odd number of pixels.*got 10"):
         savgol_smooth(x, window=10)
-    with pytest.raises(SpectrumError, match=r"order \(5\) must be smaller than the window "
-                                            r"\(5 pixels\)"):
+    with pytest.raises(
+        SpectrumError,
+        match=r"order \(5\) must be smaller than the window "
+        r"\(5 pixels\)",
+    ):
         savgol_smooth(x, window=5, polyorder=5)
     with pytest.raises(SpectrumError, match="whole numbers"):
         savgol_smooth(x, window=11.0)
@@ -422,18 +459,21 @@ def _valid_text(cal) -> str:
     return json.dumps(cal.to_dict(), indent=1)
 
 
-@pytest.mark.parametrize("content, words", [
-    (None, "does not exist"),
-    (b"", "is empty"),
-    (b"\x89PNG\r\n\x1a\n\x00\x00garbage", "damaged or not a calibration file"),
-    (b"{ this is not json }", "damaged or not a calibration file"),
-    ("TRUNCATE", "incomplete"),
-    (b'{"hello": 1}', "not a SpectroGUI calibration"),
-    ("NEWER", "newer SpectroGUI"),
-    ("NO_WHITE", "no white reference"),
-    ("BAD_COUNTS", "White reference counts contains 1 not-a-number"),
-    ("SWAPPED", "swapped"),
-])
+@pytest.mark.parametrize(
+    "content, words",
+    [
+        (None, "does not exist"),
+        (b"", "is empty"),
+        (b"\x89PNG\r\n\x1a\n\x00\x00garbage", "damaged or not a calibration file"),
+        (b"{ this is not json }", "damaged or not a calibration file"),
+        ("TRUNCATE", "incomplete"),
+        (b'{"hello": 1}', "not a SpectroGUI calibration"),
+        ("NEWER", "newer SpectroGUI"),
+        ("NO_WHITE", "no white reference"),
+        ("BAD_COUNTS", "White reference counts contains 1 not-a-number"),
+        ("SWAPPED", "swapped"),
+    ],
+)
 def test_bad_calibration_files_are_refused_naming_the_file(tmp_path, cal, content, words):
     p = tmp_path / "cal.json"
     d = cal.to_dict()
@@ -476,9 +516,11 @@ def test_fresh_references_give_no_reasons(cal):
 def test_staleness_reasons_for_age_integration_and_averaging(cal):
     assert cal.staleness(now=T0 + 42 * 60) == ["references are 42 min old (limit 30 min)"]
     assert cal.staleness(now=T0 + 10, integration_time_ms=30) == [
-        "integration time is now 30 ms but the references were taken at 10 ms"]
+        "integration time is now 30 ms but the references were taken at 10 ms"
+    ]
     assert cal.staleness(now=T0 + 10, scans_to_average=4) == [
-        "scans to average is now 4 but the references were taken averaging 1"]
+        "scans to average is now 4 but the references were taken averaging 1"
+    ]
     all_three = cal.staleness(now=T0 + 5 * 3600, integration_time_ms=20, scans_to_average=2)
     assert len(all_three) == 3 and all_three[0] == "references are 5.0 h old (limit 30 min)"
     assert cal.staleness(now=T0 + 42 * 60, max_age_s=3600) == []
@@ -520,13 +562,11 @@ def test_savgol_leaves_short_runs_and_handles_batches():
     a[1, 5] = 0.0  # now every row has the same mask: the block path
     out2 = savgol_smooth(a, 11, 3)
     for i in range(3):
-        np.testing.assert_allclose(out2[i], savgol_smooth(a[i], 11, 3), rtol=1e-12,
-                                   equal_nan=True)
+        np.testing.assert_allclose(out2[i], savgol_smooth(a[i], 11, 3), rtol=1e-12, equal_nan=True)
 
 
 # --------------------------------------------------------------------------- properties
-PROPS = settings(max_examples=60, deadline=None,
-                 suppress_health_check=[HealthCheck.too_slow])
+PROPS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
 @PROPS
@@ -549,9 +589,11 @@ def test_property_reflectance_recovers_R(data, n):
 
 
 @PROPS
-@given(x=hnp.arrays(np.float64, st.integers(1, 120),
-                    elements=st.floats(-1e6, 1e6) | st.just(np.nan)),
-       win_half=st.integers(1, 7), poly=st.integers(0, 6))
+@given(
+    x=hnp.arrays(np.float64, st.integers(1, 120), elements=st.floats(-1e6, 1e6) | st.just(np.nan)),
+    win_half=st.integers(1, 7),
+    poly=st.integers(0, 6),
+)
 def test_property_savgol_never_spreads_nan(x, win_half, poly):
     window = 2 * win_half + 1
     poly = min(poly, window - 1)
@@ -576,8 +618,11 @@ def test_property_savgol_preserves_low_degree_polynomials(n, data):
 
 
 @PROPS
-@given(scans=hnp.arrays(np.float64, st.tuples(st.integers(1, 12), st.integers(1, 40)),
-                        elements=st.floats(0, 65535)))
+@given(
+    scans=hnp.arrays(
+        np.float64, st.tuples(st.integers(1, 12), st.integers(1, 40)), elements=st.floats(0, 65535)
+    )
+)
 def test_property_accumulator_mean_and_std_equal_numpy(scans):
     acc = ReferenceAccumulator("white", n_scans=scans.shape[0])
     for row in scans:
@@ -586,8 +631,7 @@ def test_property_accumulator_mean_and_std_equal_numpy(scans):
     np.testing.assert_allclose(ref.counts, scans.mean(axis=0), rtol=1e-12, atol=1e-9)
     expected_std = scans.std(axis=0, ddof=1) if scans.shape[0] > 1 else np.zeros(scans.shape[1])
     np.testing.assert_allclose(ref.std, expected_std, rtol=1e-9, atol=1e-6)
-    assert (ref.n_scans, ref.scans_to_average, ref.integration_time_ms) == (
-        scans.shape[0], 3, 5.0)
+    assert (ref.n_scans, ref.scans_to_average, ref.integration_time_ms) == (scans.shape[0], 3, 5.0)
 
 
 # --------------------------------------------------------------------------- threads

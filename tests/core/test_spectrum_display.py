@@ -15,6 +15,7 @@ def cal(integration=10.0):
         counts = np.full(PX, level, dtype=float)
         counts[:4] = 1000.0  # dead edge pixels: white == dark
         return Reference(kind, counts, np.ones(PX), 10, integration, 1, 1.7e9)
+
     return Calibration(ref("dark", 1000.0), ref("white", 41000.0))
 
 

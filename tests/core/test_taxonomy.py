@@ -4,14 +4,33 @@ from __future__ import annotations
 
 import pytest
 
-from spectrogui.core.taxonomy.classes import (TaxonomyError, default_taxonomy, load_taxonomy,
-                                      parse_taxonomy)
+from spectrogui.core.taxonomy.classes import (
+    TaxonomyError,
+    default_taxonomy,
+    load_taxonomy,
+    parse_taxonomy,
+)
 from spectrogui.devices.sim.materials import MATERIALS, material_ids
 from spectrogui.resources import resource_path
 
-VARIETIES = ["kiwi", "banana", "green grape", "lemon", "mango", "avocado", "plum", "orange",
-             "red apple", "pear", "strawberry", "red grape", "black grape", "green apple",
-             "peach", "lime"]
+VARIETIES = [
+    "kiwi",
+    "banana",
+    "green grape",
+    "lemon",
+    "mango",
+    "avocado",
+    "plum",
+    "orange",
+    "red apple",
+    "pear",
+    "strawberry",
+    "red grape",
+    "black grape",
+    "green apple",
+    "peach",
+    "lime",
+]
 
 
 def test_shipped_taxonomy_has_16_varieties_real_and_fake_matching_the_sim_rig():
@@ -46,8 +65,11 @@ def test_lookups_answer_for_labels_outside_the_taxonomy():
 def test_search_matches_every_word_and_puts_prefix_matches_first():
     tax = default_taxonomy()
     assert [c.id for c in tax.search("kiwi")] == ["kiwi/real", "kiwi/fake"]
-    assert [c.id for c in tax.search("grape fake")] == ["green grape/fake", "red grape/fake",
-                                                        "black grape/fake"]
+    assert [c.id for c in tax.search("grape fake")] == [
+        "green grape/fake",
+        "red grape/fake",
+        "black grape/fake",
+    ]
     assert [c.id for c in tax.search("APPLE")][:2] == ["red apple/real", "red apple/fake"]
     hits = [c.id for c in tax.search("gr")]
     assert hits[:2] == ["green grape/real", "green grape/fake"]  # "Green..." starts with gr
@@ -56,9 +78,15 @@ def test_search_matches_every_word_and_puts_prefix_matches_first():
 
 
 def good():
-    return {"format": "spectrogui-taxonomy", "version": 1, "kinds": ["real", "fake"],
-            "varieties": [{"id": "kiwi", "name": "Kiwi", "colour": "#8c6d31"},
-                          {"id": "lime", "name": "Lime", "colour": "#32a852"}]}
+    return {
+        "format": "spectrogui-taxonomy",
+        "version": 1,
+        "kinds": ["real", "fake"],
+        "varieties": [
+            {"id": "kiwi", "name": "Kiwi", "colour": "#8c6d31"},
+            {"id": "lime", "name": "Lime", "colour": "#32a852"},
+        ],
+    }
 
 
 def test_a_small_valid_taxonomy():
@@ -67,22 +95,25 @@ def test_a_small_valid_taxonomy():
     assert [c.index for c in tax] == [0, 1, 2, 3]
 
 
-@pytest.mark.parametrize("change, message", [
-    (lambda d: d.update(format="other"), "not a SpectroGUI taxonomy"),
-    (lambda d: d.update(version=2), "newer than this app"),
-    (lambda d: d.update(version="1"), "integer 'version'"),
-    (lambda d: d.update(kinds=[]), "needs 'kinds'"),
-    (lambda d: d.update(kinds=["real", "real"]), "kind twice"),
-    (lambda d: d.update(varieties=[]), "no [[varieties]]"),
-    (lambda d: d["varieties"][1].update(id="kiwi"), "variety 2 ('kiwi') repeats the id"),
-    (lambda d: d["varieties"][1].update(colour="#8C6D31"), "repeats the colour of variety 1"),
-    (lambda d: d["varieties"][1].update(name="KIWI"), "repeats the name"),
-    (lambda d: d["varieties"][0].update(colour="brown"), "variety 1 ('kiwi') needs a 'colour'"),
-    (lambda d: d["varieties"][0].update(id="Kiwi/Real"), "variety 1 needs an 'id'"),
-    (lambda d: d["varieties"][0].pop("name"), "needs a 'name'"),
-    (lambda d: d["varieties"][0].update(color="#000000"), "unknown keys ['color']"),
-    (lambda d: d["varieties"].append("lemon"), "variety 3 is not a table"),
-])
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (lambda d: d.update(format="other"), "not a SpectroGUI taxonomy"),
+        (lambda d: d.update(version=2), "newer than this app"),
+        (lambda d: d.update(version="1"), "integer 'version'"),
+        (lambda d: d.update(kinds=[]), "needs 'kinds'"),
+        (lambda d: d.update(kinds=["real", "real"]), "kind twice"),
+        (lambda d: d.update(varieties=[]), "no [[varieties]]"),
+        (lambda d: d["varieties"][1].update(id="kiwi"), "variety 2 ('kiwi') repeats the id"),
+        (lambda d: d["varieties"][1].update(colour="#8C6D31"), "repeats the colour of variety 1"),
+        (lambda d: d["varieties"][1].update(name="KIWI"), "repeats the name"),
+        (lambda d: d["varieties"][0].update(colour="brown"), "variety 1 ('kiwi') needs a 'colour'"),
+        (lambda d: d["varieties"][0].update(id="Kiwi/Real"), "variety 1 needs an 'id'"),
+        (lambda d: d["varieties"][0].pop("name"), "needs a 'name'"),
+        (lambda d: d["varieties"][0].update(color="#000000"), "unknown keys ['color']"),
+        (lambda d: d["varieties"].append("lemon"), "variety 3 is not a table"),
+    ],
+)
 def test_bad_taxonomies_name_the_entry_and_the_problem(change, message):
     data = good()
     change(data)

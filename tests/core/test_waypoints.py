@@ -9,8 +9,11 @@ from spectrogui.core.grasp.waypoints import WaypointBook, WaypointError, json_sa
 from spectrogui.devices.base import ArmState
 from spectrogui.devices.workspace import WorkspaceBox
 
-DEFAULTS = {"HOME": [0.1, -0.2, 0.3, 3.14, 0, 0], "PRE_GRASP": [0.3, 0, 0.13, 3.14, 0, 0],
-            "GRASP": [0.3, 0, 0.03, 3.14, 0, 0]}
+DEFAULTS = {
+    "HOME": [0.1, -0.2, 0.3, 3.14, 0, 0],
+    "PRE_GRASP": [0.3, 0, 0.13, 3.14, 0, 0],
+    "GRASP": [0.3, 0, 0.03, 3.14, 0, 0],
+}
 BOX = WorkspaceBox((0.0, -0.4, 0.0), (0.5, 0.4, 0.4))
 
 
@@ -44,8 +47,9 @@ def test_outside_the_box_moving_or_stopped_is_refused_and_nothing_changes(tmp_pa
 
 
 def test_a_stored_pose_now_outside_the_box_falls_back_to_the_default_with_a_message():
-    book = WaypointBook(DEFAULTS, stored={"HOME": [0.9, 0, 0.3, 0, 0, 0], "NOPE": [0] * 6},
-                        check=BOX.check)
+    book = WaypointBook(
+        DEFAULTS, stored={"HOME": [0.9, 0, 0.3, 0, 0, 0], "NOPE": [0] * 6}, check=BOX.check
+    )
     assert np.allclose(book.pose("HOME"), DEFAULTS["HOME"])
     assert any("HOME is refused" in p for p in book.load_problems)
     assert any("'NOPE'" in p for p in book.load_problems)
@@ -54,6 +58,7 @@ def test_a_stored_pose_now_outside_the_box_falls_back_to_the_default_with_a_mess
 def test_a_failed_save_keeps_the_old_pose():
     def broken(_poses):
         raise OSError(28, "No space left on device")
+
     book = WaypointBook(DEFAULTS, save=broken)
     with pytest.raises(WaypointError, match="could not be saved"):
         book.set("HOME", [0.2, 0, 0.2, 0, 0, 0])

@@ -18,8 +18,10 @@ BLUEWAVE_FILE = SHARED_DATA / "stellarnet" / "bluewave_raw_spectrum.txt"
 def real_bluewave() -> np.ndarray:
     """The lab's real BLUE-Wave raw spectrum, (2048, 2) wavelength/counts; skips if absent."""
     if not BLUEWAVE_FILE.exists():
-        pytest.skip(f"real BLUE-Wave spectrum not found at {BLUEWAVE_FILE} "
-                    "(the shared data folder sits beside the repository)")
+        pytest.skip(
+            f"real BLUE-Wave spectrum not found at {BLUEWAVE_FILE} "
+            "(the shared data folder sits beside the repository)"
+        )
     return np.loadtxt(BLUEWAVE_FILE)
 
 
@@ -50,8 +52,9 @@ def grasp(world: SimWorld, target_id: str) -> None:
     world.finger_opening_mm = world.target_object.width_mm
 
 
-def calibrated(spec: SimSpectrometer, world: SimWorld, target_ids: list[str], n: int = 6
-               ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+def calibrated(
+    spec: SimSpectrometer, world: SimWorld, target_ids: list[str], n: int = 6
+) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """Calibrate like the technician does and measure each target at grasp distance.
 
     Returns (mask of usable pixels, {target id: reflectance (S - D) / (W - D)}).

@@ -95,8 +95,12 @@ def test_endoscope_tells_real_from_fake(world):
             assert np.abs(real.astype(int) - fake.astype(int)).mean() > 8, variety
             assert sharpness(real) > 1.5 * sharpness(fake), variety  # the fake is smoother
             # but the colour is the same paint
-            assert np.abs(np.median(real.reshape(-1, 3), axis=0)
-                          - np.median(fake.reshape(-1, 3), axis=0)).max() < 50, variety
+            assert (
+                np.abs(
+                    np.median(real.reshape(-1, 3), axis=0) - np.median(fake.reshape(-1, 3), axis=0)
+                ).max()
+                < 50
+            ), variety
 
 
 def test_endoscope_dims_and_blurs_with_distance_and_sees_the_references(world):

@@ -6,8 +6,14 @@ import time
 
 import pytest
 
-from spectrogui.devices.base import (DeviceConfigError, DeviceDisconnected, DeviceFault,
-                                     DeviceState, Gripper, ObjectDetection)
+from spectrogui.devices.base import (
+    DeviceConfigError,
+    DeviceDisconnected,
+    DeviceFault,
+    DeviceState,
+    Gripper,
+    ObjectDetection,
+)
 from spectrogui.devices.sim import SimGripper, SimWorld
 
 

@@ -8,8 +8,14 @@ import itertools
 import numpy as np
 import pytest
 
-from spectrogui.devices.sim.materials import (DARK_CAP, MATERIALS, VARIETIES, WHITE_TILE,
-                                              get_target, material_ids)
+from spectrogui.devices.sim.materials import (
+    DARK_CAP,
+    MATERIALS,
+    VARIETIES,
+    WHITE_TILE,
+    get_target,
+    material_ids,
+)
 
 WL = np.linspace(350.0, 1150.0, 801)
 VIS = (WL >= 400) & (WL <= 700)
@@ -23,9 +29,24 @@ def at(curve: np.ndarray, nm: float) -> float:
 
 def test_sixteen_varieties_real_and_fake_make_32_materials():
     assert len(VARIETY_NAMES) == 16
-    for name in ("kiwi", "banana", "green grape", "lemon", "mango", "avocado", "plum", "orange",
-                 "red apple", "pear", "strawberry", "red grape", "black grape", "green apple",
-                 "peach", "lime"):
+    for name in (
+        "kiwi",
+        "banana",
+        "green grape",
+        "lemon",
+        "mango",
+        "avocado",
+        "plum",
+        "orange",
+        "red apple",
+        "pear",
+        "strawberry",
+        "red grape",
+        "black grape",
+        "green apple",
+        "peach",
+        "lime",
+    ):
         assert name in VARIETY_NAMES
     ids = material_ids()
     assert len(ids) == 32 == len(set(ids))
@@ -113,7 +134,8 @@ def test_no_two_materials_are_near_identical():
     curves = {m.id: m.reflectance(WL)[rng] for m in MATERIALS}
     closest = min(
         (float(np.sqrt(np.mean((curves[a] - curves[b]) ** 2))), a, b)
-        for a, b in itertools.combinations(curves, 2))
+        for a, b in itertools.combinations(curves, 2)
+    )
     assert closest[0] > 0.025, closest
 
 

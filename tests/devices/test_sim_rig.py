@@ -28,8 +28,13 @@ def nir_signal(rig: Rig, n: int = 3) -> float:
 def test_build_sim_rig_names_and_world():
     rig = build_sim_rig(seed=3)
     assert isinstance(rig, Rig) and rig.is_simulated and isinstance(rig.world, SimWorld)
-    assert [d.name for d in rig.devices] == ["spectrometer", "scene camera", "endoscope camera",
-                                             "gripper", "arm"]
+    assert [d.name for d in rig.devices] == [
+        "spectrometer",
+        "scene camera",
+        "endoscope camera",
+        "gripper",
+        "arm",
+    ]
     assert {d.identity.backend for d in rig.devices} == {"sim"}
     assert rig.world.target == "green apple/real"
     assert rig.world.finger_opening_mm == 85.0
@@ -38,8 +43,9 @@ def test_build_sim_rig_names_and_world():
 
 
 def test_rig_shows_a_signal_at_once_and_follows_a_grasp():
-    rig = build_sim_rig(seed=1, spectrometer_rate_hz=200.0, camera_fps=50.0,
-                        gripper_activation_s=0.05)
+    rig = build_sim_rig(
+        seed=1, spectrometer_rate_hz=200.0, camera_fps=50.0, gripper_activation_s=0.05
+    )
     assert rig.open_all() == {}
     try:
         world = rig.world

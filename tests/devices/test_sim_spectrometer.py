@@ -8,8 +8,13 @@ import time
 import numpy as np
 import pytest
 
-from spectrogui.devices.base import (DeviceConfigError, DeviceDisconnected, DeviceState,
-                                     DeviceTimeout, Spectrometer)
+from spectrogui.devices.base import (
+    DeviceConfigError,
+    DeviceDisconnected,
+    DeviceState,
+    DeviceTimeout,
+    Spectrometer,
+)
 from spectrogui.devices.sim import SimSpectrometer, SimWorld, get_target
 from spectrogui.devices.sim.motion import Motion
 
@@ -339,8 +344,9 @@ def test_fingers_in_motion_show_in_successive_readings(spec, world):
     spec.configure(integration_time_ms=1.0)
     spec.rate_hz = 200.0
     world.set_finger_motion(Motion.linear([85.0], [60.0], 100.0))  # 0.25 s to contact
-    levels = [spec.read_spectrum().counts[band(spec.wavelengths, 500, 1000)].sum()
-              for _ in range(50)]
+    levels = [
+        spec.read_spectrum().counts[band(spec.wavelengths, 500, 1000)].sum() for _ in range(50)
+    ]
     assert levels[-1] > 1.15 * levels[0]
     smooth = np.convolve(levels, np.ones(5) / 5, mode="valid")
     assert np.sum(np.diff(smooth) < 0) < 0.2 * len(smooth)  # rising, apart from noise

@@ -11,8 +11,13 @@ import time
 
 def test_app_starts_and_quits_cleanly_on_ctrl_c(tmp_path):
     env = dict(os.environ, QT_QPA_PLATFORM="offscreen", PYTHONFAULTHANDLER="1")
-    proc = subprocess.Popen([sys.executable, "-m", "spectrogui", "--home", str(tmp_path)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "spectrogui", "--home", str(tmp_path)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
     try:
         deadline = time.monotonic() + 30
         lines = []
@@ -32,7 +37,12 @@ def test_app_starts_and_quits_cleanly_on_ctrl_c(tmp_path):
     err = "".join(lines) + err
     assert proc.returncode == 0, err
     assert "SpectroGUI stopped cleanly" in err
-    for bad in ("Traceback", "Exception ignored", "QThread", "did not stop in time",
-                "Fatal Python error"):
+    for bad in (
+        "Traceback",
+        "Exception ignored",
+        "QThread",
+        "did not stop in time",
+        "Fatal Python error",
+    ):
         assert bad not in err, err
     assert (tmp_path / "settings.json").exists() or (tmp_path / "window.ini").exists()

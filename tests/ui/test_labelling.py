@@ -36,8 +36,9 @@ def test_type_to_search_arrows_and_enter_pick_a_class_without_the_mouse(qtbot, o
     assert changes[-1] == ("object_id", "grape-3")
 
 
-def test_taxonomy_edits_show_at_once_and_survive_a_restart(qtbot, open_window, app_home,
-                                                           monkeypatch):
+def test_taxonomy_edits_show_at_once_and_survive_a_restart(
+    qtbot, open_window, app_home, monkeypatch
+):
     win = open_window()
     panel = win.labelling_panel
     editor = panel.editor
@@ -52,15 +53,15 @@ def test_taxonomy_edits_show_at_once_and_survive_a_restart(qtbot, open_window, a
     assert panel.picker.highlighted() == "kiwi"
     qtbot.keyClicks(editor.name, "Kiwifruit")
     qtbot.mouseClick(editor.rename_button, LEFT)
-    monkeypatch.setattr(QtWidgets.QColorDialog, "getColor",
-                        staticmethod(lambda *a, **k: QtGui.QColor("#123456")))
+    monkeypatch.setattr(
+        QtWidgets.QColorDialog, "getColor", staticmethod(lambda *a, **k: QtGui.QColor("#123456"))
+    )
     qtbot.mouseClick(editor.colour_button, LEFT)
     assert "#123456" in editor.message.text()
     # a duplicate name is refused with the reason, nothing changes
     qtbot.keyClicks(editor.name, "Banana")
     qtbot.mouseClick(editor.add_button, LEFT)
-    assert "repeats the id" in editor.message.text() or "repeats the name" in \
-        editor.message.text()
+    assert "repeats the id" in editor.message.text() or "repeats the name" in editor.message.text()
     saved = load_taxonomy(app_home / "taxonomy.toml")
     assert saved.display_name("kiwi/real") == "Kiwifruit (real)"
     assert saved.colour("kiwi/fake") == "#123456"
@@ -69,8 +70,7 @@ def test_taxonomy_edits_show_at_once_and_survive_a_restart(qtbot, open_window, a
     win.close()
     win2 = open_window()
     assert win2.labelling_panel.taxonomy.display_name("kiwi/real") == "Kiwifruit (real)"
-    assert win2.wizard.editor.taxonomy.display_name("blood orange/real") == \
-        "Blood orange (real)"
+    assert win2.wizard.editor.taxonomy.display_name("blood orange/real") == "Blood orange (real)"
     # every other pane names classes with the edited taxonomy too
     combo = win2.recording_panel.label_combo
     assert combo.findData("blood orange/real") >= 0
@@ -80,7 +80,8 @@ def test_taxonomy_edits_show_at_once_and_survive_a_restart(qtbot, open_window, a
 
 
 def test_set_from_robot_after_a_jog_stores_the_pose_and_refuses_outside_the_workspace(
-        qtbot, open_window, app_home):
+    qtbot, open_window, app_home
+):
     win = open_window()
     wp = win.waypoints_panel
     book = win.ctx.waypoints
@@ -88,11 +89,21 @@ def test_set_from_robot_after_a_jog_stores_the_pose_and_refuses_outside_the_work
     start = win.ctx.rig.arm.state().tcp_pose.copy()
     wp.step.setValue(20.0)
     qtbot.mouseClick(wp.findChild(QtWidgets.QPushButton, "jog_Zp"), LEFT)
-    qtbot.waitUntil(lambda: win.ctx.rig.arm.state().tcp_pose[2] > start[2] + 0.019
-                    and not win.ctx.rig.arm.state().moving, timeout=10000)
-    qtbot.waitUntil(lambda: win.ctx.hub.latest("arm") is not None and
-                    abs(win.ctx.hub.latest("arm").data.tcp_pose[2] - start[2] - 0.02) < 1e-3
-                    and not win.ctx.hub.latest("arm").data.moving, timeout=5000)
+    qtbot.waitUntil(
+        lambda: (
+            win.ctx.rig.arm.state().tcp_pose[2] > start[2] + 0.019
+            and not win.ctx.rig.arm.state().moving
+        ),
+        timeout=10000,
+    )
+    qtbot.waitUntil(
+        lambda: (
+            win.ctx.hub.latest("arm") is not None
+            and abs(win.ctx.hub.latest("arm").data.tcp_pose[2] - start[2] - 0.02) < 1e-3
+            and not win.ctx.hub.latest("arm").data.moving
+        ),
+        timeout=5000,
+    )
     qtbot.mouseClick(wp.set_buttons["HOME"], LEFT)
     assert "HOME set to" in wp.message.text(), wp.message.text()
     assert np.isclose(book.pose("HOME")[2], start[2] + 0.02, atol=1e-3)
@@ -102,8 +113,13 @@ def test_set_from_robot_after_a_jog_stores_the_pose_and_refuses_outside_the_work
     wp.step.setValue(100.0)
     for _ in range(3):  # the simulated rig's box ends at z = 0.32 m
         qtbot.mouseClick(wp.findChild(QtWidgets.QPushButton, "jog_Zp"), LEFT)
-    qtbot.waitUntil(lambda: win.ctx.hub.latest("arm").data.tcp_pose[2] > 0.32
-                    and not win.ctx.hub.latest("arm").data.moving, timeout=20000)
+    qtbot.waitUntil(
+        lambda: (
+            win.ctx.hub.latest("arm").data.tcp_pose[2] > 0.32
+            and not win.ctx.hub.latest("arm").data.moving
+        ),
+        timeout=20000,
+    )
     kept = book.pose("GRASP")
     qtbot.mouseClick(wp.set_buttons["GRASP"], LEFT)
     assert "refused" in wp.message.text() and "z" in wp.message.text(), wp.message.text()

@@ -16,11 +16,14 @@ from .conftest import shown_curve, wait_new_spectra
 def choose(qtbot, combo: QtWidgets.QComboBox, text: str) -> None:
     """Pick the entry of ``combo`` whose text is ``text``, by keyboard like a person."""
     idx = combo.findText(text)
-    assert idx >= 0, f"{text!r} not offered; have {[combo.itemText(i) for i in range(combo.count())]}"
+    assert idx >= 0, (
+        f"{text!r} not offered; have {[combo.itemText(i) for i in range(combo.count())]}"
+    )
     combo.setFocus()
     while combo.currentIndex() != idx:
-        qtbot.keyClick(combo, QtCore.Qt.Key.Key_Down if combo.currentIndex() < idx
-                       else QtCore.Qt.Key.Key_Up)
+        qtbot.keyClick(
+            combo, QtCore.Qt.Key.Key_Down if combo.currentIndex() < idx else QtCore.Qt.Key.Key_Up
+        )
 
 
 def type_value(qtbot, spin, value: str) -> None:
@@ -50,8 +53,13 @@ def test_live_spectrum_updates_on_screen(qtbot, open_window):
     assert first.shape == (2048,)
     wait_new_spectra(qtbot, win, 2)
     assert not np.array_equal(first, shown_curve(win)), "the curve did not change"
-    qtbot.waitUntil(lambda: "Spectrometer" in win.status.labels["spectrometer"].text()
-                    and "/s" in win.status.labels["spectrometer"].text(), timeout=3000)
+    qtbot.waitUntil(
+        lambda: (
+            "Spectrometer" in win.status.labels["spectrometer"].text()
+            and "/s" in win.status.labels["spectrometer"].text()
+        ),
+        timeout=3000,
+    )
     qtbot.waitUntil(lambda: win.scene_view.fps > 5 and win.endoscope_view.fps > 5, timeout=5000)
     assert win.scene_view.frame_shape == (480, 640, 3)
     assert win.endoscope_view.frame_shape == (480, 640, 3)
@@ -74,6 +82,7 @@ def test_calibration_by_clicks_gives_reflectance_of_tile_near_one(qtbot, open_wi
         usable = np.isfinite(curve.y)
         assert usable.sum() > 1500
         return float(np.median(curve.y[usable]))
+
     # The plot shows the newest spectrum taken after the tile was put in front of the probe.
     qtbot.waitUntil(lambda: abs(tile_median() - 1.0) < 0.03, timeout=5000)
     # A fruit at grasp distance: reflectance stays physical.
@@ -84,8 +93,13 @@ def test_calibration_by_clicks_gives_reflectance_of_tile_near_one(qtbot, open_wi
     sim.object_combo.hidePopup()
     sim.opening.setFocus()
     qtbot.keyClick(sim.opening, QtCore.Qt.Key.Key_Home)  # close the fingers fully
-    qtbot.waitUntil(lambda: sim.distance_label.text() not in ("", "-")
-                    and float(sim.distance_label.text().split()[0]) <= 12, timeout=5000)
+    qtbot.waitUntil(
+        lambda: (
+            sim.distance_label.text() not in ("", "-")
+            and float(sim.distance_label.text().split()[0]) <= 12
+        ),
+        timeout=5000,
+    )
     wait_new_spectra(qtbot, win, 3)
     y = win.spectrum_plot.curve.y
     y = y[np.isfinite(y)]
@@ -101,8 +115,7 @@ def test_saturation_is_marked_when_integration_time_is_raised(qtbot, open_window
     assert win.spectrum_plot.saturation_label.text() == ""
     type_value(qtbot, win.device_panel.integration, "60")
     qtbot.waitUntil(lambda: win.device_panel.applied.text().startswith("60 ms"), timeout=5000)
-    qtbot.waitUntil(lambda: "SATURATED" in win.spectrum_plot.saturation_label.text(),
-                    timeout=5000)
+    qtbot.waitUntil(lambda: "SATURATED" in win.spectrum_plot.saturation_label.text(), timeout=5000)
     xs, ys = win.spectrum_plot.saturated_item.getData()
     assert len(xs) > 10
     assert np.all(np.asarray(ys) >= 65500)
@@ -148,12 +161,16 @@ def test_quit_with_devices_running_leaves_no_thread(qtbot, open_window):
     qtbot.waitUntil(lambda: any(t.name == "manual-control" for t in threading.enumerate()))
     ours = [t for t in threading.enumerate() if t.name.startswith(("acq-", "manual-"))]
     assert len(ours) >= 6
-    quit_action = next(a for a in win.menuBar().actions()[0].menu().actions()
-                       if a.text() == "&Quit")
+    quit_action = next(
+        a for a in win.menuBar().actions()[0].menu().actions() if a.text() == "&Quit"
+    )
     quit_action.trigger()
     assert not win.isVisible()
-    left = [t.name for t in threading.enumerate() if t.is_alive() and t.name.startswith(
-        ("acq-", "manual-"))]
+    left = [
+        t.name
+        for t in threading.enumerate()
+        if t.is_alive() and t.name.startswith(("acq-", "manual-"))
+    ]
     assert left == []
 
 
@@ -223,13 +240,18 @@ def test_record_a_labelled_trial_from_the_window_and_review_it_live(qtbot, open_
     qtbot.mouseClick(panel.trial_button, QtCore.Qt.MouseButton.LeftButton)
     qtbot.waitUntil(lambda: "trial 1 running" in panel.stats_label.text(), timeout=5000)
     qtbot.mouseClick(panel.review_button, QtCore.Qt.MouseButton.LeftButton)
-    review = next(w for w in QtWidgets.QApplication.topLevelWidgets()
-                  if type(w).__name__ == "ReviewWindow" and w.isVisible())
+    review = next(
+        w
+        for w in QtWidgets.QApplication.topLevelWidgets()
+        if type(w).__name__ == "ReviewWindow" and w.isVisible()
+    )
     model = review.trial_list.model
     qtbot.waitUntil(lambda: model.rowCount() == 1, timeout=10000)
     # The review follows the recording: the running trial's spectra keep arriving.
-    qtbot.waitUntil(lambda: review.trial_view.data is not None
-                    and len(review.trial_view.data.t_s) > 20, timeout=10000)
+    qtbot.waitUntil(
+        lambda: review.trial_view.data is not None and len(review.trial_view.data.t_s) > 20,
+        timeout=10000,
+    )
     review.close()
     win.activateWindow()
     qtbot.waitUntil(lambda: QtWidgets.QApplication.activeWindow() is win, timeout=3000)
@@ -245,28 +267,37 @@ def test_record_a_labelled_trial_from_the_window_and_review_it_live(qtbot, open_
 
 def visible_tab_groups(win) -> list[set[str]]:
     """The tab texts of every tab bar shown in ``win`` (one per group of tabbed panes)."""
-    return [{b.tabText(i) for i in range(b.count())} for b in win.findChildren(QtWidgets.QTabBar)
-            if b.parent() is win and b.isVisible()]
+    return [
+        {b.tabText(i) for i in range(b.count())}
+        for b in win.findChildren(QtWidgets.QTabBar)
+        if b.parent() is win and b.isVisible()
+    ]
 
 
 def test_reset_layout_puts_floated_and_closed_panes_back_in_their_tabs(qtbot, open_window):
     win = open_window()
     groups = visible_tab_groups(win)
-    assert {"Recording", "Grasp wizard"} in groups and {"Live classification", "Training"} \
-        in groups and {"Endoscope camera", "Labelling", "Waypoints"} in groups
+    assert (
+        {"Recording", "Grasp wizard"} in groups
+        and {"Live classification", "Training"} in groups
+        and {"Endoscope camera", "Labelling", "Waypoints"} in groups
+    )
     assert len(groups) == 3, f"stray tab bars on screen: {groups}"
     win.docks["wizard"].setFloating(True)
     win.docks["labelling"].close()
     win.docks["training"].setFloating(True)
-    reset = next(a for a in win.menuBar().actions()[1].menu().actions()
-                 if a.text() == "Reset layout")
+    reset = next(
+        a for a in win.menuBar().actions()[1].menu().actions() if a.text() == "Reset layout"
+    )
     reset.trigger()
     assert not win.docks["wizard"].isFloating()
     assert win.docks["recording"] in win.tabifiedDockWidgets(win.docks["wizard"])
     assert win.docks["labelling"].isVisibleTo(win)
     assert win.docks["endoscope"] in win.tabifiedDockWidgets(win.docks["labelling"])
     assert win.docks["live"] in win.tabifiedDockWidgets(win.docks["training"])
-    assert win.dockWidgetArea(win.docks["training"]) == QtCore.Qt.DockWidgetArea.BottomDockWidgetArea
+    assert (
+        win.dockWidgetArea(win.docks["training"]) == QtCore.Qt.DockWidgetArea.BottomDockWidgetArea
+    )
     qtbot.wait(100)  # the layout settles on the next event-loop turns
     after = visible_tab_groups(win)
     assert all(g in after for g in groups) and all(g in groups for g in after), after

@@ -31,8 +31,7 @@ def open_review(qtbot, tmp_path):
         windows.append(win)
         if wait:
             win.activateWindow()  # keyboard shortcuts reach the active window only
-            qtbot.waitUntil(lambda: QtWidgets.QApplication.activeWindow() is win,
-                            timeout=3000)
+            qtbot.waitUntil(lambda: QtWidgets.QApplication.activeWindow() is win, timeout=3000)
             qtbot.waitUntil(lambda: win.trial_list.model.rowCount() > 0, timeout=10000)
             qtbot.waitUntil(lambda: win.trial_view.data is not None, timeout=10000)
         return win
@@ -55,8 +54,12 @@ def table_cell_center(win, row: int, col: int = 1) -> QtCore.QPoint:
 
 
 def click_row(qtbot, win, row: int, modifier=Qt.KeyboardModifier.NoModifier) -> None:
-    qtbot.mouseClick(win.trial_list.table.viewport(), Qt.MouseButton.LeftButton, modifier,
-                     table_cell_center(win, row))
+    qtbot.mouseClick(
+        win.trial_list.table.viewport(),
+        Qt.MouseButton.LeftButton,
+        modifier,
+        table_cell_center(win, row),
+    )
 
 
 def cell_text(win, row: int, col: int) -> str:
@@ -77,11 +80,15 @@ def plot_point(win, plot, t_s: float, y: float | None = None) -> QtCore.QPoint:
 def send_mouse(widget, kind, pos: QtCore.QPoint, buttons, modifiers) -> None:
     """A real mouse event as the window system delivers it (press, move with buttons held,
     release)."""
-    button = Qt.MouseButton.LeftButton if kind != QtCore.QEvent.Type.MouseMove else \
-        Qt.MouseButton.NoButton
+    button = (
+        Qt.MouseButton.LeftButton
+        if kind != QtCore.QEvent.Type.MouseMove
+        else Qt.MouseButton.NoButton
+    )
     local = QtCore.QPointF(pos)
-    ev = QtGui.QMouseEvent(kind, local, QtCore.QPointF(widget.mapToGlobal(pos)), button,
-                           buttons, modifiers)
+    ev = QtGui.QMouseEvent(
+        kind, local, QtCore.QPointF(widget.mapToGlobal(pos)), button, buttons, modifiers
+    )
     QtWidgets.QApplication.sendEvent(widget, ev)
 
 
@@ -100,8 +107,11 @@ def drag(qtbot, widget, start: QtCore.QPoint, end: QtCore.QPoint, modifiers, ste
 # -- opening ---------------------------------------------------------------------------------
 def test_opening_shows_the_trial_list_and_the_first_trial(qtbot, open_review, session_path):
     win = open_review(session_path)
-    assert [cell_text(win, r, 1) for r in range(3)] == ["Kiwi (real)", "Kiwi (fake)",
-                                                        "Banana (real)"]
+    assert [cell_text(win, r, 1) for r in range(3)] == [
+        "Kiwi (real)",
+        "Kiwi (fake)",
+        "Banana (real)",
+    ]
     assert [cell_text(win, r, 2) for r in range(3)] == ["completed", "completed", "aborted"]
     assert cell_text(win, 0, 3) == "40" and cell_text(win, 0, 4) == "4"
     assert cell_text(win, 0, 6) == "2.4 s"
@@ -110,21 +120,24 @@ def test_opening_shows_the_trial_list_and_the_first_trial(qtbot, open_review, se
     assert tv.timeline.image.image.shape == (40, 256)
     assert tv.kind_combo.currentText() == "Reflectance"  # the session has a calibration
     assert "Spectrum 1 of 40" in tv.spectrum.caption.text()
-    qtbot.waitUntil(lambda: tv.frame_views["scene"].frame_id is not None
-                    and tv.frame_views["endoscope"].frame_id is not None, timeout=5000)
+    qtbot.waitUntil(
+        lambda: (
+            tv.frame_views["scene"].frame_id is not None
+            and tv.frame_views["endoscope"].frame_id is not None
+        ),
+        timeout=5000,
+    )
     assert tv.frame_views["scene"].frame_shape == (120, 160, 3)
     bands = tv.timeline._phase_key
     assert [b[0] for b in bands] == ["CLOSE", "LIFT", "HOLD", "RELEASE"]
     assert "Opened review.sgsession: 3 trials" in win.last_message
 
 
-def test_a_bad_file_gives_a_clear_message_and_no_traceback(qtbot, open_review, tmp_path,
-                                                           capsys):
+def test_a_bad_file_gives_a_clear_message_and_no_traceback(qtbot, open_review, tmp_path, capsys):
     bad = tmp_path / "notes.sgsession"
     bad.write_text("this is not a session\n" * 10)
     win = open_review(bad, wait=False)
-    qtbot.waitUntil(lambda: win.error_box is not None and win.error_box.isVisible(),
-                    timeout=5000)
+    qtbot.waitUntil(lambda: win.error_box is not None and win.error_box.isVisible(), timeout=5000)
     text = win.error_box.text()
     assert "notes.sgsession" in text and "not an SQLite file" in text
     assert "Traceback" not in text and "Could not open the session" in win.placeholder.text()
@@ -145,8 +158,10 @@ def test_relabel_a_trial_then_revert_it(qtbot, open_review, session_path):
     assert dialog is not None and dialog.isVisible()
     assert "trial 2" in dialog.heading.text() and "Kiwi (fake)" in dialog.heading.text()
     qtbot.keyClicks(dialog.search, "pear")
-    assert [dialog.list.item(i).text() for i in range(dialog.list.count())] == \
-        ["Pear (real)", "Pear (fake)"]
+    assert [dialog.list.item(i).text() for i in range(dialog.list.count())] == [
+        "Pear (real)",
+        "Pear (fake)",
+    ]
     qtbot.keyClick(dialog.search, Qt.Key.Key_Down)
     assert dialog.chosen_label == "pear/fake"
     qtbot.keyClick(dialog.search, Qt.Key.Key_Up)
@@ -157,8 +172,10 @@ def test_relabel_a_trial_then_revert_it(qtbot, open_review, session_path):
     qtbot.keyClicks(dialog.reason, "a pear was on the table")
     qtbot.keyClick(dialog.reason, Qt.Key.Key_Return)
     qtbot.waitUntil(lambda: cell_text(win, 1, 1) == "Pear (real)", timeout=5000)
-    qtbot.waitUntil(lambda: any("Kiwi (fake) \u2192 Pear (real)" in r.change
-                                for r in win.history_panel.rows), timeout=5000)
+    qtbot.waitUntil(
+        lambda: any("Kiwi (fake) \u2192 Pear (real)" in r.change for r in win.history_panel.rows),
+        timeout=5000,
+    )
     row = next(r for r in win.history_panel.rows if "Pear (real)" in r.change)
     assert row.author == "tester" and row.reason == "a pear was on the table" and row.active
     assert "Pear (real)" in win.trial_view.header.text()
@@ -168,17 +185,21 @@ def test_relabel_a_trial_then_revert_it(qtbot, open_review, session_path):
     # revert: pick the entry in the history list, press Revert
     item = win.history_panel.item_for(row.event_id)
     tree = win.history_panel.tree
-    qtbot.mouseClick(tree.viewport(), Qt.MouseButton.LeftButton,
-                     pos=tree.visualItemRect(item).center())
+    qtbot.mouseClick(
+        tree.viewport(), Qt.MouseButton.LeftButton, pos=tree.visualItemRect(item).center()
+    )
     assert win.history_panel.revert_button.isEnabled()
     qtbot.mouseClick(win.history_panel.revert_button, Qt.MouseButton.LeftButton)
     qtbot.waitUntil(lambda: cell_text(win, 1, 1) == "Kiwi (fake)", timeout=5000)
-    qtbot.waitUntil(lambda: any(f"(reverts #{row.event_id})" in r.change
-                                for r in win.history_panel.rows), timeout=5000)
+    qtbot.waitUntil(
+        lambda: any(f"(reverts #{row.event_id})" in r.change for r in win.history_panel.rows),
+        timeout=5000,
+    )
     reverted = win.history_panel.item_for(row.event_id)
     assert reverted.font(2).strikeOut()  # shown struck through
-    qtbot.mouseClick(tree.viewport(), Qt.MouseButton.LeftButton,
-                     pos=tree.visualItemRect(reverted).center())
+    qtbot.mouseClick(
+        tree.viewport(), Qt.MouseButton.LeftButton, pos=tree.visualItemRect(reverted).center()
+    )
     assert not win.history_panel.revert_button.isEnabled()  # undone already
     assert not next(r for r in win.history_panel.rows if r.event_id == row.event_id).active
     with Session.open(session_path, read_only=True) as s:
@@ -198,8 +219,13 @@ def test_relabel_a_selection_of_trials(qtbot, open_review, session_path):
     qtbot.keyClick(dialog.search, Qt.Key.Key_Return)
     qtbot.keyClicks(dialog.reason, "batch fix")
     qtbot.mouseClick(dialog.ok_button, Qt.MouseButton.LeftButton)
-    qtbot.waitUntil(lambda: [cell_text(win, r, 1) for r in range(3)] ==
-                    ["Lime (fake)", "Kiwi (fake)", "Lime (fake)"], timeout=5000)
+    qtbot.waitUntil(
+        lambda: (
+            [cell_text(win, r, 1) for r in range(3)]
+            == ["Lime (fake)", "Kiwi (fake)", "Lime (fake)"]
+        ),
+        timeout=5000,
+    )
 
 
 def test_a_read_only_review_scrubs_but_never_writes(qtbot, open_review, session_path):
@@ -213,8 +239,13 @@ def test_a_read_only_review_scrubs_but_never_writes(qtbot, open_review, session_
     assert not win.notes_panel.edit.isEnabled() and not win.trial_view.select_button.isEnabled()
     timeline = win.trial_view.timeline
     plot = timeline.spectra_plot
-    drag(qtbot, timeline.viewport(), plot_point(win, plot, 1.0), plot_point(win, plot, 1.5),
-         Qt.KeyboardModifier.ShiftModifier)
+    drag(
+        qtbot,
+        timeline.viewport(),
+        plot_point(win, plot, 1.0),
+        plot_point(win, plot, 1.5),
+        Qt.KeyboardModifier.ShiftModifier,
+    )
     assert not win.trial_view.exclude_bar.isVisible() and timeline.selection() is None
     index = win.trial_view.cursor_index
     qtbot.keyClick(timeline, Qt.Key.Key_Right)
@@ -246,8 +277,12 @@ def test_filter_by_class_and_status_hides_other_trials(qtbot, open_review, sessi
     win = open_review(session_path)
     panel = win.trial_list
     combo = panel.class_combo
-    assert [combo.itemText(i) for i in range(combo.count())] == \
-        ["All classes", "Kiwi (real)", "Kiwi (fake)", "Banana (real)"]
+    assert [combo.itemText(i) for i in range(combo.count())] == [
+        "All classes",
+        "Kiwi (real)",
+        "Kiwi (fake)",
+        "Banana (real)",
+    ]
     combo.setFocus()
     qtbot.keyClick(combo, Qt.Key.Key_Down)
     qtbot.keyClick(combo, Qt.Key.Key_Down)
@@ -265,14 +300,18 @@ def test_filter_by_class_and_status_hides_other_trials(qtbot, open_review, sessi
 
 
 # -- the timeline ------------------------------------------------------------------------------------
-def test_arrow_keys_and_clicks_move_the_cursor_and_the_spectrum_under_it(qtbot, open_review,
-                                                                         session_path):
+def test_arrow_keys_and_clicks_move_the_cursor_and_the_spectrum_under_it(
+    qtbot, open_review, session_path
+):
     win = open_review(session_path)
     tv = win.trial_view
     timeline = tv.timeline
     # a click at 1.0 s on the heatmap puts the cursor on the nearest spectrum
-    qtbot.mouseClick(timeline.viewport(), Qt.MouseButton.LeftButton,
-                     pos=plot_point(win, timeline.spectra_plot, 1.0))
+    qtbot.mouseClick(
+        timeline.viewport(),
+        Qt.MouseButton.LeftButton,
+        pos=plot_point(win, timeline.spectra_plot, 1.0),
+    )
     assert abs(tv.cursor_s - 1.0) <= 0.03
     index = tv.cursor_index
     assert index == 16 and timeline.cursor_s == pytest.approx(tv.data.t_s[16])
@@ -292,17 +331,26 @@ def test_arrow_keys_and_clicks_move_the_cursor_and_the_spectrum_under_it(qtbot, 
     qtbot.keyClick(timeline, Qt.Key.Key_Right)
     assert tv.cursor_index == 39
     # the endoscope pane follows the cursor to the frame nearest it
-    qtbot.waitUntil(lambda: tv.frame_views["endoscope"].frame_id ==
-                    int(tv.data.frames["endoscope"][0][-1]), timeout=5000)
+    qtbot.waitUntil(
+        lambda: tv.frame_views["endoscope"].frame_id == int(tv.data.frames["endoscope"][0][-1]),
+        timeout=5000,
+    )
     qtbot.keyClick(timeline, Qt.Key.Key_Home)
     assert tv.cursor_index == 0
-    qtbot.waitUntil(lambda: tv.frame_views["endoscope"].frame_id ==
-                    int(tv.data.frames["endoscope"][0][0]), timeout=5000)
+    qtbot.waitUntil(
+        lambda: tv.frame_views["endoscope"].frame_id == int(tv.data.frames["endoscope"][0][0]),
+        timeout=5000,
+    )
     # dragging the cursor line scrubs too
     line = timeline.cursors[1]
     start = plot_point(win, timeline.opening_plot, line.value())
-    drag(qtbot, timeline.viewport(), start,
-         plot_point(win, timeline.opening_plot, 2.0), Qt.KeyboardModifier.NoModifier)
+    drag(
+        qtbot,
+        timeline.viewport(),
+        start,
+        plot_point(win, timeline.opening_plot, 2.0),
+        Qt.KeyboardModifier.NoModifier,
+    )
     assert abs(tv.cursor_s - 2.0) <= 0.03
 
 
@@ -311,8 +359,13 @@ def test_exclude_a_range_by_dragging_on_the_timeline(qtbot, open_review, session
     tv = win.trial_view
     timeline = tv.timeline
     plot = timeline.spectra_plot
-    drag(qtbot, timeline.viewport(), plot_point(win, plot, 0.93), plot_point(win, plot, 1.47),
-         Qt.KeyboardModifier.ShiftModifier)
+    drag(
+        qtbot,
+        timeline.viewport(),
+        plot_point(win, plot, 0.93),
+        plot_point(win, plot, 1.47),
+        Qt.KeyboardModifier.ShiftModifier,
+    )
     qtbot.waitUntil(lambda: tv.exclude_bar.isVisible(), timeout=3000)
     a, b = timeline.selection()
     assert a == pytest.approx(0.93, abs=0.02) and b == pytest.approx(1.47, abs=0.02)
@@ -327,7 +380,7 @@ def test_exclude_a_range_by_dragging_on_the_timeline(qtbot, open_review, session
     assert row.change.startswith("excluded ") and row.reason == "probe slipped"
     assert not tv.exclude_bar.isVisible()
     qtbot.waitUntil(lambda: len(timeline.excluded_regions) == 1, timeout=5000)
-    (ra, rb), = timeline.excluded_regions
+    ((ra, rb),) = timeline.excluded_regions
     assert ra == pytest.approx(a, abs=1e-6) and rb == pytest.approx(b, abs=1e-6)
     with Session.open(session_path, read_only=True) as s:
         table = s.spectra(1)
@@ -341,8 +394,11 @@ def test_exclude_a_range_by_dragging_on_the_timeline(qtbot, open_review, session
     assert "EXCLUDED" in tv.spectrum.caption.text()
     # revert it from the list
     tree = win.exclusions_panel.tree
-    qtbot.mouseClick(tree.viewport(), Qt.MouseButton.LeftButton,
-                     pos=tree.visualItemRect(tree.topLevelItem(0)).center())
+    qtbot.mouseClick(
+        tree.viewport(),
+        Qt.MouseButton.LeftButton,
+        pos=tree.visualItemRect(tree.topLevelItem(0)).center(),
+    )
     qtbot.mouseClick(win.exclusions_panel.revert_button, Qt.MouseButton.LeftButton)
     qtbot.waitUntil(lambda: len(win.exclusions_panel.rows) == 2, timeout=5000)
     qtbot.waitUntil(lambda: timeline.excluded_regions == [], timeout=5000)
@@ -357,8 +413,13 @@ def test_exclude_range_mode_and_escape_cancels(qtbot, open_review, session_path)
     qtbot.mouseClick(tv.select_button, Qt.MouseButton.LeftButton)
     assert tv.timeline.select_mode
     plot = tv.timeline.force_plot
-    drag(qtbot, tv.timeline.viewport(), plot_point(win, plot, 2.0),
-         plot_point(win, plot, 1.5), Qt.KeyboardModifier.NoModifier)
+    drag(
+        qtbot,
+        tv.timeline.viewport(),
+        plot_point(win, plot, 2.0),
+        plot_point(win, plot, 1.5),
+        Qt.KeyboardModifier.NoModifier,
+    )
     qtbot.waitUntil(lambda: tv.exclude_bar.isVisible(), timeout=3000)
     a, b = tv.timeline.selection()
     assert a < b and a == pytest.approx(1.5, abs=0.03)
@@ -381,7 +442,7 @@ def test_exclude_a_whole_trial(qtbot, open_review, session_path):
     qtbot.keyClick(edit, Qt.Key.Key_Return)
     qtbot.waitUntil(lambda: cell_text(win, 2, 2) == "aborted \u00b7 excluded", timeout=5000)
     qtbot.waitUntil(lambda: "EXCLUDED" in win.trial_view.header.text(), timeout=5000)
-    (a, b), = win.trial_view.timeline.excluded_regions
+    ((a, b),) = win.trial_view.timeline.excluded_regions
     assert a == 0.0 and b == pytest.approx(win.trial_view.data.end_s)
     assert win.trial_view.data.spectra.excluded.all()
 
@@ -399,7 +460,9 @@ def test_notes_at_the_cursor_and_for_the_trial(qtbot, open_review, session_path)
     qtbot.mouseClick(notes.trial_button, Qt.MouseButton.LeftButton)
     qtbot.waitUntil(lambda: len(notes.rows) == 2, timeout=5000)
     assert [(r.change, r.reason) for r in notes.rows] == [
-        ("fingers slipped here", "at 1.00 s"), ("nice grasp overall", "trial")]
+        ("fingers slipped here", "at 1.00 s"),
+        ("nice grasp overall", "trial"),
+    ]
 
 
 def test_class_overview_overlays_real_and_fake(qtbot, open_review, session_path):
@@ -407,8 +470,10 @@ def test_class_overview_overlays_real_and_fake(qtbot, open_review, session_path)
     dock = win.docks["classes"]
     dock.raise_()
     panel = win.class_panel
-    qtbot.waitUntil(lambda: panel.curve_of("kiwi/real") is not None
-                    and panel.curve_of("kiwi/fake") is not None, timeout=5000)
+    qtbot.waitUntil(
+        lambda: panel.curve_of("kiwi/real") is not None and panel.curve_of("kiwi/fake") is not None,
+        timeout=5000,
+    )
     assert panel.variety_id == "kiwi"
     real, fake = panel.curve_of("kiwi/real"), panel.curve_of("kiwi/fake")
     wl = win.trial_view.data.wavelengths
@@ -419,8 +484,9 @@ def test_class_overview_overlays_real_and_fake(qtbot, open_review, session_path)
     panel.variety_combo.setFocus()
     qtbot.keyClick(panel.variety_combo, Qt.Key.Key_Down)  # banana: only real recorded
     qtbot.waitUntil(lambda: panel.curve_of("banana/real") is not None, timeout=5000)
-    assert panel.curve_of("banana/fake") is None and "Banana (fake): no spectra" in \
-        panel.status.text()
+    assert (
+        panel.curve_of("banana/fake") is None and "Banana (fake): no spectra" in panel.status.text()
+    )
 
 
 # -- following a recording ------------------------------------------------------------------------
@@ -439,8 +505,9 @@ def test_review_follows_a_session_that_is_still_recording(qtbot, open_review, tm
             wl = s.wavelengths()
             seq = 5
             while not stop.is_set() and seq < 60:
-                s.insert_spectra(spectrum_rows(1, "kiwi/real", T0 + 200_000_000, 5, wl,
-                                               first_seq=seq))
+                s.insert_spectra(
+                    spectrum_rows(1, "kiwi/real", T0 + 200_000_000, 5, wl, first_seq=seq)
+                )
                 seq += 5
                 written["spectra"] = seq
                 s.commit()
@@ -486,8 +553,23 @@ def test_a_160_trial_session_shows_its_whole_list(qtbot, open_review, tmp_path):
         t0 = T0 + k * 2_000_000_000
         tid = s.begin_trial(t_ns=t0, label=labels[k % 4])
         n = 62 if k < 80 else 63
-        s.insert_spectra([("spectrometer", tid, i, t0 + i * 10_000_000, i, None, 10.0, 1,
-                           "CLOSE", rng.uniform(0, 1000, 64)) for i in range(n)])
+        s.insert_spectra(
+            [
+                (
+                    "spectrometer",
+                    tid,
+                    i,
+                    t0 + i * 10_000_000,
+                    i,
+                    None,
+                    10.0,
+                    1,
+                    "CLOSE",
+                    rng.uniform(0, 1000, 64),
+                )
+                for i in range(n)
+            ]
+        )
         s.end_trial(tid, t_ns=t0 + n * 10_000_000)
     s.commit()
     assert sum(s.counts().values()) == 10_000
@@ -510,14 +592,23 @@ def test_layout_is_kept_between_windows(qtbot, open_review, session_path, tmp_pa
 
 def test_file_open_session_in_the_main_window(qtbot, open_window, session_path, monkeypatch):
     win = open_window()
-    monkeypatch.setattr(QtWidgets.QFileDialog, "getOpenFileName",
-                        lambda *a, **k: (str(session_path), "SpectroGUI sessions"))
-    action = next(a for a in win.menuBar().actions()[0].menu().actions()
-                  if a.text().startswith("&Open session"))
+    monkeypatch.setattr(
+        QtWidgets.QFileDialog,
+        "getOpenFileName",
+        lambda *a, **k: (str(session_path), "SpectroGUI sessions"),
+    )
+    action = next(
+        a
+        for a in win.menuBar().actions()[0].menu().actions()
+        if a.text().startswith("&Open session")
+    )
     assert action.shortcut() == QtGui.QKeySequence("Ctrl+O")
     action.trigger()
-    review = next(w for w in QtWidgets.QApplication.topLevelWidgets()
-                  if type(w).__name__ == "ReviewWindow" and w.isVisible())
+    review = next(
+        w
+        for w in QtWidgets.QApplication.topLevelWidgets()
+        if type(w).__name__ == "ReviewWindow" and w.isVisible()
+    )
     qtbot.waitUntil(lambda: review.trial_list.model.rowCount() == 3, timeout=10000)
     assert review.path == session_path
     review.close()

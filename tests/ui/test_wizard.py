@@ -30,8 +30,9 @@ def plan_by_clicks(qtbot, wiz, classes, repeats: int, session_path) -> None:
         assert not item.isHidden()
         rect = editor.classes.visualItemRect(item)
         # a click on the check box at the left of the row ticks it
-        qtbot.mouseClick(editor.classes.viewport(), LEFT,
-                         pos=QtCore.QPoint(rect.left() + 10, rect.center().y()))
+        qtbot.mouseClick(
+            editor.classes.viewport(), LEFT, pos=QtCore.QPoint(rect.left() + 10, rect.center().y())
+        )
         if item.checkState() != QtCore.Qt.CheckState.Checked:  # style puts it elsewhere
             item.setCheckState(QtCore.Qt.CheckState.Checked)
     editor.filter.clear()
@@ -76,8 +77,9 @@ def begin_and_start(qtbot, wiz):
 def close_plan_and_open(qtbot, win, path) -> Session:
     """Click *Close plan*, wait until the recording is flushed, open the session read-only."""
     click(qtbot, win.wizard.close_button)
-    qtbot.waitUntil(lambda: not win.ctx.recording.recording and not win.ctx.recording.stopping,
-                    timeout=20000)
+    qtbot.waitUntil(
+        lambda: not win.ctx.recording.recording and not win.ctx.recording.stopping, timeout=20000
+    )
     return Session.open(path, read_only=True)
 
 
@@ -112,8 +114,10 @@ def test_a_2x2_plan_through_the_wizard_gives_4_labelled_trials(qtbot, open_windo
     assert wiz.place_label.text() == "Place: Kiwi (real)"
     assert "Trial 1 of 4" in wiz.detail_label.text()
     assert win.labelling_panel.current.text() == "Kiwi (real)"
-    assert wiz.plan_table.row_texts() == [("Kiwi (real)  ◀ now", "0 / 2"),
-                                          ("Banana (fake)", "0 / 2")]
+    assert wiz.plan_table.row_texts() == [
+        ("Kiwi (real)  ◀ now", "0 / 2"),
+        ("Banana (fake)", "0 / 2"),
+    ]
 
     seen_phases = []
     timer = QtCore.QTimer()
@@ -122,8 +126,9 @@ def test_a_2x2_plan_through_the_wizard_gives_4_labelled_trials(qtbot, open_windo
     assert run_trial(qtbot, wiz, confirm=True) == "completed"
     timer.stop()
     lit = [p for i, p in enumerate(seen_phases) if p and (i == 0 or p != seen_phases[i - 1])]
-    assert lit[:8] == ["HOME", "PRE-GRASP", "GRASP", "CLOSE", "LIFT", "HOLD", "LOWER",
-                       "RELEASE"], lit
+    assert lit[:8] == ["HOME", "PRE-GRASP", "GRASP", "CLOSE", "LIFT", "HOLD", "LOWER", "RELEASE"], (
+        lit
+    )
     wiz.refresh()
     assert "Rotate the Kiwi (real) by 20° (to 20°)" in wiz.prompt_label.text()
     assert "Trial 2 of 4" in wiz.detail_label.text()
@@ -147,8 +152,11 @@ def test_a_2x2_plan_through_the_wizard_gives_4_labelled_trials(qtbot, open_windo
     try:
         trials = s.trials()
         assert [(t.label, t.rotation_deg, t.plan_index, t.status) for t in trials] == [
-            ("kiwi/real", 0.0, 0, "completed"), ("kiwi/real", 20.0, 1, "completed"),
-            ("banana/fake", 0.0, 2, "completed"), ("banana/fake", 20.0, 3, "completed")]
+            ("kiwi/real", 0.0, 0, "completed"),
+            ("kiwi/real", 20.0, 1, "completed"),
+            ("banana/fake", 0.0, 2, "completed"),
+            ("banana/fake", 20.0, 3, "completed"),
+        ]
         check_grasp_trials(s, trials)
     finally:
         s.close()
@@ -204,7 +212,8 @@ def test_stop_key_during_close_aborts_keeps_data_and_locks_motion(qtbot, open_wi
 
 
 def test_gripper_fault_mid_trial_fails_it_with_the_reason_then_skip_needs_one(
-        qtbot, open_window, tmp_path):
+    qtbot, open_window, tmp_path
+):
     win = open_window()
     wiz = win.wizard
     path = tmp_path / "fault.sgsession"
@@ -236,6 +245,7 @@ def test_gripper_fault_mid_trial_fails_it_with_the_reason_then_skip_needs_one(
         assert trial.status == "failed" and "fault" in trial.reason.lower()
         assert len(s.spectra(trial.id)) > 0, "the failed trial keeps its data"
         from spectrogui.core.grasp.plan import skips
+
         assert skips(s) == {0: "fruit bruised"}
     finally:
         s.close()
@@ -260,8 +270,9 @@ def test_protective_stop_mid_trial_fails_it_and_retry_completes(qtbot, open_wind
     assert trial_statuses(qtbot, win, path) == ["failed", "completed"]
 
 
-def test_an_object_slipping_out_fails_the_trial_unless_the_check_is_off(qtbot, open_window,
-                                                                         tmp_path):
+def test_an_object_slipping_out_fails_the_trial_unless_the_check_is_off(
+    qtbot, open_window, tmp_path
+):
     win = open_window()
     wiz = win.wizard
     path = tmp_path / "slip.sgsession"
@@ -272,8 +283,9 @@ def test_an_object_slipping_out_fails_the_trial_unless_the_check_is_off(qtbot, o
     shown = fail_during_hold(qtbot, wiz, seq, win.ctx.rig.gripper.slip)
     assert "failed in HOLD" in shown and "slipped out of the fingers" in shown
     tabs = wiz.findChild(QtWidgets.QTabWidget, "wizardTabs")
-    qtbot.mouseClick(tabs.tabBar(), QtCore.Qt.MouseButton.LeftButton,
-                     pos=tabs.tabBar().tabRect(0).center())  # back to the Plan page
+    qtbot.mouseClick(
+        tabs.tabBar(), QtCore.Qt.MouseButton.LeftButton, pos=tabs.tabBar().tabRect(0).center()
+    )  # back to the Plan page
     click(qtbot, wiz.check_held)  # a deliberately soft object: do not check this time
     assert not win.ctx.settings["sequence.check_held"].value
     ended = []
@@ -286,8 +298,7 @@ def test_an_object_slipping_out_fails_the_trial_unless_the_check_is_off(qtbot, o
     assert trial_statuses(qtbot, win, path) == ["failed", "completed"]
 
 
-def test_a_variety_renamed_during_a_plan_is_named_anew_in_the_prompts(qtbot, open_window,
-                                                                       tmp_path):
+def test_a_variety_renamed_during_a_plan_is_named_anew_in_the_prompts(qtbot, open_window, tmp_path):
     win = open_window()
     wiz = win.wizard
     plan_by_clicks(qtbot, wiz, ["kiwi/real"], 2, tmp_path / "rename.sgsession")
@@ -318,14 +329,14 @@ def test_relabel_during_the_trial_becomes_a_label_event(qtbot, open_window, tmp_
         (trial,) = s.trials()
         assert trial.label == "orange/fake"
         history = [(h.old, h.new) for h in s.label_history(trial.id) if h.field == "label"]
-        assert history[0] == (None, "orange/real") and history[-1] == ("orange/real",
-                                                                        "orange/fake")
+        assert history[0] == (None, "orange/real") and history[-1] == ("orange/real", "orange/fake")
     finally:
         s.close()
 
 
-def test_killed_during_trial_3_the_wizard_offers_to_resume_at_trial_3(qtbot, open_window,
-                                                                      app_home, tmp_path):
+def test_killed_during_trial_3_the_wizard_offers_to_resume_at_trial_3(
+    qtbot, open_window, app_home, tmp_path
+):
     import os
     import signal
     import subprocess
@@ -335,9 +346,13 @@ def test_killed_during_trial_3_the_wizard_offers_to_resume_at_trial_3(qtbot, ope
     path = tmp_path / "resume.sgsession"
     driver = Path(__file__).with_name("wizard_driver.py")
     env = dict(os.environ, QT_QPA_PLATFORM="offscreen")
-    proc = subprocess.Popen([sys.executable, str(driver), str(app_home), str(path),
-                             "kiwi/real,lime/real", "2"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env)
+    proc = subprocess.Popen(
+        [sys.executable, str(driver), str(app_home), str(path), "kiwi/real,lime/real", "2"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
     seen = []
     try:
         while True:
@@ -376,14 +391,18 @@ def test_killed_during_trial_3_the_wizard_offers_to_resume_at_trial_3(qtbot, ope
     s = close_plan_and_open(qtbot, win, path)
     try:
         st = [(t.plan_index, t.status) for t in s.trials()]
-        assert sorted(st) == [(0, "completed"), (1, "completed"), (2, "completed"),
-                              (2, "interrupted"), (3, "completed")], st
+        assert sorted(st) == [
+            (0, "completed"),
+            (1, "completed"),
+            (2, "completed"),
+            (2, "interrupted"),
+            (3, "completed"),
+        ], st
     finally:
         s.close()
 
 
-def test_dry_run_runs_the_plan_on_the_simulated_rig_in_the_background(qtbot, open_window,
-                                                                      tmp_path):
+def test_dry_run_runs_the_plan_on_the_simulated_rig_in_the_background(qtbot, open_window, tmp_path):
     win = open_window()
     wiz = win.wizard
     plan_by_clicks(qtbot, wiz, ["avocado/real"], 2, tmp_path / "unused.sgsession")
@@ -399,8 +418,7 @@ def test_dry_run_runs_the_plan_on_the_simulated_rig_in_the_background(qtbot, ope
     assert not (tmp_path / "unused.sgsession").exists(), "the dry run wrote no real session"
 
 
-def test_the_wizard_drives_the_real_drivers_against_the_emulators(qtbot, open_window,
-                                                                  tmp_path):
+def test_the_wizard_drives_the_real_drivers_against_the_emulators(qtbot, open_window, tmp_path):
     import pytest
 
     pytest.importorskip("rtde_control")

@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from spectrogui.core.acquisition.ring_buffer import RingBuffer
 from spectrogui.devices.base import (
     Arm,
     Camera,
@@ -42,7 +43,6 @@ from spectrogui.devices.base import (
     Spectrometer,
 )
 from spectrogui.devices.rig import Rig
-from spectrogui.core.acquisition.ring_buffer import RingBuffer
 
 log = logging.getLogger(__name__)
 
@@ -119,8 +119,12 @@ class HubEvent:
 class Subscription:
     """Handle returned by :meth:`AcquisitionHub.subscribe`; ``close()`` unsubscribes."""
 
-    def __init__(self, hub: AcquisitionHub, callback: Callable[[Sample], None],
-                 streams: frozenset[str] | None) -> None:
+    def __init__(
+        self,
+        hub: AcquisitionHub,
+        callback: Callable[[Sample], None],
+        streams: frozenset[str] | None,
+    ) -> None:
         self._hub = hub
         self.callback = callback
         self.streams = streams
@@ -165,9 +169,15 @@ class _Stream:
 
     RATE_WINDOW_S = 0.5
 
-    def __init__(self, hub: AcquisitionHub, name: str, device: Device,
-                 read: Callable[[], tuple[Any, int | None, int | None]],
-                 buffer_capacity: int, poll_period_s: float | None) -> None:
+    def __init__(
+        self,
+        hub: AcquisitionHub,
+        name: str,
+        device: Device,
+        read: Callable[[], tuple[Any, int | None, int | None]],
+        buffer_capacity: int,
+        poll_period_s: float | None,
+    ) -> None:
         self.hub = hub
         self.name = name
         self.device = device
@@ -250,8 +260,9 @@ class _Stream:
         if changed and not quiet:
             self.hub._emit("error", self.name, message)
 
-    def _deliver(self, data: Any, device_seq: int | None, device_time_ns: int | None,
-                 t_call_ns: int) -> None:
+    def _deliver(
+        self, data: Any, device_seq: int | None, device_time_ns: int | None, t_call_ns: int
+    ) -> None:
         t_ns = time.monotonic_ns()
         self._last_t_ns = t_ns
         if device_seq is not None:
@@ -274,8 +285,11 @@ class _Stream:
                     self.subscriber_errors += 1
                     if sub.errors == 1:
                         log.exception("subscriber failed on stream %s", self.name)
-                        self.hub._emit("warning", self.name,
-                                       f"A consumer of {self.name} data failed; see the log.")
+                        self.hub._emit(
+                            "warning",
+                            self.name,
+                            f"A consumer of {self.name} data failed; see the log.",
+                        )
         self._window_count += 1
         elapsed = t_ns - self._window_start_ns
         if elapsed >= self.RATE_WINDOW_S * 1e9:
@@ -289,8 +303,18 @@ class _Stream:
         quiet_s = (time.monotonic_ns() - self._last_t_ns) / 1e9
         stalled = quiet_s > max(2.0, 3.0 / self.rate_hz if self.rate_hz > 0 else 2.0)
         rate = 0.0 if self.state != "running" or stalled else self.rate_hz
-        return StreamStats(self.name, self.device.name, self.state, rate, self.count, self.lost,
-                           p50, p99, self.error, self.subscriber_errors)
+        return StreamStats(
+            self.name,
+            self.device.name,
+            self.state,
+            rate,
+            self.count,
+            self.lost,
+            p50,
+            p99,
+            self.error,
+            self.subscriber_errors,
+        )
 
 
 class AcquisitionHub:
@@ -301,9 +325,17 @@ class AcquisitionHub:
     (the Robotiq faults after 1 s without a request, so keep it well above 1 Hz).
     """
 
-    def __init__(self, rig: Rig, *, spectrum_buffer: int = 4096, frame_buffer: int = 8,
-                 state_buffer: int = 1024, poll_hz: float = 50.0,
-                 read_timeout_s: float = 1.0, reconnect_interval_s: float = 2.0) -> None:
+    def __init__(
+        self,
+        rig: Rig,
+        *,
+        spectrum_buffer: int = 4096,
+        frame_buffer: int = 8,
+        state_buffer: int = 1024,
+        poll_hz: float = 50.0,
+        read_timeout_s: float = 1.0,
+        reconnect_interval_s: float = 2.0,
+    ) -> None:
         self.rig = rig
         self.read_timeout_s = read_timeout_s
         self.reconnect_interval_s = reconnect_interval_s
@@ -318,10 +350,16 @@ class AcquisitionHub:
         self._streams: dict[str, _Stream] = {}
         self._add(SPECTRUM, spec, self._read_spectrum(spec), spectrum_buffer, None)
         self._add(SCENE, rig.scene_camera, self._read_frame(rig.scene_camera), frame_buffer, None)
-        self._add(ENDOSCOPE, rig.endoscope_camera, self._read_frame(rig.endoscope_camera),
-                  frame_buffer, None)
-        self._add(GRIPPER, rig.gripper, self._read_gripper(rig.gripper), state_buffer,
-                  1.0 / poll_hz)
+        self._add(
+            ENDOSCOPE,
+            rig.endoscope_camera,
+            self._read_frame(rig.endoscope_camera),
+            frame_buffer,
+            None,
+        )
+        self._add(
+            GRIPPER, rig.gripper, self._read_gripper(rig.gripper), state_buffer, 1.0 / poll_hz
+        )
         self._add(ARM, rig.arm, self._read_arm(rig.arm), state_buffer, 1.0 / poll_hz)
         self._streams[SPECTRUM].before_read = self._apply_pending_settings
 
@@ -333,24 +371,28 @@ class AcquisitionHub:
         def read():
             r = spec.read_spectrum(self.read_timeout_s)
             return r, r.device_seq, r.device_time_ns
+
         return read
 
     def _read_frame(self, cam: Camera):
         def read():
             f = cam.read_frame(self.read_timeout_s)
             return f, f.device_seq, f.device_time_ns
+
         return read
 
     @staticmethod
     def _read_gripper(gripper: Gripper):
         def read():
             return gripper.status(), None, None
+
         return read
 
     @staticmethod
     def _read_arm(arm: Arm):
         def read():
             return arm.state(), None, None
+
         return read
 
     # -- life cycle --------------------------------------------------------------------------
@@ -372,8 +414,9 @@ class AcquisitionHub:
             self._emit("error", self._stream_of_device(name), str(err))
         self._stop.clear()
         for stream in self._streams.values():
-            stream.thread = threading.Thread(target=stream.run, args=(self._stop,),
-                                             name=f"acq-{stream.name}", daemon=False)
+            stream.thread = threading.Thread(
+                target=stream.run, args=(self._stop,), name=f"acq-{stream.name}", daemon=False
+            )
             stream.thread.start()
         self._running = True
 
@@ -445,8 +488,9 @@ class AcquisitionHub:
         (log.info if kind == "info" else log.warning)("%s: %s", stream, message)
 
     # -- subscribers -----------------------------------------------------------------------------
-    def subscribe(self, callback: Callable[[Sample], None],
-                  streams: Iterable[str] | None = None) -> Subscription:
+    def subscribe(
+        self, callback: Callable[[Sample], None], streams: Iterable[str] | None = None
+    ) -> Subscription:
         """Call ``callback(sample)`` on the reader thread for every sample of ``streams``.
 
         ``streams`` None means all. The callback must not block: hand the sample to a queue.
@@ -465,8 +509,9 @@ class AcquisitionHub:
             self._subscribers = tuple(s for s in self._subscribers if s is not sub)
 
     # -- spectrometer settings ------------------------------------------------------------------
-    def configure_spectrometer(self, *, integration_time_ms: float | None = None,
-                               scans_to_average: int | None = None) -> None:
+    def configure_spectrometer(
+        self, *, integration_time_ms: float | None = None, scans_to_average: int | None = None
+    ) -> None:
         """Queue new settings; the reader applies them before its next reading.
 
         Returns at once. The outcome arrives as a :class:`HubEvent` (an "error" event with the

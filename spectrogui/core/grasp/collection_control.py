@@ -78,9 +78,18 @@ class CollectionControl:
     class's object on the simulated table (None on a real rig).
     """
 
-    def __init__(self, rig, hub, recording, waypoints, *, taxonomy=None,
-                 motion: Callable[[], dict] = dict, calibration: Callable[[], object] = lambda: None,
-                 place: Callable[[str], None] | None = None) -> None:
+    def __init__(
+        self,
+        rig,
+        hub,
+        recording,
+        waypoints,
+        *,
+        taxonomy=None,
+        motion: Callable[[], dict] = dict,
+        calibration: Callable[[], object] = lambda: None,
+        place: Callable[[str], None] | None = None,
+    ) -> None:
         self.rig = rig
         self.hub = hub
         self.recording = recording
@@ -119,14 +128,27 @@ class CollectionControl:
         config = self.sequence_config()
         if not rec.recording:
             cal = self.calibration()
-            rec.start(path, metadata={"rig": getattr(self.rig, "name", "rig"),
-                                      "created_by": "spectrogui grasp wizard"},
-                      calibration=cal.to_dict() if cal is not None else None)
+            rec.start(
+                path,
+                metadata={
+                    "rig": getattr(self.rig, "name", "rig"),
+                    "created_by": "spectrogui grasp wizard",
+                },
+                calibration=cal.to_dict() if cal is not None else None,
+            )
             started_here = True
         try:
-            self.run = PlanRun(plan, rec, self.rig.arm, self.rig.gripper, self.hub,
-                               config=config, taxonomy=self.taxonomy, place=self.place,
-                               config_source=self.sequence_config)
+            self.run = PlanRun(
+                plan,
+                rec,
+                self.rig.arm,
+                self.rig.gripper,
+                self.hub,
+                config=config,
+                taxonomy=self.taxonomy,
+                place=self.place,
+                config_source=self.sequence_config,
+            )
         except Exception:
             if started_here:
                 rec.stop()

@@ -38,8 +38,9 @@ class ManualControl:
     def _submit(self, fn: Callable[[], None], what: str) -> None:
         with self._lock:
             if self._thread is None:
-                self._thread = threading.Thread(target=self._run, name="manual-control",
-                                                daemon=False)
+                self._thread = threading.Thread(
+                    target=self._run, name="manual-control", daemon=False
+                )
                 self._thread.start()
         self._queue.put((fn, what))
 
@@ -59,10 +60,12 @@ class ManualControl:
 
     def move_gripper(self, opening_mm: float, *, speed: float = 0.5, force_n: float = 5.9) -> None:
         """Move the fingers to ``opening_mm`` (activating the gripper first if needed)."""
+
         def go() -> None:
             if not self.gripper.status().activated:
                 self.gripper.activate()
             self.gripper.move(opening_mm, speed=speed, force_n=force_n)
+
         self._submit(go, f"move the gripper to {opening_mm:.0f} mm")
 
     def move_arm(self, pose, *, speed: float = 0.05) -> None:
@@ -71,31 +74,41 @@ class ManualControl:
 
         def go() -> None:
             self.arm.move_linear(target, speed=speed)
+
         self._submit(go, "move the arm")
 
-    def jog_arm(self, dx_m: float = 0.0, dy_m: float = 0.0, dz_m: float = 0.0, *,
-                speed: float = 0.02) -> None:
+    def jog_arm(
+        self, dx_m: float = 0.0, dy_m: float = 0.0, dz_m: float = 0.0, *, speed: float = 0.02
+    ) -> None:
         """Move the TCP by (``dx_m``, ``dy_m``, ``dz_m``) metres from where it is now."""
+
         def go() -> None:
             state = self.arm.state()
             # Jogs pressed in a row add up: while the last jog still moves, start from its
             # target rather than from wherever the arm is on its way.
-            base = self._jog_target if state.moving and self._jog_target is not None \
+            base = (
+                self._jog_target
+                if state.moving and self._jog_target is not None
                 else state.tcp_pose
+            )
             pose = [float(x) for x in base]
             pose[0] += dx_m
             pose[1] += dy_m
             pose[2] += dz_m
             self.arm.move_linear(pose, speed=speed)
             self._jog_target = pose
-        self._submit(go, f"jog the arm by ({dx_m * 1000:+.0f}, {dy_m * 1000:+.0f}, "
-                         f"{dz_m * 1000:+.0f}) mm")
+
+        self._submit(
+            go, f"jog the arm by ({dx_m * 1000:+.0f}, {dy_m * 1000:+.0f}, {dz_m * 1000:+.0f}) mm"
+        )
 
     def stop_all(self) -> None:
         """Stop the arm and the fingers where they are."""
+
         def go() -> None:
             self.arm.stop()
             self.gripper.stop()
+
         self._submit(go, "stop")
 
     def drain_messages(self) -> list[str]:

@@ -22,8 +22,20 @@ from typing import Any
 
 from spectrogui.core.toml_file import read_toml
 
-__all__ = ["PLAN_FORMAT", "PlanError", "PlanEntry", "Plan", "load_plan", "attach_plan",
-           "stored_plan", "entry_status", "next_entry", "skip_entry", "skips", "ORDERS"]
+__all__ = [
+    "PLAN_FORMAT",
+    "PlanError",
+    "PlanEntry",
+    "Plan",
+    "load_plan",
+    "attach_plan",
+    "stored_plan",
+    "entry_status",
+    "next_entry",
+    "skip_entry",
+    "skips",
+    "ORDERS",
+]
 
 #: The ``format`` key a plan file carries.
 PLAN_FORMAT = "spectrogui-plan"
@@ -81,8 +93,10 @@ class Plan:
             pairs = [(c, r) for c in self.classes for r in range(self.repeats)]
         else:
             pairs = [(c, r) for r in range(self.repeats) for c in self.classes]
-        return [PlanEntry(i, c, ids.get(c), r, float(r * self.rotation_step_deg))
-                for i, (c, r) in enumerate(pairs)]
+        return [
+            PlanEntry(i, c, ids.get(c), r, float(r * self.rotation_step_deg))
+            for i, (c, r) in enumerate(pairs)
+        ]
 
     def __len__(self) -> int:
         return len(self.classes) * self.repeats
@@ -90,11 +104,16 @@ class Plan:
     def to_dict(self) -> dict[str, Any]:
         """The plan as TOML-like data (what :func:`attach_plan` stores in the session)."""
         ids = dict(self.object_ids)
-        classes = [{"id": c, **({"object_id": ids[c]} if c in ids else {})}
-                   for c in self.classes]
-        return {"format": PLAN_FORMAT, "version": 1, "name": self.name,
-                "repeats": self.repeats, "rotation_step_deg": self.rotation_step_deg,
-                "order": self.order, "classes": classes}
+        classes = [{"id": c, **({"object_id": ids[c]} if c in ids else {})} for c in self.classes]
+        return {
+            "format": PLAN_FORMAT,
+            "version": 1,
+            "name": self.name,
+            "repeats": self.repeats,
+            "rotation_step_deg": self.rotation_step_deg,
+            "order": self.order,
+            "classes": classes,
+        }
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], source: str = "<plan>", taxonomy=None) -> Plan:
@@ -109,30 +128,34 @@ class Plan:
         fmt = data.get("format", PLAN_FORMAT)
         if fmt != PLAN_FORMAT:
             raise PlanError(source, f"format must be {PLAN_FORMAT!r}, not {fmt!r}.")
-        known = {"format", "version", "name", "repeats", "rotation_step_deg", "order",
-                 "classes"}
+        known = {"format", "version", "name", "repeats", "rotation_step_deg", "order", "classes"}
         for key in data:
             if key not in known:
                 raise PlanError(source, f"unknown key {key!r} (known: {', '.join(sorted(known))}).")
         repeats = data.get("repeats", 5)
         if isinstance(repeats, bool) or not isinstance(repeats, int) or not 1 <= repeats <= 1000:
-            raise PlanError(source, f"repeats must be a whole number from 1 to 1000, not "
-                                    f"{repeats!r}.")
+            raise PlanError(
+                source, f"repeats must be a whole number from 1 to 1000, not {repeats!r}."
+            )
         step = data.get("rotation_step_deg", 20.0)
         if isinstance(step, bool) or not isinstance(step, (int, float)) or not -360 <= step <= 360:
-            raise PlanError(source, f"rotation_step_deg must be a number of degrees from -360 "
-                                    f"to 360, not {step!r}.")
+            raise PlanError(
+                source,
+                f"rotation_step_deg must be a number of degrees from -360 to 360, not {step!r}.",
+            )
         order = data.get("order", "by_class")
         if order not in ORDERS:
-            raise PlanError(source, f"order must be {' or '.join(map(repr, ORDERS))}, not "
-                                    f"{order!r}.")
+            raise PlanError(
+                source, f"order must be {' or '.join(map(repr, ORDERS))}, not {order!r}."
+            )
         name = data.get("name", "")
         if not isinstance(name, str):
             raise PlanError(source, f"name must be text, not {name!r}.")
         raw = data.get("classes")
         if not isinstance(raw, list) or not raw:
-            raise PlanError(source, "classes must be a non-empty list of class ids or "
-                                    "[[classes]] tables.")
+            raise PlanError(
+                source, "classes must be a non-empty list of class ids or [[classes]] tables."
+            )
         classes: list[str] = []
         object_ids: list[tuple[str, str]] = []
         for i, item in enumerate(raw):
@@ -142,12 +165,14 @@ class Plan:
             elif isinstance(item, dict):
                 extra = set(item) - {"id", "object_id"}
                 if extra:
-                    raise PlanError(source, f"{where}: unknown key {sorted(extra)[0]!r} "
-                                            "(known: id, object_id).")
+                    raise PlanError(
+                        source, f"{where}: unknown key {sorted(extra)[0]!r} (known: id, object_id)."
+                    )
                 cid, oid = item.get("id"), item.get("object_id")
                 if oid is not None and (not isinstance(oid, str) or not oid.strip()):
-                    raise PlanError(source, f"{where}.object_id must be non-empty text, not "
-                                            f"{oid!r}.")
+                    raise PlanError(
+                        source, f"{where}.object_id must be non-empty text, not {oid!r}."
+                    )
             else:
                 raise PlanError(source, f"{where} must be a class id or a table, not {item!r}.")
             if not isinstance(cid, str) or cid not in taxonomy:
@@ -155,8 +180,11 @@ class Plan:
                 if isinstance(cid, str):
                     near = [c.id for c in taxonomy.search(cid.split("/")[0])][:3]
                     hint = f" (did you mean {', '.join(near)}?)" if near else ""
-                raise PlanError(source, f"{where}.id {cid!r} is not a class of the taxonomy"
-                                        f"{hint}; class ids look like 'kiwi/real'.")
+                raise PlanError(
+                    source,
+                    f"{where}.id {cid!r} is not a class of the taxonomy"
+                    f"{hint}; class ids look like 'kiwi/real'.",
+                )
             if cid in classes:
                 raise PlanError(source, f"{where}.id {cid!r} is listed twice.")
             classes.append(cid)
@@ -198,8 +226,11 @@ def attach_plan(session, plan: Plan) -> Plan:
     current = session.meta.get(_META_PLAN)
     if current is not None:
         if current != plan.to_dict():
-            raise PlanError(str(session.path), "already holds a different plan; continue it "
-                                               "with the same plan file or use a new session.")
+            raise PlanError(
+                str(session.path),
+                "already holds a different plan; continue it "
+                "with the same plan file or use a new session.",
+            )
         return plan
     session.set_meta(_META_PLAN, plan.to_dict())
     session.commit()

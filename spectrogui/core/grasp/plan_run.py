@@ -19,9 +19,14 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from spectrogui.core.grasp.plan import Plan, PlanEntry, attach_plan, entry_status, skips
 from spectrogui.core.grasp.plan import _META_SKIPS as META_SKIPS
-from spectrogui.core.grasp.sequence import GraspSequence, SequenceConfig, SequenceResult, SequenceState
+from spectrogui.core.grasp.plan import Plan, PlanEntry, attach_plan, entry_status, skips
+from spectrogui.core.grasp.sequence import (
+    GraspSequence,
+    SequenceConfig,
+    SequenceResult,
+    SequenceState,
+)
 
 __all__ = ["PlanRun", "PlanRunError", "ClassProgress", "ResumePoint"]
 
@@ -67,10 +72,19 @@ class PlanRun:
     The owner calls :meth:`close`.
     """
 
-    def __init__(self, plan: Plan, recording, arm, gripper, hub, *,
-                 config: SequenceConfig | None = None, taxonomy=None,
-                 place: Callable[[str], None] | None = None,
-                 config_source: Callable[[], SequenceConfig] | None = None) -> None:
+    def __init__(
+        self,
+        plan: Plan,
+        recording,
+        arm,
+        gripper,
+        hub,
+        *,
+        config: SequenceConfig | None = None,
+        taxonomy=None,
+        place: Callable[[str], None] | None = None,
+        config_source: Callable[[], SequenceConfig] | None = None,
+    ) -> None:
         if recording.recorder is None or recording.session is None:
             raise PlanRunError("not recording: open a session file first.")
         self.plan = plan
@@ -85,8 +99,9 @@ class PlanRun:
         self.status: dict[int, str] = entry_status(session, plan)
         self.skipped: dict[int, str] = skips(session)
         had_trials = any(s not in ("pending", "skipped") for s in self.status.values())
-        self.sequence = GraspSequence(arm, gripper, recorder=recording.recorder, hub=hub,
-                                      config=config)
+        self.sequence = GraspSequence(
+            arm, gripper, recorder=recording.recorder, hub=hub, config=config
+        )
         self.durations: list[float] = []
         self.confirmed = False
         self.last_result: SequenceResult | None = None
@@ -138,8 +153,10 @@ class PlanRun:
     def needs_attention(self) -> bool:
         """True after an aborted or failed trial: confirm, then retry or skip."""
         return self.sequence.needs_confirmation or (
-            self.current is not None and self.status[self.current.index] in
-            ("failed", "aborted") and not self.running)
+            self.current is not None
+            and self.status[self.current.index] in ("failed", "aborted")
+            and not self.running
+        )
 
     def progress_by_class(self) -> list[ClassProgress]:
         """Per class in plan order: trials done (completed or skipped) of its total."""
@@ -178,11 +195,15 @@ class PlanRun:
             prev = before[-1] if before else None
         if prev is not None and prev.label == cur.label:
             step = cur.rotation_deg - prev.rotation_deg
-            return (f"Rotate the {self.name(cur.label)} by {step:g}° (to {cur.rotation_deg:g}°)"
-                    ", then start the next trial.")
+            return (
+                f"Rotate the {self.name(cur.label)} by {step:g}° (to {cur.rotation_deg:g}°)"
+                ", then start the next trial."
+            )
         if prev is not None:
-            return (f"Swap the object: take away the {self.name(prev.label)} and place the "
-                    f"{self.describe(cur)}.")
+            return (
+                f"Swap the object: take away the {self.name(prev.label)} and place the "
+                f"{self.describe(cur)}."
+            )
         return f"Place the {self.describe(cur)} between the fingers' GRASP position."
 
     # -- control ------------------------------------------------------------------------------
@@ -218,13 +239,21 @@ class PlanRun:
                 self.sequence.configure(self.config_source())
             except ValueError as err:
                 raise PlanRunError(f"bad motion setting: {err}.") from None
-        fields = {"label": entry.label, "object_id": entry.object_id,
-                  "rotation_deg": entry.rotation_deg, **self._overrides}
+        fields = {
+            "label": entry.label,
+            "object_id": entry.object_id,
+            "rotation_deg": entry.rotation_deg,
+            **self._overrides,
+        }
         self._overrides = {}
         if self.place is not None:
             self.place(str(fields["label"]))
-        self.sequence.start(fields["label"], object_id=fields["object_id"],
-                            rotation_deg=fields["rotation_deg"], plan_index=entry.index)
+        self.sequence.start(
+            fields["label"],
+            object_id=fields["object_id"],
+            rotation_deg=fields["rotation_deg"],
+            plan_index=entry.index,
+        )
         self._running_entry = entry
         self.status[entry.index] = "running"
         return entry

@@ -40,19 +40,43 @@ from spectrogui.devices.base import Arm, DeviceError, Gripper
 
 log = logging.getLogger(__name__)
 
-__all__ = ["PHASES", "SequenceState", "SequenceConfig", "SequenceEvent", "SequenceResult",
-           "SequenceError", "GraspSequence", "DEFAULT_TIMEOUTS_S"]
+__all__ = [
+    "PHASES",
+    "SequenceState",
+    "SequenceConfig",
+    "SequenceEvent",
+    "SequenceResult",
+    "SequenceError",
+    "GraspSequence",
+    "DEFAULT_TIMEOUTS_S",
+]
 
 #: The phases in order (HOME appears twice: the start and the return).
 _HELD_PHASES = ("LIFT", "HOLD", "LOWER")  # the object must stay in the fingers
 
-PHASES: tuple[str, ...] = ("HOME", "PRE_GRASP", "GRASP", "CLOSE", "LIFT", "HOLD", "LOWER",
-                           "RELEASE", "HOME")
+PHASES: tuple[str, ...] = (
+    "HOME",
+    "PRE_GRASP",
+    "GRASP",
+    "CLOSE",
+    "LIFT",
+    "HOLD",
+    "LOWER",
+    "RELEASE",
+    "HOME",
+)
 
 #: Default longest duration of each phase, seconds (a phase that takes longer fails).
 DEFAULT_TIMEOUTS_S: dict[str, float] = {
-    "HOME": 30.0, "PRE_GRASP": 30.0, "GRASP": 15.0, "CLOSE": 10.0, "LIFT": 15.0,
-    "HOLD": 10.0, "LOWER": 15.0, "RELEASE": 10.0}
+    "HOME": 30.0,
+    "PRE_GRASP": 30.0,
+    "GRASP": 15.0,
+    "CLOSE": 10.0,
+    "LIFT": 15.0,
+    "HOLD": 10.0,
+    "LOWER": 15.0,
+    "RELEASE": 10.0,
+}
 
 #: What the robot does in each phase, as an instruction (for ``next_action``).
 _ACTIONS = {
@@ -146,6 +170,7 @@ class SequenceConfig:
 
     def checked(self) -> SequenceConfig:
         """Validate; raises ValueError naming the setting. Returns self."""
+
         def positive(name, value, hi=math.inf):
             try:
                 ok = math.isfinite(float(value)) and 0.0 < float(value) <= hi
@@ -153,6 +178,7 @@ class SequenceConfig:
                 ok = False
             if not ok:
                 raise ValueError(f"{name} must be a number in (0, {hi:g}], not {value!r}")
+
         positive("speed_m_s", self.speed_m_s, self.max_speed_m_s)
         positive("acceleration_m_s2", self.acceleration_m_s2, self.max_acceleration_m_s2)
         positive("grip_speed", self.grip_speed, 1.0)
@@ -164,21 +190,23 @@ class SequenceConfig:
             raise ValueError(f"hold_s must be 0 or more seconds, not {self.hold_s!r}")
         for name, t in self.timeouts_s.items():
             if name not in DEFAULT_TIMEOUTS_S:
-                raise ValueError(f"timeouts_s: unknown phase {name!r}; phases: "
-                                 f"{', '.join(DEFAULT_TIMEOUTS_S)}")
+                raise ValueError(
+                    f"timeouts_s: unknown phase {name!r}; phases: {', '.join(DEFAULT_TIMEOUTS_S)}"
+                )
             positive(f"timeouts_s[{name!r}]", t)
         inner = PHASES[1:-1]
         for name in ("trial_from", "trial_until"):
             if getattr(self, name) not in inner:
-                raise ValueError(f"{name} must be one of {', '.join(inner)}, not "
-                                 f"{getattr(self, name)!r}")
+                raise ValueError(
+                    f"{name} must be one of {', '.join(inner)}, not {getattr(self, name)!r}"
+                )
         if inner.index(self.trial_from) > inner.index(self.trial_until):
-            raise ValueError(f"trial_from {self.trial_from} comes after trial_until "
-                             f"{self.trial_until}")
+            raise ValueError(
+                f"trial_from {self.trial_from} comes after trial_until {self.trial_until}"
+            )
         wps = self.poses()
         if self.lower_to not in wps:
-            raise ValueError(f"lower_to {self.lower_to!r} is not a waypoint "
-                             f"({', '.join(wps)})")
+            raise ValueError(f"lower_to {self.lower_to!r} is not a waypoint ({', '.join(wps)})")
         return self
 
     def poses(self) -> dict[str, np.ndarray]:
@@ -186,8 +214,12 @@ class SequenceConfig:
         if self.waypoints is None:
             from spectrogui.devices.sim.world import SimWorld
 
-            src = {"HOME": SimWorld.HOME, "PRE_GRASP": SimWorld.PRE_GRASP,
-                   "GRASP": SimWorld.GRASP, "RELEASE": SimWorld.RELEASE}
+            src = {
+                "HOME": SimWorld.HOME,
+                "PRE_GRASP": SimWorld.PRE_GRASP,
+                "GRASP": SimWorld.GRASP,
+                "RELEASE": SimWorld.RELEASE,
+            }
         else:
             src = dict(self.waypoints)
         out = {}
@@ -197,8 +229,10 @@ class SequenceConfig:
         for name, pose in src.items():
             arr = np.array(pose, dtype=np.float64)
             if arr.shape != (6,) or not np.all(np.isfinite(arr)):
-                raise ValueError(f"waypoints: {name} must be 6 finite numbers (x, y, z m, "
-                                 f"rx, ry, rz rad), not {pose!r}")
+                raise ValueError(
+                    f"waypoints: {name} must be 6 finite numbers (x, y, z m, "
+                    f"rx, ry, rz rad), not {pose!r}"
+                )
             out[name] = arr
         return out
 
@@ -230,10 +264,18 @@ class GraspSequence:
     and joins (the owner calls it). Thread-safe.
     """
 
-    def __init__(self, arm: Arm, gripper: Gripper, *, recorder=None, hub=None,
-                 config: SequenceConfig | None = None,
-                 on_change: Callable[[SequenceState, str], None] | None = None,
-                 scene_stream: str = "scene", endoscope_stream: str = "endoscope") -> None:
+    def __init__(
+        self,
+        arm: Arm,
+        gripper: Gripper,
+        *,
+        recorder=None,
+        hub=None,
+        config: SequenceConfig | None = None,
+        on_change: Callable[[SequenceState, str], None] | None = None,
+        scene_stream: str = "scene",
+        endoscope_stream: str = "endoscope",
+    ) -> None:
         self.arm = arm
         self.gripper = gripper
         self.recorder = recorder
@@ -297,8 +339,9 @@ class GraspSequence:
                 return "Return to HOME"
             return "Nothing more: the grasp ends at HOME"
         if st in (SequenceState.ABORTED, SequenceState.FAILED):
-            return ("Check the rig and the object, then confirm to allow motion again"
-                    + (f" ({self._reason})" if self._reason else ""))
+            return "Check the rig and the object, then confirm to allow motion again" + (
+                f" ({self._reason})" if self._reason else ""
+            )
         if st is SequenceState.CLOSED:
             return "Nothing: the sequence is closed"
         return "Start the grasp: " + _ACTIONS["HOME"]
@@ -323,8 +366,14 @@ class GraspSequence:
                 raise SequenceError("the settings cannot change while a grasp runs.")
             self.config, self._poses = config, poses
 
-    def start(self, label: str | None = None, *, object_id: str | None = None,
-              rotation_deg: float | None = None, plan_index: int | None = None) -> None:
+    def start(
+        self,
+        label: str | None = None,
+        *,
+        object_id: str | None = None,
+        rotation_deg: float | None = None,
+        plan_index: int | None = None,
+    ) -> None:
         """Start one grasp of ``label`` (class id) on the worker thread; returns at once.
 
         Raises :class:`SequenceError` while a run is in progress, after an abort or failure
@@ -334,9 +383,11 @@ class GraspSequence:
             if self._state is SequenceState.RUNNING:
                 raise SequenceError("a grasp is already running.")
             if self.needs_confirmation:
-                raise SequenceError(f"the last grasp {self._state.value}"
-                                    f"{': ' + self._reason if self._reason else ''}; the "
-                                    "operator must confirm before the arm moves again.")
+                raise SequenceError(
+                    f"the last grasp {self._state.value}"
+                    f"{': ' + self._reason if self._reason else ''}; the "
+                    "operator must confirm before the arm moves again."
+                )
             if self._state is SequenceState.CLOSED:
                 raise SequenceError("the grasp sequence is closed.")
             if self._thread is not None:
@@ -349,11 +400,16 @@ class GraspSequence:
             self._phase = None
             self._phase_index = -1
             self._state = SequenceState.RUNNING
-            trial = {"label": label, "object_id": object_id, "rotation_deg": rotation_deg,
-                     "plan_index": plan_index}
+            trial = {
+                "label": label,
+                "object_id": object_id,
+                "rotation_deg": rotation_deg,
+                "plan_index": plan_index,
+            }
             self._trial = trial
-            self._thread = threading.Thread(target=self._run, args=(trial,),
-                                            name="grasp-sequence", daemon=False)
+            self._thread = threading.Thread(
+                target=self._run, args=(trial,), name="grasp-sequence", daemon=False
+            )
         self._emit(SequenceState.RUNNING, f"grasp of {label or 'unlabelled object'} started")
         self._thread.start()
 
@@ -374,8 +430,9 @@ class GraspSequence:
         self._emit(SequenceState.RUNNING, f"Stop: the arm is stopped ({reason})")
         return True
 
-    def relabel(self, value, *, field: str = "label", reason: str = "",
-                author: str | None = None) -> None:
+    def relabel(
+        self, value, *, field: str = "label", reason: str = "", author: str | None = None
+    ) -> None:
         """Change ``field`` ("label", "object_id", "rotation_deg") of the grasp in progress.
 
         Before its trial starts (HOME..GRASP) the trial is simply recorded with the new
@@ -391,8 +448,9 @@ class GraspSequence:
             if not recording:
                 self._trial[field] = value
         if recording:
-            self.recorder.relabel_trial(value, field=field, reason=reason or "relabelled "
-                                        "during the trial", author=author)
+            self.recorder.relabel_trial(
+                value, field=field, reason=reason or "relabelled during the trial", author=author
+            )
         with self._lock:
             self._trial[field] = value
         self._emit(SequenceState.RUNNING, f"{field} set to {value}")
@@ -471,14 +529,17 @@ class GraspSequence:
                 trial_id = self._trial_future.result(5.0)
             except Exception:
                 trial_id = None
-        result = SequenceResult(status, reason, self._phase, trial_id, snapshots,
-                                time.monotonic() - t0)
+        result = SequenceResult(
+            status, reason, self._phase, trial_id, snapshots, time.monotonic() - t0
+        )
         with self._lock:
             self._result = result
             self._reason = reason
-            self._state = {"completed": SequenceState.COMPLETED,
-                           "aborted": SequenceState.ABORTED,
-                           "failed": SequenceState.FAILED}[status]
+            self._state = {
+                "completed": SequenceState.COMPLETED,
+                "aborted": SequenceState.ABORTED,
+                "failed": SequenceState.FAILED,
+            }[status]
         self._emit(self._state, f"grasp {status}" + (f": {reason}" if reason else ""))
 
     def _enter(self, index: int, phase: str, trial: dict) -> None:
@@ -518,19 +579,28 @@ class GraspSequence:
             raise _Fail(str(err)) from None
         if st.protective_stop or st.emergency_stop:
             what = "emergency stop" if st.emergency_stop else "protective stop"
-            raise _Fail(f"{self.arm.name}: {what} ({st.mode}). Check the arm's "
-                        "surroundings, then release it on the teach pendant.")
+            raise _Fail(
+                f"{self.arm.name}: {what} ({st.mode}). Check the arm's "
+                "surroundings, then release it on the teach pendant."
+            )
         try:
             gs = self.gripper.status()
         except DeviceError as err:
             raise _Fail(str(err)) from None
         if gs.fault:
-            raise _Fail(f"{self.gripper.name}: fault 0x{gs.fault:02X}: "
-                        f"{gs.fault_message or 'fault'}.")
-        if (self._gripped and self.config.check_held and self._phase in _HELD_PHASES
-                and not gs.object_held):
-            raise _Fail(f"{self._phase}: the object slipped out of the fingers (they are at "
-                        f"{gs.position_mm:.1f} mm). Put it back in place, then retry.")
+            raise _Fail(
+                f"{self.gripper.name}: fault 0x{gs.fault:02X}: {gs.fault_message or 'fault'}."
+            )
+        if (
+            self._gripped
+            and self.config.check_held
+            and self._phase in _HELD_PHASES
+            and not gs.object_held
+        ):
+            raise _Fail(
+                f"{self._phase}: the object slipped out of the fingers (they are at "
+                f"{gs.position_mm:.1f} mm). Put it back in place, then retry."
+            )
 
     def _sleep(self) -> None:
         self._abort.wait(1.0 / self.config.poll_hz)
@@ -554,8 +624,9 @@ class GraspSequence:
     def _move(self, phase: str, waypoint: str) -> None:
         c = self.config
         target = self._poses[waypoint]
-        self._call(self.arm.move_linear, target, speed=c.speed_m_s,
-                   acceleration=c.acceleration_m_s2)
+        self._call(
+            self.arm.move_linear, target, speed=c.speed_m_s, acceleration=c.acceleration_m_s2
+        )
 
         def arrived() -> bool:
             st = self._call(self.arm.state)
@@ -567,8 +638,9 @@ class GraspSequence:
             if arrived():
                 return
             if time.monotonic() > deadline:
-                raise _Fail(f"{phase}: the arm did not reach {waypoint} within "
-                            f"{c.timeout(phase):g} s.")
+                raise _Fail(
+                    f"{phase}: the arm did not reach {waypoint} within {c.timeout(phase):g} s."
+                )
             self._sleep()
 
     def _snapshot(self, phase: str, stream: str, snapshots: dict) -> None:
@@ -599,8 +671,9 @@ class GraspSequence:
             keep = getattr(self.recorder, "keep_frame", None)
             if keep is not None:
                 keep(stream, sample.seq)  # stored whatever the recorder's frame rate
-            self.recorder.add_event("snapshot", f"{phase} {stream} frame t_ns={sample.t_ns} "
-                                    f"seq={sample.seq}", stream)
+            self.recorder.add_event(
+                "snapshot", f"{phase} {stream} frame t_ns={sample.t_ns} seq={sample.seq}", stream
+            )
 
     def _do_phase(self, phase: str, snapshots: dict, trial: dict) -> None:
         c = self.config
@@ -627,9 +700,12 @@ class GraspSequence:
                 if s.object_held or s.force_n >= c.force_threshold_n:
                     return True
                 if not s.moving and s.position_mm <= 0.5:
-                    raise _Fail("CLOSE: the fingers closed fully without touching an object "
-                                "(is it in place?).")
+                    raise _Fail(
+                        "CLOSE: the fingers closed fully without touching an object "
+                        "(is it in place?)."
+                    )
                 return False
+
             self._wait(phase, closed, "the fingers did not reach the object")
             self._gripped = self._call(g.status).object_held
         elif phase == "LIFT":

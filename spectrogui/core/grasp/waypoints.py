@@ -33,18 +33,22 @@ def _pose(value, name: str) -> np.ndarray:
     try:
         arr = np.array(value, dtype=np.float64).reshape(-1)
     except (TypeError, ValueError):
-        raise WaypointError(f"{name}: a pose is 6 numbers (x, y, z, rx, ry, rz), got "
-                            f"{value!r}.") from None
+        raise WaypointError(
+            f"{name}: a pose is 6 numbers (x, y, z, rx, ry, rz), got {value!r}."
+        ) from None
     if arr.shape != (6,) or not np.all(np.isfinite(arr)):
-        raise WaypointError(f"{name}: a pose is 6 finite numbers (x, y, z, rx, ry, rz), got "
-                            f"{value!r}.")
+        raise WaypointError(
+            f"{name}: a pose is 6 finite numbers (x, y, z, rx, ry, rz), got {value!r}."
+        )
     return arr
 
 
 def json_saver(path: str | Path) -> Callable[[dict[str, list[float]]], None]:
     """A ``save`` callback that writes the waypoints as JSON to ``path`` (atomically)."""
+
     def save(poses: dict[str, list[float]]) -> None:
         atomic_write_text(path, json.dumps({"waypoints": poses}, indent=2) + "\n")
+
     return save
 
 
@@ -67,10 +71,14 @@ class WaypointBook:
     with ``{name: [6 floats]}`` after every change and may raise ``OSError``.
     """
 
-    def __init__(self, defaults: Mapping[str, object], *,
-                 stored: Mapping[str, object] | None = None,
-                 check: Callable[[np.ndarray], None] | None = None,
-                 save: Callable[[dict[str, list[float]]], None] | None = None) -> None:
+    def __init__(
+        self,
+        defaults: Mapping[str, object],
+        *,
+        stored: Mapping[str, object] | None = None,
+        check: Callable[[np.ndarray], None] | None = None,
+        save: Callable[[dict[str, list[float]]], None] | None = None,
+    ) -> None:
         self._check = check
         self._save = save
         self.load_problems: list[str] = []
@@ -127,8 +135,9 @@ class WaypointBook:
                 self._save({k: [float(x) for x in v] for k, v in self._poses.items()})
             except OSError as err:
                 self._poses[name] = old
-                raise WaypointError(f"{name} could not be saved ({err.strerror or err}); "
-                                    "it keeps its old pose.") from None
+                raise WaypointError(
+                    f"{name} could not be saved ({err.strerror or err}); it keeps its old pose."
+                ) from None
         for fn in list(self._listeners):
             fn(name, new.copy())
 
@@ -138,8 +147,9 @@ class WaypointBook:
         protective stop, and when no state has arrived (``arm_state`` None)."""
         if arm_state is None:
             raise WaypointError("no arm pose has arrived yet: is the arm connected?")
-        if getattr(arm_state, "protective_stop", False) or getattr(arm_state,
-                                                                    "emergency_stop", False):
+        if getattr(arm_state, "protective_stop", False) or getattr(
+            arm_state, "emergency_stop", False
+        ):
             raise WaypointError("the arm is stopped for safety; clear the stop first.")
         if getattr(arm_state, "moving", False):
             raise WaypointError("the arm is still moving; wait until it stands still.")

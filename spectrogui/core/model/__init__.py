@@ -18,8 +18,25 @@ from spectrogui.core.model.results import ResultRow, TrainingResult
 from spectrogui.core.model.trained import TrainedModel
 from spectrogui.core.model.training import TrainingCancelled, TrainingConfig, TrainingError, train
 
-__all__ = ["BayesFilter", "ChainConfig", "Dataset", "DatasetError", "load_dataset",
-           "load_slurp", "EvaluationResult", "evaluate", "sequence_accuracy",
-           "LiveClassifier", "ModelFileError", "load_model", "save_model", "ResultRow",
-           "TrainingResult", "TrainedModel", "TrainingCancelled", "TrainingConfig",
-           "TrainingError", "train"]
+__all__ = [
+    "BayesFilter",
+    "ChainConfig",
+    "Dataset",
+    "DatasetError",
+    "load_dataset",
+    "load_slurp",
+    "EvaluationResult",
+    "evaluate",
+    "sequence_accuracy",
+    "LiveClassifier",
+    "ModelFileError",
+    "load_model",
+    "save_model",
+    "ResultRow",
+    "TrainingResult",
+    "TrainedModel",
+    "TrainingCancelled",
+    "TrainingConfig",
+    "TrainingError",
+    "train",
+]

@@ -34,8 +34,14 @@ class BayesFilter:
         Decide (the current argmax) after this many updates; None = only at ``kappa``.
     """
 
-    def __init__(self, n_classes: int, *, floor: float = 1e-3, kappa: float = 0.95,
-                 max_samples: int | None = 30) -> None:
+    def __init__(
+        self,
+        n_classes: int,
+        *,
+        floor: float = 1e-3,
+        kappa: float = 0.95,
+        max_samples: int | None = 30,
+    ) -> None:
         if int(n_classes) < 1:
             raise ValueError(f"a filter needs at least one class, got {n_classes}.")
         if not 0.0 < float(floor) < 1.0:
@@ -85,8 +91,9 @@ class BayesFilter:
         self.n_updates += 1
         if self._decision is None:
             top = int(np.argmax(post))
-            if post[top] >= self.kappa or (self.max_samples is not None
-                                           and self.n_updates >= self.max_samples):
+            if post[top] >= self.kappa or (
+                self.max_samples is not None and self.n_updates >= self.max_samples
+            ):
                 self._decision = top
         return self.belief
 

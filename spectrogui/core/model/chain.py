@@ -64,19 +64,22 @@ class ChainConfig:
         if self.crop_nm is not None:
             lo, hi = (float(v) for v in self.crop_nm)
             if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-                raise ChainError(f"crop range must be two increasing wavelengths in nm, got "
-                                 f"{self.crop_nm!r}.")
+                raise ChainError(
+                    f"crop range must be two increasing wavelengths in nm, got {self.crop_nm!r}."
+                )
             object.__setattr__(self, "crop_nm", (lo, hi))
         if int(self.n_bins) < 0 or (0 < int(self.n_bins) < 4):
-            raise ChainError(f"number of bins must be 0 (off) or at least 4, got "
-                             f"{self.n_bins}.")
+            raise ChainError(f"number of bins must be 0 (off) or at least 4, got {self.n_bins}.")
         w, p = int(self.smooth_window), int(self.smooth_polyorder)
         if w > 1 and (w % 2 == 0 or p < 0 or p >= w):
-            raise ChainError(f"smoothing window must be odd and larger than the polynomial "
-                             f"order, got window {w}, order {p}.")
+            raise ChainError(
+                f"smoothing window must be odd and larger than the polynomial "
+                f"order, got window {w}, order {p}."
+            )
         if self.normalise not in NORMALISATIONS:
-            raise ChainError(f"normalisation must be one of {NORMALISATIONS}, got "
-                             f"{self.normalise!r}.")
+            raise ChainError(
+                f"normalisation must be one of {NORMALISATIONS}, got {self.normalise!r}."
+            )
         if not (self.clip_max > 0 and self.mask_max > 0):
             raise ChainError("clip_max and mask_max must be positive.")
 
@@ -87,12 +90,19 @@ class ChainConfig:
         return d
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "ChainConfig":
+    def from_dict(cls, d: dict[str, Any]) -> ChainConfig:
         """Inverse of :meth:`to_dict` (unknown keys refused)."""
         if not isinstance(d, dict):
             raise ChainError("chain settings must be a table of values.")
-        known = {"crop_nm", "n_bins", "smooth_window", "smooth_polyorder", "clip_max",
-                 "mask_max", "normalise"}
+        known = {
+            "crop_nm",
+            "n_bins",
+            "smooth_window",
+            "smooth_polyorder",
+            "clip_max",
+            "mask_max",
+            "normalise",
+        }
         extra = set(d) - known
         if extra:
             raise ChainError(f"unknown chain settings {sorted(extra)}.")
@@ -104,13 +114,12 @@ class ChainConfig:
                 d[key] = int(d[key])
         return cls(**d)
 
-    def fit(self, X: np.ndarray, wavelengths: np.ndarray) -> "Chain":
+    def fit(self, X: np.ndarray, wavelengths: np.ndarray) -> Chain:
         """Learn the usable wavelengths from training reflectance ``X`` (n, n_wl)."""
         X = np.asarray(X, dtype=np.float64)
         wl = np.asarray(wavelengths, dtype=np.float64)
         if X.ndim != 2 or X.shape[1] != wl.shape[0]:
-            raise ChainError(f"spectra of shape {X.shape} do not match {wl.shape[0]} "
-                             "wavelengths.")
+            raise ChainError(f"spectra of shape {X.shape} do not match {wl.shape[0]} wavelengths.")
         finite = np.isfinite(X)
         ok = finite.mean(axis=0) >= 0.99
         sample = X[:: max(1, X.shape[0] // 2000)][:, ok]
@@ -126,8 +135,10 @@ class ChainConfig:
             ok &= (wl >= self.crop_nm[0]) & (wl <= self.crop_nm[1])
         usable = np.flatnonzero(ok)
         if usable.size < 4:
-            raise ChainError(f"only {usable.size} usable wavelengths after masking and "
-                             "cropping: check the calibration and the crop range.")
+            raise ChainError(
+                f"only {usable.size} usable wavelengths after masking and "
+                "cropping: check the calibration and the crop range."
+            )
         return Chain(self, wl, usable)
 
 
@@ -139,8 +150,7 @@ class Chain:
     :class:`Chain` per live thread - :meth:`copy`). Both give the same numbers.
     """
 
-    def __init__(self, config: ChainConfig, wavelengths: np.ndarray, usable: np.ndarray
-                 ) -> None:
+    def __init__(self, config: ChainConfig, wavelengths: np.ndarray, usable: np.ndarray) -> None:
         self.config = config
         self.wavelengths = np.asarray(wavelengths, dtype=np.float64)
         self.usable = np.asarray(usable, dtype=np.int64)
@@ -160,7 +170,8 @@ class Chain:
         w = int(config.smooth_window)
         if w > 1 and n_out >= w:
             self.smoother: np.ndarray | None = savgol_filter(
-                np.eye(n_out), w, int(config.smooth_polyorder), axis=0, mode="interp")
+                np.eye(n_out), w, int(config.smooth_polyorder), axis=0, mode="interp"
+            )
         else:
             self.smoother = None
         self.n_out = n_out
@@ -172,15 +183,17 @@ class Chain:
         """Number of input wavelengths."""
         return int(self.wavelengths.size)
 
-    def copy(self) -> "Chain":
+    def copy(self) -> Chain:
         """An independent chain with its own buffers."""
         return Chain(self.config, self.wavelengths, self.usable)
 
     def _check(self, n: int) -> None:
         if n != self.n_in:
-            raise ChainError(f"spectrum has {n} values but the model expects {self.n_in} "
-                             f"(its wavelength grid {self.wavelengths[0]:.1f}-"
-                             f"{self.wavelengths[-1]:.1f} nm).")
+            raise ChainError(
+                f"spectrum has {n} values but the model expects {self.n_in} "
+                f"(its wavelength grid {self.wavelengths[0]:.1f}-"
+                f"{self.wavelengths[-1]:.1f} nm)."
+            )
 
     def _finish(self, Z: np.ndarray) -> np.ndarray:
         cfg = self.config
@@ -249,11 +262,17 @@ class Chain:
         return {"chain_wavelengths": self.wavelengths, "chain_usable": self.usable}
 
     @classmethod
-    def from_arrays(cls, config: ChainConfig, arrays: dict[str, np.ndarray]) -> "Chain":
+    def from_arrays(cls, config: ChainConfig, arrays: dict[str, np.ndarray]) -> Chain:
         """Rebuild from :meth:`to_arrays` output; :class:`ChainError` if inconsistent."""
         wl = np.asarray(arrays["chain_wavelengths"], dtype=np.float64)
         usable = np.asarray(arrays["chain_usable"], dtype=np.int64)
-        if wl.ndim != 1 or usable.ndim != 1 or usable.size < 4 or \
-                usable.min() < 0 or usable.max() >= wl.size or np.any(np.diff(usable) <= 0):
+        if (
+            wl.ndim != 1
+            or usable.ndim != 1
+            or usable.size < 4
+            or usable.min() < 0
+            or usable.max() >= wl.size
+            or np.any(np.diff(usable) <= 0)
+        ):
             raise ChainError("the chain's wavelength arrays are inconsistent.")
         return cls(config, wl, usable)

@@ -37,8 +37,15 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Dataset", "DatasetError", "load_dataset", "load_slurp", "is_session_file",
-           "SLURP_TARGETS", "SLURP_DARKS"]
+__all__ = [
+    "Dataset",
+    "DatasetError",
+    "load_dataset",
+    "load_slurp",
+    "is_session_file",
+    "SLURP_TARGETS",
+    "SLURP_DARKS",
+]
 
 #: Above this, values are raw counts rather than reflectance (reflectance is about 0..1.5).
 REFLECTANCE_MAX = 20.0
@@ -89,11 +96,14 @@ class Dataset:
         self.groups = np.asarray(self.groups, dtype=str)
         n = self.X.shape[0]
         if self.X.ndim != 2 or self.X.shape[1] != self.wavelengths.shape[0]:
-            raise DatasetError(f"spectra table has shape {self.X.shape} but the grid has "
-                               f"{self.wavelengths.shape[0]} wavelengths.")
+            raise DatasetError(
+                f"spectra table has shape {self.X.shape} but the grid has "
+                f"{self.wavelengths.shape[0]} wavelengths."
+            )
         if self.y.shape != (n,) or self.groups.shape != (n,):
-            raise DatasetError(f"{n} spectra but {self.y.shape[0]} labels and "
-                               f"{self.groups.shape[0]} group ids.")
+            raise DatasetError(
+                f"{n} spectra but {self.y.shape[0]} labels and {self.groups.shape[0]} group ids."
+            )
 
     def __len__(self) -> int:
         return int(self.X.shape[0])
@@ -111,10 +121,16 @@ class Dataset:
         c = Counter(self.y.tolist())
         return {k: int(c[k]) for k in self.classes}
 
-    def subset(self, index: np.ndarray) -> "Dataset":
+    def subset(self, index: np.ndarray) -> Dataset:
         """The spectra at ``index`` (int or bool array) as a new Dataset."""
-        return Dataset(self.X[index], self.wavelengths, self.y[index], self.groups[index],
-                       list(self.sources), list(self.notes))
+        return Dataset(
+            self.X[index],
+            self.wavelengths,
+            self.y[index],
+            self.groups[index],
+            list(self.sources),
+            list(self.notes),
+        )
 
     def fingerprint(self) -> str:
         """SHA-256 (hex) of the spectra, grid, labels and groups: identifies training data."""
@@ -127,7 +143,7 @@ class Dataset:
         return h.hexdigest()
 
     @staticmethod
-    def concatenate(parts: Sequence["Dataset"]) -> "Dataset":
+    def concatenate(parts: Sequence[Dataset]) -> Dataset:
         """Stack datasets that share one grid."""
         if not parts:
             raise DatasetError("no data given.")
@@ -135,11 +151,14 @@ class Dataset:
         for p in parts[1:]:
             if p.wavelengths.shape != wl.shape or not np.allclose(p.wavelengths, wl):
                 raise DatasetError("datasets to join have different wavelength grids.")
-        return Dataset(np.concatenate([p.X for p in parts]), wl,
-                       np.concatenate([p.y for p in parts]),
-                       np.concatenate([p.groups for p in parts]),
-                       [s for p in parts for s in p.sources],
-                       [n for p in parts for n in p.notes])
+        return Dataset(
+            np.concatenate([p.X for p in parts]),
+            wl,
+            np.concatenate([p.y for p in parts]),
+            np.concatenate([p.groups for p in parts]),
+            [s for p in parts for s in p.sources],
+            [n for p in parts for n in p.notes],
+        )
 
 
 # ------------------------------------------------------------------------------- helpers
@@ -182,10 +201,20 @@ def _calibration_from(dark: Any, white: Any, where: str):
     if dark is None or white is None:
         raise DatasetError(f"{where}: give both a dark and a white reference (or neither).")
     try:
-        d = dark if isinstance(dark, Reference) else Reference.from_scans(
-            "dark", np.asarray(dark, dtype=float), integration_time_ms=1.0, acquired_at=0.0)
-        w = white if isinstance(white, Reference) else Reference.from_scans(
-            "white", np.asarray(white, dtype=float), integration_time_ms=1.0, acquired_at=0.0)
+        d = (
+            dark
+            if isinstance(dark, Reference)
+            else Reference.from_scans(
+                "dark", np.asarray(dark, dtype=float), integration_time_ms=1.0, acquired_at=0.0
+            )
+        )
+        w = (
+            white
+            if isinstance(white, Reference)
+            else Reference.from_scans(
+                "white", np.asarray(white, dtype=float), integration_time_ms=1.0, acquired_at=0.0
+            )
+        )
         return Calibration(d, w)
     except SpectrumError as err:
         raise DatasetError(f"{where}: the dark/white references are unusable ({err})") from None
@@ -198,8 +227,8 @@ def _check_labels(y: list, where: str) -> None:
 
 # ------------------------------------------------------------------------------- sessions
 def _load_session(path: Path) -> Dataset:
-    from spectrogui.core.spectra.calibration import Calibration
     from spectrogui.core.session import Session, SessionError
+    from spectrogui.core.spectra.calibration import Calibration
     from spectrogui.core.spectra.spectrum import SpectrumError
 
     try:
@@ -213,8 +242,10 @@ def _load_session(path: Path) -> Dataset:
         if len(table) == 0:
             raise DatasetError(f"{path}: holds no spectra (outside excluded trials).")
         if wl is None or wl.shape[0] != table.counts.shape[1]:
-            raise DatasetError(f"{path}: the spectrometer stream has no wavelength axis of "
-                               f"{table.counts.shape[1]} values.")
+            raise DatasetError(
+                f"{path}: the spectrometer stream has no wavelength axis of "
+                f"{table.counts.shape[1]} values."
+            )
         labels = s.sample_labels(table)
         cal_rows = dict(s.conn.execute("SELECT id, calibration_id FROM trials").fetchall())
         cal_cache: dict[int | None, Any] = {}
@@ -227,8 +258,9 @@ def _load_session(path: Path) -> Dataset:
                 try:
                     cal_cache[cid] = None if d is None else Calibration.from_dict(d)
                 except SpectrumError as err:
-                    raise DatasetError(f"{path}: its stored calibration is unusable ({err})"
-                                       ) from None
+                    raise DatasetError(
+                        f"{path}: its stored calibration is unusable ({err})"
+                    ) from None
             return cal_cache[cid]
     except SessionError as err:
         s.close()
@@ -242,8 +274,10 @@ def _load_session(path: Path) -> Dataset:
         if n_unlab:
             notes.append(f"{path.name}: left out {n_unlab} unlabelled spectra.")
         if not keep.any():
-            raise DatasetError(f"{path}: none of its {len(table)} spectra has a label: "
-                               "label the trials in the review first.")
+            raise DatasetError(
+                f"{path}: none of its {len(table)} spectra has a label: "
+                "label the trials in the review first."
+            )
         counts = table.counts[keep]
         tids = table.trial_id[keep]
         its = table.integration_ms[keep]
@@ -258,30 +292,41 @@ def _load_session(path: Path) -> Dataset:
                     raise DatasetError(
                         f"{path}: holds raw counts (up to {np.nanmax(block):.0f}) but no "
                         "calibration: record dark and white references, or import "
-                        "reflectance.")
+                        "reflectance."
+                    )
                 X[sel] = block
                 continue
             if cal.n_pixels != counts.shape[1]:
-                raise DatasetError(f"{path}: its calibration has {cal.n_pixels} pixels but the "
-                                   f"spectra {counts.shape[1]}.")
+                raise DatasetError(
+                    f"{path}: its calibration has {cal.n_pixels} pixels but the "
+                    f"spectra {counts.shape[1]}."
+                )
             it = its[sel]
             known = it[it > 0]
             if known.size and not np.allclose(known, cal.integration_time_ms, rtol=1e-6):
                 raise DatasetError(
                     f"{path}: trial {int(tid)} was recorded at {float(known[0]):g} ms but its "
                     f"calibration at {cal.integration_time_ms:g} ms: record references at "
-                    "that integration time.")
+                    "that integration time."
+                )
             X[sel] = cal.reflectance(counts[sel])
         groups = [f"{path.name}#{int(t)}" for t in tids]
-        return Dataset(X, np.asarray(wl, dtype=float), np.array(y, dtype=str),
-                       np.array(groups, dtype=str), [str(path)], notes)
+        return Dataset(
+            X,
+            np.asarray(wl, dtype=float),
+            np.array(y, dtype=str),
+            np.array(groups, dtype=str),
+            [str(path)],
+            notes,
+        )
     finally:
         s.close()
 
 
 # ------------------------------------------------------------------------------- CSV
-def _load_csv(path: Path, label_column: str | None, group_column: str | None,
-              calibration) -> Dataset:
+def _load_csv(
+    path: Path, label_column: str | None, group_column: str | None, calibration
+) -> Dataset:
     from spectrogui.core.session import SessionError
     from spectrogui.core.session.importers.common import _read_csv, _read_text, _wavelength_columns
 
@@ -291,8 +336,9 @@ def _load_csv(path: Path, label_column: str | None, group_column: str | None,
         raise DatasetError(str(err)) from None
     lower = [n.lower() for n in names]
 
-    def find(name: str | None, defaults: Sequence[str], what: str, option: str,
-             required: bool) -> int | None:
+    def find(
+        name: str | None, defaults: Sequence[str], what: str, option: str, required: bool
+    ) -> int | None:
         if name is None:
             for d in defaults:
                 if d in lower:
@@ -302,7 +348,8 @@ def _load_csv(path: Path, label_column: str | None, group_column: str | None,
                     f"{path}: has no {what} column (looked for "
                     f"{' or '.join(repr(d) for d in defaults)}; name it with {option}); its "
                     f"columns are: {', '.join(repr(n) for n in names[:8])}"
-                    f"{' ...' if len(names) > 8 else ''}.")
+                    f"{' ...' if len(names) > 8 else ''}."
+                )
             return None
         hits = [i for i, h in enumerate(names) if h == name.strip()]
         if not hits:
@@ -314,8 +361,9 @@ def _load_csv(path: Path, label_column: str | None, group_column: str | None,
     li = find(label_column, _LABEL_NAMES, "label", "--label-column", True)
     gi = find(group_column, (), "group", "--group-column", False)
     try:
-        wl_idx, wl, _others = _wavelength_columns(path, names, {i for i in (li, gi)
-                                                               if i is not None})
+        wl_idx, wl, _others = _wavelength_columns(
+            path, names, {i for i in (li, gi) if i is not None}
+        )
     except SessionError as err:
         raise DatasetError(str(err)) from None
     if not rows:
@@ -332,38 +380,40 @@ def _load_csv(path: Path, label_column: str | None, group_column: str | None,
             try:
                 block[i, j] = float(v)
             except ValueError:
-                raise DatasetError(f"{path}: line {lines[i]}, column {names[c]!r}: "
-                                   f"{v[:30]!r} is not a number.") from None
+                raise DatasetError(
+                    f"{path}: line {lines[i]}, column {names[c]!r}: {v[:30]!r} is not a number."
+                ) from None
     order = np.argsort(wl, kind="stable")
     wl, block = wl[order], block[:, order]
     notes: list[str] = []
     empty_cols = ~np.isfinite(block).any(axis=0)
     if empty_cols.any() and not empty_cols.all():
-        notes.append(f"{path.name}: left out {int(empty_cols.sum())} wavelength column(s) "
-                     "without any value (masked pixels).")
+        notes.append(
+            f"{path.name}: left out {int(empty_cols.sum())} wavelength column(s) "
+            "without any value (masked pixels)."
+        )
         wl, block = wl[~empty_cols], block[:, ~empty_cols]
     bad = ~np.isfinite(block).all(axis=1)
     labels = [r[li].strip() for r in rows]
     empty = np.array([not lab for lab in labels])
     if bad.any():
-        notes.append(f"{path.name}: dropped {int(bad.sum())} row(s) with missing or NaN "
-                     "values.")
+        notes.append(f"{path.name}: dropped {int(bad.sum())} row(s) with missing or NaN values.")
     if (empty & ~bad).any():
-        notes.append(f"{path.name}: dropped {int((empty & ~bad).sum())} row(s) without a "
-                     "label.")
+        notes.append(f"{path.name}: dropped {int((empty & ~bad).sum())} row(s) without a label.")
     keep = ~bad & ~empty
     if not keep.any():
         raise DatasetError(f"{path}: no row has both a label and finite values.")
     if gi is not None:
-        groups = [f"{path.name}#{r[gi].strip() or 'line' + str(ln)}"
-                  for r, ln in zip(rows, lines)]
+        groups = [f"{path.name}#{r[gi].strip() or 'line' + str(ln)}" for r, ln in zip(rows, lines)]
     else:
         groups = [f"{path.name}#line{ln}" for ln in lines]
     X = block[keep]
     if calibration is not None:
         if calibration.n_pixels != X.shape[1]:
-            raise DatasetError(f"{path}: has {X.shape[1]} wavelengths but the dark/white "
-                               f"references {calibration.n_pixels} pixels.")
+            raise DatasetError(
+                f"{path}: has {X.shape[1]} wavelengths but the dark/white "
+                f"references {calibration.n_pixels} pixels."
+            )
         X = calibration.reflectance(X)
     y = np.array(labels, dtype=object)[keep].astype(str)
     g = np.array(groups, dtype=object)[keep].astype(str)
@@ -371,10 +421,16 @@ def _load_csv(path: Path, label_column: str | None, group_column: str | None,
 
 
 # ------------------------------------------------------------------------------- public
-def load_dataset(paths: Sequence[str | os.PathLike], *, label_column: str | None = None,
-                 group_column: str | None = None, wavelengths: np.ndarray | None = None,
-                 dark=None, white=None,
-                 progress: Callable[[float, str], None] | None = None) -> Dataset:
+def load_dataset(
+    paths: Sequence[str | os.PathLike],
+    *,
+    label_column: str | None = None,
+    group_column: str | None = None,
+    wavelengths: np.ndarray | None = None,
+    dark=None,
+    white=None,
+    progress: Callable[[float, str], None] | None = None,
+) -> Dataset:
     """Read session files and spectra CSV files into one :class:`Dataset`.
 
     Parameters
@@ -416,21 +472,27 @@ def load_dataset(paths: Sequence[str | os.PathLike], *, label_column: str | None
         else:
             part = _load_csv(p, label_column, group_column, calibration)
         parts.append(part)
-    grid = np.asarray(wavelengths if wavelengths is not None else parts[0].wavelengths,
-                      dtype=np.float64)
+    grid = np.asarray(
+        wavelengths if wavelengths is not None else parts[0].wavelengths, dtype=np.float64
+    )
     if grid.ndim != 1 or grid.size < 2 or not np.all(np.diff(grid) > 0):
-        raise DatasetError("the wavelength grid must be an increasing list of at least two "
-                           "values in nm.")
+        raise DatasetError(
+            "the wavelength grid must be an increasing list of at least two values in nm."
+        )
     out = []
     for p, part in zip(paths, parts):
         lo, hi = part.wavelengths[0], part.wavelengths[-1]
         if hi < grid[0] or lo > grid[-1]:
-            raise DatasetError(f"{p}: its wavelengths ({lo:.1f}-{hi:.1f} nm) do not overlap "
-                               f"the grid ({grid[0]:.1f}-{grid[-1]:.1f} nm).")
+            raise DatasetError(
+                f"{p}: its wavelengths ({lo:.1f}-{hi:.1f} nm) do not overlap "
+                f"the grid ({grid[0]:.1f}-{grid[-1]:.1f} nm)."
+            )
         X = _interp_rows(part.X, part.wavelengths, grid)
         if X is not part.X:
-            part.notes.append(f"{p.name}: interpolated from {part.wavelengths.size} "
-                              f"wavelengths onto the {grid.size}-point grid.")
+            part.notes.append(
+                f"{p.name}: interpolated from {part.wavelengths.size} "
+                f"wavelengths onto the {grid.size}-point grid."
+            )
         out.append(Dataset(X, grid, part.y, part.groups, part.sources, part.notes))
     if progress is not None:
         progress(1.0, f"read {sum(len(d) for d in out)} spectra")
@@ -441,8 +503,13 @@ def load_dataset(paths: Sequence[str | os.PathLike], *, label_column: str | None
 SLURP_DARKS = ("floor", "reference")
 
 
-def load_slurp(root: str | os.PathLike, target: str = "container", *,
-               min_signal_fraction: float = 0.05, dark: str = "floor") -> Dataset:
+def load_slurp(
+    root: str | os.PathLike,
+    target: str = "container",
+    *,
+    min_signal_fraction: float = 0.05,
+    dark: str = "floor",
+) -> Dataset:
     """The SLURP dataset (folder holding ``data/`` and ``calibration/``) as reflectance.
 
     ``target``: ``"container"`` labels each spectrum with its container material (11
@@ -461,10 +528,10 @@ def load_slurp(root: str | os.PathLike, target: str = "container", *,
     plain NMF(10) + RBF SVM drops from 0.80 to 0.64 on the spectrum split). The floor is
     label-free (no information about classes leaks from it).
     """
-    from spectrogui.core.spectra.calibration import Calibration, Reference
     from spectrogui.core.session import SessionError
     from spectrogui.core.session.importers.common import _natural_key, _read_csv, _read_text
     from spectrogui.core.session.importers.slurp import SLURP_AXIS, _read_slurp_table
+    from spectrogui.core.spectra.calibration import Calibration, Reference
     from spectrogui.core.spectra.spectrum import SpectrumError
 
     if target not in SLURP_TARGETS:
@@ -474,8 +541,7 @@ def load_slurp(root: str | os.PathLike, target: str = "container", *,
     root = Path(root)
     data_dir = root / "data" / "container_content"
     if not data_dir.is_dir():
-        raise DatasetError(f"{root}: is not the SLURP dataset folder (no "
-                           "data/container_content/).")
+        raise DatasetError(f"{root}: is not the SLURP dataset folder (no data/container_content/).")
     try:
         table = _read_slurp_table(root / "data" / "container_substrate.csv")
     except SessionError as err:
@@ -515,19 +581,29 @@ def load_slurp(root: str | os.PathLike, target: str = "container", *,
 
     counts = np.concatenate(Xs)
     if dark == "floor":
-        dark_ref = Reference.from_scans("dark", counts.min(axis=0), integration_time_ms=1.0,
-                                        acquired_at=0.0)
+        dark_ref = Reference.from_scans(
+            "dark", counts.min(axis=0), integration_time_ms=1.0, acquired_at=0.0
+        )
     else:
         dark_ref = ref("dark", "hamamatsu_black_ref.csv")
     try:
-        cal = Calibration(dark_ref, ref("white", "hamamatsu_white_ref.csv"),
-                          min_signal_fraction=min_signal_fraction)
+        cal = Calibration(
+            dark_ref,
+            ref("white", "hamamatsu_white_ref.csv"),
+            min_signal_fraction=min_signal_fraction,
+        )
     except SpectrumError as err:
         raise DatasetError(f"{root}: SLURP references unusable ({err}).") from None
     X = cal.reflectance(counts)
     wl = SLURP_AXIS[np.array([int(pix.match(n).group(1)) for n in pixel_names]) - 1]
-    what = ("dark = lowest reading per pixel" if dark == "floor"
-            else "dark = hamamatsu_black_ref.csv")
-    return Dataset(X, wl, np.array(ys), np.array(gs), [str(root)],
-                   [f"SLURP: {what}; {cal.n_usable} of {cal.n_pixels} pixels usable after "
-                    "masking."])
+    what = (
+        "dark = lowest reading per pixel" if dark == "floor" else "dark = hamamatsu_black_ref.csv"
+    )
+    return Dataset(
+        X,
+        wl,
+        np.array(ys),
+        np.array(gs),
+        [str(root)],
+        [f"SLURP: {what}; {cal.n_usable} of {cal.n_pixels} pixels usable after masking."],
+    )

@@ -24,8 +24,17 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["MODELS", "MODEL_NAMES", "default_grids", "param_list", "make_estimator", "fit_quietly",
-           "compile_estimator", "Decision", "Softmax"]
+__all__ = [
+    "MODELS",
+    "MODEL_NAMES",
+    "default_grids",
+    "param_list",
+    "make_estimator",
+    "fit_quietly",
+    "compile_estimator",
+    "Decision",
+    "Softmax",
+]
 
 #: Estimator keys in Table I order, with display names.
 try:  # scipy's CSR kernel without the sparse-matrix dispatch (a few us per live spectrum)
@@ -33,8 +42,12 @@ try:  # scipy's CSR kernel without the sparse-matrix dispatch (a few us per live
 except ImportError:  # pragma: no cover
     _csr_matvec = None
 
-MODEL_NAMES = {"logistic": "Logistic", "linear_svm": "Linear SVM", "rbf_svm": "RBF SVM",
-               "mlp": "MLP"}
+MODEL_NAMES = {
+    "logistic": "Logistic",
+    "linear_svm": "Linear SVM",
+    "rbf_svm": "RBF SVM",
+    "mlp": "MLP",
+}
 MODELS = tuple(MODEL_NAMES)
 
 
@@ -68,21 +81,32 @@ def make_estimator(model: str, params: dict[str, Any], seed: int = 0):
     if model == "linear_svm":
         from sklearn.svm import LinearSVC
 
-        return LinearSVC(C=float(params.get("C", 1.0)), dual=False, max_iter=2000,
-                         tol=1e-4)
+        return LinearSVC(C=float(params.get("C", 1.0)), dual=False, max_iter=2000, tol=1e-4)
     if model == "rbf_svm":
         from sklearn.svm import SVC
 
-        return SVC(C=float(params.get("C", 1.0)), gamma=float(params.get("gamma", 0.1)),
-                   kernel="rbf", decision_function_shape="ovo", cache_size=500, tol=1e-3)
+        return SVC(
+            C=float(params.get("C", 1.0)),
+            gamma=float(params.get("gamma", 0.1)),
+            kernel="rbf",
+            decision_function_shape="ovo",
+            cache_size=500,
+            tol=1e-3,
+        )
     if model == "mlp":
         from sklearn.neural_network import MLPClassifier
 
         layers = tuple(int(v) for v in params.get("hidden_layer_sizes", (64,)))
-        return MLPClassifier(hidden_layer_sizes=layers, alpha=float(params.get("alpha", 1e-4)),
-                             max_iter=int(params.get("max_iter", 80)), batch_size=512,
-                             learning_rate_init=5e-3, tol=1e-4, n_iter_no_change=5,
-                             random_state=seed)
+        return MLPClassifier(
+            hidden_layer_sizes=layers,
+            alpha=float(params.get("alpha", 1e-4)),
+            max_iter=int(params.get("max_iter", 80)),
+            batch_size=512,
+            learning_rate_init=5e-3,
+            tol=1e-4,
+            n_iter_no_change=5,
+            random_state=seed,
+        )
     raise ValueError(f"unknown model {model!r}; choose from {', '.join(MODELS)}.")
 
 
@@ -108,14 +132,19 @@ def compile_estimator(model: str, est, n_classes: int) -> dict[str, np.ndarray]:
     """The arrays of a fitted estimator (class order = ``est.classes_``, which must be
     ``0..n_classes-1``)."""
     if model in ("logistic", "linear_svm"):
-        return {"coef": np.asarray(est.coef_, float), "intercept": np.asarray(
-            np.atleast_1d(est.intercept_), float)}
+        return {
+            "coef": np.asarray(est.coef_, float),
+            "intercept": np.asarray(np.atleast_1d(est.intercept_), float),
+        }
     if model == "rbf_svm":
         n_sv = np.asarray(est.n_support_, np.int64)
-        return {"support_vectors": np.asarray(est.support_vectors_, float),
-                "dual_coef": np.asarray(est._dual_coef_, float),
-                "intercept": np.asarray(est._intercept_, float),
-                "n_support": n_sv, "gamma": np.array([float(est._gamma)])}
+        return {
+            "support_vectors": np.asarray(est.support_vectors_, float),
+            "dual_coef": np.asarray(est._dual_coef_, float),
+            "intercept": np.asarray(est._intercept_, float),
+            "n_support": n_sv,
+            "gamma": np.array([float(est._gamma)]),
+        }
     if model == "mlp":
         out: dict[str, np.ndarray] = {}
         for i, (w, b) in enumerate(zip(est.coefs_, est.intercepts_)):
@@ -138,8 +167,9 @@ class Decision:
             self.coef = np.ascontiguousarray(a["coef"], float)
             self.intercept = np.ascontiguousarray(a["intercept"], float)
             self.binary = self.coef.shape[0] == 1
-            if self.coef.shape[0] != (1 if self.k == 2 else self.k) or \
-                    self.intercept.shape != (self.coef.shape[0],):
+            if self.coef.shape[0] != (1 if self.k == 2 else self.k) or self.intercept.shape != (
+                self.coef.shape[0],
+            ):
                 raise ValueError("linear model arrays have the wrong shapes.")
             self.n_features = self.coef.shape[1]
         elif model == "rbf_svm":
@@ -149,8 +179,12 @@ class Decision:
             self.gamma = float(np.asarray(a["gamma"]).ravel()[0])
             n_pairs = self.k * (self.k - 1) // 2
             inter = np.asarray(a["intercept"], float).ravel()
-            if nsv.shape != (self.k,) or nsv.sum() != sv.shape[0] or \
-                    dual.shape != (self.k - 1, sv.shape[0]) or inter.shape != (n_pairs,):
+            if (
+                nsv.shape != (self.k,)
+                or nsv.sum() != sv.shape[0]
+                or dual.shape != (self.k - 1, sv.shape[0])
+                or inter.shape != (n_pairs,)
+            ):
                 raise ValueError("RBF SVM arrays have the wrong shapes.")
             self.sv = sv
             self.sv_sq = np.einsum("ij,ij->i", sv, sv)
@@ -175,9 +209,10 @@ class Decision:
                 vals_l.append(dual[r])
             from scipy.sparse import csr_matrix
 
-            self.P = csr_matrix((np.concatenate(vals_l), (np.concatenate(rows_l),
-                                                          np.concatenate(cols_l))),
-                                shape=(ii.size, sv.shape[0]))
+            self.P = csr_matrix(
+                (np.concatenate(vals_l), (np.concatenate(rows_l), np.concatenate(cols_l))),
+                shape=(ii.size, sv.shape[0]),
+            )
             E = np.zeros((k, ii.size))
             E[ii, np.arange(ii.size)] = 1.0
             E[jj, np.arange(ii.size)] = -1.0
@@ -262,13 +297,12 @@ class Softmax:
     (:meth:`fit`), with a small L2 penalty on ``b``.
     """
 
-    def __init__(self, a: float = 1.0, b: np.ndarray | None = None, n_classes: int = 2
-                 ) -> None:
+    def __init__(self, a: float = 1.0, b: np.ndarray | None = None, n_classes: int = 2) -> None:
         self.a = float(a)
         self.b = np.zeros(n_classes) if b is None else np.asarray(b, dtype=np.float64)
 
     @classmethod
-    def fit(cls, D: np.ndarray, y: np.ndarray, n_classes: int) -> "Softmax":
+    def fit(cls, D: np.ndarray, y: np.ndarray, n_classes: int) -> Softmax:
         """Fit on scores ``D`` (n, n_classes) and integer labels ``y`` (n,)."""
         from scipy.optimize import minimize
 
@@ -293,8 +327,7 @@ class Softmax:
             return nll, np.r_[ga, gb]
 
         theta0 = np.r_[np.log(1.0), np.zeros(n_classes)]
-        res = minimize(loss, theta0, jac=True, method="L-BFGS-B",
-                       options={"maxiter": 200})
+        res = minimize(loss, theta0, jac=True, method="L-BFGS-B", options={"maxiter": 200})
         return cls(float(np.exp(res.x[0]) / scale), res.x[1:], n_classes)
 
     def __call__(self, D: np.ndarray) -> np.ndarray:

@@ -39,10 +39,15 @@ class EvaluationResult:
 
     def to_dict(self) -> dict:
         """JSON-serialisable dict."""
-        return {"accuracy": self.accuracy, "macro_f1": self.macro_f1, "n": self.n,
-                "confusion": self.confusion.tolist(), "classes": self.classes,
-                "sequence_accuracy": self.sequence_accuracy,
-                "unknown_labels": self.unknown_labels}
+        return {
+            "accuracy": self.accuracy,
+            "macro_f1": self.macro_f1,
+            "n": self.n,
+            "confusion": self.confusion.tolist(),
+            "classes": self.classes,
+            "sequence_accuracy": self.sequence_accuracy,
+            "unknown_labels": self.unknown_labels,
+        }
 
 
 def _labels(model, dataset: Dataset) -> np.ndarray:
@@ -50,8 +55,9 @@ def _labels(model, dataset: Dataset) -> np.ndarray:
     return np.array([index.get(c, -1) for c in dataset.y.tolist()], dtype=np.int64)
 
 
-def _sequence_from_proba(P: np.ndarray, y: np.ndarray, groups: np.ndarray, max_n: int,
-                         floor: float) -> list[float] | None:
+def _sequence_from_proba(
+    P: np.ndarray, y: np.ndarray, groups: np.ndarray, max_n: int, floor: float
+) -> list[float] | None:
     logp = np.log(np.maximum(P, floor))
     order_groups: dict[str, list[int]] = {}
     for i, g in enumerate(groups.tolist()):
@@ -68,7 +74,7 @@ def _sequence_from_proba(P: np.ndarray, y: np.ndarray, groups: np.ndarray, max_n
             c = np.vstack([np.zeros((1, L.shape[1])), np.cumsum(L, axis=0)])
             win = c[n:] - c[:-n]  # (len - n + 1, k) log belief of each run
             dec = win.argmax(axis=1)
-            truth = y[rows][n - 1:]  # a run's label: that of its last spectrum
+            truth = y[rows][n - 1 :]  # a run's label: that of its last spectrum
             right += int(np.sum(dec == truth))
             total += win.shape[0]
         if total == 0:
@@ -77,8 +83,14 @@ def _sequence_from_proba(P: np.ndarray, y: np.ndarray, groups: np.ndarray, max_n
     return out
 
 
-def sequence_accuracy(model, dataset: Dataset, max_n: int = 10, *, floor: float = 1e-3,
-                      probabilities: np.ndarray | None = None) -> list[float] | None:
+def sequence_accuracy(
+    model,
+    dataset: Dataset,
+    max_n: int = 10,
+    *,
+    floor: float = 1e-3,
+    probabilities: np.ndarray | None = None,
+) -> list[float] | None:
     """Filter decision accuracy with 1..``max_n`` consecutive spectra of each group (see the
     module docstring); None if no group has two spectra. ``probabilities`` (n, k) may be
     given to reuse :meth:`predict_proba` output."""
@@ -95,8 +107,10 @@ def evaluate(model, dataset: Dataset, *, max_n: int = 10) -> EvaluationResult:
     if len(dataset) == 0:
         raise ValueError("no spectra to evaluate.")
     if dataset.X.shape[1] != model.wavelengths.shape[0]:
-        raise ValueError(f"spectra have {dataset.X.shape[1]} wavelengths but the model "
-                         f"expects {model.wavelengths.shape[0]}.")
+        raise ValueError(
+            f"spectra have {dataset.X.shape[1]} wavelengths but the model "
+            f"expects {model.wavelengths.shape[0]}."
+        )
     P = model.predict_proba(dataset.X)
     y = _labels(model, dataset)
     pred = P.argmax(axis=1)
@@ -110,5 +124,4 @@ def evaluate(model, dataset: Dataset, *, max_n: int = 10) -> EvaluationResult:
     acc = float(np.mean(pred == y))
     f1 = _macro_f1(y, pred, k)
     seq = _sequence_from_proba(P, y, dataset.groups, max_n, 1e-3)
-    return EvaluationResult(acc, f1, int(len(dataset)), conf, list(model.classes), seq,
-                            unknown)
+    return EvaluationResult(acc, f1, int(len(dataset)), conf, list(model.classes), seq, unknown)

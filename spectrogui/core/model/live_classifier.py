@@ -40,8 +40,9 @@ class LiveClassifier:
         if self._folded:
             self._M = np.ascontiguousarray(A @ S if S is not None else A)
             if norm == "mean":
-                self._s = (S.mean(axis=0) if S is not None
-                           else np.full(chain.n_out, 1.0 / chain.n_out))
+                self._s = (
+                    S.mean(axis=0) if S is not None else np.full(chain.n_out, 1.0 / chain.n_out)
+                )
             else:
                 self._s = None
         self._mean = model.scaler_mean
@@ -67,9 +68,9 @@ class LiveClassifier:
                 if m > 1e-12:
                     w /= m
         else:
-            w = self.model.projection @ self._chain._finish(self._chain.smoother @ z
-                                                            if self._chain.smoother
-                                                            is not None else z)
+            w = self.model.projection @ self._chain._finish(
+                self._chain.smoother @ z if self._chain.smoother is not None else z
+            )
         w -= self._mean
         w *= self._inv_scale
         return w
@@ -77,8 +78,11 @@ class LiveClassifier:
     def predict_proba_one(self, reflectance: np.ndarray) -> np.ndarray:
         """Class probabilities (n_classes,) of one reflectance spectrum (n_wl,) on the
         model's grid; a new array summing to 1."""
-        x = reflectance if isinstance(reflectance, np.ndarray) and \
-            reflectance.dtype == np.float64 else np.asarray(reflectance, dtype=np.float64)
+        x = (
+            reflectance
+            if isinstance(reflectance, np.ndarray) and reflectance.dtype == np.float64
+            else np.asarray(reflectance, dtype=np.float64)
+        )
         d = self._decision.one(self._features(x))
         s = d * self._a
         s += self._b

@@ -57,21 +57,26 @@ from spectrogui.core.spectra.spectrum import SpectrumError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["LiveClassification", "LiveSnapshot", "LatencyStats", "SignalGate",
-           "CLASSIFY_PHASES", "STATES"]
+__all__ = [
+    "LiveClassification",
+    "LiveSnapshot",
+    "LatencyStats",
+    "SignalGate",
+    "CLASSIFY_PHASES",
+    "STATES",
+]
 
 #: Sequence phases during which the belief is updated when a phase source is set.
 CLASSIFY_PHASES = frozenset({"CLOSE", "LIFT", "HOLD", "LOWER", "RELEASE"})
 #: Every value of :attr:`LiveSnapshot.state`.
-STATES = ("stopped", "no model", "needs calibration", "waiting", "classifying", "decided",
-          "error")
+STATES = ("stopped", "no model", "needs calibration", "waiting", "classifying", "decided", "error")
 
 _MESSAGES = {
     "stopped": "Live classification is not running.",
     "no model": "No model: train one or load a model file, then choose "
-                "\"Use for live classification\".",
+    '"Use for live classification".',
     "needs calibration": "Calibrate first: live classification needs reflectance (dark and "
-                         "white references).",
+    "white references).",
     "waiting": "Waiting for an object between the fingers.",
 }
 
@@ -83,8 +88,9 @@ class SignalGate:
     band with no usable pixel is "not in view").
     """
 
-    def __init__(self, band_nm: tuple[float, float] = (780.0, 1000.0),
-                 min_level: float = 0.1) -> None:
+    def __init__(
+        self, band_nm: tuple[float, float] = (780.0, 1000.0), min_level: float = 0.1
+    ) -> None:
         lo, hi = float(band_nm[0]), float(band_nm[1])
         if not hi > lo:
             raise ValueError(f"gate band must be (low, high) nm with high > low, got {band_nm}")
@@ -185,13 +191,23 @@ class LiveClassification:
     :meth:`snapshot` may be called from any thread.
     """
 
-    def __init__(self, hub: AcquisitionHub, calibration: Any, *,
-                 recorder: Callable[[], Any] | None = None,
-                 gate: Callable[[np.ndarray, np.ndarray], bool] | None = None,
-                 phase: Callable[[], str | None] | None = None,
-                 floor: float = 1e-3, kappa: float = 0.95, max_samples: int = 30,
-                 queue_size: int = 64, history_len: int = 3000, top_k: int = 5,
-                 rearm_s: float | None = 1.0, taxonomy=None) -> None:
+    def __init__(
+        self,
+        hub: AcquisitionHub,
+        calibration: Any,
+        *,
+        recorder: Callable[[], Any] | None = None,
+        gate: Callable[[np.ndarray, np.ndarray], bool] | None = None,
+        phase: Callable[[], str | None] | None = None,
+        floor: float = 1e-3,
+        kappa: float = 0.95,
+        max_samples: int = 30,
+        queue_size: int = 64,
+        history_len: int = 3000,
+        top_k: int = 5,
+        rearm_s: float | None = 1.0,
+        taxonomy=None,
+    ) -> None:
         if queue_size < 1:
             raise ValueError(f"queue_size must be at least 1, not {queue_size}")
         self.hub = hub
@@ -255,8 +271,7 @@ class LiveClassification:
         with self._cv:
             self._stopping = False
         self._set_state("no model" if self._clf is None else "waiting")
-        self._thread = threading.Thread(target=self._run, name="live-classification",
-                                        daemon=False)
+        self._thread = threading.Thread(target=self._run, name="live-classification", daemon=False)
         self._thread.start()
         self._subscription = self.hub.subscribe(self._on_sample, [SPECTRUM])
 
@@ -305,8 +320,14 @@ class LiveClassification:
             if self.running:
                 self._set_state("no model" if clf is None else "waiting")
 
-    def configure(self, *, kappa: float | None = None, max_samples: int | None = None,
-                  floor: float | None = None, min_level: float | None = None) -> None:
+    def configure(
+        self,
+        *,
+        kappa: float | None = None,
+        max_samples: int | None = None,
+        floor: float | None = None,
+        min_level: float | None = None,
+    ) -> None:
         """Change the decision threshold ``kappa`` (0..1], the sample limit ``max_samples``,
         the likelihood ``floor`` or the default gate's ``min_level`` (mean NIR
         reflectance). A change starts a new belief; ValueError for bad values (the old
@@ -432,8 +453,11 @@ class LiveClassification:
                 self._bump()
             # When the spectrum was taken: the device's time where it has one (a scan
             # buffered in the device arrives late but shows the world before the reset).
-            taken = sample.t_ns if sample.device_time_ns is None else \
-                min(sample.t_ns, sample.device_time_ns)
+            taken = (
+                sample.t_ns
+                if sample.device_time_ns is None
+                else min(sample.t_ns, sample.device_time_ns)
+            )
             if taken < self._reset_at_ns:
                 return  # taken before the trial started
             cal = self._calibration()
@@ -442,8 +466,9 @@ class LiveClassification:
                 self._set_state("needs calibration")
                 return
             try:
-                refl = cal.reflectance(reading.counts,
-                                       integration_time_ms=reading.integration_time_ms)
+                refl = cal.reflectance(
+                    reading.counts, integration_time_ms=reading.integration_time_ms
+                )
             except SpectrumError as err:
                 self._set_state("needs calibration", str(err))
                 return
@@ -461,8 +486,12 @@ class LiveClassification:
                     self._set_state("waiting")
                 return
             last = self._last_in_view_ns
-            if (self.rearm_s is not None and last is not None and self._filter.n_updates
-                    and sample.t_ns - last > self.rearm_s * 1e9):
+            if (
+                self.rearm_s is not None
+                and last is not None
+                and self._filter.n_updates
+                and sample.t_ns - last > self.rearm_s * 1e9
+            ):
                 self._clear_trial(sample.t_ns)  # a new approach after a while out of view
             self._last_in_view_ns = sample.t_ns
             self._in_view = True
@@ -488,11 +517,14 @@ class LiveClassification:
             decision = None if self._decision is None else self._classes[self._decision]
             self._bump()
             if decision is not None:
-                self._set_state("decided", f"Decided: {self._name(decision)} "
-                                f"({100 * (self._confidence or 0):.0f}%)")
+                self._set_state(
+                    "decided",
+                    f"Decided: {self._name(decision)} ({100 * (self._confidence or 0):.0f}%)",
+                )
             else:
-                self._set_state("classifying", f"Classifying: {self._filter.n_updates} "
-                                               f"spectra so far.")
+                self._set_state(
+                    "classifying", f"Classifying: {self._filter.n_updates} spectra so far."
+                )
             model = self._model
         if recorder is not None:
             self._record(recorder, model, sample, p, belief, decision)
@@ -514,16 +546,21 @@ class LiveClassification:
         ok = np.isfinite(refl)
         if ok.sum() < 2:
             return np.full(np.shape(model_wl), np.nan)
-        out = np.interp(np.asarray(model_wl, dtype=float), np.asarray(wl)[ok], refl[ok],
-                        left=np.nan, right=np.nan)
+        out = np.interp(
+            np.asarray(model_wl, dtype=float),
+            np.asarray(wl)[ok],
+            refl[ok],
+            left=np.nan,
+            right=np.nan,
+        )
         return out
 
     def _append_history(self, t: float, belief: np.ndarray) -> None:
         n = self._hist_n
         if n == self._hist_t.size:  # full: keep the newer half
             half = n // 2
-            self._hist_t[:n - half] = self._hist_t[half:n]
-            self._hist_b[:n - half] = self._hist_b[half:n]
+            self._hist_t[: n - half] = self._hist_t[half:n]
+            self._hist_b[: n - half] = self._hist_b[half:n]
             n -= half
         self._hist_t[n] = t
         self._hist_b[n] = belief
@@ -574,8 +611,9 @@ class LiveClassification:
             if cached is not None and cached.version == self._version:
                 counts = (self._processed, self._dropped, self._out_of_view)
                 if counts != (cached.processed, cached.dropped, cached.out_of_view):
-                    cached = dataclasses.replace(cached, processed=counts[0],
-                                                 dropped=counts[1], out_of_view=counts[2])
+                    cached = dataclasses.replace(
+                        cached, processed=counts[0], dropped=counts[1], out_of_view=counts[2]
+                    )
                     self._snapshot_cache = cached
                 return cached
             belief = None if self._belief is None else np.array(self._belief)
@@ -585,8 +623,11 @@ class LiveClassification:
                 # the classes believed most at any time of the trial, highest now first
                 peak = self._hist_b[:n].max(axis=0)
                 ranked = np.lexsort((-self._hist_b[n - 1], -peak))
-                top = [i for i in ranked[:max(1, self.top_k)]
-                       if peak[i] > 1.5 / max(1, len(classes)) or i == ranked[0]]
+                top = [
+                    i
+                    for i in ranked[: max(1, self.top_k)]
+                    if peak[i] > 1.5 / max(1, len(classes)) or i == ranked[0]
+                ]
                 top = sorted(top, key=lambda i: -self._hist_b[n - 1, i])
                 history = np.array(self._hist_b[:n][:, top])
                 history_classes = tuple(classes[i] for i in top)
@@ -594,20 +635,32 @@ class LiveClassification:
                 history, history_classes = np.zeros((0, 0)), ()
             model = self._model
             snap = LiveSnapshot(
-                version=self._version, state=self._state, message=self._message,
+                version=self._version,
+                state=self._state,
+                message=self._message,
                 model_name=str(getattr(model, "name", "")) if model is not None else "",
                 model_id=str(getattr(model, "model_id", "")) if model is not None else "",
                 classes=classes,
-                probabilities=None if self._probabilities is None
+                probabilities=None
+                if self._probabilities is None
                 else np.array(self._probabilities),
                 belief=belief,
                 decision=None if self._decision is None else classes[self._decision],
-                confidence=self._confidence, decided_by=self._decided_by,
-                decided_at_s=self._decided_at_s, decided_after=self._decided_after,
+                confidence=self._confidence,
+                decided_by=self._decided_by,
+                decided_at_s=self._decided_at_s,
+                decided_after=self._decided_after,
                 n_updates=0 if self._filter is None else int(self._filter.n_updates),
-                kappa=self.kappa, max_samples=self.max_samples, in_view=self._in_view,
-                history_t=np.array(self._hist_t[:n]), history_classes=history_classes,
-                history=history, latency=self.latency(), processed=self._processed,
-                dropped=self._dropped, out_of_view=self._out_of_view)
+                kappa=self.kappa,
+                max_samples=self.max_samples,
+                in_view=self._in_view,
+                history_t=np.array(self._hist_t[:n]),
+                history_classes=history_classes,
+                history=history,
+                latency=self.latency(),
+                processed=self._processed,
+                dropped=self._dropped,
+                out_of_view=self._out_of_view,
+            )
             self._snapshot_cache = snap
             return snap

@@ -36,9 +36,18 @@ from spectrogui.core.model.chain import Chain, ChainConfig, ChainError
 from spectrogui.core.model.estimators import MODELS, Softmax
 from spectrogui.core.model.trained import TrainedModel, content_hash
 
-__all__ = ["save_model", "load_model", "model_bytes", "load_model_bytes", "wrap_payload",
-           "unwrap_payload", "ModelFileError", "MODEL_FORMAT",
-           "MODEL_VERSION", "MODEL_SUFFIX"]
+__all__ = [
+    "save_model",
+    "load_model",
+    "model_bytes",
+    "load_model_bytes",
+    "wrap_payload",
+    "unwrap_payload",
+    "ModelFileError",
+    "MODEL_FORMAT",
+    "MODEL_VERSION",
+    "MODEL_SUFFIX",
+]
 
 MODEL_FORMAT = "spectrogui-model"
 MODEL_VERSION = 1
@@ -58,13 +67,18 @@ def model_bytes(model: TrainedModel) -> bytes:
         if v.dtype.str not in _DTYPES:
             arrays[k] = v.astype(np.float64) if v.dtype.kind == "f" else v.astype(np.int64)
     meta = model.meta()
-    doc = {"format": MODEL_FORMAT, "version": MODEL_VERSION, "model": meta,
-           "model_id": model.model_id,
-           "arrays": {k: [v.dtype.str, list(v.shape)] for k, v in arrays.items()},
-           "checksum": content_hash(arrays, meta)}
+    doc = {
+        "format": MODEL_FORMAT,
+        "version": MODEL_VERSION,
+        "model": meta,
+        "model_id": model.model_id,
+        "arrays": {k: [v.dtype.str, list(v.shape)] for k, v in arrays.items()},
+        "checksum": content_hash(arrays, meta),
+    }
     payload = {f"a.{k}": v for k, v in arrays.items()}
-    payload["meta.json"] = np.frombuffer(json.dumps(doc, sort_keys=True, allow_nan=False)
-                                         .encode("utf-8"), dtype=np.uint8)
+    payload["meta.json"] = np.frombuffer(
+        json.dumps(doc, sort_keys=True, allow_nan=False).encode("utf-8"), dtype=np.uint8
+    )
     buf = io.BytesIO()
     np.savez_compressed(buf, **payload)
     return wrap_payload(buf.getvalue())
@@ -87,11 +101,15 @@ def unwrap_payload(raw: bytes, where: str = "model") -> bytes:
     if not raw.startswith(_MAGIC):
         raise ModelFileError(f"{where}: is not a SpectroGUI model file.")
     head_end = len(_MAGIC) + 65
-    digest, payload = raw[len(_MAGIC):head_end - 1], raw[head_end:]
-    if raw[head_end - 1:head_end] != b"\n" or \
-            hashlib.sha256(payload).hexdigest().encode() != digest:
-        raise ModelFileError(f"{where}: checksum mismatch: the file was modified or damaged; "
-                             "train the model again or restore the original file.")
+    digest, payload = raw[len(_MAGIC) : head_end - 1], raw[head_end:]
+    if (
+        raw[head_end - 1 : head_end] != b"\n"
+        or hashlib.sha256(payload).hexdigest().encode() != digest
+    ):
+        raise ModelFileError(
+            f"{where}: checksum mismatch: the file was modified or damaged; "
+            "train the model again or restore the original file."
+        )
     return payload
 
 
@@ -141,8 +159,10 @@ def load_model_bytes(raw: bytes, where: str = "model") -> TrainedModel:
     if not isinstance(version, int) or isinstance(version, bool):
         raise ModelFileError(f"{where}: has no valid format version.")
     if version > MODEL_VERSION:
-        raise ModelFileError(f"{where}: was written by a newer SpectroGUI (format version "
-                             f"{version}, this app reads up to {MODEL_VERSION}): update.")
+        raise ModelFileError(
+            f"{where}: was written by a newer SpectroGUI (format version "
+            f"{version}, this app reads up to {MODEL_VERSION}): update."
+        )
     manifest = doc.get("arrays")
     meta = doc.get("model")
     if not isinstance(manifest, dict) or not isinstance(meta, dict):
@@ -154,18 +174,28 @@ def load_model_bytes(raw: bytes, where: str = "model") -> TrainedModel:
         arrays[key[2:]] = arr
     if set(arrays) != set(manifest):
         extra = sorted(set(arrays) ^ set(manifest))
-        raise ModelFileError(f"{where}: its arrays do not match its manifest ({extra[:3]}): "
-                             "the file was modified.")
+        raise ModelFileError(
+            f"{where}: its arrays do not match its manifest ({extra[:3]}): the file was modified."
+        )
     for name, arr in arrays.items():
         spec = manifest[name]
-        if arr.dtype.str not in _DTYPES or not isinstance(spec, list) or len(spec) != 2 or \
-                arr.dtype.str != spec[0] or list(arr.shape) != list(spec[1]):
-            raise ModelFileError(f"{where}: array {name!r} has dtype {arr.dtype.str} and shape "
-                                 f"{tuple(arr.shape)}, not what the file lists: it was "
-                                 "modified.")
+        if (
+            arr.dtype.str not in _DTYPES
+            or not isinstance(spec, list)
+            or len(spec) != 2
+            or arr.dtype.str != spec[0]
+            or list(arr.shape) != list(spec[1])
+        ):
+            raise ModelFileError(
+                f"{where}: array {name!r} has dtype {arr.dtype.str} and shape "
+                f"{tuple(arr.shape)}, not what the file lists: it was "
+                "modified."
+            )
     if content_hash(arrays, meta) != doc.get("checksum"):
-        raise ModelFileError(f"{where}: checksum mismatch: the file was modified or damaged; "
-                             "train the model again or restore the original file.")
+        raise ModelFileError(
+            f"{where}: checksum mismatch: the file was modified or damaged; "
+            "train the model again or restore the original file."
+        )
     try:
         return _build(arrays, meta)
     except (ValueError, KeyError, TypeError, ChainError, IndexError) as err:
@@ -180,12 +210,21 @@ def _build(arrays: dict[str, np.ndarray], meta: dict) -> TrainedModel:
     chain = Chain.from_arrays(ChainConfig.from_dict(meta["chain"]), arrays)
     est = {k[4:]: v for k, v in arrays.items() if k.startswith("est_")}
     calib = Softmax(float(meta["calibration_a"]), arrays["calibration_b"], len(classes))
-    model = TrainedModel(classes=classes, chain=chain, components=arrays["nmf_components"],
-                         projection=arrays["nmf_projection"],
-                         scaler_mean=arrays["scaler_mean"], scaler_scale=arrays["scaler_scale"],
-                         estimator=estimator, params=meta.get("params") or {},
-                         estimator_arrays=est, calibration=calib,
-                         metrics=meta.get("metrics") or {}, settings=meta.get("settings") or {},
-                         data_sha256=str(meta.get("data_sha256", "")),
-                         taxonomy=meta.get("taxonomy"), name=meta.get("name"))
+    model = TrainedModel(
+        classes=classes,
+        chain=chain,
+        components=arrays["nmf_components"],
+        projection=arrays["nmf_projection"],
+        scaler_mean=arrays["scaler_mean"],
+        scaler_scale=arrays["scaler_scale"],
+        estimator=estimator,
+        params=meta.get("params") or {},
+        estimator_arrays=est,
+        calibration=calib,
+        metrics=meta.get("metrics") or {},
+        settings=meta.get("settings") or {},
+        data_sha256=str(meta.get("data_sha256", "")),
+        taxonomy=meta.get("taxonomy"),
+        name=meta.get("name"),
+    )
     return model

@@ -34,14 +34,16 @@ class Compressed:
     ``max_rows``: keep a random subset of at most this many rows (seeded).
     """
 
-    def __init__(self, X: np.ndarray, rank: int = 40, *, max_rows: int | None = None,
-                 seed: int = 0) -> None:
+    def __init__(
+        self, X: np.ndarray, rank: int = 40, *, max_rows: int | None = None, seed: int = 0
+    ) -> None:
         X = np.ascontiguousarray(X, dtype=np.float64)
         if max_rows is not None and X.shape[0] > max_rows:
             # the components of thousands of near-duplicate spectra are learnt as well from
             # a random subset of them, at a fraction of the cost
-            rows = np.sort(np.random.default_rng(seed).choice(X.shape[0], int(max_rows),
-                                                               replace=False))
+            rows = np.sort(
+                np.random.default_rng(seed).choice(X.shape[0], int(max_rows), replace=False)
+            )
             X = X[rows]
         self.X = X
         n, m = X.shape
@@ -71,9 +73,16 @@ def _init(X: np.ndarray, k: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(W, dtype=np.float64), np.asarray(H, dtype=np.float64)
 
 
-def fit_nmf(data: Compressed | np.ndarray, k: int, *, max_iter: int = 200, tol: float = 1e-4,
-            seed: int = 0, cancel: threading.Event | None = None,
-            on_cancel: Callable[[], None] | None = None) -> np.ndarray:
+def fit_nmf(
+    data: Compressed | np.ndarray,
+    k: int,
+    *,
+    max_iter: int = 200,
+    tol: float = 1e-4,
+    seed: int = 0,
+    cancel: threading.Event | None = None,
+    on_cancel: Callable[[], None] | None = None,
+) -> np.ndarray:
     """Components ``H (k, m)`` of a non-negative ``X`` (or :class:`Compressed`).
 
     HALS on the compressed data until the relative change of ``H`` per iteration is below
@@ -124,8 +133,9 @@ def fit_nmf(data: Compressed | np.ndarray, k: int, *, max_iter: int = 200, tol: 
     return np.ascontiguousarray(H[order])
 
 
-def nnls_gram(G: np.ndarray, b: np.ndarray, *, tol: float | None = None,
-              max_iter: int | None = None) -> np.ndarray:
+def nnls_gram(
+    G: np.ndarray, b: np.ndarray, *, tol: float | None = None, max_iter: int | None = None
+) -> np.ndarray:
     """Exact ``argmin_{w >= 0} 0.5 w^T G w - b^T w`` (Lawson-Hanson active set).
 
     ``G (k, k)`` positive definite (``H H^T``), ``b (k,)`` (``H x``). Returns ``w (k,)``.
@@ -184,7 +194,7 @@ class NNLSProjector:
         self._b = np.empty(self.k)
         self._w = np.empty(self.k)
 
-    def copy(self) -> "NNLSProjector":
+    def copy(self) -> NNLSProjector:
         """A projector on the same components with its own cache and buffers."""
         return NNLSProjector(self.H)
 
@@ -262,8 +272,9 @@ class NNLSProjector:
         # KKT check per row; exact Lawson-Hanson where the sweeps found the wrong set
         tol = 1e-9 * np.maximum(1.0, np.abs(Bb).max(axis=1))
         grad = Bb - out @ G
-        ok = ((out > 0) | ~passive_all).all(axis=1) & \
-            np.where(passive_all, True, grad <= tol[:, None]).all(axis=1)
+        ok = ((out > 0) | ~passive_all).all(axis=1) & np.where(
+            passive_all, True, grad <= tol[:, None]
+        ).all(axis=1)
         for r in np.flatnonzero(~ok):
             w = nnls_gram(G, Bb[r].copy())
             p = w > 0

@@ -55,28 +55,41 @@ class TrainingResult:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable summary (no model arrays)."""
-        return {"table": [r.to_dict() for r in self.table],
-                "curves": {m: {str(k): v for k, v in c.items()} for m, c in self.curves.items()},
-                "best": self.best.to_dict(), "confusion": self.confusion.tolist(),
-                "classes": self.classes, "per_class_accuracy": self.per_class_accuracy,
-                "model_id": self.model.model_id, "split": self.split,
-                "n_train": self.n_train, "n_test": self.n_test, "seconds": self.seconds,
-                "notes": self.notes}
+        return {
+            "table": [r.to_dict() for r in self.table],
+            "curves": {m: {str(k): v for k, v in c.items()} for m, c in self.curves.items()},
+            "best": self.best.to_dict(),
+            "confusion": self.confusion.tolist(),
+            "classes": self.classes,
+            "per_class_accuracy": self.per_class_accuracy,
+            "model_id": self.model.model_id,
+            "split": self.split,
+            "n_train": self.n_train,
+            "n_test": self.n_test,
+            "seconds": self.seconds,
+            "notes": self.notes,
+        }
 
     def format_table(self) -> str:
         """Table I as text: model, NMF components, CV/train/test accuracy, test macro-F1
         (percent), size and inference time."""
-        head = (f"{'Model':<11} {'NMF':>4} {'CV Acc':>7} {'Train Acc':>9} {'Test Acc':>8} "
-                f"{'Test F-1':>8} {'Size':>9} {'Infer':>8}  Params")
+        head = (
+            f"{'Model':<11} {'NMF':>4} {'CV Acc':>7} {'Train Acc':>9} {'Test Acc':>8} "
+            f"{'Test F-1':>8} {'Size':>9} {'Infer':>8}  Params"
+        )
         lines = [head, "-" * len(head)]
         for r in self.table:
             mark = " *" if r is self.best else ""
             params = ", ".join(f"{k}={v}" for k, v in r.params.items())
-            lines.append(f"{MODEL_NAMES.get(r.model, r.model):<11} {r.components:>4} "
-                         f"{100 * r.cv_accuracy:>7.2f} {100 * r.train_accuracy:>9.2f} "
-                         f"{100 * r.test_accuracy:>8.2f} {100 * r.test_macro_f1:>8.2f} "
-                         f"{r.size_bytes / 1024:>7.1f}kB {r.inference_us:>6.1f}us  "
-                         f"{params}{mark}")
-        lines.append(f"split: {self.split}, {self.n_train} training / {self.n_test} test "
-                     f"spectra; * = best by CV accuracy")
+            lines.append(
+                f"{MODEL_NAMES.get(r.model, r.model):<11} {r.components:>4} "
+                f"{100 * r.cv_accuracy:>7.2f} {100 * r.train_accuracy:>9.2f} "
+                f"{100 * r.test_accuracy:>8.2f} {100 * r.test_macro_f1:>8.2f} "
+                f"{r.size_bytes / 1024:>7.1f}kB {r.inference_us:>6.1f}us  "
+                f"{params}{mark}"
+            )
+        lines.append(
+            f"split: {self.split}, {self.n_train} training / {self.n_test} test "
+            f"spectra; * = best by CV accuracy"
+        )
         return "\n".join(lines)

@@ -27,8 +27,7 @@ def content_hash(arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> str:
         a = np.ascontiguousarray(arrays[name])
         h.update(f"{name}|{a.dtype.str}|{a.shape}|".encode())
         h.update(a.tobytes())
-    h.update(json.dumps(meta, sort_keys=True, separators=(",", ":"),
-                        allow_nan=False).encode())
+    h.update(json.dumps(meta, sort_keys=True, separators=(",", ":"), allow_nan=False).encode())
     return h.hexdigest()
 
 
@@ -50,12 +49,25 @@ class TrainedModel:
     taxonomy : dict - ``{"names": {id: display name}, "colours": {id: "#rrggbb"}}``.
     """
 
-    def __init__(self, *, classes: list[str], chain: Chain, components: np.ndarray,
-                 projection: np.ndarray, scaler_mean: np.ndarray, scaler_scale: np.ndarray,
-                 estimator: str, params: dict[str, Any], estimator_arrays: dict[str, np.ndarray],
-                 calibration: Softmax, metrics: dict | None = None,
-                 settings: dict | None = None, data_sha256: str = "",
-                 taxonomy: dict | None = None, name: str | None = None) -> None:
+    def __init__(
+        self,
+        *,
+        classes: list[str],
+        chain: Chain,
+        components: np.ndarray,
+        projection: np.ndarray,
+        scaler_mean: np.ndarray,
+        scaler_scale: np.ndarray,
+        estimator: str,
+        params: dict[str, Any],
+        estimator_arrays: dict[str, np.ndarray],
+        calibration: Softmax,
+        metrics: dict | None = None,
+        settings: dict | None = None,
+        data_sha256: str = "",
+        taxonomy: dict | None = None,
+        name: str | None = None,
+    ) -> None:
         self.classes = list(classes)
         self.chain = chain
         self.components = np.asarray(components, dtype=np.float64)
@@ -71,16 +83,20 @@ class TrainedModel:
         self.data_sha256 = data_sha256
         self.taxonomy = taxonomy if taxonomy is not None else _taxonomy_info(self.classes)
         k = self.components.shape[0]
-        if self.projection.shape != self.components.shape or \
-                self.components.shape[1] != chain.n_out or \
-                self.scaler_mean.shape != (k,) or self.scaler_scale.shape != (k,):
+        if (
+            self.projection.shape != self.components.shape
+            or self.components.shape[1] != chain.n_out
+            or self.scaler_mean.shape != (k,)
+            or self.scaler_scale.shape != (k,)
+        ):
             raise ValueError("model arrays have inconsistent shapes (chain, NMF, scaler).")
         if self.calibration.b.shape != (len(self.classes),):
             raise ValueError("calibration does not match the classes.")
         self.decision = Decision(estimator, self.estimator_arrays, len(self.classes))
         if self.decision.n_features != k:
-            raise ValueError(f"estimator expects {self.decision.n_features} features but the "
-                             f"NMF gives {k}.")
+            raise ValueError(
+                f"estimator expects {self.decision.n_features} features but the NMF gives {k}."
+            )
         self.name = name or f"{MODEL_NAMES.get(estimator, estimator)}, {k} NMF components"
         self._model_id: str | None = None
 
@@ -98,19 +114,32 @@ class TrainedModel:
     def arrays(self) -> dict[str, np.ndarray]:
         """Every array of the model, by name (what the model file stores)."""
         out = dict(self.chain.to_arrays())
-        out.update({"nmf_components": self.components, "nmf_projection": self.projection,
-                    "scaler_mean": self.scaler_mean, "scaler_scale": self.scaler_scale,
-                    "calibration_b": self.calibration.b})
+        out.update(
+            {
+                "nmf_components": self.components,
+                "nmf_projection": self.projection,
+                "scaler_mean": self.scaler_mean,
+                "scaler_scale": self.scaler_scale,
+                "calibration_b": self.calibration.b,
+            }
+        )
         out.update({f"est_{k}": v for k, v in self.estimator_arrays.items()})
         return out
 
     def meta(self) -> dict[str, Any]:
         """Every JSON setting of the model (what the model file stores)."""
-        return {"classes": self.classes, "chain": self.chain.config.to_dict(),
-                "estimator": self.estimator, "params": _jsonable(self.params),
-                "calibration_a": self.calibration.a, "metrics": _jsonable(self.metrics),
-                "settings": _jsonable(self.settings), "data_sha256": self.data_sha256,
-                "taxonomy": self.taxonomy, "name": self.name}
+        return {
+            "classes": self.classes,
+            "chain": self.chain.config.to_dict(),
+            "estimator": self.estimator,
+            "params": _jsonable(self.params),
+            "calibration_a": self.calibration.a,
+            "metrics": _jsonable(self.metrics),
+            "settings": _jsonable(self.settings),
+            "data_sha256": self.data_sha256,
+            "taxonomy": self.taxonomy,
+            "name": self.name,
+        }
 
     @property
     def model_id(self) -> str:
@@ -165,8 +194,11 @@ def _taxonomy_info(classes: list[str]) -> dict:
     from spectrogui.core.taxonomy.classes import default_taxonomy
 
     tax = default_taxonomy()
-    return {"source": "default", "names": {c: tax.display_name(c) for c in classes},
-            "colours": {c: tax.colour(c) for c in classes}}
+    return {
+        "source": "default",
+        "names": {c: tax.display_name(c) for c in classes},
+        "colours": {c: tax.colour(c) for c in classes},
+    }
 
 
 def _jsonable(obj: Any) -> Any:

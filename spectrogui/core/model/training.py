@@ -30,14 +30,28 @@ import numpy as np
 
 from spectrogui.core.model.chain import ChainConfig, ChainError
 from spectrogui.core.model.dataset import Dataset
-from spectrogui.core.model.estimators import (MODELS, Decision, Softmax, compile_estimator, default_grids,
-                         fit_quietly, make_estimator, param_list)
+from spectrogui.core.model.estimators import (
+    MODELS,
+    Decision,
+    Softmax,
+    compile_estimator,
+    default_grids,
+    fit_quietly,
+    make_estimator,
+    param_list,
+)
 from spectrogui.core.model.nmf import Compressed, fit_nmf, ls_projection
 from spectrogui.core.model.results import ResultRow, TrainingResult
 from spectrogui.core.model.trained import TrainedModel
 
-__all__ = ["TrainingConfig", "TrainingCancelled", "TrainingError", "train", "split_indices",
-           "cv_folds"]
+__all__ = [
+    "TrainingConfig",
+    "TrainingCancelled",
+    "TrainingError",
+    "train",
+    "split_indices",
+    "cv_folds",
+]
 
 SPLITS = ("trial", "spectrum")
 
@@ -91,12 +105,19 @@ class TrainingConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable settings."""
-        return {"models": list(self.models), "components": list(self.components),
-                "folds": self.folds, "split": self.split, "test_size": self.test_size,
-                "seed": self.seed, "grids": self.resolved_grids(),
-                "chain": (self.chain or ChainConfig()).to_dict(),
-                "nmf_max_iter": self.nmf_max_iter, "nmf_max_rows": self.nmf_max_rows,
-                "search_max_rows": self.search_max_rows}
+        return {
+            "models": list(self.models),
+            "components": list(self.components),
+            "folds": self.folds,
+            "split": self.split,
+            "test_size": self.test_size,
+            "seed": self.seed,
+            "grids": self.resolved_grids(),
+            "chain": (self.chain or ChainConfig()).to_dict(),
+            "nmf_max_iter": self.nmf_max_iter,
+            "nmf_max_rows": self.nmf_max_rows,
+            "search_max_rows": self.search_max_rows,
+        }
 
     def validate(self) -> None:
         """:class:`TrainingError` for unusable settings."""
@@ -121,8 +142,9 @@ class TrainingConfig:
 
 
 # ----------------------------------------------------------------------------- splits
-def split_indices(y: np.ndarray, groups: np.ndarray, split: str, test_size: float,
-                  seed: int) -> tuple[np.ndarray, np.ndarray]:
+def split_indices(
+    y: np.ndarray, groups: np.ndarray, split: str, test_size: float, seed: int
+) -> tuple[np.ndarray, np.ndarray]:
     """(train, test) row indices. ``"trial"``: no group on both sides, stratified by
     class; ``"spectrum"``: stratified random."""
     n = y.shape[0]
@@ -141,8 +163,10 @@ def split_indices(y: np.ndarray, groups: np.ndarray, split: str, test_size: floa
     if n_groups < n_splits:
         n_splits = n_groups
     if n_splits < 2:
-        raise TrainingError(f"the trial split needs at least 2 trials (groups), the data has "
-                            f"{n_groups}: record more trials or use --split spectrum.")
+        raise TrainingError(
+            f"the trial split needs at least 2 trials (groups), the data has "
+            f"{n_groups}: record more trials or use --split spectrum."
+        )
     sgk = StratifiedGroupKFold(n_splits=n_splits, shuffle=True, random_state=seed)
     import warnings
 
@@ -152,8 +176,9 @@ def split_indices(y: np.ndarray, groups: np.ndarray, split: str, test_size: floa
     return np.sort(tr), np.sort(te)
 
 
-def cv_folds(y: np.ndarray, groups: np.ndarray, split: str, folds: int, seed: int
-             ) -> list[tuple[np.ndarray, np.ndarray]]:
+def cv_folds(
+    y: np.ndarray, groups: np.ndarray, split: str, folds: int, seed: int
+) -> list[tuple[np.ndarray, np.ndarray]]:
     """CV folds (train, validation) within the training split, same protocol as the split."""
     import warnings
 
@@ -165,8 +190,7 @@ def cv_folds(y: np.ndarray, groups: np.ndarray, split: str, folds: int, seed: in
         if split == "trial":
             k = min(int(folds), np.unique(groups).size)
             if k < 2:
-                raise TrainingError("cross-validation by trial needs at least 2 training "
-                                    "trials.")
+                raise TrainingError("cross-validation by trial needs at least 2 training trials.")
             cv = StratifiedGroupKFold(n_splits=k, shuffle=True, random_state=seed)
             return list(cv.split(np.zeros(n), y, groups))
         k = min(int(folds), n)
@@ -188,8 +212,9 @@ def _thin(rows: np.ndarray, y: np.ndarray, max_rows: int | None) -> np.ndarray:
     for c in np.unique(y[rows]):
         r = rows[y[rows] == c]
         n = max(2, int(round(frac * r.size)))
-        keep.append(r[np.unique(np.linspace(0, r.size - 1, min(n, r.size)).round()
-                                .astype(np.int64))])
+        keep.append(
+            r[np.unique(np.linspace(0, r.size - 1, min(n, r.size)).round().astype(np.int64))]
+        )
     return np.sort(np.concatenate(keep))
 
 
@@ -260,9 +285,13 @@ def _run_cells(config: TrainingConfig, comps, folds, cell, cancel: threading.Eve
 
 
 # ----------------------------------------------------------------------------- train
-def train(dataset: Dataset, config: TrainingConfig | None = None, *,
-          progress: Callable[[float, str], None] | None = None,
-          cancel: threading.Event | None = None) -> TrainingResult:
+def train(
+    dataset: Dataset,
+    config: TrainingConfig | None = None,
+    *,
+    progress: Callable[[float, str], None] | None = None,
+    cancel: threading.Event | None = None,
+) -> TrainingResult:
     """Grid-search, refit and evaluate every configured estimator (module docstring).
 
     ``progress(fraction 0..1, message)`` is called from worker threads as work completes.
@@ -283,20 +312,25 @@ def train(dataset: Dataset, config: TrainingConfig | None = None, *,
         raise TrainingError("the dataset holds no spectra.")
     classes = dataset.classes
     if len(classes) < 2:
-        raise TrainingError(f"training needs at least two classes; the data has only "
-                            f"{classes[0]!r}.")
+        raise TrainingError(
+            f"training needs at least two classes; the data has only {classes[0]!r}."
+        )
     counts = dataset.class_counts()
     small = [c for c, n in counts.items() if n < 2]
     if small:
-        raise TrainingError(f"class {small[0]!r} has only {counts[small[0]]} spectrum: every "
-                            "class needs at least 2.")
+        raise TrainingError(
+            f"class {small[0]!r} has only {counts[small[0]]} spectrum: every "
+            "class needs at least 2."
+        )
     if config.split == "trial":
         per_class = {c: np.unique(groups[y_str == c]).size for c in classes}
         lonely = [c for c, n in per_class.items() if n < 2]
         if lonely:
-            raise TrainingError(f"class {lonely[0]!r} has only one trial: the trial split "
-                                "needs at least two per class (record more trials or use "
-                                "--split spectrum).")
+            raise TrainingError(
+                f"class {lonely[0]!r} has only one trial: the trial split "
+                "needs at least two per class (record more trials or use "
+                "--split spectrum)."
+            )
     index = {c: i for i, c in enumerate(classes)}
     y = np.array([index[c] for c in y_str.tolist()], dtype=np.int64)
     K = len(classes)
@@ -308,8 +342,10 @@ def train(dataset: Dataset, config: TrainingConfig | None = None, *,
     tr, te = split_indices(y, groups, config.split, config.test_size, config.seed)
     missing = sorted(set(range(K)) - set(y[tr].tolist()))
     if missing:
-        raise TrainingError(f"class {classes[missing[0]]!r} has no spectra in the training "
-                            "split: record more of it.")
+        raise TrainingError(
+            f"class {classes[missing[0]]!r} has no spectra in the training "
+            "split: record more of it."
+        )
     check()
     chain_cfg = config.chain or ChainConfig()
     try:
@@ -333,9 +369,12 @@ def train(dataset: Dataset, config: TrainingConfig | None = None, *,
     prog = _Progress(progress, total)
     prog.step(0.0, "preparing")
     rank = min(60, max(comps) + 25)
-    compressed = [Compressed(np.maximum(Ztr[a], 0.0), rank=rank,
-                             max_rows=config.nmf_max_rows, seed=config.seed)
-                  for a, _ in folds]
+    compressed = [
+        Compressed(
+            np.maximum(Ztr[a], 0.0), rank=rank, max_rows=config.nmf_max_rows, seed=config.seed
+        )
+        for a, _ in folds
+    ]
 
     thinned = [_thin(a, ytr, config.search_max_rows) for a, _ in folds]
 
@@ -345,8 +384,14 @@ def train(dataset: Dataset, config: TrainingConfig | None = None, *,
     def cell(f: int, k: int):
         a, v = folds[f]
         check()
-        H = fit_nmf(compressed[f], k, max_iter=config.nmf_max_iter, seed=config.seed,
-                    cancel=cancel, on_cancel=on_cancel)
+        H = fit_nmf(
+            compressed[f],
+            k,
+            max_iter=config.nmf_max_iter,
+            seed=config.seed,
+            cancel=cancel,
+            on_cancel=on_cancel,
+        )
         A = ls_projection(H)
         a_fit = thinned[f]
         Fa = Ztr[a_fit] @ A.T
@@ -359,8 +404,7 @@ def train(dataset: Dataset, config: TrainingConfig | None = None, *,
         for m in config.models:
             for pi, p in enumerate(plists[m]):
                 check()
-                est = fit_quietly(make_estimator(m, p, config.seed), Fa, ytr[a_fit],
-                                  guard=False)
+                est = fit_quietly(make_estimator(m, p, config.seed), Fa, ytr[a_fit], guard=False)
                 scores[(m, pi)] = float(np.mean(est.predict(Fv) == ytr[v]))
                 prog.step(1.0, f"{m} {k} components, fold {f + 1}")
         return f, k, H, scores
@@ -397,14 +441,16 @@ def train(dataset: Dataset, config: TrainingConfig | None = None, *,
                 best_cfg[m] = (k, pi, accs[pi])
 
     # -- refit, calibrate, test --------------------------------------------------------
-    full_comp = Compressed(np.maximum(Ztr, 0.0), rank=rank, max_rows=config.nmf_max_rows,
-                           seed=config.seed)
+    full_comp = Compressed(
+        np.maximum(Ztr, 0.0), rank=rank, max_rows=config.nmf_max_rows, seed=config.seed
+    )
     H_full: dict[int, np.ndarray] = {}
     models: dict[str, TrainedModel] = {}
     rows: dict[str, ResultRow] = {}
     settings = config.to_dict()
-    settings.update({"n_train": int(tr.size), "n_test": int(te.size),
-                     "n_folds": len(folds), "classes": classes})
+    settings.update(
+        {"n_train": int(tr.size), "n_test": int(te.size), "n_folds": len(folds), "classes": classes}
+    )
     data_hash = dataset.fingerprint()
     from spectrogui.core.model.model_file import model_bytes
 
@@ -414,13 +460,14 @@ def train(dataset: Dataset, config: TrainingConfig | None = None, *,
         check()
         # out-of-fold decisions of this configuration for the calibration
         D_oof, y_oof = [], []
-        for f, (a, v) in enumerate(folds):
+        for f, (_a, v) in enumerate(folds):
             check()
             A = ls_projection(H_cache[(f, k)])
             Fa = Ztr[thinned[f]] @ A.T
             mu, sd = _standardise(Fa)
-            est = fit_quietly(make_estimator(m, params, config.seed), (Fa - mu) / sd,
-                              ytr[thinned[f]])
+            est = fit_quietly(
+                make_estimator(m, params, config.seed), (Fa - mu) / sd, ytr[thinned[f]]
+            )
             prog.step(1.0, f"calibrating {m}")
             if len(est.classes_) != K:
                 continue  # a class missing from this fold's training part
@@ -428,8 +475,14 @@ def train(dataset: Dataset, config: TrainingConfig | None = None, *,
             D_oof.append(dec((Ztr[v] @ A.T - mu) / sd))
             y_oof.append(ytr[v])
         if k not in H_full:
-            H_full[k] = fit_nmf(full_comp, k, max_iter=config.nmf_max_iter, seed=config.seed,
-                                cancel=cancel, on_cancel=on_cancel)
+            H_full[k] = fit_nmf(
+                full_comp,
+                k,
+                max_iter=config.nmf_max_iter,
+                seed=config.seed,
+                cancel=cancel,
+                on_cancel=on_cancel,
+            )
         H = H_full[k]
         A = ls_projection(H)
         F = Ztr @ A.T
@@ -442,10 +495,20 @@ def train(dataset: Dataset, config: TrainingConfig | None = None, *,
         else:  # pragma: no cover - every fold lacked a class
             calib = Softmax(1.0, None, K)
             notes.append(f"{m}: no complete CV fold to calibrate on; uncalibrated scores.")
-        model = TrainedModel(classes=classes, chain=chain, components=H, projection=A,
-                             scaler_mean=mu, scaler_scale=sd, estimator=m, params=params,
-                             estimator_arrays=arrays, calibration=calib,
-                             settings=settings, data_sha256=data_hash)
+        model = TrainedModel(
+            classes=classes,
+            chain=chain,
+            components=H,
+            projection=A,
+            scaler_mean=mu,
+            scaler_scale=sd,
+            estimator=m,
+            params=params,
+            estimator_arrays=arrays,
+            calibration=calib,
+            settings=settings,
+            data_sha256=data_hash,
+        )
         p_tr = model.predict_proba(X[tr]).argmax(axis=1)
         train_acc = float(np.mean(p_tr == ytr))
         if te.size:
@@ -465,14 +528,28 @@ def train(dataset: Dataset, config: TrainingConfig | None = None, *,
                 live.predict_proba_one(x)
                 ts.append(time.perf_counter() - t0)
             latency = float(np.median(ts) * 1e6)
-        model.metrics = {"cv_accuracy": cv_acc, "train_accuracy": train_acc,
-                         "test_accuracy": test_acc, "test_macro_f1": f1,
-                         "components": k, "params": params, "inference_us": latency}
+        model.metrics = {
+            "cv_accuracy": cv_acc,
+            "train_accuracy": train_acc,
+            "test_accuracy": test_acc,
+            "test_macro_f1": f1,
+            "components": k,
+            "params": params,
+            "inference_us": latency,
+        }
         model._model_id = None
         size = len(model_bytes(model))
-        row = ResultRow(model=m, components=k, params=params, cv_accuracy=cv_acc,
-                        train_accuracy=train_acc, test_accuracy=test_acc, test_macro_f1=f1,
-                        size_bytes=size, inference_us=latency)
+        row = ResultRow(
+            model=m,
+            components=k,
+            params=params,
+            cv_accuracy=cv_acc,
+            train_accuracy=train_acc,
+            test_accuracy=test_acc,
+            test_macro_f1=f1,
+            size_bytes=size,
+            inference_us=latency,
+        )
         model.metrics["size_bytes"] = size
         model._model_id = None
         models[m] = model
@@ -493,8 +570,18 @@ def train(dataset: Dataset, config: TrainingConfig | None = None, *,
                 per_class[c] = float(conf[i, i] / n)
     if progress is not None:
         progress(1.0, "done")
-    return TrainingResult(table=table, curves=curves, best=best, confusion=conf,
-                          classes=classes, per_class_accuracy=per_class, model=model,
-                          models=models, split=config.split, n_train=int(tr.size),
-                          n_test=int(te.size), seconds=time.perf_counter() - t_start,
-                          notes=notes + list(dataset.notes))
+    return TrainingResult(
+        table=table,
+        curves=curves,
+        best=best,
+        confusion=conf,
+        classes=classes,
+        per_class_accuracy=per_class,
+        model=model,
+        models=models,
+        split=config.split,
+        n_train=int(tr.size),
+        n_test=int(te.size),
+        seconds=time.perf_counter() - t_start,
+        notes=notes + list(dataset.notes),
+    )

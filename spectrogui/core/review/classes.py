@@ -12,9 +12,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from spectrogui.core.spectra.calibration import Calibration
-from spectrogui.core.session.store import Session
 from spectrogui.core.review.values import RAW, REFLECTANCE, display_values
+from spectrogui.core.session.store import Session
+from spectrogui.core.spectra.calibration import Calibration
 
 __all__ = ["ClassSpectrum", "ClassOverview", "mean_and_spread", "class_overview"]
 
@@ -58,10 +58,15 @@ def mean_and_spread(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return mean, np.sqrt(var)
 
 
-def class_overview(session: Session, class_ids: Iterable[str], *,
-                   calibration: Calibration | None = None, calibration_note: str = "",
-                   phases: Iterable[str] | None = None, stream: str = "spectrometer"
-                   ) -> ClassOverview:
+def class_overview(
+    session: Session,
+    class_ids: Iterable[str],
+    *,
+    calibration: Calibration | None = None,
+    calibration_note: str = "",
+    phases: Iterable[str] | None = None,
+    stream: str = "spectrometer",
+) -> ClassOverview:
     """Mean and spread of every included spectrum labelled one of ``class_ids``.
 
     ``phases``: only spectra recorded in these phases (None: all). Reflectance when
@@ -81,12 +86,18 @@ def class_overview(session: Session, class_ids: Iterable[str], *,
         if not len(table):
             continue
         labels = session.sample_labels(table)
-        keep = np.array([lab in per_class and (phase_set is None or ph in phase_set)
-                         for lab, ph in zip(labels, table.phase)], dtype=bool)
+        keep = np.array(
+            [
+                lab in per_class and (phase_set is None or ph in phase_set)
+                for lab, ph in zip(labels, table.phase)
+            ],
+            dtype=bool,
+        )
         if not keep.any():
             continue
-        shown = display_values(table.counts[keep], table.integration_ms[keep], kind,
-                               calibration, calibration_note)
+        shown = display_values(
+            table.counts[keep], table.integration_ms[keep], kind, calibration, calibration_note
+        )
         if shown.note:
             notes.append(f"trial {trial.id}: {shown.note}")
         kept_labels = [lab for lab, k in zip(labels, keep) if k]
@@ -105,5 +116,4 @@ def class_overview(session: Session, class_ids: Iterable[str], *,
     if wl is None:
         npx = next((c.mean.size for c in out.values()), 0)
         wl = np.arange(npx, dtype=float)
-    return ClassOverview(np.asarray(wl, dtype=float), kind, out,
-                         "; ".join(n for n in notes if n))
+    return ClassOverview(np.asarray(wl, dtype=float), kind, out, "; ".join(n for n in notes if n))

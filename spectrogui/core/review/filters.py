@@ -20,11 +20,14 @@ class TrialFilter:
     statuses: frozenset[str] | None = None
 
     @classmethod
-    def of(cls, labels: Iterable[str | None] | None = None,
-           statuses: Iterable[str] | None = None) -> TrialFilter:
+    def of(
+        cls, labels: Iterable[str | None] | None = None, statuses: Iterable[str] | None = None
+    ) -> TrialFilter:
         """Build from any iterables (None for "any")."""
-        return cls(None if labels is None else frozenset(labels),
-                   None if statuses is None else frozenset(statuses))
+        return cls(
+            None if labels is None else frozenset(labels),
+            None if statuses is None else frozenset(statuses),
+        )
 
     def matches(self, trial: TrialInfo) -> bool:
         """Whether ``trial`` is shown."""

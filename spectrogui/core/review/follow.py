@@ -52,9 +52,11 @@ class SessionFollower:
         self._trials = {t.id: t for t in trials}
         open_changed = self._open_id in changed
         if self._open_id is not None and not open_changed and self._open_id in self._trials:
-            key = (len(session.exclusions(self._open_id)),
-                   len(session.label_history(self._open_id)),
-                   len(session.notes(self._open_id)))
+            key = (
+                len(session.exclusions(self._open_id)),
+                len(session.label_history(self._open_id)),
+                len(session.notes(self._open_id)),
+            )
             open_changed = key != self._open_key
         if open_changed and self._open_id is not None:
             self._open_key = None  # until the view reports the reloaded trial

@@ -13,8 +13,7 @@ from dataclasses import dataclass
 from spectrogui.core.session.models import Exclusion, LabelEvent, Note
 from spectrogui.core.taxonomy.classes import Taxonomy
 
-__all__ = ["HistoryRow", "format_when", "format_span", "label_rows", "exclusion_rows",
-           "note_rows"]
+__all__ = ["HistoryRow", "format_when", "format_span", "label_rows", "exclusion_rows", "note_rows"]
 
 
 @dataclass(frozen=True)
@@ -55,21 +54,27 @@ def _value(field: str, value: str | None, taxonomy: Taxonomy) -> str:
     return value
 
 
-def label_rows(events: Iterable[LabelEvent], taxonomy: Taxonomy, origin_ns: int
-               ) -> list[HistoryRow]:
+def label_rows(
+    events: Iterable[LabelEvent], taxonomy: Taxonomy, origin_ns: int
+) -> list[HistoryRow]:
     """The label history of a trial, one row per event, oldest first."""
     rows = []
     for e in events:
         prefix = {"label": "", "object_id": "object: ", "rotation_deg": "rotation: "}.get(
-            e.field, f"{e.field}: ")
-        change = (f"{prefix}{_value(e.field, e.old, taxonomy)} \u2192 "
-                  f"{_value(e.field, e.new, taxonomy)}")
+            e.field, f"{e.field}: "
+        )
+        change = (
+            f"{prefix}{_value(e.field, e.old, taxonomy)} \u2192 {_value(e.field, e.new, taxonomy)}"
+        )
         if e.start_ns is not None:
             change += f" ({format_span(e.start_ns, e.end_ns, origin_ns)})"
         if e.reverts is not None:
             change += f" (reverts #{e.reverts})"
-        rows.append(HistoryRow(e.id, format_when(e.at), e.author, change, e.reason,
-                               e.active, e.reverts is not None))
+        rows.append(
+            HistoryRow(
+                e.id, format_when(e.at), e.author, change, e.reason, e.active, e.reverts is not None
+            )
+        )
     return rows
 
 
@@ -81,8 +86,11 @@ def exclusion_rows(exclusions: Iterable[Exclusion], origin_ns: int) -> list[Hist
         change = f"{verb} {format_span(e.start_ns, e.end_ns, origin_ns)}"
         if e.reverts is not None:
             change += f" (reverts #{e.reverts})"
-        rows.append(HistoryRow(e.id, format_when(e.at), e.author, change, e.reason,
-                               e.active, e.reverts is not None))
+        rows.append(
+            HistoryRow(
+                e.id, format_when(e.at), e.author, change, e.reason, e.active, e.reverts is not None
+            )
+        )
     return rows
 
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from spectrogui.core.spectra.calibration import Calibration
+from spectrogui.core.review.values import session_calibration
 from spectrogui.core.session.models import TrialInfo
 from spectrogui.core.session.store import Session
-from spectrogui.core.review.values import session_calibration
+from spectrogui.core.spectra.calibration import Calibration
 
 __all__ = ["SessionSummary", "summarize"]
 
@@ -37,5 +37,13 @@ def summarize(session: Session) -> SessionSummary:
     for t in trials:
         for name, _t_ns in session.phases(t.id):
             names.setdefault(name, None)
-    return SessionSummary(str(session.path), session.read_only, trials, frame_streams,
-                          calibration, note, list(names), session.meta)
+    return SessionSummary(
+        str(session.path),
+        session.read_only,
+        trials,
+        frame_streams,
+        calibration,
+        note,
+        list(names),
+        session.meta,
+    )

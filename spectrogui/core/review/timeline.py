@@ -14,8 +14,18 @@ import numpy as np
 
 from spectrogui.core.session.models import Exclusion
 
-__all__ = ["to_seconds", "nearest_index", "nearest_indices", "step_index", "Band",
-           "phase_bands", "excluded_intervals", "count_in_range", "Waterfall", "waterfall"]
+__all__ = [
+    "to_seconds",
+    "nearest_index",
+    "nearest_indices",
+    "step_index",
+    "Band",
+    "phase_bands",
+    "excluded_intervals",
+    "count_in_range",
+    "Waterfall",
+    "waterfall",
+]
 
 
 def to_seconds(t_ns, origin_ns: int) -> np.ndarray:
@@ -67,13 +77,15 @@ def phase_bands(phases: Sequence[tuple[str, int]], origin_ns: int, end_ns: int) 
     bands = []
     for i, (name, t_ns) in enumerate(phases):
         stop = phases[i + 1][1] if i + 1 < len(phases) else max(end_ns, t_ns)
-        bands.append(Band(name, float(to_seconds(t_ns, origin_ns)),
-                          float(to_seconds(stop, origin_ns))))
+        bands.append(
+            Band(name, float(to_seconds(t_ns, origin_ns)), float(to_seconds(stop, origin_ns)))
+        )
     return bands
 
 
-def excluded_intervals(exclusions: Iterable[Exclusion], start_ns: int, end_ns: int
-                       ) -> list[tuple[int, int]]:
+def excluded_intervals(
+    exclusions: Iterable[Exclusion], start_ns: int, end_ns: int
+) -> list[tuple[int, int]]:
     """Time spans (ns) excluded in a trial, for shading: the exclusions in force (active,
     not themselves reverts) applied oldest first, each excluding or including again its
     range (the whole trial ``[start_ns, end_ns]`` when it has none). Merged and sorted."""
@@ -139,9 +151,15 @@ class Waterfall:
         return (self.t1_s - self.t0_s) / self.image.shape[0]
 
 
-def waterfall(t_s: np.ndarray, wavelengths: np.ndarray, values: np.ndarray, *,
-              max_rows: int = 1500, max_cols: int = 512, min_gap_s: float = 0.5
-              ) -> Waterfall | None:
+def waterfall(
+    t_s: np.ndarray,
+    wavelengths: np.ndarray,
+    values: np.ndarray,
+    *,
+    max_rows: int = 1500,
+    max_cols: int = 512,
+    min_gap_s: float = 0.5,
+) -> Waterfall | None:
     """Resample spectra ``values`` ``(n, n_pixels)`` taken at ``t_s`` (ascending, s) onto a
     uniform grid of at most ``max_rows`` x ``max_cols``: each time bin shows the spectrum
     nearest its centre, or nothing when none is within 1.5 sampling intervals and
@@ -182,5 +200,6 @@ def waterfall(t_s: np.ndarray, wavelengths: np.ndarray, values: np.ndarray, *,
             hi = lo + 1.0
     else:
         lo, hi = 0.0, 1.0
-    return Waterfall(image, t0, t0 + rows * width, float(grid[0] - dwl / 2),
-                     float(grid[-1] + dwl / 2), (lo, hi))
+    return Waterfall(
+        image, t0, t0 + rows * width, float(grid[0] - dwl / 2), float(grid[-1] + dwl / 2), (lo, hi)
+    )

@@ -11,11 +11,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from spectrogui.core.spectra.calibration import Calibration
+from spectrogui.core.review.timeline import (
+    Band,
+    Waterfall,
+    excluded_intervals,
+    phase_bands,
+    to_seconds,
+    waterfall,
+)
+from spectrogui.core.review.values import RAW, display_values
 from spectrogui.core.session.models import Exclusion, LabelEvent, Note, SpectraTable, TrialInfo
 from spectrogui.core.session.store import Session
-from spectrogui.core.review.timeline import Band, Waterfall, excluded_intervals, phase_bands, to_seconds, waterfall
-from spectrogui.core.review.values import RAW, display_values
+from spectrogui.core.spectra.calibration import Calibration
 
 __all__ = ["TrialData", "load_trial", "SPECTRUM_STREAM", "CAMERA_STREAMS"]
 
@@ -75,26 +82,44 @@ def _concat(a: SpectraTable, b: SpectraTable) -> SpectraTable:
         return b
     if not len(b):
         return a
-    return SpectraTable(np.concatenate([a.ids, b.ids]), np.concatenate([a.trial_id, b.trial_id]),
-                        np.concatenate([a.t_ns, b.t_ns]), np.concatenate([a.counts, b.counts]),
-                        np.concatenate([a.integration_ms, b.integration_ms]),
-                        np.concatenate([a.scans, b.scans]), a.phase + b.phase,
-                        np.concatenate([a.excluded, b.excluded]))
+    return SpectraTable(
+        np.concatenate([a.ids, b.ids]),
+        np.concatenate([a.trial_id, b.trial_id]),
+        np.concatenate([a.t_ns, b.t_ns]),
+        np.concatenate([a.counts, b.counts]),
+        np.concatenate([a.integration_ms, b.integration_ms]),
+        np.concatenate([a.scans, b.scans]),
+        a.phase + b.phase,
+        np.concatenate([a.excluded, b.excluded]),
+    )
 
 
 def _sorted_by_time(table: SpectraTable) -> SpectraTable:
     order = np.argsort(table.t_ns, kind="stable")
     if np.array_equal(order, np.arange(order.size)):
         return table
-    return SpectraTable(table.ids[order], table.trial_id[order], table.t_ns[order],
-                        table.counts[order], table.integration_ms[order], table.scans[order],
-                        [table.phase[i] for i in order], table.excluded[order])
+    return SpectraTable(
+        table.ids[order],
+        table.trial_id[order],
+        table.t_ns[order],
+        table.counts[order],
+        table.integration_ms[order],
+        table.scans[order],
+        [table.phase[i] for i in order],
+        table.excluded[order],
+    )
 
 
-def load_trial(session: Session, trial_id: int, *, kind: str = RAW,
-               calibration: Calibration | None = None, calibration_note: str = "",
-               previous: TrialData | None = None, trial: TrialInfo | None = None
-               ) -> TrialData:
+def load_trial(
+    session: Session,
+    trial_id: int,
+    *,
+    kind: str = RAW,
+    calibration: Calibration | None = None,
+    calibration_note: str = "",
+    previous: TrialData | None = None,
+    trial: TrialInfo | None = None,
+) -> TrialData:
     """Read trial ``trial_id`` for the trial view.
 
     ``kind`` ``"reflectance"`` uses ``calibration`` (else raw counts, with
@@ -107,11 +132,11 @@ def load_trial(session: Session, trial_id: int, *, kind: str = RAW,
     history = session.label_history(trial_id)
     notes = session.notes(trial_id)
     key = (len(exclusions), len(history), len(notes))
-    reuse = (previous is not None and previous.trial_id == trial_id
-             and previous.exclusions == exclusions)
+    reuse = (
+        previous is not None and previous.trial_id == trial_id and previous.exclusions == exclusions
+    )
     if reuse:
-        new = session.spectra(trial_id, stream=SPECTRUM_STREAM,
-                              since_id=previous.last_spectrum_id)
+        new = session.spectra(trial_id, stream=SPECTRUM_STREAM, since_id=previous.last_spectrum_id)
         table = _sorted_by_time(_concat(previous.spectra, new))
     else:
         table = _sorted_by_time(session.spectra(trial_id, stream=SPECTRUM_STREAM))
@@ -121,12 +146,17 @@ def load_trial(session: Session, trial_id: int, *, kind: str = RAW,
     npx = table.counts.shape[1] if table.counts.ndim == 2 else 0
     if wl is None or (npx and wl.size != npx):  # unknown axis: pixel numbers
         wl = np.arange(npx, dtype=float)
-    if (reuse and previous.requested_kind == kind and previous.n_spectra == len(table)):
-        shown_values, shown_kind, note, wf = (previous.values, previous.kind, previous.note,
-                                              previous.waterfall)
+    if reuse and previous.requested_kind == kind and previous.n_spectra == len(table):
+        shown_values, shown_kind, note, wf = (
+            previous.values,
+            previous.kind,
+            previous.note,
+            previous.waterfall,
+        )
     else:
-        shown = display_values(table.counts, table.integration_ms, kind, calibration,
-                               calibration_note)
+        shown = display_values(
+            table.counts, table.integration_ms, kind, calibration, calibration_note
+        )
         shown_values, shown_kind, note = shown.values, shown.kind, shown.note
         wf = waterfall(t_s, wl, shown_values)
 
@@ -142,21 +172,39 @@ def load_trial(session: Session, trial_id: int, *, kind: str = RAW,
     for arr in (table.t_ns, grip["t_ns"], arm["t_ns"]):
         if len(arr):
             last.append(int(arr[-1]))
-    for _stream, (ids, ts) in frames.items():
+    for _stream, (_ids, ts) in frames.items():
         if len(ts):
             last.append(origin + int(round(ts[-1] * 1e9)))
     phases = session.phases(trial_id)
     if phases:
         last.append(int(phases[-1][1]))
     end_ns = info.stop_ns if info.stop_ns is not None else max(last)
-    spans = [(float(to_seconds(a, origin)), float(to_seconds(b, origin)))
-             for a, b in excluded_intervals(exclusions, origin, end_ns)]
+    spans = [
+        (float(to_seconds(a, origin)), float(to_seconds(b, origin)))
+        for a, b in excluded_intervals(exclusions, origin, end_ns)
+    ]
     return TrialData(
-        trial=info, wavelengths=np.asarray(wl, dtype=float), spectra=table, t_s=t_s,
-        values=shown_values, kind=shown_kind, note=note, waterfall=wf,
-        phases=phase_bands(phases, origin, end_ns), excluded_spans=spans,
-        gripper={"t_s": to_seconds(grip["t_ns"], origin), "position_mm": grip["position_mm"],
-                 "force_n": grip["force_n"]},
+        trial=info,
+        wavelengths=np.asarray(wl, dtype=float),
+        spectra=table,
+        t_s=t_s,
+        values=shown_values,
+        kind=shown_kind,
+        note=note,
+        waterfall=wf,
+        phases=phase_bands(phases, origin, end_ns),
+        excluded_spans=spans,
+        gripper={
+            "t_s": to_seconds(grip["t_ns"], origin),
+            "position_mm": grip["position_mm"],
+            "force_n": grip["force_n"],
+        },
         arm={"t_s": to_seconds(arm["t_ns"], origin), "z_mm": arm["z"] * 1000.0},
-        frames=frames, history=history, exclusions=exclusions, notes=notes,
-        end_s=float(to_seconds(end_ns, origin)), requested_kind=kind, annotations_key=key)
+        frames=frames,
+        history=history,
+        exclusions=exclusions,
+        notes=notes,
+        end_s=float(to_seconds(end_ns, origin)),
+        requested_kind=kind,
+        annotations_key=key,
+    )

@@ -15,8 +15,14 @@ import numpy as np
 from spectrogui.core.spectra.calibration import Calibration
 from spectrogui.core.spectra.spectrum import SpectrumError
 
-__all__ = ["RAW", "REFLECTANCE", "DisplayValues", "session_calibration", "display_values",
-           "value_label"]
+__all__ = [
+    "RAW",
+    "REFLECTANCE",
+    "DisplayValues",
+    "session_calibration",
+    "display_values",
+    "value_label",
+]
 
 RAW = "raw"
 REFLECTANCE = "reflectance"
@@ -47,9 +53,13 @@ class DisplayValues:
     note: str = ""
 
 
-def display_values(counts: np.ndarray, integration_ms: np.ndarray, kind: str,
-                   calibration: Calibration | None, calibration_note: str = ""
-                   ) -> DisplayValues:
+def display_values(
+    counts: np.ndarray,
+    integration_ms: np.ndarray,
+    kind: str,
+    calibration: Calibration | None,
+    calibration_note: str = "",
+) -> DisplayValues:
     """Turn raw ``counts`` ``(n, n_pixels)`` into what to plot.
 
     ``kind`` ``"reflectance"`` with a calibration gives reflectance (NaN on masked pixels and
@@ -63,8 +73,11 @@ def display_values(counts: np.ndarray, integration_ms: np.ndarray, kind: str,
         return DisplayValues(counts, RAW, calibration_note or "no calibration: raw counts")
     if counts.ndim != 2 or (counts.size and counts.shape[1] != calibration.n_pixels):
         npx = counts.shape[-1] if counts.ndim else 0
-        return DisplayValues(counts, RAW, f"spectra have {npx} pixels, the calibration "
-                                          f"{calibration.n_pixels}: raw counts")
+        return DisplayValues(
+            counts,
+            RAW,
+            f"spectra have {npx} pixels, the calibration {calibration.n_pixels}: raw counts",
+        )
     out = np.full(counts.shape, np.nan)
     it = np.asarray(integration_ms, dtype=float).reshape(-1)
     ok = np.isclose(it, calibration.integration_time_ms, rtol=1e-6, atol=1e-9)
@@ -73,7 +86,9 @@ def display_values(counts: np.ndarray, integration_ms: np.ndarray, kind: str,
     note = ""
     n_bad = int((~ok).sum())
     if n_bad:
-        note = (f"{n_bad} of {ok.size} spectra were taken at another integration time than "
-                f"the references ({calibration.integration_time_ms:g} ms) and are not shown "
-                "in reflectance")
+        note = (
+            f"{n_bad} of {ok.size} spectra were taken at another integration time than "
+            f"the references ({calibration.integration_time_ms:g} ms) and are not shown "
+            "in reflectance"
+        )
     return DisplayValues(out, REFLECTANCE, note)

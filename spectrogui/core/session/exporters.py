@@ -70,12 +70,25 @@ from typing import Any
 import numpy as np
 
 from spectrogui.core.session.errors import SessionError
-from spectrogui.core.session.importers import (LAB_FOLDERS, TORQUE_EVENT, TRIAL_ATTRIBUTES_KEY, ns_to_seconds,
-                        trial_attributes)
+from spectrogui.core.session.importers import (
+    LAB_FOLDERS,
+    TORQUE_EVENT,
+    TRIAL_ATTRIBUTES_KEY,
+    ns_to_seconds,
+    trial_attributes,
+)
 from spectrogui.core.session.store import Session
 
-__all__ = ["ExportResult", "export_session", "export_hdf5", "export_csv", "export_labcsv",
-           "FORMATS", "HDF5_FORMAT", "HDF5_FORMAT_VERSION"]
+__all__ = [
+    "ExportResult",
+    "export_session",
+    "export_hdf5",
+    "export_csv",
+    "export_labcsv",
+    "FORMATS",
+    "HDF5_FORMAT",
+    "HDF5_FORMAT_VERSION",
+]
 
 #: ``format`` attribute of an exported HDF5 file, and its layout version.
 HDF5_FORMAT = "spectrogui-session"
@@ -175,8 +188,7 @@ def _spectrum_streams(s: Session) -> list[str]:
 
 
 # -------------------------------------------------------------------------------------- HDF5
-def export_hdf5(session: Session | str | os.PathLike, out_dir: str | os.PathLike
-                ) -> ExportResult:
+def export_hdf5(session: Session | str | os.PathLike, out_dir: str | os.PathLike) -> ExportResult:
     """Write ``<out_dir>/<session name>.h5`` (layout in the module docstring)."""
     import h5py
 
@@ -235,7 +247,8 @@ def _write_hdf5(s: Session, f, result: ExportResult) -> None:
         "them transposed). Times *_ns are integer nanoseconds on the recording machine's "
         "monotonic clock: wall time = /metadata wall_origin + (t_ns - /metadata "
         "monotonic_origin_ns) / 1e9. Missing values: '' for text, -1 for ids and times, NaN "
-        "for numbers. Every dataset has a 'description' attribute.")
+        "for numbers. Every dataset has a 'description' attribute."
+    )
 
     # spectra, one group per spectrum stream
     streams = s.streams()
@@ -244,38 +257,75 @@ def _write_hdf5(s: Session, f, result: ExportResult) -> None:
         table = s.spectra(None, stream=name)
         labels = s.sample_labels(table)
         info = streams.get(name, {})
-        g.attrs["description"] = f"Every spectrum of stream '{name}', one row each, in " \
-                                 "recording order."
+        g.attrs["description"] = (
+            f"Every spectrum of stream '{name}', one row each, in recording order."
+        )
         g.attrs["stream"] = name
         g.attrs["identity"] = json.dumps(info.get("identity"), sort_keys=True)
         npx = table.counts.shape[1] if len(table) else 0
-        ds = g.create_dataset("counts", data=table.counts,
-                              **({"compression": "gzip", "compression_opts": 4,
-                                  "shuffle": True} if table.counts.size else {}))
-        ds.attrs["description"] = "Raw detector counts, one spectrum per row (n_spectra x " \
-                                  "n_pixels), exactly as recorded (gzip-compressed)."
+        ds = g.create_dataset(
+            "counts",
+            data=table.counts,
+            **(
+                {"compression": "gzip", "compression_opts": 4, "shuffle": True}
+                if table.counts.size
+                else {}
+            ),
+        )
+        ds.attrs["description"] = (
+            "Raw detector counts, one spectrum per row (n_spectra x "
+            "n_pixels), exactly as recorded (gzip-compressed)."
+        )
         ds.attrs["units"] = "counts"
         _ds(g, "t_ns", table.t_ns, "Arrival time of each spectrum, monotonic clock.", "ns")
-        _ds(g, "trial_id", table.trial_id, "Trial of each spectrum (/trials/id); -1 = "
-            "recorded outside any trial.")
-        _text_ds(g, "label", labels, "Current label of each spectrum: its sample-range label "
-                 "if one covers it, else its trial's label (latest label event); '' = "
-                 "unlabelled.")
-        _ds(g, "excluded", table.excluded.astype(np.uint8), "1 = excluded from analysis by "
-            "an exclusion annotation (trial or sample range), 0 = included.")
-        _ds(g, "integration_ms", table.integration_ms, "Integration time per scan "
-            "(0 = unknown, e.g. imported data without it).", "ms")
+        _ds(
+            g,
+            "trial_id",
+            table.trial_id,
+            "Trial of each spectrum (/trials/id); -1 = recorded outside any trial.",
+        )
+        _text_ds(
+            g,
+            "label",
+            labels,
+            "Current label of each spectrum: its sample-range label "
+            "if one covers it, else its trial's label (latest label event); '' = "
+            "unlabelled.",
+        )
+        _ds(
+            g,
+            "excluded",
+            table.excluded.astype(np.uint8),
+            "1 = excluded from analysis by "
+            "an exclusion annotation (trial or sample range), 0 = included.",
+        )
+        _ds(
+            g,
+            "integration_ms",
+            table.integration_ms,
+            "Integration time per scan (0 = unknown, e.g. imported data without it).",
+            "ms",
+        )
         _ds(g, "scans", table.scans, "Scans the device averaged into each spectrum.")
-        _text_ds(g, "phase", table.phase, "Grasp phase the spectrum was recorded in ('' = "
-                 "none).")
+        _text_ds(g, "phase", table.phase, "Grasp phase the spectrum was recorded in ('' = none).")
         _ds(g, "id", table.ids, "Row id of the spectrum in the session file.")
         wl = info.get("wavelengths")
         if wl is not None and (not len(table) or wl.size == npx):
-            _ds(g, "wavelengths_nm", np.asarray(wl, dtype=np.float64),
-                "Wavelength of each pixel (column of counts).", "nm")
+            _ds(
+                g,
+                "wavelengths_nm",
+                np.asarray(wl, dtype=np.float64),
+                "Wavelength of each pixel (column of counts).",
+                "nm",
+            )
         else:
-            _ds(g, "channel", np.arange(npx, dtype=np.int64), "Channel index of each column "
-                "of counts (this device has no known wavelength axis).")
+            _ds(
+                g,
+                "channel",
+                np.arange(npx, dtype=np.int64),
+                "Channel index of each column "
+                "of counts (this device has no known wavelength axis).",
+            )
 
     # trials
     trials = s.trials()
@@ -285,90 +335,181 @@ def _write_hdf5(s: Session, f, result: ExportResult) -> None:
     _ds(g, "id", np.array([t.id for t in trials], dtype=np.int64), "Trial id.")
     _text_ds(g, "label", [t.label for t in trials], "Current trial label (class); '' = none.")
     _text_ds(g, "object_id", [t.object_id for t in trials], "Object instance id; '' = none.")
-    _ds(g, "rotation_deg", np.array([np.nan if t.rotation_deg is None else t.rotation_deg
-                                     for t in trials], dtype=np.float64),
-        "Object rotation; NaN = not recorded.", "deg")
-    _text_ds(g, "status", [t.status for t in trials], "Exit status: completed, aborted, "
-             "failed, or interrupted (no stop was recorded).")
+    _ds(
+        g,
+        "rotation_deg",
+        np.array(
+            [np.nan if t.rotation_deg is None else t.rotation_deg for t in trials], dtype=np.float64
+        ),
+        "Object rotation; NaN = not recorded.",
+        "deg",
+    )
+    _text_ds(
+        g,
+        "status",
+        [t.status for t in trials],
+        "Exit status: completed, aborted, failed, or interrupted (no stop was recorded).",
+    )
     _text_ds(g, "reason", [t.reason for t in trials], "Why the trial stopped as it did.")
-    _ds(g, "start_ns", np.array([t.start_ns for t in trials], dtype=np.int64),
-        "Trial start, monotonic clock.", "ns")
-    _ds(g, "stop_ns", np.array([-1 if t.stop_ns is None else t.stop_ns for t in trials],
-                               dtype=np.int64), "Trial stop; -1 = none (interrupted).", "ns")
-    _ds(g, "started_at", np.array([t.started_at for t in trials], dtype=np.float64),
-        "Wall-clock start, Unix time.", "s")
-    _ds(g, "excluded", np.array([t.excluded for t in trials], dtype=np.uint8),
-        "1 = the whole trial is excluded.")
+    _ds(
+        g,
+        "start_ns",
+        np.array([t.start_ns for t in trials], dtype=np.int64),
+        "Trial start, monotonic clock.",
+        "ns",
+    )
+    _ds(
+        g,
+        "stop_ns",
+        np.array([-1 if t.stop_ns is None else t.stop_ns for t in trials], dtype=np.int64),
+        "Trial stop; -1 = none (interrupted).",
+        "ns",
+    )
+    _ds(
+        g,
+        "started_at",
+        np.array([t.started_at for t in trials], dtype=np.float64),
+        "Wall-clock start, Unix time.",
+        "s",
+    )
+    _ds(
+        g,
+        "excluded",
+        np.array([t.excluded for t in trials], dtype=np.uint8),
+        "1 = the whole trial is excluded.",
+    )
     _text_ds(g, "source", [t.source for t in trials], "File an imported trial came from.")
-    _ds(g, "plan_index", np.array([-1 if t.plan_index is None else t.plan_index
-                                   for t in trials], dtype=np.int64),
-        "Position in the recording plan; -1 = none.")
+    _ds(
+        g,
+        "plan_index",
+        np.array([-1 if t.plan_index is None else t.plan_index for t in trials], dtype=np.int64),
+        "Position in the recording plan; -1 = none.",
+    )
     attr_names = sorted({k for a in attrs_by_trial.values() for k in a})
     for name in attr_names:
         ds_name = name if name not in g else f"attr_{name}"
-        _text_ds(g, ds_name, [attrs_by_trial.get(t.id, {}).get(name) for t in trials],
-                 f"Trial attribute '{name}' from the imported dataset ('' = none).")
+        _text_ds(
+            g,
+            ds_name,
+            [attrs_by_trial.get(t.id, {}).get(name) for t in trials],
+            f"Trial attribute '{name}' from the imported dataset ('' = none).",
+        )
     counts_by = {t.id: t.counts for t in trials}
     for name in sorted({k for c in counts_by.values() for k in c}):
-        _ds(g, f"n_{name}", np.array([counts_by[t.id].get(name, 0) for t in trials],
-                                     dtype=np.int64), f"Samples of stream '{name}' per trial.")
+        _ds(
+            g,
+            f"n_{name}",
+            np.array([counts_by[t.id].get(name, 0) for t in trials], dtype=np.int64),
+            f"Samples of stream '{name}' per trial.",
+        )
 
     # frames
     g = f.create_group("frames")
     g.attrs["description"] = "Camera frames, one subgroup per camera stream."
     for (stream,) in s.conn.execute("SELECT DISTINCT stream FROM frames ORDER BY stream"):
-        rows = s.conn.execute("SELECT id, trial_id, t_ns, width, height, jpeg FROM frames "
-                              "WHERE stream=? ORDER BY t_ns, id", (stream,)).fetchall()
+        rows = s.conn.execute(
+            "SELECT id, trial_id, t_ns, width, height, jpeg FROM frames "
+            "WHERE stream=? ORDER BY t_ns, id",
+            (stream,),
+        ).fetchall()
         fg = g.create_group(stream)
         fg.attrs["description"] = f"Frames of camera '{stream}', in time order."
         ds = fg.create_dataset("jpeg", shape=(len(rows),), dtype=h5py.vlen_dtype(np.uint8))
         for i, r in enumerate(rows):
             ds[i] = np.frombuffer(r[5], dtype=np.uint8)
-        ds.attrs["description"] = "JPEG file bytes of each frame (decode with any JPEG " \
-                                  "reader, e.g. cv2.imdecode or MATLAB imdecode)."
+        ds.attrs["description"] = (
+            "JPEG file bytes of each frame (decode with any JPEG "
+            "reader, e.g. cv2.imdecode or MATLAB imdecode)."
+        )
         _ds(fg, "t_ns", np.array([r[2] for r in rows], dtype=np.int64), "Frame time.", "ns")
-        _ds(fg, "trial_id", np.array([-1 if r[1] is None else r[1] for r in rows],
-                                     dtype=np.int64), "Trial of the frame; -1 = none.")
+        _ds(
+            fg,
+            "trial_id",
+            np.array([-1 if r[1] is None else r[1] for r in rows], dtype=np.int64),
+            "Trial of the frame; -1 = none.",
+        )
         _ds(fg, "width", np.array([r[3] for r in rows], dtype=np.int64), "Width.", "px")
         _ds(fg, "height", np.array([r[4] for r in rows], dtype=np.int64), "Height.", "px")
         _ds(fg, "id", np.array([r[0] for r in rows], dtype=np.int64), "Row id in the session.")
 
     # gripper and arm
-    _table_group(f, s, "gripper", "gripper_states", [
-        ("t_ns", "ns", "Time of the state."), ("position_mm", "mm", "Finger opening."),
-        ("requested_mm", "mm", "Requested opening."), ("force_n", "N", "Gripping force."),
-        ("current_ma", "mA", "Motor current."),
-        ("object", None, "Object detection (Robotiq gOBJ: 0 moving, 1 contact opening, 2 "
-                         "contact closing, 3 at position)."),
-        ("activated", None, "1 = activated."), ("moving", None, "1 = moving."),
-        ("fault", None, "Fault code (0 = none).")], "Gripper state samples, in time order.")
-    _table_group(f, s, "arm", "arm_states", [
-        ("t_ns", "ns", "Time of the state."), ("x", "m", "Tool x."), ("y", "m", "Tool y."),
-        ("z", "m", "Tool z (height)."), ("rx", "rad", "Tool rotation vector x."),
-        ("ry", "rad", "Tool rotation vector y."), ("rz", "rad", "Tool rotation vector z."),
-        ("moving", None, "1 = moving."), ("protective_stop", None, "1 = protective stop.")],
-        "Arm state samples, in time order.")
-    joints = [np.frombuffer(r[0], "<f8") for r in
-              s.conn.execute("SELECT joints FROM arm_states ORDER BY t_ns, id")]
-    _ds(f["arm"], "joints", np.array(joints, dtype=np.float64).reshape(len(joints), 6),
-        "Joint angles, base to wrist 3 (n x 6).", "rad")
+    _table_group(
+        f,
+        s,
+        "gripper",
+        "gripper_states",
+        [
+            ("t_ns", "ns", "Time of the state."),
+            ("position_mm", "mm", "Finger opening."),
+            ("requested_mm", "mm", "Requested opening."),
+            ("force_n", "N", "Gripping force."),
+            ("current_ma", "mA", "Motor current."),
+            (
+                "object",
+                None,
+                "Object detection (Robotiq gOBJ: 0 moving, 1 contact opening, 2 "
+                "contact closing, 3 at position).",
+            ),
+            ("activated", None, "1 = activated."),
+            ("moving", None, "1 = moving."),
+            ("fault", None, "Fault code (0 = none)."),
+        ],
+        "Gripper state samples, in time order.",
+    )
+    _table_group(
+        f,
+        s,
+        "arm",
+        "arm_states",
+        [
+            ("t_ns", "ns", "Time of the state."),
+            ("x", "m", "Tool x."),
+            ("y", "m", "Tool y."),
+            ("z", "m", "Tool z (height)."),
+            ("rx", "rad", "Tool rotation vector x."),
+            ("ry", "rad", "Tool rotation vector y."),
+            ("rz", "rad", "Tool rotation vector z."),
+            ("moving", None, "1 = moving."),
+            ("protective_stop", None, "1 = protective stop."),
+        ],
+        "Arm state samples, in time order.",
+    )
+    joints = [
+        np.frombuffer(r[0], "<f8")
+        for r in s.conn.execute("SELECT joints FROM arm_states ORDER BY t_ns, id")
+    ]
+    _ds(
+        f["arm"],
+        "joints",
+        np.array(joints, dtype=np.float64).reshape(len(joints), 6),
+        "Joint angles, base to wrist 3 (n x 6).",
+        "rad",
+    )
 
     # events, phases
     g = f.create_group("events")
-    g.attrs["description"] = "Events (device errors, operator actions, imported torque and " \
-                             "environment readings with JSON messages), in time order."
-    rows = s.conn.execute("SELECT t_ns, trial_id, kind, stream, message FROM events "
-                          "ORDER BY t_ns, id").fetchall()
+    g.attrs["description"] = (
+        "Events (device errors, operator actions, imported torque and "
+        "environment readings with JSON messages), in time order."
+    )
+    rows = s.conn.execute(
+        "SELECT t_ns, trial_id, kind, stream, message FROM events ORDER BY t_ns, id"
+    ).fetchall()
     _ds(g, "t_ns", np.array([r[0] for r in rows], dtype=np.int64), "Event time.", "ns")
-    _ds(g, "trial_id", np.array([-1 if r[1] is None else r[1] for r in rows], dtype=np.int64),
-        "Trial; -1 = none.")
+    _ds(
+        g,
+        "trial_id",
+        np.array([-1 if r[1] is None else r[1] for r in rows], dtype=np.int64),
+        "Trial; -1 = none.",
+    )
     _text_ds(g, "kind", [r[2] for r in rows], "Event kind (info, warning, error, torque, ...).")
     _text_ds(g, "stream", [r[3] for r in rows], "Stream the event concerns ('' = none).")
     _text_ds(g, "message", [r[4] for r in rows], "Event text.")
     g = f.create_group("phases")
     g.attrs["description"] = "Grasp phase boundaries: the trial entered 'name' at t_ns."
-    rows = s.conn.execute("SELECT trial_id, name, t_ns FROM phases ORDER BY trial_id, t_ns, id"
-                          ).fetchall()
+    rows = s.conn.execute(
+        "SELECT trial_id, name, t_ns FROM phases ORDER BY trial_id, t_ns, id"
+    ).fetchall()
     _ds(g, "trial_id", np.array([r[0] for r in rows], dtype=np.int64), "Trial.")
     _text_ds(g, "name", [r[1] for r in rows], "Phase name.")
     _ds(g, "t_ns", np.array([r[2] for r in rows], dtype=np.int64), "Phase start.", "ns")
@@ -377,8 +518,9 @@ def _write_hdf5(s: Session, f, result: ExportResult) -> None:
     _write_calibration(f, s, meta, result)
 
     g = f.create_group("metadata")
-    g.attrs["description"] = "Session metadata, one attribute per key (structured values " \
-                             "as JSON text)."
+    g.attrs["description"] = (
+        "Session metadata, one attribute per key (structured values as JSON text)."
+    )
     for key, value in sorted(meta.items()):
         if key in (TRIAL_ATTRIBUTES_KEY,):
             continue  # written as /trials datasets
@@ -390,8 +532,7 @@ def _write_hdf5(s: Session, f, result: ExportResult) -> None:
         text = value if isinstance(value, str) else json.dumps(value, sort_keys=True)
         if len(text.encode()) > 32_000:  # attributes are limited to 64 kB in HDF5
             ds = g.create_dataset(key, data=text, dtype=h5py.string_dtype("utf-8"))
-            ds.attrs["description"] = f"Metadata '{key}' (JSON text; too large for an " \
-                                      "attribute)."
+            ds.attrs["description"] = f"Metadata '{key}' (JSON text; too large for an attribute)."
         else:
             g.attrs[key] = text
 
@@ -400,27 +541,39 @@ def _table_group(f, s: Session, name: str, table: str, cols, description: str) -
     g = f.create_group(name)
     g.attrs["description"] = description
     names = [c[0] for c in cols]
-    rows = s.conn.execute(f"SELECT trial_id, {', '.join(names)} FROM {table} "
-                          "ORDER BY t_ns, id").fetchall()
-    _ds(g, "trial_id", np.array([-1 if r[0] is None else r[0] for r in rows], dtype=np.int64),
-        "Trial; -1 = recorded outside a trial.")
+    rows = s.conn.execute(
+        f"SELECT trial_id, {', '.join(names)} FROM {table} ORDER BY t_ns, id"
+    ).fetchall()
+    _ds(
+        g,
+        "trial_id",
+        np.array([-1 if r[0] is None else r[0] for r in rows], dtype=np.int64),
+        "Trial; -1 = recorded outside a trial.",
+    )
     for j, (col, units, desc) in enumerate(cols, start=1):
-        dtype = np.int64 if col in ("t_ns", "object", "activated", "moving", "fault",
-                                    "protective_stop") else np.float64
+        dtype = (
+            np.int64
+            if col in ("t_ns", "object", "activated", "moving", "fault", "protective_stop")
+            else np.float64
+        )
         _ds(g, col, np.array([r[j] for r in rows], dtype=dtype), desc, units)
 
 
 def _write_annotations(f, s: Session) -> None:
     g = f.create_group("annotations")
-    g.attrs["description"] = "The annotation history: every label change, exclusion and " \
-                             "note, oldest first. Nothing here changes the raw data."
+    g.attrs["description"] = (
+        "The annotation history: every label change, exclusion and "
+        "note, oldest first. Nothing here changes the raw data."
+    )
     trials = [t.id for t in s.trials()]
     events = [e for tid in trials for e in s.label_history(tid)]
     events.sort(key=lambda e: e.id)
     lg = g.create_group("label_events")
-    lg.attrs["description"] = "Label events: 'field' of a trial (or of its samples in " \
-                              "[start_ns, end_ns]) changed from 'old' to 'new'. The current " \
-                              "value is the latest active event."
+    lg.attrs["description"] = (
+        "Label events: 'field' of a trial (or of its samples in "
+        "[start_ns, end_ns]) changed from 'old' to 'new'. The current "
+        "value is the latest active event."
+    )
     _ds(lg, "id", np.array([e.id for e in events], dtype=np.int64), "Event id.")
     _ds(lg, "trial_id", np.array([e.trial_id for e in events], dtype=np.int64), "Trial.")
     _text_ds(lg, "field", [e.field for e in events], "label, object_id or rotation_deg.")
@@ -429,41 +582,92 @@ def _write_annotations(f, s: Session) -> None:
     _text_ds(lg, "reason", [e.reason for e in events], "Why it changed.")
     _text_ds(lg, "author", [e.author for e in events], "Who changed it.")
     _ds(lg, "at", np.array([e.at for e in events], dtype=np.float64), "When, Unix time.", "s")
-    _ds(lg, "start_ns", np.array([-1 if e.start_ns is None else e.start_ns for e in events],
-                                 dtype=np.int64), "Range start; -1 = whole trial.", "ns")
-    _ds(lg, "end_ns", np.array([-1 if e.end_ns is None else e.end_ns for e in events],
-                               dtype=np.int64), "Range end; -1 = whole trial.", "ns")
-    _ds(lg, "reverts", np.array([-1 if e.reverts is None else e.reverts for e in events],
-                                dtype=np.int64), "Id of the event this one undoes; -1 = none.")
-    _ds(lg, "active", np.array([e.active for e in events], dtype=np.uint8),
-        "0 = this event was itself reverted.")
+    _ds(
+        lg,
+        "start_ns",
+        np.array([-1 if e.start_ns is None else e.start_ns for e in events], dtype=np.int64),
+        "Range start; -1 = whole trial.",
+        "ns",
+    )
+    _ds(
+        lg,
+        "end_ns",
+        np.array([-1 if e.end_ns is None else e.end_ns for e in events], dtype=np.int64),
+        "Range end; -1 = whole trial.",
+        "ns",
+    )
+    _ds(
+        lg,
+        "reverts",
+        np.array([-1 if e.reverts is None else e.reverts for e in events], dtype=np.int64),
+        "Id of the event this one undoes; -1 = none.",
+    )
+    _ds(
+        lg,
+        "active",
+        np.array([e.active for e in events], dtype=np.uint8),
+        "0 = this event was itself reverted.",
+    )
     ex = s.exclusions()
     eg = g.create_group("exclusions")
-    eg.attrs["description"] = "Exclusion events: excluded=1 takes a trial (or its samples " \
-                              "in [start_ns, end_ns]) out of analysis, 0 puts it back."
+    eg.attrs["description"] = (
+        "Exclusion events: excluded=1 takes a trial (or its samples "
+        "in [start_ns, end_ns]) out of analysis, 0 puts it back."
+    )
     _ds(eg, "id", np.array([e.id for e in ex], dtype=np.int64), "Event id.")
     _ds(eg, "trial_id", np.array([e.trial_id for e in ex], dtype=np.int64), "Trial.")
-    _ds(eg, "start_ns", np.array([-1 if e.start_ns is None else e.start_ns for e in ex],
-                                 dtype=np.int64), "Range start; -1 = whole trial.", "ns")
-    _ds(eg, "end_ns", np.array([-1 if e.end_ns is None else e.end_ns for e in ex],
-                               dtype=np.int64), "Range end; -1 = whole trial.", "ns")
-    _ds(eg, "excluded", np.array([e.excluded for e in ex], dtype=np.uint8),
-        "1 = exclude, 0 = include again.")
+    _ds(
+        eg,
+        "start_ns",
+        np.array([-1 if e.start_ns is None else e.start_ns for e in ex], dtype=np.int64),
+        "Range start; -1 = whole trial.",
+        "ns",
+    )
+    _ds(
+        eg,
+        "end_ns",
+        np.array([-1 if e.end_ns is None else e.end_ns for e in ex], dtype=np.int64),
+        "Range end; -1 = whole trial.",
+        "ns",
+    )
+    _ds(
+        eg,
+        "excluded",
+        np.array([e.excluded for e in ex], dtype=np.uint8),
+        "1 = exclude, 0 = include again.",
+    )
     _text_ds(eg, "reason", [e.reason for e in ex], "Why.")
     _text_ds(eg, "author", [e.author for e in ex], "Who.")
     _ds(eg, "at", np.array([e.at for e in ex], dtype=np.float64), "When, Unix time.", "s")
-    _ds(eg, "reverts", np.array([-1 if e.reverts is None else e.reverts for e in ex],
-                                dtype=np.int64), "Id of the event this one undoes; -1 = none.")
-    _ds(eg, "active", np.array([e.active for e in ex], dtype=np.uint8),
-        "0 = this event was itself reverted.")
+    _ds(
+        eg,
+        "reverts",
+        np.array([-1 if e.reverts is None else e.reverts for e in ex], dtype=np.int64),
+        "Id of the event this one undoes; -1 = none.",
+    )
+    _ds(
+        eg,
+        "active",
+        np.array([e.active for e in ex], dtype=np.uint8),
+        "0 = this event was itself reverted.",
+    )
     notes = s.notes()
     ng = g.create_group("notes")
     ng.attrs["description"] = "Operator notes."
     _ds(ng, "id", np.array([n.id for n in notes], dtype=np.int64), "Note id.")
-    _ds(ng, "trial_id", np.array([-1 if n.trial_id is None else n.trial_id for n in notes],
-                                 dtype=np.int64), "Trial; -1 = the whole session.")
-    _ds(ng, "t_ns", np.array([-1 if n.t_ns is None else n.t_ns for n in notes],
-                             dtype=np.int64), "Moment the note is about; -1 = none.", "ns")
+    _ds(
+        ng,
+        "trial_id",
+        np.array([-1 if n.trial_id is None else n.trial_id for n in notes], dtype=np.int64),
+        "Trial; -1 = the whole session.",
+    )
+    _ds(
+        ng,
+        "t_ns",
+        np.array([-1 if n.t_ns is None else n.t_ns for n in notes], dtype=np.int64),
+        "Moment the note is about; -1 = none.",
+        "ns",
+    )
     _text_ds(ng, "text", [n.text for n in notes], "Note text.")
     _text_ds(ng, "author", [n.author for n in notes], "Who wrote it.")
     _ds(ng, "at", np.array([n.at for n in notes], dtype=np.float64), "When, Unix time.", "s")
@@ -471,54 +675,79 @@ def _write_annotations(f, s: Session) -> None:
 
 def _write_calibration(f, s: Session, meta: dict, result: ExportResult) -> None:
     g = f.create_group("calibration")
-    g.attrs["description"] = ("Dark and white references of the latest calibration of stream "
-                              "'spectrometer'. Reflectance = (counts - dark) / (white - dark) "
-                              "where mask = 1. Empty if the session has none.")
+    g.attrs["description"] = (
+        "Dark and white references of the latest calibration of stream "
+        "'spectrometer'. Reflectance = (counts - dark) / (white - dark) "
+        "where mask = 1. Empty if the session has none."
+    )
     cal = s.calibration()
     if cal:
         for kind in ("dark", "white"):
             ref = cal.get(kind) or {}
             if "counts" in ref:
-                _ds(g, kind, np.asarray(ref["counts"], dtype=np.float64),
-                    f"Mean raw counts of the {kind} reference per pixel.", "counts",
+                _ds(
+                    g,
+                    kind,
+                    np.asarray(ref["counts"], dtype=np.float64),
+                    f"Mean raw counts of the {kind} reference per pixel.",
+                    "counts",
                     n_scans=int(ref.get("n_scans", 0)),
                     integration_time_ms=float(ref.get("integration_time_ms", np.nan)),
                     scans_to_average=int(ref.get("scans_to_average", 0)),
                     acquired_at=float(ref.get("acquired_at", np.nan)),
-                    device_serial=_str(ref.get("device_serial")))
+                    device_serial=_str(ref.get("device_serial")),
+                )
             if "std" in ref:
-                _ds(g, f"{kind}_std", np.asarray(ref["std"], dtype=np.float64),
-                    f"Scan-to-scan standard deviation of the {kind} reference.", "counts")
+                _ds(
+                    g,
+                    f"{kind}_std",
+                    np.asarray(ref["std"], dtype=np.float64),
+                    f"Scan-to-scan standard deviation of the {kind} reference.",
+                    "counts",
+                )
         try:
             from spectrogui.core.spectra.calibration import Calibration
 
             c = Calibration.from_dict(cal)
-            _ds(g, "mask", c.mask.astype(np.uint8), "1 = pixel usable for reflectance (white "
-                "clearly above dark), 0 = masked.")
+            _ds(
+                g,
+                "mask",
+                c.mask.astype(np.uint8),
+                "1 = pixel usable for reflectance (white clearly above dark), 0 = masked.",
+            )
             g.attrs["min_signal_counts"] = c.min_signal_counts
             g.attrs["min_signal_fraction"] = c.min_signal_fraction
         except Exception as err:  # a stored calibration that no longer validates
             result.notes.append(f"calibration mask not written: {err}")
         rows = s.conn.execute("SELECT id, t_ns, data FROM calibrations ORDER BY id").fetchall()
-        _text_ds(g, "history_json", [r[2] for r in rows], "Every calibration stored in the "
-                 "session, oldest first, as JSON (Calibration.to_dict()).")
+        _text_ds(
+            g,
+            "history_json",
+            [r[2] for r in rows],
+            "Every calibration stored in the "
+            "session, oldest first, as JSON (Calibration.to_dict()).",
+        )
     manti = meta.get("mantispectra_references")
     if isinstance(manti, dict):
         mg = g.create_group("mantispectra")
         mg.attrs["description"] = "References of the second (Mantispectra) spectrum stream."
         for kind, ref in manti.items():
             if isinstance(ref, dict) and "counts" in ref:
-                _ds(mg, kind, np.asarray(ref["counts"], dtype=np.float64),
-                    f"Mean raw counts of the {kind} reference per channel.", "counts",
-                    n_scans=int(ref.get("n_scans", 0)))
+                _ds(
+                    mg,
+                    kind,
+                    np.asarray(ref["counts"], dtype=np.float64),
+                    f"Mean raw counts of the {kind} reference per channel.",
+                    "counts",
+                    n_scans=int(ref.get("n_scans", 0)),
+                )
 
 
 # --------------------------------------------------------------------------------------- CSV
 _CSV_COLUMNS = ("trial", "label", "t_s", "excluded", "object_id")
 
 
-def export_csv(session: Session | str | os.PathLike, out_dir: str | os.PathLike
-               ) -> ExportResult:
+def export_csv(session: Session | str | os.PathLike, out_dir: str | os.PathLike) -> ExportResult:
     """Write ``<out_dir>/<session name>.csv`` (and one per extra spectrum stream)."""
     t0 = time.perf_counter()
     out_dir = Path(out_dir)
@@ -529,8 +758,9 @@ def export_csv(session: Session | str | os.PathLike, out_dir: str | os.PathLike
         attrs = trial_attributes(s)
         attr_names = sorted({k for a in attrs.values() for k in a})
         # attribute columns must not be mistaken for a standard or a wavelength column
-        attr_cols = [n if n not in _CSV_COLUMNS and not n[:1].isdigit() else f"attr_{n}"
-                     for n in attr_names]
+        attr_cols = [
+            n if n not in _CSV_COLUMNS and not n[:1].isdigit() else f"attr_{n}" for n in attr_names
+        ]
         names = _spectrum_streams(s)
         if not names:
             raise SessionError(s.path, "has no spectra to export.")
@@ -539,18 +769,26 @@ def export_csv(session: Session | str | os.PathLike, out_dir: str | os.PathLike
             wl = (streams.get(name) or {}).get("wavelengths")
             if wl is None:
                 if name == SPECTRUM_STREAM:
-                    raise SessionError(s.path, f"has no wavelength axis for stream '{name}': "
-                                               "CSV columns need wavelengths in nm.")
-                result.notes.append(f"stream '{name}' has no wavelength axis: not exported "
-                                    "to CSV (it is in the HDF5 export).")
+                    raise SessionError(
+                        s.path,
+                        f"has no wavelength axis for stream '{name}': "
+                        "CSV columns need wavelengths in nm.",
+                    )
+                result.notes.append(
+                    f"stream '{name}' has no wavelength axis: not exported "
+                    "to CSV (it is in the HDF5 export)."
+                )
                 continue
             file = _stem(s) + (".csv" if name == SPECTRUM_STREAM else f"_{name}.csv")
             jobs.append((name, wl, _target_file(out_dir, file)))
         for name, wl, target in jobs:
             table = s.spectra(None, stream=name)
             if len(table) and table.counts.shape[1] != wl.size:
-                raise SessionError(s.path, f"stream '{name}' has {table.counts.shape[1]} pixels "
-                                           f"but {wl.size} wavelengths.")
+                raise SessionError(
+                    s.path,
+                    f"stream '{name}' has {table.counts.shape[1]} pixels "
+                    f"but {wl.size} wavelengths.",
+                )
             labels = s.sample_labels(table)
             with _atomic_file(target) as tmp:
                 with open(tmp, "w", newline="", encoding="utf-8") as fh:
@@ -560,12 +798,17 @@ def export_csv(session: Session | str | os.PathLike, out_dir: str | os.PathLike
                         tid = int(table.trial_id[i])
                         t = trials.get(tid)
                         a = attrs.get(tid, {})
-                        w.writerow([tid if tid >= 0 else "", _str(labels[i]),
-                                    ns_to_seconds(int(table.t_ns[i])),
-                                    int(table.excluded[i]),
-                                    _str(t.object_id if t else None),
-                                    *(_str(a.get(n)) for n in attr_names),
-                                    *map(repr, table.counts[i].tolist())])
+                        w.writerow(
+                            [
+                                tid if tid >= 0 else "",
+                                _str(labels[i]),
+                                ns_to_seconds(int(table.t_ns[i])),
+                                int(table.excluded[i]),
+                                _str(t.object_id if t else None),
+                                *(_str(a.get(n)) for n in attr_names),
+                                *map(repr, table.counts[i].tolist()),
+                            ]
+                        )
             result.paths.append(target)
     result.seconds = time.perf_counter() - t0
     return result
@@ -593,8 +836,7 @@ def _sample_ids(trials) -> dict[int, str]:
     return out
 
 
-def export_labcsv(session: Session | str | os.PathLike, out_dir: str | os.PathLike
-                  ) -> ExportResult:
+def export_labcsv(session: Session | str | os.PathLike, out_dir: str | os.PathLike) -> ExportResult:
     """Write the original lab's layout into ``out_dir`` (which must be empty or new)."""
     import cv2
 
@@ -602,14 +844,18 @@ def export_labcsv(session: Session | str | os.PathLike, out_dir: str | os.PathLi
     out_dir = Path(out_dir)
     result = ExportResult()
     if out_dir.exists() and (not out_dir.is_dir() or any(out_dir.iterdir())):
-        raise SessionError(out_dir, "is not an empty folder: the lab layout is written into a "
-                                    "new or empty folder.")
+        raise SessionError(
+            out_dir, "is not an empty folder: the lab layout is written into a new or empty folder."
+        )
     with _reading(session) as s:
         wl = s.wavelengths(SPECTRUM_STREAM)
         n_spectra = s.counts().get(SPECTRUM_STREAM, 0)
         if n_spectra and wl is None:
-            raise SessionError(s.path, "has no wavelength axis for its spectra: the lab "
-                                       "layout's spectral files need wavelengths in nm.")
+            raise SessionError(
+                s.path,
+                "has no wavelength axis for its spectra: the lab "
+                "layout's spectral files need wavelengths in nm.",
+            )
         trials = s.trials()
         ids = _sample_ids(trials)
         tmp = out_dir.with_name(f".{out_dir.name}.{os.getpid()}.partial")
@@ -622,53 +868,90 @@ def export_labcsv(session: Session | str | os.PathLike, out_dir: str | os.PathLi
                 sid = ids[t.id]
                 table = s.spectra(t.id, stream=SPECTRUM_STREAM)
                 if len(table):
-                    rows = s.conn.execute("SELECT device_seq FROM spectra WHERE stream=? AND "
-                                          "trial_id=? ORDER BY id", (SPECTRUM_STREAM, t.id)
-                                          ).fetchall()
+                    rows = s.conn.execute(
+                        "SELECT device_seq FROM spectra WHERE stream=? AND trial_id=? ORDER BY id",
+                        (SPECTRUM_STREAM, t.id),
+                    ).fetchall()
                     index = [r[0] if r[0] is not None else k for k, r in enumerate(rows)]
-                    _write_rows(tmp / "spectral" / f"{sid}.csv",
-                                ["", "time", *map(_float_text, wl)],
-                                ([index[k], ns_to_seconds(int(table.t_ns[k])),
-                                  *map(repr, table.counts[k].tolist())]
-                                 for k in range(len(table))))
+                    _write_rows(
+                        tmp / "spectral" / f"{sid}.csv",
+                        ["", "time", *map(_float_text, wl)],
+                        (
+                            [
+                                index[k],
+                                ns_to_seconds(int(table.t_ns[k])),
+                                *map(repr, table.counts[k].tolist()),
+                            ]
+                            for k in range(len(table))
+                        ),
+                    )
                 g = s.gripper_states(t.id)
                 if g["t_ns"].size:
-                    _write_rows(tmp / "finger_pos" / f"{sid}.csv", ["time", "pos", "force"],
-                                ([ns_to_seconds(int(tt)), repr(float(p)), repr(float(fo))]
-                                 for tt, p, fo in zip(g["t_ns"].tolist(),
-                                                      g["position_mm"].tolist(),
-                                                      g["force_n"].tolist())))
-                torque = [(tt, json.loads(m)) for tt, kind, _st, m in s.events(t.id)
-                          if kind == TORQUE_EVENT]
+                    _write_rows(
+                        tmp / "finger_pos" / f"{sid}.csv",
+                        ["time", "pos", "force"],
+                        (
+                            [ns_to_seconds(int(tt)), repr(float(p)), repr(float(fo))]
+                            for tt, p, fo in zip(
+                                g["t_ns"].tolist(), g["position_mm"].tolist(), g["force_n"].tolist()
+                            )
+                        ),
+                    )
+                torque = [
+                    (tt, json.loads(m))
+                    for tt, kind, _st, m in s.events(t.id)
+                    if kind == TORQUE_EVENT
+                ]
                 if torque:
-                    _write_rows(tmp / "torque" / f"{sid}.csv", ["time", "x", "y", "z"],
-                                ([ns_to_seconds(tt), repr(float(v["x"])), repr(float(v["y"])),
-                                  repr(float(v["z"]))] for tt, v in torque))
+                    _write_rows(
+                        tmp / "torque" / f"{sid}.csv",
+                        ["time", "x", "y", "z"],
+                        (
+                            [
+                                ns_to_seconds(tt),
+                                repr(float(v["x"])),
+                                repr(float(v["y"])),
+                                repr(float(v["z"])),
+                            ]
+                            for tt, v in torque
+                        ),
+                    )
                 for folder, stream in (("img_close", "endoscope"), ("img_full", "scene")):
                     frames = s.frame_index(t.id, stream)
                     if frames:
                         rgb = s.frame_image(frames[0][0])
                         ok, png = cv2.imencode(".png", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
                         if not ok:
-                            raise SessionError(s.path, f"frame {frames[0][0]} could not be "
-                                                       "encoded as PNG.")
+                            raise SessionError(
+                                s.path, f"frame {frames[0][0]} could not be encoded as PNG."
+                            )
                         (tmp / folder / f"{sid}.png").write_bytes(png.tobytes())
                 n_ranges += len(s.range_labels(t.id))
-            _write_rows(tmp / "labels.csv", ["id", "label", "object_id", "rotation_deg"],
-                        ([ids[t.id], _str(t.label), _str(t.object_id),
-                          "" if t.rotation_deg is None else repr(float(t.rotation_deg))]
-                         for t in trials))
+            _write_rows(
+                tmp / "labels.csv",
+                ["id", "label", "object_id", "rotation_deg"],
+                (
+                    [
+                        ids[t.id],
+                        _str(t.label),
+                        _str(t.object_id),
+                        "" if t.rotation_deg is None else repr(float(t.rotation_deg)),
+                    ]
+                    for t in trials
+                ),
+            )
             n_ex = len(s.exclusions())
             if n_ranges or n_ex:
-                result.notes.append(f"left out {n_ranges} sample-range label(s) and {n_ex} "
-                                    "exclusion event(s): the lab layout has no place for them.")
+                result.notes.append(
+                    f"left out {n_ranges} sample-range label(s) and {n_ex} "
+                    "exclusion event(s): the lab layout has no place for them."
+                )
             if out_dir.exists():
                 out_dir.rmdir()
             out_dir.parent.mkdir(parents=True, exist_ok=True)
             os.replace(tmp, out_dir)
         except OSError as err:
-            raise SessionError(out_dir, f"could not be written ({err.strerror or err})."
-                               ) from None
+            raise SessionError(out_dir, f"could not be written ({err.strerror or err}).") from None
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
         result.paths.append(out_dir)
@@ -685,11 +968,13 @@ def _write_rows(path: Path, header: list, rows) -> None:
 
 #: ``--format`` name -> exporter.
 FORMATS: dict[str, Callable[..., ExportResult]] = {
-    "hdf5": export_hdf5, "csv": export_csv, "labcsv": export_labcsv}
+    "hdf5": export_hdf5,
+    "csv": export_csv,
+    "labcsv": export_labcsv,
+}
 
 
-def export_session(path: str | os.PathLike, fmt: str, out_dir: str | os.PathLike
-                   ) -> ExportResult:
+def export_session(path: str | os.PathLike, fmt: str, out_dir: str | os.PathLike) -> ExportResult:
     """Export the session file ``path`` as ``fmt`` (a key of :data:`FORMATS`) into ``out_dir``."""
     if fmt not in FORMATS:
         raise ValueError(f"unknown export format {fmt!r}; choose from {', '.join(FORMATS)}")

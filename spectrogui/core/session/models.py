@@ -6,8 +6,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["TrialInfo", "LabelEvent", "Exclusion", "Note", "SpectraTable", "RangeLabel",
-           "TRIAL_STATUSES"]
+__all__ = [
+    "TrialInfo",
+    "LabelEvent",
+    "Exclusion",
+    "Note",
+    "SpectraTable",
+    "RangeLabel",
+    "TRIAL_STATUSES",
+]
 
 #: Exit statuses; ``interrupted`` is what a trial without a stop row reads as.
 TRIAL_STATUSES = ("completed", "aborted", "failed", "interrupted")

@@ -49,8 +49,15 @@ from typing import Any
 
 import numpy as np
 
-from spectrogui.devices.base import ArmState, DeviceError, FrameReading, GripperStatus, SpectrumReading
-from spectrogui.core.acquisition.hub import ARM, ENDOSCOPE, GRIPPER, SCENE, SPECTRUM, AcquisitionHub, Sample
+from spectrogui.core.acquisition.hub import (
+    ARM,
+    ENDOSCOPE,
+    GRIPPER,
+    SCENE,
+    SPECTRUM,
+    AcquisitionHub,
+    Sample,
+)
 from spectrogui.core.session.errors import SessionError
 from spectrogui.core.session.recorder_ops import CalibrationRef as _CalibrationRef
 from spectrogui.core.session.recorder_ops import Control as _Control
@@ -59,6 +66,13 @@ from spectrogui.core.session.recorder_ops import run_op
 from spectrogui.core.session.recorder_stats import RecordingStats
 from spectrogui.core.session.recorder_stats import Window as _Window
 from spectrogui.core.session.store import Session
+from spectrogui.devices.base import (
+    ArmState,
+    DeviceError,
+    FrameReading,
+    GripperStatus,
+    SpectrumReading,
+)
 
 log = logging.getLogger(__name__)
 
@@ -68,11 +82,16 @@ __all__ = ["Recorder", "RecorderError", "RecordingStats", "TRIAL_STOP_STATUSES"]
 TRIAL_STOP_STATUSES = ("completed", "aborted", "failed")
 
 #: Kind of each hub stream in the session's ``streams`` table.
-_STREAM_KINDS = {SPECTRUM: "spectrum", SCENE: "frame", ENDOSCOPE: "frame", GRIPPER: "gripper",
-                 ARM: "arm"}
+_STREAM_KINDS = {
+    SPECTRUM: "spectrum",
+    SCENE: "frame",
+    ENDOSCOPE: "frame",
+    GRIPPER: "gripper",
+    ARM: "arm",
+}
 
-_NEVER = -(2 ** 63)
-_FOREVER = 2 ** 63 - 1
+_NEVER = -(2**63)
+_FOREVER = 2**63 - 1
 
 
 class RecorderError(RuntimeError):
@@ -99,12 +118,19 @@ class Recorder:
     owner closes it).
     """
 
-    def __init__(self, hub: AcquisitionHub, session: Session, *,
-                 commit_interval_s: float = 0.25, max_batch_rows: int = 5000,
-                 max_batch_bytes: int = 32_000_000,
-                 frame_rate_hz: float | Mapping[str, float] | None = 10.0,
-                 jpeg_quality: int = 90, retry_interval_s: float = 0.25,
-                 on_commit: Callable[[dict[str, int]], None] | None = None) -> None:
+    def __init__(
+        self,
+        hub: AcquisitionHub,
+        session: Session,
+        *,
+        commit_interval_s: float = 0.25,
+        max_batch_rows: int = 5000,
+        max_batch_bytes: int = 32_000_000,
+        frame_rate_hz: float | Mapping[str, float] | None = 10.0,
+        jpeg_quality: int = 90,
+        retry_interval_s: float = 0.25,
+        on_commit: Callable[[dict[str, int]], None] | None = None,
+    ) -> None:
         if not commit_interval_s > 0:
             raise ValueError(f"commit_interval_s must be > 0, not {commit_interval_s!r}")
         if not 0 <= int(jpeg_quality) <= 100:
@@ -182,8 +208,9 @@ class Recorder:
         if rate is None or rate == 0:
             return 0
         if not rate > 0 or not math.isfinite(rate):
-            raise ValueError(f"frame rate for {stream} must be > 0 Hz (or 0 for every frame), "
-                             f"not {rate!r}")
+            raise ValueError(
+                f"frame rate for {stream} must be > 0 Hz (or 0 for every frame), not {rate!r}"
+            )
         return int(round(1e9 / float(rate)))
 
     # -- life cycle ---------------------------------------------------------------------------
@@ -224,8 +251,7 @@ class Recorder:
         with self._in_lock:
             self._accepting = True
         self._size_sample()
-        self._thread = threading.Thread(target=self._run, name="session-recorder",
-                                        daemon=False)
+        self._thread = threading.Thread(target=self._run, name="session-recorder", daemon=False)
         self._thread.start()
         self._subscription = self.hub.subscribe(self._on_sample)
 
@@ -278,8 +304,9 @@ class Recorder:
             self._queue.append(sample)
 
     # -- control (any thread) ----------------------------------------------------------------------
-    def _enqueue(self, op: str, args: dict, ref=None, future=None, *,
-                 need_trial: bool | None = None) -> _Control:
+    def _enqueue(
+        self, op: str, args: dict, ref=None, future=None, *, need_trial: bool | None = None
+    ) -> _Control:
         if self._thread is not None and threading.current_thread() is self._thread:
             raise RecorderError("recorder controls cannot be called from its writer thread.")
         with self._ctl_lock:
@@ -303,9 +330,13 @@ class Recorder:
             self._wake.set()
         return item
 
-    def start_trial_nowait(self, label: str | None = None, object_id: str | None = None,
-                           rotation_deg: float | None = None, plan_index: int | None = None
-                           ) -> Future:
+    def start_trial_nowait(
+        self,
+        label: str | None = None,
+        object_id: str | None = None,
+        rotation_deg: float | None = None,
+        plan_index: int | None = None,
+    ) -> Future:
         """Start a trial now (its start time is taken here) without waiting for the file.
 
         Returns a ``Future`` whose result is the trial id once the trial is committed.
@@ -313,16 +344,29 @@ class Recorder:
         is open or the recorder is not running.
         """
         future: Future = Future()
-        self._enqueue("start", {"label": label, "object_id": object_id,
-                                "rotation_deg": None if rotation_deg is None
-                                else float(rotation_deg),
-                                "plan_index": plan_index}, _TrialRef(), future,
-                      need_trial=False)
+        self._enqueue(
+            "start",
+            {
+                "label": label,
+                "object_id": object_id,
+                "rotation_deg": None if rotation_deg is None else float(rotation_deg),
+                "plan_index": plan_index,
+            },
+            _TrialRef(),
+            future,
+            need_trial=False,
+        )
         return future
 
-    def start_trial(self, label: str | None = None, object_id: str | None = None,
-                    rotation_deg: float | None = None, plan_index: int | None = None, *,
-                    timeout_s: float = 5.0) -> int:
+    def start_trial(
+        self,
+        label: str | None = None,
+        object_id: str | None = None,
+        rotation_deg: float | None = None,
+        plan_index: int | None = None,
+        *,
+        timeout_s: float = 5.0,
+    ) -> int:
         """Start a trial now and return its id once it is written (within ``timeout_s``).
 
         ``label`` is the class id (e.g. "green apple/real"), ``object_id`` the object
@@ -337,8 +381,10 @@ class Recorder:
             return future.result(timeout_s)
         except FutureTimeout:
             why = self._last_error or "the writer is busy"
-            raise RecorderError(f"the trial was not written within {timeout_s:g} s ({why}); "
-                                "it stays queued and will be written.") from None
+            raise RecorderError(
+                f"the trial was not written within {timeout_s:g} s ({why}); "
+                "it stays queued and will be written."
+            ) from None
 
     def stop_trial(self, status: str = "completed", reason: str = "") -> None:
         """Stop the open trial now with ``status`` completed, aborted or failed.
@@ -348,8 +394,9 @@ class Recorder:
         for an unknown status.
         """
         if status not in TRIAL_STOP_STATUSES:
-            raise ValueError(f"status must be one of {', '.join(TRIAL_STOP_STATUSES)}, "
-                             f"not {status!r}")
+            raise ValueError(
+                f"status must be one of {', '.join(TRIAL_STOP_STATUSES)}, not {status!r}"
+            )
         self._enqueue("stop", {"status": status, "reason": str(reason)}, need_trial=True)
 
     def mark_phase(self, name: str | None) -> None:
@@ -389,11 +436,16 @@ class Recorder:
     def add_event(self, kind: str, message: str, stream: str = "") -> None:
         """Record an event now (``kind`` e.g. "info", "warning", "error", "operator"),
         attached to the trial in force. Returns at once."""
-        self._enqueue("event", {"kind": str(kind), "message": str(message),
-                                "stream": str(stream)})
+        self._enqueue("event", {"kind": str(kind), "message": str(message), "stream": str(stream)})
 
-    def relabel_trial(self, new: str | float | None, *, field: str = "label",
-                      reason: str = "", author: str | None = None) -> None:
+    def relabel_trial(
+        self,
+        new: str | float | None,
+        *,
+        field: str = "label",
+        reason: str = "",
+        author: str | None = None,
+    ) -> None:
         """Change ``field`` ("label", "object_id" or "rotation_deg") of the open trial to
         ``new``: a label event (old -> new, ``reason``, ``author``) written with the next
         commit. Returns at once; raises :class:`RecorderError` if no trial is open."""
@@ -401,8 +453,12 @@ class Recorder:
             raise ValueError(f"field must be label, object_id or rotation_deg, not {field!r}")
         with self._ctl_lock:
             ref = self._open_trial
-        self._enqueue("label", {"field": field, "new": new, "reason": str(reason),
-                                "author": author}, ref, need_trial=True)
+        self._enqueue(
+            "label",
+            {"field": field, "new": new, "reason": str(reason), "author": author},
+            ref,
+            need_trial=True,
+        )
 
     def keep_frame(self, stream: str, seq: int) -> None:
         """Store frame ``seq`` of ``stream`` even if the stored frame rate would skip it
@@ -425,20 +481,35 @@ class Recorder:
     def add_model(self, model_id: str, name: str, classes) -> None:
         """Name the classifier whose predictions follow (its id, name and class ids, the
         order of the prediction vectors). Returns at once."""
-        self._enqueue("model", {"model_id": str(model_id), "name": str(name),
-                                "classes": [str(c) for c in classes]})
+        self._enqueue(
+            "model",
+            {"model_id": str(model_id), "name": str(name), "classes": [str(c) for c in classes]},
+        )
 
-    def add_prediction(self, t_ns: int, spectrum_seq: int, model_id: str, probabilities,
-                       belief, decision: str | None = None) -> None:
+    def add_prediction(
+        self,
+        t_ns: int,
+        spectrum_seq: int,
+        model_id: str,
+        probabilities,
+        belief,
+        decision: str | None = None,
+    ) -> None:
         """Store the live classifier's output for the spectrum that arrived at ``t_ns``
         (hub ``spectrum_seq``): ``probabilities`` and ``belief`` (k,) in the model's class
         order, ``decision`` the class id decided so far or None. It belongs to the trial in
         force at ``t_ns``; written by the writer thread with its batch. Returns at once."""
-        self._enqueue("prediction", {"t_ns": int(t_ns), "seq": int(spectrum_seq),
-                                     "model_id": str(model_id),
-                                     "p": np.asarray(probabilities, dtype=np.float32),
-                                     "b": np.asarray(belief, dtype=np.float32),
-                                     "decision": decision})
+        self._enqueue(
+            "prediction",
+            {
+                "t_ns": int(t_ns),
+                "seq": int(spectrum_seq),
+                "model_id": str(model_id),
+                "p": np.asarray(probabilities, dtype=np.float32),
+                "b": np.asarray(belief, dtype=np.float32),
+                "decision": decision,
+            },
+        )
 
     @property
     def last_trial_start_ns(self) -> int | None:
@@ -507,11 +578,21 @@ class Recorder:
         dt = 0.0 if ref is None else now - ref[0]
         rate = (size - ref[1]) / dt / 1e6 if dt > 0 else 0.0
         return RecordingStats(
-            running=self.running, queue_depth=self.queue_depth, received=self.received,
-            committed=self.committed, decimated=self.decimated, commits=self._commits,
-            commit_p50_ms=p50, commit_p99_ms=p99, bytes_written=size, mb_per_s=max(0.0, rate),
-            trial_id=self.trial_id, phase=self.phase, last_error=self._last_error,
-            failing=self._failing)
+            running=self.running,
+            queue_depth=self.queue_depth,
+            received=self.received,
+            committed=self.committed,
+            decimated=self.decimated,
+            commits=self._commits,
+            commit_p50_ms=p50,
+            commit_p99_ms=p99,
+            bytes_written=size,
+            mb_per_s=max(0.0, rate),
+            trial_id=self.trial_id,
+            phase=self.phase,
+            last_error=self._last_error,
+            failing=self._failing,
+        )
 
     # -- writer thread -----------------------------------------------------------------------------
     def _run(self) -> None:
@@ -532,9 +613,13 @@ class Recorder:
                 self._last_error = f"recorder error: {_one_line(err)}"
             now = time.monotonic()
             pending = bool(self._ops or self._batch_rows)
-            due = (now >= next_commit or self._urgent or stopping
-                   or self._batch_rows >= self.max_batch_rows
-                   or self._batch_bytes >= self.max_batch_bytes)
+            due = (
+                now >= next_commit
+                or self._urgent
+                or stopping
+                or self._batch_rows >= self.max_batch_rows
+                or self._batch_bytes >= self.max_batch_bytes
+            )
             if pending and due and now >= next_try:
                 # The next commit is due one interval after this one began, so commits come
                 # every commit_interval_s (or back to back if one takes longer).
@@ -545,8 +630,12 @@ class Recorder:
                     next_try = time.monotonic() + self._retry_wait
                     self._retry_wait = min(2.0, self._retry_wait * 2)
             if stopping:
-                done = not self._queue and not self._ops and not self._batch_rows and \
-                    not any(self._staging.values())
+                done = (
+                    not self._queue
+                    and not self._ops
+                    and not self._batch_rows
+                    and not any(self._staging.values())
+                )
                 if done or time.monotonic() >= self._stop_deadline:
                     break
                 if self._failing:
@@ -558,8 +647,9 @@ class Recorder:
             self._wake.wait(wait)
             self._wake.clear()
         if self._ops or self._batch_rows:
-            log.error("recorder stopped with %d samples unwritten: %s", self.queue_depth,
-                      self._last_error)
+            log.error(
+                "recorder stopped with %d samples unwritten: %s", self.queue_depth, self._last_error
+            )
 
     def _drain(self, horizon: int) -> None:
         """Move queued items into the batch: controls first in order, then the samples
@@ -610,8 +700,9 @@ class Recorder:
             if trial is not None and c.args["name"] is not None:
                 self._ops.append(("phase", trial, c.args["name"], t))
         elif c.op == "event":
-            self._ops.append(("event", trial, c.args["kind"], c.args["message"],
-                              c.args["stream"], t))
+            self._ops.append(
+                ("event", trial, c.args["kind"], c.args["message"], c.args["stream"], t)
+            )
         elif c.op == "calibration":
             self._calibration = c.ref
             self._ops.append(("calibration", c.ref, c.args["data"], t))
@@ -636,17 +727,38 @@ class Recorder:
             self._ops.append(("model", c.args["model_id"], c.args["name"], c.args["classes"]))
         elif c.op == "prediction":
             a = c.args
-            self._ops.append(("prediction", self._state_at(a["t_ns"])[0], a["t_ns"], a["seq"],
-                              a["model_id"], a["p"], a["b"], a["decision"]))
+            self._ops.append(
+                (
+                    "prediction",
+                    self._state_at(a["t_ns"])[0],
+                    a["t_ns"],
+                    a["seq"],
+                    a["model_id"],
+                    a["p"],
+                    a["b"],
+                    a["decision"],
+                )
+            )
 
     def _add_sample(self, s: Sample) -> None:
         data = s.data
         trial, phase = self._state_at(s.t_ns)
         if isinstance(data, SpectrumReading):
             counts = data.counts
-            self._spectra.append((s.stream, trial, s.seq, s.t_ns, s.device_seq,
-                                  s.device_time_ns, float(data.integration_time_ms),
-                                  int(data.scans_averaged), phase, counts))
+            self._spectra.append(
+                (
+                    s.stream,
+                    trial,
+                    s.seq,
+                    s.t_ns,
+                    s.device_seq,
+                    s.device_time_ns,
+                    float(data.integration_time_ms),
+                    int(data.scans_averaged),
+                    phase,
+                    counts,
+                )
+            )
             self._batch_bytes += counts.nbytes
         elif isinstance(data, FrameReading):
             period = self._frame_period_ns.get(s.stream, 0)
@@ -664,38 +776,72 @@ class Recorder:
                     self._decimated[s.stream] += 1
                     self._dropped_frames.setdefault(s.stream, deque(maxlen=4)).append(s)
                     return
-                self._next_frame_ns[s.stream] = max(due + period,
-                                                    s.t_ns + period - period // 2 + slack)
+                self._next_frame_ns[s.stream] = max(
+                    due + period, s.t_ns + period - period // 2 + slack
+                )
             jpeg = self._encode(data.image)
             if jpeg is None:
                 self._unstored[s.stream] += 1
-                self._ops.append(("event", trial, "error",
-                                  f"frame {s.seq} could not be JPEG-encoded; not stored.",
-                                  s.stream, s.t_ns))
+                self._ops.append(
+                    (
+                        "event",
+                        trial,
+                        "error",
+                        f"frame {s.seq} could not be JPEG-encoded; not stored.",
+                        s.stream,
+                        s.t_ns,
+                    )
+                )
                 return
             h, w = data.image.shape[:2]
-            self._frames.append((s.stream, trial, s.seq, s.t_ns, s.device_seq, int(w), int(h),
-                                 jpeg))
+            self._frames.append(
+                (s.stream, trial, s.seq, s.t_ns, s.device_seq, int(w), int(h), jpeg)
+            )
             self._batch_bytes += len(jpeg)
         elif isinstance(data, GripperStatus):
-            self._grippers.append((trial, s.seq, s.t_ns, float(data.position_mm),
-                                   float(data.requested_mm), float(data.force_n),
-                                   float(data.current_ma), int(data.object),
-                                   int(bool(data.activated)), int(bool(data.moving)),
-                                   int(data.fault)))
+            self._grippers.append(
+                (
+                    trial,
+                    s.seq,
+                    s.t_ns,
+                    float(data.position_mm),
+                    float(data.requested_mm),
+                    float(data.force_n),
+                    float(data.current_ma),
+                    int(data.object),
+                    int(bool(data.activated)),
+                    int(bool(data.moving)),
+                    int(data.fault),
+                )
+            )
             self._batch_bytes += 100
         elif isinstance(data, ArmState):
             pose = np.asarray(data.tcp_pose, dtype=float)
-            self._arms.append((trial, s.seq, s.t_ns, *map(float, pose[:6]),
-                               np.asarray(data.joints, "<f8"), int(bool(data.moving)),
-                               int(bool(data.protective_stop))))
+            self._arms.append(
+                (
+                    trial,
+                    s.seq,
+                    s.t_ns,
+                    *map(float, pose[:6]),
+                    np.asarray(data.joints, "<f8"),
+                    int(bool(data.moving)),
+                    int(bool(data.protective_stop)),
+                )
+            )
             self._batch_bytes += 150
         else:
             self._unstored[s.stream] = self._unstored.get(s.stream, 0) + 1
             if self._unstored[s.stream] == 1:
-                self._ops.append(("event", trial, "error", f"samples of type "
-                                  f"{type(data).__name__} cannot be stored; not recorded.",
-                                  s.stream, s.t_ns))
+                self._ops.append(
+                    (
+                        "event",
+                        trial,
+                        "error",
+                        f"samples of type {type(data).__name__} cannot be stored; not recorded.",
+                        s.stream,
+                        s.t_ns,
+                    )
+                )
             return
         self._batch_counts[s.stream] = self._batch_counts.get(s.stream, 0) + 1
         self._batch_rows += 1
@@ -743,9 +889,16 @@ class Recorder:
             self._device_errors[name] = st.error
             lost = self._device_lost.get(name, 0)
             if st.lost > lost:
-                self._ops.append(("event", trial, "warning",
-                                  f"{st.lost - lost} samples lost by the device "
-                                  f"({st.lost} in all).", name, now))
+                self._ops.append(
+                    (
+                        "event",
+                        trial,
+                        "warning",
+                        f"{st.lost - lost} samples lost by the device ({st.lost} in all).",
+                        name,
+                        now,
+                    )
+                )
             self._device_lost[name] = st.lost
 
     # -- writing ---------------------------------------------------------------------------------
@@ -771,8 +924,12 @@ class Recorder:
                 s.insert_gripper_states([(tid(r[0]), *r[1:]) for r in self._grippers])
             if self._arms:
                 s.insert_arm_states([(tid(r[0]), *r[1:]) for r in self._arms])
-            progress = {name: self._base.get(name, 0) + self._committed.get(name, 0)
-                        + self._batch_counts.get(name, 0) for name in self._batch_counts}
+            progress = {
+                name: self._base.get(name, 0)
+                + self._committed.get(name, 0)
+                + self._batch_counts.get(name, 0)
+                for name in self._batch_counts
+            }
             s.set_recorder_progress(progress)
             s.commit()
         except (sqlite3.Error, SessionError, OSError) as err:
@@ -815,9 +972,17 @@ class Recorder:
             self._fail_since = None
             self._retry_wait = self.retry_interval_s
             log.info("recorder: writing works again after %.1f s; nothing lost", down)
-            self._ops.append(("event", self._timeline[-1][0], "warning",
-                              f"writing failed for {down:.1f} s ({self._last_error}); "
-                              "recovered, no samples lost.", "", time.monotonic_ns()))
+            self._ops.append(
+                (
+                    "event",
+                    self._timeline[-1][0],
+                    "warning",
+                    f"writing failed for {down:.1f} s ({self._last_error}); "
+                    "recovered, no samples lost.",
+                    "",
+                    time.monotonic_ns(),
+                )
+            )
             self._urgent = True
         self._size_sample()
         if self.on_commit is not None:
@@ -828,8 +993,10 @@ class Recorder:
         return True
 
     def _write_failed(self, err: BaseException) -> None:
-        message = (f"cannot write to {self.session.path}: {_one_line(err)}; keeping "
-                   f"{self.queue_depth} samples in memory and retrying.")
+        message = (
+            f"cannot write to {self.session.path}: {_one_line(err)}; keeping "
+            f"{self.queue_depth} samples in memory and retrying."
+        )
         if not self._failing:
             log.error("recorder: %s", message)
             self._fail_since = time.monotonic()

@@ -79,8 +79,14 @@ def run_op(s: Session, op: tuple, new_ids: dict) -> None:
     elif kind == "label":
         _, ref, args = op
         old = ref.fields.get(args["field"])
-        s.add_label_event(tid(ref), args["new"], old=old, field=args["field"],
-                          reason=args["reason"], author=args["author"])
+        s.add_label_event(
+            tid(ref),
+            args["new"],
+            old=old,
+            field=args["field"],
+            reason=args["reason"],
+            author=args["author"],
+        )
         ref.fields[args["field"]] = args["new"]
     elif kind == "meta":
         _, key, value = op

@@ -45,8 +45,9 @@ class RecordingControl:
         """True while a stopped recording is still being flushed to disk."""
         return self._stopper is not None and self._stopper.is_alive()
 
-    def start(self, path: str | Path, *, metadata: dict[str, Any] | None = None,
-              calibration: Any = None) -> None:
+    def start(
+        self, path: str | Path, *, metadata: dict[str, Any] | None = None, calibration: Any = None
+    ) -> None:
         """Open (or create) ``path`` and record every stream into it.
 
         Raises :class:`SessionError` for a file that cannot be used; nothing is left running.
@@ -108,8 +109,9 @@ class RecordingControl:
         def finish() -> None:
             try:
                 if not recorder.stop():
-                    self.last_error = (f"{self.path}: not every sample could be written "
-                                       f"({recorder.last_error}).")
+                    self.last_error = (
+                        f"{self.path}: not every sample could be written ({recorder.last_error})."
+                    )
             finally:
                 session.close()
 

@@ -208,13 +208,13 @@ def file_version(conn: sqlite3.Connection, path) -> int:
         version = conn.execute("PRAGMA user_version").fetchone()[0]
     except sqlite3.DatabaseError as err:
         if "not a database" in str(err):
-            raise SessionError(path, "is not a SpectroGUI session (not an SQLite file).") \
-                from None
+            raise SessionError(path, "is not a SpectroGUI session (not an SQLite file).") from None
         raise SessionError(path, f"is damaged or truncated ({err}).") from None
     missing = [t for t in REQUIRED_TABLES if t not in tables]
     if missing:
-        raise SessionError(path, "is an SQLite file but not a SpectroGUI session "
-                                 f"(no {', '.join(missing)} table).")
+        raise SessionError(
+            path, f"is an SQLite file but not a SpectroGUI session (no {', '.join(missing)} table)."
+        )
     return int(version)
 
 
@@ -222,9 +222,12 @@ def check_schema(conn: sqlite3.Connection, path) -> int:
     """Refuse files this app cannot read; return their version (may be older)."""
     version = file_version(conn, path)
     if version > SCHEMA_VERSION:
-        raise SessionError(path, f"was written by a newer SpectroGUI (session format "
-                                 f"{version}, this app reads up to {SCHEMA_VERSION}): "
-                                 "update SpectroGUI to open it.")
+        raise SessionError(
+            path,
+            f"was written by a newer SpectroGUI (session format "
+            f"{version}, this app reads up to {SCHEMA_VERSION}): "
+            "update SpectroGUI to open it.",
+        )
     if version < 1:
         raise SessionError(path, f"has an unknown session format version {version}.")
     return version

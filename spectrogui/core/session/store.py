@@ -26,7 +26,14 @@ from typing import Any
 import numpy as np
 
 from spectrogui.core.session.errors import SessionError
-from spectrogui.core.session.models import Exclusion, LabelEvent, Note, RangeLabel, SpectraTable, TrialInfo
+from spectrogui.core.session.models import (
+    Exclusion,
+    LabelEvent,
+    Note,
+    RangeLabel,
+    SpectraTable,
+    TrialInfo,
+)
 from spectrogui.core.session.predictions import ModelRecord, Prediction, from_blob, to_blob
 from spectrogui.core.session.schema import SCHEMA_VERSION, check_schema, create_schema, migrate
 
@@ -35,8 +42,12 @@ __all__ = ["Session", "SESSION_SUFFIX", "default_author"]
 SESSION_SUFFIX = ".sgsession"
 LABEL_FIELDS = ("label", "object_id", "rotation_deg")
 #: Row tables holding one stream's samples, and the column that names the stream.
-SAMPLE_TABLES = {"spectra": "stream", "frames": "stream", "gripper_states": None,
-                 "arm_states": None}
+SAMPLE_TABLES = {
+    "spectra": "stream",
+    "frames": "stream",
+    "gripper_states": None,
+    "arm_states": None,
+}
 
 
 def default_author() -> str:
@@ -61,8 +72,7 @@ class Session:
 
     # -- opening -----------------------------------------------------------------------------
     @classmethod
-    def create(cls, path: str | os.PathLike, *, metadata: dict[str, Any] | None = None
-               ) -> Session:
+    def create(cls, path: str | os.PathLike, *, metadata: dict[str, Any] | None = None) -> Session:
         """Create a new session file at ``path`` (must not exist) and open it for writing."""
         path = Path(path)
         if path.exists():
@@ -73,13 +83,20 @@ class Session:
             conn.execute("PRAGMA journal_mode=WAL")
             create_schema(conn)
             now = time.time()
-            base = {"schema_version": SCHEMA_VERSION, "created_at": now,
-                    "monotonic_origin_ns": time.monotonic_ns(), "wall_origin": now}
+            base = {
+                "schema_version": SCHEMA_VERSION,
+                "created_at": now,
+                "monotonic_origin_ns": time.monotonic_ns(),
+                "wall_origin": now,
+            }
             from spectrogui import __version__
+
             base["app_version"] = __version__
             base.update(metadata or {})
-            conn.executemany("INSERT INTO meta(key, value) VALUES (?, ?)",
-                             [(k, _json(v)) for k, v in base.items()])
+            conn.executemany(
+                "INSERT INTO meta(key, value) VALUES (?, ?)",
+                [(k, _json(v)) for k, v in base.items()],
+            )
             conn.commit()
         except sqlite3.Error as err:
             conn.close()
@@ -142,8 +159,9 @@ class Session:
             probe.close()
 
     @classmethod
-    def open_or_create(cls, path: str | os.PathLike, *,
-                       metadata: dict[str, Any] | None = None) -> Session:
+    def open_or_create(
+        cls, path: str | os.PathLike, *, metadata: dict[str, Any] | None = None
+    ) -> Session:
         """Open ``path`` for writing if it exists, else create it."""
         path = Path(path)
         return cls.open(path) if path.exists() else cls.create(path, metadata=metadata)
@@ -152,8 +170,9 @@ class Session:
     def _connect(path: Path, *, read_only: bool) -> sqlite3.Connection:
         try:
             if read_only:
-                conn = sqlite3.connect(f"file:{path.resolve()}?mode=ro", uri=True,
-                                       check_same_thread=False, timeout=5.0)
+                conn = sqlite3.connect(
+                    f"file:{path.resolve()}?mode=ro", uri=True, check_same_thread=False, timeout=5.0
+                )
             else:
                 conn = sqlite3.connect(path, check_same_thread=False, timeout=5.0)
                 # NORMAL in WAL mode: a committed batch survives the app being killed.
@@ -207,11 +226,18 @@ class Session:
     def set_meta(self, key: str, value: Any) -> None:
         """Store one metadata value (JSON-serialisable)."""
         self._need_writable()
-        self.conn.execute("INSERT OR REPLACE INTO meta(key, value) VALUES (?, ?)",
-                          (key, _json(value)))
+        self.conn.execute(
+            "INSERT OR REPLACE INTO meta(key, value) VALUES (?, ?)", (key, _json(value))
+        )
 
-    def register_stream(self, name: str, kind: str, *, identity: dict | None = None,
-                        wavelengths: np.ndarray | None = None) -> None:
+    def register_stream(
+        self,
+        name: str,
+        kind: str,
+        *,
+        identity: dict | None = None,
+        wavelengths: np.ndarray | None = None,
+    ) -> None:
         """Declare a stream (idempotent): its kind, device identity and wavelength axis (nm)."""
         self._need_writable()
         wl = None if wavelengths is None else np.asarray(wavelengths, "<f8").tobytes()
@@ -219,28 +245,35 @@ class Session:
             "INSERT INTO streams(name, kind, identity, wavelengths) VALUES (?, ?, ?, ?) "
             "ON CONFLICT(name) DO UPDATE SET identity=excluded.identity, "
             "wavelengths=COALESCE(excluded.wavelengths, streams.wavelengths)",
-            (name, kind, None if identity is None else _json(identity), wl))
+            (name, kind, None if identity is None else _json(identity), wl),
+        )
 
     def streams(self) -> dict[str, dict[str, Any]]:
         """``{name: {"kind", "identity", "wavelengths"}}`` of every declared stream."""
         out = {}
         for name, kind, ident, wl in self.conn.execute(
-                "SELECT name, kind, identity, wavelengths FROM streams"):
-            out[name] = {"kind": kind, "identity": json.loads(ident) if ident else None,
-                         "wavelengths": None if wl is None else np.frombuffer(wl, "<f8")}
+            "SELECT name, kind, identity, wavelengths FROM streams"
+        ):
+            out[name] = {
+                "kind": kind,
+                "identity": json.loads(ident) if ident else None,
+                "wavelengths": None if wl is None else np.frombuffer(wl, "<f8"),
+            }
         return out
 
     def wavelengths(self, stream: str = "spectrometer") -> np.ndarray | None:
         """Wavelength axis in nm of a spectrum stream, or None if unknown."""
-        row = self.conn.execute("SELECT wavelengths FROM streams WHERE name=?",
-                                (stream,)).fetchone()
+        row = self.conn.execute(
+            "SELECT wavelengths FROM streams WHERE name=?", (stream,)
+        ).fetchone()
         return None if row is None or row[0] is None else np.frombuffer(row[0], "<f8")
 
     def add_calibration(self, calibration: dict, t_ns: int) -> int:
         """Store a calibration (``Calibration.to_dict()``); returns its id."""
         self._need_writable()
-        cur = self.conn.execute("INSERT INTO calibrations(t_ns, data) VALUES (?, ?)",
-                                (int(t_ns), _json(calibration)))
+        cur = self.conn.execute(
+            "INSERT INTO calibrations(t_ns, data) VALUES (?, ?)", (int(t_ns), _json(calibration))
+        )
         return int(cur.lastrowid)
 
     def calibration(self, calibration_id: int | None = None) -> dict | None:
@@ -248,49 +281,71 @@ class Session:
         if calibration_id is None:
             row = self.conn.execute("SELECT data FROM calibrations ORDER BY id DESC LIMIT 1")
         else:
-            row = self.conn.execute("SELECT data FROM calibrations WHERE id=?",
-                                    (calibration_id,))
+            row = self.conn.execute("SELECT data FROM calibrations WHERE id=?", (calibration_id,))
         row = row.fetchone()
         return None if row is None else json.loads(row[0])
 
     # -- trials (raw) ------------------------------------------------------------------------------
-    def begin_trial(self, *, t_ns: int, label: str | None = None, object_id: str | None = None,
-                    rotation_deg: float | None = None, plan_index: int | None = None,
-                    calibration_id: int | None = None, source: str | None = None,
-                    author: str | None = None, started_at: float | None = None) -> int:
+    def begin_trial(
+        self,
+        *,
+        t_ns: int,
+        label: str | None = None,
+        object_id: str | None = None,
+        rotation_deg: float | None = None,
+        plan_index: int | None = None,
+        calibration_id: int | None = None,
+        source: str | None = None,
+        author: str | None = None,
+        started_at: float | None = None,
+    ) -> int:
         """Start a trial at ``t_ns``; its initial label fields become label events."""
         self._need_writable()
         cur = self.conn.execute(
             "INSERT INTO trials(start_ns, started_at, plan_index, calibration_id, source) "
             "VALUES (?, ?, ?, ?, ?)",
-            (int(t_ns), time.time() if started_at is None else started_at, plan_index,
-             calibration_id, source))
+            (
+                int(t_ns),
+                time.time() if started_at is None else started_at,
+                plan_index,
+                calibration_id,
+                source,
+            ),
+        )
         trial_id = int(cur.lastrowid)
         who = author or default_author()
-        for fld, value in (("label", label), ("object_id", object_id),
-                           ("rotation_deg", rotation_deg)):
+        for fld, value in (
+            ("label", label),
+            ("object_id", object_id),
+            ("rotation_deg", rotation_deg),
+        ):
             if value is not None:
                 self._insert_label_event(trial_id, fld, None, value, "recorded", who)
         return trial_id
 
-    def end_trial(self, trial_id: int, *, t_ns: int, status: str = "completed",
-                  reason: str = "") -> None:
+    def end_trial(
+        self, trial_id: int, *, t_ns: int, status: str = "completed", reason: str = ""
+    ) -> None:
         """Record a trial's stop: ``status`` is completed, aborted or failed."""
         self._need_writable()
         if status not in ("completed", "aborted", "failed"):
             raise ValueError(f"status must be completed, aborted or failed, not {status!r}")
         try:
-            self.conn.execute("INSERT INTO trial_stops(trial_id, stop_ns, status, reason) "
-                              "VALUES (?, ?, ?, ?)", (trial_id, int(t_ns), status, reason))
+            self.conn.execute(
+                "INSERT INTO trial_stops(trial_id, stop_ns, status, reason) VALUES (?, ?, ?, ?)",
+                (trial_id, int(t_ns), status, reason),
+            )
         except sqlite3.IntegrityError:
-            raise SessionError(self.path, f"trial {trial_id} has already stopped or does "
-                                          "not exist.") from None
+            raise SessionError(
+                self.path, f"trial {trial_id} has already stopped or does not exist."
+            ) from None
 
     def add_phase(self, trial_id: int, name: str, t_ns: int) -> None:
         """Record that ``trial_id`` entered phase ``name`` at ``t_ns``."""
         self._need_writable()
-        self.conn.execute("INSERT INTO phases(trial_id, name, t_ns) VALUES (?, ?, ?)",
-                          (trial_id, name, int(t_ns)))
+        self.conn.execute(
+            "INSERT INTO phases(trial_id, name, t_ns) VALUES (?, ?, ?)", (trial_id, name, int(t_ns))
+        )
 
     # -- samples (raw, batched) ------------------------------------------------------------------
     def insert_spectra(self, rows: Iterable[Sequence]) -> None:
@@ -301,15 +356,33 @@ class Session:
             "INSERT INTO spectra(stream, trial_id, seq, t_ns, device_seq, device_t_ns, "
             "integration_ms, scans, phase, dtype, n_pixels, counts) "
             "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-            ((r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8], r[9].dtype.str,
-              r[9].size, r[9].tobytes()) for r in rows))
+            (
+                (
+                    r[0],
+                    r[1],
+                    r[2],
+                    r[3],
+                    r[4],
+                    r[5],
+                    r[6],
+                    r[7],
+                    r[8],
+                    r[9].dtype.str,
+                    r[9].size,
+                    r[9].tobytes(),
+                )
+                for r in rows
+            ),
+        )
 
     def insert_frames(self, rows: Iterable[Sequence]) -> None:
         """Insert frame rows ``(stream, trial_id, seq, t_ns, device_seq, width, height, jpeg)``."""
         self._need_writable()
         self.conn.executemany(
             "INSERT INTO frames(stream, trial_id, seq, t_ns, device_seq, width, height, jpeg) "
-            "VALUES (?, ?, ?, ?, ?, ?, ?, ?)", rows)
+            "VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+            rows,
+        )
 
     def insert_gripper_states(self, rows: Iterable[Sequence]) -> None:
         """Insert ``(trial_id, seq, t_ns, position_mm, requested_mm, force_n, current_ma,
@@ -318,7 +391,9 @@ class Session:
         self.conn.executemany(
             "INSERT INTO gripper_states(trial_id, seq, t_ns, position_mm, requested_mm, "
             "force_n, current_ma, object, activated, moving, fault) "
-            "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)", rows)
+            "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+            rows,
+        )
 
     def insert_arm_states(self, rows: Iterable[Sequence]) -> None:
         """Insert ``(trial_id, seq, t_ns, x, y, z, rx, ry, rz, joints, moving,
@@ -327,22 +402,26 @@ class Session:
         self.conn.executemany(
             "INSERT INTO arm_states(trial_id, seq, t_ns, x, y, z, rx, ry, rz, joints, moving, "
             "protective_stop) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-            ((*r[:9], np.asarray(r[9], "<f8").tobytes(), r[10], r[11]) for r in rows))
+            ((*r[:9], np.asarray(r[9], "<f8").tobytes(), r[10], r[11]) for r in rows),
+        )
 
-    def add_event(self, kind: str, message: str, *, t_ns: int, stream: str = "",
-                  trial_id: int | None = None) -> None:
+    def add_event(
+        self, kind: str, message: str, *, t_ns: int, stream: str = "", trial_id: int | None = None
+    ) -> None:
         """Record an event (device error, operator action, ...)."""
         self._need_writable()
-        self.conn.execute("INSERT INTO events(trial_id, t_ns, kind, stream, message) "
-                          "VALUES (?, ?, ?, ?, ?)", (trial_id, int(t_ns), kind, stream,
-                                                     message))
+        self.conn.execute(
+            "INSERT INTO events(trial_id, t_ns, kind, stream, message) VALUES (?, ?, ?, ?, ?)",
+            (trial_id, int(t_ns), kind, stream, message),
+        )
 
     def set_recorder_progress(self, committed: dict[str, int]) -> None:
         """Store the recorder's committed count per stream (in the same transaction)."""
         self.conn.executemany(
             "INSERT INTO recorder_progress(stream, committed) VALUES (?, ?) "
             "ON CONFLICT(stream) DO UPDATE SET committed=excluded.committed",
-            list(committed.items()))
+            list(committed.items()),
+        )
 
     def recorder_progress(self) -> dict[str, int]:
         """What the recorder last reported committed, per stream (cumulative over the file)."""
@@ -355,7 +434,8 @@ class Session:
         self.conn.execute(
             "INSERT INTO models(model_id, name, classes) VALUES (?, ?, ?) "
             "ON CONFLICT(model_id) DO UPDATE SET name=excluded.name",
-            (str(model_id), str(name), json.dumps([str(c) for c in classes])))
+            (str(model_id), str(name), json.dumps([str(c) for c in classes])),
+        )
 
     def add_predictions(self, rows: Iterable[Sequence]) -> None:
         """Insert prediction rows ``(trial_id, t_ns, spectrum_seq, model_id, probabilities,
@@ -365,8 +445,19 @@ class Session:
         self.conn.executemany(
             "INSERT INTO predictions(trial_id, t_ns, spectrum_seq, model_id, probabilities, "
             "belief, decision) VALUES (?, ?, ?, ?, ?, ?, ?)",
-            ((r[0], int(r[1]), int(r[2]), str(r[3]), to_blob(r[4]), to_blob(r[5]),
-              None if r[6] is None else str(r[6])) for r in rows))
+            (
+                (
+                    r[0],
+                    int(r[1]),
+                    int(r[2]),
+                    str(r[3]),
+                    to_blob(r[4]),
+                    to_blob(r[5]),
+                    None if r[6] is None else str(r[6]),
+                )
+                for r in rows
+            ),
+        )
 
     def _has_predictions(self) -> bool:
         return self.schema_version >= 2  # a read-only older file has no such tables
@@ -375,19 +466,26 @@ class Session:
         """``{model_id: ModelRecord}`` of the classifiers named in this file."""
         if not self._has_predictions():
             return {}
-        return {mid: ModelRecord(mid, name, tuple(json.loads(classes)))
-                for mid, name, classes in self.conn.execute(
-                    "SELECT model_id, name, classes FROM models ORDER BY rowid")}
+        return {
+            mid: ModelRecord(mid, name, tuple(json.loads(classes)))
+            for mid, name, classes in self.conn.execute(
+                "SELECT model_id, name, classes FROM models ORDER BY rowid"
+            )
+        }
 
     def predictions(self, trial_id: int | None = None) -> list[Prediction]:
         """Stored predictions of a trial (None: the whole file), in time order."""
         if not self._has_predictions():
             return []
         where, args = ("WHERE trial_id=?", (trial_id,)) if trial_id is not None else ("", ())
-        return [Prediction(i, tid, t, seq, mid, from_blob(p), from_blob(b), d)
-                for i, tid, t, seq, mid, p, b, d in self.conn.execute(
-                    "SELECT id, trial_id, t_ns, spectrum_seq, model_id, probabilities, belief, "
-                    f"decision FROM predictions {where} ORDER BY t_ns, id", args)]
+        return [
+            Prediction(i, tid, t, seq, mid, from_blob(p), from_blob(b), d)
+            for i, tid, t, seq, mid, p, b, d in self.conn.execute(
+                "SELECT id, trial_id, t_ns, spectrum_seq, model_id, probabilities, belief, "
+                f"decision FROM predictions {where} ORDER BY t_ns, id",
+                args,
+            )
+        ]
 
     # -- reading -----------------------------------------------------------------------------------
     def counts(self, trial_id: int | None = None) -> dict[str, int]:
@@ -395,10 +493,12 @@ class Session:
         where, args = ("WHERE trial_id=?", (trial_id,)) if trial_id is not None else ("", ())
         out: dict[str, int] = {}
         for stream, n in self.conn.execute(
-                f"SELECT stream, count(*) FROM spectra {where} GROUP BY stream", args):
+            f"SELECT stream, count(*) FROM spectra {where} GROUP BY stream", args
+        ):
             out[stream] = n
         for stream, n in self.conn.execute(
-                f"SELECT stream, count(*) FROM frames {where} GROUP BY stream", args):
+            f"SELECT stream, count(*) FROM frames {where} GROUP BY stream", args
+        ):
             out[stream] = n
         for table, name in (("gripper_states", "gripper"), ("arm_states", "arm")):
             n = self.conn.execute(f"SELECT count(*) FROM {table} {where}", args).fetchone()[0]
@@ -411,38 +511,60 @@ class Session:
         row = self.conn.execute(
             "SELECT min(t), max(t) FROM (SELECT min(t_ns) t FROM spectra UNION ALL "
             "SELECT max(t_ns) FROM spectra UNION ALL SELECT min(start_ns) FROM trials "
-            "UNION ALL SELECT max(stop_ns) FROM trial_stops)").fetchone()
+            "UNION ALL SELECT max(stop_ns) FROM trial_stops)"
+        ).fetchone()
         return None if row[0] is None else (int(row[0]), int(row[1]))
 
     def trials(self) -> list[TrialInfo]:
         """Every trial with its current labels, status and per-stream counts, in order."""
         counts: dict[int, dict[str, int]] = {}
         for tid, stream, n in self.conn.execute(
-                "SELECT trial_id, stream, count(*) FROM spectra WHERE trial_id IS NOT NULL "
-                "GROUP BY trial_id, stream UNION ALL "
-                "SELECT trial_id, stream, count(*) FROM frames WHERE trial_id IS NOT NULL "
-                "GROUP BY trial_id, stream UNION ALL "
-                "SELECT trial_id, 'gripper', count(*) FROM gripper_states "
-                "WHERE trial_id IS NOT NULL GROUP BY trial_id UNION ALL "
-                "SELECT trial_id, 'arm', count(*) FROM arm_states WHERE trial_id IS NOT NULL "
-                "GROUP BY trial_id"):
+            "SELECT trial_id, stream, count(*) FROM spectra WHERE trial_id IS NOT NULL "
+            "GROUP BY trial_id, stream UNION ALL "
+            "SELECT trial_id, stream, count(*) FROM frames WHERE trial_id IS NOT NULL "
+            "GROUP BY trial_id, stream UNION ALL "
+            "SELECT trial_id, 'gripper', count(*) FROM gripper_states "
+            "WHERE trial_id IS NOT NULL GROUP BY trial_id UNION ALL "
+            "SELECT trial_id, 'arm', count(*) FROM arm_states WHERE trial_id IS NOT NULL "
+            "GROUP BY trial_id"
+        ):
             counts.setdefault(tid, {})[stream] = n
         labels = self._current_labels()
         excluded = self._trial_exclusion_state()
         out = []
-        for tid, start_ns, started_at, plan_index, source, stop_ns, status, reason in \
-                self.conn.execute(
-                    "SELECT t.id, t.start_ns, t.started_at, t.plan_index, t.source, s.stop_ns, "
-                    "s.status, s.reason FROM trials t LEFT JOIN trial_stops s "
-                    "ON s.trial_id = t.id ORDER BY t.id"):
+        for (
+            tid,
+            start_ns,
+            started_at,
+            plan_index,
+            source,
+            stop_ns,
+            status,
+            reason,
+        ) in self.conn.execute(
+            "SELECT t.id, t.start_ns, t.started_at, t.plan_index, t.source, s.stop_ns, "
+            "s.status, s.reason FROM trials t LEFT JOIN trial_stops s "
+            "ON s.trial_id = t.id ORDER BY t.id"
+        ):
             lab = labels.get(tid, {})
             rot = lab.get("rotation_deg")
-            out.append(TrialInfo(
-                id=tid, label=lab.get("label"), object_id=lab.get("object_id"),
-                rotation_deg=None if rot is None else float(rot),
-                status=status or "interrupted", reason=reason or "", start_ns=start_ns,
-                stop_ns=stop_ns, started_at=started_at, counts=counts.get(tid, {}),
-                excluded=excluded.get(tid, False), plan_index=plan_index, source=source))
+            out.append(
+                TrialInfo(
+                    id=tid,
+                    label=lab.get("label"),
+                    object_id=lab.get("object_id"),
+                    rotation_deg=None if rot is None else float(rot),
+                    status=status or "interrupted",
+                    reason=reason or "",
+                    start_ns=start_ns,
+                    stop_ns=stop_ns,
+                    started_at=started_at,
+                    counts=counts.get(tid, {}),
+                    excluded=excluded.get(tid, False),
+                    plan_index=plan_index,
+                    source=source,
+                )
+            )
         return out
 
     def trial(self, trial_id: int) -> TrialInfo:
@@ -454,17 +576,30 @@ class Session:
 
     def phases(self, trial_id: int) -> list[tuple[str, int]]:
         """``[(phase name, t_ns), ...]`` of a trial in time order."""
-        return [(n, t) for n, t in self.conn.execute(
-            "SELECT name, t_ns FROM phases WHERE trial_id=? ORDER BY t_ns, id", (trial_id,))]
+        return [
+            (n, t)
+            for n, t in self.conn.execute(
+                "SELECT name, t_ns FROM phases WHERE trial_id=? ORDER BY t_ns, id", (trial_id,)
+            )
+        ]
 
     def events(self, trial_id: int | None = None) -> list[tuple[int, str, str, str]]:
         """``[(t_ns, kind, stream, message), ...]`` of a trial or the whole file."""
         where, args = ("WHERE trial_id=?", (trial_id,)) if trial_id is not None else ("", ())
-        return list(self.conn.execute(
-            f"SELECT t_ns, kind, stream, message FROM events {where} ORDER BY t_ns, id", args))
+        return list(
+            self.conn.execute(
+                f"SELECT t_ns, kind, stream, message FROM events {where} ORDER BY t_ns, id", args
+            )
+        )
 
-    def spectra(self, trial_id: int | None = None, *, stream: str = "spectrometer",
-                include_excluded: bool = True, since_id: int = 0) -> SpectraTable:
+    def spectra(
+        self,
+        trial_id: int | None = None,
+        *,
+        stream: str = "spectrometer",
+        include_excluded: bool = True,
+        since_id: int = 0,
+    ) -> SpectraTable:
         """Spectra of a trial (or, with None, of the whole file), oldest first.
 
         ``since_id`` returns only rows with a larger id (for following a live recording).
@@ -476,29 +611,39 @@ class Session:
             args.append(trial_id)
         rows = self.conn.execute(
             "SELECT id, trial_id, t_ns, integration_ms, scans, phase, dtype, n_pixels, counts "
-            f"FROM spectra WHERE {' AND '.join(where)} ORDER BY id", args).fetchall()
+            f"FROM spectra WHERE {' AND '.join(where)} ORDER BY id",
+            args,
+        ).fetchall()
         n = len(rows)
         npx = rows[0][7] if rows else 0
         counts = np.empty((n, npx), dtype=np.float64)
         for i, r in enumerate(rows):
             if r[7] != npx:
-                raise SessionError(self.path, f"spectrum {r[0]} has {r[7]} pixels, others "
-                                              f"{npx}.")
+                raise SessionError(self.path, f"spectrum {r[0]} has {r[7]} pixels, others {npx}.")
             counts[i] = np.frombuffer(r[8], dtype=r[6])
         table = SpectraTable(
             ids=np.array([r[0] for r in rows], dtype=np.int64),
             trial_id=np.array([-1 if r[1] is None else r[1] for r in rows], dtype=np.int64),
-            t_ns=np.array([r[2] for r in rows], dtype=np.int64), counts=counts,
+            t_ns=np.array([r[2] for r in rows], dtype=np.int64),
+            counts=counts,
             integration_ms=np.array([r[3] for r in rows], dtype=float),
             scans=np.array([r[4] for r in rows], dtype=np.int64),
-            phase=[r[5] for r in rows], excluded=np.zeros(n, dtype=bool))
+            phase=[r[5] for r in rows],
+            excluded=np.zeros(n, dtype=bool),
+        )
         table.excluded = self._excluded_mask(table.trial_id, table.t_ns)
         if not include_excluded and table.excluded.any():
             keep = ~table.excluded
-            table = SpectraTable(table.ids[keep], table.trial_id[keep], table.t_ns[keep],
-                                 table.counts[keep], table.integration_ms[keep],
-                                 table.scans[keep], [p for p, k in zip(table.phase, keep) if k],
-                                 table.excluded[keep])
+            table = SpectraTable(
+                table.ids[keep],
+                table.trial_id[keep],
+                table.t_ns[keep],
+                table.counts[keep],
+                table.integration_ms[keep],
+                table.scans[keep],
+                [p for p, k in zip(table.phase, keep) if k],
+                table.excluded[keep],
+            )
         return table
 
     def frame_index(self, trial_id: int | None, stream: str) -> list[tuple[int, int]]:
@@ -529,8 +674,17 @@ class Session:
 
     def gripper_states(self, trial_id: int | None) -> dict[str, np.ndarray]:
         """Gripper columns as arrays: t_ns, position_mm, force_n, current_ma, object, ..."""
-        cols = ("t_ns", "position_mm", "requested_mm", "force_n", "current_ma", "object",
-                "activated", "moving", "fault")
+        cols = (
+            "t_ns",
+            "position_mm",
+            "requested_mm",
+            "force_n",
+            "current_ma",
+            "object",
+            "activated",
+            "moving",
+            "fault",
+        )
         return self._columns("gripper_states", cols, trial_id)
 
     def arm_states(self, trial_id: int | None) -> dict[str, np.ndarray]:
@@ -538,42 +692,82 @@ class Session:
         cols = ("t_ns", "x", "y", "z", "rx", "ry", "rz", "moving", "protective_stop")
         return self._columns("arm_states", cols, trial_id)
 
-    def _columns(self, table: str, cols: Sequence[str], trial_id: int | None
-                 ) -> dict[str, np.ndarray]:
+    def _columns(
+        self, table: str, cols: Sequence[str], trial_id: int | None
+    ) -> dict[str, np.ndarray]:
         where, args = ("WHERE trial_id=?", (trial_id,)) if trial_id is not None else ("", ())
-        rows = self.conn.execute(f"SELECT {', '.join(cols)} FROM {table} {where} "
-                                 "ORDER BY t_ns, id", args).fetchall()
+        rows = self.conn.execute(
+            f"SELECT {', '.join(cols)} FROM {table} {where} ORDER BY t_ns, id", args
+        ).fetchall()
         data = np.array(rows, dtype=float).reshape(len(rows), len(cols))
         out = {c: data[:, i] for i, c in enumerate(cols)}
         out["t_ns"] = np.array([r[0] for r in rows], dtype=np.int64)
         return out
 
     # -- annotations: labels ---------------------------------------------------------------------
-    def _insert_label_event(self, trial_id: int, field: str, old, new, reason: str,
-                            author: str, start_ns: int | None = None,
-                            end_ns: int | None = None, reverts: int | None = None) -> int:
+    def _insert_label_event(
+        self,
+        trial_id: int,
+        field: str,
+        old,
+        new,
+        reason: str,
+        author: str,
+        start_ns: int | None = None,
+        end_ns: int | None = None,
+        reverts: int | None = None,
+    ) -> int:
         if field not in LABEL_FIELDS:
             raise ValueError(f"label field must be one of {LABEL_FIELDS}, not {field!r}")
         cur = self.conn.execute(
             "INSERT INTO label_events(trial_id, start_ns, end_ns, field, old, new, reason, "
             "author, at, reverts) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-            (trial_id, start_ns, end_ns, field, None if old is None else str(old),
-             None if new is None else str(new), reason, author, time.time(), reverts))
+            (
+                trial_id,
+                start_ns,
+                end_ns,
+                field,
+                None if old is None else str(old),
+                None if new is None else str(new),
+                reason,
+                author,
+                time.time(),
+                reverts,
+            ),
+        )
         return int(cur.lastrowid)
 
-    def add_label_event(self, trial_id: int, new: str | float | None, *, old=None,
-                        field: str = "label", reason: str = "", author: str | None = None,
-                        start_ns: int | None = None, end_ns: int | None = None) -> int:
+    def add_label_event(
+        self,
+        trial_id: int,
+        new: str | float | None,
+        *,
+        old=None,
+        field: str = "label",
+        reason: str = "",
+        author: str | None = None,
+        start_ns: int | None = None,
+        end_ns: int | None = None,
+    ) -> int:
         """Append a label event inside the caller's transaction (for batch writers such as
         importers; not committed until :meth:`commit`). Interactive changes use
         :meth:`set_label`, which works out ``old`` and commits at once."""
         self._need_writable()
-        return self._insert_label_event(trial_id, field, old, new, reason,
-                                        author or default_author(), start_ns, end_ns)
+        return self._insert_label_event(
+            trial_id, field, old, new, reason, author or default_author(), start_ns, end_ns
+        )
 
-    def set_label(self, trial_id: int, new: str | float | None, *, field: str = "label",
-                  reason: str = "", author: str | None = None,
-                  start_ns: int | None = None, end_ns: int | None = None) -> int:
+    def set_label(
+        self,
+        trial_id: int,
+        new: str | float | None,
+        *,
+        field: str = "label",
+        reason: str = "",
+        author: str | None = None,
+        start_ns: int | None = None,
+        end_ns: int | None = None,
+    ) -> int:
         """Change a trial's label (or object id, rotation), or a sample range's label.
 
         Recorded as a label event (old -> new, reason, author, time) and committed at once.
@@ -585,48 +779,76 @@ class Session:
             raise ValueError("give both start_ns and end_ns for a range label, or neither")
         if start_ns is not None and end_ns < start_ns:
             start_ns, end_ns = end_ns, start_ns
-        old = self._current_labels().get(trial_id, {}).get(field) if start_ns is None else \
-            self._range_label_at(trial_id, start_ns)
+        old = (
+            self._current_labels().get(trial_id, {}).get(field)
+            if start_ns is None
+            else self._range_label_at(trial_id, start_ns)
+        )
         with self.conn:
-            return self._insert_label_event(trial_id, field, old, new, reason,
-                                            author or default_author(), start_ns, end_ns)
+            return self._insert_label_event(
+                trial_id, field, old, new, reason, author or default_author(), start_ns, end_ns
+            )
 
-    def set_labels(self, trial_ids: Iterable[int], new: str | None, *, reason: str = "",
-                   author: str | None = None) -> list[int]:
+    def set_labels(
+        self,
+        trial_ids: Iterable[int],
+        new: str | None,
+        *,
+        reason: str = "",
+        author: str | None = None,
+    ) -> list[int]:
         """Relabel several trials at once (one event each, one transaction)."""
         self._need_writable()
         labels = self._current_labels()
         who = author or default_author()
         with self.conn:
-            return [self._insert_label_event(t, "label", labels.get(t, {}).get("label"), new,
-                                             reason, who) for t in trial_ids]
+            return [
+                self._insert_label_event(
+                    t, "label", labels.get(t, {}).get("label"), new, reason, who
+                )
+                for t in trial_ids
+            ]
 
     def label_history(self, trial_id: int) -> list[LabelEvent]:
         """Every label event of a trial, oldest first, with ``active`` False if reverted."""
         rows = self.conn.execute(
             "SELECT id, trial_id, field, old, new, reason, author, at, start_ns, end_ns, "
-            "reverts FROM label_events WHERE trial_id=? ORDER BY id", (trial_id,)).fetchall()
+            "reverts FROM label_events WHERE trial_id=? ORDER BY id",
+            (trial_id,),
+        ).fetchall()
         active = _active_ids([(r[0], r[10]) for r in rows])
         return [LabelEvent(*r, active=r[0] in active) for r in rows]
 
-    def revert_label_event(self, event_id: int, *, author: str | None = None,
-                           reason: str = "reverted") -> int:
+    def revert_label_event(
+        self, event_id: int, *, author: str | None = None, reason: str = "reverted"
+    ) -> int:
         """Undo one label event (a revert is itself an event, and can be reverted)."""
         self._need_writable()
-        row = self.conn.execute("SELECT trial_id, field, old, new, start_ns, end_ns "
-                                "FROM label_events WHERE id=?", (event_id,)).fetchone()
+        row = self.conn.execute(
+            "SELECT trial_id, field, old, new, start_ns, end_ns FROM label_events WHERE id=?",
+            (event_id,),
+        ).fetchone()
         if row is None:
             raise SessionError(self.path, f"has no label event {event_id}.")
         trial_id, field, old, new, start_ns, end_ns = row
         with self.conn:
-            return self._insert_label_event(trial_id, field, new, old, reason,
-                                            author or default_author(), start_ns, end_ns,
-                                            reverts=event_id)
+            return self._insert_label_event(
+                trial_id,
+                field,
+                new,
+                old,
+                reason,
+                author or default_author(),
+                start_ns,
+                end_ns,
+                reverts=event_id,
+            )
 
     def _label_rows(self):
         rows = self.conn.execute(
             "SELECT id, trial_id, field, new, start_ns, end_ns, reverts FROM label_events "
-            "ORDER BY id").fetchall()
+            "ORDER BY id"
+        ).fetchall()
         active = _active_ids([(r[0], r[6]) for r in rows])
         return [r for r in rows if r[0] in active and r[6] is None]
 
@@ -639,8 +861,11 @@ class Session:
 
     def range_labels(self, trial_id: int) -> list[RangeLabel]:
         """Sample-range labels in force in a trial (later ones override earlier overlaps)."""
-        return [RangeLabel(tid, s, e, new, i) for i, tid, field, new, s, e, _r
-                in self._label_rows() if tid == trial_id and s is not None and field == "label"]
+        return [
+            RangeLabel(tid, s, e, new, i)
+            for i, tid, field, new, s, e, _r in self._label_rows()
+            if tid == trial_id and s is not None and field == "label"
+        ]
 
     def _range_label_at(self, trial_id: int, t_ns: int) -> str | None:
         label = self._current_labels().get(trial_id, {}).get("label")
@@ -665,8 +890,16 @@ class Session:
         return out
 
     # -- annotations: exclusions -------------------------------------------------------------------
-    def exclude(self, trial_id: int, *, start_ns: int | None = None, end_ns: int | None = None,
-                excluded: bool = True, reason: str = "", author: str | None = None) -> int:
+    def exclude(
+        self,
+        trial_id: int,
+        *,
+        start_ns: int | None = None,
+        end_ns: int | None = None,
+        excluded: bool = True,
+        reason: str = "",
+        author: str | None = None,
+    ) -> int:
         """Exclude (or with ``excluded=False`` include again) a trial or a sample range."""
         self._need_writable()
         self.trial(trial_id)
@@ -678,8 +911,16 @@ class Session:
             cur = self.conn.execute(
                 "INSERT INTO exclusions(trial_id, start_ns, end_ns, excluded, reason, author, at)"
                 " VALUES (?, ?, ?, ?, ?, ?, ?)",
-                (trial_id, start_ns, end_ns, int(excluded), reason, author or default_author(),
-                 time.time()))
+                (
+                    trial_id,
+                    start_ns,
+                    end_ns,
+                    int(excluded),
+                    reason,
+                    author or default_author(),
+                    time.time(),
+                ),
+            )
         return int(cur.lastrowid)
 
     def exclusions(self, trial_id: int | None = None) -> list[Exclusion]:
@@ -687,26 +928,44 @@ class Session:
         where, args = ("WHERE trial_id=?", (trial_id,)) if trial_id is not None else ("", ())
         rows = self.conn.execute(
             "SELECT id, trial_id, start_ns, end_ns, excluded, reason, author, at, reverts "
-            f"FROM exclusions {where} ORDER BY id", args).fetchall()
+            f"FROM exclusions {where} ORDER BY id",
+            args,
+        ).fetchall()
         all_rows = self.conn.execute("SELECT id, reverts FROM exclusions").fetchall()
         active = _active_ids(all_rows)
-        return [Exclusion(r[0], r[1], r[2], r[3], bool(r[4]), r[5], r[6], r[7], r[8],
-                          active=r[0] in active) for r in rows]
+        return [
+            Exclusion(
+                r[0], r[1], r[2], r[3], bool(r[4]), r[5], r[6], r[7], r[8], active=r[0] in active
+            )
+            for r in rows
+        ]
 
-    def revert_exclusion(self, exclusion_id: int, *, author: str | None = None,
-                         reason: str = "reverted") -> int:
+    def revert_exclusion(
+        self, exclusion_id: int, *, author: str | None = None, reason: str = "reverted"
+    ) -> int:
         """Undo one exclusion event."""
         self._need_writable()
-        row = self.conn.execute("SELECT trial_id, start_ns, end_ns, excluded FROM exclusions "
-                                "WHERE id=?", (exclusion_id,)).fetchone()
+        row = self.conn.execute(
+            "SELECT trial_id, start_ns, end_ns, excluded FROM exclusions WHERE id=?",
+            (exclusion_id,),
+        ).fetchone()
         if row is None:
             raise SessionError(self.path, f"has no exclusion {exclusion_id}.")
         with self.conn:
             cur = self.conn.execute(
                 "INSERT INTO exclusions(trial_id, start_ns, end_ns, excluded, reason, author, "
                 "at, reverts) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
-                (row[0], row[1], row[2], int(not row[3]), reason, author or default_author(),
-                 time.time(), exclusion_id))
+                (
+                    row[0],
+                    row[1],
+                    row[2],
+                    int(not row[3]),
+                    reason,
+                    author or default_author(),
+                    time.time(),
+                    exclusion_id,
+                ),
+            )
         return int(cur.lastrowid)
 
     def _effective_exclusions(self) -> list[Exclusion]:
@@ -729,8 +988,14 @@ class Session:
         return mask
 
     # -- annotations: notes ------------------------------------------------------------------------
-    def add_note(self, text: str, *, trial_id: int | None = None, t_ns: int | None = None,
-                 author: str | None = None) -> int:
+    def add_note(
+        self,
+        text: str,
+        *,
+        trial_id: int | None = None,
+        t_ns: int | None = None,
+        author: str | None = None,
+    ) -> int:
         """Add a timestamped note (to the session, a trial, or a moment of a trial)."""
         self._need_writable()
         if not text.strip():
@@ -738,14 +1003,19 @@ class Session:
         with self.conn:
             cur = self.conn.execute(
                 "INSERT INTO notes(trial_id, t_ns, text, author, at) VALUES (?, ?, ?, ?, ?)",
-                (trial_id, t_ns, text, author or default_author(), time.time()))
+                (trial_id, t_ns, text, author or default_author(), time.time()),
+            )
         return int(cur.lastrowid)
 
     def notes(self, trial_id: int | None = None) -> list[Note]:
         """Notes of a trial (or, with None, all), oldest first."""
         where, args = ("WHERE trial_id=?", (trial_id,)) if trial_id is not None else ("", ())
-        return [Note(*r) for r in self.conn.execute(
-            f"SELECT id, trial_id, t_ns, text, author, at FROM notes {where} ORDER BY id", args)]
+        return [
+            Note(*r)
+            for r in self.conn.execute(
+                f"SELECT id, trial_id, t_ns, text, author, at FROM notes {where} ORDER BY id", args
+            )
+        ]
 
 
 def _active_ids(pairs: Iterable[tuple[int, int | None]]) -> set[int]:

@@ -29,14 +29,20 @@ import numpy as np
 from spectrogui.atomic_file import atomic_write_text
 from spectrogui.core.spectra.spectrum import (  # shared validation and wording helpers
     SpectrumError,
-    as_spectrum,
-    saturated_mask,
     _cap,
     _fmt_num,
+    as_spectrum,
+    saturated_mask,
 )
 
-__all__ = ["Reference", "ReferenceAccumulator", "dark_correct", "Calibration",
-           "CALIBRATION_FORMAT", "CALIBRATION_VERSION"]
+__all__ = [
+    "Reference",
+    "ReferenceAccumulator",
+    "dark_correct",
+    "Calibration",
+    "CALIBRATION_FORMAT",
+    "CALIBRATION_VERSION",
+]
 
 #: Format tag and version written into calibration files.
 CALIBRATION_FORMAT = "spectrogui-calibration"
@@ -145,39 +151,54 @@ class Reference:
 
     def __post_init__(self) -> None:
         if self.kind not in _KINDS:
-            raise SpectrumError(
-                f"A reference must be 'dark' or 'white', not {self.kind!r}.")
+            raise SpectrumError(f"A reference must be 'dark' or 'white', not {self.kind!r}.")
         name = f"{self.kind} reference"
         counts = as_spectrum(self.counts, name=f"{name} counts")
         std = as_spectrum(self.std, n_pixels=counts.shape[0], name=f"{name} noise (std)")
         if (std < 0).any():
-            raise SpectrumError(f"{_cap(name)} noise (std) has negative values: the record "
-                                f"is corrupt.")
+            raise SpectrumError(
+                f"{_cap(name)} noise (std) has negative values: the record is corrupt."
+            )
         set_ = object.__setattr__
         set_(self, "counts", _readonly(counts))
         set_(self, "std", _readonly(std))
         set_(self, "n_scans", _positive_int(self.n_scans, f"{name} number of scans"))
-        set_(self, "integration_time_ms",
-             _positive_float(self.integration_time_ms, f"{name} integration time (ms)"))
-        set_(self, "scans_to_average",
-             _positive_int(self.scans_to_average, f"{name} scans to average"))
+        set_(
+            self,
+            "integration_time_ms",
+            _positive_float(self.integration_time_ms, f"{name} integration time (ms)"),
+        )
+        set_(
+            self,
+            "scans_to_average",
+            _positive_int(self.scans_to_average, f"{name} scans to average"),
+        )
         try:
             acquired = float(self.acquired_at)
         except (TypeError, ValueError):
             acquired = math.nan
         if not math.isfinite(acquired):
-            raise SpectrumError(f"{_cap(name)} has no valid recording time "
-                                f"(got {self.acquired_at!r}).")
+            raise SpectrumError(
+                f"{_cap(name)} has no valid recording time (got {self.acquired_at!r})."
+            )
         set_(self, "acquired_at", acquired)
         if not isinstance(self.device_serial, str):
-            raise SpectrumError(f"{_cap(name)} device serial must be text, "
-                                f"got {self.device_serial!r}.")
+            raise SpectrumError(
+                f"{_cap(name)} device serial must be text, got {self.device_serial!r}."
+            )
 
     # ---------------------------------------------------------------- constructors
     @classmethod
-    def from_scans(cls, kind: str, scans: Any, *, integration_time_ms: float,
-                   scans_to_average: int = 1, acquired_at: float | None = None,
-                   device_serial: str = "") -> "Reference":
+    def from_scans(
+        cls,
+        kind: str,
+        scans: Any,
+        *,
+        integration_time_ms: float,
+        scans_to_average: int = 1,
+        acquired_at: float | None = None,
+        device_serial: str = "",
+    ) -> Reference:
         """Build a reference from a table of readings.
 
         ``scans``: array-like (n_scans, n_pixels) of raw counts (or (n_pixels,) for one
@@ -187,11 +208,16 @@ class Reference:
         arr = np.atleast_2d(arr)
         n = arr.shape[0]
         std = arr.std(axis=0, ddof=1) if n > 1 else np.zeros(arr.shape[1])
-        return cls(kind=kind, counts=arr.mean(axis=0), std=std, n_scans=n,
-                   integration_time_ms=integration_time_ms,
-                   scans_to_average=scans_to_average,
-                   acquired_at=time.time() if acquired_at is None else acquired_at,
-                   device_serial=device_serial)
+        return cls(
+            kind=kind,
+            counts=arr.mean(axis=0),
+            std=std,
+            n_scans=n,
+            integration_time_ms=integration_time_ms,
+            scans_to_average=scans_to_average,
+            acquired_at=time.time() if acquired_at is None else acquired_at,
+            device_serial=device_serial,
+        )
 
     # ---------------------------------------------------------------- properties
     @property
@@ -212,14 +238,16 @@ class Reference:
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Reference):
             return NotImplemented
-        return (self.kind == other.kind
-                and np.array_equal(self.counts, other.counts)
-                and np.array_equal(self.std, other.std)
-                and self.n_scans == other.n_scans
-                and self.integration_time_ms == other.integration_time_ms
-                and self.scans_to_average == other.scans_to_average
-                and self.acquired_at == other.acquired_at
-                and self.device_serial == other.device_serial)
+        return (
+            self.kind == other.kind
+            and np.array_equal(self.counts, other.counts)
+            and np.array_equal(self.std, other.std)
+            and self.n_scans == other.n_scans
+            and self.integration_time_ms == other.integration_time_ms
+            and self.scans_to_average == other.scans_to_average
+            and self.acquired_at == other.acquired_at
+            and self.device_serial == other.device_serial
+        )
 
     __hash__ = None  # type: ignore[assignment]  # holds arrays: not hashable
 
@@ -238,28 +266,42 @@ class Reference:
         }
 
     @classmethod
-    def from_dict(cls, d: Any) -> "Reference":
+    def from_dict(cls, d: Any) -> Reference:
         """Rebuild a reference from :meth:`to_dict` output, validating it.
 
         Raises :class:`SpectrumError` naming the missing or bad entry.
         """
         if not isinstance(d, dict):
-            raise SpectrumError("Reference record is not a set of named fields "
-                                f"(got {type(d).__name__}).")
+            raise SpectrumError(
+                f"Reference record is not a set of named fields (got {type(d).__name__})."
+            )
         kind = d.get("kind", "reference")
         label = f"{kind} reference" if kind in _KINDS else "reference"
-        required = ("kind", "counts", "std", "n_scans", "integration_time_ms",
-                    "scans_to_average", "acquired_at")
+        required = (
+            "kind",
+            "counts",
+            "std",
+            "n_scans",
+            "integration_time_ms",
+            "scans_to_average",
+            "acquired_at",
+        )
         missing = [k for k in required if k not in d]
         if missing:
             raise SpectrumError(f"{_cap(label)} record is missing {', '.join(missing)}.")
         for key in ("counts", "std"):
             if not isinstance(d[key], (list, tuple)):
                 raise SpectrumError(f"{_cap(label)} record: {key!r} is not a list of numbers.")
-        return cls(kind=d["kind"], counts=d["counts"], std=d["std"], n_scans=d["n_scans"],
-                   integration_time_ms=d["integration_time_ms"],
-                   scans_to_average=d["scans_to_average"], acquired_at=d["acquired_at"],
-                   device_serial=d.get("device_serial", "") or "")
+        return cls(
+            kind=d["kind"],
+            counts=d["counts"],
+            std=d["std"],
+            n_scans=d["n_scans"],
+            integration_time_ms=d["integration_time_ms"],
+            scans_to_average=d["scans_to_average"],
+            acquired_at=d["acquired_at"],
+            device_serial=d.get("device_serial", "") or "",
+        )
 
 
 class ReferenceAccumulator:
@@ -317,7 +359,8 @@ class ReferenceAccumulator:
         except AttributeError:
             raise SpectrumError(
                 f"{_cap(name)} is not a spectrometer reading (needs counts, integration "
-                f"time and scans averaged).") from None
+                f"time and scans averaged)."
+            ) from None
         counts = as_spectrum(raw_counts, name=name)
         it = _positive_float(raw_it, f"{name} integration time (ms)")
         avg = _positive_int(raw_avg, f"{name} scans averaged")
@@ -330,17 +373,20 @@ class ReferenceAccumulator:
                     raise SpectrumError(
                         f"{_cap(name)} has {counts.shape[0]} pixels but the earlier ones "
                         f"have {n0}: was the spectrometer changed? Record the "
-                        f"{self.kind} reference again.")
+                        f"{self.kind} reference again."
+                    )
                 if not _same_time(it, self._integration_time_ms):
                     raise SpectrumError(
                         f"Integration time changed from {_fmt_num(self._integration_time_ms)}"
                         f" ms to {_fmt_num(it)} ms while recording the {self.kind} "
-                        f"reference: record the {self.kind} reference again.")
+                        f"reference: record the {self.kind} reference again."
+                    )
                 if avg != self._scans_averaged:
                     raise SpectrumError(
                         f"Scans to average changed from {self._scans_averaged} to {avg} "
                         f"while recording the {self.kind} reference: record the "
-                        f"{self.kind} reference again.")
+                        f"{self.kind} reference again."
+                    )
             else:
                 self._integration_time_ms = it
                 self._scans_averaged = avg
@@ -378,28 +424,38 @@ class ReferenceAccumulator:
             if n < self.n_scans:
                 raise SpectrumError(
                     f"The {self.kind} reference is not complete: {n} of {self.n_scans} "
-                    f"readings collected.")
+                    f"readings collected."
+                )
             scans = np.stack(self._readings)
             it, avg, wall = self._integration_time_ms, self._scans_averaged, self._last_wall
         std = scans.std(axis=0, ddof=1) if n > 1 else np.zeros(scans.shape[1])
-        return Reference(kind=self.kind, counts=scans.mean(axis=0), std=std, n_scans=n,
-                         integration_time_ms=it, scans_to_average=avg,
-                         acquired_at=wall if acquired_at is None else acquired_at,
-                         device_serial=self.device_serial)
+        return Reference(
+            kind=self.kind,
+            counts=scans.mean(axis=0),
+            std=std,
+            n_scans=n,
+            integration_time_ms=it,
+            scans_to_average=avg,
+            acquired_at=wall if acquired_at is None else acquired_at,
+            device_serial=self.device_serial,
+        )
 
 
 def _check_reference(ref: Any, kind: str, slot: str) -> None:
     if not isinstance(ref, Reference):
-        raise SpectrumError(f"The {slot} must be a recorded {kind} reference, "
-                            f"got {type(ref).__name__}.")
+        raise SpectrumError(
+            f"The {slot} must be a recorded {kind} reference, got {type(ref).__name__}."
+        )
     if ref.kind != kind:
         raise SpectrumError(
             f"The {slot} is a {ref.kind} reference, not a {kind} one: were the dark and "
-            f"white references swapped?")
+            f"white references swapped?"
+        )
 
 
-def dark_correct(counts: Any, dark: Reference, *,
-                 integration_time_ms: float | None = None) -> np.ndarray:
+def dark_correct(
+    counts: Any, dark: Reference, *, integration_time_ms: float | None = None
+) -> np.ndarray:
     """Subtract the dark reference: ``counts - dark.counts``.
 
     Parameters
@@ -420,12 +476,14 @@ def dark_correct(counts: Any, dark: Reference, *,
         integration_time_ms = reading_it
     arr = as_spectrum(counts, allow_2d=True)
     _check_pixels(arr, dark.n_pixels, "spectrum", "the dark reference has")
-    if integration_time_ms is not None and not _same_time(integration_time_ms,
-                                                          dark.integration_time_ms):
+    if integration_time_ms is not None and not _same_time(
+        integration_time_ms, dark.integration_time_ms
+    ):
         raise SpectrumError(
             f"Dark reference was taken at {_fmt_num(dark.integration_time_ms)} ms "
             f"integration, this spectrum at {_fmt_num(integration_time_ms)} ms: record the "
-            f"references again.")
+            f"references again."
+        )
     return arr - dark.counts
 
 
@@ -466,24 +524,33 @@ class Calibration:
         where the white reference is usefully brighter than the dark one.
     """
 
-    def __init__(self, dark: Reference, white: Reference, *, min_signal_counts: float = 50.0,
-                 min_signal_fraction: float = 0.02) -> None:
+    def __init__(
+        self,
+        dark: Reference,
+        white: Reference,
+        *,
+        min_signal_counts: float = 50.0,
+        min_signal_fraction: float = 0.02,
+    ) -> None:
         _check_reference(dark, "dark", "dark reference")
         _check_reference(white, "white", "white reference")
         if dark.n_pixels != white.n_pixels:
             raise SpectrumError(
                 f"Dark reference has {dark.n_pixels} pixels but the white reference has "
-                f"{white.n_pixels}: were they recorded with different spectrometers?")
+                f"{white.n_pixels}: were they recorded with different spectrometers?"
+            )
         if not _same_time(dark.integration_time_ms, white.integration_time_ms):
             raise SpectrumError(
                 f"Dark reference was taken at {_fmt_num(dark.integration_time_ms)} ms "
                 f"integration, the white reference at {_fmt_num(white.integration_time_ms)}"
-                f" ms: record both references again at the same integration time.")
+                f" ms: record both references again at the same integration time."
+            )
         if dark.scans_to_average != white.scans_to_average:
             raise SpectrumError(
                 f"Dark reference was taken averaging {dark.scans_to_average} scans, the "
                 f"white reference averaging {white.scans_to_average}: record both "
-                f"references again with the same setting.")
+                f"references again with the same setting."
+            )
         try:
             min_signal_counts = float(min_signal_counts)
             min_signal_fraction = float(min_signal_fraction)
@@ -491,25 +558,28 @@ class Calibration:
             raise SpectrumError("Minimum signal settings must be numbers.") from None
         if not (math.isfinite(min_signal_counts) and min_signal_counts >= 0):
             raise SpectrumError(
-                f"Minimum white signal must be zero or more counts, got {min_signal_counts}.")
+                f"Minimum white signal must be zero or more counts, got {min_signal_counts}."
+            )
         if not (math.isfinite(min_signal_fraction) and 0 <= min_signal_fraction < 1):
             raise SpectrumError(
-                f"Minimum white signal fraction must be between 0 and 1, got "
-                f"{min_signal_fraction}.")
+                f"Minimum white signal fraction must be between 0 and 1, got {min_signal_fraction}."
+            )
 
         signal = white.counts - dark.counts
         peak = float(signal.max())
         if peak <= 0:
             raise SpectrumError(
                 "White reference is not brighter than the dark reference in any pixel: was "
-                "the white tile in front of the probe and the lamp on?")
+                "the white tile in front of the probe and the lamp on?"
+            )
         threshold = max(min_signal_counts, min_signal_fraction * peak)
         mask = (signal >= threshold) & (signal > 0)
         if not mask.any():
             raise SpectrumError(
                 f"White reference is at most {peak:.0f} counts brighter than the dark "
                 f"reference, below the {threshold:.0f} counts needed: is the lamp on and "
-                f"the white tile in place? A longer integration time also helps.")
+                f"the white tile in place? A longer integration time also helps."
+            )
 
         self.dark = dark
         self.white = white
@@ -534,31 +604,39 @@ class Calibration:
             out.append(
                 f"White reference is saturated in {int(sat.sum())} of {n} pixels: "
                 f"reflectance there reads too high. Lower the integration time and record "
-                f"the references again.")
+                f"the references again."
+            )
         if self.dark.saturated.any():
             out.append(
                 f"Dark reference is saturated in {int(self.dark.saturated.sum())} pixels: "
-                f"was the lamp on or the probe uncovered? Record it again.")
+                f"was the lamp on or the probe uncovered? Record it again."
+            )
         # White darker than dark by clearly more than the noise: light reached the probe
         # while the dark was taken, or the lamp dimmed.
-        noise = np.sqrt(self.dark.std ** 2 + self.white.std ** 2)
+        noise = np.sqrt(self.dark.std**2 + self.white.std**2)
         darker = self.signal < -(3.0 * noise + 1.0)
         if darker.any():
             out.append(
                 f"White reference is darker than the dark reference in {int(darker.sum())} "
                 f"pixels (by up to {float(-self.signal[darker].min()):.0f} counts): was "
                 f"light reaching the probe while the dark reference was recorded? Those "
-                f"pixels are masked.")
+                f"pixels are masked."
+            )
         usable = int(self.mask.sum())
         if usable < 0.5 * n:
             out.append(
                 f"Only {usable} of {n} pixels ({100 * usable / n:.0f}%) have enough white "
-                f"signal for reflectance: is the lamp on and the white tile in place?")
-        if (self.dark.device_serial and self.white.device_serial
-                and self.dark.device_serial != self.white.device_serial):
+                f"signal for reflectance: is the lamp on and the white tile in place?"
+            )
+        if (
+            self.dark.device_serial
+            and self.white.device_serial
+            and self.dark.device_serial != self.white.device_serial
+        ):
             out.append(
                 f"Dark and white references come from different spectrometers "
-                f"({self.dark.device_serial} and {self.white.device_serial}).")
+                f"({self.dark.device_serial} and {self.white.device_serial})."
+            )
         return out
 
     @property
@@ -567,8 +645,7 @@ class Calibration:
         return int(self.mask.sum())
 
     # ---------------------------------------------------------------- reflectance
-    def reflectance(self, counts: Any, *, integration_time_ms: float | None = None
-                    ) -> np.ndarray:
+    def reflectance(self, counts: Any, *, integration_time_ms: float | None = None) -> np.ndarray:
         """Reflectance ``(S - D) / (W - D)``, NaN on masked pixels.
 
         Parameters
@@ -601,11 +678,17 @@ class Calibration:
                 f"References were taken at {_fmt_num(self.integration_time_ms)} ms "
                 f"integration, this spectrum at {_fmt_num(integration_time_ms)} ms: record "
                 f"the references again (or set the integration time back to "
-                f"{_fmt_num(self.integration_time_ms)} ms).")
+                f"{_fmt_num(self.integration_time_ms)} ms)."
+            )
 
-    def staleness(self, *, now: float | None = None, integration_time_ms: float | None = None,
-                  scans_to_average: int | None = None, max_age_s: float = 1800.0
-                  ) -> list[str]:
+    def staleness(
+        self,
+        *,
+        now: float | None = None,
+        integration_time_ms: float | None = None,
+        scans_to_average: int | None = None,
+        max_age_s: float = 1800.0,
+    ) -> list[str]:
         """Reasons the references should be recorded again; ``[]`` when they are fine.
 
         Parameters
@@ -625,20 +708,26 @@ class Calibration:
         reasons = []
         age = now - min(self.dark.acquired_at, self.white.acquired_at)
         if age > max_age_s:
-            reasons.append(f"references are {_fmt_duration(age)} old "
-                           f"(limit {_fmt_duration(max_age_s)})")
+            reasons.append(
+                f"references are {_fmt_duration(age)} old (limit {_fmt_duration(max_age_s)})"
+            )
         elif age < -60.0:
-            reasons.append(f"references are dated {_fmt_duration(age)} in the future: "
-                           f"was the computer clock changed?")
-        if integration_time_ms is not None and not _same_time(integration_time_ms,
-                                                              self.integration_time_ms):
+            reasons.append(
+                f"references are dated {_fmt_duration(age)} in the future: "
+                f"was the computer clock changed?"
+            )
+        if integration_time_ms is not None and not _same_time(
+            integration_time_ms, self.integration_time_ms
+        ):
             reasons.append(
                 f"integration time is now {_fmt_num(integration_time_ms)} ms but the "
-                f"references were taken at {_fmt_num(self.integration_time_ms)} ms")
+                f"references were taken at {_fmt_num(self.integration_time_ms)} ms"
+            )
         if scans_to_average is not None and int(scans_to_average) != self.scans_to_average:
             reasons.append(
                 f"scans to average is now {int(scans_to_average)} but the references were "
-                f"taken averaging {self.scans_to_average}")
+                f"taken averaging {self.scans_to_average}"
+            )
         return reasons
 
     # ---------------------------------------------------------------- persistence
@@ -654,7 +743,7 @@ class Calibration:
         }
 
     @classmethod
-    def from_dict(cls, d: Any) -> "Calibration":
+    def from_dict(cls, d: Any) -> Calibration:
         """Rebuild from :meth:`to_dict` output, validating everything (:class:`SpectrumError`)."""
         if not isinstance(d, dict) or d.get("format") != CALIBRATION_FORMAT:
             raise SpectrumError("This is not a SpectroGUI calibration record.")
@@ -664,13 +753,17 @@ class Calibration:
         if version > CALIBRATION_VERSION:
             raise SpectrumError(
                 f"Calibration was written by a newer SpectroGUI (format version {version}, "
-                f"this app reads up to {CALIBRATION_VERSION}): update the app.")
+                f"this app reads up to {CALIBRATION_VERSION}): update the app."
+            )
         for key in ("dark", "white"):
             if key not in d:
                 raise SpectrumError(f"Calibration record has no {key} reference.")
-        return cls(Reference.from_dict(d["dark"]), Reference.from_dict(d["white"]),
-                   min_signal_counts=d.get("min_signal_counts", 50.0),
-                   min_signal_fraction=d.get("min_signal_fraction", 0.02))
+        return cls(
+            Reference.from_dict(d["dark"]),
+            Reference.from_dict(d["white"]),
+            min_signal_counts=d.get("min_signal_counts", 50.0),
+            min_signal_fraction=d.get("min_signal_fraction", 0.02),
+        )
 
     def save(self, path: str | os.PathLike) -> None:
         """Write the calibration as JSON to ``path``, atomically.
@@ -682,7 +775,7 @@ class Calibration:
         atomic_write_text(path, json.dumps(self.to_dict(), indent=1, allow_nan=False) + "\n")
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> "Calibration":
+    def load(cls, path: str | os.PathLike) -> Calibration:
         """Read a calibration written by :meth:`save` (the file is only read).
 
         Raises :class:`SpectrumError` naming the file when it is missing, unreadable,
@@ -693,8 +786,9 @@ class Calibration:
         try:
             raw = path.read_bytes()
         except FileNotFoundError:
-            raise SpectrumError(f"{where} does not exist: record the references or pick "
-                                f"another file.") from None
+            raise SpectrumError(
+                f"{where} does not exist: record the references or pick another file."
+            ) from None
         except IsADirectoryError:
             raise SpectrumError(f"{where} is a folder, not a file.") from None
         except OSError as exc:
@@ -704,20 +798,25 @@ class Calibration:
         try:
             data = json.loads(raw.decode("utf-8"))
         except UnicodeDecodeError:
-            raise SpectrumError(f"{where} is damaged or not a calibration file "
-                                f"(not text).") from None
+            raise SpectrumError(
+                f"{where} is damaged or not a calibration file (not text)."
+            ) from None
         except json.JSONDecodeError as exc:
             if exc.pos >= len(exc.doc.rstrip()):
-                raise SpectrumError(f"{where} is incomplete (it ends too early): record the "
-                                    f"references again.") from None
-            raise SpectrumError(f"{where} is damaged or not a calibration file "
-                                f"(line {exc.lineno}: {exc.msg}).") from None
+                raise SpectrumError(
+                    f"{where} is incomplete (it ends too early): record the references again."
+                ) from None
+            raise SpectrumError(
+                f"{where} is damaged or not a calibration file (line {exc.lineno}: {exc.msg})."
+            ) from None
         try:
             return cls.from_dict(data)
         except SpectrumError as exc:
             raise SpectrumError(f"{where} is not a valid calibration: {exc}") from None
 
     def __repr__(self) -> str:
-        return (f"Calibration(n_pixels={self.n_pixels}, usable={self.n_usable}, "
-                f"integration_time_ms={_fmt_num(self.integration_time_ms)}, "
-                f"scans_to_average={self.scans_to_average})")
+        return (
+            f"Calibration(n_pixels={self.n_pixels}, usable={self.n_usable}, "
+            f"integration_time_ms={_fmt_num(self.integration_time_ms)}, "
+            f"scans_to_average={self.scans_to_average})"
+        )

@@ -42,10 +42,10 @@ class CalibrationStep(enum.Enum):
 PROMPTS = {
     CalibrationStep.IDLE: "Calibrate to see reflectance: a dark and a white reference.",
     CalibrationStep.DARK_PROMPT: "Cover the probe with its cap (no light may reach it), "
-                                 "then press Record dark.",
+    "then press Record dark.",
     CalibrationStep.DARK_RECORDING: "Recording the dark reference: keep the probe covered.",
     CalibrationStep.WHITE_PROMPT: "Hold the white reference tile against the probe, "
-                                  "then press Record white.",
+    "then press Record white.",
     CalibrationStep.WHITE_RECORDING: "Recording the white reference: keep the tile still.",
     CalibrationStep.DONE: "Calibrated.",
 }
@@ -58,8 +58,14 @@ class CalibrationFlow:
     atomic) when given, and loaded from it at construction, so references survive a restart.
     """
 
-    def __init__(self, hub: AcquisitionHub, *, n_scans: int = 20, path: Path | None = None,
-                 prepare_step: Callable[[CalibrationStep], None] | None = None) -> None:
+    def __init__(
+        self,
+        hub: AcquisitionHub,
+        *,
+        n_scans: int = 20,
+        path: Path | None = None,
+        prepare_step: Callable[[CalibrationStep], None] | None = None,
+    ) -> None:
         self.hub = hub
         self.n_scans = n_scans
         self.path = Path(path) if path is not None else None
@@ -99,8 +105,9 @@ class CalibrationFlow:
         if self.calibration is None:
             return []
         it, n = self.hub.spectrometer_settings()
-        return self.calibration.staleness(now=now, integration_time_ms=it, scans_to_average=n,
-                                          max_age_s=max_age_s)
+        return self.calibration.staleness(
+            now=now, integration_time_ms=it, scans_to_average=n, max_age_s=max_age_s
+        )
 
     # -- transitions -------------------------------------------------------------------------
     def start(self) -> None:

@@ -26,14 +26,18 @@ class DisplayMode(str, enum.Enum):
     @property
     def label(self) -> str:
         """Name in the mode selector."""
-        return {"raw": "Raw counts", "dark_corrected": "Dark-corrected",
-                "reflectance": "Reflectance"}[self.value]
+        return {
+            "raw": "Raw counts",
+            "dark_corrected": "Dark-corrected",
+            "reflectance": "Reflectance",
+        }[self.value]
 
     @property
     def y_label(self) -> str:
         """Axis label of the y axis."""
-        return {"raw": "Counts", "dark_corrected": "Counts - dark",
-                "reflectance": "Reflectance"}[self.value]
+        return {"raw": "Counts", "dark_corrected": "Counts - dark", "reflectance": "Reflectance"}[
+            self.value
+        ]
 
 
 @dataclass(frozen=True)
@@ -51,8 +55,14 @@ class DisplayCurve:
     note: str = ""
 
 
-def display_curve(counts: np.ndarray, integration_time_ms: float, mode: DisplayMode,
-                  calibration: Calibration | None, *, smooth_window: int = 0) -> DisplayCurve:
+def display_curve(
+    counts: np.ndarray,
+    integration_time_ms: float,
+    mode: DisplayMode,
+    calibration: Calibration | None,
+    *,
+    smooth_window: int = 0,
+) -> DisplayCurve:
     """Turn one raw reading into the curve for ``mode``.
 
     ``counts``: (n_pixels,) raw counts. ``smooth_window`` > 0 applies Savitzky-Golay
@@ -69,8 +79,9 @@ def display_curve(counts: np.ndarray, integration_time_ms: float, mode: DisplayM
         else:
             try:
                 if mode is DisplayMode.DARK_CORRECTED:
-                    y = dark_correct(counts, calibration.dark,
-                                     integration_time_ms=integration_time_ms)
+                    y = dark_correct(
+                        counts, calibration.dark, integration_time_ms=integration_time_ms
+                    )
                 else:
                     y = calibration.reflectance(counts, integration_time_ms=integration_time_ms)
                 shown = mode

@@ -66,8 +66,11 @@ def _check_finite(arr: np.ndarray, name: str) -> None:
         if n_inf:
             parts.append(f"{n_inf} infinite")
         first = np.argwhere(bad)[0]
-        where = f"pixel {int(first[-1])}" if arr.ndim == 1 else (
-            f"spectrum {int(first[0])}, pixel {int(first[-1])}")
+        where = (
+            f"pixel {int(first[-1])}"
+            if arr.ndim == 1
+            else (f"spectrum {int(first[0])}, pixel {int(first[-1])}")
+        )
         raise SpectrumError(
             f"{_cap(name)} contains {' and '.join(parts)} values (first at {where}, "
             f"counting from 0): the reading is corrupt, record it again."
@@ -83,8 +86,11 @@ def _to_float_array(values: Any, name: str) -> np.ndarray:
     try:
         arr = np.asarray(values, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        why = ("its rows have different lengths" if "inhomogeneous" in str(exc)
-               or "sequence" in str(exc) else str(exc))
+        why = (
+            "its rows have different lengths"
+            if "inhomogeneous" in str(exc) or "sequence" in str(exc)
+            else str(exc)
+        )
         raise SpectrumError(
             f"{_cap(name)} is not a list of numbers (one per pixel): {why}."
         ) from None
@@ -92,8 +98,9 @@ def _to_float_array(values: Any, name: str) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- spectra
-def as_spectrum(counts: Any, *, n_pixels: int | None = None, name: str = "spectrum",
-                allow_2d: bool = False) -> np.ndarray:
+def as_spectrum(
+    counts: Any, *, n_pixels: int | None = None, name: str = "spectrum", allow_2d: bool = False
+) -> np.ndarray:
     """Validate and convert one spectrum (or a batch) to float64.
 
     Parameters
@@ -120,21 +127,25 @@ def as_spectrum(counts: Any, *, n_pixels: int | None = None, name: str = "spectr
     arr = _to_float_array(counts, name)
     if arr.ndim == 0:
         raise SpectrumError(
-            f"{_cap(name)} is a single number, not a spectrum with one value per pixel.")
+            f"{_cap(name)} is a single number, not a spectrum with one value per pixel."
+        )
     if arr.ndim == 2 and not allow_2d:
         raise SpectrumError(
             f"{_cap(name)} has shape {arr.shape}: expected one spectrum "
-            f"(a single row of pixel values), not a table.")
+            f"(a single row of pixel values), not a table."
+        )
     if arr.ndim > 2:
         raise SpectrumError(
             f"{_cap(name)} has {arr.ndim} dimensions (shape {arr.shape}): expected a spectrum "
-            f"(pixels) or a table of spectra (rows x pixels).")
+            f"(pixels) or a table of spectra (rows x pixels)."
+        )
     if arr.shape[-1] == 0 or (arr.ndim == 2 and arr.shape[0] == 0):
         raise SpectrumError(f"{_cap(name)} is empty: it contains no pixel values.")
     if n_pixels is not None:
         if arr.shape[-1] != int(n_pixels):
-            raise SpectrumError(f"{_cap(name)} has {arr.shape[-1]} pixels but {int(n_pixels)} "
-                                f"were expected")
+            raise SpectrumError(
+                f"{_cap(name)} has {arr.shape[-1]} pixels but {int(n_pixels)} were expected"
+            )
     _check_finite(arr, name)
     return arr
 
@@ -195,21 +206,25 @@ def savgol_smooth(spectrum: Any, window: int = 11, polyorder: int = 5) -> np.nda
     except TypeError:
         raise SpectrumError(
             f"Smoothing window and polynomial order must be whole numbers, got {window!r} "
-            f"and {polyorder!r}.") from None
+            f"and {polyorder!r}."
+        ) from None
     if window < 1 or window % 2 == 0:
         raise SpectrumError(
-            f"Smoothing window must be an odd number of pixels (e.g. 11), got {window}.")
+            f"Smoothing window must be an odd number of pixels (e.g. 11), got {window}."
+        )
     if polyorder < 0:
         raise SpectrumError(f"Smoothing polynomial order must be 0 or more, got {polyorder}.")
     if polyorder >= window:
         raise SpectrumError(
             f"Smoothing polynomial order ({polyorder}) must be smaller than the window "
-            f"({window} pixels).")
+            f"({window} pixels)."
+        )
     arr = _to_float_array(spectrum, "spectrum to smooth")
     if arr.ndim not in (1, 2) or arr.shape[-1] == 0 or arr.size == 0:
         raise SpectrumError(
             f"Spectrum to smooth has shape {arr.shape}: expected a spectrum (pixels) or a "
-            f"table of spectra (rows x pixels).")
+            f"table of spectra (rows x pixels)."
+        )
     if np.isinf(arr).any():
         raise SpectrumError("Spectrum to smooth contains infinite values: the data is corrupt.")
     out = np.array(arr, dtype=np.float64, copy=True)

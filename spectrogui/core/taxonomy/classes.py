@@ -22,9 +22,18 @@ from typing import Any
 
 from spectrogui.core.toml_file import read_toml
 
-__all__ = ["TaxonClass", "Variety", "Taxonomy", "TaxonomyError", "load_taxonomy",
-           "parse_taxonomy", "default_taxonomy", "TAXONOMY_FORMAT", "UNLABELLED_NAME",
-           "UNKNOWN_COLOUR"]
+__all__ = [
+    "TaxonClass",
+    "Variety",
+    "Taxonomy",
+    "TaxonomyError",
+    "load_taxonomy",
+    "parse_taxonomy",
+    "default_taxonomy",
+    "TAXONOMY_FORMAT",
+    "UNLABELLED_NAME",
+    "UNKNOWN_COLOUR",
+]
 
 #: The ``format`` key a taxonomy file must carry.
 TAXONOMY_FORMAT = "spectrogui-taxonomy"
@@ -79,13 +88,13 @@ class Variety:
 class Taxonomy:
     """An ordered set of classes grouped by variety; look up by class id."""
 
-    def __init__(self, varieties: Iterable[Variety], kinds: Iterable[str],
-                 source: str = "<taxonomy>") -> None:
+    def __init__(
+        self, varieties: Iterable[Variety], kinds: Iterable[str], source: str = "<taxonomy>"
+    ) -> None:
         self.varieties: tuple[Variety, ...] = tuple(varieties)
         self.kinds: tuple[str, ...] = tuple(kinds)
         self.source = source
-        self.classes: tuple[TaxonClass, ...] = tuple(
-            c for v in self.varieties for c in v.classes)
+        self.classes: tuple[TaxonClass, ...] = tuple(c for v in self.varieties for c in v.classes)
         self._by_id = {c.id: c for c in self.classes}
         self._varieties = {v.id: v for v in self.varieties}
 
@@ -161,11 +170,11 @@ class Taxonomy:
         words = text.lower().split()
         if not words:
             return list(self.classes)
-        hits = [c for c in self.classes
-                if all(w in f"{c.display_name} {c.id}".lower() for w in words)]
+        hits = [
+            c for c in self.classes if all(w in f"{c.display_name} {c.id}".lower() for w in words)
+        ]
         lead = text.strip().lower()
-        return sorted(hits, key=lambda c: (not c.display_name.lower().startswith(lead),
-                                           c.index))
+        return sorted(hits, key=lambda c: (not c.display_name.lower().startswith(lead), c.index))
 
 
 # -- loading -------------------------------------------------------------------------------
@@ -176,19 +185,28 @@ def parse_taxonomy(data: dict[str, Any], source: str = "<taxonomy>") -> Taxonomy
         raise TaxonomyError(source, "is not a table of settings.")
     fmt = data.get("format")
     if fmt != TAXONOMY_FORMAT:
-        raise TaxonomyError(source, f"is not a SpectroGUI taxonomy (format = {fmt!r}, "
-                                    f"expected {TAXONOMY_FORMAT!r}).")
+        raise TaxonomyError(
+            source,
+            f"is not a SpectroGUI taxonomy (format = {fmt!r}, expected {TAXONOMY_FORMAT!r}).",
+        )
     version = data.get("version")
     if not isinstance(version, int) or isinstance(version, bool):
         raise TaxonomyError(source, f"needs an integer 'version', got {version!r}.")
     if version > _VERSION:
-        raise TaxonomyError(source, f"is version {version}, newer than this app reads "
-                                    f"({_VERSION}): update SpectroGUI.")
+        raise TaxonomyError(
+            source,
+            f"is version {version}, newer than this app reads ({_VERSION}): update SpectroGUI.",
+        )
     kinds = data.get("kinds")
-    if (not isinstance(kinds, list) or not kinds
-            or not all(isinstance(k, str) and _ID.match(k) for k in kinds)):
-        raise TaxonomyError(source, "needs 'kinds', a list of lowercase names such as "
-                                    f"[\"real\", \"fake\"], got {kinds!r}.")
+    if (
+        not isinstance(kinds, list)
+        or not kinds
+        or not all(isinstance(k, str) and _ID.match(k) for k in kinds)
+    ):
+        raise TaxonomyError(
+            source,
+            f'needs \'kinds\', a list of lowercase names such as ["real", "fake"], got {kinds!r}.',
+        )
     if len(set(kinds)) != len(kinds):
         raise TaxonomyError(source, f"lists a kind twice in 'kinds' {kinds}.")
     entries = data.get("varieties")
@@ -205,33 +223,46 @@ def parse_taxonomy(data: dict[str, Any], source: str = "<taxonomy>") -> Taxonomy
             raise TaxonomyError(source, f"{where} is not a table.")
         unknown = set(entry) - {"id", "name", "colour"}
         if unknown:
-            raise TaxonomyError(source, f"{where} has unknown keys {sorted(unknown)} "
-                                        "(use id, name, colour).")
+            raise TaxonomyError(
+                source, f"{where} has unknown keys {sorted(unknown)} (use id, name, colour)."
+            )
         vid = entry.get("id")
         if not isinstance(vid, str) or not _ID.match(vid):
-            raise TaxonomyError(source, f"{where} needs an 'id' in lowercase letters, "
-                                        f"digits, spaces, '-' or '_', got {vid!r}.")
+            raise TaxonomyError(
+                source,
+                f"{where} needs an 'id' in lowercase letters, "
+                f"digits, spaces, '-' or '_', got {vid!r}.",
+            )
         where = f"variety {n} ({vid!r})"
         name = entry.get("name")
         if not isinstance(name, str) or not name.strip():
             raise TaxonomyError(source, f"{where} needs a 'name' to show, got {name!r}.")
         colour = entry.get("colour")
         if not isinstance(colour, str) or not _COLOUR.match(colour):
-            raise TaxonomyError(source, f"{where} needs a 'colour' like \"#8c6d31\", got "
-                                        f"{colour!r}.")
+            raise TaxonomyError(
+                source, f"{where} needs a 'colour' like \"#8c6d31\", got {colour!r}."
+            )
         colour = colour.lower()
-        for key, table, what in ((vid, seen_ids, "id"), (name.strip().lower(), seen_names,
-                                                          "name"),
-                                 (colour, seen_colours, "colour")):
+        for key, table, what in (
+            (vid, seen_ids, "id"),
+            (name.strip().lower(), seen_names, "name"),
+            (colour, seen_colours, "colour"),
+        ):
             if key in table:
-                raise TaxonomyError(source, f"{where} repeats the {what} of variety "
-                                            f"{table[key]}.")
+                raise TaxonomyError(source, f"{where} repeats the {what} of variety {table[key]}.")
             table[key] = n
         classes = []
         for kind in kinds:
-            classes.append(TaxonClass(id=f"{vid}/{kind}", variety=vid, kind=kind,
-                                      display_name=f"{name.strip()} ({kind})", colour=colour,
-                                      index=index))
+            classes.append(
+                TaxonClass(
+                    id=f"{vid}/{kind}",
+                    variety=vid,
+                    kind=kind,
+                    display_name=f"{name.strip()} ({kind})",
+                    colour=colour,
+                    index=index,
+                )
+            )
             index += 1
         varieties.append(Variety(vid, name.strip(), colour, tuple(classes)))
     return Taxonomy(varieties, kinds, source)

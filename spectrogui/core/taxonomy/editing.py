@@ -16,13 +16,24 @@ from collections.abc import Callable
 from pathlib import Path
 
 from spectrogui.atomic_file import atomic_write_text
-from spectrogui.core.taxonomy.classes import TAXONOMY_FORMAT, Taxonomy, TaxonomyError, default_taxonomy, \
-    load_taxonomy, parse_taxonomy
+from spectrogui.core.taxonomy.classes import (
+    TAXONOMY_FORMAT,
+    Taxonomy,
+    TaxonomyError,
+    default_taxonomy,
+    load_taxonomy,
+    parse_taxonomy,
+)
 
 log = logging.getLogger(__name__)
 
-__all__ = ["TAXONOMY_FILE", "TaxonomyStore", "taxonomy_to_dict", "taxonomy_to_toml",
-           "variety_id_for"]
+__all__ = [
+    "TAXONOMY_FILE",
+    "TaxonomyStore",
+    "taxonomy_to_dict",
+    "taxonomy_to_toml",
+    "variety_id_for",
+]
 
 #: The edited taxonomy's file name in the app home.
 TAXONOMY_FILE = "taxonomy.toml"
@@ -30,9 +41,12 @@ TAXONOMY_FILE = "taxonomy.toml"
 
 def taxonomy_to_dict(taxonomy: Taxonomy) -> dict:
     """``taxonomy`` as the data of a taxonomy file (what :func:`parse_taxonomy` reads)."""
-    return {"format": TAXONOMY_FORMAT, "version": 1, "kinds": list(taxonomy.kinds),
-            "varieties": [{"id": v.id, "name": v.name, "colour": v.colour}
-                          for v in taxonomy.varieties]}
+    return {
+        "format": TAXONOMY_FORMAT,
+        "version": 1,
+        "kinds": list(taxonomy.kinds),
+        "varieties": [{"id": v.id, "name": v.name, "colour": v.colour} for v in taxonomy.varieties],
+    }
 
 
 def _quote(text: str) -> str:
@@ -41,13 +55,22 @@ def _quote(text: str) -> str:
 
 def taxonomy_to_toml(taxonomy: Taxonomy) -> str:
     """``taxonomy`` as the text of a taxonomy file."""
-    lines = ["# SpectroGUI class taxonomy, edited in the app (Labelling panel).",
-             "# Class ids are \"<variety id>/<kind>\"; renaming changes names, never ids.", "",
-             f"format = {_quote(TAXONOMY_FORMAT)}", "version = 1",
-             "kinds = [" + ", ".join(_quote(k) for k in taxonomy.kinds) + "]"]
+    lines = [
+        "# SpectroGUI class taxonomy, edited in the app (Labelling panel).",
+        '# Class ids are "<variety id>/<kind>"; renaming changes names, never ids.',
+        "",
+        f"format = {_quote(TAXONOMY_FORMAT)}",
+        "version = 1",
+        "kinds = [" + ", ".join(_quote(k) for k in taxonomy.kinds) + "]",
+    ]
     for v in taxonomy.varieties:
-        lines += ["", "[[varieties]]", f"id = {_quote(v.id)}", f"name = {_quote(v.name)}",
-                  f"colour = {_quote(v.colour)}"]
+        lines += [
+            "",
+            "[[varieties]]",
+            f"id = {_quote(v.id)}",
+            f"name = {_quote(v.name)}",
+            f"colour = {_quote(v.colour)}",
+        ]
     return "\n".join(lines) + "\n"
 
 
@@ -97,12 +120,14 @@ class TaxonomyStore:
         name = str(name).strip()
         vid = variety_id_for(name)
         if not vid:
-            raise TaxonomyError("taxonomy", f"{name!r} is not a usable variety name: use "
-                                            "letters or digits.")
+            raise TaxonomyError(
+                "taxonomy", f"{name!r} is not a usable variety name: use letters or digits."
+            )
         data = taxonomy_to_dict(self.taxonomy)
         used = {v["colour"] for v in data["varieties"]}
-        data["varieties"].append({"id": vid, "name": name,
-                                  "colour": (colour or _free_colour(used)).lower()})
+        data["varieties"].append(
+            {"id": vid, "name": name, "colour": (colour or _free_colour(used)).lower()}
+        )
         self._apply(data)
         return vid
 
@@ -131,8 +156,9 @@ class TaxonomyStore:
             try:
                 atomic_write_text(self.path, taxonomy_to_toml(new))
             except OSError as err:
-                raise TaxonomyError(source, f"could not be saved ({err.strerror or err}).") \
-                    from None
+                raise TaxonomyError(
+                    source, f"could not be saved ({err.strerror or err})."
+                ) from None
         self.taxonomy = new
         for fn in list(self._listeners):
             fn(new)

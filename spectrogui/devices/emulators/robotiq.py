@@ -38,11 +38,25 @@ import threading
 import time
 from dataclasses import dataclass, replace
 
-from spectrogui.devices.robotiq.registers import (COMMAND_ADDRESS, FAULT_MESSAGES, MAJOR_FAULTS, MAX_FORCE_N,
-                                 MAX_OPENING_MM, MIN_SPEED_MM_S, REGISTER_COUNT, STATUS_ADDRESS,
-                                 Command, Status, byte_to_force, byte_to_speed,
-                                 byte_to_speed_mm_s, decode_command, encode_status,
-                                 mm_to_position, position_to_mm)
+from spectrogui.devices.robotiq.registers import (
+    COMMAND_ADDRESS,
+    FAULT_MESSAGES,
+    MAJOR_FAULTS,
+    MAX_FORCE_N,
+    MAX_OPENING_MM,
+    MIN_SPEED_MM_S,
+    REGISTER_COUNT,
+    STATUS_ADDRESS,
+    Command,
+    Status,
+    byte_to_force,
+    byte_to_speed,
+    byte_to_speed_mm_s,
+    decode_command,
+    encode_status,
+    mm_to_position,
+    position_to_mm,
+)
 
 __all__ = ["GripperModel", "EmulatorState", "RobotiqEmulator", "main"]
 
@@ -126,16 +140,24 @@ class GripperModel:
     Thread-safe: the servers call it from their event loop, tests from their own thread.
     """
 
-    def __init__(self, *, activation_s: float = 0.5, comm_timeout_s: float | None = 1.0,
-                 object_width_mm: float | None = None, hardness: float = 1.0,
-                 initial_opening_mm: float = MAX_OPENING_MM, clock=time.monotonic) -> None:
+    def __init__(
+        self,
+        *,
+        activation_s: float = 0.5,
+        comm_timeout_s: float | None = 1.0,
+        object_width_mm: float | None = None,
+        hardness: float = 1.0,
+        initial_opening_mm: float = MAX_OPENING_MM,
+        clock=time.monotonic,
+    ) -> None:
         if activation_s < 0:
             raise ValueError(f"activation_s must be >= 0, got {activation_s!r}")
         if comm_timeout_s is not None and comm_timeout_s <= 0:
             raise ValueError(f"comm_timeout_s must be > 0 or None, got {comm_timeout_s!r}")
         if not 0.0 <= initial_opening_mm <= MAX_OPENING_MM:
-            raise ValueError(f"initial_opening_mm must be 0-{MAX_OPENING_MM:g}, "
-                             f"got {initial_opening_mm!r}")
+            raise ValueError(
+                f"initial_opening_mm must be 0-{MAX_OPENING_MM:g}, got {initial_opening_mm!r}"
+            )
         self.activation_s = float(activation_s)
         self.comm_timeout_s = comm_timeout_s
         self._clock = clock
@@ -161,16 +183,18 @@ class GripperModel:
         self.place_object(object_width_mm, hardness)
 
     # ------------------------------------------------------------------ scene, faults
-    def place_object(self, width_mm: float | None, hardness: float = 1.0, *,
-                     inside: bool = False) -> None:
+    def place_object(
+        self, width_mm: float | None, hardness: float = 1.0, *, inside: bool = False
+    ) -> None:
         """Put an object of ``width_mm`` between the fingers (None removes it).
 
         ``hardness`` 0..1 (1 rigid). ``inside=True`` means the fingers sit inside a hollow
         object of that inner width (opening stops at it). Takes effect on the next motion.
         """
         if width_mm is not None and not 0.0 < float(width_mm) < MAX_OPENING_MM:
-            raise ValueError(f"object width must be between 0 and {MAX_OPENING_MM:g} mm, "
-                             f"got {width_mm!r}")
+            raise ValueError(
+                f"object width must be between 0 and {MAX_OPENING_MM:g} mm, got {width_mm!r}"
+            )
         if not 0.0 <= float(hardness) <= 1.0:
             raise ValueError(f"hardness must be from 0 (soft) to 1 (rigid), got {hardness!r}")
         with self._lock:
@@ -189,8 +213,9 @@ class GripperModel:
                 raise RuntimeError("the emulated gripper holds no object")
             pos = self._motion.at(now)
             self._object_width = None
-            self._motion = _Motion(pos, position_to_mm(self._cmd.rPR), now,
-                                   byte_to_speed_mm_s(self._cmd.rSP))
+            self._motion = _Motion(
+                pos, position_to_mm(self._cmd.rPR), now, byte_to_speed_mm_s(self._cmd.rSP)
+            )
             self._contact = 0
 
     def inject_fault(self, code: int) -> None:
@@ -229,8 +254,12 @@ class GripperModel:
             now = self._clock() if now is None else now
             last, self._last_request = self._last_request, now
             self._requests += 1
-            if (self.comm_timeout_s is not None and last is not None
-                    and now - last > self.comm_timeout_s and self._fault == 0):
+            if (
+                self.comm_timeout_s is not None
+                and last is not None
+                and now - last > self.comm_timeout_s
+                and self._fault == 0
+            ):
                 self._fault = 0x09
 
     @property
@@ -259,8 +288,9 @@ class GripperModel:
                 self._release = False
                 pos = self._motion.at(now)
                 if self.activation_s > 0 and pos < MAX_OPENING_MM:
-                    self._motion = _Motion(pos, MAX_OPENING_MM, now,
-                                           (MAX_OPENING_MM - pos) / self.activation_s)
+                    self._motion = _Motion(
+                        pos, MAX_OPENING_MM, now, (MAX_OPENING_MM - pos) / self.activation_s
+                    )
                 else:
                     self._motion = _Motion.still(MAX_OPENING_MM, now)
                 self._contact = 0
@@ -310,9 +340,16 @@ class GripperModel:
                 current = 20.0 + 1.6 * self._force_n
             else:
                 current = 0.0
-            return Status(gACT=self._cmd.rACT, gGTO=self._cmd.rGTO, gSTA=sta, gOBJ=obj,
-                          gFLT=self._fault, gPR=self._cmd.rPR, gPO=mm_to_position(pos),
-                          gCU=min(255, int(round(current / 10.0))))
+            return Status(
+                gACT=self._cmd.rACT,
+                gGTO=self._cmd.rGTO,
+                gSTA=sta,
+                gOBJ=obj,
+                gFLT=self._fault,
+                gPR=self._cmd.rPR,
+                gPO=mm_to_position(pos),
+                gCU=min(255, int(round(current / 10.0))),
+            )
 
     @property
     def state(self) -> EmulatorState:
@@ -321,12 +358,20 @@ class GripperModel:
             now = self._clock()
             st = self.read_status(now)
             return EmulatorState(
-                activated=st.gSTA == 3, activating=st.gSTA == 1,
-                moving=self._motion.moving(now), position_mm=self._motion.at(now),
-                requested_mm=position_to_mm(self._cmd.rPR), object=st.gOBJ, fault=st.gFLT,
-                fault_message=FAULT_MESSAGES.get(st.gFLT, ""), current_ma=st.gCU * 10.0,
-                command=self._cmd, object_width_mm=self._object_width,
-                requests=self._requests, silent=self._silent)
+                activated=st.gSTA == 3,
+                activating=st.gSTA == 1,
+                moving=self._motion.moving(now),
+                position_mm=self._motion.at(now),
+                requested_mm=position_to_mm(self._cmd.rPR),
+                object=st.gOBJ,
+                fault=st.gFLT,
+                fault_message=FAULT_MESSAGES.get(st.gFLT, ""),
+                current_ma=st.gCU * 10.0,
+                command=self._cmd,
+                object_width_mm=self._object_width,
+                requests=self._requests,
+                silent=self._silent,
+            )
 
     # ------------------------------------------------------------------ internals (lock held)
     def _activated(self, now: float) -> bool:
@@ -350,8 +395,11 @@ class GripperModel:
         if self._object_width is None:
             return None
         width = self._object_width
-        squeeze = (1.0 - self._hardness) * min(0.15 * width, 6.0) \
+        squeeze = (
+            (1.0 - self._hardness)
+            * min(0.15 * width, 6.0)
             * (0.25 + 0.75 * self._force_n / MAX_FORCE_N)
+        )
         return width + squeeze if self._inside else width - squeeze
 
     def _start_move(self, t: float, cmd: Command) -> None:
@@ -398,11 +446,19 @@ class RobotiqEmulator:
     the URCap itself polls the gripper, so text-protocol clients never trip it.
     """
 
-    def __init__(self, host: str = "127.0.0.1", modbus_port: int | None = 0,
-                 socket_port: int | None = None, *, device_id: int = 9,
-                 object_width_mm: float | None = None, hardness: float = 1.0,
-                 activation_s: float = 0.5, comm_timeout_s: float | None = 1.0,
-                 initial_opening_mm: float = MAX_OPENING_MM) -> None:
+    def __init__(
+        self,
+        host: str = "127.0.0.1",
+        modbus_port: int | None = 0,
+        socket_port: int | None = None,
+        *,
+        device_id: int = 9,
+        object_width_mm: float | None = None,
+        hardness: float = 1.0,
+        activation_s: float = 0.5,
+        comm_timeout_s: float | None = 1.0,
+        initial_opening_mm: float = MAX_OPENING_MM,
+    ) -> None:
         if not 1 <= int(device_id) <= 247:
             raise ValueError(f"device id must be 1-247, got {device_id!r}")
         if modbus_port is None and socket_port is None:
@@ -411,9 +467,13 @@ class RobotiqEmulator:
         self.device_id = int(device_id)
         self._want_modbus_port = modbus_port
         self._want_socket_port = socket_port
-        self.model = GripperModel(activation_s=activation_s, comm_timeout_s=comm_timeout_s,
-                                  object_width_mm=object_width_mm, hardness=hardness,
-                                  initial_opening_mm=initial_opening_mm)
+        self.model = GripperModel(
+            activation_s=activation_s,
+            comm_timeout_s=comm_timeout_s,
+            object_width_mm=object_width_mm,
+            hardness=hardness,
+            initial_opening_mm=initial_opening_mm,
+        )
         self.modbus_port: int | None = None
         self.socket_port: int | None = None
         self._silent = False
@@ -469,20 +529,30 @@ class RobotiqEmulator:
         if self._want_modbus_port is not None:
             device = SimDevice(
                 id=self.device_id,
-                simdata=[SimData(COMMAND_ADDRESS, count=REGISTER_COUNT,
-                                 datatype=DataType.REGISTERS),
-                         SimData(STATUS_ADDRESS, count=REGISTER_COUNT,
-                                 datatype=DataType.REGISTERS, readonly=True)],
-                action=self._modbus_action)
-            server = ModbusTcpServer(device, framer=FramerType.RTU,
-                                     address=(self.host, int(self._want_modbus_port)),
-                                     trace_packet=self._trace_packet)
+                simdata=[
+                    SimData(COMMAND_ADDRESS, count=REGISTER_COUNT, datatype=DataType.REGISTERS),
+                    SimData(
+                        STATUS_ADDRESS,
+                        count=REGISTER_COUNT,
+                        datatype=DataType.REGISTERS,
+                        readonly=True,
+                    ),
+                ],
+                action=self._modbus_action,
+            )
+            server = ModbusTcpServer(
+                device,
+                framer=FramerType.RTU,
+                address=(self.host, int(self._want_modbus_port)),
+                trace_packet=self._trace_packet,
+            )
             await server.serve_forever(background=True)
             self._modbus_server = server
             self.modbus_port = int(server.transport.sockets[0].getsockname()[1])
         if self._want_socket_port is not None:
             self._text_server = await asyncio.start_server(
-                self._serve_text, self.host, int(self._want_socket_port))
+                self._serve_text, self.host, int(self._want_socket_port)
+            )
             self.socket_port = int(self._text_server.sockets[0].getsockname()[1])
 
     def stop(self, timeout_s: float = 5.0) -> None:
@@ -517,8 +587,9 @@ class RobotiqEmulator:
         self.stop()
 
     # ------------------------------------------------------------------ test controls
-    def place_object(self, width_mm: float | None, hardness: float = 1.0, *,
-                     inside: bool = False) -> None:
+    def place_object(
+        self, width_mm: float | None, hardness: float = 1.0, *, inside: bool = False
+    ) -> None:
         """See :meth:`GripperModel.place_object`."""
         self.model.place_object(width_mm, hardness, inside=inside)
 
@@ -553,30 +624,44 @@ class RobotiqEmulator:
         # An empty reply frame is simply not written: the client waits and times out.
         return b"" if sending and self._silent else data
 
-    async def _modbus_action(self, function_code: int, start_address: int, address: int,
-                             count: int, registers: list[int], set_values) -> None:
+    async def _modbus_action(
+        self,
+        function_code: int,
+        start_address: int,
+        address: int,
+        count: int,
+        registers: list[int],
+        set_values,
+    ) -> None:
         """pymodbus SimDevice hook, called on every request before it is served."""
         if self._deaf:
             if set_values:  # keep the registers as they are: the write never arrived
                 off = address - start_address
-                set_values[:] = registers[off:off + len(set_values)]
+                set_values[:] = registers[off : off + len(set_values)]
             return None
         now = self.model.clock()
         self.model.note_request(now)
         cmd_off = COMMAND_ADDRESS - start_address
         if set_values:
-            block = list(registers[cmd_off:cmd_off + REGISTER_COUNT])
+            block = list(registers[cmd_off : cmd_off + REGISTER_COUNT])
             off = address - COMMAND_ADDRESS
-            block[off:off + len(set_values)] = [int(v) for v in set_values]
+            block[off : off + len(set_values)] = [int(v) for v in set_values]
             self.model.write_command(decode_command(block), now)
         elif address < STATUS_ADDRESS + REGISTER_COUNT and address + count > STATUS_ADDRESS:
             st_off = STATUS_ADDRESS - start_address
-            registers[st_off:st_off + REGISTER_COUNT] = encode_status(self.model.read_status(now))
+            registers[st_off : st_off + REGISTER_COUNT] = encode_status(self.model.read_status(now))
         return None
 
     # ------------------------------------------------------------------ URCap text side
-    _SET_FIELDS = {"ACT": "rACT", "GTO": "rGTO", "ATR": "rATR", "ARD": "rARD",
-                   "POS": "rPR", "SPE": "rSP", "FOR": "rFR"}
+    _SET_FIELDS = {
+        "ACT": "rACT",
+        "GTO": "rGTO",
+        "ATR": "rATR",
+        "ARD": "rARD",
+        "POS": "rPR",
+        "SPE": "rSP",
+        "FOR": "rFR",
+    }
 
     def _text_reply(self, line: str) -> bytes:
         words = line.split()
@@ -589,24 +674,34 @@ class RobotiqEmulator:
                 if name not in self._SET_FIELDS or not value.isdigit() or int(value) > 255:
                     return b"?"
                 field = self._SET_FIELDS[name]
-                changes[field] = bool(int(value)) if field in ("rACT", "rGTO", "rATR", "rARD") \
-                    else int(value)
+                changes[field] = (
+                    bool(int(value)) if field in ("rACT", "rGTO", "rATR", "rARD") else int(value)
+                )
             self.model.write_command(replace(self.model.command, **changes))
             return b"ack"
         if len(words) == 2 and words[0].upper() == "GET":
             name = words[1].upper()
             st = self.model.read_status()
             cmd = self.model.command
-            values = {"ACT": int(st.gACT), "GTO": int(st.gGTO), "STA": st.gSTA,
-                      "OBJ": st.gOBJ, "FLT": st.gFLT, "POS": st.gPO, "PRE": st.gPR,
-                      "SPE": cmd.rSP, "FOR": cmd.rFR, "ATR": int(cmd.rATR),
-                      "ARD": int(cmd.rARD), "CUR": st.gCU}
+            values = {
+                "ACT": int(st.gACT),
+                "GTO": int(st.gGTO),
+                "STA": st.gSTA,
+                "OBJ": st.gOBJ,
+                "FLT": st.gFLT,
+                "POS": st.gPO,
+                "PRE": st.gPR,
+                "SPE": cmd.rSP,
+                "FOR": cmd.rFR,
+                "ATR": int(cmd.rATR),
+                "ARD": int(cmd.rARD),
+                "CUR": st.gCU,
+            }
             if name in values:
                 return f"{name} {values[name]}\n".encode()
         return b"?"
 
-    async def _serve_text(self, reader: asyncio.StreamReader,
-                          writer: asyncio.StreamWriter) -> None:
+    async def _serve_text(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
         self._text_writers.add(writer)
         try:
             while True:
@@ -629,27 +724,56 @@ def main(argv: list[str] | None = None) -> int:
     """Command line: serve the emulator until Ctrl+C or SIGTERM; returns the exit status."""
     parser = argparse.ArgumentParser(
         prog="python -m spectrogui.devices.emulators.robotiq",
-        description="Robotiq 2F-85 emulator: Modbus RTU over TCP and the URCap text protocol.")
+        description="Robotiq 2F-85 emulator: Modbus RTU over TCP and the URCap text protocol.",
+    )
     parser.add_argument("--host", default="127.0.0.1", help="address to listen on")
-    parser.add_argument("--port", type=int, default=0,
-                        help="Modbus RTU-over-TCP port (0 = any free port; UR uses 54321)")
-    parser.add_argument("--socket-port", type=int, default=None,
-                        help="also serve the URCap text protocol on this port (URCap: 63352)")
+    parser.add_argument(
+        "--port",
+        type=int,
+        default=0,
+        help="Modbus RTU-over-TCP port (0 = any free port; UR uses 54321)",
+    )
+    parser.add_argument(
+        "--socket-port",
+        type=int,
+        default=None,
+        help="also serve the URCap text protocol on this port (URCap: 63352)",
+    )
     parser.add_argument("--device-id", type=int, default=9, help="Modbus device id")
-    parser.add_argument("--object-width", type=float, default=None, metavar="MM",
-                        help="place an object this wide between the fingers")
-    parser.add_argument("--hardness", type=float, default=1.0,
-                        help="object hardness, 0 soft .. 1 rigid")
-    parser.add_argument("--activation-s", type=float, default=0.5,
-                        help="duration of the activation routine in seconds")
-    parser.add_argument("--comm-timeout", type=float, default=1.0,
-                        help="no-communication fault after this many seconds (0 = never)")
+    parser.add_argument(
+        "--object-width",
+        type=float,
+        default=None,
+        metavar="MM",
+        help="place an object this wide between the fingers",
+    )
+    parser.add_argument(
+        "--hardness", type=float, default=1.0, help="object hardness, 0 soft .. 1 rigid"
+    )
+    parser.add_argument(
+        "--activation-s",
+        type=float,
+        default=0.5,
+        help="duration of the activation routine in seconds",
+    )
+    parser.add_argument(
+        "--comm-timeout",
+        type=float,
+        default=1.0,
+        help="no-communication fault after this many seconds (0 = never)",
+    )
     args = parser.parse_args(argv)
     try:
         emulator = RobotiqEmulator(
-            args.host, args.port, args.socket_port, device_id=args.device_id,
-            object_width_mm=args.object_width, hardness=args.hardness,
-            activation_s=args.activation_s, comm_timeout_s=args.comm_timeout or None)
+            args.host,
+            args.port,
+            args.socket_port,
+            device_id=args.device_id,
+            object_width_mm=args.object_width,
+            hardness=args.hardness,
+            activation_s=args.activation_s,
+            comm_timeout_s=args.comm_timeout or None,
+        )
         emulator.start()
     except (ValueError, OSError) as err:
         print(f"error: {err}", file=sys.stderr)
@@ -661,8 +785,11 @@ def main(argv: list[str] | None = None) -> int:
 
     previous = signal.signal(signal.SIGTERM, on_signal)
     try:
-        print(f"modbus-rtu-over-tcp {args.host}:{emulator.modbus_port} "
-              f"(device id {emulator.device_id})", flush=True)
+        print(
+            f"modbus-rtu-over-tcp {args.host}:{emulator.modbus_port} "
+            f"(device id {emulator.device_id})",
+            flush=True,
+        )
         if emulator.socket_port is not None:
             print(f"urcap-text {args.host}:{emulator.socket_port}", flush=True)
         while not done.wait(0.2):

@@ -60,7 +60,8 @@ import numpy as np
 
 from spectrogui.devices.emulators.rtde_motion import Motion as _Motion
 from spectrogui.devices.emulators.rtde_motion import Profile as _Profile
-from spectrogui.devices.emulators.rtde_motion import fake_pose, path_length as _path_length
+from spectrogui.devices.emulators.rtde_motion import fake_pose
+from spectrogui.devices.emulators.rtde_motion import path_length as _path_length
 
 __all__ = ["CONTROL_PORT", "DASHBOARD_PORT", "RTDE_PORT", "RTDEEmulator", "fake_pose", "main"]
 
@@ -85,39 +86,82 @@ ROBOT_MODE_RUNNING = 7
 SAFETY_NORMAL, SAFETY_PROTECTIVE, SAFETY_ROBOT_ESTOP = 1, 3, 7
 RUNTIME_STOPPED, RUNTIME_PLAYING = 1, 2
 
-_FMT = {"DOUBLE": "d", "UINT64": "Q", "UINT32": "I", "INT32": "i", "VECTOR6D": "6d",
-        "VECTOR3D": "3d", "VECTOR6INT32": "6i", "VECTOR6UINT32": "6I", "BOOL": "?",
-        "UINT8": "B"}
+_FMT = {
+    "DOUBLE": "d",
+    "UINT64": "Q",
+    "UINT32": "I",
+    "INT32": "i",
+    "VECTOR6D": "6d",
+    "VECTOR3D": "3d",
+    "VECTOR6INT32": "6i",
+    "VECTOR6UINT32": "6I",
+    "BOOL": "?",
+    "UINT8": "B",
+}
 
 _OUTPUT_TYPES = {
-    "timestamp": "DOUBLE", "target_q": "VECTOR6D", "target_qd": "VECTOR6D",
-    "target_qdd": "VECTOR6D", "target_current": "VECTOR6D", "target_moment": "VECTOR6D",
-    "actual_q": "VECTOR6D", "actual_qd": "VECTOR6D", "actual_current": "VECTOR6D",
-    "actual_current_window": "VECTOR6D", "joint_control_output": "VECTOR6D",
-    "actual_TCP_pose": "VECTOR6D", "actual_TCP_speed": "VECTOR6D",
-    "actual_TCP_force": "VECTOR6D", "target_TCP_pose": "VECTOR6D",
-    "target_TCP_speed": "VECTOR6D", "actual_digital_input_bits": "UINT64",
-    "joint_temperatures": "VECTOR6D", "actual_execution_time": "DOUBLE",
-    "robot_mode": "INT32", "joint_mode": "VECTOR6INT32", "safety_mode": "INT32",
-    "safety_status": "INT32", "actual_tool_accelerometer": "VECTOR3D",
-    "speed_scaling": "DOUBLE", "target_speed_fraction": "DOUBLE",
-    "actual_momentum": "DOUBLE", "actual_main_voltage": "DOUBLE",
-    "actual_robot_voltage": "DOUBLE", "actual_robot_current": "DOUBLE",
-    "actual_joint_voltage": "VECTOR6D", "actual_digital_output_bits": "UINT64",
-    "runtime_state": "UINT32", "elbow_position": "VECTOR3D", "elbow_velocity": "VECTOR3D",
-    "robot_status_bits": "UINT32", "safety_status_bits": "UINT32",
-    "analog_io_types": "UINT32", "standard_analog_input0": "DOUBLE",
-    "standard_analog_input1": "DOUBLE", "standard_analog_output0": "DOUBLE",
-    "standard_analog_output1": "DOUBLE", "io_current": "DOUBLE",
-    "tool_mode": "UINT32", "tool_analog_input_types": "UINT32",
-    "tool_analog_input0": "DOUBLE", "tool_analog_input1": "DOUBLE",
-    "tool_output_voltage": "INT32", "tool_output_current": "DOUBLE",
-    "tool_temperature": "DOUBLE", "tcp_force_scalar": "DOUBLE",
-    "output_bit_registers0_to_31": "UINT32", "output_bit_registers32_to_63": "UINT32",
-    "input_bit_registers0_to_31": "UINT32", "input_bit_registers32_to_63": "UINT32",
-    "ft_raw_wrench": "VECTOR6D", "payload": "DOUBLE", "payload_cog": "VECTOR3D",
-    "payload_inertia": "VECTOR6D", "script_control_line": "UINT32",
-    "actual_current_as_torque": "VECTOR6D", "target_speed_fraction_limit": "DOUBLE",
+    "timestamp": "DOUBLE",
+    "target_q": "VECTOR6D",
+    "target_qd": "VECTOR6D",
+    "target_qdd": "VECTOR6D",
+    "target_current": "VECTOR6D",
+    "target_moment": "VECTOR6D",
+    "actual_q": "VECTOR6D",
+    "actual_qd": "VECTOR6D",
+    "actual_current": "VECTOR6D",
+    "actual_current_window": "VECTOR6D",
+    "joint_control_output": "VECTOR6D",
+    "actual_TCP_pose": "VECTOR6D",
+    "actual_TCP_speed": "VECTOR6D",
+    "actual_TCP_force": "VECTOR6D",
+    "target_TCP_pose": "VECTOR6D",
+    "target_TCP_speed": "VECTOR6D",
+    "actual_digital_input_bits": "UINT64",
+    "joint_temperatures": "VECTOR6D",
+    "actual_execution_time": "DOUBLE",
+    "robot_mode": "INT32",
+    "joint_mode": "VECTOR6INT32",
+    "safety_mode": "INT32",
+    "safety_status": "INT32",
+    "actual_tool_accelerometer": "VECTOR3D",
+    "speed_scaling": "DOUBLE",
+    "target_speed_fraction": "DOUBLE",
+    "actual_momentum": "DOUBLE",
+    "actual_main_voltage": "DOUBLE",
+    "actual_robot_voltage": "DOUBLE",
+    "actual_robot_current": "DOUBLE",
+    "actual_joint_voltage": "VECTOR6D",
+    "actual_digital_output_bits": "UINT64",
+    "runtime_state": "UINT32",
+    "elbow_position": "VECTOR3D",
+    "elbow_velocity": "VECTOR3D",
+    "robot_status_bits": "UINT32",
+    "safety_status_bits": "UINT32",
+    "analog_io_types": "UINT32",
+    "standard_analog_input0": "DOUBLE",
+    "standard_analog_input1": "DOUBLE",
+    "standard_analog_output0": "DOUBLE",
+    "standard_analog_output1": "DOUBLE",
+    "io_current": "DOUBLE",
+    "tool_mode": "UINT32",
+    "tool_analog_input_types": "UINT32",
+    "tool_analog_input0": "DOUBLE",
+    "tool_analog_input1": "DOUBLE",
+    "tool_output_voltage": "INT32",
+    "tool_output_current": "DOUBLE",
+    "tool_temperature": "DOUBLE",
+    "tcp_force_scalar": "DOUBLE",
+    "output_bit_registers0_to_31": "UINT32",
+    "output_bit_registers32_to_63": "UINT32",
+    "input_bit_registers0_to_31": "UINT32",
+    "input_bit_registers32_to_63": "UINT32",
+    "ft_raw_wrench": "VECTOR6D",
+    "payload": "DOUBLE",
+    "payload_cog": "VECTOR3D",
+    "payload_inertia": "VECTOR6D",
+    "script_control_line": "UINT32",
+    "actual_current_as_torque": "VECTOR6D",
+    "target_speed_fraction_limit": "DOUBLE",
 }
 for _i in range(48):
     _OUTPUT_TYPES[f"output_int_register_{_i}"] = "INT32"
@@ -126,18 +170,26 @@ for _i in range(48):
     _OUTPUT_TYPES[f"input_double_register_{_i}"] = "DOUBLE"
 
 _INPUT_TYPES = {
-    "speed_slider_mask": "UINT32", "speed_slider_fraction": "DOUBLE",
-    "standard_digital_output_mask": "UINT8", "standard_digital_output": "UINT8",
-    "configurable_digital_output_mask": "UINT8", "configurable_digital_output": "UINT8",
-    "tool_digital_output_mask": "UINT8", "tool_digital_output": "UINT8",
-    "standard_analog_output_mask": "UINT8", "standard_analog_output_type": "UINT8",
-    "standard_analog_output_0": "DOUBLE", "standard_analog_output_1": "DOUBLE",
-    "input_bit_registers0_to_31": "UINT32", "input_bit_registers32_to_63": "UINT32",
+    "speed_slider_mask": "UINT32",
+    "speed_slider_fraction": "DOUBLE",
+    "standard_digital_output_mask": "UINT8",
+    "standard_digital_output": "UINT8",
+    "configurable_digital_output_mask": "UINT8",
+    "configurable_digital_output": "UINT8",
+    "tool_digital_output_mask": "UINT8",
+    "tool_digital_output": "UINT8",
+    "standard_analog_output_mask": "UINT8",
+    "standard_analog_output_type": "UINT8",
+    "standard_analog_output_0": "DOUBLE",
+    "standard_analog_output_1": "DOUBLE",
+    "input_bit_registers0_to_31": "UINT32",
+    "input_bit_registers32_to_63": "UINT32",
     "external_force_torque": "VECTOR6D",
 }
 for _i in range(48):
     _INPUT_TYPES[f"input_int_register_{_i}"] = "INT32"
     _INPUT_TYPES[f"input_double_register_{_i}"] = "DOUBLE"
+
 
 class _Robot:
     """The emulated controller state and control-script register protocol."""
@@ -195,8 +247,12 @@ class _Robot:
         start = q if space == "joints" else pose
         length = _path_length(space, np.asarray(target) - start)
         # Carry on at the current speed only when continuing in the same direction.
-        same = (self.motion.space == space and self.motion.length > 0 and length > 0 and
-                float(np.dot(self.motion.unit, (np.asarray(target) - start) / length)) > 0.99)
+        same = (
+            self.motion.space == space
+            and self.motion.length > 0
+            and length > 0
+            and float(np.dot(self.motion.unit, (np.asarray(target) - start) / length)) > 0.99
+        )
         profile = _Profile(length, v if same else 0.0, speed, acc, acc)
         self.motion = _Motion(space, start, target, profile, now, rx_ry=(pose[3], pose[4]))
         self.moves_started += 1
@@ -213,17 +269,23 @@ class _Robot:
         s_now = m.profile.sample(now - m.t0)[0]
         brake = v * v / (2 * max(1e-6, dec))
         start, end = m.point(s_now), m.point(min(m.length, s_now + brake))
-        self.motion = _Motion(m.space, start, end,
-                              _Profile(_path_length(m.space, end - start), v, v, dec, dec),
-                              now, m.rx_ry)
+        self.motion = _Motion(
+            m.space,
+            start,
+            end,
+            _Profile(_path_length(m.space, end - start), v, v, dec, dec),
+            now,
+            m.rx_ry,
+        )
         return self.motion
 
     def _halt(self) -> None:
         now = time.monotonic()
         pose, q, _, _ = self.motion.at(now)
         here = q if self.motion.space == "joints" else pose
-        self.motion = _Motion(self.motion.space, here, here, _Profile(0, 0, 1, 1, 1), now,
-                              self.motion.rx_ry)
+        self.motion = _Motion(
+            self.motion.space, here, here, _Profile(0, 0, 1, 1, 1), now, self.motion.rx_ry
+        )
 
     # -- control script ---------------------------------------------------------------
     def script_received(self) -> None:
@@ -375,21 +437,35 @@ class _Robot:
             robot_status = 1 | (2 if self.script_running else 0)
             values = {
                 "timestamp": now - self.t_start,
-                "actual_q": q, "target_q": q, "actual_qd": qd, "target_qd": qd,
-                "actual_TCP_pose": pose, "target_TCP_pose": pose,
-                "actual_TCP_speed": tcp_speed, "target_TCP_speed": tcp_speed,
-                "robot_mode": ROBOT_MODE_RUNNING, "joint_mode": [253] * 6,
-                "safety_mode": safety_mode, "safety_status": safety_mode,
+                "actual_q": q,
+                "target_q": q,
+                "actual_qd": qd,
+                "target_qd": qd,
+                "actual_TCP_pose": pose,
+                "target_TCP_pose": pose,
+                "actual_TCP_speed": tcp_speed,
+                "target_TCP_speed": tcp_speed,
+                "robot_mode": ROBOT_MODE_RUNNING,
+                "joint_mode": [253] * 6,
+                "safety_mode": safety_mode,
+                "safety_status": safety_mode,
                 "runtime_state": RUNTIME_PLAYING if self.script_running else RUNTIME_STOPPED,
-                "robot_status_bits": robot_status, "safety_status_bits": safety_bits,
-                "speed_scaling": 1.0, "target_speed_fraction": 1.0,
-                "actual_main_voltage": 48.0, "actual_robot_voltage": 48.0,
+                "robot_status_bits": robot_status,
+                "safety_status_bits": safety_bits,
+                "speed_scaling": 1.0,
+                "target_speed_fraction": 1.0,
+                "actual_main_voltage": 48.0,
+                "actual_robot_voltage": 48.0,
                 "actual_robot_current": 0.8 if moving else 0.4,
-                "joint_temperatures": [30.0] * 6, "actual_joint_voltage": [47.5] * 6,
+                "joint_temperatures": [30.0] * 6,
+                "actual_joint_voltage": [47.5] * 6,
                 "actual_tool_accelerometer": [0.0, 0.0, -9.81],
-                "elbow_position": [0.0, 0.0, 0.0], "elbow_velocity": [0.0, 0.0, 0.0],
-                "actual_execution_time": 0.5, "payload": 0.9,
-                "payload_cog": [0.0, 0.0, 0.05], "tool_temperature": 32.0,
+                "elbow_position": [0.0, 0.0, 0.0],
+                "elbow_velocity": [0.0, 0.0, 0.0],
+                "actual_execution_time": 0.5,
+                "payload": 0.9,
+                "payload_cog": [0.0, 0.0, 0.05],
+                "tool_temperature": 32.0,
             }
             for i in range(48):
                 values[f"output_int_register_{i}"] = self.out_int[i]
@@ -402,13 +478,21 @@ class _Robot:
         """What the control port's ``state`` command reports."""
         pose, q, v, moving = self.sample()
         with self.lock:
-            return {"pose": [float(x) for x in pose], "joints": [float(x) for x in q],
-                    "moving": bool(moving), "speed": float(v),
-                    "protective_stop": self.protective, "emergency_stop": self.estop,
-                    "script_running": self.script_running, "moves_started": self.moves_started,
-                    "commands": list(self.commands[-50:]),
-                    "scripts_received": self.scripts_received, "remote": self.remote,
-                    "watchdog_hz": self.watchdog_hz, "watchdog_trips": self.watchdog_trips}
+            return {
+                "pose": [float(x) for x in pose],
+                "joints": [float(x) for x in q],
+                "moving": bool(moving),
+                "speed": float(v),
+                "protective_stop": self.protective,
+                "emergency_stop": self.estop,
+                "script_running": self.script_running,
+                "moves_started": self.moves_started,
+                "commands": list(self.commands[-50:]),
+                "scripts_received": self.scripts_received,
+                "remote": self.remote,
+                "watchdog_hz": self.watchdog_hz,
+                "watchdog_trips": self.watchdog_trips,
+            }
 
 
 def _zero(type_name: str):
@@ -427,8 +511,14 @@ class RTDEEmulator:
     tool down). The fault-injection methods mirror the control-port commands.
     """
 
-    def __init__(self, host: str = "127.0.0.2", *, control_port: int = CONTROL_PORT,
-                 max_rate_hz: float = 125.0, initial_pose=None) -> None:
+    def __init__(
+        self,
+        host: str = "127.0.0.2",
+        *,
+        control_port: int = CONTROL_PORT,
+        max_rate_hz: float = 125.0,
+        initial_pose=None,
+    ) -> None:
         self.host = host
         self.control_port = int(control_port)
         self.max_rate_hz = float(max_rate_hz)
@@ -470,11 +560,16 @@ class RTDEEmulator:
         srv.settimeout(0.2)
         self._listeners[port] = srv
         handler = {RTDE_PORT: self._serve_rtde, DASHBOARD_PORT: self._serve_dashboard}.get(
-            port, self._serve_script)
+            port, self._serve_script
+        )
         if control:
             handler = self._serve_control
-        t = threading.Thread(target=self._accept_loop, args=(srv, handler, control),
-                             name=f"rtde-emu-accept-{port}", daemon=True)
+        t = threading.Thread(
+            target=self._accept_loop,
+            args=(srv, handler, control),
+            name=f"rtde-emu-accept-{port}",
+            daemon=True,
+        )
         t.start()
         self._threads.append(t)
 
@@ -527,8 +622,9 @@ class RTDEEmulator:
             if not control:
                 with self._conns_lock:
                     self._conns.add(conn)
-            t = threading.Thread(target=self._run_conn, args=(conn, handler),
-                                 name="rtde-emu-conn", daemon=True)
+            t = threading.Thread(
+                target=self._run_conn, args=(conn, handler), name="rtde-emu-conn", daemon=True
+            )
             t.start()
             with self._conns_lock:
                 self._threads = [x for x in self._threads if x.is_alive()] + [t]
@@ -616,11 +712,21 @@ class RTDEEmulator:
         if low == "robotmode":
             return "Robotmode: RUNNING"
         if low == "safetystatus":
-            return "Safetystatus: " + ("PROTECTIVE_STOP" if r.protective else
-                                       "ROBOT_EMERGENCY_STOP" if r.estop else "NORMAL")
+            return "Safetystatus: " + (
+                "PROTECTIVE_STOP"
+                if r.protective
+                else "ROBOT_EMERGENCY_STOP"
+                if r.estop
+                else "NORMAL"
+            )
         if low == "safetymode":
-            return "Safetymode: " + ("PROTECTIVE_STOP" if r.protective else
-                                     "ROBOT_EMERGENCY_STOP" if r.estop else "NORMAL")
+            return "Safetymode: " + (
+                "PROTECTIVE_STOP"
+                if r.protective
+                else "ROBOT_EMERGENCY_STOP"
+                if r.estop
+                else "NORMAL"
+            )
         if low == "programstate":
             return ("PLAYING" if r.script_running else "STOPPED") + " <unnamed>"
         if low == "running":
@@ -781,8 +887,9 @@ class RTDEEmulator:
                     send(_S, b"\x01")
                     if not streaming.is_set():
                         streaming.set()
-                        sender = threading.Thread(target=stream, name="rtde-emu-stream",
-                                                  daemon=True)
+                        sender = threading.Thread(
+                            target=stream, name="rtde-emu-stream", daemon=True
+                        )
                         sender.start()
                 elif kind == _P:
                     streaming.clear()
@@ -799,7 +906,7 @@ class RTDEEmulator:
                         values, i = {}, 0
                         for name, t in zip(names, types):
                             n = int(_FMT[t][:-1]) if len(_FMT[t]) > 1 else 1
-                            values[name] = flat[i] if n == 1 else flat[i:i + n]
+                            values[name] = flat[i] if n == 1 else flat[i : i + n]
                             i += n
                         self.robot.write_inputs(values)
         finally:
@@ -814,13 +921,23 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m spectrogui.devices.emulators.rtde",
         description="UR controller emulator (RTDE 30004, dashboard 29999, script 30001-3) "
-                    "for the ur_rtde client.")
-    parser.add_argument("--host", default="127.0.0.2",
-                        help="address to bind (default 127.0.0.2; ports are fixed)")
-    parser.add_argument("--control-port", type=int, default=CONTROL_PORT,
-                        help=f"line-based fault-injection port (default {CONTROL_PORT})")
-    parser.add_argument("--max-rate", type=float, default=125.0,
-                        help="highest RTDE data rate sent, Hz (default 125)")
+        "for the ur_rtde client.",
+    )
+    parser.add_argument(
+        "--host", default="127.0.0.2", help="address to bind (default 127.0.0.2; ports are fixed)"
+    )
+    parser.add_argument(
+        "--control-port",
+        type=int,
+        default=CONTROL_PORT,
+        help=f"line-based fault-injection port (default {CONTROL_PORT})",
+    )
+    parser.add_argument(
+        "--max-rate",
+        type=float,
+        default=125.0,
+        help="highest RTDE data rate sent, Hz (default 125)",
+    )
     args = parser.parse_args(argv)
     emu = RTDEEmulator(args.host, control_port=args.control_port, max_rate_hz=args.max_rate)
     try:

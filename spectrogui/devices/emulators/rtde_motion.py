@@ -25,8 +25,9 @@ def fake_pose(q, rx_ry=(0.0, math.pi)) -> np.ndarray:
     r = _L_UPPER * math.cos(a1) + _L_FORE * math.cos(a1 - elbow)
     zw = _L_UPPER * math.sin(a1) + _L_FORE * math.sin(a1 - elbow)
     z = zw - 0.0921 + _BASE_H
-    return np.array([r * math.cos(base), r * math.sin(base), z, float(rx_ry[0]),
-                     float(rx_ry[1]), wrist3 - base])
+    return np.array(
+        [r * math.cos(base), r * math.sin(base), z, float(rx_ry[0]), float(rx_ry[1]), wrist3 - base]
+    )
 
 
 class Profile:
@@ -82,8 +83,9 @@ class Profile:
 class Motion:
     """A straight path from ``start`` to ``end`` (6,) in pose or joint space, timed."""
 
-    def __init__(self, space: str, start, end, profile: Profile, t0: float,
-                 rx_ry=(0.0, math.pi)) -> None:
+    def __init__(
+        self, space: str, start, end, profile: Profile, t0: float, rx_ry=(0.0, math.pi)
+    ) -> None:
         self.space = space  # "pose" or "joints"
         self.start = np.array(start, dtype=np.float64)
         self.end = np.array(end, dtype=np.float64)

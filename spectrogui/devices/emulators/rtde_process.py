@@ -49,8 +49,9 @@ def pick_free_host(prefix: str = "127.0.0.") -> str:
     for _ in range(250):
         x = 2 + (base + next(_counter) * 7) % 252
         host = f"{prefix}{x}"
-        if all(_port_free(host, p) for p in (RTDE_PORT, DASHBOARD_PORT, CONTROL_PORT,
-                                              *SCRIPT_PORTS)):
+        if all(
+            _port_free(host, p) for p in (RTDE_PORT, DASHBOARD_PORT, CONTROL_PORT, *SCRIPT_PORTS)
+        ):
             return host
     raise EmulatorError("no free 127.0.0.x address for an RTDE emulator")
 
@@ -77,8 +78,13 @@ class RTDEEmulatorProcess:
     :meth:`kill` (SIGKILL, a peer that dies), and :meth:`state` (pose, moving, commands).
     """
 
-    def __init__(self, host: str = "127.0.0.2", *, startup_timeout_s: float = 10.0,
-                 control_port: int = CONTROL_PORT) -> None:
+    def __init__(
+        self,
+        host: str = "127.0.0.2",
+        *,
+        startup_timeout_s: float = 10.0,
+        control_port: int = CONTROL_PORT,
+    ) -> None:
         self.host = host
         self.startup_timeout_s = float(startup_timeout_s)
         self.control_port = int(control_port)
@@ -103,21 +109,37 @@ class RTDEEmulatorProcess:
             return self
         self._ready.clear()
         self._output = []
-        cmd = [sys.executable, "-u", "-m", "spectrogui.devices.emulators.rtde",
-               "--host", self.host, "--control-port", str(self.control_port)]
+        cmd = [
+            sys.executable,
+            "-u",
+            "-m",
+            "spectrogui.devices.emulators.rtde",
+            "--host",
+            self.host,
+            "--control-port",
+            str(self.control_port),
+        ]
         self._proc = subprocess.Popen(
-            cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-            text=True, preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None)
-        self._reader = threading.Thread(target=self._read_output, args=(self._proc,),
-                                        name="rtde-emulator-output", daemon=True)
+            cmd,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            text=True,
+            preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None,
+        )
+        self._reader = threading.Thread(
+            target=self._read_output, args=(self._proc,), name="rtde-emulator-output", daemon=True
+        )
         self._reader.start()
         deadline = time.monotonic() + self.startup_timeout_s
         while not self._ready.wait(0.05):
             if self._proc.poll() is not None or time.monotonic() > deadline:
                 out = "".join(self._output).strip()
                 self.stop()
-                raise EmulatorError(f"RTDE emulator on {self.host} did not start: "
-                                    f"{out or 'no output before the timeout'}")
+                raise EmulatorError(
+                    f"RTDE emulator on {self.host} did not start: "
+                    f"{out or 'no output before the timeout'}"
+                )
         return self
 
     def _read_output(self, proc: subprocess.Popen) -> None:
@@ -178,8 +200,7 @@ class RTDEEmulatorProcess:
         if not self.running:
             raise EmulatorError(f"RTDE emulator on {self.host} is not running")
         try:
-            with socket.create_connection((self.host, self.control_port),
-                                          timeout=timeout_s) as s:
+            with socket.create_connection((self.host, self.control_port), timeout=timeout_s) as s:
                 s.sendall(line.encode() + b"\n")
                 buf = b""
                 while not buf.endswith(b"\n"):
@@ -188,8 +209,9 @@ class RTDEEmulatorProcess:
                         break
                     buf += chunk
         except OSError as err:
-            raise EmulatorError(f"RTDE emulator control port {self.host}:{self.control_port}: "
-                                f"{err}") from err
+            raise EmulatorError(
+                f"RTDE emulator control port {self.host}:{self.control_port}: {err}"
+            ) from err
         reply = buf.decode().strip()
         if not reply.startswith("ok"):
             raise EmulatorError(f"RTDE emulator refused {line!r}: {reply}")

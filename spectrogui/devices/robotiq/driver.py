@@ -24,10 +24,24 @@ import logging
 import threading
 import time
 
-from spectrogui.devices.base import (DeviceConfigError, DeviceDisconnected, DeviceError, DeviceNotFound,
-                    DeviceState, DeviceTimeout, Gripper, GripperStatus)
-from spectrogui.devices.robotiq.registers import (MAJOR_FAULTS, Command, Status, force_to_byte, mm_to_position,
-                        speed_to_byte)
+from spectrogui.devices.base import (
+    DeviceConfigError,
+    DeviceDisconnected,
+    DeviceError,
+    DeviceNotFound,
+    DeviceState,
+    DeviceTimeout,
+    Gripper,
+    GripperStatus,
+)
+from spectrogui.devices.robotiq.registers import (
+    MAJOR_FAULTS,
+    Command,
+    Status,
+    force_to_byte,
+    mm_to_position,
+    speed_to_byte,
+)
 from spectrogui.devices.robotiq.status import StatusTracker, check_move_args, fault_error
 
 log = logging.getLogger(__name__)
@@ -61,15 +75,20 @@ class PolledRobotiqGripper(Gripper):
             ok = False
         if not ok:
             raise DeviceConfigError(
-                f"poll rate {poll_hz!r} Hz is too low.", device=name,
-                hint="Poll at 2 Hz or more: the gripper faults after 1 s without a request.")
+                f"poll rate {poll_hz!r} Hz is too low.",
+                device=name,
+                hint="Poll at 2 Hz or more: the gripper faults after 1 s without a request.",
+            )
         try:
             ok = 0.0 < float(timeout_s) <= 10.0
         except (TypeError, ValueError):
             ok = False
         if not ok:
-            raise DeviceConfigError(f"timeout {timeout_s!r} s is outside 0-10 s.", device=name,
-                              hint="Use a timeout such as 0.5 s.")
+            raise DeviceConfigError(
+                f"timeout {timeout_s!r} s is outside 0-10 s.",
+                device=name,
+                hint="Use a timeout such as 0.5 s.",
+            )
         self.timeout_s = float(timeout_s)
         self.poll_hz = float(poll_hz)
         self._where = where  # "socket://127.0.0.1:5020", "/dev/ttyUSB0", "host:63352"
@@ -113,15 +132,18 @@ class PolledRobotiqGripper(Gripper):
             st = self._fresh_status()
         except DeviceError as err:
             self._disconnect()
-            raise DeviceNotFound(f"no answer on {self._where} ({err.detail})", device=self.name,
-                                 hint="Check the gripper's power and cable and the address "
-                                      "settings.") from None
+            raise DeviceNotFound(
+                f"no answer on {self._where} ({err.detail})",
+                device=self.name,
+                hint="Check the gripper's power and cable and the address settings.",
+            ) from None
         self._last_cmd = Command(rACT=st.gACT, rGTO=st.gGTO, rPR=st.gPR)
         self._tracker.reset()
         self._state = DeviceState.FAULT if st.gFLT else DeviceState.OPEN
         self._poll_stop = threading.Event()  # fresh: a late old thread must stay stopped
-        self._poll_thread = threading.Thread(target=self._poll_loop, args=(self._poll_stop,),
-                                             name=f"{self.name}-poll", daemon=True)
+        self._poll_thread = threading.Thread(
+            target=self._poll_loop, args=(self._poll_stop,), name=f"{self.name}-poll", daemon=True
+        )
         self._poll_thread.start()
 
     def close(self) -> None:
@@ -160,8 +182,9 @@ class PolledRobotiqGripper(Gripper):
                 pause = period
             except Exception as err:  # a bug must not end polling silently
                 log.exception("%s: poll failed", self.name)
-                self._set_link_error(DeviceError(f"unexpected error while polling: {err}",
-                                                 device=self.name))
+                self._set_link_error(
+                    DeviceError(f"unexpected error while polling: {err}", device=self.name)
+                )
                 pause = 0.5
             # Never take the link straight back: threading.Lock is not fair, and a command
             # waiting for it (while a silent gripper makes every poll last timeout_s) must
@@ -212,8 +235,11 @@ class PolledRobotiqGripper(Gripper):
         st, t_ns = latest
         age_s = (time.monotonic_ns() - t_ns) / 1e9
         if age_s > max(1.0, 2.0 * self.timeout_s + 2.0 / self.poll_hz):
-            raise DeviceTimeout(f"no status from {self._where} for {age_s:.1f} s.",
-                                device=self.name, hint="Check the gripper's power and cable.")
+            raise DeviceTimeout(
+                f"no status from {self._where} for {age_s:.1f} s.",
+                device=self.name,
+                hint="Check the gripper's power and cable.",
+            )
         return self._tracker.convert(st, t_ns, current=self.reports_current)
 
     # ------------------------------------------------------------------ commands
@@ -241,9 +267,11 @@ class PolledRobotiqGripper(Gripper):
             if st.gFLT in MAJOR_FAULTS:
                 self._raise_fault(st.gFLT)
             if time.monotonic() >= deadline:
-                raise DeviceTimeout(f"activation did not finish within {timeout_s:g} s.",
-                                    device=self.name,
-                                    hint="Check that nothing blocks the fingers, then try again.")
+                raise DeviceTimeout(
+                    f"activation did not finish within {timeout_s:g} s.",
+                    device=self.name,
+                    hint="Check that nothing blocks the fingers, then try again.",
+                )
             time.sleep(_ACTION_POLL_S)
 
     def activate(self, timeout_s: float = 5.0) -> None:
@@ -274,8 +302,13 @@ class PolledRobotiqGripper(Gripper):
         """
         opening, spd, force = check_move_args(self.name, opening_mm, speed, force_n)
         self._require_open()
-        cmd = Command(rACT=True, rGTO=True, rPR=mm_to_position(opening),
-                      rSP=speed_to_byte(spd), rFR=force_to_byte(force))
+        cmd = Command(
+            rACT=True,
+            rGTO=True,
+            rPR=mm_to_position(opening),
+            rSP=speed_to_byte(spd),
+            rFR=force_to_byte(force),
+        )
         fields = ("rPR", "rSP", "rFR", "rGTO")
         st = self._fresh_status()
         if st.gFLT:
@@ -295,8 +328,9 @@ class PolledRobotiqGripper(Gripper):
         self._require_open()
         st = self._fresh_status()
         last = self._last_cmd
-        self._write(Command(rACT=st.gACT, rGTO=False, rPR=st.gPR, rSP=last.rSP, rFR=last.rFR),
-                    ("rGTO",))
+        self._write(
+            Command(rACT=st.gACT, rGTO=False, rPR=st.gPR, rSP=last.rSP, rFR=last.rFR), ("rGTO",)
+        )
         self._fresh_status()
 
     def clear_fault(self, timeout_s: float = 5.0) -> None:

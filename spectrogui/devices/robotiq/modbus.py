@@ -17,15 +17,29 @@ import logging
 import os
 import select
 
-from spectrogui.devices.base import DeviceConfigError, DeviceDisconnected, DeviceError, DeviceIdentity, \
-    DeviceNotFound, DeviceTimeout
+from spectrogui.devices.base import (
+    DeviceConfigError,
+    DeviceDisconnected,
+    DeviceError,
+    DeviceIdentity,
+    DeviceNotFound,
+    DeviceTimeout,
+)
 from spectrogui.devices.robotiq.driver import PolledRobotiqGripper
-from spectrogui.devices.robotiq.registers import (COMMAND_ADDRESS, REGISTER_COUNT, STATUS_ADDRESS, Command,
-                        Status, decode_status, encode_command)
+from spectrogui.devices.robotiq.registers import (
+    COMMAND_ADDRESS,
+    REGISTER_COUNT,
+    STATUS_ADDRESS,
+    Command,
+    Status,
+    decode_status,
+    encode_command,
+)
 
 try:  # FIONREAD: bytes waiting on a socket (Linux, macOS)
     import fcntl
     import termios
+
     _FIONREAD = termios.FIONREAD
 except (ImportError, AttributeError):  # pragma: no cover - Windows
     fcntl = None
@@ -92,27 +106,50 @@ class RobotiqModbusGripper(PolledRobotiqGripper):
     commanded force while the fingers rest on an object (there is no force sensor).
     """
 
-    def __init__(self, port: str, *, device_id: int = 9, baudrate: int = 115200,
-                 name: str = "gripper", timeout_s: float = 0.5, poll_hz: float = 50.0) -> None:
+    def __init__(
+        self,
+        port: str,
+        *,
+        device_id: int = 9,
+        baudrate: int = 115200,
+        name: str = "gripper",
+        timeout_s: float = 0.5,
+        poll_hz: float = 50.0,
+    ) -> None:
         if not isinstance(port, str) or not port.strip():
-            raise DeviceConfigError(f"serial port {port!r} is not a port name.", device=name,
-                                    hint="Use e.g. /dev/ttyUSB0 or socket://host:54321.")
-        if isinstance(device_id, bool) or not isinstance(device_id, int) \
-                or not 1 <= device_id <= 247:
-            raise DeviceConfigError(f"Modbus device id {device_id!r} is outside 1-247.",
-                                    device=name, hint="The 2F-85 ships with device id 9.")
+            raise DeviceConfigError(
+                f"serial port {port!r} is not a port name.",
+                device=name,
+                hint="Use e.g. /dev/ttyUSB0 or socket://host:54321.",
+            )
+        if (
+            isinstance(device_id, bool)
+            or not isinstance(device_id, int)
+            or not 1 <= device_id <= 247
+        ):
+            raise DeviceConfigError(
+                f"Modbus device id {device_id!r} is outside 1-247.",
+                device=name,
+                hint="The 2F-85 ships with device id 9.",
+            )
         if isinstance(baudrate, bool) or not isinstance(baudrate, int) or baudrate <= 0:
-            raise DeviceConfigError(f"baud rate {baudrate!r} is not a positive integer.",
-                                    device=name, hint="The 2F-85 talks at 115200 baud.")
+            raise DeviceConfigError(
+                f"baud rate {baudrate!r} is not a positive integer.",
+                device=name,
+                hint="The 2F-85 talks at 115200 baud.",
+            )
         self.port = port.strip()
         self.device_id = device_id
         self.baudrate = baudrate
         where = f"{self.port} (device id {device_id})"
         super().__init__(name, timeout_s=timeout_s, poll_hz=poll_hz, where=where)
         self._client = None
-        self._identity = DeviceIdentity(kind="gripper", model="Robotiq 2F-85",
-                                        serial=f"id {device_id} on {self.port}",
-                                        backend="modbus-rtu")
+        self._identity = DeviceIdentity(
+            kind="gripper",
+            model="Robotiq 2F-85",
+            serial=f"id {device_id} on {self.port}",
+            backend="modbus-rtu",
+        )
 
     @property
     def identity(self) -> DeviceIdentity:
@@ -125,9 +162,17 @@ class RobotiqModbusGripper(PolledRobotiqGripper):
         from pymodbus import FramerType
 
         _quiet_pymodbus()
-        client = _client_class()(self.port, framer=FramerType.RTU, baudrate=self.baudrate,
-                                 bytesize=8, parity="N", stopbits=1, timeout=self.timeout_s,
-                                 retries=0, name=self.name)
+        client = _client_class()(
+            self.port,
+            framer=FramerType.RTU,
+            baudrate=self.baudrate,
+            bytesize=8,
+            parity="N",
+            stopbits=1,
+            timeout=self.timeout_s,
+            retries=0,
+            name=self.name,
+        )
         if not client.connect():
             client.close()
             if self.port.startswith("socket://"):
@@ -157,45 +202,65 @@ class RobotiqModbusGripper(PolledRobotiqGripper):
         try:
             response = fn(client)
         except ConnectionException:
-            raise DeviceDisconnected(f"lost the link on {self.port} while {what}.",
-                                     device=self.name,
-                                     hint="Check the cable and the gripper's power.") from None
+            raise DeviceDisconnected(
+                f"lost the link on {self.port} while {what}.",
+                device=self.name,
+                hint="Check the cable and the gripper's power.",
+            ) from None
         except ModbusIOException:
             raise DeviceTimeout(
                 f"no answer from device id {self.device_id} on {self.port} within "
-                f"{self.timeout_s:g} s while {what}.", device=self.name,
-                hint="Check the gripper's power and cable, the baud rate and the device id."
+                f"{self.timeout_s:g} s while {what}.",
+                device=self.name,
+                hint="Check the gripper's power and cable, the baud rate and the device id.",
             ) from None
         except ModbusException as err:
-            raise DeviceError(f"Modbus error on {self.port} while {what}: {err}",
-                              device=self.name) from None
+            raise DeviceError(
+                f"Modbus error on {self.port} while {what}: {err}", device=self.name
+            ) from None
         except OSError as err:
-            raise DeviceDisconnected(f"lost the link on {self.port} while {what} ({err}).",
-                                     device=self.name, hint="Check the cable.") from None
+            raise DeviceDisconnected(
+                f"lost the link on {self.port} while {what} ({err}).",
+                device=self.name,
+                hint="Check the cable.",
+            ) from None
         if response.isError():
             raise DeviceError(
                 f"the gripper refused {what} (Modbus exception code "
-                f"{getattr(response, 'exception_code', '?')}).", device=self.name,
-                hint="Check that the device id belongs to a Robotiq gripper.")
+                f"{getattr(response, 'exception_code', '?')}).",
+                device=self.name,
+                hint="Check that the device id belongs to a Robotiq gripper.",
+            )
         return response
 
     def _read_registers(self) -> Status:
-        rr = self._call("reading the status", lambda c: c.read_input_registers(
-            STATUS_ADDRESS, count=REGISTER_COUNT, device_id=self.device_id))
+        rr = self._call(
+            "reading the status",
+            lambda c: c.read_input_registers(
+                STATUS_ADDRESS, count=REGISTER_COUNT, device_id=self.device_id
+            ),
+        )
         if len(rr.registers) != REGISTER_COUNT:
-            raise DeviceError(f"short status reply ({len(rr.registers)} registers).",
-                              device=self.name)
+            raise DeviceError(
+                f"short status reply ({len(rr.registers)} registers).", device=self.name
+            )
         return decode_status(rr.registers)
 
     def _write_command(self, cmd: Command, fields: tuple[str, ...]) -> None:
         regs = encode_command(cmd)
-        self._call("sending a command", lambda c: c.write_registers(
-            COMMAND_ADDRESS, regs, device_id=self.device_id))
+        self._call(
+            "sending a command",
+            lambda c: c.write_registers(COMMAND_ADDRESS, regs, device_id=self.device_id),
+        )
 
     def read_status_registers(self) -> list[int]:
         """One raw FC04 read of the three status registers (for diagnostics and bench/)."""
         self._require_open()
         with self._io:
-            rr = self._call("reading the status", lambda c: c.read_input_registers(
-                STATUS_ADDRESS, count=REGISTER_COUNT, device_id=self.device_id))
+            rr = self._call(
+                "reading the status",
+                lambda c: c.read_input_registers(
+                    STATUS_ADDRESS, count=REGISTER_COUNT, device_id=self.device_id
+                ),
+            )
         return list(rr.registers)

@@ -162,26 +162,31 @@ def _byte(name: str, value: int) -> int:
 def _regs(name: str, registers) -> list[int]:
     regs = list(registers)
     if len(regs) != REGISTER_COUNT or any(
-            not isinstance(r, int) or not 0 <= r <= 0xFFFF for r in regs):
+        not isinstance(r, int) or not 0 <= r <= 0xFFFF for r in regs
+    ):
         raise ValueError(f"{name} must be {REGISTER_COUNT} 16-bit registers, got {registers!r}")
     return regs
 
 
 def encode_command(cmd: Command) -> list[int]:
     """The three register values to write at :data:`COMMAND_ADDRESS` for ``cmd``."""
-    action = (int(cmd.rACT) | int(cmd.rGTO) << 3 | int(cmd.rATR) << 4 | int(cmd.rARD) << 5)
-    return [action << 8,
-            _byte("rPR", cmd.rPR),
-            _byte("rSP", cmd.rSP) << 8 | _byte("rFR", cmd.rFR)]
+    action = int(cmd.rACT) | int(cmd.rGTO) << 3 | int(cmd.rATR) << 4 | int(cmd.rARD) << 5
+    return [action << 8, _byte("rPR", cmd.rPR), _byte("rSP", cmd.rSP) << 8 | _byte("rFR", cmd.rFR)]
 
 
 def decode_command(registers) -> Command:
     """Decode the three command registers (as written to the gripper)."""
     r0, r1, r2 = _regs("command registers", registers)
     action = r0 >> 8
-    return Command(rACT=bool(action & 0x01), rGTO=bool(action & 0x08),
-                   rATR=bool(action & 0x10), rARD=bool(action & 0x20),
-                   rPR=r1 & 0xFF, rSP=r2 >> 8, rFR=r2 & 0xFF)
+    return Command(
+        rACT=bool(action & 0x01),
+        rGTO=bool(action & 0x08),
+        rATR=bool(action & 0x10),
+        rARD=bool(action & 0x20),
+        rPR=r1 & 0xFF,
+        rSP=r2 >> 8,
+        rFR=r2 & 0xFF,
+    )
 
 
 def encode_status(st: Status) -> list[int]:
@@ -191,9 +196,11 @@ def encode_status(st: Status) -> list[int]:
     if not 0 <= st.gFLT <= 0x0F or not 0 <= st.kFLT <= 0x0F:
         raise ValueError(f"gFLT and kFLT are 4-bit fields, got {st.gFLT}, {st.kFLT}")
     status = int(st.gACT) | int(st.gGTO) << 3 | st.gSTA << 4 | st.gOBJ << 6
-    return [status << 8,
-            (st.kFLT << 4 | st.gFLT) << 8 | _byte("gPR", st.gPR),
-            _byte("gPO", st.gPO) << 8 | _byte("gCU", st.gCU)]
+    return [
+        status << 8,
+        (st.kFLT << 4 | st.gFLT) << 8 | _byte("gPR", st.gPR),
+        _byte("gPO", st.gPO) << 8 | _byte("gCU", st.gCU),
+    ]
 
 
 def decode_status(registers) -> Status:
@@ -201,10 +208,17 @@ def decode_status(registers) -> Status:
     r0, r1, r2 = _regs("status registers", registers)
     status = r0 >> 8
     fault = r1 >> 8
-    return Status(gACT=bool(status & 0x01), gGTO=bool(status & 0x08),
-                  gSTA=(status >> 4) & 0x03, gOBJ=(status >> 6) & 0x03,
-                  gFLT=fault & 0x0F, kFLT=fault >> 4, gPR=r1 & 0xFF,
-                  gPO=r2 >> 8, gCU=r2 & 0xFF)
+    return Status(
+        gACT=bool(status & 0x01),
+        gGTO=bool(status & 0x08),
+        gSTA=(status >> 4) & 0x03,
+        gOBJ=(status >> 6) & 0x03,
+        gFLT=fault & 0x0F,
+        kFLT=fault >> 4,
+        gPR=r1 & 0xFF,
+        gPO=r2 >> 8,
+        gCU=r2 & 0xFF,
+    )
 
 
 # --------------------------------------------------------------------------- units

@@ -7,8 +7,16 @@ import math
 import threading
 
 from spectrogui.devices.base import DeviceConfigError, DeviceFault, GripperStatus, ObjectDetection
-from spectrogui.devices.robotiq.registers import (CURRENT_MA_PER_UNIT, MAX_FORCE_N, MAX_OPENING_MM, Status,
-                        byte_to_force, fault_hint, fault_message, position_to_mm)
+from spectrogui.devices.robotiq.registers import (
+    CURRENT_MA_PER_UNIT,
+    MAX_FORCE_N,
+    MAX_OPENING_MM,
+    Status,
+    byte_to_force,
+    fault_hint,
+    fault_message,
+    position_to_mm,
+)
 
 __all__ = ["StatusTracker", "fault_error", "check_move_args"]
 
@@ -16,16 +24,22 @@ __all__ = ["StatusTracker", "fault_error", "check_move_args"]
 def fault_error(code: int, device: str) -> DeviceFault:
     """The :class:`DeviceFault` for gFLT ``code``: ``"<device>: fault 0x0E: overcurrent
     triggered. Clear the fault ..."``, with ``.code`` set."""
-    return DeviceFault(f"fault 0x{code:02X}: {fault_message(code)}.", code=code, device=device,
-                       hint=fault_hint(code))
+    return DeviceFault(
+        f"fault 0x{code:02X}: {fault_message(code)}.",
+        code=code,
+        device=device,
+        hint=fault_hint(code),
+    )
 
 
 def check_move_args(device: str, opening_mm, speed, force_n) -> tuple[float, float, float]:
     """Validate a move request; returns floats or raises :class:`DeviceConfigError`."""
     out = []
-    for label, value, lo, hi, unit in (("opening", opening_mm, 0.0, MAX_OPENING_MM, "mm"),
-                                       ("speed", speed, 0.0, 1.0, ""),
-                                       ("force", force_n, 0.0, MAX_FORCE_N, "N")):
+    for label, value, lo, hi, unit in (
+        ("opening", opening_mm, 0.0, MAX_OPENING_MM, "mm"),
+        ("speed", speed, 0.0, 1.0, ""),
+        ("force", force_n, 0.0, MAX_FORCE_N, "N"),
+    ):
         try:
             ok = math.isfinite(float(value)) and lo <= float(value) <= hi
         except (TypeError, ValueError):
@@ -33,7 +47,9 @@ def check_move_args(device: str, opening_mm, speed, force_n) -> tuple[float, flo
         if not ok:
             raise DeviceConfigError(
                 f"{label} {value!r} {unit} is outside the allowed range {lo:g}-{hi:g} {unit}.",
-                device=device, hint=f"Choose a {label} from {lo:g} to {hi:g} {unit}.")
+                device=device,
+                hint=f"Choose a {label} from {lo:g} to {hi:g} {unit}.",
+            )
         out.append(float(value))
     return out[0], out[1], out[2]
 
@@ -69,17 +85,30 @@ class StatusTracker:
         with self._lock:
             if st.gGTO:
                 obj = ObjectDetection(st.gOBJ)
-                self._kept = obj if obj in (ObjectDetection.CONTACT_CLOSING,
-                                            ObjectDetection.CONTACT_OPENING) else None
+                self._kept = (
+                    obj
+                    if obj in (ObjectDetection.CONTACT_CLOSING, ObjectDetection.CONTACT_OPENING)
+                    else None
+                )
                 moving = obj is ObjectDetection.MOVING
             else:
                 obj = self._kept or ObjectDetection.AT_POSITION
                 moving = False
-            force = byte_to_force(self._force_byte) if obj in (
-                ObjectDetection.CONTACT_CLOSING, ObjectDetection.CONTACT_OPENING) else 0.0
+            force = (
+                byte_to_force(self._force_byte)
+                if obj in (ObjectDetection.CONTACT_CLOSING, ObjectDetection.CONTACT_OPENING)
+                else 0.0
+            )
         moving = moving or st.gSTA == 1  # the activation routine moves the fingers
         return GripperStatus(
-            activated=st.activated, moving=moving, object=obj,
-            position_mm=position_to_mm(st.gPO), requested_mm=position_to_mm(st.gPR),
-            force_n=force, current_ma=st.gCU * CURRENT_MA_PER_UNIT if current else 0.0,
-            fault=st.gFLT, fault_message=fault_message(st.gFLT), device_time_ns=t_ns)
+            activated=st.activated,
+            moving=moving,
+            object=obj,
+            position_mm=position_to_mm(st.gPO),
+            requested_mm=position_to_mm(st.gPR),
+            force_n=force,
+            current_ma=st.gCU * CURRENT_MA_PER_UNIT if current else 0.0,
+            fault=st.gFLT,
+            fault_message=fault_message(st.gFLT),
+            device_time_ns=t_ns,
+        )

@@ -17,8 +17,14 @@ import select
 import socket
 import time
 
-from spectrogui.devices.base import DeviceConfigError, DeviceDisconnected, DeviceError, DeviceIdentity, \
-    DeviceNotFound, DeviceTimeout
+from spectrogui.devices.base import (
+    DeviceConfigError,
+    DeviceDisconnected,
+    DeviceError,
+    DeviceIdentity,
+    DeviceNotFound,
+    DeviceTimeout,
+)
 from spectrogui.devices.robotiq.driver import PolledRobotiqGripper
 from spectrogui.devices.robotiq.registers import Command, Status
 
@@ -27,8 +33,15 @@ __all__ = ["RobotiqSocketGripper", "URCAP_PORT"]
 #: Port the Robotiq URCap listens on.
 URCAP_PORT = 63352
 
-_VARS = {"rACT": "ACT", "rGTO": "GTO", "rATR": "ATR", "rARD": "ARD",
-         "rPR": "POS", "rSP": "SPE", "rFR": "FOR"}
+_VARS = {
+    "rACT": "ACT",
+    "rGTO": "GTO",
+    "rATR": "ATR",
+    "rARD": "ARD",
+    "rPR": "POS",
+    "rSP": "SPE",
+    "rFR": "FOR",
+}
 _REPLY = re.compile(rb"\s*([A-Z]{3})\s+(\d+)\s*")
 _PARTIAL = re.compile(rb"\s*[A-Z]{0,3}(\s+\d*)?")  # what a GET reply looks like half-read
 _STATUS_VARS = ("ACT", "GTO", "STA", "OBJ", "FLT", "PRE", "POS")
@@ -44,22 +57,37 @@ class RobotiqSocketGripper(PolledRobotiqGripper):
 
     reports_current = False
 
-    def __init__(self, host: str, port: int = URCAP_PORT, *, name: str = "gripper",
-                 timeout_s: float = 0.5, poll_hz: float = 20.0) -> None:
+    def __init__(
+        self,
+        host: str,
+        port: int = URCAP_PORT,
+        *,
+        name: str = "gripper",
+        timeout_s: float = 0.5,
+        poll_hz: float = 20.0,
+    ) -> None:
         if not isinstance(host, str) or not host.strip():
-            raise DeviceConfigError(f"host {host!r} is not a host name or address.",
-                                    device=name, hint="Give the UR controller's address.")
+            raise DeviceConfigError(
+                f"host {host!r} is not a host name or address.",
+                device=name,
+                hint="Give the UR controller's address.",
+            )
         if isinstance(port, bool) or not isinstance(port, int) or not 0 < port < 65536:
-            raise DeviceConfigError(f"port {port!r} is outside 1-65535.", device=name,
-                                    hint=f"The URCap listens on {URCAP_PORT}.")
+            raise DeviceConfigError(
+                f"port {port!r} is outside 1-65535.",
+                device=name,
+                hint=f"The URCap listens on {URCAP_PORT}.",
+            )
         self.host = host.strip()
         self.port = port
-        super().__init__(name, timeout_s=timeout_s, poll_hz=poll_hz,
-                         where=f"{self.host}:{port}")
+        super().__init__(name, timeout_s=timeout_s, poll_hz=poll_hz, where=f"{self.host}:{port}")
         self._sock: socket.socket | None = None
-        self._identity = DeviceIdentity(kind="gripper", model="Robotiq 2F-85",
-                                        serial=f"URCap at {self.host}:{port}",
-                                        backend="robotiq-urcap")
+        self._identity = DeviceIdentity(
+            kind="gripper",
+            model="Robotiq 2F-85",
+            serial=f"URCap at {self.host}:{port}",
+            backend="robotiq-urcap",
+        )
 
     @property
     def identity(self) -> DeviceIdentity:
@@ -73,8 +101,10 @@ class RobotiqSocketGripper(PolledRobotiqGripper):
         except OSError as err:
             raise DeviceNotFound(
                 f"cannot connect to the Robotiq URCap at {self.host}:{self.port} "
-                f"({err.strerror or err}).", device=self.name,
-                hint="Is the robot on and the Robotiq URCap installed?") from None
+                f"({err.strerror or err}).",
+                device=self.name,
+                hint="Is the robot on and the Robotiq URCap installed?",
+            ) from None
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         sock.settimeout(self.timeout_s)
         return sock
@@ -105,18 +135,25 @@ class RobotiqSocketGripper(PolledRobotiqGripper):
             reply = self._read_reply(sock, expect_var)
         except TimeoutError:
             self._disconnect()
-            raise DeviceTimeout(f"no answer from the URCap at {self.host}:{self.port} within "
-                                f"{self.timeout_s:g} s to {line.split()[0]} "
-                                f"{line.split()[1]}.", device=self.name,
-                                hint="Is the gripper connected to the robot's tool port?") from None
+            raise DeviceTimeout(
+                f"no answer from the URCap at {self.host}:{self.port} within "
+                f"{self.timeout_s:g} s to {line.split()[0]} "
+                f"{line.split()[1]}.",
+                device=self.name,
+                hint="Is the gripper connected to the robot's tool port?",
+            ) from None
         except OSError as err:
             self._disconnect()
-            raise DeviceDisconnected(f"lost the link to {self.host}:{self.port} ({err}).",
-                                     device=self.name, hint="Check the network cable.") from None
+            raise DeviceDisconnected(
+                f"lost the link to {self.host}:{self.port} ({err}).",
+                device=self.name,
+                hint="Check the network cable.",
+            ) from None
         if expect_var is None:
             if reply.strip() != b"ack":
-                raise DeviceError(f"the URCap refused {line!r} (reply {reply!r}).",
-                                  device=self.name)
+                raise DeviceError(
+                    f"the URCap refused {line!r} (reply {reply!r}).", device=self.name
+                )
             return None
         m = _REPLY.fullmatch(reply)
         if m is None or m.group(1).decode() != expect_var:
@@ -149,9 +186,16 @@ class RobotiqSocketGripper(PolledRobotiqGripper):
 
     def _read_registers(self) -> Status:
         v = {name: self._exchange(f"GET {name}", expect_var=name) for name in _STATUS_VARS}
-        return Status(gACT=bool(v["ACT"]), gGTO=bool(v["GTO"]), gSTA=v["STA"] & 3,
-                      gOBJ=v["OBJ"] & 3, gFLT=v["FLT"] & 0x0F, gPR=v["PRE"] & 0xFF,
-                      gPO=v["POS"] & 0xFF, gCU=0)
+        return Status(
+            gACT=bool(v["ACT"]),
+            gGTO=bool(v["GTO"]),
+            gSTA=v["STA"] & 3,
+            gOBJ=v["OBJ"] & 3,
+            gFLT=v["FLT"] & 0x0F,
+            gPR=v["PRE"] & 0xFF,
+            gPO=v["POS"] & 0xFF,
+            gCU=0,
+        )
 
     def _write_command(self, cmd: Command, fields: tuple[str, ...]) -> None:
         parts = []

@@ -12,8 +12,16 @@ from spectrogui.devices.rig import Rig
 from spectrogui.devices.sim.arm import SimArm
 from spectrogui.devices.sim.camera import SimCamera
 from spectrogui.devices.sim.gripper import SimGripper
-from spectrogui.devices.sim.materials import (CALIBRATION_TARGETS, DARK_CAP, MATERIALS, WHITE_TILE,
-                        CalibrationTarget, Material, get_target, material_ids)
+from spectrogui.devices.sim.materials import (
+    CALIBRATION_TARGETS,
+    DARK_CAP,
+    MATERIALS,
+    WHITE_TILE,
+    CalibrationTarget,
+    Material,
+    get_target,
+    material_ids,
+)
 from spectrogui.devices.sim.spectrometer import SimSpectrometer
 from spectrogui.devices.sim.world import SimWorld
 
@@ -35,10 +43,15 @@ __all__ = [
 ]
 
 
-def build_sim_rig(*, seed: int = 0, spectrometer_rate_hz: float = 100.0,
-                  camera_fps: float = 30.0, initial_target: str | None = "green apple/real",
-                  gripper_activation_s: float = 0.5,
-                  spectrometer_buffer_s: float = 0.25) -> Rig:
+def build_sim_rig(
+    *,
+    seed: int = 0,
+    spectrometer_rate_hz: float = 100.0,
+    camera_fps: float = 30.0,
+    initial_target: str | None = "green apple/real",
+    gripper_activation_s: float = 0.5,
+    spectrometer_buffer_s: float = 0.25,
+) -> Rig:
     """A :class:`~spectrogui.devices.rig.Rig` of simulated devices sharing one world.
 
     The world (``rig.world``, a :class:`SimWorld` seeded with ``seed``) starts with
@@ -56,15 +69,33 @@ def build_sim_rig(*, seed: int = 0, spectrometer_rate_hz: float = 100.0,
     """
     fifo_depth = max(64, math.ceil(spectrometer_buffer_s * spectrometer_rate_hz))
     world = SimWorld(seed=seed, target=initial_target)
-    spectrometer = SimSpectrometer(world, seed=world.derive_seed("spectrometer"),
-                                   rate_hz=spectrometer_rate_hz, name="spectrometer",
-                                   fifo_depth=fifo_depth)
-    scene = SimCamera(world, "scene", fps=camera_fps, seed=world.derive_seed("scene camera"),
-                      name="scene camera")
-    endoscope = SimCamera(world, "endoscope", fps=camera_fps,
-                          seed=world.derive_seed("endoscope camera"), name="endoscope camera")
-    gripper = SimGripper(world, name="gripper", seed=world.derive_seed("gripper"),
-                         activation_s=gripper_activation_s)
+    spectrometer = SimSpectrometer(
+        world,
+        seed=world.derive_seed("spectrometer"),
+        rate_hz=spectrometer_rate_hz,
+        name="spectrometer",
+        fifo_depth=fifo_depth,
+    )
+    scene = SimCamera(
+        world, "scene", fps=camera_fps, seed=world.derive_seed("scene camera"), name="scene camera"
+    )
+    endoscope = SimCamera(
+        world,
+        "endoscope",
+        fps=camera_fps,
+        seed=world.derive_seed("endoscope camera"),
+        name="endoscope camera",
+    )
+    gripper = SimGripper(
+        world, name="gripper", seed=world.derive_seed("gripper"), activation_s=gripper_activation_s
+    )
     arm = SimArm(world, name="arm", seed=world.derive_seed("arm"))
-    return Rig(spectrometer=spectrometer, scene_camera=scene, endoscope_camera=endoscope,
-               gripper=gripper, arm=arm, world=world, name="simulated rig")
+    return Rig(
+        spectrometer=spectrometer,
+        scene_camera=scene,
+        endoscope_camera=endoscope,
+        gripper=gripper,
+        arm=arm,
+        world=world,
+        name="simulated rig",
+    )

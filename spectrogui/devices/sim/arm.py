@@ -12,7 +12,14 @@ import time
 
 import numpy as np
 
-from spectrogui.devices.base import (Arm, ArmState, DeviceConfigError, DeviceFault, DeviceIdentity, DeviceState)
+from spectrogui.devices.base import (
+    Arm,
+    ArmState,
+    DeviceConfigError,
+    DeviceFault,
+    DeviceIdentity,
+    DeviceState,
+)
 from spectrogui.devices.sim.motion import Motion
 from spectrogui.devices.sim.world import SimWorld
 
@@ -34,10 +41,12 @@ def fake_joints(pose) -> np.ndarray:
     r = math.hypot(x, y)
     zw = z + 0.0921 - _BASE_H  # wrist centre above the shoulder (tool pointing down)
     d = min(_L_UPPER + _L_FORE - 1e-6, math.hypot(r, zw))
-    cos_elbow = (d * d - _L_UPPER ** 2 - _L_FORE ** 2) / (2 * _L_UPPER * _L_FORE)
+    cos_elbow = (d * d - _L_UPPER**2 - _L_FORE**2) / (2 * _L_UPPER * _L_FORE)
     elbow = math.acos(max(-1.0, min(1.0, cos_elbow)))
-    shoulder = -(math.atan2(zw, r) + math.atan2(_L_FORE * math.sin(elbow),
-                                                _L_UPPER + _L_FORE * math.cos(elbow)))
+    shoulder = -(
+        math.atan2(zw, r)
+        + math.atan2(_L_FORE * math.sin(elbow), _L_UPPER + _L_FORE * math.cos(elbow))
+    )
     wrist1 = -(shoulder + elbow) - math.pi / 2
     wrist2 = -math.pi / 2
     wrist3 = float(pose[5]) + base
@@ -59,9 +68,18 @@ class SimArm(Arm):
     :meth:`clear_protective_stop`).
     """
 
-    def __init__(self, world: SimWorld, *, name: str = "arm", seed: int = 0,
-                 initial_pose=None, reach_m: float = 0.5, min_z_m: float = 0.025,
-                 max_speed: float = 1.0, max_angular_speed: float = 1.0) -> None:
+    def __init__(
+        self,
+        world: SimWorld,
+        *,
+        name: str = "arm",
+        seed: int = 0,
+        initial_pose=None,
+        reach_m: float = 0.5,
+        min_z_m: float = 0.025,
+        max_speed: float = 1.0,
+        max_angular_speed: float = 1.0,
+    ) -> None:
         super().__init__(name)
         self._world = world
         self._lock = threading.Lock()
@@ -75,8 +93,12 @@ class SimArm(Arm):
         world.set_arm_motion(self._motion)
         self._protective = False
         self._identity = DeviceIdentity(
-            kind="arm", model="UR3e (simulated)", serial=f"SIM-UR3E-{int(seed) % 9999 + 1:04d}",
-            backend="sim", firmware="sim-5.15")
+            kind="arm",
+            model="UR3e (simulated)",
+            serial=f"SIM-UR3E-{int(seed) % 9999 + 1:04d}",
+            backend="sim",
+            firmware="sim-5.15",
+        )
 
     @property
     def identity(self) -> DeviceIdentity:
@@ -96,14 +118,17 @@ class SimArm(Arm):
     def _check_pose(self, pose) -> np.ndarray:
         arr = np.array(pose, dtype=np.float64)
         if arr.shape != (6,) or not np.all(np.isfinite(arr)):
-            raise DeviceConfigError(f"a pose is 6 finite numbers (x, y, z, rx, ry, rz), got "
-                                    f"{pose!r}.", device=self.name)
+            raise DeviceConfigError(
+                f"a pose is 6 finite numbers (x, y, z, rx, ry, rz), got {pose!r}.", device=self.name
+            )
         reach = float(np.linalg.norm(arr[:3]))
         if reach > self._reach or arr[2] < self._min_z:
             raise DeviceConfigError(
                 f"target ({arr[0]:.3f}, {arr[1]:.3f}, {arr[2]:.3f}) m is outside the workspace "
                 f"(within {self._reach:g} m of the base, z >= {self._min_z:g} m).",
-                device=self.name, hint="Choose a pose the arm can reach above the table.")
+                device=self.name,
+                hint="Choose a pose the arm can reach above the table.",
+            )
         return arr
 
     def move_linear(self, pose, *, speed: float = 0.1, acceleration: float = 0.5) -> None:
@@ -113,28 +138,36 @@ class SimArm(Arm):
         outside (0, max_speed] m/s, :class:`DeviceFault` during a protective stop.
         """
         target = self._check_pose(pose)
-        for label, value, hi in (("speed", speed, self._max_speed),
-                                 ("acceleration", acceleration, 15.0)):
+        for label, value, hi in (
+            ("speed", speed, self._max_speed),
+            ("acceleration", acceleration, 15.0),
+        ):
             try:
                 ok = math.isfinite(float(value)) and 0.0 < float(value) <= hi
             except (TypeError, ValueError):
                 ok = False
             if not ok:
-                raise DeviceConfigError(f"{label} {value!r} is outside the allowed range "
-                                        f"(0, {hi:g}].", device=self.name)
+                raise DeviceConfigError(
+                    f"{label} {value!r} is outside the allowed range (0, {hi:g}].", device=self.name
+                )
         v = float(speed)
         omega = self._max_omega
 
         def metric(a, b):
-            return max(float(np.linalg.norm(b[:3] - a[:3])),
-                       float(np.linalg.norm(b[3:] - a[3:])) * v / omega)
+            return max(
+                float(np.linalg.norm(b[:3] - a[:3])),
+                float(np.linalg.norm(b[3:] - a[3:])) * v / omega,
+            )
 
         with self._lock:
             self._require_open()
             if self._protective:
-                raise DeviceFault("is in a protective stop.", device=self.name,
-                                  hint="Check the arm's surroundings, then release the "
-                                       "protective stop on the teach pendant.")
+                raise DeviceFault(
+                    "is in a protective stop.",
+                    device=self.name,
+                    hint="Check the arm's surroundings, then release the "
+                    "protective stop on the teach pendant.",
+                )
             now = time.monotonic_ns()
             start = self._motion.at(now)
             self._motion = Motion.linear(start, target, v, now, metric=metric)
@@ -157,11 +190,15 @@ class SimArm(Arm):
             self._require_open()
             now = time.monotonic_ns()
             pose = self._motion.at(now)
-            return ArmState(tcp_pose=pose, joints=fake_joints(pose),
-                            moving=self._motion.moving(now), protective_stop=self._protective,
-                            emergency_stop=False,
-                            mode="protective_stop" if self._protective else "running",
-                            device_time_ns=now)
+            return ArmState(
+                tcp_pose=pose,
+                joints=fake_joints(pose),
+                moving=self._motion.moving(now),
+                protective_stop=self._protective,
+                emergency_stop=False,
+                mode="protective_stop" if self._protective else "running",
+                device_time_ns=now,
+            )
 
     def inject_protective_stop(self) -> None:
         """Simulate a protective stop: the arm halts at once and moves raise DeviceFault."""

@@ -8,8 +8,15 @@ import time
 
 import numpy as np
 
-from spectrogui.devices.base import (Camera, DeviceConfigError, DeviceDisconnected, DeviceIdentity,
-                    DeviceState, DeviceTimeout, FrameReading)
+from spectrogui.devices.base import (
+    Camera,
+    DeviceConfigError,
+    DeviceDisconnected,
+    DeviceIdentity,
+    DeviceState,
+    DeviceTimeout,
+    FrameReading,
+)
 from spectrogui.devices.sim.render import EndoscopeRenderer, NoiseBank, SceneRenderer, put_label
 from spectrogui.devices.sim.world import SimWorld
 
@@ -34,9 +41,18 @@ class SimCamera(Camera):
     Fault injection for tests: :meth:`inject_disconnect`.
     """
 
-    def __init__(self, world: SimWorld, role: str = "scene", *, fps: float = 30.0,
-                 size: tuple[int, int] = (640, 480), seed: int = 0, name: str | None = None,
-                 label: bool = True, buffers: int = 4) -> None:
+    def __init__(
+        self,
+        world: SimWorld,
+        role: str = "scene",
+        *,
+        fps: float = 30.0,
+        size: tuple[int, int] = (640, 480),
+        seed: int = 0,
+        name: str | None = None,
+        label: bool = True,
+        buffers: int = 4,
+    ) -> None:
         if role not in _ROLES:
             raise ValueError(f"role must be one of {_ROLES}, got {role!r}")
         super().__init__(name or f"{role} camera")
@@ -44,16 +60,22 @@ class SimCamera(Camera):
         try:
             w, h = int(size[0]), int(size[1])
         except (TypeError, ValueError, IndexError):
-            raise DeviceConfigError(f"frame size {size!r} is not (width, height).",
-                                    device=self.name) from None
+            raise DeviceConfigError(
+                f"frame size {size!r} is not (width, height).", device=self.name
+            ) from None
         if not (16 <= w <= 4096 and 16 <= h <= 4096):
             raise DeviceConfigError(
                 f"frame size {w}x{h} is outside the allowed range 16-4096 pixels per side.",
-                device=self.name, hint="Choose a size such as 640x480.")
+                device=self.name,
+                hint="Choose a size such as 640x480.",
+            )
         fps_f = float(fps)
         if not (math.isfinite(fps_f) and 0.0 < fps_f <= 240.0):
-            raise DeviceConfigError(f"frame rate {fps!r} fps is outside 0-240 fps.",
-                                    device=self.name, hint="Choose a rate such as 30 fps.")
+            raise DeviceConfigError(
+                f"frame rate {fps!r} fps is outside 0-240 fps.",
+                device=self.name,
+                hint="Choose a rate such as 30 fps.",
+            )
         self._world = world
         self._size = (w, h)
         self._fps = fps_f
@@ -63,8 +85,9 @@ class SimCamera(Camera):
         # gets the oldest frame still queued; frames older than that are gone.
         self._buffers = max(1, int(buffers))
         self._seed = int(seed)
-        self._renderer = SceneRenderer(self._size) if role == "scene" \
-            else EndoscopeRenderer(self._size)
+        self._renderer = (
+            SceneRenderer(self._size) if role == "scene" else EndoscopeRenderer(self._size)
+        )
         self._noise = NoiseBank((h, w), sigma=2.0 if role == "scene" else 3.0, seed=seed)
         self._lock = threading.Lock()
         self._render_lock = threading.Lock()
@@ -74,9 +97,12 @@ class SimCamera(Camera):
         self._unplugged = False
         model = "Scene camera (simulated)" if role == "scene" else "Endoscope camera (simulated)"
         self._identity = DeviceIdentity(
-            kind="camera", model=model,
-            serial=f"SIM-CAM-{role[:4].upper()}-{self._seed % 9999 + 1:04d}", backend="sim",
-            firmware="sim-1")
+            kind="camera",
+            model=model,
+            serial=f"SIM-CAM-{role[:4].upper()}-{self._seed % 9999 + 1:04d}",
+            backend="sim",
+            firmware="sim-1",
+        )
 
     @property
     def identity(self) -> DeviceIdentity:
@@ -121,8 +147,11 @@ class SimCamera(Camera):
         if self._unplugged:
             self._unplugged = False
             self._state = DeviceState.CLOSED
-            err = DeviceDisconnected("camera connection lost.", device=self.name,
-                                     hint="Check the USB cable, then reopen the camera.")
+            err = DeviceDisconnected(
+                "camera connection lost.",
+                device=self.name,
+                hint="Check the USB cable, then reopen the camera.",
+            )
             self.last_error = err
             raise err
         self._require_open()
@@ -153,8 +182,11 @@ class SimCamera(Camera):
                     due = self._due(k)
                     break
                 if now >= deadline:
-                    raise DeviceTimeout(f"no frame within {timeout_s:g} s.", device=self.name,
-                                        hint="Check the camera's cable and frame rate.")
+                    raise DeviceTimeout(
+                        f"no frame within {timeout_s:g} s.",
+                        device=self.name,
+                        hint="Check the camera's cable and frame rate.",
+                    )
                 wait_ns = min(self._due(self._next), deadline) - now
                 wake = self._wake
             wake.wait(wait_ns / 1e9)

@@ -9,8 +9,15 @@ from __future__ import annotations
 import threading
 import time
 
-from spectrogui.devices.base import (DeviceFault, DeviceIdentity, DeviceState, DeviceTimeout,
-                    Gripper, GripperStatus, ObjectDetection)
+from spectrogui.devices.base import (
+    DeviceFault,
+    DeviceIdentity,
+    DeviceState,
+    DeviceTimeout,
+    Gripper,
+    GripperStatus,
+    ObjectDetection,
+)
 from spectrogui.devices.robotiq.registers import FAULT_MESSAGES, MAX_SPEED_MM_S, MIN_SPEED_MM_S
 from spectrogui.devices.robotiq.status import check_move_args
 from spectrogui.devices.sim.motion import Motion
@@ -42,14 +49,22 @@ class SimGripper(Gripper):
       needed.
     """
 
-    def __init__(self, world: SimWorld, *, name: str = "gripper", seed: int = 0,
-                 activation_s: float = 0.5, initial_opening_mm: float | None = None) -> None:
+    def __init__(
+        self,
+        world: SimWorld,
+        *,
+        name: str = "gripper",
+        seed: int = 0,
+        activation_s: float = 0.5,
+        initial_opening_mm: float | None = None,
+    ) -> None:
         super().__init__(name)
         self._world = world
         self._activation_ns = int(activation_s * 1e9)
         self._lock = threading.RLock()
-        opening = world.finger_opening_mm if initial_opening_mm is None \
-            else float(initial_opening_mm)
+        opening = (
+            world.finger_opening_mm if initial_opening_mm is None else float(initial_opening_mm)
+        )
         self._motion = Motion.still([opening])
         world.set_finger_motion(self._motion)
         self._contact_ns: int | None = None  # when the current motion meets the object
@@ -59,8 +74,12 @@ class SimGripper(Gripper):
         self._activated_at_ns: int | None = None  # activation completes at this time
         self._fault = 0
         self._identity = DeviceIdentity(
-            kind="gripper", model="Robotiq 2F-85 (simulated)",
-            serial=f"SIM-2F85-{int(seed) % 9999 + 1:04d}", backend="sim", firmware="sim-1")
+            kind="gripper",
+            model="Robotiq 2F-85 (simulated)",
+            serial=f"SIM-2F85-{int(seed) % 9999 + 1:04d}",
+            backend="sim",
+            firmware="sim-1",
+        )
 
     @property
     def identity(self) -> DeviceIdentity:
@@ -103,8 +122,11 @@ class SimGripper(Gripper):
             return
         if wait_ns > timeout_s * 1e9:
             time.sleep(max(0.0, timeout_s))
-            raise DeviceTimeout(f"activation did not finish within {timeout_s:g} s.",
-                                device=self.name, hint="Wait for it, then check the status.")
+            raise DeviceTimeout(
+                f"activation did not finish within {timeout_s:g} s.",
+                device=self.name,
+                hint="Wait for it, then check the status.",
+            )
         time.sleep(wait_ns / 1e9)
 
     # ------------------------------------------------------------------ motion
@@ -162,8 +184,9 @@ class SimGripper(Gripper):
             if self._contact_ns is None or now < self._contact_ns:
                 raise RuntimeError("the simulated gripper holds no object")
             pos = float(self._motion.at(now)[0])
-            self._motion = Motion.linear([pos], [self._requested],
-                                         self._speed_mm_s(self._speed), now)
+            self._motion = Motion.linear(
+                [pos], [self._requested], self._speed_mm_s(self._speed), now
+            )
             self._contact_ns = None
             self._world.set_finger_motion(self._motion, contact_ns=None)
 
@@ -200,15 +223,25 @@ class SimGripper(Gripper):
             else:
                 current = 0.0
             return GripperStatus(
-                activated=activated, moving=moving, object=obj, position_mm=pos,
-                requested_mm=self._requested, force_n=force, current_ma=current,
-                fault=self._fault, fault_message=FAULT_MESSAGES.get(self._fault, "fault"),
-                device_time_ns=now)
+                activated=activated,
+                moving=moving,
+                object=obj,
+                position_mm=pos,
+                requested_mm=self._requested,
+                force_n=force,
+                current_ma=current,
+                fault=self._fault,
+                fault_message=FAULT_MESSAGES.get(self._fault, "fault"),
+                device_time_ns=now,
+            )
 
     def _fault_error(self, code: int) -> DeviceFault:
         msg = FAULT_MESSAGES.get(code, f"fault 0x{code:02X}")
-        hint = "Activate the gripper first." if code in (0x05, 0x07) \
+        hint = (
+            "Activate the gripper first."
+            if code in (0x05, 0x07)
             else "Clear the fault, then try again."
+        )
         return DeviceFault(f"fault 0x{code:02X}: {msg}.", code=code, device=self.name, hint=hint)
 
     def inject_fault(self, code: int) -> None:

@@ -30,15 +30,14 @@ class Motion:
     duration_ns: int
 
     @staticmethod
-    def still(value, t_ns: int | None = None) -> "Motion":
+    def still(value, t_ns: int | None = None) -> Motion:
         """A motion that stays at ``value`` (array-like) from ``t_ns`` (default now) on."""
         v = np.array(value, dtype=np.float64, ndmin=1)
         v.setflags(write=False)
         return Motion(v, v, time.monotonic_ns() if t_ns is None else int(t_ns), 0)
 
     @staticmethod
-    def linear(start, end, speed: float, t0_ns: int | None = None,
-               metric=None) -> "Motion":
+    def linear(start, end, speed: float, t0_ns: int | None = None, metric=None) -> Motion:
         """A motion from ``start`` to ``end`` at ``speed`` (units of ``metric`` per second).
 
         ``metric(start, end)`` gives the path length (default: Euclidean norm of the

@@ -73,7 +73,7 @@ def halogen_lamp(wavelengths_nm, temperature_k: float = 3000.0) -> np.ndarray:
     peak = 2.897771955e6 / temperature_k  # Wien's law, nm
 
     def planck(x):
-        return x ** -5.0 / np.expm1(_C2_NM_K / (x * temperature_k))
+        return x**-5.0 / np.expm1(_C2_NM_K / (x * temperature_k))
 
     return planck(wl) / planck(peak)
 
@@ -114,7 +114,7 @@ def pixel_edge_gain(n_pixels: int = N_PIXELS) -> np.ndarray:
     g = np.ones(n_pixels)
     g[:DEAD_PIXELS] = 0.0
     ramp = (np.arange(DEAD_PIXELS, DEAD_PIXELS + 5) - 21.15) / 5.07
-    g[DEAD_PIXELS:DEAD_PIXELS + 5] = np.clip(ramp, 0.0, 1.0)
+    g[DEAD_PIXELS : DEAD_PIXELS + 5] = np.clip(ramp, 0.0, 1.0)
     g[-4:] = (0.80, 0.60, 0.34, 0.0)
     return g
 
@@ -149,8 +149,19 @@ class ScanPlan:
     fraction and a standard-normal vector into counts.
     """
 
-    __slots__ = ("dark", "offset", "obj", "amb", "inv_gain", "read_var", "scans",
-                 "edge", "_mean", "_tmp", "_inv_scans")
+    __slots__ = (
+        "dark",
+        "offset",
+        "obj",
+        "amb",
+        "inv_gain",
+        "read_var",
+        "scans",
+        "edge",
+        "_mean",
+        "_tmp",
+        "_inv_scans",
+    )
 
     def __init__(self, dark, offset, obj, amb, inv_gain, read_var, scans, edge) -> None:
         self.dark = dark  # offset + t * dark current, counts
@@ -209,8 +220,9 @@ class DetectorModel:
     :attr:`offset`, :attr:`dark_rate_per_ms`, :attr:`edge_gain`.
     """
 
-    def __init__(self, wavelengths_nm, params: DetectorParams | None = None,
-                 *, seed: int = 0) -> None:
+    def __init__(
+        self, wavelengths_nm, params: DetectorParams | None = None, *, seed: int = 0
+    ) -> None:
         self.params = p = params or DetectorParams()
         wl = np.asarray(wavelengths_nm, dtype=np.float64)
         self.wavelengths = wl
@@ -223,35 +235,54 @@ class DetectorModel:
         room = room_light(wl) * response
         self.room_per_ms = p.ambient_peak_counts_per_ms * room / room.max() * prnu
         ramp = np.arange(n) / max(1, n - 1)
-        self.offset = p.dark_offset_counts + p.dark_offset_slope_counts * ramp \
-            + 2.5 * rng.standard_normal(n)
+        self.offset = (
+            p.dark_offset_counts + p.dark_offset_slope_counts * ramp + 2.5 * rng.standard_normal(n)
+        )
         dark_rate = p.dark_current_counts_per_ms * (1.0 + 0.08 * rng.standard_normal(n))
         hot = rng.choice(n, size=6, replace=False)
         dark_rate[hot] *= rng.uniform(3.0, 8.0, size=6)  # a few hot pixels
         self.dark_rate_per_ms = np.clip(dark_rate, 0.0, None)
         self.edge_gain = pixel_edge_gain(n)
-        for arr in (self.lamp_per_ms, self.room_per_ms, self.offset, self.dark_rate_per_ms,
-                    self.edge_gain):
+        for arr in (
+            self.lamp_per_ms,
+            self.room_per_ms,
+            self.offset,
+            self.dark_rate_per_ms,
+            self.edge_gain,
+        ):
             arr.setflags(write=False)
 
     def object_per_ms(self, reflectance: np.ndarray) -> np.ndarray:
         """Counts per ms of an object of ``reflectance`` (n_pixels,) at full coupling."""
         return self.lamp_per_ms * reflectance
 
-    def plan(self, object_per_ms: np.ndarray | None, integration_time_ms: float,
-             scans_to_average: int) -> ScanPlan:
+    def plan(
+        self, object_per_ms: np.ndarray | None, integration_time_ms: float, scans_to_average: int
+    ) -> ScanPlan:
         """Precompute a :class:`ScanPlan` for these settings; ``object_per_ms`` (n_pixels,)
         from :meth:`object_per_ms`, or None for nothing in front of the lamp."""
         t = float(integration_time_ms)
         p = self.params
         dark = self.offset + t * self.dark_rate_per_ms
         obj = np.zeros_like(dark) if object_per_ms is None else t * object_per_ms
-        return ScanPlan(dark, self.offset, obj, t * self.room_per_ms,
-                        1.0 / p.gain_e_per_count, p.read_noise_counts ** 2,
-                        scans_to_average, self.edge_gain)
+        return ScanPlan(
+            dark,
+            self.offset,
+            obj,
+            t * self.room_per_ms,
+            1.0 / p.gain_e_per_count,
+            p.read_noise_counts**2,
+            scans_to_average,
+            self.edge_gain,
+        )
 
-    def expected_counts(self, reflectance: np.ndarray | None, coupling: float,
-                        ambient: float, integration_time_ms: float) -> np.ndarray:
+    def expected_counts(
+        self,
+        reflectance: np.ndarray | None,
+        coupling: float,
+        ambient: float,
+        integration_time_ms: float,
+    ) -> np.ndarray:
         """Noise-free counts (n_pixels,) including clipping and edge gain (for checks)."""
         obj = None if reflectance is None else self.object_per_ms(reflectance)
         mean = self.plan(obj, integration_time_ms, 1).mean(coupling, ambient)

@@ -36,8 +36,9 @@ class NoiseBank:
     positive and subtracts one negative uint8 noise frame with saturation (cv2.add/subtract).
     """
 
-    def __init__(self, shape_hw: tuple[int, int], *, sigma: float = 2.0, count: int = 4,
-                 seed: int = 0) -> None:
+    def __init__(
+        self, shape_hw: tuple[int, int], *, sigma: float = 2.0, count: int = 4, seed: int = 0
+    ) -> None:
         rng = np.random.default_rng([int(seed), 0xCA3])
         h, w = shape_hw
         self._pos = []
@@ -61,10 +62,10 @@ def put_label(image: np.ndarray, text: str) -> None:
     """Draw a small white-on-black ``text`` in the bottom-left corner of ``image``, in place."""
     h = image.shape[0]
     scale = max(0.3, h / 1200.0)
-    cv2.putText(image, text, (6, h - 8), cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), 2,
-                cv2.LINE_AA)
-    cv2.putText(image, text, (6, h - 8), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1,
-                cv2.LINE_AA)
+    cv2.putText(image, text, (6, h - 8), cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), 2, cv2.LINE_AA)
+    cv2.putText(
+        image, text, (6, h - 8), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1, cv2.LINE_AA
+    )
 
 
 # ----------------------------------------------------------------------------- scene
@@ -129,9 +130,17 @@ class SceneRenderer:
             rgb, mask = self._sprite(target)
             cx, cy = self._object_centre(target)
             ry, rx = mask.shape[0] // 2, mask.shape[1] // 2
-            cv2.ellipse(base, (cx + rx // 5, self.table_row + max(2, ry // 10)),
-                        (int(rx * 1.05), max(2, ry // 5)), 0, 0, 360, (200, 200, 200), -1,
-                        cv2.LINE_AA)
+            cv2.ellipse(
+                base,
+                (cx + rx // 5, self.table_row + max(2, ry // 10)),
+                (int(rx * 1.05), max(2, ry // 5)),
+                0,
+                0,
+                360,
+                (200, 200, 200),
+                -1,
+                cv2.LINE_AA,
+            )
             base = cv2.GaussianBlur(base, (0, 0), 3)
             self._paste(base, rgb, mask, cx, cy)
         elif isinstance(target, CalibrationTarget):
@@ -149,8 +158,11 @@ class SceneRenderer:
         if ix0 >= ix1 or iy0 >= iy1:
             return
         roi = img[iy0:iy1, ix0:ix1]
-        cv2.copyTo(rgb[iy0 - y0:iy1 - y0, ix0 - x0:ix1 - x0],
-                   mask[iy0 - y0:iy1 - y0, ix0 - x0:ix1 - x0], roi)
+        cv2.copyTo(
+            rgb[iy0 - y0 : iy1 - y0, ix0 - x0 : ix1 - x0],
+            mask[iy0 - y0 : iy1 - y0, ix0 - x0 : ix1 - x0],
+            roi,
+        )
 
     # per frame
     def render(self, snap: WorldSnapshot) -> np.ndarray:
@@ -166,8 +178,7 @@ class SceneRenderer:
         if held:
             rgb, mask = self._sprite(target)
             cx, cy = self._object_centre(target)
-            self._paste(img, rgb, mask, int(round(cx + d_mm[1] * s)),
-                        int(round(cy - d_mm[2] * s)))
+            self._paste(img, rgb, mask, int(round(cx + d_mm[1] * s)), int(round(cy - d_mm[2] * s)))
         self._draw_gripper(img, u, v_tip, snap.opening_mm)
         return img
 
@@ -186,21 +197,35 @@ class SceneRenderer:
             px = int(round(inner - side * 2 * s))
             cv2.line(img, (px, int(v_tip - 8 * s)), (px, int(v_tip - 2 * s)), pad, 2)
         # the probe (fibre, cyan) in the left finger, the endoscope lens in the right
-        cv2.circle(img, (int(u - half - fw / 2), int(v_tip - 12 * s)), max(2, int(2.5 * s)),
-                   (40, 200, 220), -1, cv2.LINE_AA)
-        cv2.circle(img, (int(u + half + fw / 2), int(v_tip - 12 * s)), max(2, int(3 * s)),
-                   (20, 20, 20), -1, cv2.LINE_AA)
+        cv2.circle(
+            img,
+            (int(u - half - fw / 2), int(v_tip - 12 * s)),
+            max(2, int(2.5 * s)),
+            (40, 200, 220),
+            -1,
+            cv2.LINE_AA,
+        )
+        cv2.circle(
+            img,
+            (int(u + half + fw / 2), int(v_tip - 12 * s)),
+            max(2, int(3 * s)),
+            (20, 20, 20),
+            -1,
+            cv2.LINE_AA,
+        )
         body_half = (85.0 / 2.0 + _FINGER_W_MM + 6.0) * s
         b0 = int(v_top - 40 * s)
-        cv2.rectangle(img, (int(u - body_half), b0), (int(u + body_half), int(v_top)),
-                      (70, 72, 78), -1)
+        cv2.rectangle(
+            img, (int(u - body_half), b0), (int(u + body_half), int(v_top)), (70, 72, 78), -1
+        )
         cv2.rectangle(img, (int(u - 30 * s), 0), (int(u + 30 * s), b0), (150, 160, 175), -1)
         cv2.rectangle(img, (int(u - 30 * s), 0), (int(u + 30 * s), b0), (110, 118, 130), 1)
 
 
 # ----------------------------------------------------------------------------- endoscope
-def _smooth_noise(rng: np.random.Generator, shape_hw: tuple[int, int], scale_px: float
-                  ) -> np.ndarray:
+def _smooth_noise(
+    rng: np.random.Generator, shape_hw: tuple[int, int], scale_px: float
+) -> np.ndarray:
     """Zero-mean, unit-std float32 noise of feature size ``scale_px``, shape ``shape_hw``."""
     h, w = shape_hw
     sh = max(2, int(h / max(1.0, scale_px)) + 2)
@@ -212,15 +237,17 @@ def _smooth_noise(rng: np.random.Generator, shape_hw: tuple[int, int], scale_px:
     return up / std if std > 0 else up
 
 
-def make_texture(rgb: tuple[int, int, int], tex: Texture, size: tuple[int, int]
-                 ) -> np.ndarray:
+def make_texture(rgb: tuple[int, int, int], tex: Texture, size: tuple[int, int]) -> np.ndarray:
     """Close-up of a surface: (height, width, 3) uint8 RGB for ``size`` = (width, height)."""
     w, h = int(size[0]), int(size[1])
     k = w / 640.0
     rng = np.random.default_rng(tex.seed)
     g = max(1.0, tex.grain_px * k)
-    relief = (0.6 * _smooth_noise(rng, (h, w), g * 3) + 0.4 * _smooth_noise(rng, (h, w), g)
-              + 0.3 * _smooth_noise(rng, (h, w), 2.0 * k))
+    relief = (
+        0.6 * _smooth_noise(rng, (h, w), g * 3)
+        + 0.4 * _smooth_noise(rng, (h, w), g)
+        + 0.3 * _smooth_noise(rng, (h, w), 2.0 * k)
+    )
     relief *= tex.roughness
     gx = cv2.Sobel(relief, cv2.CV_32F, 1, 0, ksize=3)
     gy = cv2.Sobel(relief, cv2.CV_32F, 0, 1, ksize=3)
@@ -258,7 +285,7 @@ def make_texture(rgb: tuple[int, int, int], tex: Texture, size: tuple[int, int]
     nx, ny = (xx - w / 2) / (w / 2), (yy - h / 2) / (h / 2)
     img *= (1.0 - 0.35 * (nx * nx + ny * ny) / 2.0)[:, :, None]
     hx, hy = -0.3, -0.35
-    blob = np.exp(-((nx - hx) ** 2 + (ny - hy) ** 2) / (2 * 0.22 ** 2))
+    blob = np.exp(-((nx - hx) ** 2 + (ny - hy) ** 2) / (2 * 0.22**2))
     sparkle = np.clip(relief - 1.2 * tex.roughness, 0, None) * (1 - tex.gloss)
     img += (200.0 * tex.gloss * blob + 40.0 * sparkle)[:, :, None]
     img = cv2.GaussianBlur(np.clip(img, 0, 255), (3, 3), 0)
@@ -282,14 +309,18 @@ class EndoscopeRenderer:
         self._white = np.clip(white, 0, 255).astype(np.uint8)[:, :, None].repeat(3, axis=2)
         table = 150.0 - 20.0 * r2 / 2.0
         self._table = cv2.GaussianBlur(
-            np.clip(table, 0, 255).astype(np.uint8)[:, :, None].repeat(3, axis=2), (0, 0), 9)
+            np.clip(table, 0, 255).astype(np.uint8)[:, :, None].repeat(3, axis=2), (0, 0), 9
+        )
 
     def _texture(self, m: Material) -> tuple[np.ndarray, np.ndarray]:
         t = self._textures.get(m.id)
         if t is None:
             full = make_texture(m.rgb, m.texture, (self.width, self.height))
-            small = cv2.resize(full, (max(1, self.width // 4), max(1, self.height // 4)),
-                               interpolation=cv2.INTER_AREA)
+            small = cv2.resize(
+                full,
+                (max(1, self.width // 4), max(1, self.height // 4)),
+                interpolation=cv2.INTER_AREA,
+            )
             t = (full, small)
             self._textures[m.id] = t
         return t

@@ -8,8 +8,15 @@ import time
 
 import numpy as np
 
-from spectrogui.devices.base import (DeviceConfigError, DeviceDisconnected, DeviceIdentity, DeviceState,
-                    DeviceTimeout, Spectrometer, SpectrumReading)
+from spectrogui.devices.base import (
+    DeviceConfigError,
+    DeviceDisconnected,
+    DeviceIdentity,
+    DeviceState,
+    DeviceTimeout,
+    Spectrometer,
+    SpectrumReading,
+)
 from spectrogui.devices.sim.materials import Material
 from spectrogui.devices.sim.optics import DetectorModel, DetectorParams, ScanPlan, wavelength_axis
 from spectrogui.devices.sim.world import SimWorld, WorldSnapshot
@@ -49,10 +56,18 @@ class SimSpectrometer(Spectrometer):
     (no scans for a while, so reads time out).
     """
 
-    def __init__(self, world: SimWorld, *, seed: int = 0, rate_hz: float = 100.0,
-                 name: str = "spectrometer", integration_time_ms: float = 10.0,
-                 scans_to_average: int = 1, fifo_depth: int = 64,
-                 params: DetectorParams | None = None) -> None:
+    def __init__(
+        self,
+        world: SimWorld,
+        *,
+        seed: int = 0,
+        rate_hz: float = 100.0,
+        name: str = "spectrometer",
+        integration_time_ms: float = 10.0,
+        scans_to_average: int = 1,
+        fifo_depth: int = 64,
+        params: DetectorParams | None = None,
+    ) -> None:
         super().__init__(name)
         self._world = world
         self._seed = int(seed)
@@ -86,8 +101,12 @@ class SimSpectrometer(Spectrometer):
         self._gen = np.random.Generator(self._bitgen)
         self._bg_state = self._bitgen.state
         self._identity = DeviceIdentity(
-            kind="spectrometer", model="StellarNet BLUE-Wave (simulated)",
-            serial=f"SIM-BW-{self._seed % 9999 + 1:04d}", backend="sim", firmware="sim-1")
+            kind="spectrometer",
+            model="StellarNet BLUE-Wave (simulated)",
+            serial=f"SIM-BW-{self._seed % 9999 + 1:04d}",
+            backend="sim",
+            firmware="sim-1",
+        )
 
     # ------------------------------------------------------------------ identity, life
     @property
@@ -162,8 +181,9 @@ class SimSpectrometer(Spectrometer):
         """Time between readings, s: ``max(1 / rate_hz, integration * scans / 1000)``."""
         return self._period_ns / 1e9
 
-    def configure(self, *, integration_time_ms: float | None = None,
-                  scans_to_average: int | None = None) -> None:
+    def configure(
+        self, *, integration_time_ms: float | None = None, scans_to_average: int | None = None
+    ) -> None:
         """Change integration time (ms) and/or scans to average; the next scan uses them.
 
         Like the vendor's ``clear`` flag, readings still waiting in the FIFO are discarded
@@ -181,19 +201,30 @@ class SimSpectrometer(Spectrometer):
     def _validate(self, t, n) -> None:
         lo, hi = self.integration_limits_ms
         try:
-            t_ok = isinstance(t, (int, float, np.number)) and not isinstance(t, bool) \
-                and math.isfinite(float(t)) and lo <= float(t) <= hi
+            t_ok = (
+                isinstance(t, (int, float, np.number))
+                and not isinstance(t, bool)
+                and math.isfinite(float(t))
+                and lo <= float(t) <= hi
+            )
         except (TypeError, ValueError):
             t_ok = False
         if not t_ok:
             raise DeviceConfigError(
                 f"integration time {t!r} ms is outside the allowed range {lo:g}-{hi:g} ms.",
-                device=self.name, hint=f"Choose a value from {lo:g} to {hi:g} ms.")
-        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) \
-                or not 1 <= int(n) <= _MAX_SCANS:
+                device=self.name,
+                hint=f"Choose a value from {lo:g} to {hi:g} ms.",
+            )
+        if (
+            isinstance(n, bool)
+            or not isinstance(n, (int, np.integer))
+            or not 1 <= int(n) <= _MAX_SCANS
+        ):
             raise DeviceConfigError(
                 f"scans to average {n!r} is outside the allowed range 1-{_MAX_SCANS}.",
-                device=self.name, hint=f"Choose a whole number from 1 to {_MAX_SCANS}.")
+                device=self.name,
+                hint=f"Choose a whole number from 1 to {_MAX_SCANS}.",
+            )
 
     def _checked_rate(self, value) -> float:
         try:
@@ -203,7 +234,9 @@ class SimSpectrometer(Spectrometer):
         if not (math.isfinite(rate) and 0.0 < rate <= _MAX_RATE_HZ):
             raise DeviceConfigError(
                 f"scan rate {value!r} Hz is outside the allowed range 0-{_MAX_RATE_HZ:g} Hz.",
-                device=self.name, hint=f"Choose a rate above 0 and up to {_MAX_RATE_HZ:g} Hz.")
+                device=self.name,
+                hint=f"Choose a rate above 0 and up to {_MAX_RATE_HZ:g} Hz.",
+            )
         return rate
 
     def _compute_period_ns(self) -> int:
@@ -258,8 +291,10 @@ class SimSpectrometer(Spectrometer):
                     return self._produce_locked()
                 if now >= deadline_ns:
                     raise DeviceTimeout(
-                        f"no spectrum within {timeout_s:g} s.", device=self.name,
-                        hint="Check the integration time and that the device is running.")
+                        f"no spectrum within {timeout_s:g} s.",
+                        device=self.name,
+                        hint="Check the integration time and that the device is running.",
+                    )
                 wait_ns = min(self._due_ns, deadline_ns) - now
                 wake = self._wake
             # sleep (releases the GIL); close/configure/unplug wake us early to re-check
@@ -271,8 +306,10 @@ class SimSpectrometer(Spectrometer):
             self._unplugged = False
             self._state = DeviceState.CLOSED
             err = DeviceDisconnected(
-                "USB connection lost.", device=self.name,
-                hint="Check the USB cable, then reopen the spectrometer.")
+                "USB connection lost.",
+                device=self.name,
+                hint="Check the USB cable, then reopen the spectrometer.",
+            )
             self.last_error = err
             raise err
         self._require_open()
@@ -288,9 +325,13 @@ class SimSpectrometer(Spectrometer):
         normal = self._normal(seq)
         coupling = snap.coupling * snap.placement.gain
         counts = plan.render(coupling, snap.ambient, normal)
-        return SpectrumReading(counts=counts, integration_time_ms=self._int_ms,
-                               scans_averaged=self._scans, device_seq=seq,
-                               device_time_ns=due)
+        return SpectrumReading(
+            counts=counts,
+            integration_time_ms=self._int_ms,
+            scans_averaged=self._scans,
+            device_seq=seq,
+            device_time_ns=due,
+        )
 
     def _normal(self, seq: int) -> np.ndarray:
         """Standard-normal (2048,) vector that depends only on (seed, seq)."""
@@ -321,8 +362,9 @@ class SimSpectrometer(Spectrometer):
             self._plan_key = key
         return self._plan
 
-    def expected_counts(self, *, coupling: float | None = None,
-                        ambient: float | None = None) -> np.ndarray:
+    def expected_counts(
+        self, *, coupling: float | None = None, ambient: float | None = None
+    ) -> np.ndarray:
         """Noise-free counts (2048,) the device would read now with the current settings
         (the world's coupling and ambient unless given). For tests and calibration checks."""
         with self._lock:

@@ -28,7 +28,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from spectrogui.devices.sim.materials import CALIBRATION_TARGETS, MATERIALS, CalibrationTarget, Material, get_target
+from spectrogui.devices.sim.materials import (
+    CALIBRATION_TARGETS,
+    MATERIALS,
+    CalibrationTarget,
+    Material,
+    get_target,
+)
 from spectrogui.devices.sim.motion import Motion
 
 __all__ = [
@@ -133,8 +139,14 @@ class SimWorld:
     GRASP = _pose(0.30, 0.0, 0.03, math.pi, 0.0, 0.0)  # fingers either side of the object
     RELEASE = _pose(0.30, 0.0, 0.035, math.pi, 0.0, 0.0)  # set it down on its spot
 
-    def __init__(self, seed: int = 0, *, target: str | None = None,
-                 opening_mm: float = MAX_OPENING_MM, tcp_pose=None) -> None:
+    def __init__(
+        self,
+        seed: int = 0,
+        *,
+        target: str | None = None,
+        opening_mm: float = MAX_OPENING_MM,
+        tcp_pose=None,
+    ) -> None:
         self.seed = int(seed)
         self._lock = threading.RLock()
         self._rng = np.random.default_rng([self.seed, 0x5EED])
@@ -177,8 +189,9 @@ class SimWorld:
             gain = float(np.clip(self._rng.normal(1.0, 0.04), 0.88, 1.12))
             tilt = float(np.clip(self._rng.normal(0.0, 0.02), -0.06, 0.06))
             self._target = target
-            self._placement = Placement(index, gain, tilt) if isinstance(target, Material) \
-                else Placement(index)
+            self._placement = (
+                Placement(index, gain, tilt) if isinstance(target, Material) else Placement(index)
+            )
             self._contact_ns = None
             self._changed += 1
 
@@ -211,8 +224,12 @@ class SimWorld:
     @property
     def poses(self) -> dict[str, np.ndarray]:
         """``{"HOME", "PRE_GRASP", "GRASP", "RELEASE"}`` -> (6,) pose (metres, radians)."""
-        return {"HOME": self.HOME.copy(), "PRE_GRASP": self.PRE_GRASP.copy(),
-                "GRASP": self.GRASP.copy(), "RELEASE": self.RELEASE.copy()}
+        return {
+            "HOME": self.HOME.copy(),
+            "PRE_GRASP": self.PRE_GRASP.copy(),
+            "GRASP": self.GRASP.copy(),
+            "RELEASE": self.RELEASE.copy(),
+        }
 
     def set_arm_motion(self, motion: Motion) -> None:
         """Called by the simulated arm: the TCP follows ``motion`` ((6,) poses)."""
@@ -269,8 +286,9 @@ class SimWorld:
             if self._held(t):
                 return True
             d = self._arm.at(t)[:3] - self.GRASP[:3]
-        return (math.hypot(d[0], d[1]) <= _BETWEEN_XY_M
-                and _BETWEEN_Z_M[0] <= d[2] <= _BETWEEN_Z_M[1])
+        return (
+            math.hypot(d[0], d[1]) <= _BETWEEN_XY_M and _BETWEEN_Z_M[0] <= d[2] <= _BETWEEN_Z_M[1]
+        )
 
     def contact_width_mm(self, t_ns: int | None = None) -> float | None:
         """Width at which closing fingers meet the object, mm; None if nothing is between."""
@@ -327,8 +345,7 @@ class SimWorld:
             distance = math.hypot(lateral, offset)
             coupling = coupling_at(distance)
             ambient = 1.0 - AMBIENT_SHADOW * coupling
-        return WorldSnapshot(t, target, pose, opening, held, distance, coupling, ambient,
-                             placement)
+        return WorldSnapshot(t, target, pose, opening, held, distance, coupling, ambient, placement)
 
 
 def _checked_pose(pose) -> np.ndarray:

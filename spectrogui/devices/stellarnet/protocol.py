@@ -25,16 +25,43 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = [
-    "VENDOR_ID", "PRODUCT_ID", "CYPRESS_VENDOR_ID", "CYPRESS_PRODUCT_ID",
-    "CTRL_OUT", "CTRL_IN", "REQ_FIRMWARE", "REQ_START", "REQ_READY", "REQ_TIMING",
-    "REQ_EEPROM_DATA", "REQ_EEPROM_SELECT", "CPUCS", "SPECTRUM_ENDPOINT",
-    "EEPROM_BLOCK", "DEVICE_ID_ADDR", "COEFF_ADDRS", "DETECTOR_PIXELS",
-    "INTEGRATION_MIN_MS", "INTEGRATION_MAX_MS", "X_TIMING_VALUES",
-    "EepromInfo", "eeprom_select_payload", "parse_eeprom_block", "parse_device_id",
-    "parse_coefficient", "detector_pixels", "parse_eeprom", "wavelengths",
-    "coefficients_from_polynomial", "nominal_wavelengths", "encode_timing", "decode_timing",
+    "VENDOR_ID",
+    "PRODUCT_ID",
+    "CYPRESS_VENDOR_ID",
+    "CYPRESS_PRODUCT_ID",
+    "CTRL_OUT",
+    "CTRL_IN",
+    "REQ_FIRMWARE",
+    "REQ_START",
+    "REQ_READY",
+    "REQ_TIMING",
+    "REQ_EEPROM_DATA",
+    "REQ_EEPROM_SELECT",
+    "CPUCS",
+    "SPECTRUM_ENDPOINT",
+    "EEPROM_BLOCK",
+    "DEVICE_ID_ADDR",
+    "COEFF_ADDRS",
+    "DETECTOR_PIXELS",
+    "INTEGRATION_MIN_MS",
+    "INTEGRATION_MAX_MS",
+    "X_TIMING_VALUES",
+    "EepromInfo",
+    "eeprom_select_payload",
+    "parse_eeprom_block",
+    "parse_device_id",
+    "parse_coefficient",
+    "detector_pixels",
+    "parse_eeprom",
+    "wavelengths",
+    "coefficients_from_polynomial",
+    "nominal_wavelengths",
+    "encode_timing",
+    "decode_timing",
     "is_ready",
-    "decode_spectrum", "encode_spectrum", "parse_intel_hex",
+    "decode_spectrum",
+    "encode_spectrum",
+    "parse_intel_hex",
 ]
 
 VENDOR_ID = 0x0BD7
@@ -85,8 +112,7 @@ class EepromInfo:
 def eeprom_select_payload(address: int) -> bytes:
     """Data of the 0xB6 request that selects the 32-byte block at ``address``."""
     if address not in range(0, 0x100, EEPROM_BLOCK):
-        raise ValueError(f"EEPROM address must be a multiple of 0x20 below 0x100, not "
-                         f"{address:#x}")
+        raise ValueError(f"EEPROM address must be a multiple of 0x20 below 0x100, not {address:#x}")
     return bytes([0, address, 0])
 
 
@@ -95,7 +121,7 @@ def parse_eeprom_block(reply: bytes) -> bytes:
     reply = bytes(reply)
     if len(reply) < EEPROM_BLOCK + 1:
         raise ValueError(f"EEPROM reply of {len(reply)} bytes, expected {EEPROM_BLOCK + 1}")
-    return reply[1:EEPROM_BLOCK + 1]
+    return reply[1 : EEPROM_BLOCK + 1]
 
 
 def _text(block: bytes) -> str:
@@ -135,9 +161,12 @@ def parse_eeprom(blocks: dict[int, bytes]) -> EepromInfo:
     coefficient is unreadable (the device was never calibrated)."""
     model, serial = parse_device_id(blocks[DEVICE_ID_ADDR])
     coeffs = tuple(parse_coefficient(blocks[a]) for a in COEFF_ADDRS)
-    return EepromInfo(model=model or "StellarNet", serial=serial,
-                      coefficients=coeffs,  # type: ignore[arg-type]
-                      n_pixels=detector_pixels(blocks[COEFF_ADDRS[0]]))
+    return EepromInfo(
+        model=model or "StellarNet",
+        serial=serial,
+        coefficients=coeffs,  # type: ignore[arg-type]
+        n_pixels=detector_pixels(blocks[COEFF_ADDRS[0]]),
+    )
 
 
 def wavelengths(coefficients, n_pixels: int = 2048) -> np.ndarray:
@@ -154,8 +183,9 @@ def nominal_wavelengths(n_pixels: int = 2048) -> np.ndarray:
     return wavelengths(coefficients_from_polynomial(338.35, 0.34120505, 3.1205e-5), n_pixels)
 
 
-def coefficients_from_polynomial(a0: float, a1: float, a2: float = 0.0,
-                                 a3: float = 0.0) -> tuple[float, float, float, float]:
+def coefficients_from_polynomial(
+    a0: float, a1: float, a2: float = 0.0, a3: float = 0.0
+) -> tuple[float, float, float, float]:
     """EEPROM (c1, c2, c3, c4) of the fit ``lambda(p) = a0 + a1 p + a2 p^2 + a3 p^3``."""
     return (2.0 * a1, 4.0 * a2, float(a0), 8.0 * a3)
 
@@ -167,8 +197,10 @@ def encode_timing(integration_ms: int, x_timing: int = 3) -> bytes:
     """
     t = int(integration_ms)
     if t != integration_ms or not INTEGRATION_MIN_MS <= t <= INTEGRATION_MAX_MS:
-        raise ValueError(f"integration time must be a whole number of ms in "
-                         f"{INTEGRATION_MIN_MS}-{INTEGRATION_MAX_MS}, not {integration_ms!r}")
+        raise ValueError(
+            f"integration time must be a whole number of ms in "
+            f"{INTEGRATION_MIN_MS}-{INTEGRATION_MAX_MS}, not {integration_ms!r}"
+        )
     if x_timing not in X_TIMING_VALUES:
         raise ValueError(f"x_timing must be 1, 2 or 3, not {x_timing!r}")
     return bytes([t >> 8, t & 0xFF, 1 << (x_timing + 1), 0x1F if t > 1 else 0x0F])
@@ -227,7 +259,7 @@ def parse_intel_hex(text: str) -> list[tuple[int, bytes]]:
         except (ValueError, IndexError) as err:
             raise ValueError(f"firmware line {lineno}: {err}") from None
         if rtype == 0x00:
-            records.append((addr, raw[4:4 + count]))
+            records.append((addr, raw[4 : 4 + count]))
         elif rtype == 0x01:
             break
     return records

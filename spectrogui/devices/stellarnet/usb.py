@@ -15,15 +15,25 @@ from pathlib import Path
 
 import numpy as np
 
-from spectrogui.devices.base import (DeviceConfigError, DeviceDisconnected, DeviceError, DeviceIdentity,
-                    DeviceNotFound, DeviceState, DeviceTimeout, Spectrometer,
-                    SpectrumReading)
+from spectrogui.devices.base import (
+    DeviceConfigError,
+    DeviceDisconnected,
+    DeviceError,
+    DeviceIdentity,
+    DeviceNotFound,
+    DeviceState,
+    DeviceTimeout,
+    Spectrometer,
+    SpectrumReading,
+)
 from spectrogui.devices.stellarnet import protocol as P
 
 __all__ = ["StellarNetUSB", "UDEV_HINT"]
 
-UDEV_HINT = ("Install packaging/udev/99-spectrogui.rules (see README) so your user may open "
-             "it, then unplug and replug the spectrometer.")
+UDEV_HINT = (
+    "Install packaging/udev/99-spectrogui.rules (see README) so your user may open "
+    "it, then unplug and replug the spectrometer."
+)
 _UNPLUGGED_HINT = "Is the USB cable plugged in and the spectrometer powered?"
 _CTRL_TIMEOUT_MS = 1000
 
@@ -33,8 +43,9 @@ def _pyusb():
         import usb.core
         import usb.util
     except ImportError:  # pragma: no cover - pyusb is a dependency
-        raise DeviceNotFound("pyusb is not installed.", device="spectrometer",
-                             hint="pip install pyusb") from None
+        raise DeviceNotFound(
+            "pyusb is not installed.", device="spectrometer", hint="pip install pyusb"
+        ) from None
     return usb
 
 
@@ -49,15 +60,22 @@ class StellarNetUSB(Spectrometer):
     ``usb.core.find`` (tests); ``sleep`` replaces ``time.sleep``.
     """
 
-    def __init__(self, *, serial: str | None = None, name: str = "spectrometer",
-                 usb_find=None, firmware_path: str | Path | None = None,
-                 x_timing: int = 3, integration_time_ms: float = 10.0,
-                 scans_to_average: int = 1, renumerate_timeout_s: float = 5.0,
-                 sleep=time.sleep) -> None:
+    def __init__(
+        self,
+        *,
+        serial: str | None = None,
+        name: str = "spectrometer",
+        usb_find=None,
+        firmware_path: str | Path | None = None,
+        x_timing: int = 3,
+        integration_time_ms: float = 10.0,
+        scans_to_average: int = 1,
+        renumerate_timeout_s: float = 5.0,
+        sleep=time.sleep,
+    ) -> None:
         super().__init__(name)
         if x_timing not in P.X_TIMING_VALUES:
-            raise DeviceConfigError(f"x_timing must be 1, 2 or 3, not {x_timing!r}.",
-                                    device=name)
+            raise DeviceConfigError(f"x_timing must be 1, 2 or 3, not {x_timing!r}.", device=name)
         self._serial_wanted = str(serial) if serial not in (None, "") else None
         self._usb_find = usb_find
         self._firmware_path = Path(firmware_path) if firmware_path else None
@@ -68,8 +86,9 @@ class StellarNetUSB(Spectrometer):
         self._dev = None
         self._info: P.EepromInfo | None = None
         self._wl: np.ndarray | None = None
-        self._identity = DeviceIdentity("spectrometer", "StellarNet", serial or "",
-                                        "stellarnet-usb")
+        self._identity = DeviceIdentity(
+            "spectrometer", "StellarNet", serial or "", "stellarnet-usb"
+        )
         self._validate(integration_time_ms, scans_to_average)
         self._t_ms = int(integration_time_ms)
         self._n_avg = int(scans_to_average)
@@ -121,18 +140,23 @@ class StellarNetUSB(Spectrometer):
         kind = type(err).__name__
         code = getattr(err, "errno", None) or getattr(err, "backend_error_code", None)
         if kind == "NoBackendError":
-            return DeviceNotFound(f"{what}: no libusb backend found.", device=self.name,
-                                  hint="Install libusb 1.0 (Debian/Ubuntu: apt install "
-                                       "libusb-1.0-0).")
+            return DeviceNotFound(
+                f"{what}: no libusb backend found.",
+                device=self.name,
+                hint="Install libusb 1.0 (Debian/Ubuntu: apt install libusb-1.0-0).",
+            )
         if kind == "USBTimeoutError" or code in (errno.ETIMEDOUT, -7):
-            return DeviceTimeout(f"{what}: the spectrometer did not answer.", device=self.name,
-                                 hint="Unplug and replug it if this persists.")
+            return DeviceTimeout(
+                f"{what}: the spectrometer did not answer.",
+                device=self.name,
+                hint="Unplug and replug it if this persists.",
+            )
         if code in (errno.EACCES, errno.EPERM, -3):
-            return DeviceNotFound(f"{what}: permission denied.", device=self.name,
-                                  hint=UDEV_HINT)
+            return DeviceNotFound(f"{what}: permission denied.", device=self.name, hint=UDEV_HINT)
         if code in (errno.ENODEV, errno.EIO, errno.EPIPE, -4, -1) or kind == "USBError":
-            return DeviceDisconnected(f"{what}: the USB device went away ({err}).",
-                                      device=self.name, hint=_UNPLUGGED_HINT)
+            return DeviceDisconnected(
+                f"{what}: the USB device went away ({err}).", device=self.name, hint=_UNPLUGGED_HINT
+            )
         return DeviceDisconnected(f"{what}: {err}", device=self.name, hint=_UNPLUGGED_HINT)
 
     def open(self) -> None:
@@ -149,8 +173,11 @@ class StellarNetUSB(Spectrometer):
             if not candidates:
                 bare = self._find(P.CYPRESS_VENDOR_ID, P.CYPRESS_PRODUCT_ID)
                 if not bare:
-                    raise DeviceNotFound("no StellarNet spectrometer (USB 0BD7:A012) found.",
-                                         device=self.name, hint=_UNPLUGGED_HINT)
+                    raise DeviceNotFound(
+                        "no StellarNet spectrometer (USB 0BD7:A012) found.",
+                        device=self.name,
+                        hint=_UNPLUGGED_HINT,
+                    )
                 candidates = self._load_firmware(bare)
             chosen = None
             for dev in candidates:
@@ -165,19 +192,28 @@ class StellarNetUSB(Spectrometer):
                     chosen = (dev, info)
                     break
             if chosen is None:
-                raise DeviceNotFound(f"no StellarNet spectrometer with serial "
-                                     f"{self._serial_wanted!r} found "
-                                     f"({len(candidates)} other(s) present).",
-                                     device=self.name, hint="Check `serial` in the rig file.")
+                raise DeviceNotFound(
+                    f"no StellarNet spectrometer with serial "
+                    f"{self._serial_wanted!r} found "
+                    f"({len(candidates)} other(s) present).",
+                    device=self.name,
+                    hint="Check `serial` in the rig file.",
+                )
             self._dev, self._info = chosen
             self._wl = P.wavelengths(self._info.coefficients, self._info.n_pixels)
             if not np.all(np.diff(self._wl) > 0):
                 self._dev = None
-                raise DeviceConfigError("the EEPROM wavelength coefficients do not give an "
-                                        "increasing axis.", device=self.name,
-                                        hint="The spectrometer needs recalibrating.")
-            self._identity = DeviceIdentity("spectrometer", f"StellarNet {self._info.model}",
-                                            self._info.serial or "unknown", "stellarnet-usb")
+                raise DeviceConfigError(
+                    "the EEPROM wavelength coefficients do not give an increasing axis.",
+                    device=self.name,
+                    hint="The spectrometer needs recalibrating.",
+                )
+            self._identity = DeviceIdentity(
+                "spectrometer",
+                f"StellarNet {self._info.model}",
+                self._info.serial or "unknown",
+                "stellarnet-usb",
+            )
             self._send_timing(self._t_ms)
             self._state = DeviceState.OPEN
 
@@ -208,26 +244,27 @@ class StellarNetUSB(Spectrometer):
         if self._firmware_path is None:
             raise DeviceNotFound(
                 "only an unprogrammed Cypress EZ-USB chip (04B4:8613) is on the bus: the "
-                "spectrometer's firmware has not been loaded.", device=self.name,
+                "spectrometer's firmware has not been loaded.",
+                device=self.name,
                 hint="Set `firmware` in the rig file to the vendor's .hex firmware file, or "
-                     "run the vendor software once after plugging in.")
+                "run the vendor software once after plugging in.",
+            )
         try:
             records = P.parse_intel_hex(self._firmware_path.read_text(encoding="ascii"))
         except OSError as err:
-            raise DeviceConfigError(f"cannot read the firmware file {self._firmware_path}: "
-                                    f"{err.strerror or err}.", device=self.name) from None
+            raise DeviceConfigError(
+                f"cannot read the firmware file {self._firmware_path}: {err.strerror or err}.",
+                device=self.name,
+            ) from None
         except ValueError as err:
             raise DeviceConfigError(f"{self._firmware_path}: {err}.", device=self.name) from None
         for dev in bare:
             try:
                 self._ensure_configuration(dev)
-                dev.ctrl_transfer(P.CTRL_OUT, P.REQ_FIRMWARE, P.CPUCS, 0, b"\x01",
-                                  _CTRL_TIMEOUT_MS)
+                dev.ctrl_transfer(P.CTRL_OUT, P.REQ_FIRMWARE, P.CPUCS, 0, b"\x01", _CTRL_TIMEOUT_MS)
                 for addr, data in records:
-                    dev.ctrl_transfer(P.CTRL_OUT, P.REQ_FIRMWARE, addr, 0, data,
-                                      _CTRL_TIMEOUT_MS)
-                dev.ctrl_transfer(P.CTRL_OUT, P.REQ_FIRMWARE, P.CPUCS, 0, b"\x00",
-                                  _CTRL_TIMEOUT_MS)
+                    dev.ctrl_transfer(P.CTRL_OUT, P.REQ_FIRMWARE, addr, 0, data, _CTRL_TIMEOUT_MS)
+                dev.ctrl_transfer(P.CTRL_OUT, P.REQ_FIRMWARE, P.CPUCS, 0, b"\x00", _CTRL_TIMEOUT_MS)
             except DeviceError:
                 raise
             except Exception as err:
@@ -239,54 +276,68 @@ class StellarNetUSB(Spectrometer):
             if len(found) >= len(bare):
                 return found
             if time.monotonic() > deadline:
-                raise DeviceNotFound("firmware loaded but the spectrometer did not "
-                                     f"re-enumerate as 0BD7:A012 within "
-                                     f"{self._renumerate_timeout_s:g} s.", device=self.name,
-                                     hint="Check the firmware file matches this model.")
+                raise DeviceNotFound(
+                    "firmware loaded but the spectrometer did not "
+                    f"re-enumerate as 0BD7:A012 within "
+                    f"{self._renumerate_timeout_s:g} s.",
+                    device=self.name,
+                    hint="Check the firmware file matches this model.",
+                )
 
     def _ctrl(self, dev, request_type, request, data_or_len, what):
         try:
-            return dev.ctrl_transfer(request_type, request, 0, 0, data_or_len,
-                                     _CTRL_TIMEOUT_MS)
+            return dev.ctrl_transfer(request_type, request, 0, 0, data_or_len, _CTRL_TIMEOUT_MS)
         except Exception as err:
             raise self._usb_error(err, what) from None
 
     def _read_block(self, dev, address: int) -> bytes:
-        self._ctrl(dev, P.CTRL_OUT, P.REQ_EEPROM_SELECT, P.eeprom_select_payload(address),
-                   "EEPROM read")
-        reply = self._ctrl(dev, P.CTRL_IN, P.REQ_EEPROM_DATA, P.EEPROM_BLOCK + 1,
-                           "EEPROM read")
+        self._ctrl(
+            dev, P.CTRL_OUT, P.REQ_EEPROM_SELECT, P.eeprom_select_payload(address), "EEPROM read"
+        )
+        reply = self._ctrl(dev, P.CTRL_IN, P.REQ_EEPROM_DATA, P.EEPROM_BLOCK + 1, "EEPROM read")
         try:
             return P.parse_eeprom_block(bytes(reply))
         except ValueError as err:
-            raise DeviceDisconnected(f"EEPROM read: {err}.", device=self.name,
-                                     hint=_UNPLUGGED_HINT) from None
+            raise DeviceDisconnected(
+                f"EEPROM read: {err}.", device=self.name, hint=_UNPLUGGED_HINT
+            ) from None
 
     def _read_eeprom(self, dev) -> P.EepromInfo:
         blocks = {a: self._read_block(dev, a) for a in (P.DEVICE_ID_ADDR, *P.COEFF_ADDRS)}
         try:
             return P.parse_eeprom(blocks)
         except ValueError as err:
-            raise DeviceConfigError(f"the EEPROM holds no wavelength calibration ({err}).",
-                                    device=self.name,
-                                    hint="Use the vendor's software to restore it.") from None
+            raise DeviceConfigError(
+                f"the EEPROM holds no wavelength calibration ({err}).",
+                device=self.name,
+                hint="Use the vendor's software to restore it.",
+            ) from None
 
     def _send_timing(self, t_ms: int) -> None:
-        self._ctrl(self._dev, P.CTRL_OUT, P.REQ_TIMING, P.encode_timing(t_ms, self._x_timing),
-                   "setting the integration time")
+        self._ctrl(
+            self._dev,
+            P.CTRL_OUT,
+            P.REQ_TIMING,
+            P.encode_timing(t_ms, self._x_timing),
+            "setting the integration time",
+        )
 
     # ------------------------------------------------------------------ acquisition
     def _validate(self, t, n) -> None:
         lo, hi = self.integration_limits_ms
         if t is not None and not (lo <= float(t) <= hi and float(t) == int(float(t))):
-            raise DeviceConfigError(f"integration time {t!r} ms is not a whole number of ms "
-                                    f"in {lo:g}-{hi:g} ms.", device=self.name)
+            raise DeviceConfigError(
+                f"integration time {t!r} ms is not a whole number of ms in {lo:g}-{hi:g} ms.",
+                device=self.name,
+            )
         if n is not None and (int(n) != n or int(n) < 1):
-            raise DeviceConfigError(f"scans to average must be a whole number >= 1, not "
-                                    f"{n!r}.", device=self.name)
+            raise DeviceConfigError(
+                f"scans to average must be a whole number >= 1, not {n!r}.", device=self.name
+            )
 
-    def configure(self, *, integration_time_ms: float | None = None,
-                  scans_to_average: int | None = None) -> None:
+    def configure(
+        self, *, integration_time_ms: float | None = None, scans_to_average: int | None = None
+    ) -> None:
         """Set integration (whole ms, 2-65535) and averaging; sends 0xB4 when open."""
         self._validate(integration_time_ms, scans_to_average)
         with self._lock:
@@ -308,20 +359,24 @@ class StellarNetUSB(Spectrometer):
             if P.is_ready(bytes(reply)):
                 break
             if time.monotonic() > deadline:
-                raise DeviceTimeout(f"no spectrum within {self._t_ms} ms integration plus the "
-                                    "timeout.", device=self.name,
-                                    hint="Unplug and replug the spectrometer.")
+                raise DeviceTimeout(
+                    f"no spectrum within {self._t_ms} ms integration plus the timeout.",
+                    device=self.name,
+                    hint="Unplug and replug the spectrometer.",
+                )
             self._sleep(0.002)
         try:
-            data = dev.read(P.SPECTRUM_ENDPOINT, 2 * n,
-                            max(100, int((deadline - time.monotonic()) * 1000)))
+            data = dev.read(
+                P.SPECTRUM_ENDPOINT, 2 * n, max(100, int((deadline - time.monotonic()) * 1000))
+            )
         except Exception as err:
             raise self._usb_error(err, "reading the spectrum") from None
         try:
             return P.decode_spectrum(bytes(data), n)
         except ValueError as err:
-            raise DeviceDisconnected(f"reading the spectrum: {err}.", device=self.name,
-                                     hint=_UNPLUGGED_HINT) from None
+            raise DeviceDisconnected(
+                f"reading the spectrum: {err}.", device=self.name, hint=_UNPLUGGED_HINT
+            ) from None
 
     def read_spectrum(self, timeout_s: float = 1.0) -> SpectrumReading:
         """Take ``scans_to_average`` scans and return their mean counts, (n_pixels,) float64.
@@ -343,6 +398,10 @@ class StellarNetUSB(Spectrometer):
                 self.last_error = err
                 self._state = DeviceState.FAULT
                 raise
-            return SpectrumReading(counts=total / n_avg, integration_time_ms=float(t_ms),
-                                   scans_averaged=n_avg, device_seq=self._seq,
-                                   device_time_ns=time.monotonic_ns())
+            return SpectrumReading(
+                counts=total / n_avg,
+                integration_time_ms=float(t_ms),
+                scans_averaged=n_avg,
+                device_seq=self._seq,
+                device_time_ns=time.monotonic_ns(),
+            )

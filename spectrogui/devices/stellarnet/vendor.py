@@ -16,10 +16,22 @@ import time
 
 import numpy as np
 
-from spectrogui.devices.base import (DeviceConfigError, DeviceDisconnected, DeviceError, DeviceIdentity,
-                    DeviceNotFound, DeviceState, Spectrometer, SpectrumReading)
-from spectrogui.devices.stellarnet.protocol import (INTEGRATION_MAX_MS, INTEGRATION_MIN_MS, X_TIMING_VALUES,
-                       nominal_wavelengths)
+from spectrogui.devices.base import (
+    DeviceConfigError,
+    DeviceDisconnected,
+    DeviceError,
+    DeviceIdentity,
+    DeviceNotFound,
+    DeviceState,
+    Spectrometer,
+    SpectrumReading,
+)
+from spectrogui.devices.stellarnet.protocol import (
+    INTEGRATION_MAX_MS,
+    INTEGRATION_MIN_MS,
+    X_TIMING_VALUES,
+    nominal_wavelengths,
+)
 
 __all__ = ["StellarNetVendor", "VENDOR_MODULE"]
 
@@ -34,13 +46,20 @@ class StellarNetVendor(Spectrometer):
     when the module is not importable, with a hint where to get it.
     """
 
-    def __init__(self, *, index: int = 0, name: str = "spectrometer", x_timing: int = 3,
-                 smooth: int = 0, integration_time_ms: float = 10.0,
-                 scans_to_average: int = 1, module: str = VENDOR_MODULE) -> None:
+    def __init__(
+        self,
+        *,
+        index: int = 0,
+        name: str = "spectrometer",
+        x_timing: int = 3,
+        smooth: int = 0,
+        integration_time_ms: float = 10.0,
+        scans_to_average: int = 1,
+        module: str = VENDOR_MODULE,
+    ) -> None:
         super().__init__(name)
         if x_timing not in X_TIMING_VALUES:
-            raise DeviceConfigError(f"x_timing must be 1, 2 or 3, not {x_timing!r}.",
-                                    device=name)
+            raise DeviceConfigError(f"x_timing must be 1, 2 or 3, not {x_timing!r}.", device=name)
         self._index = int(index)
         self._x_timing = x_timing
         self._smooth = int(smooth)
@@ -93,16 +112,20 @@ class StellarNetVendor(Spectrometer):
             except ImportError as err:
                 raise DeviceNotFound(
                     f"the StellarNet vendor library ({self._module_name}) is not installed "
-                    f"({err}).", device=self.name,
+                    f"({err}).",
+                    device=self.name,
                     hint="Copy the stellarnet_driver3 module for your Python version from "
-                         "StellarNet's SDK into the environment, or use backend = "
-                         "\"stellarnet-usb\" (no vendor library needed).") from None
+                    "StellarNet's SDK into the environment, or use backend = "
+                    '"stellarnet-usb" (no vendor library needed).',
+                ) from None
             try:
                 spec, wav = sn.array_get_spec(self._index)
             except Exception as err:  # the vendor library raises bare exceptions
-                raise DeviceNotFound(f"no StellarNet spectrometer #{self._index} found "
-                                     f"({err}).", device=self.name,
-                                     hint="Is the USB cable plugged in?") from None
+                raise DeviceNotFound(
+                    f"no StellarNet spectrometer #{self._index} found ({err}).",
+                    device=self.name,
+                    hint="Is the USB cable plugged in?",
+                ) from None
             self._sn, self._spec, self._wav = sn, spec, wav
             wl = np.asarray(wav, dtype=np.float64).reshape(-1)
             self._wl = wl
@@ -111,8 +134,9 @@ class StellarNetVendor(Spectrometer):
                 serial = str(sn.getDeviceId(spec)) if hasattr(sn, "getDeviceId") else ""
             except Exception:  # an id is nice to have; the device works without it
                 serial = ""
-            self._identity = DeviceIdentity("spectrometer", "StellarNet", serial or "unknown",
-                                            "stellarnet-vendor")
+            self._identity = DeviceIdentity(
+                "spectrometer", "StellarNet", serial or "unknown", "stellarnet-vendor"
+            )
             self._state = DeviceState.OPEN
             try:
                 self._apply(self._t_ms, self._n_avg)
@@ -132,26 +156,40 @@ class StellarNetVendor(Spectrometer):
             if hasattr(sn, "setParam"):
                 sn.setParam(spec, t_ms, n_avg, self._smooth, self._x_timing, True)
             else:
-                spec["device"].set_config(int_time=t_ms, scans_to_avg=n_avg,
-                                          x_smooth=self._smooth, x_timing=self._x_timing)
+                spec["device"].set_config(
+                    int_time=t_ms,
+                    scans_to_avg=n_avg,
+                    x_smooth=self._smooth,
+                    x_timing=self._x_timing,
+                )
         except Exception as err:
-            raise DeviceDisconnected(f"setting the integration time failed ({err}).",
-                                     device=self.name, hint="Is it still plugged in?") from None
+            raise DeviceDisconnected(
+                f"setting the integration time failed ({err}).",
+                device=self.name,
+                hint="Is it still plugged in?",
+            ) from None
 
-    def configure(self, *, integration_time_ms: float | None = None,
-                  scans_to_average: int | None = None) -> None:
+    def configure(
+        self, *, integration_time_ms: float | None = None, scans_to_average: int | None = None
+    ) -> None:
         """Whole ms in 2-65535 and averaging >= 1; applied at once when open."""
         lo, hi = self.integration_limits_ms
         if integration_time_ms is not None and not (
-                lo <= float(integration_time_ms) <= hi
-                and float(integration_time_ms) == int(float(integration_time_ms))):
-            raise DeviceConfigError(f"integration time {integration_time_ms!r} ms is not a "
-                                    f"whole number of ms in {lo:g}-{hi:g} ms.",
-                                    device=self.name)
-        if scans_to_average is not None and (int(scans_to_average) != scans_to_average
-                                             or int(scans_to_average) < 1):
-            raise DeviceConfigError(f"scans to average must be a whole number >= 1, not "
-                                    f"{scans_to_average!r}.", device=self.name)
+            lo <= float(integration_time_ms) <= hi
+            and float(integration_time_ms) == int(float(integration_time_ms))
+        ):
+            raise DeviceConfigError(
+                f"integration time {integration_time_ms!r} ms is not a "
+                f"whole number of ms in {lo:g}-{hi:g} ms.",
+                device=self.name,
+            )
+        if scans_to_average is not None and (
+            int(scans_to_average) != scans_to_average or int(scans_to_average) < 1
+        ):
+            raise DeviceConfigError(
+                f"scans to average must be a whole number >= 1, not {scans_to_average!r}.",
+                device=self.name,
+            )
         with self._lock:
             t = self._t_ms if integration_time_ms is None else int(float(integration_time_ms))
             n = self._n_avg if scans_to_average is None else int(scans_to_average)
@@ -168,18 +206,24 @@ class StellarNetVendor(Spectrometer):
         with self._lock:
             self._require_open()
             try:
-                data = np.asarray(self._sn.array_spectrum(self._spec, self._wav),
-                                  dtype=np.float64)
+                data = np.asarray(self._sn.array_spectrum(self._spec, self._wav), dtype=np.float64)
             except Exception as err:
                 self._state = DeviceState.FAULT
-                raise DeviceDisconnected(f"reading a spectrum failed ({err}).",
-                                         device=self.name,
-                                         hint="Is the USB cable plugged in?") from None
+                raise DeviceDisconnected(
+                    f"reading a spectrum failed ({err}).",
+                    device=self.name,
+                    hint="Is the USB cable plugged in?",
+                ) from None
             counts = data[:, 1] if data.ndim == 2 else data
             if counts.shape[0] != self._wl.shape[0]:
-                raise DeviceDisconnected(f"got {counts.shape[0]} pixels, expected "
-                                         f"{self._wl.shape[0]}.", device=self.name)
+                raise DeviceDisconnected(
+                    f"got {counts.shape[0]} pixels, expected {self._wl.shape[0]}.", device=self.name
+                )
             self._seq += 1
-            return SpectrumReading(counts=counts.copy(), integration_time_ms=float(self._t_ms),
-                                   scans_averaged=self._n_avg, device_seq=self._seq,
-                                   device_time_ns=time.monotonic_ns())
+            return SpectrumReading(
+                counts=counts.copy(),
+                integration_time_ms=float(self._t_ms),
+                scans_averaged=self._n_avg,
+                device_seq=self._seq,
+                device_time_ns=time.monotonic_ns(),
+            )

@@ -57,8 +57,8 @@ from spectrogui.devices.base import (
     DeviceState,
     DeviceTimeout,
 )
-from spectrogui.devices.workspace import WorkspaceBox
 from spectrogui.devices.ur.rtde_client import RemoteError, RTDEWorkerProcess, WorkerDied
+from spectrogui.devices.workspace import WorkspaceBox
 
 __all__ = ["ROBOT_MODES", "URArm"]
 
@@ -68,13 +68,24 @@ DASHBOARD_PORT = 29999
 RTDE_PORT = 30004
 
 #: RTDE ``robot_mode`` values.
-ROBOT_MODES = {-1: "no_controller", 0: "disconnected", 1: "confirm_safety", 2: "booting",
-               3: "power_off", 4: "power_on", 5: "idle", 6: "backdrive", 7: "running",
-               8: "updating_firmware"}
+ROBOT_MODES = {
+    -1: "no_controller",
+    0: "disconnected",
+    1: "confirm_safety",
+    2: "booting",
+    3: "power_off",
+    4: "power_on",
+    5: "idle",
+    6: "backdrive",
+    7: "running",
+    8: "updating_firmware",
+}
 
 _REMOTE_HINT = "Switch the pendant to Remote Control (top right of the teach pendant)."
-_PSTOP_HINT = ("Check the arm's surroundings, then release the protective stop (teach "
-               "pendant, or Clear protective stop in the app).")
+_PSTOP_HINT = (
+    "Check the arm's surroundings, then release the protective stop (teach "
+    "pendant, or Clear protective stop in the app)."
+)
 _ESTOP_HINT = "Release the emergency stop button, then re-enable the arm on the teach pendant."
 _MOVING_SPEED = 1e-4  # m/s or rad/s above which the arm counts as moving
 
@@ -97,29 +108,46 @@ class URArm(Arm):
     query_timeout_s = 1.0  # deadline of a state read; beyond it the worker counts as hung
     interfaces_timeout_s = 20.0  # ur_rtde's constructors wait for the controller's script
 
-    def __init__(self, host: str, *, workspace: WorkspaceBox | None = None,
-                 max_speed_m_s: float = 0.25, max_acceleration_m_s2: float = 1.2,
-                 name: str = "arm", frequency_hz: float = 125.0,
-                 connect_timeout_s: float = 5.0, watchdog_hz: float | None = 2.0) -> None:
+    def __init__(
+        self,
+        host: str,
+        *,
+        workspace: WorkspaceBox | None = None,
+        max_speed_m_s: float = 0.25,
+        max_acceleration_m_s2: float = 1.2,
+        name: str = "arm",
+        frequency_hz: float = 125.0,
+        connect_timeout_s: float = 5.0,
+        watchdog_hz: float | None = 2.0,
+    ) -> None:
         super().__init__(name)
         if not isinstance(host, str) or not host.strip():
-            raise DeviceConfigError(f"the arm's host must be an IP address or name, got "
-                                    f"{host!r}.", device=name)
-        for label, value in (("max_speed_m_s", max_speed_m_s),
-                             ("max_acceleration_m_s2", max_acceleration_m_s2),
-                             ("frequency_hz", frequency_hz),
-                             ("connect_timeout_s", connect_timeout_s)):
+            raise DeviceConfigError(
+                f"the arm's host must be an IP address or name, got {host!r}.", device=name
+            )
+        for label, value in (
+            ("max_speed_m_s", max_speed_m_s),
+            ("max_acceleration_m_s2", max_acceleration_m_s2),
+            ("frequency_hz", frequency_hz),
+            ("connect_timeout_s", connect_timeout_s),
+        ):
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise DeviceConfigError(f"{label} must be a positive number, got {value!r}.",
-                                        device=name)
-        if watchdog_hz is not None and not (isinstance(watchdog_hz, (int, float))
-                                            and math.isfinite(watchdog_hz)
-                                            and watchdog_hz >= 0):
-            raise DeviceConfigError(f"watchdog_hz must be 0 (off) or a positive number, got "
-                                    f"{watchdog_hz!r}.", device=name)
+                raise DeviceConfigError(
+                    f"{label} must be a positive number, got {value!r}.", device=name
+                )
+        if watchdog_hz is not None and not (
+            isinstance(watchdog_hz, (int, float))
+            and math.isfinite(watchdog_hz)
+            and watchdog_hz >= 0
+        ):
+            raise DeviceConfigError(
+                f"watchdog_hz must be 0 (off) or a positive number, got {watchdog_hz!r}.",
+                device=name,
+            )
         if workspace is not None and not isinstance(workspace, WorkspaceBox):
-            raise DeviceConfigError(f"workspace must be a WorkspaceBox, got {workspace!r}.",
-                                    device=name)
+            raise DeviceConfigError(
+                f"workspace must be a WorkspaceBox, got {workspace!r}.", device=name
+            )
         self.host = host.strip()
         self.workspace = workspace
         self.max_speed_m_s = float(max_speed_m_s)
@@ -142,8 +170,13 @@ class URArm(Arm):
     @property
     def identity(self) -> DeviceIdentity:
         """Model "UR3e", the controller's serial number and PolyScope version, "ur-rtde"."""
-        return DeviceIdentity(kind="arm", model="UR3e", serial=self._serial or "unknown",
-                              backend="ur-rtde", firmware=self._firmware)
+        return DeviceIdentity(
+            kind="arm",
+            model="UR3e",
+            serial=self._serial or "unknown",
+            backend="ur-rtde",
+            firmware=self._firmware,
+        )
 
     @property
     def worker_pid(self) -> int | None:
@@ -159,8 +192,7 @@ class URArm(Arm):
     def _probe(self) -> None:
         for port in (DASHBOARD_PORT, RTDE_PORT):
             try:
-                with socket.create_connection((self.host, port),
-                                              timeout=self.connect_timeout_s):
+                with socket.create_connection((self.host, port), timeout=self.connect_timeout_s):
                     pass
             except OSError as err:
                 raise self._err(
@@ -168,35 +200,59 @@ class URArm(Arm):
                     f"no UR controller answers at {self.host} (port {port}: "
                     f"{err.strerror or err}).",
                     hint="Check the IP address in the rig config, the network cable, and "
-                         "that the controller is switched on.") from None
+                    "that the controller is switched on.",
+                ) from None
 
-    def _map_error(self, err: BaseException, doing: str, *, connecting: bool = False
-                   ) -> DeviceError:
+    def _map_error(
+        self, err: BaseException, doing: str, *, connecting: bool = False
+    ) -> DeviceError:
         text = str(err).strip() or type(err).__name__
         low = text.lower()
         if "remote control" in low:
-            return self._err(DeviceConfigError, f"the robot is not in Remote Control ({text}).",
-                             hint=_REMOTE_HINT)
+            return self._err(
+                DeviceConfigError,
+                f"the robot is not in Remote Control ({text}).",
+                hint=_REMOTE_HINT,
+            )
         if "protective" in low:
             return self._err(DeviceFault, f"{doing} failed: {text}", hint=_PSTOP_HINT)
-        if any(k in low for k in ("could not connect", "verify the ip", "connection refused",
-                                  "timeout", "timed out", "end of file", "eof",
-                                  "broken pipe", "reset by peer", "not connected")):
+        if any(
+            k in low
+            for k in (
+                "could not connect",
+                "verify the ip",
+                "connection refused",
+                "timeout",
+                "timed out",
+                "end of file",
+                "eof",
+                "broken pipe",
+                "reset by peer",
+                "not connected",
+            )
+        ):
             if connecting:
-                return self._err(DeviceNotFound, f"could not connect to the UR controller at "
-                                 f"{self.host} while {doing}: {text}",
-                                 hint="Check the IP address and the network cable.")
-            return self._err(DeviceDisconnected, f"lost the connection to {self.host} while "
-                             f"{doing}: {text}", hint="Check the network cable.")
+                return self._err(
+                    DeviceNotFound,
+                    f"could not connect to the UR controller at {self.host} while {doing}: {text}",
+                    hint="Check the IP address and the network cable.",
+                )
+            return self._err(
+                DeviceDisconnected,
+                f"lost the connection to {self.host} while {doing}: {text}",
+                hint="Check the network cable.",
+            )
         return self._err(DeviceError, f"{doing} failed: {text}")
 
     def _start_worker(self) -> RTDEWorkerProcess:
         try:
             return RTDEWorkerProcess().start()
         except (WorkerDied, OSError) as err:
-            raise self._err(DeviceError, f"could not start the ur_rtde worker process: {err}",
-                            hint="Check that ur-rtde is installed (pip install ur-rtde).") \
-                from None
+            raise self._err(
+                DeviceError,
+                f"could not start the ur_rtde worker process: {err}",
+                hint="Check that ur-rtde is installed (pip install ur-rtde).",
+            ) from None
 
     def open(self) -> None:
         """Start a worker and connect dashboard, receive and control interfaces.
@@ -227,40 +283,61 @@ class URArm(Arm):
     def _connect(self, worker: RTDEWorkerProcess) -> None:
         host, slow = self.host, self.connect_timeout_s + self.interfaces_timeout_s
         try:
-            info = worker.call("dashboard_info", host, int(self.connect_timeout_s * 1000),
-                               timeout_s=self.connect_timeout_s + 3.0)
+            info = worker.call(
+                "dashboard_info",
+                host,
+                int(self.connect_timeout_s * 1000),
+                timeout_s=self.connect_timeout_s + 3.0,
+            )
             if not info.get("connected"):
-                raise self._err(DeviceNotFound, f"the dashboard server at {host} does not "
-                                f"answer.", hint="Is the controller booted?")
+                raise self._err(
+                    DeviceNotFound,
+                    f"the dashboard server at {host} does not answer.",
+                    hint="Is the controller booted?",
+                )
             self._firmware, self._serial = info.get("firmware", ""), info.get("serial", "")
             if not info.get("remote"):
-                raise self._err(DeviceConfigError, "the robot is in Local Control; programs "
-                                "from the network are refused.", hint=_REMOTE_HINT)
+                raise self._err(
+                    DeviceConfigError,
+                    "the robot is in Local Control; programs from the network are refused.",
+                    hint=_REMOTE_HINT,
+                )
             worker.call("open_receive", host, self.frequency_hz, timeout_s=slow)
             link = worker.call("link", timeout_s=self.query_timeout_s)
             self._check_safety(link)
             worker.call("open_control", host, self.frequency_hz, timeout_s=slow)
             if not worker.call("c", "isProgramRunning", timeout_s=self.query_timeout_s):
-                raise self._err(DeviceError, "the ur_rtde control script is not running "
-                                "on the controller.",
-                                hint="Check the teach pendant for a popup, then reconnect.")
+                raise self._err(
+                    DeviceError,
+                    "the ur_rtde control script is not running on the controller.",
+                    hint="Check the teach pendant for a popup, then reconnect.",
+                )
             self._arm_watchdog(worker)
         except TimeoutError as err:
-            raise self._err(DeviceTimeout, f"the UR controller at {host} did not complete "
-                            f"the connection ({err}).", hint="Check the teach pendant.") \
-                from None
+            raise self._err(
+                DeviceTimeout,
+                f"the UR controller at {host} did not complete the connection ({err}).",
+                hint="Check the teach pendant.",
+            ) from None
         except WorkerDied as err:
-            raise self._err(DeviceError, f"the ur_rtde worker ended while connecting to "
-                            f"{host}: {err}.", hint="Try again; see the log.") from None
+            raise self._err(
+                DeviceError,
+                f"the ur_rtde worker ended while connecting to {host}: {err}.",
+                hint="Try again; see the log.",
+            ) from None
         except RemoteError as err:
             raise self._map_error(err, "connecting", connecting=True) from None
 
     def _arm_watchdog(self, worker: RTDEWorkerProcess) -> None:
         """Arm the controller's watchdog (again after a script restart)."""
         if self.watchdog_hz is not None and not worker.call(
-                "start_watchdog", self.watchdog_hz, timeout_s=self.query_timeout_s):
-            raise self._err(DeviceError, "the controller refused to arm the RTDE watchdog.",
-                            hint="Reconnect the arm.")
+            "start_watchdog", self.watchdog_hz, timeout_s=self.query_timeout_s
+        ):
+            raise self._err(
+                DeviceError,
+                "the controller refused to arm the RTDE watchdog.",
+                hint="Reconnect the arm.",
+            )
 
     def close(self) -> None:
         """Disconnect and end the worker. ur_rtde stops its control script as it
@@ -309,10 +386,12 @@ class URArm(Arm):
         return link
 
     def _lost(self, why: str = ""):
-        err = self._err(DeviceDisconnected, f"lost the connection to the UR controller at "
-                        f"{self.host}" + (f" ({why})." if why else "."),
-                        hint="Check the network cable and the controller; the app "
-                             "reconnects by itself.")
+        err = self._err(
+            DeviceDisconnected,
+            f"lost the connection to the UR controller at "
+            f"{self.host}" + (f" ({why})." if why else "."),
+            hint="Check the network cable and the controller; the app reconnects by itself.",
+        )
         with self._lock:
             if self._state is not DeviceState.CLOSED:
                 self._state = DeviceState.CLOSED
@@ -332,8 +411,11 @@ class URArm(Arm):
         except TimeoutError:
             self._stuck = True
             self._link()  # raises DeviceDisconnected if that is the reason
-            raise self._err(DeviceTimeout, f"{what}: the controller did not answer within "
-                            f"{timeout_s:g} s.", hint="Check the teach pendant.") from None
+            raise self._err(
+                DeviceTimeout,
+                f"{what}: the controller did not answer within {timeout_s:g} s.",
+                hint="Check the teach pendant.",
+            ) from None
         except WorkerDied as err:
             self._lost(f"the ur_rtde worker ended: {err}")
         except RemoteError as err:
@@ -342,19 +424,25 @@ class URArm(Arm):
     # -- motion ----------------------------------------------------------------------------
     def _limits(self, speed, acceleration) -> tuple[float, float]:
         values = []
-        for label, value, hi in (("speed", speed, self.max_speed_m_s),
-                                 ("acceleration", acceleration, self.max_acceleration_m_s2)):
+        for label, value, hi in (
+            ("speed", speed, self.max_speed_m_s),
+            ("acceleration", acceleration, self.max_acceleration_m_s2),
+        ):
             try:
                 v = float(value)
             except (TypeError, ValueError):
                 v = float("nan")
             if not (math.isfinite(v) and v > 0):
-                raise self._err(DeviceConfigError, f"{label} must be a positive number, got "
-                                f"{value!r}.")
+                raise self._err(
+                    DeviceConfigError, f"{label} must be a positive number, got {value!r}."
+                )
             values.append(min(v, hi))
         v, a = values
-        self.last_clamp = ((float(speed), float(acceleration), v, a)
-                           if (v, a) != (float(speed), float(acceleration)) else None)
+        self.last_clamp = (
+            (float(speed), float(acceleration), v, a)
+            if (v, a) != (float(speed), float(acceleration))
+            else None
+        )
         return v, a
 
     def move_linear(self, pose, *, speed: float = 0.1, acceleration: float = 0.5) -> None:
@@ -370,8 +458,10 @@ class URArm(Arm):
         except (TypeError, ValueError):
             target = np.array([])
         if target.shape != (6,) or not np.all(np.isfinite(target)):
-            raise self._err(DeviceConfigError, f"a pose is 6 finite numbers (x, y, z, rx, ry, "
-                            f"rz), got {pose!r}.")
+            raise self._err(
+                DeviceConfigError,
+                f"a pose is 6 finite numbers (x, y, z, rx, ry, rz), got {pose!r}.",
+            )
         if self.workspace is not None:
             try:
                 self.workspace.check(target)
@@ -383,12 +473,18 @@ class URArm(Arm):
         if not ok:
             self._check_safety(self._link())
             if not self._ask("c", "isProgramRunning", what="checking the control script"):
-                raise self._err(DeviceFault, "the controller is not running the ur_rtde "
-                                "control script, so it refused the move.",
-                                hint="Clear any stop or popup on the pendant, then use Clear "
-                                     "protective stop (it restarts the script) or reconnect.")
-            raise self._err(DeviceError, "the controller refused the move.",
-                            hint="Check the teach pendant for a message.")
+                raise self._err(
+                    DeviceFault,
+                    "the controller is not running the ur_rtde "
+                    "control script, so it refused the move.",
+                    hint="Clear any stop or popup on the pendant, then use Clear "
+                    "protective stop (it restarts the script) or reconnect.",
+                )
+            raise self._err(
+                DeviceError,
+                "the controller refused the move.",
+                hint="Check the teach pendant for a message.",
+            )
 
     def move_joints(self, q, *, speed: float = 0.5, acceleration: float = 1.0) -> None:
         """Start a joint move to ``q`` (6,) rad at ``speed`` rad/s (leading axis); returns.
@@ -400,15 +496,18 @@ class URArm(Arm):
         except (TypeError, ValueError):
             target = np.array([])
         if target.shape != (6,) or not np.all(np.isfinite(target)):
-            raise self._err(DeviceConfigError, f"joints are 6 finite numbers in radians, got "
-                            f"{q!r}.")
+            raise self._err(
+                DeviceConfigError, f"joints are 6 finite numbers in radians, got {q!r}."
+            )
         for label, value in (("speed", speed), ("acceleration", acceleration)):
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise self._err(DeviceConfigError, f"{label} must be a positive number, got "
-                                f"{value!r}.")
+                raise self._err(
+                    DeviceConfigError, f"{label} must be a positive number, got {value!r}."
+                )
         self._check_safety(self._link())
-        ok = self._command("moveJ", target.tolist(), float(speed), float(acceleration), True,
-                           what="moveJ")
+        ok = self._command(
+            "moveJ", target.tolist(), float(speed), float(acceleration), True, what="moveJ"
+        )
         if not ok:
             self._check_safety(self._link())
             raise self._err(DeviceError, "the controller refused the joint move.")
@@ -431,8 +530,9 @@ class URArm(Arm):
         except (TypeError, ValueError):
             dec = float("nan")
         if not (math.isfinite(dec) and dec > 0):
-            raise self._err(DeviceConfigError, f"deceleration must be a positive number, got "
-                            f"{deceleration!r}.")
+            raise self._err(
+                DeviceConfigError, f"deceleration must be a positive number, got {deceleration!r}."
+            )
         link = self._link()
         if link.get("protective") or link.get("estop"):
             return
@@ -464,9 +564,15 @@ class URArm(Arm):
         with self._lock:
             if self._state is not DeviceState.CLOSED:
                 self._state = DeviceState.FAULT if (protective or estop) else DeviceState.OPEN
-        return ArmState(tcp_pose=pose, joints=q, moving=bool(moving and not protective),
-                        protective_stop=protective, emergency_stop=estop, mode=mode,
-                        device_time_ns=time.monotonic_ns())
+        return ArmState(
+            tcp_pose=pose,
+            joints=q,
+            moving=bool(moving and not protective),
+            protective_stop=protective,
+            emergency_stop=estop,
+            mode=mode,
+            device_time_ns=time.monotonic_ns(),
+        )
 
     def clear_protective_stop(self) -> None:
         """Release a protective stop through the dashboard (``unlock protective stop``) and
@@ -477,19 +583,32 @@ class URArm(Arm):
         """
         is_open = self._state is not DeviceState.CLOSED and self._worker is not None
         if is_open and self._link().get("estop"):
-            raise self._err(DeviceFault, "is in an emergency stop; it cannot be released "
-                            "remotely.", hint=_ESTOP_HINT)
+            raise self._err(
+                DeviceFault,
+                "is in an emergency stop; it cannot be released remotely.",
+                hint=_ESTOP_HINT,
+            )
         self._probe()
         worker = self._worker if is_open else self._start_worker()
         try:
-            worker.call("unlock", self.host, int(self.connect_timeout_s * 1000),
-                        timeout_s=self.connect_timeout_s + 3.0)
+            worker.call(
+                "unlock",
+                self.host,
+                int(self.connect_timeout_s * 1000),
+                timeout_s=self.connect_timeout_s + 3.0,
+            )
         except TimeoutError:
-            raise self._err(DeviceTimeout, "the dashboard did not answer the unlock request.",
-                            hint="Release the protective stop on the teach pendant.") from None
+            raise self._err(
+                DeviceTimeout,
+                "the dashboard did not answer the unlock request.",
+                hint="Release the protective stop on the teach pendant.",
+            ) from None
         except WorkerDied as err:
-            raise self._err(DeviceError, f"the ur_rtde worker ended while releasing the "
-                            f"protective stop: {err}.", hint="Try again.") from None
+            raise self._err(
+                DeviceError,
+                f"the ur_rtde worker ended while releasing the protective stop: {err}.",
+                hint="Try again.",
+            ) from None
         except RemoteError as err:
             raise self._map_error(err, "releasing the protective stop") from None
         finally:
@@ -500,18 +619,23 @@ class URArm(Arm):
         deadline = time.monotonic() + 2.0
         while self._link().get("protective"):
             if time.monotonic() > deadline:
-                raise self._err(DeviceFault, "the controller kept the protective stop.",
-                                hint="Release it on the teach pendant (a stop can only be "
-                                     "released 5 s after it happened).")
+                raise self._err(
+                    DeviceFault,
+                    "the controller kept the protective stop.",
+                    hint="Release it on the teach pendant (a stop can only be "
+                    "released 5 s after it happened).",
+                )
             time.sleep(0.01)
         if not self._ask("c", "isProgramRunning", what="checking the control script"):
-            self._command("reuploadScript", what="re-sending the control script",
-                          timeout_s=5.0)
+            self._command("reuploadScript", what="re-sending the control script", timeout_s=5.0)
             deadline = time.monotonic() + 5.0
             while not self._ask("c", "isProgramRunning", what="checking the control script"):
                 if time.monotonic() > deadline:
-                    raise self._err(DeviceFault, "the control script did not restart after "
-                                    "the protective stop.", hint="Reconnect the arm.")
+                    raise self._err(
+                        DeviceFault,
+                        "the control script did not restart after the protective stop.",
+                        hint="Reconnect the arm.",
+                    )
                 time.sleep(0.01)
             try:
                 self._arm_watchdog(self._worker)

@@ -73,13 +73,15 @@ class RTDEWorkerProcess:
         """Start the worker and wait until ur_rtde is loaded. Raises :class:`WorkerDied`."""
         cmd = [sys.executable, "-m", "spectrogui.devices.ur.rtde_worker"]
         self._proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE)
-        self._reader = threading.Thread(target=self._read, args=(self._proc,),
-                                        name="ur-rtde worker replies", daemon=True)
+        self._reader = threading.Thread(
+            target=self._read, args=(self._proc,), name="ur-rtde worker replies", daemon=True
+        )
         self._reader.start()
         if not self._ready.done.wait(self.startup_timeout_s):
             self.kill()
-            raise WorkerDied(f"the ur_rtde worker did not start within "
-                             f"{self.startup_timeout_s:g} s")
+            raise WorkerDied(
+                f"the ur_rtde worker did not start within {self.startup_timeout_s:g} s"
+            )
         reply = self._ready.reply or {}
         if not reply.get("ready"):
             self.kill()
@@ -103,7 +105,7 @@ class RTDEWorkerProcess:
                 slot.reply = message
                 slot.done.set()
         code = proc.wait()
-        reason = (f"it crashed (signal {-code})" if code < 0 else f"it exited (code {code})")
+        reason = f"it crashed (signal {-code})" if code < 0 else f"it exited (code {code})"
         with self._lock:
             if self._dead is None:
                 self._dead = reason

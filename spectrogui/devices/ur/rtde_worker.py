@@ -102,12 +102,16 @@ class _Worker:
         r, c = self.rtde_r, self.rtde_c
         snap = self.op_link()
         if snap["r_connected"] and snap["c_connected"]:
-            snap.update(pose=list(r.getActualTCPPose()), q=list(r.getActualQ()),
-                        tcp_speed=list(r.getActualTCPSpeed()), qd=list(r.getActualQd()),
-                        mode=int(r.getRobotMode()),
-                        # a read of the last received registers: no need to queue it
-                        # behind a command (or a watchdog kick) waiting for its answer
-                        progress=int(c.getAsyncOperationProgress()))
+            snap.update(
+                pose=list(r.getActualTCPPose()),
+                q=list(r.getActualQ()),
+                tcp_speed=list(r.getActualTCPSpeed()),
+                qd=list(r.getActualQd()),
+                mode=int(r.getRobotMode()),
+                # a read of the last received registers: no need to queue it
+                # behind a command (or a watchdog kick) waiting for its answer
+                progress=int(c.getAsyncOperationProgress()),
+            )
         return snap
 
     def op_start_watchdog(self, hz: float) -> bool:
@@ -117,8 +121,12 @@ class _Worker:
         with self._c_lock:
             ok = bool(self.rtde_c.setWatchdog(hz))
         if ok and self._kicker is None:
-            self._kicker = threading.Thread(target=self._kick, args=(1.0 / (8.0 * hz),),
-                                            name="rtde-worker watchdog", daemon=True)
+            self._kicker = threading.Thread(
+                target=self._kick,
+                args=(1.0 / (8.0 * hz),),
+                name="rtde-worker watchdog",
+                daemon=True,
+            )
             self._kicker.start()
         return ok
 
@@ -131,11 +139,16 @@ class _Worker:
 
     def op_link(self) -> dict:
         r, c = self.rtde_r, self.rtde_c
-        link = {"r_connected": r is not None and bool(r.isConnected()),
-                "c_connected": c is not None and bool(c.isConnected())}
+        link = {
+            "r_connected": r is not None and bool(r.isConnected()),
+            "c_connected": c is not None and bool(c.isConnected()),
+        }
         if link["r_connected"]:
-            link.update(timestamp=r.getTimestamp(), protective=bool(r.isProtectiveStopped()),
-                        estop=bool(r.isEmergencyStopped()))
+            link.update(
+                timestamp=r.getTimestamp(),
+                protective=bool(r.isProtectiveStopped()),
+                estop=bool(r.isEmergencyStopped()),
+            )
         return link
 
     def op_disconnect(self) -> bool:
@@ -188,8 +201,12 @@ def main() -> int:
             request = json.loads(line)
         except ValueError:
             continue
-        threading.Thread(target=worker.handle, args=(request,), daemon=True,
-                         name=f"rtde-worker {request.get('op')}").start()
+        threading.Thread(
+            target=worker.handle,
+            args=(request,),
+            daemon=True,
+            name=f"rtde-worker {request.get('op')}",
+        ).start()
     # stdin closed: the owner is done with this connection (or died). Disconnect politely,
     # but not for long: a call stuck inside the control interface would hold it forever.
     bye = threading.Thread(target=_quietly, args=(worker.op_disconnect,), daemon=True)

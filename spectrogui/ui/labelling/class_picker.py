@@ -46,8 +46,10 @@ class ClassPicker(QtWidgets.QWidget):
 
     def visible_ids(self) -> list[str]:
         """Variety ids listed now, top first."""
-        return [self.list.item(i).data(QtCore.Qt.ItemDataRole.UserRole)
-                for i in range(self.list.count())]
+        return [
+            self.list.item(i).data(QtCore.Qt.ItemDataRole.UserRole)
+            for i in range(self.list.count())
+        ]
 
     def highlighted(self) -> str | None:
         """The highlighted variety id, or None."""

@@ -90,8 +90,11 @@ class LabellingPanel(QtWidgets.QWidget):
         self.kinds.idToggled.connect(self._kind_toggled)
         self.object_id.editingFinished.connect(self._object_edited)
         self.rotation.valueChanged.connect(self._rotation_edited)
-        self._unlisten = store.add_listener(lambda _t: QtCore.QMetaObject.invokeMethod(
-            self, "_taxonomy_changed", QtCore.Qt.ConnectionType.QueuedConnection))
+        self._unlisten = store.add_listener(
+            lambda _t: QtCore.QMetaObject.invokeMethod(
+                self, "_taxonomy_changed", QtCore.Qt.ConnectionType.QueuedConnection
+            )
+        )
         self.destroyed.connect(lambda *_: self._unlisten())
         self._show()
 
@@ -113,8 +116,9 @@ class LabellingPanel(QtWidgets.QWidget):
                 return kind
         return self.taxonomy.kinds[0]
 
-    def set_current(self, label: str | None, object_id: str | None = None,
-                    rotation_deg: float | None = None) -> None:
+    def set_current(
+        self, label: str | None, object_id: str | None = None, rotation_deg: float | None = None
+    ) -> None:
         """Show a trial's label fields without emitting :attr:`changed`."""
         self._quiet = True
         try:

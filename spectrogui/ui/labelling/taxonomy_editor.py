@@ -59,8 +59,11 @@ class TaxonomyEditor(QtWidgets.QWidget):
         except TaxonomyError as err:
             self._say(err.problem if hasattr(err, "problem") else str(err), error=True)
             return
-        self._say(f"Added {self.store.taxonomy.variety(vid).name}: classes "
-                  + ", ".join(c.id for c in self.store.taxonomy.variety(vid).classes) + ".")
+        self._say(
+            f"Added {self.store.taxonomy.variety(vid).name}: classes "
+            + ", ".join(c.id for c in self.store.taxonomy.variety(vid).classes)
+            + "."
+        )
         self.name.clear()
 
     def rename(self) -> None:

@@ -10,5 +10,10 @@ from spectrogui.ui.live.decision_banner import DecisionBanner
 from spectrogui.ui.live.install import install_training_and_live
 from spectrogui.ui.live.live_panel import LivePanel
 
-__all__ = ["BeliefChart", "BeliefHistory", "DecisionBanner", "LivePanel",
-           "install_training_and_live"]
+__all__ = [
+    "BeliefChart",
+    "BeliefHistory",
+    "DecisionBanner",
+    "LivePanel",
+    "install_training_and_live",
+]

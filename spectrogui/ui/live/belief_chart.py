@@ -22,8 +22,7 @@ def kind_colour(taxonomy: Taxonomy, class_id: str) -> QtGui.QColor:
     """The bar colour of a class: its variety's colour; lightened for fake classes."""
     colour = QtGui.QColor(taxonomy.colour(class_id))
     cls = taxonomy.get(class_id)
-    kind = cls.kind if cls is not None else (class_id.split("/", 1)[1]
-                                             if "/" in class_id else "")
+    kind = cls.kind if cls is not None else (class_id.split("/", 1)[1] if "/" in class_id else "")
     if kind == "fake":
         colour = colour.lighter(165)
     return colour
@@ -44,14 +43,18 @@ class BeliefChart(pg.PlotWidget):
         self.showGrid(y=True, alpha=0.2)
         font = QtGui.QFont()
         font.setPointSizeF(7.5)
-        self.getAxis("bottom").setStyle(tickFont=font, autoExpandTextSpace=True,
-                                        hideOverlappingLabels=False)
+        self.getAxis("bottom").setStyle(
+            tickFont=font, autoExpandTextSpace=True, hideOverlappingLabels=False
+        )
         self.getAxis("bottom").setHeight(36)  # room for two-line variety names
-        self.kappa_line = pg.InfiniteLine(pos=0.95, angle=0, movable=False,
-                                          pen=pg.mkPen("#555555", width=1,
-                                                       style=pg.QtCore.Qt.PenStyle.DashLine),
-                                          label="κ", labelOpts={"position": 0.02,
-                                                                 "color": "#555555"})
+        self.kappa_line = pg.InfiniteLine(
+            pos=0.95,
+            angle=0,
+            movable=False,
+            pen=pg.mkPen("#555555", width=1, style=pg.QtCore.Qt.PenStyle.DashLine),
+            label="κ",
+            labelOpts={"position": 0.02, "color": "#555555"},
+        )
         self.addItem(self.kappa_line)
         self.bars: pg.BarGraphItem | None = None
         self.classes: tuple[str, ...] = ()
@@ -97,10 +100,10 @@ class BeliefChart(pg.PlotWidget):
             self.getAxis("bottom").setTicks([[]])
             return
         brushes = [pg.mkBrush(kind_colour(tax, classes[i])) for i in order]
-        pens = [pg.mkPen(QtGui.QColor(tax.colour(classes[i])).darker(130), width=1)
-                for i in order]
-        self.bars = pg.BarGraphItem(x=self.x, height=self.heights, width=0.9,
-                                    brushes=brushes, pens=pens)
+        pens = [pg.mkPen(QtGui.QColor(tax.colour(classes[i])).darker(130), width=1) for i in order]
+        self.bars = pg.BarGraphItem(
+            x=self.x, height=self.heights, width=0.9, brushes=brushes, pens=pens
+        )
         self.addItem(self.bars)
         self.getAxis("bottom").setTicks([ticks])
         self.setXRange(-0.8, pos - 0.2, padding=0)
@@ -116,8 +119,11 @@ class BeliefChart(pg.PlotWidget):
         """Set the bar heights from ``belief`` (k,) in the model's class order (None: 0)."""
         if self.bars is None:
             return
-        h = np.zeros(len(self.classes)) if belief is None else \
-            np.asarray(belief, dtype=float)[self.order]
+        h = (
+            np.zeros(len(self.classes))
+            if belief is None
+            else np.asarray(belief, dtype=float)[self.order]
+        )
         if h.shape == self.heights.shape and np.array_equal(h, self.heights):
             return
         self.heights = h

@@ -26,12 +26,16 @@ class BeliefHistory(pg.PlotWidget):
         self.setYRange(0.0, 1.05, padding=0)
         self.showGrid(x=True, y=True, alpha=0.2)
         self.legend = self.addLegend(offset=(-10, 10))
-        self.kappa_line = pg.InfiniteLine(pos=0.95, angle=0, movable=False,
-                                          pen=pg.mkPen("#777777", width=1,
-                                                       style=QtCore.Qt.PenStyle.DashLine))
+        self.kappa_line = pg.InfiniteLine(
+            pos=0.95,
+            angle=0,
+            movable=False,
+            pen=pg.mkPen("#777777", width=1, style=QtCore.Qt.PenStyle.DashLine),
+        )
         self.addItem(self.kappa_line)
-        self.decision_line = pg.InfiniteLine(angle=90, movable=False,
-                                             pen=pg.mkPen("#333333", width=1))
+        self.decision_line = pg.InfiniteLine(
+            angle=90, movable=False, pen=pg.mkPen("#333333", width=1)
+        )
         self.decision_line.hide()
         self.addItem(self.decision_line)
         self.lines: dict[str, pg.PlotDataItem] = {}
@@ -50,9 +54,11 @@ class BeliefHistory(pg.PlotWidget):
             if line is None:
                 cls = self.taxonomy.get(cid)
                 dashed = cls is not None and cls.kind == "fake"
-                pen = pg.mkPen(kind_colour(self.taxonomy, cid).darker(115), width=2,
-                               style=QtCore.Qt.PenStyle.DashLine if dashed
-                               else QtCore.Qt.PenStyle.SolidLine)
+                pen = pg.mkPen(
+                    kind_colour(self.taxonomy, cid).darker(115),
+                    width=2,
+                    style=QtCore.Qt.PenStyle.DashLine if dashed else QtCore.Qt.PenStyle.SolidLine,
+                )
                 line = self.plot([], [], pen=pen, name=self.taxonomy.display_name(cid))
                 self.lines[cid] = line
             line.setData(t, snap.history[:, j])

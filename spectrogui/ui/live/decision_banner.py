@@ -33,8 +33,10 @@ class DecisionBanner(QtWidgets.QLabel):
         self._restyle("#eeeeee", "#555555")
 
     def _restyle(self, background: str, foreground: str) -> None:
-        style = (f"QLabel#decisionBanner {{ background: {background}; color: {foreground}; "
-                 "border-radius: 6px; padding: 6px; }")
+        style = (
+            f"QLabel#decisionBanner {{ background: {background}; color: {foreground}; "
+            "border-radius: 6px; padding: 6px; }"
+        )
         if style != self._style:
             self._style = style
             self.setStyleSheet(style)

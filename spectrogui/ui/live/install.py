@@ -11,8 +11,8 @@ from __future__ import annotations
 
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from spectrogui.ui.training import TrainingTab
 from spectrogui.ui.live.live_panel import LivePanel
+from spectrogui.ui.training import TrainingTab
 
 __all__ = ["install_training_and_live", "TRAINING_SHORTCUT", "LIVE_SHORTCUT"]
 
@@ -65,7 +65,8 @@ def install_training_and_live(win: QtWidgets.QMainWindow, ctx) -> None:
             tab.messages.show_message(f"This model cannot classify live spectra: {err}", True)
             return
         tab.messages.show_message(
-            f"Live classification now uses {getattr(model, 'name', 'the model')}.", False)
+            f"Live classification now uses {getattr(model, 'name', 'the model')}.", False
+        )
         _show_dock(win.docks["live"])
 
     if panel is not None:
@@ -91,8 +92,7 @@ def install_training_and_live(win: QtWidgets.QMainWindow, ctx) -> None:
         show_live = menu.addAction("Live classification")
         show_live.setShortcut(QtGui.QKeySequence(LIVE_SHORTCUT))
         show_live.triggered.connect(lambda: _show_dock(win.docks["live"]))
-        menu.addAction("New trial (reset the belief)").triggered.connect(
-            lambda: engine.reset())
+        menu.addAction("New trial (reset the belief)").triggered.connect(lambda: engine.reset())
     help_action = menus.get("&Help")
     if help_action is not None:
         bar.insertMenu(help_action, menu)

@@ -30,9 +30,11 @@ def latency_text(snap: LiveSnapshot) -> str:
     """One line of live-path figures: latency p50/p99 (arrival to belief), compute p50,
     spectra classified, dropped and out of view."""
     lat = snap.latency
-    return (f"Latency p50 {_ms(lat.p50_ms)}, p99 {_ms(lat.p99_ms)} (compute p50 "
-            f"{_ms(lat.compute_p50_ms)}) · {snap.processed} classified, {snap.dropped} "
-            f"dropped, {snap.out_of_view} out of view")
+    return (
+        f"Latency p50 {_ms(lat.p50_ms)}, p99 {_ms(lat.p99_ms)} (compute p50 "
+        f"{_ms(lat.compute_p50_ms)}) · {snap.processed} classified, {snap.dropped} "
+        f"dropped, {snap.out_of_view} out of view"
+    )
 
 
 class LivePanel(QtWidgets.QWidget):
@@ -41,9 +43,13 @@ class LivePanel(QtWidgets.QWidget):
     ``settings`` (the app's store) kappa, the sample limit and the in-view level are
     editable and persistent."""
 
-    def __init__(self, engine: LiveClassification, taxonomy: Taxonomy,
-                 settings: SettingsStore | None = None,
-                 parent: QtWidgets.QWidget | None = None) -> None:
+    def __init__(
+        self,
+        engine: LiveClassification,
+        taxonomy: Taxonomy,
+        settings: SettingsStore | None = None,
+        parent: QtWidgets.QWidget | None = None,
+    ) -> None:
         super().__init__(parent)
         self.engine = engine
         self.taxonomy = taxonomy
@@ -51,7 +57,8 @@ class LivePanel(QtWidgets.QWidget):
         self.model_label = QtWidgets.QLabel("No model")
         self.model_label.setObjectName("liveModel")
         self.model_label.setTextInteractionFlags(
-            QtCore.Qt.TextInteractionFlag.TextSelectableByMouse)
+            QtCore.Qt.TextInteractionFlag.TextSelectableByMouse
+        )
         self.state_label = QtWidgets.QLabel("")
         self.state_label.setObjectName("liveState")
         self.state_label.setWordWrap(True)
@@ -79,8 +86,11 @@ class LivePanel(QtWidgets.QWidget):
             self.min_level = QtWidgets.QDoubleSpinBox()
             self.min_level.setDecimals(2)
             self.min_level.setSingleStep(0.01)
-            for key, widget in (("kappa", self.kappa), ("max_samples", self.max_samples),
-                                ("min_level", self.min_level)):
+            for key, widget in (
+                ("kappa", self.kappa),
+                ("max_samples", self.max_samples),
+                ("min_level", self.min_level),
+            ):
                 widget.setObjectName(f"live_{key}")
                 top.addWidget(QtWidgets.QLabel(live[key].label))
                 top.addWidget(bind(live[key], widget))
@@ -123,8 +133,9 @@ class LivePanel(QtWidgets.QWidget):
         self.snapshot = snap
         self.redraws += 1
         if snap.model_id:
-            text = f"Model: {snap.model_name} (id {snap.model_id[:12]}), {len(snap.classes)} " \
-                   f"classes"
+            text = (
+                f"Model: {snap.model_name} (id {snap.model_id[:12]}), {len(snap.classes)} classes"
+            )
         else:
             text = "No model"
         if self.model_label.text() != text:

@@ -16,28 +16,51 @@ __all__ = ["live_settings", "apply_live_settings"]
 def live_settings(store: SettingsStore) -> dict[str, Setting]:
     """``{"kappa", "max_samples", "min_level"}`` settings in ``store`` (added once)."""
     wanted = [
-        Setting("live.kappa", 0.95, minimum=0.5, maximum=1.0, label="Decide at",
-                description="Belief (kappa) at which a class is announced."),
-        Setting("live.max_samples", 30, minimum=1, maximum=10000, label="or after",
-                unit="spectra",
-                description="Announce the most believed class after this many spectra even "
-                            "below kappa."),
-        Setting("live.min_level", 0.1, minimum=0.01, maximum=2.0, label="In view above",
-                description="Mean reflectance over 780-1000 nm above which an object counts "
-                            "as in view (the empty gripper reads about 0.01)."),
+        Setting(
+            "live.kappa",
+            0.95,
+            minimum=0.5,
+            maximum=1.0,
+            label="Decide at",
+            description="Belief (kappa) at which a class is announced.",
+        ),
+        Setting(
+            "live.max_samples",
+            30,
+            minimum=1,
+            maximum=10000,
+            label="or after",
+            unit="spectra",
+            description="Announce the most believed class after this many spectra even "
+            "below kappa.",
+        ),
+        Setting(
+            "live.min_level",
+            0.1,
+            minimum=0.01,
+            maximum=2.0,
+            label="In view above",
+            description="Mean reflectance over 780-1000 nm above which an object counts "
+            "as in view (the empty gripper reads about 0.01).",
+        ),
     ]
-    return {s.name.removeprefix("live."): (store[s.name] if s.name in store else store.add(s))
-            for s in wanted}
+    return {
+        s.name.removeprefix("live."): (store[s.name] if s.name in store else store.add(s))
+        for s in wanted
+    }
 
 
 def apply_live_settings(settings: dict[str, Setting], engine) -> list[Callable[[], None]]:
     """Apply the settings to ``engine`` now and on every change; returns the functions
     that stop listening."""
+
     def apply(_value=None) -> None:
         try:
-            engine.configure(kappa=settings["kappa"].value,
-                             max_samples=settings["max_samples"].value,
-                             min_level=settings["min_level"].value)
+            engine.configure(
+                kappa=settings["kappa"].value,
+                max_samples=settings["max_samples"].value,
+                min_level=settings["min_level"].value,
+            )
         except ValueError as err:
             log.warning("live classification settings refused: %s", err)
 

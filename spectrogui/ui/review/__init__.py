@@ -19,8 +19,7 @@ _LAST_DIR_KEY = "review/last_dir"
 _OPEN: set[ReviewWindow] = set()
 
 
-def open_review(path: str | Path, *, home: str | Path | None = None, **kwargs
-                ) -> ReviewWindow:
+def open_review(path: str | Path, *, home: str | Path | None = None, **kwargs) -> ReviewWindow:
     """Show a review window for the session at ``path``; its layout is kept in ``home``.
 
     A bad file is reported in the window (a message box naming the file and the problem).
@@ -35,19 +34,23 @@ def open_review(path: str | Path, *, home: str | Path | None = None, **kwargs
     return window
 
 
-def open_session_dialog(parent: QtWidgets.QWidget | None = None,
-                        home: str | Path | None = None, **kwargs) -> ReviewWindow | None:
+def open_session_dialog(
+    parent: QtWidgets.QWidget | None = None, home: str | Path | None = None, **kwargs
+) -> ReviewWindow | None:
     """Ask for a ``.sgsession`` file and open it in a review window (None if cancelled).
 
     ``parent`` only places the file dialog; the review window is a window of its own.
     ``kwargs`` go to :class:`ReviewWindow` (e.g. ``taxonomy``).
     """
-    settings = (QtCore.QSettings(str(Path(home) / SETTINGS_FILE),
-                                 QtCore.QSettings.Format.IniFormat) if home else None)
+    settings = (
+        QtCore.QSettings(str(Path(home) / SETTINGS_FILE), QtCore.QSettings.Format.IniFormat)
+        if home
+        else None
+    )
     start = str(settings.value(_LAST_DIR_KEY, "")) if settings is not None else ""
     path, _filter = QtWidgets.QFileDialog.getOpenFileName(
-        parent, "Open session", start,
-        f"SpectroGUI sessions (*{SESSION_SUFFIX});;All files (*)")
+        parent, "Open session", start, f"SpectroGUI sessions (*{SESSION_SUFFIX});;All files (*)"
+    )
     if not path:
         return None
     if settings is not None:

@@ -99,8 +99,10 @@ class EventListPanel(QtWidgets.QWidget):
         # a reverted entry is undone already; revert the revert to bring it back
         self.revert_button.setEnabled(self._writable and row is not None and row.active)
         self.revert_button.setToolTip(
-            "Already reverted: select its revert to undo that" if row is not None and
-            not row.active else "Undo the selected change (the undo is itself recorded)")
+            "Already reverted: select its revert to undo that"
+            if row is not None and not row.active
+            else "Undo the selected change (the undo is itself recorded)"
+        )
 
     def _revert(self) -> None:
         eid = self._selected_id()

@@ -123,16 +123,17 @@ class ClassOverviewPanel(QtWidgets.QWidget):
             colour = QtGui.QColor(KIND_COLOURS.get(cls.kind, "#555555"))
             fill = QtGui.QColor(colour)
             fill.setAlpha(60)
-            lo = self.plot.plot(wl, stats.mean - stats.std, pen=pg.mkPen(fill),
-                                connect="finite")
-            hi = self.plot.plot(wl, stats.mean + stats.std, pen=pg.mkPen(fill),
-                                connect="finite")
+            lo = self.plot.plot(wl, stats.mean - stats.std, pen=pg.mkPen(fill), connect="finite")
+            hi = self.plot.plot(wl, stats.mean + stats.std, pen=pg.mkPen(fill), connect="finite")
             band = pg.FillBetweenItem(lo, hi, brush=pg.mkBrush(fill))
             self.plot.addItem(band)
-            name = (f"{cls.display_name}: {stats.n_spectra} spectra, {stats.n_trials} "
-                    f"trial{'s' if stats.n_trials != 1 else ''}")
-            mean = self.plot.plot(wl, stats.mean, pen=pg.mkPen(colour, width=2), name=name,
-                                  connect="finite")
+            name = (
+                f"{cls.display_name}: {stats.n_spectra} spectra, {stats.n_trials} "
+                f"trial{'s' if stats.n_trials != 1 else ''}"
+            )
+            mean = self.plot.plot(
+                wl, stats.mean, pen=pg.mkPen(colour, width=2), name=name, connect="finite"
+            )
             self.items[cls.id] = (mean, band)
             parts.append(name)
         self.plot.setLabel("left", value_label(overview.kind))

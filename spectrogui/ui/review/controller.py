@@ -15,8 +15,15 @@ from pathlib import Path
 import numpy as np
 from PySide6 import QtCore
 
-from spectrogui.core.review import (RAW, SessionFollower, SessionSummary, TrialData, class_overview,
-                            load_trial, summarize)
+from spectrogui.core.review import (
+    RAW,
+    SessionFollower,
+    SessionSummary,
+    TrialData,
+    class_overview,
+    load_trial,
+    summarize,
+)
 from spectrogui.core.session import Session, default_author
 from spectrogui.core.taxonomy.classes import Taxonomy
 from spectrogui.ui.review.worker import SessionWorker
@@ -50,8 +57,15 @@ class ReviewController(QtCore.QObject):
     message = QtCore.Signal(str)
     annotated = QtCore.Signal(str, str)
 
-    def __init__(self, path: str | Path, taxonomy: Taxonomy, *, author: str | None = None,
-                 read_only: bool | None = None, parent: QtCore.QObject | None = None) -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        taxonomy: Taxonomy,
+        *,
+        author: str | None = None,
+        read_only: bool | None = None,
+        parent: QtCore.QObject | None = None,
+    ) -> None:
         super().__init__(parent)
         self.path = Path(path)
         self.read_only = read_only
@@ -77,14 +91,21 @@ class ReviewController(QtCore.QObject):
     # -- opening -----------------------------------------------------------------------------
     def open(self) -> None:
         """Open the file and read its summary (answers with ``opened`` or ``openFailed``)."""
+
         def job(_none):
             session = self.worker.session
             summary = summarize(session)
             self.follower.reset(summary.trials)
             return summary
-        self.worker.open(self.path, lambda _s: self.worker.submit(
-            job, self._opened, lambda e: self.openFailed.emit(str(e))),
-            lambda e: self.openFailed.emit(str(e)), read_only=self.read_only)
+
+        self.worker.open(
+            self.path,
+            lambda _s: self.worker.submit(
+                job, self._opened, lambda e: self.openFailed.emit(str(e))
+            ),
+            lambda e: self.openFailed.emit(str(e)),
+            read_only=self.read_only,
+        )
 
     def _opened(self, summary: SessionSummary) -> None:
         self.summary = summary
@@ -137,10 +158,17 @@ class ReviewController(QtCore.QObject):
         kind, summary = self.kind, self.summary
 
         def job(session: Session):
-            data = load_trial(session, tid, kind=kind, calibration=summary.calibration,
-                              calibration_note=summary.calibration_note, previous=previous)
+            data = load_trial(
+                session,
+                tid,
+                kind=kind,
+                calibration=summary.calibration,
+                calibration_note=summary.calibration_note,
+                previous=previous,
+            )
             self.follower.watch(tid, data.annotations_key)
             return data
+
         self.worker.submit(job, self._trial_loaded, self._load_failed, what=f"trial {tid}")
 
     def _trial_loaded(self, data: TrialData) -> None:
@@ -195,9 +223,11 @@ class ReviewController(QtCore.QObject):
             return  # asked again when the running decode is done
 
         self._decoding[stream] = frame_id
-        self.worker.submit(lambda s: s.frame_image(frame_id),
-                           lambda img: self._decoded(stream, frame_id, img),
-                           lambda e: self._decode_failed(stream, frame_id, e))
+        self.worker.submit(
+            lambda s: s.frame_image(frame_id),
+            lambda img: self._decoded(stream, frame_id, img),
+            lambda e: self._decode_failed(stream, frame_id, e),
+        )
 
     def _decoded(self, stream: str, frame_id: int, image: np.ndarray) -> None:
         self._decoding.pop(stream, None)
@@ -230,6 +260,7 @@ class ReviewController(QtCore.QObject):
             self.reload_trial()
             self.annotated.emit(list_name, done_text)
             self.message.emit(done_text)
+
         self.worker.submit(job, done, lambda e: self.message.emit(f"Not saved: {e}"))
 
     def relabel(self, trial_ids: list[int], label: str, reason: str) -> None:
@@ -237,35 +268,55 @@ class ReviewController(QtCore.QObject):
         ids = list(trial_ids)
         name = self.taxonomy.display_name(label)
         what = f"trial {ids[0]}" if len(ids) == 1 else f"{len(ids)} trials"
-        self._write(lambda s: s.set_labels(ids, label, reason=reason, author=self.author),
-                    f"Relabelled {what} as {name}.", "history")
+        self._write(
+            lambda s: s.set_labels(ids, label, reason=reason, author=self.author),
+            f"Relabelled {what} as {name}.",
+            "history",
+        )
 
     def revert_label(self, event_id: int) -> None:
         """Undo label event ``event_id``."""
-        self._write(lambda s: s.revert_label_event(event_id, author=self.author),
-                    f"Reverted label change #{event_id}.", "history")
+        self._write(
+            lambda s: s.revert_label_event(event_id, author=self.author),
+            f"Reverted label change #{event_id}.",
+            "history",
+        )
 
-    def exclude_range(self, trial_id: int, start_ns: int, end_ns: int, reason: str,
-                      n_spectra: int) -> None:
+    def exclude_range(
+        self, trial_id: int, start_ns: int, end_ns: int, reason: str, n_spectra: int
+    ) -> None:
         """Exclude the samples of ``trial_id`` in ``[start_ns, end_ns]``."""
-        self._write(lambda s: s.exclude(trial_id, start_ns=start_ns, end_ns=end_ns,
-                                        reason=reason, author=self.author),
-                    f"Excluded {n_spectra} spectra of trial {trial_id}.", "exclusions")
+        self._write(
+            lambda s: s.exclude(
+                trial_id, start_ns=start_ns, end_ns=end_ns, reason=reason, author=self.author
+            ),
+            f"Excluded {n_spectra} spectra of trial {trial_id}.",
+            "exclusions",
+        )
 
     def exclude_trial(self, trial_id: int, reason: str) -> None:
         """Exclude a whole trial."""
-        self._write(lambda s: s.exclude(trial_id, reason=reason, author=self.author),
-                    f"Excluded trial {trial_id}.", "exclusions")
+        self._write(
+            lambda s: s.exclude(trial_id, reason=reason, author=self.author),
+            f"Excluded trial {trial_id}.",
+            "exclusions",
+        )
 
     def revert_exclusion(self, exclusion_id: int) -> None:
         """Undo exclusion event ``exclusion_id``."""
-        self._write(lambda s: s.revert_exclusion(exclusion_id, author=self.author),
-                    f"Reverted exclusion #{exclusion_id}.", "exclusions")
+        self._write(
+            lambda s: s.revert_exclusion(exclusion_id, author=self.author),
+            f"Reverted exclusion #{exclusion_id}.",
+            "exclusions",
+        )
 
     def add_note(self, text: str, trial_id: int | None, t_ns: int | None) -> None:
         """Add a note to a trial (at ``t_ns``, or the whole trial with None)."""
-        self._write(lambda s: s.add_note(text, trial_id=trial_id, t_ns=t_ns,
-                                         author=self.author), "Note added.", "notes")
+        self._write(
+            lambda s: s.add_note(text, trial_id=trial_id, t_ns=t_ns, author=self.author),
+            "Note added.",
+            "notes",
+        )
 
     # -- class overview ------------------------------------------------------------------------
     def overview(self, variety_id: str, phase: str) -> None:
@@ -276,7 +327,13 @@ class ReviewController(QtCore.QObject):
         ids = [c.id for c in self.taxonomy.variety(variety_id).classes]
         phases = [phase] if phase else None
         self.worker.submit(
-            lambda s: class_overview(s, ids, calibration=summary.calibration,
-                                     calibration_note=summary.calibration_note, phases=phases),
+            lambda s: class_overview(
+                s,
+                ids,
+                calibration=summary.calibration,
+                calibration_note=summary.calibration_note,
+                phases=phases,
+            ),
             lambda ov: self.overviewReady.emit(variety_id, ov),
-            lambda e: self.message.emit(f"Class overview failed: {e}"))
+            lambda e: self.message.emit(f"Class overview failed: {e}"),
+        )

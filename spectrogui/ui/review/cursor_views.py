@@ -37,8 +37,9 @@ class CursorSpectrumPlot(QtWidgets.QWidget):
         layout.addWidget(self.plot, 1)
         self._kind: str | None = None
 
-    def show_spectrum(self, wavelengths: np.ndarray, values: np.ndarray, kind: str,
-                      caption: str, excluded: bool) -> None:
+    def show_spectrum(
+        self, wavelengths: np.ndarray, values: np.ndarray, kind: str, caption: str, excluded: bool
+    ) -> None:
         """Plot ``values`` (one spectrum of ``kind``) and show ``caption`` above it."""
         self.curve.setData(wavelengths, values)
         self.curve.setPen(EXCLUDED_PEN if excluded else INCLUDED_PEN)
@@ -92,8 +93,11 @@ class FrameView(CameraView):
             p.drawImage(QtCore.QRect(x, y, size.width(), size.height()), self._image)
         p.setPen(QtGui.QColor("#f0f0f0"))
         text = self.caption if self._image is not None and not self.message else self.title
-        p.drawText(self.rect().adjusted(6, 4, -6, -4),
-                   QtCore.Qt.AlignmentFlag.AlignTop | QtCore.Qt.AlignmentFlag.AlignLeft, text)
+        p.drawText(
+            self.rect().adjusted(6, 4, -6, -4),
+            QtCore.Qt.AlignmentFlag.AlignTop | QtCore.Qt.AlignmentFlag.AlignLeft,
+            text,
+        )
         if self.message:
             p.drawText(self.rect(), QtCore.Qt.AlignmentFlag.AlignCenter, self.message)
         p.end()

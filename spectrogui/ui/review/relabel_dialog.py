@@ -25,18 +25,27 @@ class RelabelDialog(QtWidgets.QDialog):
     """Choose the new class of ``trial_ids``; read :attr:`chosen_label` and :attr:`reason`
     after ``accepted``. ``current`` lists their labels now, for the heading."""
 
-    def __init__(self, taxonomy: Taxonomy, trial_ids: list[int], current: list[str | None],
-                 parent: QtWidgets.QWidget | None = None) -> None:
+    def __init__(
+        self,
+        taxonomy: Taxonomy,
+        trial_ids: list[int],
+        current: list[str | None],
+        parent: QtWidgets.QWidget | None = None,
+    ) -> None:
         super().__init__(parent)
         self.taxonomy = taxonomy
         self.trial_ids = list(trial_ids)
-        self.setWindowTitle("Relabel trial" if len(trial_ids) == 1 else
-                            f"Relabel {len(trial_ids)} trials")
+        self.setWindowTitle(
+            "Relabel trial" if len(trial_ids) == 1 else f"Relabel {len(trial_ids)} trials"
+        )
         self.setObjectName("relabelDialog")
         names = sorted({taxonomy.display_name(c) for c in current})
-        which = (f"trial {trial_ids[0]}" if len(trial_ids) == 1 else
-                 f"{len(trial_ids)} trials ({', '.join(str(t) for t in trial_ids[:8])}"
-                 f"{', ...' if len(trial_ids) > 8 else ''})")
+        which = (
+            f"trial {trial_ids[0]}"
+            if len(trial_ids) == 1
+            else f"{len(trial_ids)} trials ({', '.join(str(t) for t in trial_ids[:8])}"
+            f"{', ...' if len(trial_ids) > 8 else ''})"
+        )
         self.heading = QtWidgets.QLabel(f"New label for {which}, now: {', '.join(names)}")
         self.heading.setWordWrap(True)
         self.search = QtWidgets.QLineEdit()
@@ -51,7 +60,8 @@ class RelabelDialog(QtWidgets.QDialog):
         self.reason.setPlaceholderText("Why? (required, kept in the label history)")
         self.buttons = QtWidgets.QDialogButtonBox(
             QtWidgets.QDialogButtonBox.StandardButton.Ok
-            | QtWidgets.QDialogButtonBox.StandardButton.Cancel)
+            | QtWidgets.QDialogButtonBox.StandardButton.Cancel
+        )
         self.ok_button = self.buttons.button(QtWidgets.QDialogButtonBox.StandardButton.Ok)
         self.ok_button.setText("Relabel")
         self.ok_button.setAutoDefault(False)
@@ -105,8 +115,11 @@ class RelabelDialog(QtWidgets.QDialog):
         self._update_ok()
 
     def eventFilter(self, obj, ev) -> bool:  # noqa: N802 (Qt API)
-        if obj is self.search and ev.type() == QtCore.QEvent.Type.KeyPress and \
-                ev.key() in (QtCore.Qt.Key.Key_Up, QtCore.Qt.Key.Key_Down):
+        if (
+            obj is self.search
+            and ev.type() == QtCore.QEvent.Type.KeyPress
+            and ev.key() in (QtCore.Qt.Key.Key_Up, QtCore.Qt.Key.Key_Down)
+        ):
             row = self.list.currentRow() + (1 if ev.key() == QtCore.Qt.Key.Key_Down else -1)
             if 0 <= row < self.list.count():
                 self.list.setCurrentRow(row)

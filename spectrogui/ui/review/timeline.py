@@ -19,8 +19,14 @@ CURSOR_HOVER_PEN = pg.mkPen("#ff4d4d", width=3)
 EXCLUDED_BRUSH = pg.mkBrush(200, 0, 0, 60)
 SELECTION_BRUSH = pg.mkBrush(255, 165, 0, 70)
 _PHASE_COLOURS = {
-    "HOME": "#bdbdbd", "PRE-GRASP": "#9ecae1", "GRASP": "#6baed6", "CLOSE": "#fdae6b",
-    "LIFT": "#a1d99b", "HOLD": "#74c476", "LOWER": "#c7e9c0", "RELEASE": "#dadaeb",
+    "HOME": "#bdbdbd",
+    "PRE-GRASP": "#9ecae1",
+    "GRASP": "#6baed6",
+    "CLOSE": "#fdae6b",
+    "LIFT": "#a1d99b",
+    "HOLD": "#74c476",
+    "LOWER": "#c7e9c0",
+    "RELEASE": "#dadaeb",
 }
 _OTHER_PHASE_COLOURS = ("#fdd0a2", "#c6dbef", "#d9d9d9", "#bcbddc", "#fcbba1")
 
@@ -50,8 +56,9 @@ class _TimelineViewBox(pg.ViewBox):
 
     def mouseDragEvent(self, ev, axis=None) -> None:  # noqa: N802 (pyqtgraph API)
         shift = bool(ev.modifiers() & QtCore.Qt.KeyboardModifier.ShiftModifier)
-        if ev.button() == QtCore.Qt.MouseButton.LeftButton and (shift or
-                                                                self._timeline.select_mode):
+        if ev.button() == QtCore.Qt.MouseButton.LeftButton and (
+            shift or self._timeline.select_mode
+        ):
             ev.accept()
             x0 = self.mapSceneToView(ev.buttonDownScenePos()).x()
             x1 = self.mapSceneToView(ev.scenePos()).x()
@@ -104,8 +111,9 @@ class TimelineView(pg.GraphicsLayoutWidget):
 
         self.cursors: list[pg.InfiniteLine] = []
         for plot in self.plots:
-            line = pg.InfiniteLine(0.0, angle=90, movable=True, pen=CURSOR_PEN,
-                                   hoverPen=CURSOR_HOVER_PEN)
+            line = pg.InfiniteLine(
+                0.0, angle=90, movable=True, pen=CURSOR_PEN, hoverPen=CURSOR_HOVER_PEN
+            )
             line.setZValue(50)
             line.sigDragged.connect(self._line_dragged)
             plot.addItem(line, ignoreBounds=True)
@@ -113,8 +121,9 @@ class TimelineView(pg.GraphicsLayoutWidget):
 
         self.selections: list[pg.LinearRegionItem] = []
         for plot in self.plots:
-            region = pg.LinearRegionItem((0, 0), movable=True, brush=SELECTION_BRUSH,
-                                         pen=pg.mkPen("#e6550d", width=1))
+            region = pg.LinearRegionItem(
+                (0, 0), movable=True, brush=SELECTION_BRUSH, pen=pg.mkPen("#e6550d", width=1)
+            )
             region.setZValue(40)
             region.hide()
             region.sigRegionChanged.connect(self._region_moved)
@@ -162,13 +171,13 @@ class TimelineView(pg.GraphicsLayoutWidget):
             self.message.setText("")
             # NaN (gaps, masked pixels) paints transparent
             self.image.setImage(wf.image, levels=wf.levels, autoLevels=False)
-            self.image.setRect(QtCore.QRectF(wf.t0_s, wf.wl0, wf.t1_s - wf.t0_s,
-                                             wf.wl1 - wf.wl0))
+            self.image.setRect(QtCore.QRectF(wf.t0_s, wf.wl0, wf.t1_s - wf.t0_s, wf.wl1 - wf.wl0))
             self.spectra_plot.setYRange(wf.wl0, wf.wl1, padding=0)
         self.spectra_plot.setLabel("left", "Wavelength", units="nm")
         self.spectra_plot.setTitle(
             f"<span style='font-size:9pt'>spectra: {value_label(data.kind).lower()}"
-            f"{' &mdash; ' + data.note if data.note else ''}</span>")
+            f"{' &mdash; ' + data.note if data.note else ''}</span>"
+        )
         grip, arm = data.gripper, data.arm
         self.opening_curve.setData(grip["t_s"], grip["position_mm"])
         self.force_curve.setData(grip["t_s"], grip["force_n"])
@@ -199,19 +208,32 @@ class TimelineView(pg.GraphicsLayoutWidget):
             fill = QtGui.QColor(colour)
             fill.setAlpha(110)
             for plot in self.plots[1:]:
-                region = pg.LinearRegionItem((band.start_s, band.end_s), movable=False,
-                                             brush=pg.mkBrush(fill), pen=pg.mkPen(None))
+                region = pg.LinearRegionItem(
+                    (band.start_s, band.end_s),
+                    movable=False,
+                    brush=pg.mkBrush(fill),
+                    pen=pg.mkPen(None),
+                )
                 region.setZValue(-20)
                 region.setToolTip(band.name)
                 plot.addItem(region, ignoreBounds=True)
                 self._band_items.append(region)
-            edge = pg.InfiniteLine(band.start_s, angle=90, movable=False,
-                                   pen=pg.mkPen(colour.darker(150), width=1,
-                                                style=QtCore.Qt.PenStyle.DashLine))
+            edge = pg.InfiniteLine(
+                band.start_s,
+                angle=90,
+                movable=False,
+                pen=pg.mkPen(colour.darker(150), width=1, style=QtCore.Qt.PenStyle.DashLine),
+            )
             edge.setZValue(10)
             self.spectra_plot.addItem(edge, ignoreBounds=True)
-            label = pg.InfLineLabel(edge, band.name, position=0.97, anchor=(0, 0),
-                                    color="#202020", fill=pg.mkBrush(255, 255, 255, 170))
+            label = pg.InfLineLabel(
+                edge,
+                band.name,
+                position=0.97,
+                anchor=(0, 0),
+                color="#202020",
+                fill=pg.mkBrush(255, 255, 255, 170),
+            )
             self._band_items.extend([edge, label])
 
     def _draw_excluded(self, spans, end_s: float) -> None:
@@ -224,8 +246,12 @@ class TimelineView(pg.GraphicsLayoutWidget):
         self._excluded_items = []
         for a, b in spans:
             for plot in self.plots:
-                region = pg.LinearRegionItem((a, b), movable=False, brush=EXCLUDED_BRUSH,
-                                             pen=pg.mkPen(200, 0, 0, 160, width=1))
+                region = pg.LinearRegionItem(
+                    (a, b),
+                    movable=False,
+                    brush=EXCLUDED_BRUSH,
+                    pen=pg.mkPen(200, 0, 0, 160, width=1),
+                )
                 region.setZValue(20)
                 region.setToolTip("excluded")
                 plot.addItem(region, ignoreBounds=True)
@@ -235,8 +261,7 @@ class TimelineView(pg.GraphicsLayoutWidget):
     def excluded_regions(self) -> list[tuple[float, float]]:
         """Shaded excluded spans (s) on the spectra plot."""
         vb = self.spectra_plot.getViewBox()
-        return [item.getRegion() for item in self._excluded_items
-                if item.getViewBox() is vb]
+        return [item.getRegion() for item in self._excluded_items if item.getViewBox() is vb]
 
     # -- cursor ------------------------------------------------------------------------------
     def set_cursor(self, t_s: float) -> None:

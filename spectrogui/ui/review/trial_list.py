@@ -42,17 +42,17 @@ class TrialTableModel(QtCore.QAbstractTableModel):
     def set_trials(self, trials: list[TrialInfo]) -> None:
         """Show ``trials``: changed rows are updated, new ones appended, gone ones removed."""
         new_ids = [t.id for t in trials]
-        if [t.id for t in self._trials] != new_ids[:len(self._trials)]:
+        if [t.id for t in self._trials] != new_ids[: len(self._trials)]:
             self.beginResetModel()
             self._trials = list(trials)
             self._rows = {t.id: i for i, t in enumerate(self._trials)}
             self.endResetModel()
             return
-        for i, t in enumerate(trials[:len(self._trials)]):
+        for i, t in enumerate(trials[: len(self._trials)]):
             if self._trials[i] != t:
                 self._trials[i] = t
                 self.dataChanged.emit(self.index(i, 0), self.index(i, len(self.COLUMNS) - 1))
-        extra = trials[len(self._trials):]
+        extra = trials[len(self._trials) :]
         if extra:
             first = len(self._trials)
             self.beginInsertRows(QtCore.QModelIndex(), first, first + len(extra) - 1)
@@ -82,8 +82,10 @@ class TrialTableModel(QtCore.QAbstractTableModel):
         return 0 if parent.isValid() else len(self.COLUMNS)
 
     def headerData(self, section, orientation, role=QtCore.Qt.ItemDataRole.DisplayRole):  # noqa: N802
-        if orientation == QtCore.Qt.Orientation.Horizontal and \
-                role == QtCore.Qt.ItemDataRole.DisplayRole:
+        if (
+            orientation == QtCore.Qt.Orientation.Horizontal
+            and role == QtCore.Qt.ItemDataRole.DisplayRole
+        ):
             return self.COLUMNS[section]
         return None
 
@@ -112,8 +114,15 @@ class TrialTableModel(QtCore.QAbstractTableModel):
             if col == 6:
                 return "\u2014" if t.duration_s is None else f"{t.duration_s:.1f} s"
         elif role == SORT_ROLE:
-            return (t.id, self.taxonomy.order_key(t.label)[0], t.status, spectra, frames,
-                    robot, -1.0 if t.duration_s is None else t.duration_s)[col]
+            return (
+                t.id,
+                self.taxonomy.order_key(t.label)[0],
+                t.status,
+                spectra,
+                frames,
+                robot,
+                -1.0 if t.duration_s is None else t.duration_s,
+            )[col]
         elif role == TRIAL_ID_ROLE:
             return t.id
         elif role == R.DecorationRole and col == 1:
@@ -128,10 +137,12 @@ class TrialTableModel(QtCore.QAbstractTableModel):
         elif role == R.ToolTipRole:
             extra = f"\n{t.reason}" if t.reason else ""
             counts = ", ".join(f"{s}: {n}" for s, n in sorted(t.counts.items())) or "no samples"
-            return (f"Trial {t.id}: {self.taxonomy.display_name(t.label)} ({t.label or '-'})"
-                    f"\nobject {t.object_id or '-'}, rotation "
-                    f"{'-' if t.rotation_deg is None else f'{t.rotation_deg:g}°'}"
-                    f"\n{counts}{extra}")
+            return (
+                f"Trial {t.id}: {self.taxonomy.display_name(t.label)} ({t.label or '-'})"
+                f"\nobject {t.object_id or '-'}, rotation "
+                f"{'-' if t.rotation_deg is None else f'{t.rotation_deg:g}°'}"
+                f"\n{counts}{extra}"
+            )
         return None
 
 
@@ -189,7 +200,8 @@ class TrialListPanel(QtWidgets.QWidget):
         self.class_combo.addItem("All classes", _ANY)
         self.class_combo.setMinimumContentsLength(14)
         self.class_combo.setSizeAdjustPolicy(
-            QtWidgets.QComboBox.SizeAdjustPolicy.AdjustToMinimumContentsLengthWithIcon)
+            QtWidgets.QComboBox.SizeAdjustPolicy.AdjustToMinimumContentsLengthWithIcon
+        )
         self.status_combo = QtWidgets.QComboBox()
         self.status_combo.setObjectName("statusFilter")
         self.status_combo.addItem("All statuses", _ANY)
@@ -202,8 +214,7 @@ class TrialListPanel(QtWidgets.QWidget):
         self.table.setObjectName("trialTable")
         self.table.setModel(self.proxy)
         self.table.setSelectionBehavior(QtWidgets.QAbstractItemView.SelectionBehavior.SelectRows)
-        self.table.setSelectionMode(
-            QtWidgets.QAbstractItemView.SelectionMode.ExtendedSelection)
+        self.table.setSelectionMode(QtWidgets.QAbstractItemView.SelectionMode.ExtendedSelection)
         self.table.setSortingEnabled(True)
         self.table.sortByColumn(0, QtCore.Qt.SortOrder.AscendingOrder)
         self.table.verticalHeader().hide()
@@ -260,8 +271,9 @@ class TrialListPanel(QtWidgets.QWidget):
         self.model.frame_streams = set(streams)
 
     def _refresh_class_choices(self, trials: list[TrialInfo]) -> None:
-        wanted = [(_UNLABELLED if lab is None else lab) for lab in
-                  label_choices(trials, self.taxonomy)]
+        wanted = [
+            (_UNLABELLED if lab is None else lab) for lab in label_choices(trials, self.taxonomy)
+        ]
         have = [self.class_combo.itemData(i) for i in range(1, self.class_combo.count())]
         if wanted == have:
             return
@@ -271,8 +283,9 @@ class TrialListPanel(QtWidgets.QWidget):
             self.class_combo.removeItem(1)
         for value in wanted:
             label = None if value == _UNLABELLED else value
-            self.class_combo.addItem(_swatch(self.taxonomy.colour(label)),
-                                     self.taxonomy.display_name(label), value)
+            self.class_combo.addItem(
+                _swatch(self.taxonomy.colour(label)), self.taxonomy.display_name(label), value
+            )
         idx = self.class_combo.findData(current)
         self.class_combo.setCurrentIndex(max(idx, 0))
         self.class_combo.blockSignals(blocked)
@@ -292,14 +305,17 @@ class TrialListPanel(QtWidgets.QWidget):
     def _update_count(self, *_args) -> None:
         shown, total = self.proxy.rowCount(), self.model.rowCount()
         noun = "trial" if total == 1 else "trials"
-        self.shown_label.setText(f"{total} {noun}" if shown == total
-                                 else f"{shown} of {total} {noun}")
+        self.shown_label.setText(
+            f"{total} {noun}" if shown == total else f"{shown} of {total} {noun}"
+        )
 
     # -- selection ---------------------------------------------------------------------------
     def visible_trial_ids(self) -> list[int]:
         """Ids of the rows shown, top to bottom."""
-        return [self.proxy.data(self.proxy.index(r, 0), TRIAL_ID_ROLE)
-                for r in range(self.proxy.rowCount())]
+        return [
+            self.proxy.data(self.proxy.index(r, 0), TRIAL_ID_ROLE)
+            for r in range(self.proxy.rowCount())
+        ]
 
     def selected_trial_ids(self) -> list[int]:
         """Ids of the selected (visible) rows, in id order."""
@@ -322,8 +338,10 @@ class TrialListPanel(QtWidgets.QWidget):
         if not idx.isValid():
             return
         self.table.selectionModel().setCurrentIndex(
-            idx, QtCore.QItemSelectionModel.SelectionFlag.ClearAndSelect
-            | QtCore.QItemSelectionModel.SelectionFlag.Rows)
+            idx,
+            QtCore.QItemSelectionModel.SelectionFlag.ClearAndSelect
+            | QtCore.QItemSelectionModel.SelectionFlag.Rows,
+        )
         self.table.scrollTo(idx)
 
     def _current_changed(self, current, _previous) -> None:

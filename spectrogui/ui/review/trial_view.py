@@ -6,8 +6,15 @@ from __future__ import annotations
 import numpy as np
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from spectrogui.core.review import (CAMERA_STREAMS, RAW, REFLECTANCE, TrialData, count_in_range,
-                            nearest_index, step_index)
+from spectrogui.core.review import (
+    CAMERA_STREAMS,
+    RAW,
+    REFLECTANCE,
+    TrialData,
+    count_in_range,
+    nearest_index,
+    step_index,
+)
 from spectrogui.core.taxonomy.classes import Taxonomy
 from spectrogui.ui.review.cursor_views import CursorSpectrumPlot, FrameView
 from spectrogui.ui.review.timeline import TimelineView
@@ -41,8 +48,9 @@ class TrialView(QtWidgets.QWidget):
         self.header = QtWidgets.QLabel("Open a session and pick a trial")
         self.header.setObjectName("trialHeader")
         self.header.setStyleSheet("font-weight: bold; font-size: 11pt;")
-        self.header.setSizePolicy(QtWidgets.QSizePolicy.Policy.Ignored,
-                                  QtWidgets.QSizePolicy.Policy.Preferred)
+        self.header.setSizePolicy(
+            QtWidgets.QSizePolicy.Policy.Ignored, QtWidgets.QSizePolicy.Policy.Preferred
+        )
         self.kind_combo = QtWidgets.QComboBox()
         self.kind_combo.setObjectName("valueKind")
         self.kind_combo.addItem("Raw counts", RAW)
@@ -52,10 +60,13 @@ class TrialView(QtWidgets.QWidget):
         self.select_button.setText("Exclude range")
         self.select_button.setObjectName("excludeRangeButton")
         self.select_button.setCheckable(True)
-        self.select_button.setToolTip("Drag on the timeline to mark samples to exclude "
-                                      "(Shift+drag works at any time)")
-        hint = QtWidgets.QLabel("Click or drag to scrub \u00b7 \u2190/\u2192 one spectrum "
-                                "\u00b7 Home/End \u00b7 Shift+drag marks a range to exclude")
+        self.select_button.setToolTip(
+            "Drag on the timeline to mark samples to exclude (Shift+drag works at any time)"
+        )
+        hint = QtWidgets.QLabel(
+            "Click or drag to scrub \u00b7 \u2190/\u2192 one spectrum "
+            "\u00b7 Home/End \u00b7 Shift+drag marks a range to exclude"
+        )
         hint.setStyleSheet("color: #666;")
 
         self.timeline = TimelineView()
@@ -70,8 +81,7 @@ class TrialView(QtWidgets.QWidget):
         self.exclude_label = QtWidgets.QLabel("")
         self.exclude_reason = QtWidgets.QLineEdit()
         self.exclude_reason.setObjectName("excludeReason")
-        self.exclude_reason.setPlaceholderText("Reason (required), Enter to exclude, Esc "
-                                               "to cancel")
+        self.exclude_reason.setPlaceholderText("Reason (required), Enter to exclude, Esc to cancel")
         self.exclude_ok = QtWidgets.QPushButton("Exclude")
         self.exclude_ok.setObjectName("excludeConfirm")
         self.exclude_cancel = QtWidgets.QPushButton("Cancel")
@@ -121,7 +131,8 @@ class TrialView(QtWidgets.QWidget):
         self.exclude_reason.textChanged.connect(self._update_exclude_ok)
         self.exclude_cancel.clicked.connect(self.cancel_exclusion)
         self.kind_combo.currentIndexChanged.connect(
-            lambda _i: self.kindChanged.emit(self.kind_combo.currentData()))
+            lambda _i: self.kindChanged.emit(self.kind_combo.currentData())
+        )
         esc = QtGui.QShortcut(QtGui.QKeySequence(QtCore.Qt.Key.Key_Escape), self.exclude_bar)
         esc.setContext(QtCore.Qt.ShortcutContext.WidgetWithChildrenShortcut)
         esc.activated.connect(self.cancel_exclusion)
@@ -234,11 +245,12 @@ class TrialView(QtWidgets.QWidget):
         else:
             excluded = bool(d.spectra.excluded[idx])
             phase = d.spectra.phase[idx]
-            caption = (f"Spectrum {idx + 1} of {d.n_spectra} \u00b7 t = {self.cursor_s:.3f} s"
-                       + (f" \u00b7 {phase}" if phase else "")
-                       + (" \u00b7 EXCLUDED" if excluded else ""))
-            self.spectrum.show_spectrum(d.wavelengths, d.values[idx], d.kind, caption,
-                                        excluded)
+            caption = (
+                f"Spectrum {idx + 1} of {d.n_spectra} \u00b7 t = {self.cursor_s:.3f} s"
+                + (f" \u00b7 {phase}" if phase else "")
+                + (" \u00b7 EXCLUDED" if excluded else "")
+            )
+            self.spectrum.show_spectrum(d.wavelengths, d.values[idx], d.kind, caption, excluded)
         for stream, view in self.frame_views.items():
             ids, times = d.frames.get(stream, (np.empty(0), np.empty(0)))
             j = nearest_index(times, self.cursor_s)
@@ -262,8 +274,11 @@ class TrialView(QtWidgets.QWidget):
         j = int(hit[0])
         near = nearest_index(times, self.cursor_s)
         if near is not None and int(ids[near]) == frame_id:
-            view.show_session_frame(image, frame_id, f"{view.title} \u00b7 t = {times[j]:.2f} s"
-                                    f" \u00b7 frame {j + 1} of {ids.size}")
+            view.show_session_frame(
+                image,
+                frame_id,
+                f"{view.title} \u00b7 t = {times[j]:.2f} s \u00b7 frame {j + 1} of {ids.size}",
+            )
 
     def wanted_frames(self) -> dict[str, int]:
         """The frame nearest the cursor per camera stream."""
@@ -282,8 +297,9 @@ class TrialView(QtWidgets.QWidget):
 
     def _selection_changed(self, a: float, b: float) -> None:
         n = count_in_range(self.data.t_s, a, b) if self.data is not None else 0
-        self.exclude_label.setText(f"Exclude {min(a, b):.2f}\u2013{max(a, b):.2f} s "
-                                   f"({n} spectr{'um' if n == 1 else 'a'}):")
+        self.exclude_label.setText(
+            f"Exclude {min(a, b):.2f}\u2013{max(a, b):.2f} s ({n} spectr{'um' if n == 1 else 'a'}):"
+        )
 
     def _selection_finished(self, a: float, b: float) -> None:
         if self.data is None or not self._writable:

@@ -13,15 +13,15 @@ from pathlib import Path
 
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from spectrogui.core.review import (count_in_range, exclusion_rows, label_rows, note_rows)
+from spectrogui.core.review import count_in_range, exclusion_rows, label_rows, note_rows
 from spectrogui.core.taxonomy.classes import Taxonomy, default_taxonomy
-from spectrogui.ui.window_layout import WindowLayout
 from spectrogui.ui.review.annotations import EventListPanel, NotesPanel
 from spectrogui.ui.review.class_overview import ClassOverviewPanel
 from spectrogui.ui.review.controller import ReviewController
 from spectrogui.ui.review.relabel_dialog import RelabelDialog
 from spectrogui.ui.review.trial_list import TrialListPanel
 from spectrogui.ui.review.trial_view import TrialView
+from spectrogui.ui.window_layout import WindowLayout
 
 log = logging.getLogger(__name__)
 
@@ -41,10 +41,17 @@ class ReviewWindow(QtWidgets.QMainWindow):
     never writes to the file (annotations off); None decides by the file's permissions.
     """
 
-    def __init__(self, path: str | Path, *, settings_path: str | Path | None = None,
-                 taxonomy: Taxonomy | None = None, author: str | None = None,
-                 poll_interval_ms: int = POLL_INTERVAL_MS, read_only: bool | None = None,
-                 parent: QtWidgets.QWidget | None = None) -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        settings_path: str | Path | None = None,
+        taxonomy: Taxonomy | None = None,
+        author: str | None = None,
+        poll_interval_ms: int = POLL_INTERVAL_MS,
+        read_only: bool | None = None,
+        parent: QtWidgets.QWidget | None = None,
+    ) -> None:
         super().__init__(parent)
         if parent is not None:
             self.setWindowFlag(QtCore.Qt.WindowType.Window, True)
@@ -52,17 +59,20 @@ class ReviewWindow(QtWidgets.QMainWindow):
         self.taxonomy = taxonomy or default_taxonomy()
         self.setObjectName("SpectroGUIReviewWindow")
         self.setWindowTitle(f"{self.path.name} \u2014 SpectroGUI review")
-        self.setDockOptions(QtWidgets.QMainWindow.DockOption.AnimatedDocks
-                            | QtWidgets.QMainWindow.DockOption.AllowNestedDocks
-                            | QtWidgets.QMainWindow.DockOption.AllowTabbedDocks)
+        self.setDockOptions(
+            QtWidgets.QMainWindow.DockOption.AnimatedDocks
+            | QtWidgets.QMainWindow.DockOption.AllowNestedDocks
+            | QtWidgets.QMainWindow.DockOption.AllowTabbedDocks
+        )
         self.error_box: QtWidgets.QMessageBox | None = None
         self.relabel_dialog: RelabelDialog | None = None
         self.exclude_dialog: QtWidgets.QInputDialog | None = None
         self.last_message = ""
         self._closed = False
 
-        self.controller = ReviewController(self.path, self.taxonomy, author=author,
-                                           read_only=read_only, parent=self)
+        self.controller = ReviewController(
+            self.path, self.taxonomy, author=author, read_only=read_only, parent=self
+        )
         self.trial_list = TrialListPanel(self.taxonomy)
         self.trial_view = TrialView(self.taxonomy)
         self.history_panel = EventListPanel("No label changes yet.")
@@ -93,9 +103,12 @@ class ReviewWindow(QtWidgets.QMainWindow):
         self._connect()
         self.resize(1500, 950)
         self.layout_keeper = WindowLayout(
-            self, settings_path, "review", LAYOUT_VERSION,
-            splitters={"splitter": self.trial_view.splitter,
-                       "side": self.trial_view.side_splitter})
+            self,
+            settings_path,
+            "review",
+            LAYOUT_VERSION,
+            splitters={"splitter": self.trial_view.splitter, "side": self.trial_view.side_splitter},
+        )
         if not self.layout_keeper.restore():
             self._default_sizes()
 
@@ -132,14 +145,19 @@ class ReviewWindow(QtWidgets.QMainWindow):
         self.exclude_range_action = edit.addAction("Mark a range to &exclude")
         self.exclude_range_action.setShortcut(QtGui.QKeySequence("Ctrl+E"))
         self.exclude_range_action.triggered.connect(
-            lambda: self.trial_view.select_button.setChecked(True))
+            lambda: self.trial_view.select_button.setChecked(True)
+        )
         self.exclude_trial_action = edit.addAction("Exclude the whole &trial\u2026")
         self.exclude_trial_action.triggered.connect(self.open_exclude_trial_dialog)
         self.note_action = edit.addAction("Add a &note")
         self.note_action.setShortcut(QtGui.QKeySequence("Ctrl+N"))
         self.note_action.triggered.connect(self._focus_note)
-        self.writable_actions = [self.relabel_action, self.exclude_range_action,
-                                 self.exclude_trial_action, self.note_action]
+        self.writable_actions = [
+            self.relabel_action,
+            self.exclude_range_action,
+            self.exclude_trial_action,
+            self.note_action,
+        ]
 
         view = bar.addMenu("&View")
         for dock in self.docks.values():
@@ -195,8 +213,10 @@ class ReviewWindow(QtWidgets.QMainWindow):
             self.controller.kind = "reflectance"
         self.class_panel.set_phases(summary.phase_names)
         n = len(summary.trials)
-        self.mode_label.setText(("read-only \u00b7 " if summary.read_only else "")
-                                + ("reflectance" if cal else "raw counts (no calibration)"))
+        self.mode_label.setText(
+            ("read-only \u00b7 " if summary.read_only else "")
+            + ("reflectance" if cal else "raw counts (no calibration)")
+        )
         self.show_message(f"Opened {self.path.name}: {n} trial{'s' if n != 1 else ''}.")
         if summary.trials:
             self.trial_list.select_trial(summary.trials[0].id)
@@ -204,17 +224,22 @@ class ReviewWindow(QtWidgets.QMainWindow):
             self.trial_view.set_data(None)
         self.poll_timer.start()
         self.layout_keeper.start()
-        if self.docks["classes"].isVisible() and not self.docks["classes"].visibleRegion(
-                ).isEmpty():
+        if (
+            self.docks["classes"].isVisible()
+            and not self.docks["classes"].visibleRegion().isEmpty()
+        ):
             self.class_panel.request()
 
     def _open_failed(self, message: str) -> None:
         self.placeholder.setText(f"Could not open the session.\n\n{message}")
         self.show_message(message)
-        box = QtWidgets.QMessageBox(QtWidgets.QMessageBox.Icon.Critical,
-                                    "Cannot open session",
-                                    f"Could not open the session.\n\n{message}",
-                                    QtWidgets.QMessageBox.StandardButton.Close, self)
+        box = QtWidgets.QMessageBox(
+            QtWidgets.QMessageBox.Icon.Critical,
+            "Cannot open session",
+            f"Could not open the session.\n\n{message}",
+            QtWidgets.QMessageBox.StandardButton.Close,
+            self,
+        )
         box.setObjectName("openErrorBox")
         box.finished.connect(lambda _r: self.close())
         self.error_box = box
@@ -253,8 +278,10 @@ class ReviewWindow(QtWidgets.QMainWindow):
             if changed:
                 self.controller.relabel(changed, new, dialog.reason_text)
             else:
-                self.show_message(f"Already labelled {self.taxonomy.display_name(new)}: "
-                                  "nothing changed.")
+                self.show_message(
+                    f"Already labelled {self.taxonomy.display_name(new)}: nothing changed."
+                )
+
         dialog.accepted.connect(accepted)
         dialog.destroyed.connect(lambda *_: setattr(self, "relabel_dialog", None))
         self.relabel_dialog = dialog
@@ -276,6 +303,7 @@ class ReviewWindow(QtWidgets.QMainWindow):
                 self.controller.exclude_trial(tid, text.strip())
             else:
                 self.show_message("Not excluded: give a reason.")
+
         dialog.textValueSelected.connect(accepted)
         dialog.destroyed.connect(lambda *_: setattr(self, "exclude_dialog", None))
         self.exclude_dialog = dialog
@@ -296,8 +324,9 @@ class ReviewWindow(QtWidgets.QMainWindow):
         if data is None:
             self.show_message("Pick a trial first: notes belong to a trial.")
             return
-        t_ns = (data.trial.start_ns + int(round(self.trial_view.cursor_s * 1e9))
-                if at_cursor else None)
+        t_ns = (
+            data.trial.start_ns + int(round(self.trial_view.cursor_s * 1e9)) if at_cursor else None
+        )
         self.controller.add_note(text, data.trial_id, t_ns)
 
     def _focus_note(self) -> None:
@@ -310,8 +339,11 @@ class ReviewWindow(QtWidgets.QMainWindow):
         if visible and self.controller.summary is not None:
             data = self.trial_view.data
             variety = self.taxonomy.variety_of(data.trial.label) if data is not None else None
-            if variety is not None and variety in {v.id for v in self.taxonomy.varieties} \
-                    and variety != self.class_panel.variety_id:
+            if (
+                variety is not None
+                and variety in {v.id for v in self.taxonomy.varieties}
+                and variety != self.class_panel.variety_id
+            ):
                 self.class_panel.select_variety(variety)  # asks for it
             else:
                 self.class_panel.request()
@@ -339,22 +371,30 @@ class ReviewWindow(QtWidgets.QMainWindow):
         for key, dock in self.docks.items():
             dock.setFloating(False)
             dock.show()
-            area = (QtCore.Qt.DockWidgetArea.LeftDockWidgetArea if key == "trials"
-                    else QtCore.Qt.DockWidgetArea.BottomDockWidgetArea)
+            area = (
+                QtCore.Qt.DockWidgetArea.LeftDockWidgetArea
+                if key == "trials"
+                else QtCore.Qt.DockWidgetArea.BottomDockWidgetArea
+            )
             self.addDockWidget(area, dock)
         self._tabify_bottom()
         self._default_sizes()
         self.layout_keeper.save()
 
     def _show_shortcuts(self) -> None:
-        box = QtWidgets.QMessageBox(QtWidgets.QMessageBox.Icon.Information,
-                                    "Keyboard shortcuts", (
-            "In the timeline: Left/Right one spectrum, Home/End first/last,\n"
-            "click or drag the red line to scrub, Shift+drag to mark a range to exclude,\n"
-            "mouse wheel to zoom time.\n\n"
-            "Ctrl+L: relabel the selected trials\nCtrl+E: mark a range to exclude\n"
-            "Ctrl+N: write a note\nCtrl+W: close the review"),
-            QtWidgets.QMessageBox.StandardButton.Ok, self)
+        box = QtWidgets.QMessageBox(
+            QtWidgets.QMessageBox.Icon.Information,
+            "Keyboard shortcuts",
+            (
+                "In the timeline: Left/Right one spectrum, Home/End first/last,\n"
+                "click or drag the red line to scrub, Shift+drag to mark a range to exclude,\n"
+                "mouse wheel to zoom time.\n\n"
+                "Ctrl+L: relabel the selected trials\nCtrl+E: mark a range to exclude\n"
+                "Ctrl+N: write a note\nCtrl+W: close the review"
+            ),
+            QtWidgets.QMessageBox.StandardButton.Ok,
+            self,
+        )
         box.setAttribute(QtCore.Qt.WidgetAttribute.WA_DeleteOnClose)
         box.open()
 

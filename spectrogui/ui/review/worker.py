@@ -45,23 +45,34 @@ class SessionWorker(QtCore.QObject):
         """True while jobs are queued or running."""
         return self._pending > 0
 
-    def open(self, path: str | Path, on_result: Callable[[Session], None],
-             on_error: Callable[[Exception], None], *, read_only: bool | None = None) -> None:
+    def open(
+        self,
+        path: str | Path,
+        on_result: Callable[[Session], None],
+        on_error: Callable[[Exception], None],
+        *,
+        read_only: bool | None = None,
+    ) -> None:
         """Open ``path`` on the worker thread. ``read_only`` None: writable when the file
         and its folder allow it, else read-only. ``on_result`` gets the session (read only
         its plain attributes there)."""
+
         def job(_session):
             ro = read_only
             if ro is None:
                 ro = not (os.access(path, os.W_OK) and os.access(Path(path).parent, os.W_OK))
             self.session = Session.open(path, read_only=ro)
             return self.session
+
         self.submit(job, on_result, on_error)
 
-    def submit(self, job: Callable[[Session | None], Any],
-               on_result: Callable[[Any], None] | None = None,
-               on_error: Callable[[Exception], None] | None = None,
-               what: str = "") -> None:
+    def submit(
+        self,
+        job: Callable[[Session | None], Any],
+        on_result: Callable[[Any], None] | None = None,
+        on_error: Callable[[Exception], None] | None = None,
+        what: str = "",
+    ) -> None:
         """Queue ``job``; ``on_result(result)`` or ``on_error(exc)`` run on the GUI thread.
 
         Without ``on_error`` a failure is logged and reported through :attr:`failed`
@@ -85,6 +96,7 @@ class SessionWorker(QtCore.QObject):
                 self._done.emit((on_result, on_error, what), result, error)
             except RuntimeError:  # the window went away meanwhile
                 pass
+
         self._pool.submit(run)
 
     @QtCore.Slot(object, object, object)
@@ -115,5 +127,6 @@ class SessionWorker(QtCore.QObject):
                 except Exception:  # closing must not fail the window's close
                     log.exception("closing the session failed")
                 self.session = None
+
         self._pool.submit(shut)
         self._pool.shutdown(wait=True, cancel_futures=False)

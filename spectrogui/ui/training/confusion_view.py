@@ -89,7 +89,9 @@ class ConfusionView(pg.PlotWidget):
             t = self.taxonomy.display_name(self.classes[row])
             q = self.taxonomy.display_name(self.classes[col])
             n = int(self.matrix[row, col])
-            self.setToolTip(f"true {t}, predicted {q}: {n} spectra "
-                            f"({100 * self.normalised[row, col]:.0f}% of {t})")
+            self.setToolTip(
+                f"true {t}, predicted {q}: {n} spectra "
+                f"({100 * self.normalised[row, col]:.0f}% of {t})"
+            )
         else:
             self.setToolTip("")

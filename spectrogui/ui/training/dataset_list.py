@@ -18,9 +18,11 @@ from spectrogui.ui.training.training_worker import TrainingController
 
 __all__ = ["DatasetList"]
 
-FILE_FILTER = (f"Sessions and spectra CSV (*{SESSION_SUFFIX} *.csv *.txt);;"
-               f"SpectroGUI sessions (*{SESSION_SUFFIX});;CSV files (*.csv *.txt);;"
-               "All files (*)")
+FILE_FILTER = (
+    f"Sessions and spectra CSV (*{SESSION_SUFFIX} *.csv *.txt);;"
+    f"SpectroGUI sessions (*{SESSION_SUFFIX});;CSV files (*.csv *.txt);;"
+    "All files (*)"
+)
 
 
 class DatasetList(QtWidgets.QWidget):
@@ -34,8 +36,14 @@ class DatasetList(QtWidgets.QWidget):
 
     changed = QtCore.Signal()
 
-    def __init__(self, controller: TrainingController, taxonomy: Taxonomy,
-                 parent: QtWidgets.QWidget | None = None, *, columns=dict) -> None:
+    def __init__(
+        self,
+        controller: TrainingController,
+        taxonomy: Taxonomy,
+        parent: QtWidgets.QWidget | None = None,
+        *,
+        columns=dict,
+    ) -> None:
         super().__init__(parent)
         self.controller = controller
         self.taxonomy = taxonomy
@@ -53,19 +61,23 @@ class DatasetList(QtWidgets.QWidget):
         self.files_table.setHorizontalHeaderLabels(["File", "Spectra", "Classes", "Groups"])
         self.files_table.horizontalHeaderItem(3).setToolTip(
             "Trials (sessions) or groups (CSV group column): the grouped split keeps each "
-            "whole on one side")
+            "whole on one side"
+        )
         self.files_table.setSelectionBehavior(
-            QtWidgets.QAbstractItemView.SelectionBehavior.SelectRows)
+            QtWidgets.QAbstractItemView.SelectionBehavior.SelectRows
+        )
         self.files_table.setEditTriggers(QtWidgets.QAbstractItemView.EditTrigger.NoEditTriggers)
         self.files_table.horizontalHeader().setSectionResizeMode(
-            0, QtWidgets.QHeaderView.ResizeMode.Stretch)
+            0, QtWidgets.QHeaderView.ResizeMode.Stretch
+        )
         self.files_table.verticalHeader().setVisible(False)
         self.class_table = QtWidgets.QTableWidget(0, 2)
         self.class_table.setObjectName("classCounts")
         self.class_table.setHorizontalHeaderLabels(["Class", "Spectra"])
         self.class_table.setEditTriggers(QtWidgets.QAbstractItemView.EditTrigger.NoEditTriggers)
         self.class_table.horizontalHeader().setSectionResizeMode(
-            0, QtWidgets.QHeaderView.ResizeMode.Stretch)
+            0, QtWidgets.QHeaderView.ResizeMode.Stretch
+        )
         self.class_table.verticalHeader().setVisible(False)
         self.summary = QtWidgets.QLabel("No data yet: add session or CSV files.")
         self.summary.setObjectName("dataSummary")
@@ -85,7 +97,8 @@ class DatasetList(QtWidgets.QWidget):
         self.add_button.clicked.connect(self.choose_files)
         self.remove_button.clicked.connect(self.remove_selected)
         self.files_table.itemSelectionChanged.connect(
-            lambda: self.remove_button.setEnabled(bool(self.files_table.selectedItems())))
+            lambda: self.remove_button.setEnabled(bool(self.files_table.selectedItems()))
+        )
         controller.datasetLoaded.connect(self._loaded)
         controller.datasetFailed.connect(self._failed)
 
@@ -93,7 +106,8 @@ class DatasetList(QtWidgets.QWidget):
     def choose_files(self) -> None:
         """Ask for data files (sessions or CSV) and add them."""
         paths, _filter = QtWidgets.QFileDialog.getOpenFileNames(
-            self, "Add training data", self.last_dir, FILE_FILTER)
+            self, "Add training data", self.last_dir, FILE_FILTER
+        )
         for p in paths:
             self.add_file(p)
 
@@ -178,8 +192,9 @@ class DatasetList(QtWidgets.QWidget):
             t.setItem(row, 0, name)
             for col, text in ((1, n), (2, k), (3, g)):
                 item = QtWidgets.QTableWidgetItem(text)
-                item.setTextAlignment(QtCore.Qt.AlignmentFlag.AlignRight
-                                      | QtCore.Qt.AlignmentFlag.AlignVCenter)
+                item.setTextAlignment(
+                    QtCore.Qt.AlignmentFlag.AlignRight | QtCore.Qt.AlignmentFlag.AlignVCenter
+                )
                 if "error" in st:
                     item.setToolTip(st["error"])
                 t.setItem(row, col, item)
@@ -194,15 +209,18 @@ class DatasetList(QtWidgets.QWidget):
             item.setData(QtCore.Qt.ItemDataRole.UserRole, label)
             c.setItem(row, 0, item)
             num = QtWidgets.QTableWidgetItem(str(n))
-            num.setTextAlignment(QtCore.Qt.AlignmentFlag.AlignRight
-                                 | QtCore.Qt.AlignmentFlag.AlignVCenter)
+            num.setTextAlignment(
+                QtCore.Qt.AlignmentFlag.AlignRight | QtCore.Qt.AlignmentFlag.AlignVCenter
+            )
             c.setItem(row, 1, num)
         errors = [st["error"] for st in self._files.values() if "error" in st]
         if not self._files:
             text = "No data yet: add session or CSV files."
         else:
-            text = (f"{sum(counts.values())} spectra in {len(counts)} classes from "
-                    f"{len(self.paths())} file(s).")
+            text = (
+                f"{sum(counts.values())} spectra in {len(counts)} classes from "
+                f"{len(self.paths())} file(s)."
+            )
             if self.loading:
                 text += " Reading…"
             if errors:

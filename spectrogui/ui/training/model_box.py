@@ -51,8 +51,9 @@ class ModelBox(QtWidgets.QGroupBox):
         self.load_button.setObjectName("loadModelButton")
         self.use_button = QtWidgets.QPushButton("Use for live classification")
         self.use_button.setObjectName("useLiveButton")
-        self.use_button.setToolTip("Classify the live spectra with this model (Ctrl+Shift+L "
-                                   "shows the live panel)")
+        self.use_button.setToolTip(
+            "Classify the live spectra with this model (Ctrl+Shift+L shows the live panel)"
+        )
         buttons = QtWidgets.QHBoxLayout()
         buttons.addWidget(self.save_button)
         buttons.addWidget(self.load_button)
@@ -103,7 +104,8 @@ class ModelBox(QtWidgets.QGroupBox):
             acc = metrics.get("test_accuracy", metrics.get("cv_accuracy"))
             self.info.setText(
                 f"{getattr(m, 'name', '')} — id {str(getattr(m, 'model_id', ''))[:12]}; "
-                f"{len(classes)} classes; test accuracy {_pct(acc)}")
+                f"{len(classes)} classes; test accuracy {_pct(acc)}"
+            )
         self._update_buttons()
         self.modelChanged.emit(m)
 
@@ -121,8 +123,7 @@ class ModelBox(QtWidgets.QGroupBox):
         if m is None:
             return
         start = str(Path(self.last_dir or ".") / f"{getattr(m, 'name', 'model')}{MODEL_SUFFIX}")
-        path, _f = QtWidgets.QFileDialog.getSaveFileName(self, "Save model", start,
-                                                         MODEL_FILTER)
+        path, _f = QtWidgets.QFileDialog.getSaveFileName(self, "Save model", start, MODEL_FILTER)
         if not path:
             return
         if not Path(path).suffix:
@@ -139,8 +140,9 @@ class ModelBox(QtWidgets.QGroupBox):
         """Ask for a model file and load it (a bad file is reported, nothing changes)."""
         from spectrogui.core.model.model_file import ModelFileError, load_model
 
-        path, _f = QtWidgets.QFileDialog.getOpenFileName(self, "Load model", self.last_dir,
-                                                         MODEL_FILTER)
+        path, _f = QtWidgets.QFileDialog.getOpenFileName(
+            self, "Load model", self.last_dir, MODEL_FILTER
+        )
         if not path:
             return
         self.last_dir = str(Path(path).parent)
@@ -152,8 +154,9 @@ class ModelBox(QtWidgets.QGroupBox):
         except (OSError, ValueError) as err:
             self.message.emit(f"Could not load the model from {path}: {err}", True)
             return
-        self._set_models([(f"{model_label(getattr(m, 'name', '') or 'model')} "
-                           f"(from {Path(path).name})", m)])
+        self._set_models(
+            [(f"{model_label(getattr(m, 'name', '') or 'model')} (from {Path(path).name})", m)]
+        )
         self.message.emit(f"Model loaded from {path}.", False)
 
     def _use(self) -> None:

@@ -10,15 +10,24 @@ from PySide6 import QtCore, QtWidgets
 
 from spectrogui.ui.training.settings import MODEL_NAMES
 
-__all__ = ["ResultsTable", "CurvesPlot", "MODEL_COLOURS", "model_label", "format_size",
-           "TABLE_COLUMNS"]
+__all__ = [
+    "ResultsTable",
+    "CurvesPlot",
+    "MODEL_COLOURS",
+    "model_label",
+    "format_size",
+    "TABLE_COLUMNS",
+]
 
 #: Line colour per model (colour-blind-safe Okabe-Ito).
-MODEL_COLOURS = {"logistic": "#0072b2", "linear_svm": "#e69f00", "rbf_svm": "#009e73",
-                 "mlp": "#cc79a7"}
+MODEL_COLOURS = {
+    "logistic": "#0072b2",
+    "linear_svm": "#e69f00",
+    "rbf_svm": "#009e73",
+    "mlp": "#cc79a7",
+}
 _LABELS = dict(MODEL_NAMES)
-TABLE_COLUMNS = ("Model", "NMF", "CV acc", "Train acc", "Test acc", "Test F1", "Size",
-                 "Inference")
+TABLE_COLUMNS = ("Model", "NMF", "CV acc", "Train acc", "Test acc", "Test F1", "Size", "Inference")
 
 
 def model_label(name: str) -> str:
@@ -52,7 +61,8 @@ class ResultsTable(QtWidgets.QTableWidget):
         self.setEditTriggers(QtWidgets.QAbstractItemView.EditTrigger.NoEditTriggers)
         self.verticalHeader().setVisible(False)
         self.horizontalHeader().setSectionResizeMode(
-            QtWidgets.QHeaderView.ResizeMode.ResizeToContents)
+            QtWidgets.QHeaderView.ResizeMode.ResizeToContents
+        )
 
     def show_result(self, result) -> None:
         """Fill the table from a ``TrainingResult`` (None clears it)."""
@@ -60,18 +70,29 @@ class ResultsTable(QtWidgets.QTableWidget):
         best = None if result is None else result.best
         self.setRowCount(len(rows))
         for r, row in enumerate(rows):
-            cells = (model_label(row.model), str(row.components), _pct(row.cv_accuracy),
-                     _pct(row.train_accuracy), _pct(row.test_accuracy),
-                     _pct(row.test_macro_f1), format_size(row.size_bytes),
-                     "-" if row.inference_us is None else f"{row.inference_us:.1f} µs")
-            is_best = best is not None and (row is best or (
-                row.model == getattr(best, "model", None)
-                and row.components == getattr(best, "components", None)))
+            cells = (
+                model_label(row.model),
+                str(row.components),
+                _pct(row.cv_accuracy),
+                _pct(row.train_accuracy),
+                _pct(row.test_accuracy),
+                _pct(row.test_macro_f1),
+                format_size(row.size_bytes),
+                "-" if row.inference_us is None else f"{row.inference_us:.1f} µs",
+            )
+            is_best = best is not None and (
+                row is best
+                or (
+                    row.model == getattr(best, "model", None)
+                    and row.components == getattr(best, "components", None)
+                )
+            )
             for c, text in enumerate(cells):
                 item = QtWidgets.QTableWidgetItem(text)
                 if c > 0:
-                    item.setTextAlignment(QtCore.Qt.AlignmentFlag.AlignRight
-                                          | QtCore.Qt.AlignmentFlag.AlignVCenter)
+                    item.setTextAlignment(
+                        QtCore.Qt.AlignmentFlag.AlignRight | QtCore.Qt.AlignmentFlag.AlignVCenter
+                    )
                 if is_best:
                     font = item.font()
                     font.setBold(True)
@@ -112,8 +133,15 @@ class CurvesPlot(pg.PlotWidget):
             xs = sorted(curve)
             ys = [100.0 * curve[x] for x in xs]
             colour = MODEL_COLOURS.get(name, "#555555")
-            item = self.plot(xs, ys, pen=pg.mkPen(colour, width=2), symbol="o",
-                             symbolSize=6, symbolBrush=colour, symbolPen=None,
-                             name=model_label(name))
+            item = self.plot(
+                xs,
+                ys,
+                pen=pg.mkPen(colour, width=2),
+                symbol="o",
+                symbolSize=6,
+                symbolBrush=colour,
+                symbolPen=None,
+                name=model_label(name),
+            )
             self.curves[name] = item
         self.enableAutoRange()

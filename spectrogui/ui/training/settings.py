@@ -25,32 +25,73 @@ def training_settings(store: SettingsStore) -> dict[str, Setting]:
     ``folds`` (cross-validation folds), ``split`` ("trial" or "spectrum"), ``test_size``
     (fraction held out), ``seed``, ``label_column`` / ``group_column`` (CSV column names,
     "" for automatic)."""
-    wanted = [Setting(f"training.model.{name}", True, label=label,
-                      description=f"Train and compare {label} models.")
-              for name, label in MODEL_NAMES]
+    wanted = [
+        Setting(
+            f"training.model.{name}",
+            True,
+            label=label,
+            description=f"Train and compare {label} models.",
+        )
+        for name, label in MODEL_NAMES
+    ]
     wanted += [
-        Setting("training.components_min", 2, minimum=1, maximum=100,
-                label="NMF components from",
-                description="Smallest number of NMF components tried."),
-        Setting("training.components_max", 20, minimum=1, maximum=100,
-                label="NMF components to",
-                description="Largest number of NMF components tried."),
-        Setting("training.folds", 5, minimum=2, maximum=20, label="CV folds",
-                description="Folds of the cross-validated grid search."),
-        Setting("training.split", "trial", choices=("trial", "spectrum"), label="Split by",
-                description="Hold out whole trials (honest: spectra of one grasp are alike) "
-                            "or single spectra (the paper's protocol; optimistic)."),
-        Setting("training.test_size", 0.2, minimum=0.05, maximum=0.5, label="Test fraction",
-                description="Fraction of the data held out for the test scores."),
+        Setting(
+            "training.components_min",
+            2,
+            minimum=1,
+            maximum=100,
+            label="NMF components from",
+            description="Smallest number of NMF components tried.",
+        ),
+        Setting(
+            "training.components_max",
+            20,
+            minimum=1,
+            maximum=100,
+            label="NMF components to",
+            description="Largest number of NMF components tried.",
+        ),
+        Setting(
+            "training.folds",
+            5,
+            minimum=2,
+            maximum=20,
+            label="CV folds",
+            description="Folds of the cross-validated grid search.",
+        ),
+        Setting(
+            "training.split",
+            "trial",
+            choices=("trial", "spectrum"),
+            label="Split by",
+            description="Hold out whole trials (honest: spectra of one grasp are alike) "
+            "or single spectra (the paper's protocol; optimistic).",
+        ),
+        Setting(
+            "training.test_size",
+            0.2,
+            minimum=0.05,
+            maximum=0.5,
+            label="Test fraction",
+            description="Fraction of the data held out for the test scores.",
+        ),
         Setting("training.seed", 0, minimum=0, maximum=2**31 - 1, label="Random seed"),
-        Setting("training.label_column", "", label="CSV label column",
-                description="Column of a spectra CSV that holds the class; empty: a column "
-                            "named label or class."),
-        Setting("training.group_column", "", label="CSV group column",
-                description="Column of a spectra CSV whose rows belong together (trial or "
-                            "object id), never split apart by the grouped test split; empty: "
-                            "a column named group, trial, trial_id or object_id, else each "
-                            "row is its own group."),
+        Setting(
+            "training.label_column",
+            "",
+            label="CSV label column",
+            description="Column of a spectra CSV that holds the class; empty: a column "
+            "named label or class.",
+        ),
+        Setting(
+            "training.group_column",
+            "",
+            label="CSV group column",
+            description="Column of a spectra CSV whose rows belong together (trial or "
+            "object id), never split apart by the grouped test split; empty: "
+            "a column named group, trial, trial_id or object_id, else each "
+            "row is its own group.",
+        ),
     ]
     out: dict[str, Setting] = {}
     for s in wanted:

@@ -46,8 +46,11 @@ class MessageBar(QtWidgets.QFrame):
         """Show ``text`` until dismissed or replaced."""
         self.is_error = is_error
         self.label.setText(text)
-        self.setStyleSheet("QFrame#messageBar { background: #fdecea; }" if is_error
-                           else "QFrame#messageBar { background: #e8f5e9; }")
+        self.setStyleSheet(
+            "QFrame#messageBar { background: #fdecea; }"
+            if is_error
+            else "QFrame#messageBar { background: #e8f5e9; }"
+        )
         self.show()
 
     def clear(self) -> None:
@@ -71,8 +74,9 @@ class TrainingTab(QtWidgets.QWidget):
     trainingFailed = QtCore.Signal(str)
     useForLive = QtCore.Signal(object)
 
-    def __init__(self, settings: SettingsStore, taxonomy: Taxonomy,
-                 parent: QtWidgets.QWidget | None = None) -> None:
+    def __init__(
+        self, settings: SettingsStore, taxonomy: Taxonomy, parent: QtWidgets.QWidget | None = None
+    ) -> None:
         super().__init__(parent)
         self.taxonomy = taxonomy
         self.settings = training_settings(settings)
@@ -99,9 +103,11 @@ class TrainingTab(QtWidgets.QWidget):
         form.addRow("NMF components", comp_row)
         self.folds = bind(self.settings["folds"], QtWidgets.QSpinBox())
         form.addRow("CV folds", self.folds)
-        self.split = bind(self.settings["split"], QtWidgets.QComboBox(),
-                          [("trial", "Whole trials (grouped)"),
-                           ("spectrum", "Single spectra (paper)")])
+        self.split = bind(
+            self.settings["split"],
+            QtWidgets.QComboBox(),
+            [("trial", "Whole trials (grouped)"), ("spectrum", "Single spectra (paper)")],
+        )
         form.addRow("Test split", self.split)
         self.test_size = QtWidgets.QDoubleSpinBox()
         self.test_size.setDecimals(2)
@@ -175,8 +181,10 @@ class TrainingTab(QtWidgets.QWidget):
         self.controller.finished.connect(self._finished)
         self.controller.failed.connect(self._failed)
         self.controller.cancelled.connect(self._cancelled)
-        removers = [self.settings[name].add_listener(self._columns_changed)
-                    for name in ("label_column", "group_column")]
+        removers = [
+            self.settings[name].add_listener(self._columns_changed)
+            for name in ("label_column", "group_column")
+        ]
         self.destroyed.connect(lambda *_: [remove() for remove in removers])
         self.model_box.message.connect(self.messages.show_message)
         self.model_box.useForLive.connect(self.useForLive)
@@ -184,8 +192,10 @@ class TrainingTab(QtWidgets.QWidget):
     # -- data ------------------------------------------------------------------------------------
     def columns(self) -> dict:
         """The CSV column names to read data with (None: found automatically)."""
-        return {"label_column": self.settings["label_column"].value or None,
-                "group_column": self.settings["group_column"].value or None}
+        return {
+            "label_column": self.settings["label_column"].value or None,
+            "group_column": self.settings["group_column"].value or None,
+        }
 
     def _columns_changed(self, _value) -> None:
         # Listeners may run on any thread; the reload touches widgets.
@@ -196,18 +206,20 @@ class TrainingTab(QtWidgets.QWidget):
         """A ``TrainingConfig`` from the settings on screen; ValueError says what is wrong."""
         from spectrogui.core.model.training import TrainingConfig
 
-        models = tuple(name for name, _l in MODEL_NAMES
-                       if self.settings[f"model.{name}"].value)
+        models = tuple(name for name, _l in MODEL_NAMES if self.settings[f"model.{name}"].value)
         if not models:
             raise ValueError("Choose at least one model to train.")
         lo, hi = self.settings["components_min"].value, self.settings["components_max"].value
         if lo > hi:
             raise ValueError(f"NMF components: 'from' ({lo}) is larger than 'to' ({hi}).")
-        return TrainingConfig(models=models, components=tuple(range(lo, hi + 1)),
-                              folds=self.settings["folds"].value,
-                              split=self.settings["split"].value,
-                              test_size=self.settings["test_size"].value,
-                              seed=self.settings["seed"].value)
+        return TrainingConfig(
+            models=models,
+            components=tuple(range(lo, hi + 1)),
+            folds=self.settings["folds"].value,
+            split=self.settings["split"].value,
+            test_size=self.settings["test_size"].value,
+            seed=self.settings["seed"].value,
+        )
 
     def start_training(self) -> None:
         """Train on the data listed with the settings shown (in the background)."""
@@ -215,8 +227,9 @@ class TrainingTab(QtWidgets.QWidget):
             return
         paths = self.data.paths()
         if self.data.loading:
-            self.messages.show_message("Some data files are still being read: wait a "
-                                       "moment, then Train.", True)
+            self.messages.show_message(
+                "Some data files are still being read: wait a moment, then Train.", True
+            )
             return
         if not paths:
             self.messages.show_message("No usable data: add session or CSV files first.", True)
@@ -224,7 +237,8 @@ class TrainingTab(QtWidgets.QWidget):
         counts = self.data.class_counts()
         if len(counts) < 2:
             self.messages.show_message(
-                f"Training needs at least two classes; the data has {len(counts)}.", True)
+                f"Training needs at least two classes; the data has {len(counts)}.", True
+            )
             return
         try:
             config = self.config()
@@ -263,7 +277,8 @@ class TrainingTab(QtWidgets.QWidget):
             f"Trained: best {best.model} with {best.components} NMF components, test "
             f"accuracy {100 * best.test_accuracy:.1f}% ({result.n_train} training / "
             f"{result.n_test} test spectra, {result.split} split)."
-            + "".join(f" {n}" for n in result.notes))
+            + "".join(f" {n}" for n in result.notes)
+        )
         self.results_table.show_result(result)
         self.curves.show_result(result)
         self.confusion.show_result(result)

@@ -64,8 +64,14 @@ class TrainingController(QtCore.QObject):
         """True while a training runs (until its result signal is emitted)."""
         return self._train_thread is not None and self._train_thread.is_alive()
 
-    def train(self, paths: Sequence[str | Path], config, *, label_column: str | None = None,
-              group_column: str | None = None) -> None:
+    def train(
+        self,
+        paths: Sequence[str | Path],
+        config,
+        *,
+        label_column: str | None = None,
+        group_column: str | None = None,
+    ) -> None:
         """Read ``paths`` into one dataset and train with ``config`` (a ``TrainingConfig``)
         on the training thread. Raises RuntimeError if a training is already running."""
         if self._closed:
@@ -82,8 +88,7 @@ class TrainingController(QtCore.QObject):
 
             try:
                 self.progress.emit(0.0, "Reading the data…")
-                dataset = load_dataset(paths, label_column=label_column,
-                                       group_column=group_column)
+                dataset = load_dataset(paths, label_column=label_column, group_column=group_column)
                 if cancel.is_set():
                     raise TrainingCancelled("cancelled")
                 result = train(dataset, config, progress=self._report, cancel=cancel)
@@ -92,8 +97,9 @@ class TrainingController(QtCore.QObject):
             except (DatasetError, ValueError) as err:
                 self.failed.emit(_one_line(err))
             except MemoryError:
-                self.failed.emit("Not enough memory for this training: use fewer data or "
-                                 "fewer settings.")
+                self.failed.emit(
+                    "Not enough memory for this training: use fewer data or fewer settings."
+                )
             except Exception as err:  # a bug: say so in one line, log the traceback
                 log.exception("training failed")
                 self.failed.emit(f"Training failed unexpectedly: {_one_line(err)} (see the log).")
@@ -126,8 +132,9 @@ class TrainingController(QtCore.QObject):
             self._loading = True
             if self._load_thread is not None:
                 self._load_thread.join()  # it has left its loop: returns at once
-            self._load_thread = threading.Thread(target=self._load_all, name="dataset-reader",
-                                                 daemon=False)
+            self._load_thread = threading.Thread(
+                target=self._load_all, name="dataset-reader", daemon=False
+            )
             self._load_thread.start()
 
     def _load_all(self) -> None:

@@ -57,10 +57,29 @@ class DryRun(QtCore.QObject):
         proc.readyReadStandardOutput.connect(self._read)
         proc.finished.connect(self._finished)
         self._proc = proc
-        proc.start(sys.executable, ["-m", "spectrogui", "collect", "--rig", "sim", "--yes",
-                                    "--plan", plan_path, "--out", f"{folder}/dry.sgsession",
-                                    "--speed", f"{speed_m_s:g}", "--hold", f"{hold_s:g}",
-                                    "--grip-speed", f"{grip_speed:g}", "--frame-rate", "2"])
+        proc.start(
+            sys.executable,
+            [
+                "-m",
+                "spectrogui",
+                "collect",
+                "--rig",
+                "sim",
+                "--yes",
+                "--plan",
+                plan_path,
+                "--out",
+                f"{folder}/dry.sgsession",
+                "--speed",
+                f"{speed_m_s:g}",
+                "--hold",
+                f"{hold_s:g}",
+                "--grip-speed",
+                f"{grip_speed:g}",
+                "--frame-rate",
+                "2",
+            ],
+        )
 
     def _read(self) -> None:
         if self._proc is None:
@@ -84,8 +103,10 @@ class DryRun(QtCore.QObject):
         n = len(self.completed)
         total_s = sum(self.completed)
         ok = code == 0 and n == self.total
-        summary = (f"Dry run on the simulated rig: {n} of {self.total} trials completed in "
-                   f"{total_s:.0f} s of grasping" + ("." if ok else f" (exit code {code})."))
+        summary = (
+            f"Dry run on the simulated rig: {n} of {self.total} trials completed in "
+            f"{total_s:.0f} s of grasping" + ("." if ok else f" (exit code {code}).")
+        )
         self._dir = None  # removes the throw-away session
         self.finished.emit(ok, summary)
 

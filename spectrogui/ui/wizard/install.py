@@ -46,14 +46,21 @@ def install_wizard(window, ctx) -> WizardPanel:
     menu.addSeparator()
     pick = menu.addAction("Pick the class…")
     pick.setShortcut(QtGui.QKeySequence("Ctrl+L"))
-    pick.triggered.connect(lambda: (window.docks["labelling"].show(),
-                                    window.docks["labelling"].raise_(),
-                                    labelling.picker.search.setFocus(),
-                                    labelling.picker.search.selectAll()))
+    pick.triggered.connect(
+        lambda: (
+            window.docks["labelling"].show(),
+            window.docks["labelling"].raise_(),
+            labelling.picker.search.setFocus(),
+            labelling.picker.search.selectAll(),
+        )
+    )
     view = next((a.menu() for a in window.menuBar().actions() if a.text() == "&View"), None)
     if isinstance(view, QtWidgets.QMenu):
         for key in ("wizard", "labelling", "waypoints"):
             view.addAction(window.docks[key].toggleViewAction())
-    window.wizard_panel, window.labelling_panel, window.waypoints_panel = \
-        wizard, labelling, waypoints
+    window.wizard_panel, window.labelling_panel, window.waypoints_panel = (
+        wizard,
+        labelling,
+        waypoints,
+    )
     return wizard

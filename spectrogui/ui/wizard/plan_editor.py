@@ -15,13 +15,20 @@ __all__ = ["PlanEditor", "plan_to_toml"]
 
 def plan_to_toml(plan: Plan) -> str:
     """``plan`` as the text of a plan file (``resources/example_plan.toml`` format)."""
+
     def q(text: str) -> str:
         return '"' + str(text).replace("\\", "\\\\").replace('"', '\\"') + '"'
+
     data = plan.to_dict()
-    lines = ["# SpectroGUI dataset plan, saved from the grasp wizard.",
-             f"format = {q(data['format'])}", f"version = {data['version']}",
-             f"name = {q(data['name'])}", f"repeats = {data['repeats']}",
-             f"rotation_step_deg = {data['rotation_step_deg']:g}", f"order = {q(data['order'])}"]
+    lines = [
+        "# SpectroGUI dataset plan, saved from the grasp wizard.",
+        f"format = {q(data['format'])}",
+        f"version = {data['version']}",
+        f"name = {q(data['name'])}",
+        f"repeats = {data['repeats']}",
+        f"rotation_step_deg = {data['rotation_step_deg']:g}",
+        f"order = {q(data['order'])}",
+    ]
     for c in data["classes"]:
         lines += ["", "[[classes]]", f"id = {q(c['id'])}"]
         if "object_id" in c:
@@ -71,8 +78,13 @@ class PlanEditor(QtWidgets.QWidget):
         self.order = QtWidgets.QComboBox()
         self.order.setObjectName("planOrder")
         for o in ORDERS:
-            self.order.addItem({"by_class": "All repeats of a class, then the next",
-                                "interleaved": "One of each class, then again"}.get(o, o), o)
+            self.order.addItem(
+                {
+                    "by_class": "All repeats of a class, then the next",
+                    "interleaved": "One of each class, then again",
+                }.get(o, o),
+                o,
+            )
         self.load_button = QtWidgets.QPushButton("Load plan…")
         self.save_button = QtWidgets.QPushButton("Save plan…")
         self.summary = QtWidgets.QLabel("")
@@ -97,8 +109,12 @@ class PlanEditor(QtWidgets.QWidget):
 
         self.filter.textChanged.connect(self._filter)
         self.classes.itemChanged.connect(self._item_changed)
-        for sig in (self.repeats.valueChanged, self.step.valueChanged,
-                    self.order.currentIndexChanged, self.name.textChanged):
+        for sig in (
+            self.repeats.valueChanged,
+            self.step.valueChanged,
+            self.order.currentIndexChanged,
+            self.name.textChanged,
+        ):
             sig.connect(self._changed)
         self.load_button.clicked.connect(self.choose_and_load)
         self.save_button.clicked.connect(self.choose_and_save)
@@ -114,18 +130,24 @@ class PlanEditor(QtWidgets.QWidget):
         for i in range(self.classes.count()):
             item = self.classes.item(i)
             if item.data(QtCore.Qt.ItemDataRole.UserRole) == class_id:
-                item.setCheckState(QtCore.Qt.CheckState.Checked if checked
-                                   else QtCore.Qt.CheckState.Unchecked)
+                item.setCheckState(
+                    QtCore.Qt.CheckState.Checked if checked else QtCore.Qt.CheckState.Unchecked
+                )
                 return
         raise KeyError(class_id)
 
     def plan(self) -> Plan:
         """The plan on screen; :class:`PlanError` if it has no class."""
-        data = {"name": self.name.text().strip(), "repeats": self.repeats.value(),
-                "rotation_step_deg": float(self.step.value()),
-                "order": self.order.currentData(),
-                "classes": [{"id": c, "object_id": self._object_ids[c]}
-                            if c in self._object_ids else c for c in self._order]}
+        data = {
+            "name": self.name.text().strip(),
+            "repeats": self.repeats.value(),
+            "rotation_step_deg": float(self.step.value()),
+            "order": self.order.currentData(),
+            "classes": [
+                {"id": c, "object_id": self._object_ids[c]} if c in self._object_ids else c
+                for c in self._order
+            ],
+        }
         return Plan.from_dict(data, "the plan", self.taxonomy)
 
     def set_plan(self, plan: Plan) -> None:
@@ -163,8 +185,10 @@ class PlanEditor(QtWidgets.QWidget):
     def _changed(self, *_args) -> None:
         n = len(self._order)
         if n:
-            self.summary.setText(f"{n} class{'es' if n != 1 else ''} x {self.repeats.value()} "
-                                 f"repeats = {n * self.repeats.value()} trials")
+            self.summary.setText(
+                f"{n} class{'es' if n != 1 else ''} x {self.repeats.value()} "
+                f"repeats = {n * self.repeats.value()} trials"
+            )
         else:
             self.summary.setText("Tick the classes to collect.")
         self.planChanged.emit()
@@ -172,8 +196,9 @@ class PlanEditor(QtWidgets.QWidget):
     # -- files -----------------------------------------------------------------------------------
     def choose_and_load(self) -> None:
         """Ask for a plan file and show it."""
-        path, _ = QtWidgets.QFileDialog.getOpenFileName(self, "Load plan", "",
-                                                        "Plans (*.toml);;All files (*)")
+        path, _ = QtWidgets.QFileDialog.getOpenFileName(
+            self, "Load plan", "", "Plans (*.toml);;All files (*)"
+        )
         if path:
             self.load(Path(path))
 
@@ -188,8 +213,9 @@ class PlanEditor(QtWidgets.QWidget):
 
     def choose_and_save(self) -> None:
         """Ask for a file name and save the plan on screen."""
-        path, _ = QtWidgets.QFileDialog.getSaveFileName(self, "Save plan", "plan.toml",
-                                                        "Plans (*.toml)")
+        path, _ = QtWidgets.QFileDialog.getSaveFileName(
+            self, "Save plan", "plan.toml", "Plans (*.toml)"
+        )
         if path:
             self.save(Path(path))
 

@@ -31,7 +31,8 @@ class PlanTable(QtWidgets.QWidget):
         self.table.setEditTriggers(QtWidgets.QAbstractItemView.EditTrigger.NoEditTriggers)
         self.table.setSelectionMode(QtWidgets.QAbstractItemView.SelectionMode.NoSelection)
         self.table.horizontalHeader().setSectionResizeMode(
-            0, QtWidgets.QHeaderView.ResizeMode.Stretch)
+            0, QtWidgets.QHeaderView.ResizeMode.Stretch
+        )
         self.overall = QtWidgets.QProgressBar()
         self.overall.setObjectName("planProgress")
         self.overall.setFormat("%v of %m trials")
@@ -45,8 +46,16 @@ class PlanTable(QtWidgets.QWidget):
         row.addWidget(self.eta)
         layout.addLayout(row)
 
-    def show_progress(self, rows: list[ClassProgress], names, colours, done: int, total: int,
-                      eta_s: float | None, current_label: str | None = None) -> None:
+    def show_progress(
+        self,
+        rows: list[ClassProgress],
+        names,
+        colours,
+        done: int,
+        total: int,
+        eta_s: float | None,
+        current_label: str | None = None,
+    ) -> None:
         """Show ``rows``; ``names(label)`` / ``colours(label)`` give display name and colour."""
         if self.table.rowCount() != len(rows):
             self.table.setRowCount(len(rows))
@@ -65,8 +74,7 @@ class PlanTable(QtWidgets.QWidget):
                 pix = QtGui.QPixmap(12, 12)
                 pix.fill(QtGui.QColor(colours(row.label)))
                 name.setIcon(QtGui.QIcon(pix))
-            count = f"{row.done} / {row.total}" + (f"  ({row.failed} failed)" if row.failed
-                                                    else "")
+            count = f"{row.done} / {row.total}" + (f"  ({row.failed} failed)" if row.failed else "")
             self.table.item(r, 1).setText(count)
             bar = self.table.cellWidget(r, 2)
             bar.setMaximum(row.total)
@@ -82,8 +90,11 @@ class PlanTable(QtWidgets.QWidget):
 
     def row_texts(self) -> list[tuple[str, str]]:
         """``(class, done)`` texts of every row, for people and tests."""
-        return [(self.table.item(r, 0).text(), self.table.item(r, 1).text())
-                for r in range(self.table.rowCount()) if self.table.item(r, 0) is not None]
+        return [
+            (self.table.item(r, 0).text(), self.table.item(r, 1).text())
+            for r in range(self.table.rowCount())
+            if self.table.item(r, 0) is not None
+        ]
 
     def sizeHint(self) -> QtCore.QSize:  # noqa: N802 (Qt API)
         return QtCore.QSize(360, 220)

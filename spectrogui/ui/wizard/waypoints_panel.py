@@ -28,7 +28,8 @@ class WaypointsPanel(QtWidgets.QWidget):
         self.table.setVerticalHeaderLabels([n.replace("_", "-") for n in WAYPOINT_NAMES])
         self.table.setEditTriggers(QtWidgets.QAbstractItemView.EditTrigger.NoEditTriggers)
         self.table.horizontalHeader().setSectionResizeMode(
-            0, QtWidgets.QHeaderView.ResizeMode.Stretch)
+            0, QtWidgets.QHeaderView.ResizeMode.Stretch
+        )
         self.set_buttons: dict[str, QtWidgets.QPushButton] = {}
         for row, name in enumerate(WAYPOINT_NAMES):
             self.table.setItem(row, 0, QtWidgets.QTableWidgetItem())
@@ -63,8 +64,11 @@ class WaypointsPanel(QtWidgets.QWidget):
         layout.addStretch(1)
         for problem in book.load_problems:
             self._say(problem, error=True)
-        self._unlisten = book.add_listener(lambda *_: QtCore.QMetaObject.invokeMethod(
-            self, "show_values", QtCore.Qt.ConnectionType.QueuedConnection))
+        self._unlisten = book.add_listener(
+            lambda *_: QtCore.QMetaObject.invokeMethod(
+                self, "show_values", QtCore.Qt.ConnectionType.QueuedConnection
+            )
+        )
         self.destroyed.connect(lambda *_: self._unlisten())
         self.show_values()
 

@@ -28,9 +28,11 @@ from spectrogui.ui.wizard.plan_table import PlanTable
 
 __all__ = ["WizardPanel"]
 
-_STOP_STYLE = ("QPushButton { background: #c62828; color: white; font-size: 22pt; "
-               "font-weight: bold; border-radius: 8px; padding: 14px; }"
-               "QPushButton:pressed { background: #8e0000; }")
+_STOP_STYLE = (
+    "QPushButton { background: #c62828; color: white; font-size: 22pt; "
+    "font-weight: bold; border-radius: 8px; padding: 14px; }"
+    "QPushButton:pressed { background: #8e0000; }"
+)
 _BOX_STYLE = "QFrame#%s { border: 2px solid %s; border-radius: 6px; background: %s; }"
 
 
@@ -47,8 +49,13 @@ class WizardPanel(QtWidgets.QWidget):
     trialEnded = QtCore.Signal(str)
     planFinished = QtCore.Signal()
 
-    def __init__(self, control: CollectionControl, settings, taxonomy,
-                 parent: QtWidgets.QWidget | None = None) -> None:
+    def __init__(
+        self,
+        control: CollectionControl,
+        settings,
+        taxonomy,
+        parent: QtWidgets.QWidget | None = None,
+    ) -> None:
         super().__init__(parent)
         self.control = control
         self.settings = settings
@@ -67,8 +74,10 @@ class WizardPanel(QtWidgets.QWidget):
         self.grip_speed = bind(settings["sequence.grip_speed"], QtWidgets.QDoubleSpinBox())
         self.grip_speed.setObjectName("gripSpeed")
         self.grip_speed.setSingleStep(0.05)
-        self.check_held = bind(settings["sequence.check_held"],
-                               QtWidgets.QCheckBox("Fail the trial if the object slips"))
+        self.check_held = bind(
+            settings["sequence.check_held"],
+            QtWidgets.QCheckBox("Fail the trial if the object slips"),
+        )
         self.check_held.setObjectName("checkHeld")
         self.check_held.setToolTip(settings["sequence.check_held"].description)
         self.session_path = QtWidgets.QLineEdit()
@@ -82,8 +91,10 @@ class WizardPanel(QtWidgets.QWidget):
         self.close_button.setObjectName("closePlan")
         self.dry_button = QtWidgets.QPushButton("Dry run (simulated)")
         self.dry_button.setObjectName("dryRun")
-        self.dry_button.setToolTip("Run this plan on the simulated rig first, in the "
-                                   "background: nothing real moves, nothing is recorded here")
+        self.dry_button.setToolTip(
+            "Run this plan on the simulated rig first, in the "
+            "background: nothing real moves, nothing is recorded here"
+        )
         self.dry_label = QtWidgets.QLabel("")
         self.dry_label.setObjectName("dryRunStatus")
         self.dry_label.setWordWrap(True)
@@ -237,8 +248,9 @@ class WizardPanel(QtWidgets.QWidget):
         start_key = QtGui.QShortcut(QtGui.QKeySequence("Ctrl+Return"), self)
         start_key.activated.connect(self.start_trial)
         last = settings["wizard.session_path"].value
-        self.session_path.setText(last or str(default_session_path(
-            Path(settings["recording.folder"].value))))
+        self.session_path.setText(
+            last or str(default_session_path(Path(settings["recording.folder"].value)))
+        )
         self.offer_resume()
         self.refresh()
 
@@ -274,11 +286,11 @@ class WizardPanel(QtWidgets.QWidget):
             return
         self._unfinished = found
         name = f" “{found.plan.name}”" if found.plan.name else ""
-        last = "" if found.last_status == "pending" else f" (its last attempt: " \
-                                                          f"{found.last_status})"
+        last = "" if found.last_status == "pending" else f" (its last attempt: {found.last_status})"
         self.resume_text.setText(
             f"The plan{name} in {found.path.name} is unfinished: {found.done} of "
-            f"{found.total} trials done. Resume at trial {found.next_index + 1}{last}?")
+            f"{found.total} trials done. Resume at trial {found.next_index + 1}{last}?"
+        )
         self.resume_button.setText(f"Resume at trial {found.next_index + 1}")
         self.resume_box.show()
 
@@ -286,9 +298,12 @@ class WizardPanel(QtWidgets.QWidget):
     def choose_session(self) -> None:
         """Ask for the session file."""
         path, _ = QtWidgets.QFileDialog.getSaveFileName(
-            self, "Session for this plan", self.session_path.text(),
+            self,
+            "Session for this plan",
+            self.session_path.text(),
             f"SpectroGUI sessions (*{SESSION_SUFFIX})",
-            options=QtWidgets.QFileDialog.Option.DontConfirmOverwrite)
+            options=QtWidgets.QFileDialog.Option.DontConfirmOverwrite,
+        )
         if path:
             self.session_path.setText(path)
 
@@ -324,11 +339,15 @@ class WizardPanel(QtWidgets.QWidget):
         self.tabs.setCurrentIndex(1)
         if run.resumed_at is not None:
             r = run.resumed_at
-            self._say(f"Resumed: {r.done} of {r.total} trials already done; continuing at "
-                      f"trial {r.entry.index + 1}.")
+            self._say(
+                f"Resumed: {r.done} of {r.total} trials already done; continuing at "
+                f"trial {r.entry.index + 1}."
+            )
         else:
-            self._say(f"Plan open: {run.total} trials into {self.control.recording.path.name}."
-                      + (" Dry run on the simulated rig." if self.control.simulated else ""))
+            self._say(
+                f"Plan open: {run.total} trials into {self.control.recording.path.name}."
+                + (" Dry run on the simulated rig." if self.control.simulated else "")
+            )
         self._shown_entry = None
         self.refresh()
         return True
@@ -355,15 +374,19 @@ class WizardPanel(QtWidgets.QWidget):
             self._say(err.problem, error=True)
             return
         s = self.settings
-        self.dry_run.start(plan, speed_m_s=s["sequence.speed_m_s"].value,
-                           hold_s=s["sequence.hold_s"].value,
-                           grip_speed=s["sequence.grip_speed"].value)
+        self.dry_run.start(
+            plan,
+            speed_m_s=s["sequence.speed_m_s"].value,
+            hold_s=s["sequence.hold_s"].value,
+            grip_speed=s["sequence.grip_speed"].value,
+        )
         self.dry_button.setText("Stop dry run")
         self.dry_label.setText("Dry run starting…")
 
     def _dry_progress(self, line: str) -> None:
-        self.dry_label.setText(f"Dry run ({len(self.dry_run.completed)} of "
-                               f"{self.dry_run.total}): {line}")
+        self.dry_label.setText(
+            f"Dry run ({len(self.dry_run.completed)} of {self.dry_run.total}): {line}"
+        )
 
     def _dry_finished(self, ok: bool, summary: str) -> None:
         self.dry_button.setText("Dry run (simulated)")
@@ -388,7 +411,8 @@ class WizardPanel(QtWidgets.QWidget):
             self.confirm_text.setText(
                 "Before the first motion of this plan" + sim + ": the arm will move to HOME, "
                 "above the object, lower the fingers around it, close, lift, hold, lower, "
-                "open and return HOME. Is the workspace clear of people and obstacles?")
+                "open and return HOME. Is the workspace clear of people and obstacles?"
+            )
             self.confirm_box.show()
             self.confirm_yes.setFocus()
             return
@@ -460,8 +484,10 @@ class WizardPanel(QtWidgets.QWidget):
             self._say(f"Could not change the {field}: {err}", error=True)
             return
         what = self.taxonomy().display_name(value) if field == "label" else value
-        self._say(f"{field.replace('_', ' ')} of the {'trial in progress' if run.running else 'next trial'}"
-                  f" set to {what}.")
+        self._say(
+            f"{field.replace('_', ' ')} of the {'trial in progress' if run.running else 'next trial'}"
+            f" set to {what}."
+        )
 
     # -- display (the window's timer) ----------------------------------------------------------
     def refresh(self) -> None:
@@ -474,8 +500,9 @@ class WizardPanel(QtWidgets.QWidget):
         self.editor.setEnabled(run is None)
         if run is None:
             self.place_label.setText("No plan open")
-            self.detail_label.setText("Make or load a plan, choose the session file, "
-                                      "then Begin plan.")
+            self.detail_label.setText(
+                "Make or load a plan, choose the session file, then Begin plan."
+            )
             self.prompt_label.setText("")
             self.next_label.setText("")
             self.phases.show_phase(-1)
@@ -490,9 +517,15 @@ class WizardPanel(QtWidgets.QWidget):
             if run.finished:
                 self.planFinished.emit()
         taxonomy = self.taxonomy()
-        self.plan_table.show_progress(run.progress_by_class(), taxonomy.display_name,
-                                      taxonomy.colour, run.done, run.total, run.eta_s(),
-                                      run.current.label if run.current else None)
+        self.plan_table.show_progress(
+            run.progress_by_class(),
+            taxonomy.display_name,
+            taxonomy.colour,
+            run.done,
+            run.total,
+            run.eta_s(),
+            run.current.label if run.current else None,
+        )
         entry = run.current
         seq = run.sequence
         if entry is None:
@@ -508,11 +541,14 @@ class WizardPanel(QtWidgets.QWidget):
             self._shown_entry = entry
             self.trialShown.emit(entry.label, entry.object_id, entry.rotation_deg)
         self.place_label.setText(f"Place: {taxonomy.display_name(entry.label)}")
-        self.place_label.setStyleSheet(f"color: {QtGui.QColor(taxonomy.colour(entry.label)).darker(130).name()};")
+        self.place_label.setStyleSheet(
+            f"color: {QtGui.QColor(taxonomy.colour(entry.label)).darker(130).name()};"
+        )
         self.detail_label.setText(
             f"Trial {entry.index + 1} of {run.total} · rotated {entry.rotation_deg:g}°"
             + (f" · object {entry.object_id}" if entry.object_id else "")
-            + f" · {run.status[entry.index]}")
+            + f" · {run.status[entry.index]}"
+        )
         state = seq.state
         if run.running:
             idx = PHASES.index(seq.phase) if seq.phase in PHASES else -1
@@ -529,16 +565,21 @@ class WizardPanel(QtWidgets.QWidget):
         attention = not run.running and run.status.get(entry.index) in ("failed", "aborted")
         if attention:
             res = run.last_result
-            why = f"{res.status} in {res.phase}: {res.reason}" if res else \
-                f"the last attempt {run.status[entry.index]}"
+            why = (
+                f"{res.status} in {res.phase}: {res.reason}"
+                if res
+                else f"the last attempt {run.status[entry.index]}"
+            )
             locked = seq.needs_confirmation
             self.attention_text.setText(
                 f"Trial {entry.index + 1} {why}. Its data is kept."
-                + (" Nothing moves until you confirm it is safe." if locked else ""))
+                + (" Nothing moves until you confirm it is safe." if locked else "")
+            )
             self.safe_button.setEnabled(locked)
             self.attention_box.show()
         else:
             self.attention_box.hide()
         self.start_button.setEnabled(not run.running and not attention)
-        self.start_button.setText("Start trial ▶" if run.done == 0 and not run.durations
-                                  else "Start next trial ▶")
+        self.start_button.setText(
+            "Start trial ▶" if run.done == 0 and not run.durations else "Start next trial ▶"
+        )

@@ -76,21 +76,33 @@ with ``executemany`` in a single transaction.
 """
 
 from spectrogui.core.session.importers.common import (
-                     ENVIRONMENT_EVENT,
-                     IMPORT_AUTHOR,
-                     JPEG_QUALITY,
-                     LAB_FOLDERS,
-                     TORQUE_EVENT,
-                     TRIAL_ATTRIBUTES_KEY,
-                     ImportResult,
-                     ns_to_seconds,
-                     seconds_to_ns,
-                     trial_attributes,
+    ENVIRONMENT_EVENT,
+    IMPORT_AUTHOR,
+    JPEG_QUALITY,
+    LAB_FOLDERS,
+    TORQUE_EVENT,
+    TRIAL_ATTRIBUTES_KEY,
+    ImportResult,
+    ns_to_seconds,
+    seconds_to_ns,
+    trial_attributes,
 )
 from spectrogui.core.session.importers.labcsv import import_labcsv
 from spectrogui.core.session.importers.slurp import import_slurp
 from spectrogui.core.session.importers.spectra_csv import import_spectra_csv
 
-__all__ = ["ImportResult", "import_labcsv", "import_spectra_csv", "import_slurp",
-           "trial_attributes", "TRIAL_ATTRIBUTES_KEY", "TORQUE_EVENT", "ENVIRONMENT_EVENT",
-           "LAB_FOLDERS", "IMPORT_AUTHOR", "JPEG_QUALITY", "seconds_to_ns", "ns_to_seconds"]
+__all__ = [
+    "ImportResult",
+    "import_labcsv",
+    "import_spectra_csv",
+    "import_slurp",
+    "trial_attributes",
+    "TRIAL_ATTRIBUTES_KEY",
+    "TORQUE_EVENT",
+    "ENVIRONMENT_EVENT",
+    "LAB_FOLDERS",
+    "IMPORT_AUTHOR",
+    "JPEG_QUALITY",
+    "seconds_to_ns",
+    "ns_to_seconds",
+]

@@ -32,8 +32,13 @@ TORQUE_EVENT = "torque"
 #: Event kind of SLURP's lamp power / humidity / temperature readings (message: JSON).
 ENVIRONMENT_EVENT = "environment"
 #: The lab layout's folders, their file suffix, and what they become.
-LAB_FOLDERS = {"spectral": ".csv", "finger_pos": ".csv", "torque": ".csv",
-               "img_close": ".png", "img_full": ".png"}
+LAB_FOLDERS = {
+    "spectral": ".csv",
+    "finger_pos": ".csv",
+    "torque": ".csv",
+    "img_close": ".png",
+    "img_full": ".png",
+}
 #: Author of the label events an import writes.
 IMPORT_AUTHOR = "import"
 #: JPEG quality of images re-encoded into frames.
@@ -41,10 +46,11 @@ JPEG_QUALITY = 95
 #: Stream name of the (main) spectrometer, as the recorder names it.
 SPECTRUM_STREAM = "spectrometer"
 
-_INT64_MAX_S = Decimal(9_223_372_036)   # |seconds| whose ns fit in SQLite's int64
+_INT64_MAX_S = Decimal(9_223_372_036)  # |seconds| whose ns fit in SQLite's int64
 _NS = Decimal(1_000_000_000)
-_NUMERIC_HEADER = re.compile(r"^[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?(?:\s*nm)?$",
-                             re.IGNORECASE)
+_NUMERIC_HEADER = re.compile(
+    r"^[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?(?:\s*nm)?$", re.IGNORECASE
+)
 _LOOKS_NUMERIC = re.compile(r"^[+-]?\.?\d")
 _INT_TEXT = re.compile(r"^\s*[+-]?\d{1,18}\s*$")
 _PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -120,14 +126,17 @@ def _read_text(path: Path) -> str:
         raise SessionError(path, "is empty (no header, no rows).")
     nul = data.find(b"\x00")
     if nul >= 0:
-        raise SessionError(path, f"is not a CSV text file (binary data: a NUL byte at offset "
-                                 f"{nul}).")
+        raise SessionError(
+            path, f"is not a CSV text file (binary data: a NUL byte at offset {nul})."
+        )
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as err:
-        raise SessionError(path, f"is not UTF-8 text (byte 0x{data[err.start]:02x} at offset "
-                                 f"{err.start} is not valid UTF-8): save it as UTF-8 CSV."
-                           ) from None
+        raise SessionError(
+            path,
+            f"is not UTF-8 text (byte 0x{data[err.start]:02x} at offset "
+            f"{err.start} is not valid UTF-8): save it as UTF-8 CSV.",
+        ) from None
     if not text.strip():
         raise SessionError(path, "is empty (no header, no rows).")
     return text
@@ -154,21 +163,26 @@ def _read_csv(path: Path, text: str) -> tuple[list[str], list[list[str]], list[i
                 header = [h.strip() for h in row]
                 continue
             if len(row) != len(header):
-                raise SessionError(path, f"line {reader.line_num} has {len(row)} fields but "
-                                         f"the header has {len(header)} (ragged rows): "
-                                         "every row needs one value per column.")
+                raise SessionError(
+                    path,
+                    f"line {reader.line_num} has {len(row)} fields but "
+                    f"the header has {len(header)} (ragged rows): "
+                    "every row needs one value per column.",
+                )
             rows.append(row)
             lines.append(reader.line_num)
     except csv.Error as err:
-        raise SessionError(path, f"is not a readable CSV file (line {reader.line_num}: "
-                                 f"{err}).") from None
+        raise SessionError(
+            path, f"is not a readable CSV file (line {reader.line_num}: {err})."
+        ) from None
     if header is None:
         raise SessionError(path, "is empty (no header, no rows).")
     return header, rows, lines
 
 
-def _float_block(path: Path, rows: list[list[str]], lines: list[int], cols: Sequence[int],
-                 names: Sequence[str]) -> np.ndarray:
+def _float_block(
+    path: Path, rows: list[list[str]], lines: list[int], cols: Sequence[int], names: Sequence[str]
+) -> np.ndarray:
     """float64 (n_rows, len(cols)) of the given columns; names the cell of any bad value."""
     cols = list(cols)
     if not rows or not cols:
@@ -188,17 +202,21 @@ def _float_block(path: Path, rows: list[list[str]], lines: list[int], cols: Sequ
                     float(v)
                 except (ValueError, TypeError, OverflowError):
                     what = "is empty" if not v.strip() else f"{_short(v)} is not a number"
-                    raise SessionError(path, f"line {lines[i]}, column {names[j]!r}: the "
-                                             f"value {what}.") from None
+                    raise SessionError(
+                        path, f"line {lines[i]}, column {names[j]!r}: the value {what}."
+                    ) from None
         raise SessionError(path, "has values that are not numbers.") from None
     if arr.shape != (len(rows), len(cols)):
         raise SessionError(path, "has values that are not numbers.")
     bad = ~np.isfinite(arr)
     if bad.any():
         i, j = (int(x) for x in np.argwhere(bad)[0])
-        raise SessionError(path, f"line {lines[i]}, column {names[j]!r}: the value "
-                                 f"{_short(sub[i][j])} is not finite (NaN or infinity); "
-                                 "fix or remove that row.")
+        raise SessionError(
+            path,
+            f"line {lines[i]}, column {names[j]!r}: the value "
+            f"{_short(sub[i][j])} is not finite (NaN or infinity); "
+            "fix or remove that row.",
+        )
     return arr
 
 
@@ -207,14 +225,18 @@ def _short(text: str, n: int = 40) -> str:
     return repr(text if len(text) <= n else text[:n] + "...")
 
 
-def _times_ns(path: Path, rows: list[list[str]], lines: list[int], col: int,
-              name: str) -> list[int]:
+def _times_ns(
+    path: Path, rows: list[list[str]], lines: list[int], col: int, name: str
+) -> list[int]:
     out = []
     for r, line in zip(rows, lines):
         t = seconds_to_ns(r[col])
         if t is None:
-            what = "is empty" if not r[col].strip() else \
-                f"{_short(r[col])} is not a finite time in seconds"
+            what = (
+                "is empty"
+                if not r[col].strip()
+                else f"{_short(r[col])} is not a finite time in seconds"
+            )
             raise SessionError(path, f"line {line}, column {name!r}: the value {what}.")
         out.append(t)
     return out
@@ -227,13 +249,17 @@ def _wavelength(path: Path, header: str, column: int) -> float:
         text = text[:-2].strip()
     value = float(text)
     if not math.isfinite(value) or value <= 0:
-        raise SessionError(path, f"column {column + 1} header {header!r} is not a wavelength "
-                                 "(wavelength headers must be positive numbers in nm).")
+        raise SessionError(
+            path,
+            f"column {column + 1} header {header!r} is not a wavelength "
+            "(wavelength headers must be positive numbers in nm).",
+        )
     return value
 
 
-def _wavelength_columns(path: Path, names: Sequence[str], skip: set[int]
-                        ) -> tuple[list[int], np.ndarray, list[str]]:
+def _wavelength_columns(
+    path: Path, names: Sequence[str], skip: set[int]
+) -> tuple[list[int], np.ndarray, list[str]]:
     """Columns whose headers are wavelengths: (indices, float64 nm, ignored other names).
 
     Refuses headers that look like numbers but are not, non-numeric headers between
@@ -249,33 +275,46 @@ def _wavelength_columns(path: Path, names: Sequence[str], skip: set[int]
             idx.append(i)
             wl.append(_wavelength(path, h, i))
         elif _LOOKS_NUMERIC.match(h):
-            raise SessionError(path, f"column {i + 1} header {h!r} looks like a wavelength but "
-                                     "is not a plain number (wavelength headers are numbers "
-                                     "in nm, e.g. 400.5).")
+            raise SessionError(
+                path,
+                f"column {i + 1} header {h!r} looks like a wavelength but "
+                "is not a plain number (wavelength headers are numbers "
+                "in nm, e.g. 400.5).",
+            )
         else:
             others.append(i)
     if not idx:
-        raise SessionError(path, "has no wavelength columns (headers that are numbers in nm, "
-                                 f"e.g. 400.5); its columns are: {_describe(names)}.")
+        raise SessionError(
+            path,
+            "has no wavelength columns (headers that are numbers in nm, "
+            f"e.g. 400.5); its columns are: {_describe(names)}.",
+        )
     inside = [i for i in others if idx[0] < i < idx[-1]]
     if inside:
         i = inside[0]
-        raise SessionError(path, f"column {i + 1} header {names[i]!r} sits among the "
-                                 "wavelength columns but is not a number in nm: fix the "
-                                 "header (a typo drops a wavelength).")
+        raise SessionError(
+            path,
+            f"column {i + 1} header {names[i]!r} sits among the "
+            "wavelength columns but is not a number in nm: fix the "
+            "header (a typo drops a wavelength).",
+        )
     arr = np.array(wl, dtype=np.float64)
     seen: dict[float, int] = {}
     for i, v in zip(idx, wl):
         if v in seen:
-            raise SessionError(path, f"has the wavelength {v:g} nm twice (columns "
-                                     f"{names[seen[v]]!r} and {names[i]!r}): duplicate "
-                                     "wavelength headers.")
+            raise SessionError(
+                path,
+                f"has the wavelength {v:g} nm twice (columns "
+                f"{names[seen[v]]!r} and {names[i]!r}): duplicate "
+                "wavelength headers.",
+            )
         seen[v] = i
     return idx, arr, [names[i] for i in others]
 
 
-def _sorted_axis(wl: np.ndarray, block: np.ndarray, notes: list[str], where: str
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+def _sorted_axis(
+    wl: np.ndarray, block: np.ndarray, notes: list[str], where: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Sort wavelength columns increasing; returns (wl, block, order or None if unchanged)."""
     if wl.size < 2 or bool(np.all(np.diff(wl) > 0)):
         return wl, block, None
@@ -322,8 +361,7 @@ def _new_session(out: str | os.PathLike, metadata: dict[str, Any]) -> Iterator[S
                 os.replace(tmp, out)
             except OSError as err:
                 ok = False
-                raise SessionError(out, f"could not be written ({err.strerror or err})."
-                                   ) from None
+                raise SessionError(out, f"could not be written ({err.strerror or err}).") from None
             finally:
                 if not ok:
                     for p in sidecars:
@@ -334,9 +372,15 @@ def _new_session(out: str | os.PathLike, metadata: dict[str, Any]) -> Iterator[S
 
 
 def _import_meta(fmt: str, src: Path, **extra: Any) -> dict[str, Any]:
-    return {"rig": "imported",
-            "import": {"format": fmt, "source": str(src.resolve()), "imported_at": time.time(),
-                       **extra}}
+    return {
+        "rig": "imported",
+        "import": {
+            "format": fmt,
+            "source": str(src.resolve()),
+            "imported_at": time.time(),
+            **extra,
+        },
+    }
 
 
 def _as_stored_counts(block: np.ndarray) -> np.ndarray:

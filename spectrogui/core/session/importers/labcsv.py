@@ -59,27 +59,37 @@ def _find_columns(path: Path, names: Sequence[str], wanted: Sequence[str]) -> li
     for w in wanted:
         hits = [i for i, n in enumerate(lower) if n == w]
         if not hits:
-            raise SessionError(path, f"has no {w!r} column (expected {','.join(wanted)}); its "
-                                     f"columns are: {_describe(names)}.")
+            raise SessionError(
+                path,
+                f"has no {w!r} column (expected {','.join(wanted)}); its "
+                f"columns are: {_describe(names)}.",
+            )
         if len(hits) > 1:
             raise SessionError(path, f"has {len(hits)} columns named {w!r}.")
         out.append(hits[0])
     return out
 
 
-def _read_lab_spectral(path: Path, rel: str, notes: list[str]
-                       ) -> tuple[list[int], list[int] | None, np.ndarray, np.ndarray]:
+def _read_lab_spectral(
+    path: Path, rel: str, notes: list[str]
+) -> tuple[list[int], list[int] | None, np.ndarray, np.ndarray]:
     """(t_ns, index or None, counts (n, px) float64, wavelengths nm) of a spectral file."""
     names, rows, lines = _read_csv(path, _read_text(path))
     (ti,) = _find_columns(path, names, ("time",))
-    wl_names = names[ti + 1:]
+    wl_names = names[ti + 1 :]
     if not wl_names:
-        raise SessionError(path, "has no wavelength columns after 'time' (the lab layout: "
-                                 "index, time, then one column per wavelength in nm).")
+        raise SessionError(
+            path,
+            "has no wavelength columns after 'time' (the lab layout: "
+            "index, time, then one column per wavelength in nm).",
+        )
     for j, h in enumerate(wl_names):
         if not _NUMERIC_HEADER.match(h):
-            raise SessionError(path, f"column {ti + 2 + j} header {h!r} is not a wavelength "
-                                     "(after 'time' every header must be a number in nm).")
+            raise SessionError(
+                path,
+                f"column {ti + 2 + j} header {h!r} is not a wavelength "
+                "(after 'time' every header must be a number in nm).",
+            )
     idx, wl, _ = _wavelength_columns(path, names, set(range(ti + 1)))
     t_ns = _times_ns(path, rows, lines, ti, names[ti])
     block = _float_block(path, rows, lines, idx, [names[i] for i in idx])
@@ -112,9 +122,16 @@ def _read_png(path: Path) -> tuple[bytes, int, int]:
     img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
     if img is None or img.size == 0:
         raise SessionError(path, "is a damaged PNG image (it cannot be decoded).")
-    ok, jpeg = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY,
-                                          cv2.IMWRITE_JPEG_SAMPLING_FACTOR,
-                                          cv2.IMWRITE_JPEG_SAMPLING_FACTOR_444])
+    ok, jpeg = cv2.imencode(
+        ".jpg",
+        img,
+        [
+            cv2.IMWRITE_JPEG_QUALITY,
+            JPEG_QUALITY,
+            cv2.IMWRITE_JPEG_SAMPLING_FACTOR,
+            cv2.IMWRITE_JPEG_SAMPLING_FACTOR_444,
+        ],
+    )
     if not ok:
         raise SessionError(path, "could not be re-encoded as JPEG.")
     return jpeg.tobytes(), int(img.shape[1]), int(img.shape[0])
@@ -141,16 +158,22 @@ def _read_lab_labels(path: Path) -> dict[str, dict[str, Any]]:
             except ValueError:
                 rot = math.nan
             if not math.isfinite(rot):
-                raise SessionError(path, f"line {line}, column 'rotation_deg': "
-                                         f"{_short(r[rc])} is not a finite number of degrees.")
-        out[sid] = {"label": r[label_col].strip() or None,
-                    "object_id": (r[oc].strip() or None) if oc is not None else None,
-                    "rotation_deg": rot}
+                raise SessionError(
+                    path,
+                    f"line {line}, column 'rotation_deg': "
+                    f"{_short(r[rc])} is not a finite number of degrees.",
+                )
+        out[sid] = {
+            "label": r[label_col].strip() or None,
+            "object_id": (r[oc].strip() or None) if oc is not None else None,
+            "rotation_deg": rot,
+        }
     return out
 
 
-def import_labcsv(src: str | os.PathLike, out: str | os.PathLike, *,
-                  label: str | None = None) -> ImportResult:
+def import_labcsv(
+    src: str | os.PathLike, out: str | os.PathLike, *, label: str | None = None
+) -> ImportResult:
     """Import a folder in the original lab's recording layout into a new session ``out``.
 
     ``label`` labels every trial (else ``labels.csv`` in ``src``, else none). See the module
@@ -161,8 +184,11 @@ def import_labcsv(src: str | os.PathLike, out: str | os.PathLike, *,
     _check_src_dir(src, "the lab's recordings (spectral/, finger_pos/, ...)")
     present = [f for f in LAB_FOLDERS if (src / f).is_dir()]
     if not present:
-        raise SessionError(src, "is not the lab's recording layout (no spectral/, "
-                                "finger_pos/, torque/, img_close/ or img_full/ folder).")
+        raise SessionError(
+            src,
+            "is not the lab's recording layout (no spectral/, "
+            "finger_pos/, torque/, img_close/ or img_full/ folder).",
+        )
     notes: list[str] = []
     files: dict[str, dict[str, Path]] = {}
     for folder in present:
@@ -180,8 +206,11 @@ def import_labcsv(src: str | os.PathLike, out: str | os.PathLike, *,
         files[folder] = found
     ids = sorted({sid for found in files.values() for sid in found}, key=_natural_key)
     if not ids:
-        raise SessionError(src, "holds no recordings (its spectral/, finger_pos/, torque/, "
-                                "img_close/ and img_full/ folders are empty).")
+        raise SessionError(
+            src,
+            "holds no recordings (its spectral/, finger_pos/, torque/, "
+            "img_close/ and img_full/ folders are empty).",
+        )
     labels: dict[str, dict[str, Any]] = {}
     labels_path = src / "labels.csv"
     if label is not None:
@@ -191,8 +220,9 @@ def import_labcsv(src: str | os.PathLike, out: str | os.PathLike, *,
         labels = _read_lab_labels(labels_path)
         unknown = sorted(set(labels) - set(ids), key=_natural_key)
         if unknown:
-            notes.append(f"labels.csv names {len(unknown)} id(s) with no recording: "
-                         f"{_describe(unknown, 8)}.")
+            notes.append(
+                f"labels.csv names {len(unknown)} id(s) with no recording: {_describe(unknown, 8)}."
+            )
 
     samples: list[_LabSample] = []
     axis: np.ndarray | None = None
@@ -210,10 +240,13 @@ def import_labcsv(src: str | os.PathLike, out: str | os.PathLike, *,
             if axis is None:
                 axis, axis_file = wl, rel
             elif wl.shape != axis.shape or not np.array_equal(wl, axis):
-                raise SessionError(path, f"has other wavelengths than {axis_file} "
-                                         f"({wl.size} columns, {wl[0]:g}-{wl[-1]:g} nm, vs "
-                                         f"{axis.size}, {axis[0]:g}-{axis[-1]:g} nm): a session "
-                                         "holds one wavelength axis per spectrometer.")
+                raise SessionError(
+                    path,
+                    f"has other wavelengths than {axis_file} "
+                    f"({wl.size} columns, {wl[0]:g}-{wl[-1]:g} nm, vs "
+                    f"{axis.size}, {axis[0]:g}-{axis[-1]:g} nm): a session "
+                    "holds one wavelength axis per spectrometer.",
+                )
             smp.spectra_t, smp.index, smp.counts = t_ns, index, block
         if sid in files.get("finger_pos", {}):
             t_ns, v = _read_lab_table(files["finger_pos"][sid], ("time", "pos", "force"))
@@ -225,20 +258,26 @@ def import_labcsv(src: str | os.PathLike, out: str | os.PathLike, *,
                 smp.images[stream] = _read_png(files[folder][sid])
         samples.append(smp)
 
-    all_t = [t for smp in samples for t in
-             (smp.spectra_t + (smp.finger[0] if smp.finger else [])
-              + (smp.torque[0] if smp.torque else []))]
+    all_t = [
+        t
+        for smp in samples
+        for t in (
+            smp.spectra_t
+            + (smp.finger[0] if smp.finger else [])
+            + (smp.torque[0] if smp.torque else [])
+        )
+    ]
     unix = bool(all_t) and all(1e18 <= t <= 4e18 for t in all_t)
-    meta = _import_meta("labcsv", src, label=label,
-                        labels_file="labels.csv" if labels else None)
+    meta = _import_meta("labcsv", src, label=label, labels_file="labels.csv" if labels else None)
     if unix:
         meta.update({"monotonic_origin_ns": 0, "wall_origin": 0.0})
     counts = Counter()
     n_events = 0
     with _new_session(out, meta) as s:
         if axis is not None:
-            s.register_stream(SPECTRUM_STREAM, "spectrum",
-                              identity={"source": "lab csv layout"}, wavelengths=axis)
+            s.register_stream(
+                SPECTRUM_STREAM, "spectrum", identity={"source": "lab csv layout"}, wavelengths=axis
+            )
         if any(smp.finger for smp in samples):
             s.register_stream("gripper", "gripper", identity={"source": "lab csv finger_pos"})
         for stream in ("endoscope", "scene"):
@@ -247,15 +286,22 @@ def import_labcsv(src: str | os.PathLike, out: str | os.PathLike, *,
         now = time.time()
         spectra_rows, frame_rows, gripper_rows = [], [], []
         for smp in samples:
-            times = smp.spectra_t + (smp.finger[0] if smp.finger else []) + \
-                (smp.torque[0] if smp.torque else [])
+            times = (
+                smp.spectra_t
+                + (smp.finger[0] if smp.finger else [])
+                + (smp.torque[0] if smp.torque else [])
+            )
             start, stop = (min(times), max(times)) if times else (0, 0)
             lab = labels.get(smp.sid, {})
             tid = s.begin_trial(
-                t_ns=start, label=label if label is not None else lab.get("label"),
-                object_id=lab.get("object_id"), rotation_deg=lab.get("rotation_deg"),
-                source=smp.source, author=IMPORT_AUTHOR,
-                started_at=start / 1e9 if unix and times else now)
+                t_ns=start,
+                label=label if label is not None else lab.get("label"),
+                object_id=lab.get("object_id"),
+                rotation_deg=lab.get("rotation_deg"),
+                source=smp.source,
+                author=IMPORT_AUTHOR,
+                started_at=start / 1e9 if unix and times else now,
+            )
             for stream in ("scene", "endoscope"):
                 if stream in smp.images:
                     jpeg, w, h = smp.images[stream]
@@ -264,24 +310,44 @@ def import_labcsv(src: str | os.PathLike, out: str | os.PathLike, *,
             if smp.counts is not None:
                 for k, t in enumerate(smp.spectra_t):
                     dev = smp.index[k] if smp.index is not None else None
-                    spectra_rows.append((SPECTRUM_STREAM, tid, counts[SPECTRUM_STREAM], t, dev,
-                                         None, 0.0, 1, None, smp.counts[k]))
+                    spectra_rows.append(
+                        (
+                            SPECTRUM_STREAM,
+                            tid,
+                            counts[SPECTRUM_STREAM],
+                            t,
+                            dev,
+                            None,
+                            0.0,
+                            1,
+                            None,
+                            smp.counts[k],
+                        )
+                    )
                     counts[SPECTRUM_STREAM] += 1
             if smp.finger:
-                for t, pos, force in zip(smp.finger[0], smp.finger[1].tolist(),
-                                         smp.finger[2].tolist()):
-                    gripper_rows.append((tid, counts["gripper"], t, pos, pos, force, 0.0, 0, 1,
-                                         0, 0))
+                for t, pos, force in zip(
+                    smp.finger[0], smp.finger[1].tolist(), smp.finger[2].tolist()
+                ):
+                    gripper_rows.append(
+                        (tid, counts["gripper"], t, pos, pos, force, 0.0, 0, 1, 0, 0)
+                    )
                     counts["gripper"] += 1
             if smp.torque:
                 for t, (x, y, z) in zip(smp.torque[0], smp.torque[1].tolist()):
-                    s.add_event(TORQUE_EVENT, json.dumps({"x": x, "y": y, "z": z}), t_ns=t,
-                                stream="torque", trial_id=tid)
+                    s.add_event(
+                        TORQUE_EVENT,
+                        json.dumps({"x": x, "y": y, "z": z}),
+                        t_ns=t,
+                        stream="torque",
+                        trial_id=tid,
+                    )
                     n_events += 1
             s.end_trial(tid, t_ns=stop, status="completed")
         s.insert_spectra(spectra_rows)
         s.insert_frames(frame_rows)
         s.insert_gripper_states(gripper_rows)
         s.set_meta("import", {**meta["import"], "notes": notes})
-    return ImportResult(Path(out), len(samples), dict(counts), n_events, notes,
-                        time.perf_counter() - t0)
+    return ImportResult(
+        Path(out), len(samples), dict(counts), n_events, notes, time.perf_counter() - t0
+    )

@@ -38,15 +38,15 @@ SLURP_TRIAL_SPACING_NS = 10_000_000_000
 SLURP_SPECTRUM_SPACING_NS = 100_000_000
 _PIXEL = re.compile(r"^Pixel (\d+)$")
 _CHANNEL = re.compile(r"^Channel_(\d+)$")
-_ENV_COLUMNS = {"Lamp_Power": "lamp_power", "Humidity": "humidity",
-                "Temperature": "temperature"}
+_ENV_COLUMNS = {"Lamp_Power": "lamp_power", "Humidity": "humidity", "Temperature": "temperature"}
 
 
 def _read_slurp_table(path: Path) -> dict[str, tuple[str, str, str]]:
     """``{file ID: (material, content, container letter)}`` from container_substrate.csv."""
     if not path.is_file():
-        raise SessionError(path, "is missing: it maps the data files to container material "
-                                 "and content.")
+        raise SessionError(
+            path, "is missing: it maps the data files to container material and content."
+        )
     _, rows, lines = _read_csv(path, _read_text(path))
     contents: list[str] | None = None
     out: dict[str, tuple[str, str, str]] = {}
@@ -67,8 +67,11 @@ def _read_slurp_table(path: Path) -> dict[str, tuple[str, str, str]]:
             letter = re.match(r"[A-Za-z]*", cell).group(0)
             out[cell] = (head, contents[j] if j < len(contents) else "", letter)
     if contents is None or not out:
-        raise SessionError(path, "is not the SLURP container/content table (no row starting "
-                                 "'container / substrate' followed by one row per material).")
+        raise SessionError(
+            path,
+            "is not the SLURP container/content table (no row starting "
+            "'container / substrate' followed by one row per material).",
+        )
     return out
 
 
@@ -81,16 +84,21 @@ def _read_slurp_reference(path: Path, wanted: Sequence[str], kind: str, it_ms: f
     names, rows, lines = _read_csv(path, _read_text(path))
     missing = [w for w in wanted if w not in names]
     if missing:
-        raise SessionError(path, f"has no column {missing[0]!r} (the data files have "
-                                 f"{wanted[0]} .. {wanted[-1]}).")
+        raise SessionError(
+            path, f"has no column {missing[0]!r} (the data files have {wanted[0]} .. {wanted[-1]})."
+        )
     if not rows:
         raise SessionError(path, "has a header but no readings.")
     cols = [names.index(w) for w in wanted]
     block = _float_block(path, rows, lines, cols, list(wanted))
     try:
-        return Reference.from_scans(kind, block, integration_time_ms=it_ms,
-                                    acquired_at=path.stat().st_mtime,
-                                    device_serial="SLURP")
+        return Reference.from_scans(
+            kind,
+            block,
+            integration_time_ms=it_ms,
+            acquired_at=path.stat().st_mtime,
+            device_serial="SLURP",
+        )
     except SpectrumError as err:
         raise SessionError(path, f"is not a usable {kind} reference ({err}).") from None
 
@@ -109,11 +117,18 @@ def import_slurp(src: str | os.PathLike, out: str | os.PathLike) -> ImportResult
     _check_src_dir(src, "the SLURP dataset (holding data/ and calibration/)")
     data_dir = src / "data" / "container_content"
     if not data_dir.is_dir():
-        raise SessionError(src, "is not the SLURP dataset folder (no "
-                                "data/container_content/ folder in it).")
+        raise SessionError(
+            src, "is not the SLURP dataset folder (no data/container_content/ folder in it)."
+        )
     table = _read_slurp_table(src / "data" / "container_substrate.csv")
-    files = sorted((p for p in data_dir.iterdir() if p.suffix.lower() == ".csv"
-                    and not p.name.startswith(".")), key=lambda p: _natural_key(p.stem))
+    files = sorted(
+        (
+            p
+            for p in data_dir.iterdir()
+            if p.suffix.lower() == ".csv" and not p.name.startswith(".")
+        ),
+        key=lambda p: _natural_key(p.stem),
+    )
     if not files:
         raise SessionError(data_dir, "holds no .csv data files.")
     notes: list[str] = []
@@ -122,8 +137,11 @@ def import_slurp(src: str | os.PathLike, out: str | os.PathLike) -> ImportResult
     parsed = []
     for path in files:
         if path.stem not in table:
-            raise SessionError(path, "is not in the container/content table "
-                                     "data/container_substrate.csv: no material known.")
+            raise SessionError(
+                path,
+                "is not in the container/content table "
+                "data/container_substrate.csv: no material known.",
+            )
         names, rows, lines = _read_csv(path, _read_text(path))
         px = [n for n in names if _PIXEL.match(n)]
         ch = [n for n in names if _CHANNEL.match(n)]
@@ -148,16 +166,20 @@ def import_slurp(src: str | os.PathLike, out: str | os.PathLike) -> ImportResult
     it_all = np.concatenate([b[:, n.index("Integration_Time")] for _, n, b in parsed])
     it_ms = float(it_all[0])
     if not np.all(it_all == it_ms):
-        notes.append(f"integration times differ between spectra ({np.unique(it_all)} ms); "
-                     f"the references are taken as {it_ms:g} ms.")
+        notes.append(
+            f"integration times differ between spectra ({np.unique(it_all)} ms); "
+            f"the references are taken as {it_ms:g} ms."
+        )
 
     cal_dir = src / "calibration"
     calibration = None
     try:
-        dark = _read_slurp_reference(cal_dir / "hamamatsu_black_ref.csv", pixel_names, "dark",
-                                     it_ms)
-        white = _read_slurp_reference(cal_dir / "hamamatsu_white_ref.csv", pixel_names,
-                                      "white", it_ms)
+        dark = _read_slurp_reference(
+            cal_dir / "hamamatsu_black_ref.csv", pixel_names, "dark", it_ms
+        )
+        white = _read_slurp_reference(
+            cal_dir / "hamamatsu_white_ref.csv", pixel_names, "white", it_ms
+        )
         calibration = Calibration(dark, white)
         notes.extend(f"calibration: {w}" for w in calibration.warnings)
     except SessionError as err:
@@ -169,29 +191,46 @@ def import_slurp(src: str | os.PathLike, out: str | os.PathLike) -> ImportResult
         notes.append(f"no calibration stored: the Hamamatsu references are unusable ({err}).")
     manti_refs = {}
     if channel_names:
-        for kind, name in (("dark", "mantispectra_black_ref.csv"),
-                           ("white", "mantispectra_white_ref.csv")):
+        for kind, name in (
+            ("dark", "mantispectra_black_ref.csv"),
+            ("white", "mantispectra_white_ref.csv"),
+        ):
             path = cal_dir / name
             if path.is_file():
-                manti_refs[kind] = _read_slurp_reference(path, channel_names, kind,
-                                                         it_ms).to_dict()
+                manti_refs[kind] = _read_slurp_reference(path, channel_names, kind, it_ms).to_dict()
 
-    meta = _import_meta("slurp", src, citation="Hanson et al., SLURP! Spectroscopy of Liquids "
-                                               "Using Robot Pre-Touch Sensing, 2022")
+    meta = _import_meta(
+        "slurp",
+        src,
+        citation="Hanson et al., SLURP! Spectroscopy of Liquids "
+        "Using Robot Pre-Touch Sensing, 2022",
+    )
     if manti_refs:
         meta["mantispectra_references"] = manti_refs
     counts = Counter()
     n_events = 0
     attributes: dict[str, dict[str, str]] = {}
     with _new_session(out, meta) as s:
-        s.register_stream(SPECTRUM_STREAM, "spectrum",
-                          identity={"model": "Hamamatsu C12880MA", "source": "SLURP",
-                                    "pixels": pixel_names[0] + " .. " + pixel_names[-1]},
-                          wavelengths=wavelengths)
+        s.register_stream(
+            SPECTRUM_STREAM,
+            "spectrum",
+            identity={
+                "model": "Hamamatsu C12880MA",
+                "source": "SLURP",
+                "pixels": pixel_names[0] + " .. " + pixel_names[-1],
+            },
+            wavelengths=wavelengths,
+        )
         if channel_names:
-            s.register_stream("mantispectra", "spectrum",
-                              identity={"model": "Mantispectra SpectraPod", "source": "SLURP",
-                                        "channels": channel_names})
+            s.register_stream(
+                "mantispectra",
+                "spectrum",
+                identity={
+                    "model": "Mantispectra SpectraPod",
+                    "source": "SLURP",
+                    "channels": channel_names,
+                },
+            )
         cid = None
         if calibration is not None:
             cid = s.add_calibration(calibration.to_dict(), t_ns=0)
@@ -200,40 +239,79 @@ def import_slurp(src: str | os.PathLike, out: str | os.PathLike) -> ImportResult
         for k, (path, names, block) in enumerate(parsed):
             material, content, letter = table[path.stem]
             start = k * SLURP_TRIAL_SPACING_NS
-            tid = s.begin_trial(t_ns=start, label=material, object_id=path.stem,
-                                calibration_id=cid, source=f"data/container_content/{path.name}",
-                                author=IMPORT_AUTHOR, started_at=now)
-            attributes[str(tid)] = {"material": material, "content": content,
-                                    "container": letter}
+            tid = s.begin_trial(
+                t_ns=start,
+                label=material,
+                object_id=path.stem,
+                calibration_id=cid,
+                source=f"data/container_content/{path.name}",
+                author=IMPORT_AUTHOR,
+                started_at=now,
+            )
+            attributes[str(tid)] = {"material": material, "content": content, "container": letter}
             col = {n: i for i, n in enumerate(names)}
             px = _as_stored_counts(block[:, [col[n] for n in pixel_names]])
-            ch = _as_stored_counts(block[:, [col[n] for n in channel_names]]) \
-                if channel_names else None
+            ch = (
+                _as_stored_counts(block[:, [col[n] for n in channel_names]])
+                if channel_names
+                else None
+            )
             it = block[:, col["Integration_Time"]].tolist()
             env_cols = [(key, col[n]) for n, key in _ENV_COLUMNS.items() if n in col]
             last_env = None
             for i in range(block.shape[0]):
                 t = start + i * SLURP_SPECTRUM_SPACING_NS
-                spectra_rows.append((SPECTRUM_STREAM, tid, counts[SPECTRUM_STREAM], t, i, None,
-                                     it[i], 1, None, px[i]))
+                spectra_rows.append(
+                    (
+                        SPECTRUM_STREAM,
+                        tid,
+                        counts[SPECTRUM_STREAM],
+                        t,
+                        i,
+                        None,
+                        it[i],
+                        1,
+                        None,
+                        px[i],
+                    )
+                )
                 counts[SPECTRUM_STREAM] += 1
                 if ch is not None:
-                    spectra_rows.append(("mantispectra", tid, counts["mantispectra"], t, i,
-                                         None, it[i], 1, None, ch[i]))
+                    spectra_rows.append(
+                        (
+                            "mantispectra",
+                            tid,
+                            counts["mantispectra"],
+                            t,
+                            i,
+                            None,
+                            it[i],
+                            1,
+                            None,
+                            ch[i],
+                        )
+                    )
                     counts["mantispectra"] += 1
                 env = {key: _number(block[i, j]) for key, j in env_cols}
                 if env and env != last_env:
-                    s.add_event(ENVIRONMENT_EVENT, json.dumps(env, sort_keys=True), t_ns=t,
-                                stream="slurp", trial_id=tid)
+                    s.add_event(
+                        ENVIRONMENT_EVENT,
+                        json.dumps(env, sort_keys=True),
+                        t_ns=t,
+                        stream="slurp",
+                        trial_id=tid,
+                    )
                     n_events += 1
                     last_env = env
-            s.end_trial(tid, t_ns=start + block.shape[0] * SLURP_SPECTRUM_SPACING_NS,
-                        status="completed")
+            s.end_trial(
+                tid, t_ns=start + block.shape[0] * SLURP_SPECTRUM_SPACING_NS, status="completed"
+            )
         s.insert_spectra(spectra_rows)
         s.set_meta(TRIAL_ATTRIBUTES_KEY, attributes)
         s.set_meta("import", {**meta["import"], "notes": notes})
-    return ImportResult(Path(out), len(parsed), dict(counts), n_events, notes,
-                        time.perf_counter() - t0)
+    return ImportResult(
+        Path(out), len(parsed), dict(counts), n_events, notes, time.perf_counter() - t0
+    )
 
 
 def _number(x: float) -> int | float:

@@ -26,9 +26,14 @@ from spectrogui.core.session.importers.common import (
 
 
 # ------------------------------------------------------------------------ generic spectra CSV
-def import_spectra_csv(src: str | os.PathLike, out: str | os.PathLike, *, label_column: str,
-                       group_column: str | None = None, time_column: str | None = None
-                       ) -> ImportResult:
+def import_spectra_csv(
+    src: str | os.PathLike,
+    out: str | os.PathLike,
+    *,
+    label_column: str,
+    group_column: str | None = None,
+    time_column: str | None = None,
+) -> ImportResult:
     """Import a generic spectra CSV (one spectrum per row) into a new session ``out``.
 
     ``label_column``: the column holding each spectrum's class. ``group_column``: rows of
@@ -46,11 +51,14 @@ def import_spectra_csv(src: str | os.PathLike, out: str | os.PathLike, *, label_
     def find(name: str, what: str, option: str) -> int:
         hits = [i for i, h in enumerate(names) if h == name.strip()]
         if not hits:
-            raise SessionError(src, f"has no {what} column {name!r} ({option}); its columns "
-                                    f"are: {_describe(names)}.")
+            raise SessionError(
+                src,
+                f"has no {what} column {name!r} ({option}); its columns are: {_describe(names)}.",
+            )
         if len(hits) > 1:
-            raise SessionError(src, f"has {len(hits)} columns named {name!r}; the {what} "
-                                    "column must be unique.")
+            raise SessionError(
+                src, f"has {len(hits)} columns named {name!r}; the {what} column must be unique."
+            )
         return hits[0]
 
     li = find(label_column, "label", "--label-column")
@@ -67,8 +75,10 @@ def import_spectra_csv(src: str | os.PathLike, out: str | os.PathLike, *, label_
     block = _float_block(src, rows, lines, wl_idx, [names[i] for i in wl_idx])
     wl, block, _ = _sorted_axis(wl, block, notes, src.name)
     if others:
-        notes.append(f"{src.name}: ignored {len(others)} column(s) that are not wavelengths: "
-                     f"{_describe(others, 8)}.")
+        notes.append(
+            f"{src.name}: ignored {len(others)} column(s) that are not wavelengths: "
+            f"{_describe(others, 8)}."
+        )
     labels = [r[li].strip() or None for r in rows]
     if ti is not None:
         t_ns = _times_ns(src, rows, lines, ti, names[ti])
@@ -98,15 +108,24 @@ def import_spectra_csv(src: str | os.PathLike, out: str | os.PathLike, *, label_
                 where[g] = len(group_list)
                 group_list.append((g, [i]))
         if n_alone:
-            notes.append(f"{src.name}: {n_alone} row(s) have no {names[gi]!r} value: each is "
-                         "its own trial.")
+            notes.append(
+                f"{src.name}: {n_alone} row(s) have no {names[gi]!r} value: each is its own trial."
+            )
 
-    meta = _import_meta("csv", src, label_column=label_column, group_column=group_column,
-                        time_column=names[ti] if ti is not None else None)
+    meta = _import_meta(
+        "csv",
+        src,
+        label_column=label_column,
+        group_column=group_column,
+        time_column=names[ti] if ti is not None else None,
+    )
     with _new_session(out, meta) as s:
-        s.register_stream(SPECTRUM_STREAM, "spectrum",
-                          identity={"source": src.name, "format": "spectra csv"},
-                          wavelengths=wl)
+        s.register_stream(
+            SPECTRUM_STREAM,
+            "spectrum",
+            identity={"source": src.name, "format": "spectra csv"},
+            wavelengths=wl,
+        )
         now = time.time()
         spectra_rows = []
         seq = 0
@@ -115,24 +134,42 @@ def import_spectra_csv(src: str | os.PathLike, out: str | os.PathLike, *, label_
             labs = [labels[i] for i in idxs]
             main = Counter(labs).most_common(1)[0][0]
             source = src.name if gval is not None else f"{src.name}:{lines[idxs[0]]}"
-            tid = s.begin_trial(t_ns=min(ts), label=main, object_id=gval, source=source,
-                                author=IMPORT_AUTHOR, started_at=now)
+            tid = s.begin_trial(
+                t_ns=min(ts),
+                label=main,
+                object_id=gval,
+                source=source,
+                author=IMPORT_AUTHOR,
+                started_at=now,
+            )
             at_time: dict[int, tuple[str | None, int]] = {}
             for i in idxs:
-                spectra_rows.append((SPECTRUM_STREAM, tid, seq, t_ns[i], None, None, 0.0, 1,
-                                     None, block[i]))
+                spectra_rows.append(
+                    (SPECTRUM_STREAM, tid, seq, t_ns[i], None, None, 0.0, 1, None, block[i])
+                )
                 seq += 1
                 prev = at_time.setdefault(t_ns[i], (labels[i], lines[i]))
                 if prev[0] != labels[i]:
-                    raise SessionError(src, f"lines {prev[1]} and {lines[i]} are in the same "
-                                            f"group at the same time but labelled "
-                                            f"{prev[0]!r} and {labels[i]!r}: a time can "
-                                            "have one label per group.")
+                    raise SessionError(
+                        src,
+                        f"lines {prev[1]} and {lines[i]} are in the same "
+                        f"group at the same time but labelled "
+                        f"{prev[0]!r} and {labels[i]!r}: a time can "
+                        "have one label per group.",
+                    )
                 if labels[i] != main:
-                    s.add_label_event(tid, labels[i], old=main, reason="imported",
-                                      author=IMPORT_AUTHOR, start_ns=t_ns[i], end_ns=t_ns[i])
+                    s.add_label_event(
+                        tid,
+                        labels[i],
+                        old=main,
+                        reason="imported",
+                        author=IMPORT_AUTHOR,
+                        start_ns=t_ns[i],
+                        end_ns=t_ns[i],
+                    )
             s.end_trial(tid, t_ns=max(ts), status="completed")
         s.insert_spectra(spectra_rows)
         s.set_meta("import", {**meta["import"], "notes": notes})
-    return ImportResult(Path(out), len(group_list), {SPECTRUM_STREAM: len(rows)}, 0, notes,
-                        time.perf_counter() - t0)
+    return ImportResult(
+        Path(out), len(group_list), {SPECTRUM_STREAM: len(rows)}, 0, notes, time.perf_counter() - t0
+    )
