@@ -1,7 +1,9 @@
-"""Composition root: builds the rig, the acquisition hub, settings and calibration.
+"""The GUI's context: the station of :mod:`spectrogui.composition` plus what the window adds.
 
-The only module that knows which backend is real. The main window receives an
-:class:`AppContext` and never constructs devices itself.
+:func:`build_context` builds the rig, hub and calibration through
+:func:`~spectrogui.composition.build_station` (the same code the headless commands use) and
+adds the settings, jog control, recording, waypoints, the grasp wizard's control and the live
+classifier. The main window receives an :class:`AppContext` and never constructs devices.
 """
 
 from __future__ import annotations
@@ -11,129 +13,27 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from spectrogui.composition import (  # app_home, make_settings: re-exported for callers
+    Station,
+    app_home,
+    build_station,
+    make_settings,
+    sim_prepare_step,
+)
 from spectrogui.core.acquisition.hub import AcquisitionHub
 from spectrogui.core.grasp.collection_control import CollectionControl
 from spectrogui.core.grasp.manual_control import ManualControl
 from spectrogui.core.grasp.waypoints import WaypointBook
 from spectrogui.core.model.live_engine import LiveClassification
 from spectrogui.core.session.recording import RecordingControl
-from spectrogui.core.settings import Setting, SettingsStore
-from spectrogui.core.spectra.calibration_procedure import CalibrationFlow, CalibrationStep
-from spectrogui.core.spectra.display import DisplayMode
+from spectrogui.core.settings import SettingsStore
+from spectrogui.core.spectra.calibration_procedure import CalibrationFlow
 from spectrogui.core.taxonomy.editing import TAXONOMY_FILE, TaxonomyStore
 from spectrogui.devices.rig import Rig
 
 log = logging.getLogger(__name__)
 
 __all__ = ["AppContext", "app_home", "make_settings", "build_context"]
-
-
-def app_home(override: str | os.PathLike | None = None) -> Path:
-    """Folder for settings, window layout and calibration.
-
-    ``override``, else ``$SPECTROGUI_HOME``, else ``$XDG_DATA_HOME/spectrogui`` (default
-    ``~/.local/share/spectrogui``).
-    """
-    if override:
-        return Path(override)
-    if os.environ.get("SPECTROGUI_HOME"):
-        return Path(os.environ["SPECTROGUI_HOME"])
-    base = os.environ.get("XDG_DATA_HOME") or Path.home() / ".local" / "share"
-    return Path(base) / "spectrogui"
-
-
-def make_settings(path: Path | None) -> SettingsStore:
-    """The app's persistent settings, loaded from ``path`` when it exists."""
-    store = SettingsStore(
-        path,
-        [
-            Setting(
-                "spectrometer.integration_time_ms",
-                10.0,
-                minimum=0.1,
-                maximum=65535.0,
-                unit="ms",
-                label="Integration time",
-                description="Exposure of one scan. Longer: more signal, risk of saturation.",
-            ),
-            Setting(
-                "spectrometer.scans_to_average",
-                1,
-                minimum=1,
-                maximum=1000,
-                label="Scans to average",
-                description="Scans averaged into one spectrum: noise falls as 1/sqrt(N).",
-            ),
-            Setting(
-                "display.mode",
-                DisplayMode.RAW.value,
-                choices=[m.value for m in DisplayMode],
-                label="Display",
-            ),
-            Setting(
-                "display.smooth_window",
-                0,
-                minimum=0,
-                maximum=201,
-                label="Smoothing",
-                description="Savitzky-Golay window in pixels (order 5); 0 is off.",
-            ),
-            Setting("display.show_references", True, label="Show references"),
-            Setting(
-                "calibration.n_scans", 20, minimum=1, maximum=1000, label="Scans per reference"
-            ),
-            Setting(
-                "calibration.max_age_min",
-                30.0,
-                minimum=1.0,
-                maximum=24 * 60.0,
-                unit="min",
-                label="References valid for",
-            ),
-            Setting(
-                "recording.folder",
-                str((path.parent if path else Path.cwd()) / "sessions"),
-                label="Session folder",
-            ),
-            Setting("recording.label", "", label="Trial label"),
-            Setting("wizard.session_path", "", label="Session of the plan in progress"),
-            Setting(
-                "sequence.speed_m_s",
-                0.1,
-                minimum=0.005,
-                maximum=1.0,
-                unit="m/s",
-                label="Arm speed",
-                description="Speed of the arm's moves in the grasp.",
-            ),
-            Setting(
-                "sequence.hold_s",
-                1.0,
-                minimum=0.0,
-                maximum=60.0,
-                unit="s",
-                label="Hold",
-                description="How long the object is held lifted (paper: 1 s).",
-            ),
-            Setting(
-                "sequence.grip_speed",
-                0.5,
-                minimum=0.01,
-                maximum=1.0,
-                label="Finger speed",
-                description="Closing speed, 0-1 of the gripper's maximum.",
-            ),
-            Setting(
-                "sequence.check_held",
-                True,
-                label="Fail if the object slips",
-                description="LIFT, HOLD and LOWER fail the trial as soon as the gripper no "
-                "longer holds the object.",
-            ),
-        ],
-    )
-    store.load()
-    return store
 
 
 @dataclass
@@ -151,6 +51,7 @@ class AppContext:
     waypoints: WaypointBook | None = None
     collection: CollectionControl | None = None
     live: LiveClassification | None = None  # built by build_context
+    station: Station | None = None  # what build_context built the rig, hub and calibration as
     _unlisten: list = field(default_factory=list)
 
     @property
@@ -207,22 +108,8 @@ class AppContext:
         self.rig.close_all()  # also when the hub never started: emulators must stop
 
 
-def _sim_prepare_step(world):
-    """On the simulated rig, act out what the calibration prompts ask a technician to do."""
-    state = {"before": world.target}
-
-    def prepare(step: CalibrationStep) -> None:
-        if step is CalibrationStep.DARK_PROMPT:
-            if world.target not in ("dark_cap", "white_tile"):
-                state["before"] = world.target
-            world.place("dark_cap")
-        elif step is CalibrationStep.WHITE_PROMPT:
-            world.place("white_tile")
-        elif step in (CalibrationStep.DONE, CalibrationStep.IDLE):
-            if world.target in ("dark_cap", "white_tile"):
-                world.place(state["before"])
-
-    return prepare
+#: Kept for callers of the old name (tests, bench scripts): see ``composition.sim_prepare_step``.
+_sim_prepare_step = sim_prepare_step
 
 
 def build_context(
@@ -239,25 +126,22 @@ def build_context(
     Raises ValueError (``RigConfigError``) for a bad rig file and ``DeviceError`` when the
     emulated rig cannot start; both carry a one-line message.
     """
-    from spectrogui.devices.factory import rig_from_spec
-
     home_dir = app_home(home)
     home_dir.mkdir(parents=True, exist_ok=True)
-    the_rig = rig_from_spec(
-        rig, seed=seed, spectrometer_rate_hz=spectrometer_rate_hz, camera_fps=camera_fps
-    )
-    hub = AcquisitionHub(the_rig)
     settings = make_settings(home_dir / "settings.json")
-    prepare = _sim_prepare_step(the_rig.world) if the_rig.world is not None else None
-    calibration = CalibrationFlow(
-        hub,
+    station = build_station(
+        rig,
+        seed=seed,
+        spectrometer_rate_hz=spectrometer_rate_hz,
+        camera_fps=camera_fps,
         n_scans=settings["calibration.n_scans"].value,
-        path=home_dir / "calibration.json",
-        prepare_step=prepare,
+        calibration_path=home_dir / "calibration.json",
     )
+    the_rig, hub = station.rig, station.hub
     manual = ManualControl(the_rig.gripper, the_rig.arm)
     recording = RecordingControl(hub)
-    ctx = AppContext(the_rig, hub, settings, calibration, manual, home_dir, recording)
+    ctx = AppContext(the_rig, hub, settings, station.calibration, manual, home_dir, recording)
+    ctx.station = station
     _add_collection(ctx, **_rig_config_collection(the_rig))
     ctx.live = _live_classification(ctx)
     return ctx
@@ -342,7 +226,6 @@ def _add_collection(
     from spectrogui.core.grasp.waypoints import json_saver, load_json
 
     ctx.taxonomy = TaxonomyStore(ctx.home / TAXONOMY_FILE)
-    world = ctx.rig.world
     if waypoint_defaults is None:
         from spectrogui.devices.sim.world import SimWorld
 
@@ -361,8 +244,7 @@ def _add_collection(
         save = save or json_saver(path)
     ctx.waypoints = WaypointBook(waypoint_defaults, stored=stored_waypoints, check=check, save=save)
     # The emulated rig's spectrometer and cameras are simulated: its table gets the object.
-    table = world if world is not None else getattr(ctx.rig, "extras", {}).get("sim world")
-    place = table.place if table is not None else None
+    station = ctx.station if ctx.station is not None else Station(ctx.rig, ctx.hub, ctx.calibration)
     ctx.collection = CollectionControl(
         ctx.rig,
         ctx.hub,
@@ -370,6 +252,6 @@ def _add_collection(
         ctx.waypoints,
         taxonomy=lambda: ctx.taxonomy.taxonomy,
         motion=_motion(ctx.settings, limits),
-        calibration=lambda: ctx.calibration.calibration,
-        place=place,
+        calibration=ctx.calibration,
+        place=station.place,
     )

@@ -26,7 +26,6 @@ import argparse
 import sys
 import threading
 from pathlib import Path
-from types import SimpleNamespace
 
 from spectrogui.commands.termination import Terminated, install_sigterm, restore_sigterm
 
@@ -130,12 +129,12 @@ def _ask(prompt: str, yes: bool, answer: str = "") -> str:
 
 def run(args) -> int:
     """Run the plan; see the module docstring for the exit codes."""
-    owned: list = []  # the rig, closed on every way out (the emulated rig's emulators too)
+    owned: list = []  # the station, closed on every way out (the emulated rig's emulators too)
     try:
         return _run(args, owned)
     finally:
-        for rig in owned:
-            rig.close_all()
+        for station in owned:
+            station.close()
 
 
 def _rig_config(rig_name: str):
@@ -145,21 +144,6 @@ def _rig_config(rig_name: str):
     from spectrogui.devices.config import RigConfig
 
     return RigConfig.load(rig_name)
-
-
-def _build_rig(rig_name: str, rig_config, seed: int, rate: float):
-    """The rig ``--rig`` names: simulated, emulated, or built from the rig file."""
-    if rig_name == "sim":
-        from spectrogui.devices.sim import build_sim_rig
-
-        return build_sim_rig(seed=seed, spectrometer_rate_hz=rate)
-    if rig_name == "emulated":
-        from spectrogui.devices.emulated_rig import build_emulated_rig
-
-        return build_emulated_rig(seed, spectrometer_rate_hz=rate)
-    from spectrogui.devices.factory import build_rig
-
-    return build_rig(rig_config, spectrometer_rate_hz=rate)
 
 
 def _run(args, owned: list) -> int:
@@ -189,7 +173,6 @@ def _run(args, owned: list) -> int:
         return _fail(f"--frame-rate must be 0 or more frames/s, not {args.frame_rate:g}.")
 
     from spectrogui.core.grasp.plan import PlanError, attach_plan, entry_status, load_plan
-    from spectrogui.core.grasp.plan_run import PlanRun
     from spectrogui.core.grasp.sequence import SequenceConfig
     from spectrogui.core.taxonomy.classes import default_taxonomy
 
@@ -210,16 +193,19 @@ def _run(args, owned: list) -> int:
     taxonomy = default_taxonomy()
 
     from spectrogui.commands.record import integration_for
-    from spectrogui.core.acquisition.hub import AcquisitionHub
+    from spectrogui.composition import SessionRecording, build_station
     from spectrogui.core.session import Session
     from spectrogui.core.session.recorder import Recorder
 
     out = Path(args.out)
     try:
-        rig = _build_rig(rig_name, rig_config, seed, rate)
+        station = build_station(
+            rig_config if rig_config is not None else rig_name, seed=seed, spectrometer_rate_hz=rate
+        )
     except DeviceError as err:
         return _fail(str(err), 1)
-    owned.append(rig)
+    owned.append(station)
+    rig, hub = station.rig, station.hub
     existed = out.exists()
     metadata = {"rig": rig.name, "seed": seed, "created_by": "spectrogui collect"}
     if rig_config is not None:
@@ -255,7 +241,6 @@ def _run(args, owned: list) -> int:
     else:
         print(f"plan{name}: {total} trials into {out}", flush=True)
 
-    hub = AcquisitionHub(rig)
     hub.configure_spectrometer(integration_time_ms=integration_for(rate))
     recorder = Recorder(hub, session, frame_rate_hz=args.frame_rate or None)
     current = {"tag": ""}
@@ -267,16 +252,8 @@ def _run(args, owned: list) -> int:
                 print(f"{current['tag']}: {message}", flush=True)
 
     # The simulated table (also the emulated rig's) gets each trial's object.
-    table = rig.world if rig.world is not None else rig.extras.get("sim world")
-    run = PlanRun(
-        plan,
-        SimpleNamespace(recorder=recorder, session=session),
-        rig.arm,
-        rig.gripper,
-        hub,
-        config=config,
-        taxonomy=taxonomy,
-        place=table.place if table is not None else None,
+    run = station.plan_run(
+        plan, SessionRecording(recorder, session), config=config, taxonomy=taxonomy
     )
     seq = run.sequence
     seq.on_change = on_change

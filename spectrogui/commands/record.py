@@ -112,12 +112,13 @@ def run(args) -> int:
         return _fail(f"--frame-rate must be 0 or more frames/s, not {args.frame_rate:g}.")
     out = Path(args.out)
 
-    from spectrogui.core.acquisition.hub import SPECTRUM, AcquisitionHub
+    from spectrogui.composition import build_station
+    from spectrogui.core.acquisition.hub import SPECTRUM
     from spectrogui.core.session import Session
     from spectrogui.core.session.recorder import Recorder, RecorderError
-    from spectrogui.devices.sim import build_sim_rig
 
-    rig = build_sim_rig(seed=seed, spectrometer_rate_hz=rate)
+    station = build_station("sim", seed=seed, spectrometer_rate_hz=rate)
+    rig, hub = station.rig, station.hub
     world = rig.world
     label = args.label
     if label is not None:
@@ -136,7 +137,6 @@ def run(args) -> int:
             out, metadata={"rig": rig.name, "seed": seed, "created_by": "spectrogui record"}
         )
     )
-    hub = AcquisitionHub(rig)
     hub.configure_spectrometer(integration_time_ms=integration_for(rate))
     print_lock = threading.Lock()
 

@@ -13,11 +13,15 @@ import logging
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from spectrogui.core.grasp.plan import Plan, PlanError, entry_status, stored_plan
 from spectrogui.core.grasp.plan_run import PlanRun, PlanRunError
 from spectrogui.core.grasp.sequence import SequenceConfig
 from spectrogui.core.session import SESSION_SUFFIX, Session, SessionError
+
+if TYPE_CHECKING:
+    from spectrogui.core.spectra.calibration_procedure import CalibrationSource
 
 log = logging.getLogger(__name__)
 
@@ -74,7 +78,8 @@ class CollectionControl:
     ``recording``: the app's :class:`~spectrogui.core.session.recording.RecordingControl`;
     ``waypoints``: the :class:`~spectrogui.core.grasp.waypoints.WaypointBook`; ``motion()`` returns
     the current :class:`SequenceConfig` keyword arguments (speeds, hold, force...);
-    ``calibration()`` the calibration in force (stored with the session); ``place`` puts a
+    ``calibration`` holds the calibration in force (a ``CalibrationFlow``; stored with the
+    session when recording starts); ``place`` puts a
     class's object on the simulated table (None on a real rig).
     """
 
@@ -87,7 +92,7 @@ class CollectionControl:
         *,
         taxonomy=None,
         motion: Callable[[], dict] = dict,
-        calibration: Callable[[], object] = lambda: None,
+        calibration: CalibrationSource | None = None,
         place: Callable[[str], None] | None = None,
     ) -> None:
         self.rig = rig
@@ -127,7 +132,7 @@ class CollectionControl:
             raise PlanRunError(f"already recording into {rec.path}; stop that recording first.")
         config = self.sequence_config()
         if not rec.recording:
-            cal = self.calibration()
+            cal = self.calibration.calibration if self.calibration is not None else None
             rec.start(
                 path,
                 metadata={

@@ -18,6 +18,7 @@ import statistics
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Protocol
 
 from spectrogui.core.grasp.plan import _META_SKIPS as META_SKIPS
 from spectrogui.core.grasp.plan import Plan, PlanEntry, attach_plan, entry_status, skips
@@ -28,7 +29,25 @@ from spectrogui.core.grasp.sequence import (
     SequenceState,
 )
 
-__all__ = ["PlanRun", "PlanRunError", "ClassProgress", "ResumePoint"]
+if TYPE_CHECKING:
+    from spectrogui.core.session.recorder import Recorder
+    from spectrogui.core.session.store import Session
+
+__all__ = ["PlanRun", "PlanRunError", "ClassProgress", "ResumePoint", "RecordingTarget"]
+
+
+class RecordingTarget(Protocol):
+    """Where a plan run records: the session file and the recorder writing into it. A
+    ``RecordingControl`` in the app; ``composition.SessionRecording`` in ``collect``."""
+
+    @property
+    def recorder(self) -> Recorder | None:
+        """The running recorder (None: not recording)."""
+
+    @property
+    def session(self) -> Session | None:
+        """The session the recorder writes (None: not recording)."""
+
 
 #: Used for the ETA before any trial of this run has finished (s per trial).
 DEFAULT_TRIAL_S = 20.0
@@ -60,8 +79,8 @@ class ResumePoint:
 
 
 class PlanRun:
-    """Run ``plan`` into the session ``recording`` is recording (a
-    :class:`~spectrogui.core.session.recording.RecordingControl` already started).
+    """Run ``plan`` into the session ``recording`` is recording (a :class:`RecordingTarget`:
+    a :class:`~spectrogui.core.session.recording.RecordingControl` already started).
 
     ``arm``, ``gripper``, ``hub``: the rig's devices and acquisition hub; ``config`` the
     motion settings, or ``config_source()`` returns them afresh before each trial (settings
@@ -75,7 +94,7 @@ class PlanRun:
     def __init__(
         self,
         plan: Plan,
-        recording,
+        recording: RecordingTarget,
         arm,
         gripper,
         hub,

@@ -48,12 +48,16 @@ import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from spectrogui.core.acquisition.hub import SPECTRUM, AcquisitionHub, Sample
 from spectrogui.core.spectra.spectrum import SpectrumError
+
+if TYPE_CHECKING:
+    from spectrogui.core.spectra.calibration import Calibration
+    from spectrogui.core.spectra.calibration_procedure import CalibrationSource
 
 log = logging.getLogger(__name__)
 
@@ -194,7 +198,7 @@ class LiveClassification:
     def __init__(
         self,
         hub: AcquisitionHub,
-        calibration: Any,
+        calibration: CalibrationSource | Callable[[], Calibration | None] | None,
         *,
         recorder: Callable[[], Any] | None = None,
         gate: Callable[[np.ndarray, np.ndarray], bool] | None = None,

@@ -20,12 +20,22 @@ import enum
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Protocol
 
 from spectrogui.core.acquisition.hub import SPECTRUM, AcquisitionHub, Sample, Subscription
 from spectrogui.core.spectra.calibration import Calibration, ReferenceAccumulator
 from spectrogui.core.spectra.spectrum import SpectrumError
 
-__all__ = ["CalibrationStep", "CalibrationFlow"]
+__all__ = ["CalibrationStep", "CalibrationFlow", "CalibrationSource"]
+
+
+class CalibrationSource(Protocol):
+    """What holds the calibration in force (a :class:`CalibrationFlow`): read by whoever
+    turns counts into reflectance or stores the references with a recording."""
+
+    @property
+    def calibration(self) -> Calibration | None:
+        """The dark/white references in force, or None before the first calibration."""
 
 
 class CalibrationStep(enum.Enum):
