@@ -276,14 +276,13 @@ def build_station(
     camera_fps: float = 30.0,
     n_scans: int = 20,
     calibration_path: Path | None = None,
-    place_references: bool = True,
 ) -> Station:
     """The :class:`Station` for ``rig`` (see :func:`build_rig_for`); nothing started.
 
     ``n_scans`` readings are averaged per reference; ``calibration_path`` is where the
-    procedure keeps its references (the app's ``calibration.json``; None: not saved).
-    ``place_references`` False keeps a simulated table from placing the cap and the tile
-    (a test or an operator then answers the prompts).
+    procedure keeps its references (the app's ``calibration.json``; None: not saved). On
+    a rig with a simulated table (sim, emulated) the procedure places the probe cap and the
+    white tile itself.
     """
     the_rig = build_rig_for(
         rig, seed=seed, spectrometer_rate_hz=spectrometer_rate_hz, camera_fps=camera_fps
@@ -291,7 +290,7 @@ def build_station(
     try:
         hub = AcquisitionHub(the_rig)
         table = the_rig.world if the_rig.world is not None else the_rig.extras.get("sim world")
-        prepare = sim_prepare_step(table) if table is not None and place_references else None
+        prepare = sim_prepare_step(table) if table is not None else None
         flow = CalibrationFlow(hub, n_scans=n_scans, path=calibration_path, prepare_step=prepare)
     except BaseException:
         the_rig.close_all()

@@ -19,6 +19,7 @@ COMMANDS: list[str] = [
     "import_data",
     "review",
     "collect",
+    "calibrate",
     "probe",
     "train",
     "evaluate",

@@ -9,6 +9,13 @@ motion) it asks on the terminal: "Place Kiwi (real), rotated 20°, then press En
 placing the object is done for you (the simulated table gets the class's material). With a
 rig file the waypoints, motion limits and grip force threshold come from the file.
 
+Before the first trial the session gets dark/white references (see
+:mod:`spectrogui.commands.calibration_steps`): the ones it holds while they are valid for
+``--integration-time`` and ``--scans-to-average``, else new ones (placed by the simulated table
+on the sim and emulated rigs, asked for on the terminal on a real one), or ``--calibration
+FILE|home``; ``--no-calibration`` records raw counts on purpose. A plan with
+``recalibrate_every`` ("5 trials", "30 min") re-takes them between trials.
+
 An existing SESSION holding the same plan is resumed at the first trial that has not
 completed; failed trials are offered again ("r" retry, "s" skip with a reason, "q" quit).
 Ctrl+C (or SIGTERM) aborts the trial in progress: the arm stops, the trial is stored as
@@ -25,8 +32,10 @@ from __future__ import annotations
 import argparse
 import sys
 import threading
+import time
 from pathlib import Path
 
+from spectrogui.commands import calibration_steps
 from spectrogui.commands.termination import Terminated, install_sigterm, restore_sigterm
 
 NAME = "collect"
@@ -102,6 +111,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=argparse.SUPPRESS,
         help="seed of the simulated rig (default 0)",
     )
+    calibration_steps.add_arguments(parser)
 
 
 class _Quit(Exception):
@@ -125,6 +135,53 @@ def _ask(prompt: str, yes: bool, answer: str = "") -> str:
             "no answer (end of input); use --yes on the simulated rig to answer "
             "prompts automatically."
         ) from None
+
+
+class _Calibrating:
+    """The references the trials use: stored with the recording, re-taken between trials
+    when the plan's ``recalibrate_every`` (or their staleness) asks for it."""
+
+    def __init__(self, policy, settings, take, say, recorder, max_age_s: float) -> None:
+        self.policy = policy
+        self.max_age_s = max_age_s
+        self.settings = settings
+        self.take = take
+        self.say = say
+        self.recorder = recorder
+        self.calibration = None
+        self.since = time.monotonic()
+        self.trials_since = 0
+
+    def use(self, refs) -> None:
+        """Record with ``refs`` (a ``calibration_steps.References``) from now on."""
+        from spectrogui.commands.calibration_steps import META_CALIBRATION, RAW
+
+        if refs.calibration is None:
+            self.recorder.set_meta(META_CALIBRATION, RAW)
+            return
+        if refs.new:  # queued before the next trial: it refers to these references
+            self.recorder.add_calibration(refs.calibration)
+        self.recorder.set_meta(META_CALIBRATION, "references")
+        self.calibration = refs.calibration
+        self.since = time.monotonic()
+        self.trials_since = 0
+
+    def between_trials(self) -> None:
+        """Re-take the references if the plan asks for it now (none with --no-calibration)."""
+        if self.policy is None or self.calibration is None or self.trials_since == 0:
+            return
+        from spectrogui.commands.calibration_steps import References
+
+        reasons = []
+        if self.policy.due(self.trials_since, time.monotonic() - self.since):
+            reasons.append(f"the plan re-takes them every {self.policy}")
+        it, n = self.settings
+        reasons += self.calibration.staleness(
+            integration_time_ms=it, scans_to_average=n, max_age_s=self.max_age_s
+        )
+        if reasons:
+            self.say(f"calibrating again: {'; '.join(reasons)}")
+            self.use(References(self.take(), True, "taken"))
 
 
 def run(args) -> int:
@@ -171,6 +228,9 @@ def _run(args, owned: list) -> int:
         return _fail(f"--rate must be between 0 and 20000 spectra/s, not {rate:g}.")
     if not (args.frame_rate >= 0 and args.frame_rate < float("inf")):
         return _fail(f"--frame-rate must be 0 or more frames/s, not {args.frame_rate:g}.")
+    problem = calibration_steps.check_arguments(args)
+    if problem:
+        return _fail(problem)
 
     from spectrogui.core.grasp.plan import PlanError, attach_plan, entry_status, load_plan
     from spectrogui.core.grasp.sequence import SequenceConfig
@@ -192,15 +252,18 @@ def _run(args, owned: list) -> int:
         return _fail(str(err))
     taxonomy = default_taxonomy()
 
-    from spectrogui.commands.record import integration_for
     from spectrogui.composition import SessionRecording, build_station
     from spectrogui.core.session import Session
     from spectrogui.core.session.recorder import Recorder
 
     out = Path(args.out)
+    home = getattr(args, "home", None)
     try:
         station = build_station(
-            rig_config if rig_config is not None else rig_name, seed=seed, spectrometer_rate_hz=rate
+            rig_config if rig_config is not None else rig_name,
+            seed=seed,
+            spectrometer_rate_hz=rate,
+            n_scans=calibration_steps.n_scans(home),
         )
     except DeviceError as err:
         return _fail(str(err), 1)
@@ -241,7 +304,9 @@ def _run(args, owned: list) -> int:
     else:
         print(f"plan{name}: {total} trials into {out}", flush=True)
 
-    hub.configure_spectrometer(integration_time_ms=integration_for(rate))
+    settings = calibration_steps.spectrometer_settings(args, rate)
+    calibration_steps.configure(hub, settings)
+    stored = session.calibration()  # read now: once recording, the writer owns the session
     recorder = Recorder(hub, session, frame_rate_hz=args.frame_rate or None)
     current = {"tag": ""}
     print_lock = threading.Lock()
@@ -250,6 +315,20 @@ def _run(args, owned: list) -> int:
         if state.value == "running" and message.isupper():
             with print_lock:
                 print(f"{current['tag']}: {message}", flush=True)
+
+    def say(line: str) -> None:
+        with print_lock:
+            print(line, flush=True)
+
+    ask = calibration_steps.asker(station, args)
+    if ask is not None and args.yes:
+        ask = lambda prompt: _ask(prompt, True)  # noqa: E731
+
+    def take():
+        return calibration_steps.take_references(station.calibration, ask=ask, say=say)
+
+    max_age_s = calibration_steps.max_age_s(home)
+    calibrating = _Calibrating(plan.recalibrate_every, settings, take, say, recorder, max_age_s)
 
     # The simulated table (also the emulated rig's) gets each trial's object.
     run = station.plan_run(
@@ -264,8 +343,13 @@ def _run(args, owned: list) -> int:
         try:
             recorder.start()
             hub.start()
+            refs = calibration_steps.choose_references(
+                args, stored, settings, take=take, say=say, max_age_s=max_age_s
+            )
+            calibrating.use(refs)
             attempts: dict[int, int] = {}
             while (entry := run.current) is not None:
+                calibrating.between_trials()
                 tag = (
                     f"trial {entry.index + 1}/{total} {entry.label} rotated {entry.rotation_deg:g}°"
                 )
@@ -277,6 +361,7 @@ def _run(args, owned: list) -> int:
                 if answer.lower().startswith("q"):
                     raise _Quit("stopped by the operator")
                 run.start_current()
+                calibrating.trials_since += 1
                 while (result := run.poll()) is None:
                     seq.join(0.05)
                 if result.status == "completed":
@@ -313,6 +398,9 @@ def _run(args, owned: list) -> int:
                 file=sys.stderr,
                 flush=True,
             )
+        except calibration_steps.CalibrationFailed as err:
+            code = 1
+            print(f"spectrogui {NAME}: {err}", file=sys.stderr, flush=True)
         except _Quit as err:
             code = (
                 1

@@ -40,7 +40,11 @@ def summarize(session) -> dict[str, Any]:
     ([{id, label, object_id, rotation_deg, status, reason, start_ns, stop_ns, duration_s,
     excluded, source, counts: {stream: samples}, attributes}]), ``calibrations``, ``notes``,
     ``recorder_progress``, ``predictions`` ([{model_id, name, classes, predictions,
-    trials}] of the live classifier).
+    trials}] of the live classifier), ``references`` ([{id, integration_time_ms,
+    scans_to_average, n_pixels, acquired_at, device_serial, trials}]: every stored
+    calibration and the trial ids recorded with it; each trial also has its
+    ``calibration_id``), ``raw_counts`` (True for a session recorded with
+    ``--no-calibration``).
     """
     from spectrogui.core.session.importers import trial_attributes
 
@@ -64,6 +68,7 @@ def summarize(session) -> dict[str, Any]:
             info["wavelength_max_nm"] = float(wl.max())
         details[n] = info
     trials = session.trials()
+    calibration_of = dict(session.conn.execute("SELECT id, calibration_id FROM trials"))
     attrs = trial_attributes(session)
     span = session.time_span()
     by_label: dict[Any, list[int]] = {}
@@ -102,6 +107,7 @@ def summarize(session) -> dict[str, Any]:
                 "duration_s": t.duration_s,
                 "excluded": t.excluded,
                 "source": t.source,
+                "calibration_id": calibration_of.get(t.id),
                 "counts": {n: int(t.counts.get(n, 0)) for n in names},
                 "attributes": attrs.get(t.id, {}),
             }
@@ -110,10 +116,49 @@ def summarize(session) -> dict[str, Any]:
         "calibrations": int(
             session.conn.execute("SELECT count(*) FROM calibrations").fetchone()[0]
         ),
+        "references": _references(session, calibration_of),
+        "raw_counts": meta.get("calibration") == "none",
         "notes": len(session.notes()),
         "recorder_progress": session.recorder_progress(),
         "predictions": _predictions(session),
     }
+
+
+def _references(session, calibration_of: dict) -> list[dict[str, Any]]:
+    """Every stored calibration: settings of its references and the trials that used it."""
+    used: dict[int, list[int]] = {}
+    for tid, cid in calibration_of.items():
+        if cid is not None:
+            used.setdefault(int(cid), []).append(int(tid))
+    out = []
+    for cid, data in session.conn.execute("SELECT id, data FROM calibrations ORDER BY id"):
+        try:
+            d = json.loads(data)
+            dark, white = d["dark"], d["white"]
+            entry = {
+                "id": int(cid),
+                "integration_time_ms": float(dark["integration_time_ms"]),
+                "scans_to_average": int(dark["scans_to_average"]),
+                "n_pixels": len(dark["counts"]),
+                "acquired_at": min(float(dark["acquired_at"]), float(white["acquired_at"])),
+                "device_serial": dark.get("device_serial", ""),
+            }
+        except (ValueError, TypeError, KeyError):
+            entry = {"id": int(cid), "error": "not a readable calibration record"}
+        entry["trials"] = sorted(used.get(int(cid), []))
+        out.append(entry)
+    return out
+
+
+def _id_ranges(ids: list[int]) -> str:
+    """``[1, 2, 3, 5]`` -> ``"1-3, 5"``."""
+    parts: list[list[int]] = []
+    for i in ids:
+        if parts and i == parts[-1][1] + 1:
+            parts[-1][1] = i
+        else:
+            parts.append([i, i])
+    return ", ".join(str(a) if a == b else f"{a}-{b}" for a, b in parts)
 
 
 def _predictions(session) -> list[dict[str, Any]]:
@@ -204,6 +249,19 @@ def render(summary: dict[str, Any]) -> str:
         out.append(
             f"  predictions {m['predictions']:,} by {m['name'] or 'model'} "
             f"(id {m['model_id']}) in {m['trials']:,} trial(s)"
+        )
+    if summary.get("raw_counts"):
+        out.append("calibration: none, raw counts (recorded with --no-calibration)")
+    for ref in summary.get("references", []):
+        if "error" in ref:
+            out.append(f"calibration {ref['id']}: {ref['error']}")
+            continue
+        when = time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(ref["acquired_at"]))
+        used = ref["trials"]
+        out.append(
+            f"calibration {ref['id']}: {ref['integration_time_ms']:g} ms x "
+            f"{ref['scans_to_average']}, {ref['n_pixels']} px, taken {when}, "
+            + (f"used by trial(s) {_id_ranges(used)}" if used else "used by no trial")
         )
     trials = summary["trials"]
     statuses = ", ".join(f"{k} {v:,}" for k, v in sorted(summary["statuses"].items()))

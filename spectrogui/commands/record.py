@@ -1,10 +1,15 @@
 """``spectrogui record``: record the simulated rig into a session file, headless.
 
 ``spectrogui record --sim --seconds S --out FILE [--label CLASS] [--rate HZ]
-[--frame-rate HZ] [--seed N]`` records every stream of the simulated rig for S seconds as
-one trial labelled CLASS (default: the object the simulated table holds, "green apple/real"
-unless ``--label`` names another simulated object, which is then placed on the table). An
-existing FILE is opened and the trial is added to it.
+[--frame-rate HZ] [--seed N] [--calibration FILE|home | --no-calibration]
+[--integration-time MS] [--scans-to-average N]`` records every stream of the simulated rig
+for S seconds as one trial labelled CLASS (default: the object the simulated table holds,
+"green apple/real" unless ``--label`` names another simulated object, which is then placed
+on the table). An existing FILE is opened and the trial is added to it. Before the trial the session gets
+dark/white references as ``collect`` gives them (:mod:`spectrogui.commands.calibration_steps`:
+those it holds while valid, ``--calibration``, or new ones the simulated table places the cap
+and the tile for; ``--no-calibration`` records raw counts on purpose); their lines go to
+stderr.
 
 Output: a progress line per second on stderr (seconds, spectra committed, queue depth); after
 every commit one machine-readable line on stdout, flushed::
@@ -24,6 +29,7 @@ import threading
 import time
 from pathlib import Path
 
+from spectrogui.commands import calibration_steps
 from spectrogui.commands.termination import Terminated, install_sigterm, restore_sigterm
 
 NAME = "record"
@@ -78,6 +84,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=argparse.SUPPRESS,
         help="seed of the simulated rig (default 0)",
     )
+    calibration_steps.add_arguments(parser)
 
 
 def integration_for(rate_hz: float) -> float:
@@ -110,14 +117,20 @@ def run(args) -> int:
         return _fail(f"--rate must be between 0 and 20000 spectra/s, not {rate:g}.")
     if not (args.frame_rate >= 0 and args.frame_rate < float("inf")):
         return _fail(f"--frame-rate must be 0 or more frames/s, not {args.frame_rate:g}.")
+    problem = calibration_steps.check_arguments(args)
+    if problem:
+        return _fail(problem)
     out = Path(args.out)
+    home = getattr(args, "home", None)
 
     from spectrogui.composition import build_station
     from spectrogui.core.acquisition.hub import SPECTRUM
     from spectrogui.core.session import Session
     from spectrogui.core.session.recorder import Recorder, RecorderError
 
-    station = build_station("sim", seed=seed, spectrometer_rate_hz=rate)
+    station = build_station(
+        "sim", seed=seed, spectrometer_rate_hz=rate, n_scans=calibration_steps.n_scans(home)
+    )
     rig, hub = station.rig, station.hub
     world = rig.world
     label = args.label
@@ -128,16 +141,22 @@ def run(args) -> int:
             world.place(label)
     else:
         label = world.target
-    # Open (or create) only after the arguments are known good: a bad call leaves no file.
+    # Open (or create) only after the arguments and references are known good: a bad call
+    # leaves no file.
     existed = out.exists()
-    session = (
-        Session.open(out)
-        if existed
-        else Session.create(
+    session = Session.open(out) if existed else None
+    settings = calibration_steps.spectrometer_settings(args, rate)
+    calibration_steps.configure(hub, settings)
+    try:
+        refs = _references(args, station, session, settings, home)
+    except calibration_steps.CalibrationFailed as err:
+        if session is not None:
+            session.close()
+        return _fail(str(err), 1)
+    if session is None:
+        session = Session.create(
             out, metadata={"rig": rig.name, "seed": seed, "created_by": "spectrogui record"}
         )
-    )
-    hub.configure_spectrometer(integration_time_ms=integration_for(rate))
     print_lock = threading.Lock()
 
     def on_commit(committed: dict[str, int]) -> None:
@@ -152,11 +171,17 @@ def run(args) -> int:
     try:
         try:
             recorder.start()
+            if refs.calibration is not None:  # queued first: the trial refers to it
+                recorder.add_calibration(refs.calibration)
+            recorder.set_meta(
+                calibration_steps.META_CALIBRATION,
+                "references" if refs.calibration is not None else calibration_steps.RAW,
+            )
             trial_id = recorder.start_trial(label=label)
             print(
                 f"recording trial {trial_id} ({label}) into {out}"
                 f"{' (appending)' if existed else ''} for {seconds:g} s: spectrometer "
-                f"{rate:g}/s at {integration_for(rate):g} ms, frames "
+                f"{rate:g}/s at {settings[0]:g} ms, frames "
                 f"{args.frame_rate:g}/s per camera",
                 file=sys.stderr,
                 flush=True,
@@ -214,6 +239,33 @@ def run(args) -> int:
         flush=True,
     )
     return code
+
+
+def _references(args, station, session, settings, home):
+    """The references the trial records with (``calibration_steps.References``). New ones
+    are taken before the recording starts, with the hub running only for them, so the
+    trial still holds every sample the recorder stores."""
+
+    def say(line: str) -> None:
+        print(line, file=sys.stderr, flush=True)
+
+    def take():
+        station.hub.start()
+        try:
+            return calibration_steps.take_references(
+                station.calibration, ask=calibration_steps.asker(station, args), say=say
+            )
+        finally:
+            station.hub.stop()  # started again with the recording
+
+    return calibration_steps.choose_references(
+        args,
+        session.calibration() if session is not None else None,
+        settings,
+        take=take,
+        say=say,
+        max_age_s=calibration_steps.max_age_s(home),
+    )
 
 
 def _progress(recorder, elapsed: float, spectrum_stream: str) -> None:

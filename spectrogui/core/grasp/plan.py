@@ -27,6 +27,7 @@ __all__ = [
     "PlanError",
     "PlanEntry",
     "Plan",
+    "Recalibration",
     "load_plan",
     "attach_plan",
     "stored_plan",
@@ -73,10 +74,59 @@ class PlanEntry:
 
 
 @dataclass(frozen=True)
+class Recalibration:
+    """How often a plan wants its dark/white references re-taken between trials:
+    every ``every`` trials (``unit`` "trials") or minutes (``unit`` "min")."""
+
+    every: float
+    unit: str  # "trials" | "min"
+
+    def __str__(self) -> str:
+        unit = "trial" if self.unit == "trials" and self.every == 1 else self.unit
+        return f"{self.every:g} {unit}"
+
+    def due(self, trials_since: int, seconds_since: float) -> bool:
+        """True when ``trials_since`` trials ran or ``seconds_since`` seconds passed since
+        the references were taken (whichever this policy counts)."""
+        if self.unit == "trials":
+            return trials_since >= self.every
+        return seconds_since >= self.every * 60.0
+
+    @classmethod
+    def parse(cls, value: Any, source: str) -> Recalibration:
+        """``5`` or ``"5 trials"`` (trials), ``"30 min"`` (minutes); PlanError otherwise."""
+        problem = (
+            f'recalibrate_every must be a number of trials (5, "5 trials") or of minutes '
+            f'("30 min"), not {value!r}.'
+        )
+        if isinstance(value, bool):
+            raise PlanError(source, problem)
+        if isinstance(value, int):
+            number, unit = float(value), "trials"
+        elif isinstance(value, str) and len(value.split()) == 2:
+            text, word = value.split()
+            unit = {"trial": "trials", "trials": "trials", "min": "min", "minutes": "min"}.get(
+                word.lower(), ""
+            )
+            try:
+                number = float(text)
+            except ValueError:
+                raise PlanError(source, problem) from None
+            if not unit:
+                raise PlanError(source, problem)
+        else:
+            raise PlanError(source, problem)
+        if not (number > 0 and number < 1e6) or (unit == "trials" and not number.is_integer()):
+            raise PlanError(source, problem)
+        return cls(number, unit)
+
+
+@dataclass(frozen=True)
 class Plan:
     """``classes``: class ids in plan order; ``object_ids``: ``{class id: instance id}``;
     ``repeats`` per class; ``rotation_step_deg`` between repeats (degrees); ``order``
-    "by_class" or "interleaved"; ``name`` for people."""
+    "by_class" or "interleaved"; ``name`` for people; ``recalibrate_every``: re-take the
+    references between trials this often (None: only when they are missing or stale)."""
 
     classes: tuple[str, ...]
     repeats: int = 5
@@ -84,6 +134,7 @@ class Plan:
     order: str = "by_class"
     object_ids: tuple[tuple[str, str], ...] = ()
     name: str = ""
+    recalibrate_every: Recalibration | None = None
 
     @property
     def entries(self) -> list[PlanEntry]:
@@ -105,7 +156,7 @@ class Plan:
         """The plan as TOML-like data (what :func:`attach_plan` stores in the session)."""
         ids = dict(self.object_ids)
         classes = [{"id": c, **({"object_id": ids[c]} if c in ids else {})} for c in self.classes]
-        return {
+        out: dict[str, Any] = {
             "format": PLAN_FORMAT,
             "version": 1,
             "name": self.name,
@@ -114,6 +165,9 @@ class Plan:
             "order": self.order,
             "classes": classes,
         }
+        if self.recalibrate_every is not None:  # absent otherwise: older sessions compare equal
+            out["recalibrate_every"] = str(self.recalibrate_every)
+        return out
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], source: str = "<plan>", taxonomy=None) -> Plan:
@@ -128,7 +182,16 @@ class Plan:
         fmt = data.get("format", PLAN_FORMAT)
         if fmt != PLAN_FORMAT:
             raise PlanError(source, f"format must be {PLAN_FORMAT!r}, not {fmt!r}.")
-        known = {"format", "version", "name", "repeats", "rotation_step_deg", "order", "classes"}
+        known = {
+            "format",
+            "version",
+            "name",
+            "repeats",
+            "rotation_step_deg",
+            "order",
+            "classes",
+            "recalibrate_every",
+        }
         for key in data:
             if key not in known:
                 raise PlanError(source, f"unknown key {key!r} (known: {', '.join(sorted(known))}).")
@@ -190,7 +253,17 @@ class Plan:
             classes.append(cid)
             if oid is not None:
                 object_ids.append((cid, oid.strip()))
-        return cls(tuple(classes), int(repeats), float(step), order, tuple(object_ids), name)
+        recal = data.get("recalibrate_every")
+        recalibration = None if recal is None else Recalibration.parse(recal, source)
+        return cls(
+            tuple(classes),
+            int(repeats),
+            float(step),
+            order,
+            tuple(object_ids),
+            name,
+            recalibration,
+        )
 
     # -- progress in a session ---------------------------------------------------------------
     def next_trial(self, session) -> PlanEntry | None:

@@ -247,6 +247,8 @@ def _load_session(path: Path) -> Dataset:
                 f"{table.counts.shape[1]} values."
             )
         labels = s.sample_labels(table)
+        # ``collect`` / ``record`` --no-calibration mark a session recorded raw on purpose
+        raw_on_purpose = s.meta.get("calibration") == "none"
         cal_rows = dict(s.conn.execute("SELECT id, calibration_id FROM trials").fetchall())
         cal_cache: dict[int | None, Any] = {}
 
@@ -288,6 +290,12 @@ def _load_session(path: Path) -> Dataset:
             cal = calibration(cal_rows.get(int(tid)))
             if cal is None:
                 block = counts[sel]
+                if np.nanmax(np.abs(block)) > REFLECTANCE_MAX and raw_on_purpose:
+                    raise DatasetError(
+                        f"{path}: was recorded with --no-calibration (raw counts, no dark "
+                        "and white references), so it cannot be trained: record it again "
+                        "with references, or reuse earlier ones with --calibration FILE."
+                    )
                 if np.nanmax(np.abs(block)) > REFLECTANCE_MAX:
                     raise DatasetError(
                         f"{path}: holds raw counts (up to {np.nanmax(block):.0f}) but no "

@@ -39,6 +39,7 @@ __all__ = [
     "Reference",
     "ReferenceAccumulator",
     "dark_correct",
+    "white_saturation",
     "Calibration",
     "CALIBRATION_FORMAT",
     "CALIBRATION_VERSION",
@@ -487,6 +488,19 @@ def dark_correct(
     return arr - dark.counts
 
 
+def white_saturation(white: Reference) -> str:
+    """Why a white reference is unusable because pixels saturated (``""`` when none did):
+    the message the calibration procedure refuses the white reference with."""
+    sat = white.saturated
+    if not sat.any():
+        return ""
+    return (
+        f"White reference is saturated in {int(sat.sum())} of {white.n_pixels} pixels: "
+        f"reflectance there reads too high. Lower the integration time and record "
+        f"the references again."
+    )
+
+
 # --------------------------------------------------------------------------- calibration
 class Calibration:
     """A dark/white reference pair that turns raw counts into reflectance.
@@ -599,13 +613,9 @@ class Calibration:
     def _find_warnings(self) -> list[str]:
         out = []
         n = self.n_pixels
-        sat = self.white.saturated
-        if sat.any():
-            out.append(
-                f"White reference is saturated in {int(sat.sum())} of {n} pixels: "
-                f"reflectance there reads too high. Lower the integration time and record "
-                f"the references again."
-            )
+        saturated = white_saturation(self.white)
+        if saturated:
+            out.append(saturated)
         if self.dark.saturated.any():
             out.append(
                 f"Dark reference is saturated in {int(self.dark.saturated.sum())} pixels: "

@@ -5,7 +5,9 @@ Steps a technician goes through::
     IDLE --start()--> DARK_PROMPT --record()--> DARK_RECORDING --(N scans)--> WHITE_PROMPT
          --record()--> WHITE_RECORDING --(N scans)--> DONE (calibration stored)
 
-``cancel()`` goes back to IDLE from anywhere and keeps the previous calibration. Scans are
+``cancel()`` goes back to IDLE from anywhere and keeps the previous calibration. A white
+reference with saturated pixels, or one too little above the dark, is refused: the step goes
+back to its prompt with :attr:`CalibrationFlow.error` saying why. Scans are
 collected by a hub subscription on the spectrometer's reader thread; the GUI calls
 :meth:`CalibrationFlow.poll` from its timer to advance, so nothing blocks the GUI thread.
 
@@ -23,7 +25,11 @@ from pathlib import Path
 from typing import Protocol
 
 from spectrogui.core.acquisition.hub import SPECTRUM, AcquisitionHub, Sample, Subscription
-from spectrogui.core.spectra.calibration import Calibration, ReferenceAccumulator
+from spectrogui.core.spectra.calibration import (
+    Calibration,
+    ReferenceAccumulator,
+    white_saturation,
+)
 from spectrogui.core.spectra.spectrum import SpectrumError
 
 __all__ = ["CalibrationStep", "CalibrationFlow", "CalibrationSource"]
@@ -158,6 +164,10 @@ class CalibrationFlow:
                 self._dark = ref
                 self._goto(CalibrationStep.WHITE_PROMPT)
             elif self.step is CalibrationStep.WHITE_RECORDING:
+                saturated = white_saturation(ref)
+                if saturated:  # refused: reflectance would read too high there
+                    self._fail(saturated)
+                    return
                 cal = Calibration(self._dark, ref)
                 if self.path is not None:
                     cal.save(self.path)
