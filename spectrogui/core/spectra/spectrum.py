@@ -26,7 +26,6 @@ import operator
 from typing import Any
 
 import numpy as np
-from scipy.signal import savgol_filter
 
 __all__ = [
     "SATURATION_COUNTS",
@@ -227,6 +226,9 @@ def savgol_smooth(spectrum: Any, window: int = 11, polyorder: int = 5) -> np.nda
         )
     if np.isinf(arr).any():
         raise SpectrumError("Spectrum to smooth contains infinite values: the data is corrupt.")
+    # Imported on first use: the headless commands (and each of their restarts) never smooth.
+    from scipy.signal import savgol_filter
+
     out = np.array(arr, dtype=np.float64, copy=True)
     finite = np.isfinite(arr)
     block = out.reshape(-1, out.shape[-1])
