@@ -73,8 +73,12 @@ def main(argv: list[str]) -> int:
         except KeyboardInterrupt:
             print(f"spectrogui {args.command}: interrupted", file=sys.stderr)
             return 130
-    from spectrogui.app import build_context
+    from spectrogui.app import app_home, build_context
     from spectrogui.devices.base import DeviceError
+    from spectrogui.log_file import install_log_file
+
+    # Started from the desktop menu there is no terminal: the log file keeps what happened.
+    install_log_file(app_home(args.home), level=logging.DEBUG if args.verbose else logging.INFO)
 
     try:
         ctx = build_context(

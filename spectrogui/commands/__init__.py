@@ -22,6 +22,8 @@ COMMANDS: list[str] = [
     "probe",
     "train",
     "evaluate",
+    "install_desktop",
+    "install_udev",
 ]
 
 

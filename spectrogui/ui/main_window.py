@@ -17,6 +17,7 @@ from spectrogui.core.spectra.display import DisplayMode
 from spectrogui.ui.calibration_panel import CalibrationPanel
 from spectrogui.ui.camera_view import CameraView
 from spectrogui.ui.device_settings_panel import DeviceSettingsPanel
+from spectrogui.ui.help import install_help
 from spectrogui.ui.live import install_training_and_live
 from spectrogui.ui.recording_panel import RecordingPanel
 from spectrogui.ui.review import open_review, open_session_dialog
@@ -95,6 +96,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self._build_menus()
         self.wizard = install_wizard(self, ctx)
         install_training_and_live(self, ctx)  # self.training_tab, self.live_panel
+        install_help(self, ctx)  # Help > About SpectroGUI, Open log file
         self.resize(1400, 860)
         self._restore_layout()
 
