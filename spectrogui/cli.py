@@ -26,7 +26,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="sim|emulated|FILE",
         help="rig to drive: 'sim' (default) is simulated, 'emulated' runs the real "
         "gripper and arm drivers against protocol emulators, FILE is a rig "
-        "file (see resources/rig_example.toml)",
+        "file (see `spectrogui examples`)",
     )
     p.add_argument(
         "--home",

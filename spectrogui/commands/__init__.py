@@ -22,6 +22,7 @@ COMMANDS: list[str] = [
     "probe",
     "train",
     "evaluate",
+    "examples",
     "install_desktop",
     "install_udev",
 ]
