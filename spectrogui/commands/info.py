@@ -1,27 +1,35 @@
-"""``spectrogui info FILE [--json]``: what a session file holds.
+"""``spectrogui info FILE [--json]``: what a session or model file holds.
 
 Prints the format and app version, time span, streams with their sample counts, exit
 statuses, labels, and one line per trial (id, label, object, status, duration, samples per
 stream). ``--json`` prints one JSON object instead (see :func:`summarize`). The file is opened
 read-only, so it may be still recording; a missing, empty, truncated, foreign or newer file is
-one line naming the file and the problem (exit status 1) and is left untouched.
+one line naming the file and the problem (exit status 1) and is left untouched. A model file
+(``.sgmodel``) prints its format, the SpectroGUI version that wrote it, its estimator,
+classes and metrics (see :func:`summarize_model`).
 """
 
 from __future__ import annotations
 
 import json
 import sqlite3
+import sys
 import time
 from collections import Counter
 from typing import Any
 
 NAME = "info"
-HELP = "print a session's trials, labels, counts per stream, time span and exit statuses"
+HELP = (
+    "print a session's trials, labels, counts per stream, time span and exit statuses "
+    "(or a model file's version, classes and metrics)"
+)
 
 
 def add_arguments(parser) -> None:
     """Arguments: FILE and ``--json``."""
-    parser.add_argument("file", metavar="FILE", help="session file (.sgsession)")
+    parser.add_argument(
+        "file", metavar="FILE", help="session file (.sgsession) or model file (.sgmodel)"
+    )
     parser.add_argument(
         "--json",
         action="store_true",
@@ -240,8 +248,82 @@ def render(summary: dict[str, Any]) -> str:
     return "\n".join(out)
 
 
+def _is_model_file(path: str) -> bool:
+    from spectrogui.core.model.model_file import MODEL_SUFFIX
+
+    if path.endswith(MODEL_SUFFIX):
+        return True
+    try:
+        with open(path, "rb") as fh:
+            return fh.read(8) == b"SGMODEL1"
+    except OSError:
+        return False
+
+
+def summarize_model(model, path: str) -> dict[str, Any]:
+    """A loaded model file as one JSON-serialisable dict: ``file``, ``kind`` ("model"),
+    ``format_version``, ``app_version`` (the SpectroGUI that wrote it, None if older),
+    ``model_id``, ``name``, ``estimator``, ``n_components``, ``classes``, ``wavelength_min_nm``,
+    ``wavelength_max_nm``, ``n_wavelengths``, ``metrics`` (numbers only), ``data_sha256``."""
+    from spectrogui.core.model.model_file import MODEL_VERSION
+
+    wl = model.wavelengths
+    return {
+        "file": path,
+        "kind": "model",
+        "format_version": MODEL_VERSION,
+        "app_version": model.app_version,
+        "model_id": model.model_id,
+        "name": model.name,
+        "estimator": model.estimator,
+        "n_components": int(model.n_components),
+        "classes": list(model.classes),
+        "n_wavelengths": int(len(wl)),
+        "wavelength_min_nm": float(wl.min()),
+        "wavelength_max_nm": float(wl.max()),
+        "metrics": {
+            k: float(v)
+            for k, v in model.metrics.items()
+            if isinstance(v, (int, float)) and not isinstance(v, bool)
+        },
+        "data_sha256": model.data_sha256,
+    }
+
+
+def render_model(summary: dict[str, Any]) -> str:
+    """The human-readable report of :func:`summarize_model`'s dict."""
+    metrics = ", ".join(f"{k} {v:.3g}" for k, v in sorted(summary["metrics"].items()))
+    return "\n".join(
+        [
+            summary["file"],
+            f"  model file format {summary['format_version']}, SpectroGUI "
+            f"{summary['app_version'] or '? (written before versions were stored)'}",
+            f"  {summary['name'] or summary['estimator']} (id {summary['model_id']})",
+            f"  {len(summary['classes'])} classes, {summary['n_components']} NMF components, "
+            f"{summary['n_wavelengths']} wavelengths "
+            f"{summary['wavelength_min_nm']:.1f}-{summary['wavelength_max_nm']:.1f} nm",
+            f"  metrics: {metrics or '(none)'}",
+        ]
+    )
+
+
+def _run_model(args) -> int:
+    from spectrogui.core.model.model_file import ModelFileError, load_model
+
+    try:
+        model = load_model(args.file)
+    except ModelFileError as err:
+        print(f"spectrogui info: {err}", file=sys.stderr)
+        return 1
+    summary = summarize_model(model, str(args.file))
+    print(json.dumps(summary) if args.json else render_model(summary))
+    return 0
+
+
 def run(args) -> int:
     """Print the report; returns the exit code (SessionError is reported by the caller)."""
+    if _is_model_file(str(args.file)):
+        return _run_model(args)
     from spectrogui.core.session import Session, SessionError
 
     session = Session.open(args.file, read_only=True)

@@ -7,7 +7,8 @@ any edited byte is refused), then a zip written by ``numpy.savez_compressed`` ho
   projection, scaler, estimator parameters: logistic / linear SVM coefficients and
   intercepts, RBF SVM support vectors, dual coefficients, intercepts and gamma, MLP weights
   and biases; the calibration offsets), numeric dtypes only;
-* ``meta.json`` - UTF-8 JSON as a uint8 array: ``format``, ``version``, the model settings
+* ``meta.json`` - UTF-8 JSON as a uint8 array: ``format``, ``version``, ``app_version`` (the
+  SpectroGUI that wrote it; not part of the checksum or the model id), the model settings
   (classes, chain settings, estimator and hyperparameters, calibration slope, metrics,
   training settings, SHA-256 of the training data, taxonomy names and colours), the
   manifest of arrays (dtype and shape of each) and ``checksum``: SHA-256 over the arrays and
@@ -67,9 +68,12 @@ def model_bytes(model: TrainedModel) -> bytes:
         if v.dtype.str not in _DTYPES:
             arrays[k] = v.astype(np.float64) if v.dtype.kind == "f" else v.astype(np.int64)
     meta = model.meta()
+    from spectrogui import __version__
+
     doc = {
         "format": MODEL_FORMAT,
         "version": MODEL_VERSION,
+        "app_version": __version__,
         "model": meta,
         "model_id": model.model_id,
         "arrays": {k: [v.dtype.str, list(v.shape)] for k, v in arrays.items()},
@@ -197,9 +201,12 @@ def load_model_bytes(raw: bytes, where: str = "model") -> TrainedModel:
             "train the model again or restore the original file."
         )
     try:
-        return _build(arrays, meta)
+        model = _build(arrays, meta)
     except (ValueError, KeyError, TypeError, ChainError, IndexError) as err:
         raise ModelFileError(f"{where}: its contents are inconsistent ({err}).") from None
+    written_by = doc.get("app_version")
+    model.app_version = written_by if isinstance(written_by, str) else None
+    return model
 
 
 def _build(arrays: dict[str, np.ndarray], meta: dict) -> TrainedModel:

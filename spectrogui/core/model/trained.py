@@ -47,6 +47,9 @@ class TrainedModel:
     settings : dict - training settings (split, folds, seed, grids, ...).
     data_sha256 : str - fingerprint of the training data.
     taxonomy : dict - ``{"names": {id: display name}, "colours": {id: "#rrggbb"}}``.
+    app_version : str or None - SpectroGUI version that wrote the model file it was loaded
+        from (None for a model trained in this run, or a file from before versions were
+        stored).
     """
 
     def __init__(
@@ -70,6 +73,7 @@ class TrainedModel:
     ) -> None:
         self.classes = list(classes)
         self.chain = chain
+        self.app_version: str | None = None
         self.components = np.asarray(components, dtype=np.float64)
         self.projection = np.asarray(projection, dtype=np.float64)
         self.scaler_mean = np.asarray(scaler_mean, dtype=np.float64)
