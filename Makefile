@@ -7,7 +7,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: run test lint bench screenshot clean system-deps
+.PHONY: run test lint bench screenshot clean system-deps test-deps bundle bundle-test
 
 $(STAMP): pyproject.toml
 	@test -n "$(PYTHON)" || { echo "Python 3.10, 3.11 or 3.12 is needed (ur-rtde has no wheels beyond 3.12)."; exit 1; }
@@ -34,6 +34,32 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff format --check spectrogui tests bench packaging
 	$(VENV)/bin/lint-imports
 
+# Xvfb, xwininfo, desktop-file-validate for the desktop-entry and bundle tests.
+test-deps:
+	@sh packaging/test-deps.sh
+
+# The one-folder app for PCs without Python: dist/spectrogui/spectrogui (PyInstaller). It is
+# built from the wheel (installed into build/bundle/site), so it holds what the wheel ships.
+BUNDLE_TOOLS := $(VENV)/.bundle-tools
+$(BUNDLE_TOOLS): $(STAMP)
+	$(PY) -m pip install --quiet -e '.[test,bundle]'
+	@touch $(BUNDLE_TOOLS)
+
+bundle: $(BUNDLE_TOOLS) system-deps
+	rm -rf build/bundle/wheel build/bundle/site dist/spectrogui
+	@mkdir -p build/bundle
+	$(PY) -m build --no-isolation --outdir build/bundle/wheel . >build/bundle-wheel.log 2>&1 \
+	  || { cat build/bundle-wheel.log; exit 1; }
+	$(PY) -m pip install --quiet --no-deps --no-index --target build/bundle/site build/bundle/wheel/spectrogui-*.whl
+	PYTHONPATH=build/bundle/site SPECTROGUI_SITE=build/bundle/site $(VENV)/bin/pyinstaller \
+	  --noconfirm --log-level WARN --distpath dist --workpath build/bundle/work packaging/spectrogui.spec
+	@du -sh dist/spectrogui
+
+# Starts the bundle under Xvfb: --version, its window, its ur_rtde worker (a few minutes
+# with the build; not part of `make test`).
+bundle-test: bundle test-deps
+	$(PY) -m pytest -m bundle -p no:cacheprovider $(PYTEST_ARGS) tests/test_bundle.py
+
 bench: $(STAMP)
 	QT_QPA_PLATFORM=offscreen $(PY) bench/acquisition.py
 
@@ -41,4 +67,4 @@ screenshot: $(STAMP)
 	QT_QPA_PLATFORM=offscreen $(PY) packaging/screenshot.py docs/screenshot.png
 
 clean:
-	rm -rf $(VENV) build *.egg-info .pytest_cache
+	rm -rf $(VENV) build dist *.egg-info .pytest_cache

@@ -11,8 +11,9 @@ from __future__ import annotations
 import itertools
 import json
 import subprocess
-import sys
 import threading
+
+from spectrogui.python_child import module_command
 
 __all__ = ["RemoteError", "WorkerDied", "RTDEWorkerProcess"]
 
@@ -71,7 +72,8 @@ class RTDEWorkerProcess:
 
     def start(self) -> RTDEWorkerProcess:
         """Start the worker and wait until ur_rtde is loaded. Raises :class:`WorkerDied`."""
-        cmd = [sys.executable, "-m", "spectrogui.devices.ur.rtde_worker"]
+        # python -m ..., or the bundled app's own executable (it runs -m MODULE too).
+        cmd = module_command("spectrogui.devices.ur.rtde_worker")
         self._proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE)
         self._reader = threading.Thread(
             target=self._read, args=(self._proc,), name="ur-rtde worker replies", daemon=True

@@ -1,0 +1,157 @@
+"""The bundled app (``make bundle``) runs on its own: version, window, ur_rtde worker.
+
+Marked ``bundle``: run by ``make bundle-test`` after the build, not by ``make test``. Every
+command runs from an empty folder with an environment that names no Python or venv, so
+the bundle can only use what it carries.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+from spectrogui import __version__
+
+ROOT = Path(__file__).resolve().parents[1]
+BUNDLE = ROOT / "dist" / "spectrogui" / "spectrogui"
+
+pytestmark = pytest.mark.bundle
+
+
+@pytest.fixture(scope="module")
+def bundle() -> Path:
+    if not BUNDLE.is_file():
+        pytest.fail(f"{BUNDLE} does not exist: run `make bundle` first")
+    return BUNDLE
+
+
+@pytest.fixture
+def clean_env(tmp_path) -> dict[str, str]:
+    """No PYTHON*, no venv on PATH, a fresh app home."""
+    env = {
+        k: v for k, v in os.environ.items() if not k.startswith(("PYTHON", "VIRTUAL_ENV", "QT_"))
+    }
+    env["PATH"] = "/usr/local/bin:/usr/bin:/bin"
+    env["SPECTROGUI_HOME"] = str(tmp_path / "home")
+    return env
+
+
+def test_bundle_prints_its_version(bundle, tmp_path, clean_env):
+    res = subprocess.run(
+        [str(bundle), "--version"],
+        cwd=tmp_path,
+        env=clean_env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == f"spectrogui {__version__}"
+
+
+def test_bundle_carries_qt_xcb_plugin_with_every_library_it_needs(bundle):
+    plugin = bundle.parent / "_internal" / "PySide6" / "Qt" / "plugins" / "platforms" / "libqxcb.so"
+    assert plugin.is_file()
+    ldd = subprocess.run(["ldd", str(plugin)], capture_output=True, text=True, timeout=60).stdout
+    assert "not found" not in ldd, ldd
+
+
+def test_bundle_runs_the_ur_rtde_worker_as_its_own_child(bundle, tmp_path, clean_env):
+    proc = subprocess.Popen(
+        [str(bundle), "-m", "spectrogui.devices.ur.rtde_worker"],
+        cwd=tmp_path,
+        env=clean_env,
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+    )
+    try:
+        first = proc.stdout.readline()
+        assert json.loads(first) == {"ready": True}  # ur_rtde loaded inside the bundle
+    finally:
+        proc.stdin.close()  # the worker's signal to exit
+        assert proc.wait(timeout=60) == 0
+
+
+@pytest.fixture
+def xvfb():
+    """A virtual X server; its DISPLAY."""
+    if shutil.which("Xvfb") is None or shutil.which("xwininfo") is None:
+        pytest.fail("Xvfb / xwininfo missing: run `make test-deps` (packaging/test-deps.sh)")
+    read, write = os.pipe()
+    proc = subprocess.Popen(
+        ["Xvfb", "-displayfd", str(write), "-screen", "0", "1400x900x24", "-nolisten", "tcp"],
+        pass_fds=(write,),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    os.close(write)
+    with os.fdopen(read) as f:
+        number = f.readline().strip()
+    assert number, "Xvfb did not start"
+    yield f":{number}"
+    proc.terminate()
+    proc.wait(timeout=30)
+
+
+def windows(display: str) -> str:
+    return subprocess.run(
+        ["xwininfo", "-root", "-tree"],
+        env={**os.environ, "DISPLAY": display},
+        capture_output=True,
+        text=True,
+        timeout=30,
+    ).stdout
+
+
+def children(pid: int) -> list[str]:
+    out = subprocess.run(
+        ["ps", "--ppid", str(pid), "-o", "args="], capture_output=True, text=True, timeout=30
+    ).stdout
+    return [line.strip() for line in out.splitlines() if line.strip()]
+
+
+def test_bundle_window_comes_up_on_the_emulated_rig_and_closes_cleanly(
+    bundle, tmp_path, clean_env, xvfb
+):
+    env = {**clean_env, "DISPLAY": xvfb, "QT_QPA_PLATFORM": "xcb"}
+    proc = subprocess.Popen(
+        [str(bundle), "--rig", "emulated"],
+        cwd=tmp_path,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    log = Path(clean_env["SPECTROGUI_HOME"]) / "spectrogui.log"
+    try:
+        deadline = time.monotonic() + 180
+        while time.monotonic() < deadline and proc.poll() is None:
+            if '("spectrogui" "SpectroGUI")' in windows(xvfb) and "running on" in (
+                log.read_text() if log.exists() else ""
+            ):
+                break
+            time.sleep(1)
+        assert proc.poll() is None, proc.stdout.read()
+        tree = windows(xvfb)
+        assert '"SpectroGUI": ("spectrogui" "SpectroGUI")' in tree, tree  # title and WM_CLASS
+        # The RTDE emulator and the ur_rtde worker: the bundle started itself with -m.
+        kids = children(proc.pid)
+        assert any("-m spectrogui.devices.ur.rtde_worker" in k for k in kids), kids
+        assert any("-m spectrogui.devices.emulators.rtde" in k for k in kids), kids
+        text = log.read_text()
+        assert "SpectroGUI running on the emulated rig" in text
+        assert "cannot open" not in text, text  # the gripper's socket:// link works too
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)  # what Ctrl+C does: the window closes
+        code = proc.wait(timeout=120)
+    assert code == 0
+    assert "SpectroGUI stopped cleanly" in log.read_text()
+    assert "Traceback" not in log.read_text()
