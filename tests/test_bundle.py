@@ -56,6 +56,21 @@ def test_bundle_prints_its_version(bundle, tmp_path, clean_env):
     assert res.stdout.strip() == f"spectrogui {__version__}"
 
 
+def test_bundle_installs_a_menu_entry_that_starts_the_bundle(bundle, tmp_path, clean_env):
+    env = {**clean_env, "XDG_DATA_HOME": str(tmp_path / "xdg")}
+    res = subprocess.run(
+        [str(bundle), "install-desktop"],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert res.returncode == 0, res.stderr
+    entry = (tmp_path / "xdg" / "applications" / "spectrogui.desktop").read_text()
+    assert f"\nExec={bundle}\n" in entry
+
+
 def test_bundle_carries_qt_xcb_plugin_with_every_library_it_needs(bundle):
     plugin = bundle.parent / "_internal" / "PySide6" / "Qt" / "plugins" / "platforms" / "libqxcb.so"
     assert plugin.is_file()
@@ -112,7 +127,7 @@ def windows(display: str) -> str:
 
 def children(pid: int) -> list[str]:
     out = subprocess.run(
-        ["ps", "--ppid", str(pid), "-o", "args="], capture_output=True, text=True, timeout=30
+        ["ps", "-ww", "--ppid", str(pid), "-o", "args="], capture_output=True, text=True, timeout=30
     ).stdout
     return [line.strip() for line in out.splitlines() if line.strip()]
 

@@ -22,6 +22,7 @@ def run_gui(ctx: AppContext) -> int:
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication(sys.argv[:1])
     app.setApplicationName("SpectroGUI")
     app.setOrganizationName("SpectroGUI")
+    app.setDesktopFileName("spectrogui")  # the menu entry of `spectrogui install-desktop`
     app.setWindowIcon(QtGui.QIcon(str(resource_path("spectrogui.svg"))))
     window = MainWindow(ctx)
     window.show()
