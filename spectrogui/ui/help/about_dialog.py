@@ -53,6 +53,13 @@ class AboutDialog(QtWidgets.QDialog):
             self.table.setItem(i, 1, QtWidgets.QTableWidgetItem(value))
         self.table.resizeColumnsToContents()
         self.table.horizontalHeader().setStretchLastSection(True)
+        self.table.setSelectionMode(QtWidgets.QAbstractItemView.SelectionMode.NoSelection)
+        row = self.fontMetrics().height() + 6
+        self.table.verticalHeader().setDefaultSectionSize(row)
+        # Every row visible at once: nothing to scroll for in a bug report.
+        self.table.setMinimumHeight(
+            row * len(rows) + self.table.horizontalHeader().sizeHint().height() + 4
+        )
 
         buttons = QtWidgets.QDialogButtonBox(QtWidgets.QDialogButtonBox.StandardButton.Close)
         buttons.rejected.connect(self.reject)
@@ -76,7 +83,7 @@ class AboutDialog(QtWidgets.QDialog):
         layout.addWidget(self.table)
         layout.addWidget(self.copied)
         layout.addWidget(buttons)
-        self.resize(560, 420)
+        self.resize(620, self.sizeHint().height())
 
     def copy(self) -> None:
         """Put the versions on the clipboard as plain text."""
