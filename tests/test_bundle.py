@@ -18,6 +18,7 @@ from pathlib import Path
 import pytest
 
 from spectrogui import __version__
+from spectrogui.devices.emulators.rtde_process import RTDEEmulatorProcess, pick_free_host
 
 ROOT = Path(__file__).resolve().parents[1]
 BUNDLE = ROOT / "dist" / "spectrogui" / "spectrogui"
@@ -132,12 +133,43 @@ def children(pid: int) -> list[str]:
     return [line.strip() for line in out.splitlines() if line.strip()]
 
 
-def test_bundle_window_comes_up_on_the_emulated_rig_and_closes_cleanly(
-    bundle, tmp_path, clean_env, xvfb
+def test_bundle_runs_the_rtde_emulator_unbuffered_as_python_would(bundle, tmp_path, clean_env):
+    host = pick_free_host()
+    proc = subprocess.Popen(
+        [str(bundle), "-u", "-m", "spectrogui.devices.emulators.rtde", "--host", host],
+        cwd=tmp_path,
+        env=clean_env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        assert proc.stdout.readline().strip() == f"RTDE emulator ready on {host}"
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=60)
+
+
+@pytest.fixture
+def arm_rig(tmp_path):
+    """A rig file whose arm is an RTDE emulator (the rest simulated); started with a
+    generous timeout, since this machine may be busy."""
+    emulator = RTDEEmulatorProcess(pick_free_host(), startup_timeout_s=120).start()
+    rig = tmp_path / "rig.toml"
+    rig.write_text(
+        f'[rig]\nname = "bundle test rig"\n\n[arm]\nbackend = "ur-rtde"\nhost = "{emulator.host}"\n'
+        "\n[workspace]\nmin_xyz = [-0.5, -0.5, 0.0]\nmax_xyz = [0.5, 0.5, 0.5]\n"
+    )
+    yield rig
+    emulator.stop()
+
+
+def test_bundle_window_comes_up_and_drives_the_arm_through_its_ur_rtde_worker(
+    bundle, tmp_path, clean_env, xvfb, arm_rig
 ):
     env = {**clean_env, "DISPLAY": xvfb, "QT_QPA_PLATFORM": "xcb"}
     proc = subprocess.Popen(
-        [str(bundle), "--rig", "emulated"],
+        [str(bundle), "--rig", str(arm_rig)],
         cwd=tmp_path,
         env=env,
         stdout=subprocess.PIPE,
@@ -156,13 +188,12 @@ def test_bundle_window_comes_up_on_the_emulated_rig_and_closes_cleanly(
         assert proc.poll() is None, proc.stdout.read()
         tree = windows(xvfb)
         assert '"SpectroGUI": ("spectrogui" "SpectroGUI")' in tree, tree  # title and WM_CLASS
-        # The RTDE emulator and the ur_rtde worker: the bundle started itself with -m.
+        # ur_rtde runs in the worker the bundle started from itself with -m.
         kids = children(proc.pid)
         assert any("-m spectrogui.devices.ur.rtde_worker" in k for k in kids), kids
-        assert any("-m spectrogui.devices.emulators.rtde" in k for k in kids), kids
         text = log.read_text()
-        assert "SpectroGUI running on the emulated rig" in text
-        assert "cannot open" not in text, text  # the gripper's socket:// link works too
+        assert "SpectroGUI running on the bundle test rig" in text
+        assert "arm: " not in text.split("running on")[0], text  # no arm warning at start
     finally:
         if proc.poll() is None:
             proc.send_signal(signal.SIGINT)  # what Ctrl+C does: the window closes
