@@ -26,7 +26,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="sim|emulated|FILE",
         help="rig to drive: 'sim' (default) is simulated, 'emulated' runs the real "
         "gripper and arm drivers against protocol emulators, FILE is a rig "
-        "file (see resources/rig_example.toml)",
+        "file (see `spectrogui examples`)",
     )
     p.add_argument(
         "--home",
@@ -73,8 +73,12 @@ def main(argv: list[str]) -> int:
         except KeyboardInterrupt:
             print(f"spectrogui {args.command}: interrupted", file=sys.stderr)
             return 130
-    from spectrogui.app import build_context
+    from spectrogui.app import app_home, build_context
     from spectrogui.devices.base import DeviceError
+    from spectrogui.log_file import install_log_file
+
+    # Started from the desktop menu there is no terminal: the log file keeps what happened.
+    install_log_file(app_home(args.home), level=logging.DEBUG if args.verbose else logging.INFO)
 
     try:
         ctx = build_context(

@@ -23,6 +23,9 @@ COMMANDS: list[str] = [
     "probe",
     "train",
     "evaluate",
+    "examples",
+    "install_desktop",
+    "install_udev",
 ]
 
 
