@@ -16,7 +16,7 @@ from spectrogui.core.session import Session
 
 ROOT = Path(__file__).resolve().parents[1]
 CLASSES = ["kiwi/real", "kiwi/fake", "banana/real", "banana/fake"]
-FAST = ["--components", "3-5", "--folds", "3"]
+FAST = ["--components", "3-5", "--folds", "3", "--preprocessing", "mean"]
 
 
 def cli(*args, timeout: float = 300) -> subprocess.CompletedProcess:

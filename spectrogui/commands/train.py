@@ -3,7 +3,9 @@
 DATA are session files and/or spectra CSV files (see :func:`spectrogui.core.model.dataset.
 load_dataset`). Progress goes to stderr as a text bar; Table I (per estimator: NMF
 components, CV/train/test accuracy, test macro-F1, size, latency) to stdout, then the
-saved model's path. ``--json`` ends stdout with one JSON object (the training summary).
+saved model's path. ``--json`` ends stdout with one JSON object (the training summary:
+``split``, ``test_accuracy``, ``baselines``, ``ece``, ``confident_wrong_rate``,
+``unknown_rate``, ``table``, ..., and ``protocols`` with the same figures per split).
 Bad input is one line on stderr and exit status 1.
 """
 
@@ -14,7 +16,7 @@ import sys
 import threading
 
 NAME = "train"
-HELP = "train a spectrum classifier (NMF + logistic/SVM/MLP grid search) and save it"
+HELP = "train a spectrum classifier (NMF + logistic/SVM/MLP, PLS-DA grid search) and save it"
 
 
 def parse_components(text: str) -> tuple[int, ...]:
@@ -38,9 +40,9 @@ def parse_components(text: str) -> tuple[int, ...]:
 
 
 def add_arguments(parser) -> None:
-    """Arguments: DATA..., --out, --models, --split, --label-column, --group-column,
-    --components, --folds, --seed, --json."""
-    from spectrogui.core.model.estimators import MODELS
+    """Arguments: DATA..., --out, --models, --split, --preprocessing, --label-column,
+    --group-column, --object-column, --components, --folds, --seed, --json."""
+    from spectrogui.core.model.estimators import MODELS, NMF_MODELS
 
     parser.add_argument(
         "data",
@@ -55,17 +57,32 @@ def add_arguments(parser) -> None:
         "--models",
         nargs="+",
         choices=MODELS,
-        default=list(MODELS),
-        help="estimators to try (default: all four)",
+        default=list(NMF_MODELS),
+        help="estimators to try (default: the four on NMF features; plsda and snv_logistic "
+        "are measured as baselines on every run anyway)",
     )
     parser.add_argument(
         "--split",
-        choices=("trial", "spectrum"),
-        default="trial",
-        help="hold out whole trials (default) or random spectra (paper)",
+        nargs="+",
+        choices=("auto", "object", "trial", "spectrum"),
+        default=["auto"],
+        help="test protocol(s): hold out whole objects, whole trials, or random spectra "
+        "(the paper's); auto (default) = object when the data names objects, else trial. "
+        "Several: one Table I each; the model of the first is saved",
+    )
+    parser.add_argument(
+        "--preprocessing",
+        nargs="+",
+        choices=("mean", "snv", "msc", "sg1", "sg2"),
+        default=None,
+        help="chain variants the grid searches (default: all: mean normalisation, SNV, "
+        "MSC, Savitzky-Golay 1st and 2nd derivative)",
     )
     parser.add_argument("--label-column", metavar="NAME", help="CSV label column")
     parser.add_argument("--group-column", metavar="NAME", help="CSV group (trial) column")
+    parser.add_argument(
+        "--object-column", metavar="NAME", help="CSV column naming the physical object"
+    )
     parser.add_argument(
         "--components",
         default="2-20",
@@ -120,32 +137,86 @@ def run(args) -> int:
     except ValueError as err:
         return fail(f"--components: {err}.")
     try:
-        ds = load_dataset(args.data, label_column=args.label_column, group_column=args.group_column)
+        ds = load_dataset(
+            args.data,
+            label_column=args.label_column,
+            group_column=args.group_column,
+            object_column=args.object_column,
+        )
     except (DatasetError, ValueError) as err:
         return fail(str(err))
     for note in ds.notes:
-        if "dropped" in note or "left out" in note:
+        if "dropped" in note or "left out" in note or "negative" in note:
             sys.stderr.write(f"spectrogui train: warning: {note}\n")
-    config = TrainingConfig(
-        models=tuple(args.models),
-        components=comps,
-        folds=args.folds,
-        split=args.split,
-        seed=args.seed,
-    )
-    try:
-        result = train(ds, config, progress=bar)
-    except (TrainingError, ValueError) as err:
-        return fail(str(err))
+    from spectrogui.core.model.chain import PREPROCESSINGS
+
+    preps = tuple(args.preprocessing) if args.preprocessing else tuple(PREPROCESSINGS)
+    extra = {"preprocessings": preps, "baselines": True}
+    results = []
+    for split in dict.fromkeys(args.split):
+        config = TrainingConfig(
+            models=tuple(args.models),
+            components=comps,
+            folds=args.folds,
+            split=split,
+            seed=args.seed,
+            **extra,
+        )
+        bar.last = -1
+        try:
+            results.append(train(ds, config, progress=bar))
+        except (TrainingError, ValueError) as err:
+            return fail(str(err))
+    result = results[0]
     try:
         path = save_model(result.model, args.out)
     except OSError as err:
         return fail(f"{args.out}: cannot write the model ({err.strerror or err}).")
-    print(result.format_table())
+    for r in results:
+        print(f"Table I, {r.split} split:")
+        print(r.format_table())
+        for note in r.notes:
+            if note.startswith("object split"):
+                print(f"note: {note}")
     print(f"best: {result.model.name}, test accuracy {100 * result.best.test_accuracy:.2f} %")
     print(f"saved {path} (model id {result.model.model_id})")
     if args.json:
         d = result.to_dict()
         d["model_file"] = str(path)
-        print(json.dumps(d, default=lambda o: o.tolist() if isinstance(o, np.ndarray) else str(o)))
+        d["protocols"] = {
+            r.split: {
+                key: r.to_dict()[key]
+                for key in (
+                    "test_accuracy",
+                    "best_model",
+                    "baselines",
+                    "ece",
+                    "reliability",
+                    "confident_wrong_rate",
+                    "decision_accuracy",
+                    "unknown_rate",
+                    "table",
+                )
+            }
+            for r in results
+        }
+        print(
+            json.dumps(
+                _jsonable(d),
+                default=lambda o: o.tolist() if isinstance(o, np.ndarray) else str(o),
+            )
+        )
     return 0
+
+
+def _jsonable(obj):
+    """NaN/inf -> None, so the JSON line is standard JSON."""
+    import math
+
+    if isinstance(obj, dict):
+        return {k: _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj

@@ -29,7 +29,7 @@ from spectrogui.core.session.importers import (
     seconds_to_ns,
     trial_attributes,
 )
-from spectrogui.core.spectra.calibration import Calibration
+from spectrogui.core.spectra.calibration import Calibration, Reference
 from tests.conftest import shared_data
 
 
@@ -720,12 +720,13 @@ def test_slurp_gives_276_trials_8280_spectra_with_material_and_content(slurp):
     assert len(trials) == 276 and res.trials == 276
     assert s.counts() == {"spectrometer": 8280, "mantispectra": 8280}
     attrs = trial_attributes(s)
-    by_id = {t.object_id: t for t in trials}
+    by_id = {Path(t.source).stem: t for t in trials}
     assert set(by_id) == {f.stem for f in files}
     for f in files:
         t = by_id[f.stem]
         letter, number = f.stem[0], f.stem[1:]
         assert t.label == SLURP_MATERIAL[letter], f.stem
+        assert t.object_id == letter  # the physical container
         assert attrs[t.id]["material"] == SLURP_MATERIAL[letter]
         assert attrs[t.id]["content"] == (SLURP_CONTENT[int(number)] if number else "Empty")
         assert t.source == f"data/container_content/{f.name}"
@@ -734,7 +735,7 @@ def test_slurp_gives_276_trials_8280_spectra_with_material_and_content(slurp):
 
 def test_slurp_spectra_are_the_files_counts_on_the_readme_axis(slurp):
     src, _res, s = slurp
-    by_id = {t.object_id: t.id for t in s.trials()}
+    by_id = {Path(t.source).stem: t.id for t in s.trials()}
     wl = s.wavelengths()
     assert wl.size == 287
     assert np.array_equal(wl, np.linspace(340, 850, 288)[1:])  # Pixel k -> axis[k - 1]
@@ -755,15 +756,19 @@ def test_slurp_spectra_are_the_files_counts_on_the_readme_axis(slurp):
 def test_slurp_references_are_the_calibration_aligned_by_column_name(slurp):
     src, _res, s = slurp
     cal = Calibration.from_dict(s.calibration())
+    black = s.meta["hamamatsu_black_reference"]
     for kind, name in (("white", "hamamatsu_white_ref.csv"), ("dark", "hamamatsu_black_ref.csv")):
         rows = list(csv.reader(io.StringIO((src / "calibration" / name).read_text())))
         head, body = rows[0], np.array(rows[1:], dtype=float)
         assert head[0] == "Pixel 1"
         want = body[:, head.index("Pixel 2") : head.index("Pixel 288") + 1].mean(axis=0)
-        ref = getattr(cal, kind)
+        ref = cal.white if kind == "white" else Reference.from_dict(black)
         assert ref.counts.shape == (287,)
         assert np.allclose(ref.counts, want, rtol=0, atol=1e-9), kind
         assert ref.n_scans == body.shape[0] and ref.integration_time_ms == 15.0
+    # the dark is the data's floor (as load_slurp takes it), not the black reference
+    floor = np.min([s.spectra(t.id).counts.min(axis=0) for t in s.trials()], axis=0)
+    assert np.array_equal(cal.dark.counts, floor)
     # every trial points at it, and it turns the data into sane reflectance where usable
     tid = s.trials()[0].id
     row = s.conn.execute("SELECT calibration_id FROM trials WHERE id=?", (tid,)).fetchone()

@@ -12,11 +12,21 @@ Steps, in order (one definition for training, live inference and review):
 4. *resample* - averaging the usable pixels into ``n_bins`` bins of equal width in nm
    (2,048 pixels become 256 values; bin-averaging is also the first smoothing).
 5. *clip* to ``[0, clip_max]`` (reflectance is non-negative; noise can dip below 0).
-6. *smooth* - Savitzky-Golay over the bins (``smooth_window`` bins, ``smooth_polyorder``),
+6. *scatter* correction (optional, ``scatter``): ``"snv"`` (standard normal variate: each
+   spectrum minus its mean, divided by its standard deviation) or ``"msc"`` (multiplicative
+   scatter correction: each spectrum regressed on the mean training spectrum, ``(z - a) /
+   b``); both remove gain and offset differences (probe distance, gloss).
+7. *smooth* - Savitzky-Golay over the bins (``smooth_window`` bins, ``smooth_polyorder``),
    applied as a fixed matrix so it costs one small matrix-vector product (and, being
-   linear, folds into the model's NMF projection for live inference).
-7. *normalise* - ``"mean"`` divides each spectrum by its mean (removes the probe-distance
+   linear, folds into the model's NMF projection for live inference); with ``derivative``
+   1 or 2 the same filter gives the smoothed first or second derivative instead (it removes
+   offsets, and with 2 also slopes; the normalisation below is then computed before it).
+8. *normalise* - ``"mean"`` divides each spectrum by its mean (removes the probe-distance
    brightness), ``"max"`` by its maximum, ``"l2"`` by its norm, ``"none"`` keeps it.
+9. *shift* - scatter-corrected and derivative spectra take negative values: a fixed offset
+   per output (learnt from the training spectra) keeps them non-negative for NMF.
+
+:data:`PREPROCESSINGS` names the variants training searches (``ChainConfig.variant``).
 
 :class:`ChainConfig` is the serialisable recipe; :meth:`ChainConfig.fit` learns the usable
 wavelengths from training spectra and returns a :class:`Chain`, whose state
@@ -32,9 +42,18 @@ from typing import Any
 import numpy as np
 from scipy.signal import savgol_filter
 
-__all__ = ["ChainConfig", "Chain", "ChainError", "NORMALISATIONS"]
+__all__ = ["ChainConfig", "Chain", "ChainError", "NORMALISATIONS", "SCATTERS", "PREPROCESSINGS"]
 
 NORMALISATIONS = ("mean", "max", "l2", "none")
+SCATTERS = ("none", "snv", "msc")
+#: Named preprocessing variants: ``{name: (scatter, derivative, normalise)}``.
+PREPROCESSINGS = {
+    "mean": ("none", 0, "mean"),
+    "snv": ("snv", 0, "none"),
+    "msc": ("msc", 0, "none"),
+    "sg1": ("none", 1, "mean"),
+    "sg2": ("none", 2, "mean"),
+}
 
 
 class ChainError(ValueError):
@@ -59,6 +78,30 @@ class ChainConfig:
     clip_max: float = 3.0
     mask_max: float = 5.0
     normalise: str = "mean"
+    scatter: str = "none"
+    derivative: int = 0
+
+    @property
+    def signed(self) -> bool:
+        """True when the chain's output can be negative (scatter correction, derivative)."""
+        return self.scatter != "none" or int(self.derivative) > 0
+
+    @property
+    def preprocessing(self) -> str:
+        """The :data:`PREPROCESSINGS` name of these settings ("custom" if none)."""
+        key = (self.scatter, int(self.derivative), self.normalise)
+        return next((n for n, v in PREPROCESSINGS.items() if v == key), "custom")
+
+    def variant(self, name: str) -> ChainConfig:
+        """These settings with the scatter/derivative/normalisation of ``name``."""
+        from dataclasses import replace
+
+        if name not in PREPROCESSINGS:
+            raise ChainError(
+                f"unknown preprocessing {name!r}; choose from {', '.join(PREPROCESSINGS)}."
+            )
+        scatter, deriv, norm = PREPROCESSINGS[name]
+        return replace(self, scatter=scatter, derivative=deriv, normalise=norm)
 
     def __post_init__(self) -> None:
         if self.crop_nm is not None:
@@ -82,6 +125,10 @@ class ChainConfig:
             )
         if not (self.clip_max > 0 and self.mask_max > 0):
             raise ChainError("clip_max and mask_max must be positive.")
+        if self.scatter not in SCATTERS:
+            raise ChainError(f"scatter correction must be one of {SCATTERS}, got {self.scatter!r}.")
+        if int(self.derivative) not in (0, 1, 2):
+            raise ChainError(f"derivative must be 0, 1 or 2, got {self.derivative}.")
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable settings."""
@@ -102,6 +149,8 @@ class ChainConfig:
             "clip_max",
             "mask_max",
             "normalise",
+            "scatter",
+            "derivative",
         }
         extra = set(d) - known
         if extra:
@@ -109,7 +158,7 @@ class ChainConfig:
         d = dict(d)
         if d.get("crop_nm") is not None:
             d["crop_nm"] = tuple(float(v) for v in d["crop_nm"])
-        for key in ("n_bins", "smooth_window", "smooth_polyorder"):
+        for key in ("n_bins", "smooth_window", "smooth_polyorder", "derivative"):
             if key in d:
                 d[key] = int(d[key])
         return cls(**d)
@@ -139,7 +188,17 @@ class ChainConfig:
                 f"only {usable.size} usable wavelengths after masking and "
                 "cropping: check the calibration and the crop range."
             )
-        return Chain(self, wl, usable)
+        chain = Chain(self, wl, usable)
+        if self.scatter == "msc" or self.signed:
+            sel = X[:, usable]
+            Z = np.add.reduceat(np.nan_to_num(sel, nan=0.0), chain.starts, axis=1)
+            Z = np.clip(Z * chain.inv_sizes, 0.0, self.clip_max)
+            if self.scatter == "msc":
+                chain.reference = Z.mean(axis=0)
+            if self.signed:
+                out = chain.after_bins(Z)
+                chain.shift = np.maximum(-out.min(axis=0), 0.0) + 0.05 * np.ptp(out, axis=0)
+        return chain
 
 
 class Chain:
@@ -168,13 +227,20 @@ class Chain:
         self.out_wavelengths = np.add.reduceat(wl_u, self.starts) * self.inv_sizes
         n_out = self.starts.size
         w = int(config.smooth_window)
-        if w > 1 and n_out >= w:
+        deriv = int(config.derivative)
+        p = int(config.smooth_polyorder)
+        if deriv:  # a derivative needs a window: at least 7 bins and order >= the derivative
+            w, p = max(w, 7), max(p, deriv)
+            w = w if n_out >= w else (n_out if n_out % 2 else n_out - 1)
+        if w > 1 and n_out >= w and w > p:
             self.smoother: np.ndarray | None = savgol_filter(
-                np.eye(n_out), w, int(config.smooth_polyorder), axis=0, mode="interp"
+                np.eye(n_out), w, p, deriv=deriv, axis=0, mode="interp"
             )
         else:
             self.smoother = None
         self.n_out = n_out
+        self.reference: np.ndarray | None = None  # MSC reference (n_out,), set by fit
+        self.shift: np.ndarray | None = None  # offset making signed output >= 0 (n_out,)
         self._buf = np.empty(n_out)
         self._sel = np.empty(self.usable.size)
 
@@ -185,7 +251,42 @@ class Chain:
 
     def copy(self) -> Chain:
         """An independent chain with its own buffers."""
-        return Chain(self.config, self.wavelengths, self.usable)
+        out = Chain(self.config, self.wavelengths, self.usable)
+        out.reference, out.shift = self.reference, self.shift
+        return out
+
+    @property
+    def folds_linearly(self) -> bool:
+        """True when everything after binning is linear up to the mean normalisation (the
+        live classifier then folds it into one matrix)."""
+        return not self.config.signed and self.config.normalise in ("mean", "none")
+
+    def after_bins(self, Z: np.ndarray) -> np.ndarray:
+        """Steps 6-9 on clipped bin averages ``Z`` ((n, n_out) or (n_out,)); a new array."""
+        cfg = self.config
+        Z = np.array(Z, dtype=np.float64)
+        if cfg.scatter == "snv":
+            mu = Z.mean(axis=-1, keepdims=True)
+            sd = Z.std(axis=-1, keepdims=True)
+            Z = (Z - mu) / np.where(sd > 1e-12, sd, 1.0)
+        elif cfg.scatter == "msc" and self.reference is not None:
+            r = self.reference - self.reference.mean()
+            rr = float(r @ r) or 1.0
+            mu = Z.mean(axis=-1, keepdims=True)
+            b = ((Z - mu) @ r)[..., None] / rr if Z.ndim > 1 else np.array([(Z - mu) @ r / rr])
+            a = mu - b * self.reference.mean()
+            Z = (Z - a) / np.where(np.abs(b) > 1e-12, b, 1.0)
+        if int(cfg.derivative):
+            Z = self._finish(Z)  # the normalisation of the spectrum, not of its derivative
+            if self.smoother is not None:
+                Z = Z @ self.smoother.T
+        else:
+            if self.smoother is not None:
+                Z = Z @ self.smoother.T
+            Z = self._finish(Z)
+        if self.shift is not None:
+            Z = Z + self.shift
+        return Z
 
     def _check(self, n: int) -> None:
         if n != self.n_in:
@@ -227,6 +328,8 @@ class Chain:
             if full.any():  # rows without NaN: same arithmetic as the fast path
                 Z[full] = np.add.reduceat(sel[full], self.starts, axis=1) * self.inv_sizes
         np.clip(Z, 0.0, self.config.clip_max, out=Z)
+        if not self.folds_linearly:
+            return self.after_bins(Z)
         if self.smoother is not None:
             Z = Z @ self.smoother.T
         return self._finish(Z)
@@ -238,6 +341,8 @@ class Chain:
             self._check(x.shape[0])
         sel = np.take(x, self.usable, out=self._sel)
         z = self.binned_one(sel)
+        if not self.folds_linearly:
+            return self.after_bins(z)
         if self.smoother is not None:
             z = np.dot(self.smoother, z, out=self._buf)
         return self._finish(z)
@@ -259,7 +364,12 @@ class Chain:
     # -- persistence ------------------------------------------------------------------------
     def to_arrays(self) -> dict[str, np.ndarray]:
         """The arrays that define this chain (with :attr:`config`)."""
-        return {"chain_wavelengths": self.wavelengths, "chain_usable": self.usable}
+        out = {"chain_wavelengths": self.wavelengths, "chain_usable": self.usable}
+        if self.reference is not None:
+            out["chain_reference"] = self.reference
+        if self.shift is not None:
+            out["chain_shift"] = self.shift
+        return out
 
     @classmethod
     def from_arrays(cls, config: ChainConfig, arrays: dict[str, np.ndarray]) -> Chain:
@@ -275,4 +385,11 @@ class Chain:
             or np.any(np.diff(usable) <= 0)
         ):
             raise ChainError("the chain's wavelength arrays are inconsistent.")
-        return cls(config, wl, usable)
+        chain = cls(config, wl, usable)
+        for key, attr in (("chain_reference", "reference"), ("chain_shift", "shift")):
+            if key in arrays:
+                v = np.asarray(arrays[key], dtype=np.float64)
+                if v.shape != (chain.n_out,):
+                    raise ChainError(f"the chain's {attr} array has the wrong shape.")
+                setattr(chain, attr, v)
+        return chain

@@ -45,6 +45,8 @@ __all__ = [
     "is_session_file",
     "SLURP_TARGETS",
     "SLURP_DARKS",
+    "reflectance_counts",
+    "reflectance_notes",
 ]
 
 #: Above this, values are raw counts rather than reflectance (reflectance is about 0..1.5).
@@ -80,6 +82,11 @@ class Dataset:
         The files read, in order.
     notes : list of str
         Things worth telling the user (rows dropped, grids interpolated, ...).
+    objects : ndarray of str (n,) or None
+        The physical object each spectrum was taken of (a session trial's ``object_id``,
+        SLURP's container, a CSV ``--object-column``); None when no source names objects.
+        Spectra of one object are never split apart by the object protocol. Trials without
+        an object id count as an object of their own.
     """
 
     X: np.ndarray
@@ -88,6 +95,7 @@ class Dataset:
     groups: np.ndarray
     sources: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    objects: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         self.X = np.asarray(self.X, dtype=np.float64)
@@ -104,6 +112,19 @@ class Dataset:
             raise DatasetError(
                 f"{n} spectra but {self.y.shape[0]} labels and {self.groups.shape[0]} group ids."
             )
+        if self.objects is not None:
+            self.objects = np.asarray(self.objects, dtype=str)
+            if self.objects.shape != (n,):
+                raise DatasetError(f"{n} spectra but {self.objects.shape[0]} object ids.")
+
+    @property
+    def has_objects(self) -> bool:
+        """True when the spectra name the physical objects they were taken of."""
+        return self.objects is not None
+
+    def object_ids(self) -> np.ndarray:
+        """Object of each spectrum (n,): :attr:`objects`, or the trial where none is known."""
+        return self.groups if self.objects is None else self.objects
 
     def __len__(self) -> int:
         return int(self.X.shape[0])
@@ -130,6 +151,7 @@ class Dataset:
             self.groups[index],
             list(self.sources),
             list(self.notes),
+            None if self.objects is None else self.objects[index],
         )
 
     def fingerprint(self) -> str:
@@ -151,6 +173,7 @@ class Dataset:
         for p in parts[1:]:
             if p.wavelengths.shape != wl.shape or not np.allclose(p.wavelengths, wl):
                 raise DatasetError("datasets to join have different wavelength grids.")
+        known = any(p.objects is not None for p in parts)
         return Dataset(
             np.concatenate([p.X for p in parts]),
             wl,
@@ -158,6 +181,7 @@ class Dataset:
             np.concatenate([p.groups for p in parts]),
             [s for p in parts for s in p.sources],
             [n for p in parts for n in p.notes],
+            np.concatenate([p.object_ids() for p in parts]) if known else None,
         )
 
 
@@ -319,6 +343,14 @@ def _load_session(path: Path) -> Dataset:
                 )
             X[sel] = cal.reflectance(counts[sel])
         groups = [f"{path.name}#{int(t)}" for t in tids]
+        object_of = {t.id: t.object_id for t in s.trials() if t.object_id}
+        objects = None
+        if object_of:
+            objects = np.array(
+                [object_of.get(int(t)) or f"{path.name}#{int(t)}" for t in tids.tolist()],
+                dtype=str,
+            )
+        notes.extend(reflectance_notes(X, path.name))
         return Dataset(
             X,
             np.asarray(wl, dtype=float),
@@ -326,6 +358,7 @@ def _load_session(path: Path) -> Dataset:
             np.array(groups, dtype=str),
             [str(path)],
             notes,
+            objects,
         )
     finally:
         s.close()
@@ -333,7 +366,11 @@ def _load_session(path: Path) -> Dataset:
 
 # ------------------------------------------------------------------------------- CSV
 def _load_csv(
-    path: Path, label_column: str | None, group_column: str | None, calibration
+    path: Path,
+    label_column: str | None,
+    group_column: str | None,
+    calibration,
+    object_column: str | None = None,
 ) -> Dataset:
     from spectrogui.core.session import SessionError
     from spectrogui.core.session.importers.common import _read_csv, _read_text, _wavelength_columns
@@ -368,9 +405,10 @@ def _load_csv(
 
     li = find(label_column, _LABEL_NAMES, "label", "--label-column", True)
     gi = find(group_column, (), "group", "--group-column", False)
+    oi = find(object_column, (), "object", "--object-column", False)
     try:
         wl_idx, wl, _others = _wavelength_columns(
-            path, names, {i for i in (li, gi) if i is not None}
+            path, names, {i for i in (li, gi, oi) if i is not None}
         )
     except SessionError as err:
         raise DatasetError(str(err)) from None
@@ -425,7 +463,12 @@ def _load_csv(
         X = calibration.reflectance(X)
     y = np.array(labels, dtype=object)[keep].astype(str)
     g = np.array(groups, dtype=object)[keep].astype(str)
-    return Dataset(X, wl, y, g, [str(path)], notes)
+    objects = None
+    if oi is not None:
+        objs = [r[oi].strip() or grp for r, grp in zip(rows, groups)]
+        objects = np.array(objs, dtype=object)[keep].astype(str)
+    notes.extend(reflectance_notes(X, path.name))
+    return Dataset(X, wl, y, g, [str(path)], notes, objects)
 
 
 # ------------------------------------------------------------------------------- public
@@ -434,6 +477,7 @@ def load_dataset(
     *,
     label_column: str | None = None,
     group_column: str | None = None,
+    object_column: str | None = None,
     wavelengths: np.ndarray | None = None,
     dark=None,
     white=None,
@@ -446,6 +490,8 @@ def load_dataset(
     paths : file paths; sessions are recognised by content (SQLite), anything else is read
         as a spectra CSV.
     label_column, group_column : CSV column names (see the module docstring).
+    object_column : CSV column naming the physical object of each row (for the object
+        split); sessions use their trials' ``object_id``.
     wavelengths : (n_wl,) nm, optional
         Grid to bring every source onto (default: the first source's).
     dark, white : optional
@@ -478,7 +524,7 @@ def load_dataset(
         if is_session_file(p):
             part = _load_session(p)
         else:
-            part = _load_csv(p, label_column, group_column, calibration)
+            part = _load_csv(p, label_column, group_column, calibration, object_column)
         parts.append(part)
     grid = np.asarray(
         wavelengths if wavelengths is not None else parts[0].wavelengths, dtype=np.float64
@@ -501,7 +547,7 @@ def load_dataset(
                 f"{p.name}: interpolated from {part.wavelengths.size} "
                 f"wavelengths onto the {grid.size}-point grid."
             )
-        out.append(Dataset(X, grid, part.y, part.groups, part.sources, part.notes))
+        out.append(Dataset(X, grid, part.y, part.groups, part.sources, part.notes, part.objects))
     if progress is not None:
         progress(1.0, f"read {sum(len(d) for d in out)} spectra")
     return Dataset.concatenate(out)
@@ -522,7 +568,8 @@ def load_slurp(
 
     ``target``: ``"container"`` labels each spectrum with its container material (11
     classes), ``"content"`` with the content (18), ``"container_id"`` with the container
-    letter. Groups are the file ids (``"A1"``): one file = one trial. Reflectance is
+    letter. Groups are the file ids (``"A1"``): one file = one trial; objects are the
+    container letters (one physical container holds many contents). Reflectance is
     ``(S - D) / (W - D)`` with the Hamamatsu white reference ``W`` aligned by column name;
     edge pixels whose white signal is below ``min_signal_fraction`` of the peak (or 50
     counts) are masked (NaN).
@@ -613,5 +660,37 @@ def load_slurp(
         np.array(ys),
         np.array(gs),
         [str(root)],
-        [f"SLURP: {what}; {cal.n_usable} of {cal.n_pixels} pixels usable after masking."],
+        [f"SLURP: {what}; {cal.n_usable} of {cal.n_pixels} pixels usable after masking."]
+        + reflectance_notes(X, "SLURP"),
+        np.array([re.match(r"[A-Za-z]*", g).group(0) for g in gs]),
     )
+
+
+#: Reflectance above this is counted as out of range (a white tile reads 1; gloss a bit more).
+REFLECTANCE_HIGH = 1.5
+
+
+def reflectance_counts(X: np.ndarray) -> dict[str, int]:
+    """``{"values", "negative", "high"}``: finite values of ``X`` and how many are below 0
+    or above :data:`REFLECTANCE_HIGH` (the chain clips them: say so rather than hide it)."""
+    X = np.asarray(X, dtype=np.float64)
+    finite = np.isfinite(X)
+    with np.errstate(invalid="ignore"):
+        return {
+            "values": int(finite.sum()),
+            "negative": int(np.sum(finite & (X < 0.0))),
+            "high": int(np.sum(finite & (X > REFLECTANCE_HIGH))),
+        }
+
+
+def reflectance_notes(X: np.ndarray, where: str) -> list[str]:
+    """One note when some reflectance is negative or above :data:`REFLECTANCE_HIGH`."""
+    c = reflectance_counts(X)
+    if not c["values"] or not (c["negative"] or c["high"]):
+        return []
+    pct = 100.0 / c["values"]
+    return [
+        f"{where}: {c['negative']} reflectance values ({pct * c['negative']:.1f} %) are "
+        f"negative and {c['high']} ({pct * c['high']:.1f} %) above {REFLECTANCE_HIGH:g} "
+        "(the chain clips them to its range: check the dark and white references)."
+    ]

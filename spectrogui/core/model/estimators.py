@@ -1,4 +1,5 @@
-"""The four classifiers on NMF features, their grids, and their decision functions as arrays.
+"""The classifiers (the paper's four on NMF features; PLS-DA and SNV+logistic on the chain's
+bins), their grids, the plain baselines, and their decision functions as arrays.
 
 Training fits scikit-learn estimators (:func:`make_estimator`); a fitted one is then
 *compiled* (:func:`compile_estimator`) into plain arrays - the model file stores those, and
@@ -7,14 +8,15 @@ never unpickles anything and live inference has no scikit-learn dispatch overhea
 
 Decision scores ``D (n, n_classes)`` per estimator:
 
-* ``logistic``, ``linear_svm``: ``Z @ coef.T + intercept`` (binary: ``[0, d]``);
+* ``logistic``, ``linear_svm``, ``snv_logistic``, ``plsda``: ``Z @ coef.T + intercept``
+  (binary: ``[0, d]``);
 * ``rbf_svm``: the one-vs-one decisions of libsvm turned into per-class scores
   ``votes + sum_conf / (3 (|sum_conf| + 1))`` (scikit-learn's ovr transform; argmax is the
   OvO vote winner);
 * ``mlp``: the output-layer logits (ReLU hidden layers).
 
-Probabilities come from :class:`Softmax` calibration fitted on out-of-fold scores (Platt
-scaling generalised to many classes: ``softmax(a D + b)``).
+Probabilities come from :class:`Softmax` calibration fitted on out-of-fold scores
+(temperature scaling ``softmax(a D)``; the argmax stays the estimator's decision).
 """
 
 from __future__ import annotations
@@ -27,6 +29,9 @@ import numpy as np
 __all__ = [
     "MODELS",
     "MODEL_NAMES",
+    "DIRECT_MODELS",
+    "NMF_MODELS",
+    "BASELINES",
     "default_grids",
     "param_list",
     "make_estimator",
@@ -47,8 +52,21 @@ MODEL_NAMES = {
     "linear_svm": "Linear SVM",
     "rbf_svm": "RBF SVM",
     "mlp": "MLP",
+    "plsda": "PLS-DA",
+    "snv_logistic": "SNV+Logistic",
 }
 MODELS = tuple(MODEL_NAMES)
+#: Models on the chain's bins themselves (no NMF): ``{model: preprocessing}``.
+DIRECT_MODELS = {"plsda": "mean", "snv_logistic": "snv"}
+#: Models on NMF features (the paper's four).
+NMF_MODELS = tuple(m for m in MODELS if m not in DIRECT_MODELS)
+#: The plain baselines every Table I run measures on its split: ``{name: (model,
+#: preprocessing, NMF components or 0 = none, params)}``.
+BASELINES = {
+    "nmf10_rbf_svm": ("rbf_svm", "mean", 10, {"C": 1.0, "gamma": 0.1}),
+    "snv_logistic": ("snv_logistic", "snv", 0, {"C": 1.0}),
+    "plsda": ("plsda", "mean", 0, {"n_components": 10}),
+}
 
 
 def default_grids() -> dict[str, dict[str, list]]:
@@ -58,6 +76,8 @@ def default_grids() -> dict[str, dict[str, list]]:
         "linear_svm": {"C": [0.01, 0.1, 1.0, 10.0]},
         "rbf_svm": {"C": [1.0, 10.0, 100.0, 1000.0], "gamma": [0.03, 0.1, 0.3]},
         "mlp": {"hidden_layer_sizes": [[64], [128], [64, 64]]},
+        "plsda": {"n_components": [5, 10, 20]},
+        "snv_logistic": {"C": [0.1, 1.0]},
     }
 
 
@@ -74,10 +94,12 @@ def param_list(grid: dict[str, list]) -> list[dict[str, Any]]:
 
 def make_estimator(model: str, params: dict[str, Any], seed: int = 0):
     """An unfitted scikit-learn estimator for ``model`` with ``params``."""
-    if model == "logistic":
+    if model in ("logistic", "snv_logistic"):
         from sklearn.linear_model import LogisticRegression
 
         return LogisticRegression(C=float(params.get("C", 1.0)), max_iter=300, tol=1e-3)
+    if model == "plsda":
+        return PLSDA(int(params.get("n_components", 10)))
     if model == "linear_svm":
         from sklearn.svm import LinearSVC
 
@@ -131,7 +153,10 @@ def fit_quietly(est, X: np.ndarray, y: np.ndarray, *, guard: bool = True):
 def compile_estimator(model: str, est, n_classes: int) -> dict[str, np.ndarray]:
     """The arrays of a fitted estimator (class order = ``est.classes_``, which must be
     ``0..n_classes-1``)."""
-    if model in ("logistic", "linear_svm"):
+    if model == "plsda" and n_classes == 2:  # one score column, as the binary logistic's
+        W, b = np.asarray(est.coef_, float), np.asarray(est.intercept_, float)
+        return {"coef": (W[1] - W[0])[None, :], "intercept": np.array([b[1] - b[0]])}
+    if model in ("logistic", "linear_svm", "snv_logistic", "plsda"):
         return {
             "coef": np.asarray(est.coef_, float),
             "intercept": np.asarray(np.atleast_1d(est.intercept_), float),
@@ -155,6 +180,41 @@ def compile_estimator(model: str, est, n_classes: int) -> dict[str, np.ndarray]:
     raise ValueError(f"unknown model {model!r}")
 
 
+LINEAR_MODELS = ("logistic", "linear_svm", "snv_logistic", "plsda")
+
+
+class PLSDA:
+    """PLS discriminant analysis: PLS regression of the one-hot classes on the features,
+    the class of largest predicted value wins. Linear, so it compiles to ``coef`` and
+    ``intercept`` like the logistic model (``decision = Z @ coef.T + intercept``)."""
+
+    def __init__(self, n_components: int = 10) -> None:
+        self.n_components = int(n_components)
+
+    def fit(self, X: np.ndarray, y: np.ndarray) -> PLSDA:
+        """Fit on features ``X`` (n, d) and integer labels ``y`` (n,)."""
+        from sklearn.cross_decomposition import PLSRegression
+
+        self.classes_ = np.unique(y)
+        Y = (y[:, None] == self.classes_[None, :]).astype(np.float64)
+        k = max(1, min(self.n_components, X.shape[1], X.shape[0] - 1))
+        pls = PLSRegression(n_components=k, scale=False).fit(X, Y)
+        W = np.asarray(pls.coef_, float)  # (n_classes, d) in scikit-learn >= 1.3
+        if W.shape[0] != Y.shape[1]:
+            W = W.T
+        self.coef_ = W
+        self.intercept_ = np.asarray(pls.predict(np.zeros((1, X.shape[1])))[0], float)
+        return self
+
+    def decision_function(self, X: np.ndarray) -> np.ndarray:
+        """Predicted one-hot values (n, n_classes)."""
+        return X @ self.coef_.T + self.intercept_
+
+    def predict(self, X: np.ndarray) -> np.ndarray:
+        """Class labels (n,)."""
+        return self.classes_[self.decision_function(X).argmax(axis=1)]
+
+
 class Decision:
     """Decision scores of a compiled estimator (see the module docstring)."""
 
@@ -163,7 +223,7 @@ class Decision:
         self.k = int(n_classes)
         a = {key: np.asarray(v) for key, v in arrays.items()}
         self.arrays = a
-        if model in ("logistic", "linear_svm"):
+        if model in LINEAR_MODELS:
             self.coef = np.ascontiguousarray(a["coef"], float)
             self.intercept = np.ascontiguousarray(a["intercept"], float)
             self.binary = self.coef.shape[0] == 1
@@ -240,7 +300,7 @@ class Decision:
     def __call__(self, Z: np.ndarray) -> np.ndarray:
         """Scores (n, n_classes) of standardised features ``Z`` (n, n_features)."""
         Z = np.asarray(Z, dtype=np.float64)
-        if self.model in ("logistic", "linear_svm"):
+        if self.model in LINEAR_MODELS:
             d = Z @ self.coef.T + self.intercept
             return np.hstack([np.zeros_like(d), d]) if self.binary else d
         if self.model == "mlp":
@@ -302,8 +362,13 @@ class Softmax:
         self.b = np.zeros(n_classes) if b is None else np.asarray(b, dtype=np.float64)
 
     @classmethod
-    def fit(cls, D: np.ndarray, y: np.ndarray, n_classes: int) -> Softmax:
-        """Fit on scores ``D`` (n, n_classes) and integer labels ``y`` (n,)."""
+    def fit(cls, D: np.ndarray, y: np.ndarray, n_classes: int, *, bias: bool = False) -> Softmax:
+        """Fit on scores ``D`` (n, n_classes) and integer labels ``y`` (n,).
+
+        ``bias=False`` (the default) fits the temperature ``a`` only (``b = 0``), so the
+        most probable class is always the estimator's own decision: one decision rule from
+        model selection to Table I and the live view. ``bias=True`` also fits per-class
+        offsets (which can change the winner)."""
         from scipy.optimize import minimize
 
         D = np.asarray(D, dtype=np.float64)
@@ -323,7 +388,7 @@ class Softmax:
             nll = float((lse - (S * Y).sum(axis=1)).mean()) + 1e-3 * float(b @ b)
             G = (P - Y) / n
             ga = float((G * D).sum()) * a
-            gb = G.sum(axis=0) + 2e-3 * b
+            gb = G.sum(axis=0) + 2e-3 * b if bias else np.zeros(n_classes)
             return nll, np.r_[ga, gb]
 
         theta0 = np.r_[np.log(1.0), np.zeros(n_classes)]

@@ -16,7 +16,7 @@ import numpy as np
 
 from spectrogui.core.model.dataset import Dataset
 
-__all__ = ["EvaluationResult", "evaluate", "sequence_accuracy"]
+__all__ = ["EvaluationResult", "evaluate", "sequence_accuracy", "shift_warnings"]
 
 
 @dataclass
@@ -36,6 +36,20 @@ class EvaluationResult:
     classes: list[str]
     sequence_accuracy: list[float] | None
     unknown_labels: dict[str, int] = field(default_factory=dict)
+    #: fraction of spectra the model's open set calls unknown (unlike all training data)
+    unknown_rate: float = 0.0
+    #: Bayes filter per trial, decided at kappa only (see :func:`~.training.trial_outcomes`)
+    confident_wrong_rate: float = 0.0
+    decision_accuracy: float | None = None
+    trials: int = 0
+    decided: int = 0
+    unknown_trials: int = 0
+    ece: float = float("nan")
+    reliability: list[dict] = field(default_factory=list)
+    #: one line each: data unlike what the model was trained on, or the training data
+    warnings: list[str] = field(default_factory=list)
+    #: accuracy of known-label spectra the open set accepts
+    accepted_accuracy: float | None = None
 
     def to_dict(self) -> dict:
         """JSON-serialisable dict."""
@@ -47,6 +61,16 @@ class EvaluationResult:
             "classes": self.classes,
             "sequence_accuracy": self.sequence_accuracy,
             "unknown_labels": self.unknown_labels,
+            "unknown_rate": self.unknown_rate,
+            "confident_wrong_rate": self.confident_wrong_rate,
+            "decision_accuracy": self.decision_accuracy,
+            "trials": self.trials,
+            "decided": self.decided,
+            "unknown_trials": self.unknown_trials,
+            "ece": None if not np.isfinite(self.ece) else self.ece,
+            "reliability": self.reliability,
+            "accepted_accuracy": self.accepted_accuracy,
+            "warnings": self.warnings,
         }
 
 
@@ -56,9 +80,16 @@ def _labels(model, dataset: Dataset) -> np.ndarray:
 
 
 def _sequence_from_proba(
-    P: np.ndarray, y: np.ndarray, groups: np.ndarray, max_n: int, floor: float
+    P: np.ndarray,
+    y: np.ndarray,
+    groups: np.ndarray,
+    max_n: int,
+    floor: float,
+    prior: np.ndarray | None = None,
 ) -> list[float] | None:
     logp = np.log(np.maximum(P, floor))
+    if prior is not None:  # likelihoods: the training prior divided out (argmax only)
+        logp = logp - np.log(prior)[None, :]
     order_groups: dict[str, list[int]] = {}
     for i, g in enumerate(groups.tolist()):
         order_groups.setdefault(g, []).append(i)
@@ -95,14 +126,77 @@ def sequence_accuracy(
     module docstring); None if no group has two spectra. ``probabilities`` (n, k) may be
     given to reuse :meth:`predict_proba` output."""
     P = model.predict_proba(dataset.X) if probabilities is None else probabilities
-    return _sequence_from_proba(P, _labels(model, dataset), dataset.groups, int(max_n), floor)
+    return _sequence_from_proba(
+        P,
+        _labels(model, dataset),
+        dataset.groups,
+        int(max_n),
+        floor,
+        getattr(model, "class_prior", None),
+    )
 
 
-def evaluate(model, dataset: Dataset, *, max_n: int = 10) -> EvaluationResult:
-    """Accuracy, macro-F1, confusion and the filter's sequence accuracy of ``model`` on
+#: Below this fraction of the model's wavelength range covered by the data, a warning.
+MIN_OVERLAP = 0.9
+
+
+def shift_warnings(model, dataset: Dataset, source_wavelengths=None) -> list[str]:
+    """One line per reason the scores may not mean what they seem: the data covers less
+    than :data:`MIN_OVERLAP` of the model's wavelength range (NaN there after loading on
+    the model's grid), the data was on another wavelength grid (interpolated: another
+    instrument or grid), or some spectra are the model's training spectra."""
+    out: list[str] = []
+    chain = model.chain
+    usable = chain.usable
+    wl = model.wavelengths
+    X = dataset.X
+    covered = np.isfinite(X[:, usable]).mean(axis=0) >= 0.99
+    frac = float(covered.mean()) if covered.size else 0.0
+    if frac < MIN_OVERLAP:
+        have = wl[usable][covered]
+        span = f"{have[0]:.0f}-{have[-1]:.0f} nm" if have.size else "none"
+        out.append(
+            f"the data covers {100 * frac:.0f} % of the model's wavelengths "
+            f"({wl[usable][0]:.0f}-{wl[usable][-1]:.0f} nm; data: {span}): missing "
+            "wavelengths read as 0, so scores are not comparable."
+        )
+    if source_wavelengths is not None:
+        src = np.asarray(source_wavelengths, dtype=float)
+        if src.shape != wl.shape or not np.allclose(src, wl, rtol=0, atol=1e-6):
+            out.append(
+                f"the data is on another wavelength grid ({src.size} values, "
+                f"{src[0]:.1f}-{src[-1]:.1f} nm) than the model ({wl.size} values, "
+                f"{wl[0]:.1f}-{wl[-1]:.1f} nm): another instrument or grid, interpolated."
+            )
+    if getattr(model, "data_sha256", "") and model.data_sha256 == dataset.fingerprint():
+        out.append("this is the data the model was trained on (same fingerprint).")
+    rows = getattr(model, "train_rows", None)
+    if rows is not None and rows.size:
+        from spectrogui.core.model.trained import row_hashes
+
+        seen = np.isin(row_hashes(X), rows)
+        if seen.any():
+            out.append(
+                f"{int(seen.sum())} of {len(dataset)} spectra were in the model's training "
+                "split: their scores are not held-out figures."
+            )
+    return out
+
+
+def evaluate(
+    model,
+    dataset: Dataset,
+    *,
+    max_n: int = 10,
+    kappa: float = 0.95,
+    source_wavelengths=None,
+) -> EvaluationResult:
+    """Accuracy, macro-F1, confusion, calibration, the open set's unknown rate, the filter's
+    sequence accuracy and its decisions per trial (at ``kappa`` only) of ``model`` on
     ``dataset`` (whose spectra must be on the model's grid: use ``load_dataset(...,
-    wavelengths=model.wavelengths)``)."""
-    from spectrogui.core.model.training import _macro_f1
+    wavelengths=model.wavelengths)``), with :func:`shift_warnings` (``source_wavelengths``:
+    the data's own grid before loading, if known)."""
+    from spectrogui.core.model.training import _macro_f1, _top_label_ece, trial_outcomes
 
     if len(dataset) == 0:
         raise ValueError("no spectra to evaluate.")
@@ -123,5 +217,36 @@ def evaluate(model, dataset: Dataset, *, max_n: int = 10) -> EvaluationResult:
         unknown[lab] = unknown.get(lab, 0) + 1
     acc = float(np.mean(pred == y))
     f1 = _macro_f1(y, pred, k)
-    seq = _sequence_from_proba(P, y, dataset.groups, max_n, 1e-3)
-    return EvaluationResult(acc, f1, int(len(dataset)), conf, list(model.classes), seq, unknown)
+    prior = getattr(model, "class_prior", None)
+    seq = _sequence_from_proba(P, y, dataset.groups, max_n, 1e-3, prior)
+    unk = model.unknown(dataset.X) if hasattr(model, "unknown") else np.zeros(len(y), bool)
+    outcomes = trial_outcomes(
+        P,
+        y,
+        dataset.groups,
+        prior=prior,
+        temper=float(getattr(model, "temper", 1.0)),
+        kappa=kappa,
+        unknown=unk,
+    )
+    ece, reliability = _top_label_ece(P[known], y[known]) if known.any() else (np.nan, [])
+    ok = known & ~unk
+    return EvaluationResult(
+        acc,
+        f1,
+        int(len(dataset)),
+        conf,
+        list(model.classes),
+        seq,
+        unknown,
+        unknown_rate=float(unk.mean()),
+        confident_wrong_rate=float(outcomes["confident_wrong_rate"]),
+        decision_accuracy=outcomes["decision_accuracy"],
+        trials=int(outcomes["trials"]),
+        decided=int(outcomes["decided"]),
+        unknown_trials=int(outcomes["unknown_trials"]),
+        ece=float(ece),
+        reliability=reliability,
+        warnings=shift_warnings(model, dataset, source_wavelengths),
+        accepted_accuracy=float(np.mean(pred[ok] == y[ok])) if ok.any() else None,
+    )

@@ -36,7 +36,7 @@ class LiveClassifier:
         A = model.projection
         S = chain.smoother
         norm = chain.config.normalise
-        self._folded = norm in ("mean", "none")
+        self._folded = chain.folds_linearly
         if self._folded:
             self._M = np.ascontiguousarray(A @ S if S is not None else A)
             if norm == "mean":
@@ -54,6 +54,9 @@ class LiveClassifier:
         self._a = model.calibration.a
         self._b = model.calibration.b
         self._n_in = chain.n_in
+        self._openset = getattr(model, "openset", None)
+        #: the open set's verdict on the last spectrum (True = unlike the training data)
+        self.last_unknown = False
 
     def _features(self, x: np.ndarray) -> np.ndarray:
         if x.shape != (self._n_in,):
@@ -68,22 +71,23 @@ class LiveClassifier:
                 if m > 1e-12:
                     w /= m
         else:
-            w = self.model.projection @ self._chain._finish(
-                self._chain.smoother @ z if self._chain.smoother is not None else z
-            )
+            w = self.model.projection @ self._chain.after_bins(z)
         w -= self._mean
         w *= self._inv_scale
         return w
 
     def predict_proba_one(self, reflectance: np.ndarray) -> np.ndarray:
         """Class probabilities (n_classes,) of one reflectance spectrum (n_wl,) on the
-        model's grid; a new array summing to 1."""
+        model's grid; a new array summing to 1. Sets :attr:`last_unknown`."""
         x = (
             reflectance
             if isinstance(reflectance, np.ndarray) and reflectance.dtype == np.float64
             else np.asarray(reflectance, dtype=np.float64)
         )
-        d = self._decision.one(self._features(x))
+        f = self._features(x)
+        if self._openset is not None:
+            self.last_unknown = self._openset.one(f) > self._openset.threshold
+        d = self._decision.one(f)
         s = d * self._a
         s += self._b
         s -= s.max()

@@ -75,6 +75,9 @@ CLASSIFY_PHASES = frozenset({"CLOSE", "LIFT", "HOLD", "LOWER", "RELEASE"})
 #: Every value of :attr:`LiveSnapshot.state`.
 STATES = ("stopped", "no model", "needs calibration", "waiting", "classifying", "decided", "error")
 
+#: Start of the message while most of a trial's spectra are unlike the training data.
+UNKNOWN_MESSAGE = "Unknown material: unlike anything the model was trained on"
+
 _MESSAGES = {
     "stopped": "Live classification is not running.",
     "no model": "No model: train one or load a model file, then choose "
@@ -175,6 +178,10 @@ class LiveSnapshot:
     processed: int = 0
     dropped: int = 0
     out_of_view: int = 0
+    #: most of this trial's spectra are unlike anything the model was trained on
+    unknown: bool = False
+    #: spectra of this trial the open set rejected
+    n_unknown: int = 0
 
 
 class LiveClassification:
@@ -366,7 +373,15 @@ class LiveClassification:
     def _new_filter(self, n: int):
         from spectrogui.core.model.bayes import BayesFilter
 
-        return BayesFilter(n, floor=self.floor, kappa=self.kappa, max_samples=self.max_samples)
+        model = self._model  # likelihoods with its training prior divided out, tempered
+        return BayesFilter(
+            n,
+            floor=self.floor,
+            kappa=self.kappa,
+            max_samples=self.max_samples,
+            prior=getattr(model, "class_prior", None),
+            temper=float(getattr(model, "temper", 1.0)),
+        )
 
     # -- trial boundaries (any thread) ---------------------------------------------------------
     def reset(self, t_ns: int | None = None) -> None:
@@ -501,7 +516,10 @@ class LiveClassification:
             self._in_view = True
             x = self._on_model_axis(wl, refl)
             p = np.asarray(clf.predict_proba_one(x), dtype=float)
-            belief = np.asarray(self._filter.update(p), dtype=float)
+            belief = np.asarray(
+                self._filter.update(p, unknown=bool(getattr(clf, "last_unknown", False))),
+                dtype=float,
+            )
             self._probabilities = p
             self._belief = belief
             t_rel = (sample.t_ns - self._reset_at_ns) / 1e9
@@ -524,6 +542,10 @@ class LiveClassification:
                 self._set_state(
                     "decided",
                     f"Decided: {self._name(decision)} ({100 * (self._confidence or 0):.0f}%)",
+                )
+            elif self._filter.is_unknown:
+                self._set_state(
+                    "classifying", f"{UNKNOWN_MESSAGE} ({self._filter.n_unknown} spectra)."
                 )
             else:
                 self._set_state(
@@ -655,6 +677,8 @@ class LiveClassification:
                 decided_at_s=self._decided_at_s,
                 decided_after=self._decided_after,
                 n_updates=0 if self._filter is None else int(self._filter.n_updates),
+                unknown=bool(self._filter is not None and self._filter.is_unknown),
+                n_unknown=0 if self._filter is None else int(self._filter.n_unknown),
                 kappa=self.kappa,
                 max_samples=self.max_samples,
                 in_view=self._in_view,

@@ -217,6 +217,17 @@ def _build(arrays: dict[str, np.ndarray], meta: dict) -> TrainedModel:
     chain = Chain.from_arrays(ChainConfig.from_dict(meta["chain"]), arrays)
     est = {k[4:]: v for k, v in arrays.items() if k.startswith("est_")}
     calib = Softmax(float(meta["calibration_a"]), arrays["calibration_b"], len(classes))
+    openset = None
+    if "openset_means" in arrays:
+        from spectrogui.core.model.openset import OpenSet
+
+        thr = meta.get("openset_threshold")
+        openset = OpenSet(
+            arrays["openset_means"],
+            arrays["openset_precision"],
+            float("inf") if thr is None else float(thr),
+        )
+    est = {k: v for k, v in est.items()}
     model = TrainedModel(
         classes=classes,
         chain=chain,
@@ -233,5 +244,9 @@ def _build(arrays: dict[str, np.ndarray], meta: dict) -> TrainedModel:
         data_sha256=str(meta.get("data_sha256", "")),
         taxonomy=meta.get("taxonomy"),
         name=meta.get("name"),
+        openset=openset,
+        class_prior=arrays.get("class_prior"),
+        temper=float(meta.get("temper", 1.0)),
+        train_rows=arrays.get("train_rows"),
     )
     return model

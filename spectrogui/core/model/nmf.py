@@ -7,7 +7,10 @@ right singular vectors (``r = k + 20``, which holds all but noise of spectra), s
 iteration costs ``O(n r k)`` instead of ``O(n m k)``; :class:`Compressed` is built once per
 training set and shared by every ``k``.
 
-New spectra are projected with the components fixed (:class:`NNLSProjector`): the exact
+A trained model's features are the *ridge least-squares* coordinates of a spectrum on the
+components (:func:`ls_projection`: one fixed matrix ``A = (H H^T + r I)^-1 H``, linear, so
+the live path folds it with the chain; coordinates may come out slightly negative).
+:class:`NNLSProjector` is the alternative with the components fixed: the exact
 non-negative least-squares solution ``argmin_{w >= 0} |x - H^T w|``, which is unique (``H``
 has full rank), so the batched path used in training and the single-spectrum live path give
 the same features. Batched: unconstrained solution where it is non-negative, else HALS sweeps

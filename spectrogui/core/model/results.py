@@ -29,6 +29,7 @@ class ResultRow:
     test_macro_f1: float
     size_bytes: int = 0
     inference_us: float = 0.0
+    preprocessing: str = "mean"
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable dict."""
@@ -52,6 +53,20 @@ class TrainingResult:
     n_test: int
     seconds: float = 0.0
     notes: list[str] = field(default_factory=list)
+    #: plain baselines fitted on the same training split: ``{name: test accuracy}``
+    baselines: dict[str, float] = field(default_factory=dict)
+    #: the best model's top-label expected calibration error on the test split (0..1)
+    ece: float = float("nan")
+    #: its reliability table: ``[{"confidence", "accuracy", "count"}]`` per bin
+    reliability: list[dict] = field(default_factory=list)
+    #: Bayes filter on each held-out trial (decided at kappa only): wrong decisions as a
+    #: fraction of decided trials, right decisions as a fraction of all trials
+    confident_wrong_rate: float = float("nan")
+    decision_accuracy: float = float("nan")
+    #: fraction of test spectra the open set calls unknown
+    unknown_rate: float = float("nan")
+    held_out_trials: int = 0
+    decided_trials: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable summary (no model arrays)."""
@@ -68,21 +83,33 @@ class TrainingResult:
             "n_test": self.n_test,
             "seconds": self.seconds,
             "notes": self.notes,
+            "test_accuracy": self.best.test_accuracy,
+            "best_model": self.best.model,
+            "baselines": self.baselines,
+            "ece": self.ece,
+            "reliability": self.reliability,
+            "confident_wrong_rate": self.confident_wrong_rate,
+            "decision_accuracy": self.decision_accuracy,
+            "unknown_rate": self.unknown_rate,
+            "held_out_trials": self.held_out_trials,
+            "decided_trials": self.decided_trials,
+            "temper": getattr(self.model, "temper", 1.0),
         }
 
     def format_table(self) -> str:
         """Table I as text: model, NMF components, CV/train/test accuracy, test macro-F1
         (percent), size and inference time."""
         head = (
-            f"{'Model':<11} {'NMF':>4} {'CV Acc':>7} {'Train Acc':>9} {'Test Acc':>8} "
-            f"{'Test F-1':>8} {'Size':>9} {'Infer':>8}  Params"
+            f"{'Model':<12} {'Prep':<4} {'NMF':>4} {'CV Acc':>7} {'Train Acc':>9} "
+            f"{'Test Acc':>8} {'Test F-1':>8} {'Size':>9} {'Infer':>8}  Params"
         )
         lines = [head, "-" * len(head)]
         for r in self.table:
             mark = " *" if r is self.best else ""
             params = ", ".join(f"{k}={v}" for k, v in r.params.items())
             lines.append(
-                f"{MODEL_NAMES.get(r.model, r.model):<11} {r.components:>4} "
+                f"{MODEL_NAMES.get(r.model, r.model):<12} {r.preprocessing:<4} "
+                f"{r.components if r.components else '-':>4} "
                 f"{100 * r.cv_accuracy:>7.2f} {100 * r.train_accuracy:>9.2f} "
                 f"{100 * r.test_accuracy:>8.2f} {100 * r.test_macro_f1:>8.2f} "
                 f"{r.size_bytes / 1024:>7.1f}kB {r.inference_us:>6.1f}us  "
@@ -92,4 +119,18 @@ class TrainingResult:
             f"split: {self.split}, {self.n_train} training / {self.n_test} test "
             f"spectra; * = best by CV accuracy"
         )
+        if self.baselines:
+            lines.append(
+                "baselines (same split): "
+                + ", ".join(f"{k} {100 * v:.2f}" for k, v in self.baselines.items())
+            )
+        if self.held_out_trials:
+            lines.append(
+                f"best model on held-out trials: ECE {100 * self.ece:.1f} %, unknown "
+                f"{100 * self.unknown_rate:.1f} % of spectra; Bayes filter (temper "
+                f"{getattr(self.model, 'temper', 1.0):g}) decided {self.decided_trials} of "
+                f"{self.held_out_trials} trials, right {100 * self.decision_accuracy:.1f} % "
+                f"of trials, confident-wrong {100 * self.confident_wrong_rate:.1f} % of "
+                "decided"
+            )
         return "\n".join(lines)

@@ -16,7 +16,16 @@ import numpy as np
 from spectrogui.core.model.chain import Chain
 from spectrogui.core.model.estimators import MODEL_NAMES, Decision, Softmax
 
-__all__ = ["TrainedModel", "content_hash"]
+__all__ = ["TrainedModel", "content_hash", "row_hashes"]
+
+
+def row_hashes(X: np.ndarray) -> np.ndarray:
+    """A 64-bit hash (int64) of every row of ``X`` (n, m), to recognise spectra again."""
+    X = np.ascontiguousarray(np.asarray(X, dtype=np.float64))
+    out = np.empty(X.shape[0], dtype=np.int64)
+    for i, row in enumerate(X):
+        out[i] = np.frombuffer(hashlib.blake2b(row.tobytes(), digest_size=8).digest(), np.int64)[0]
+    return out
 
 
 def content_hash(arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> str:
@@ -70,6 +79,10 @@ class TrainedModel:
         data_sha256: str = "",
         taxonomy: dict | None = None,
         name: str | None = None,
+        openset=None,
+        class_prior: np.ndarray | None = None,
+        temper: float = 1.0,
+        train_rows: np.ndarray | None = None,
     ) -> None:
         self.classes = list(classes)
         self.chain = chain
@@ -101,7 +114,27 @@ class TrainedModel:
             raise ValueError(
                 f"estimator expects {self.decision.n_features} features but the NMF gives {k}."
             )
-        self.name = name or f"{MODEL_NAMES.get(estimator, estimator)}, {k} NMF components"
+        direct = np.array_equal(self.components, np.eye(chain.n_out))
+        self.name = name or (
+            f"{MODEL_NAMES.get(estimator, estimator)} on {chain.n_out} bins"
+            if direct
+            else f"{MODEL_NAMES.get(estimator, estimator)}, {k} NMF components"
+        )
+        #: :class:`~.openset.OpenSet` (None in models from before the open set).
+        self.openset = openset
+        if openset is not None and openset.means.shape != (len(self.classes), k):
+            raise ValueError("open-set means do not match the classes and features.")
+        prior = np.ones(len(self.classes)) if class_prior is None else class_prior
+        self.class_prior = np.asarray(prior, dtype=np.float64)
+        if self.class_prior.shape != (len(self.classes),) or not np.all(self.class_prior > 0):
+            raise ValueError("class prior must be positive, one value per class.")
+        self.class_prior = self.class_prior / self.class_prior.sum()
+        #: Bayes filter evidence exponent fitted on held-out trials (:mod:`.bayes`).
+        self.temper = float(temper)
+        #: Sorted 64-bit hashes of the training split's spectra (:func:`row_hashes`).
+        self.train_rows = (
+            np.zeros(0, np.int64) if train_rows is None else np.asarray(train_rows, np.int64)
+        )
         self._model_id: str | None = None
 
     # -- identity ---------------------------------------------------------------------------
@@ -128,6 +161,11 @@ class TrainedModel:
             }
         )
         out.update({f"est_{k}": v for k, v in self.estimator_arrays.items()})
+        out["class_prior"] = self.class_prior
+        out["train_rows"] = self.train_rows
+        if self.openset is not None:
+            out["openset_means"] = self.openset.means
+            out["openset_precision"] = self.openset.precision
         return out
 
     def meta(self) -> dict[str, Any]:
@@ -143,6 +181,10 @@ class TrainedModel:
             "data_sha256": self.data_sha256,
             "taxonomy": self.taxonomy,
             "name": self.name,
+            "temper": self.temper,
+            "openset_threshold": None
+            if self.openset is None or not np.isfinite(self.openset.threshold)
+            else self.openset.threshold,
         }
 
     @property
@@ -170,6 +212,16 @@ class TrainedModel:
         if X.ndim == 1:
             X = X[None, :]
         return self.calibration(self.decision_scores(X))
+
+    def unknown(self, X: np.ndarray) -> np.ndarray:
+        """True (n,) for spectra unlike anything in training (all False without an open
+        set)."""
+        X = np.asarray(X, dtype=np.float64)
+        if X.ndim == 1:
+            X = X[None, :]
+        if self.openset is None:
+            return np.zeros(X.shape[0], dtype=bool)
+        return self.openset.unknown(self.features(X))
 
     def predict(self, X: np.ndarray) -> np.ndarray:
         """Class ids (n,) of the most probable class."""

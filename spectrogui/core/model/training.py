@@ -1,20 +1,42 @@
-"""Training: split, grid search with k-fold CV over NMF components and hyperparameters,
-refit, calibrate, measure (the paper's Table I and Table II).
+"""Training: split, grid search with grouped k-fold CV over preprocessing, NMF components
+and hyperparameters, refit, calibrate, measure (the paper's Table I and Table II, plus the
+plain baselines, calibration and the Bayes filter on held-out trials).
 
 Protocol (:func:`train`):
 
-1. Hold out a test split (``test_size``, default 20 %): by *trial* (default; whole groups,
-   stratified by class with ``StratifiedGroupKFold``, so no trial is on both sides) or by
-   *spectrum* (stratified random, the paper's protocol).
-2. Fit the preprocessing chain on the training split.
-3. k-fold CV on the training split (``StratifiedGroupKFold`` / ``StratifiedKFold``): for
-   every (fold, components) the NMF is fitted ONCE on the fold's training part and shared by
-   every estimator and hyperparameter; features are NMF coordinates
-   (:func:`~.nmf.ls_projection`), standardised. (fold, components) cells run in parallel
-   on ``n_jobs`` threads.
-4. Per estimator, the configuration with the best mean CV accuracy is refitted on the whole
-   training split; its probabilities are calibrated with a softmax (Platt) fitted on its
-   out-of-fold CV decisions; it is scored on the test split.
+1. Hold out a test split (``test_size``, default 20 %) by the ``split`` protocol:
+
+   * ``"object"``: whole physical objects (the session trials' ``object_id``, SLURP's
+     container, a CSV object column) - what the system meets in use, an object it has never
+     seen. Only classes with at least two objects can have one held out; the others stay in
+     training whole (a note says which).
+   * ``"trial"``: whole trials (grasps), but the same objects on both sides.
+   * ``"spectrum"``: stratified random spectra (the paper's protocol: near-duplicates of
+     training spectra in the test set).
+   * ``"auto"`` (default): object when the data names objects, else trial when trials hold
+     several spectra, else spectrum.
+
+   Object and trial splits are stratified by class with ``StratifiedGroupKFold``.
+2. For every preprocessing (``preprocessings``: :data:`~.chain.PREPROCESSINGS`, e.g. mean
+   normalisation, SNV, MSC, Savitzky-Golay 1st/2nd derivative) fit the chain on the
+   training split.
+3. k-fold CV on the training split, grouped the same way as the split (objects, trials):
+   for every (preprocessing, fold, components) the NMF is fitted ONCE on the fold's training
+   part and shared by every estimator and hyperparameter; features are ridge least-squares
+   NMF coordinates (:func:`~.nmf.ls_projection`), standardised. PLS-DA and SNV+logistic
+   (:data:`~.estimators.DIRECT_MODELS`) work on the chain's bins, without NMF. Cells run in
+   parallel on ``n_jobs`` threads.
+4. Per estimator, the configuration with the best mean CV accuracy (of ``predict``: the
+   same decision rule as everywhere after) is refitted on the whole training split. From
+   its out-of-fold CV runs: a temperature (:class:`~.estimators.Softmax`, no per-class
+   bias, so the most probable class stays the estimator's decision), the open-set
+   threshold (:mod:`.openset`, on spectra of held-out objects of known classes) and the
+   Bayes filter's temper (:func:`~.bayes.fit_temper`, on held-out trials).
+5. Scored on the test split: accuracy, macro-F1, top-label ECE with a reliability table, the
+   open-set unknown rate, and the Bayes filter on each held-out trial's consecutive
+   spectra (decided at ``kappa`` only: decision accuracy, confident-wrong rate). The plain
+   baselines (:data:`~.estimators.BASELINES`: NMF10 + RBF SVM, SNV + logistic, PLS-DA) are
+   fitted on the same training split and scored on the same test split.
 """
 
 from __future__ import annotations
@@ -28,10 +50,14 @@ from typing import Any
 
 import numpy as np
 
-from spectrogui.core.model.chain import ChainConfig, ChainError
+from spectrogui.core.model.bayes import fit_temper
+from spectrogui.core.model.chain import PREPROCESSINGS, ChainConfig, ChainError
 from spectrogui.core.model.dataset import Dataset
 from spectrogui.core.model.estimators import (
+    BASELINES,
+    DIRECT_MODELS,
     MODELS,
+    NMF_MODELS,
     Decision,
     Softmax,
     compile_estimator,
@@ -41,19 +67,22 @@ from spectrogui.core.model.estimators import (
     param_list,
 )
 from spectrogui.core.model.nmf import Compressed, fit_nmf, ls_projection
+from spectrogui.core.model.openset import OpenSet, calibrate_threshold
 from spectrogui.core.model.results import ResultRow, TrainingResult
-from spectrogui.core.model.trained import TrainedModel
+from spectrogui.core.model.trained import TrainedModel, row_hashes
 
 __all__ = [
+    "resolve_split",
     "TrainingConfig",
     "TrainingCancelled",
     "TrainingError",
     "train",
     "split_indices",
     "cv_folds",
+    "trial_outcomes",
 ]
 
-SPLITS = ("trial", "spectrum")
+SPLITS = ("auto", "object", "trial", "spectrum")
 
 
 class TrainingCancelled(Exception):
@@ -69,7 +98,7 @@ class TrainingConfig:
     """Settings of :func:`train`.
 
     ``models``: estimators to try (:data:`~.estimators.MODELS`). ``components``: NMF sizes.
-    ``folds``: CV folds. ``split``: ``"trial"`` (grouped) or ``"spectrum"``. ``test_size``:
+    ``folds``: CV folds. ``split``: one of :data:`SPLITS` (module docstring). ``test_size``:
     held-out fraction. ``grids``: per-model hyperparameter grids (missing models use
     :func:`~.estimators.default_grids`). ``chain``: preprocessing (default
     :class:`~.chain.ChainConfig()`). ``nmf_max_iter``: HALS iterations per NMF fit;
@@ -80,12 +109,17 @@ class TrainingConfig:
     near-duplicates); validation always uses the whole fold and the final refit the whole
     training split (None = no subsampling).
     ``n_jobs``: threads for the CV cells. ``measure_latency``: time the live path per model.
+    ``preprocessings``: chain variants searched (:data:`~.chain.PREPROCESSINGS` names;
+    applied on top of ``chain``; default mean normalisation only - the CLI and the training
+    tab search all five). ``baselines``: also measure the plain baselines (the CLI and the
+    training tab always do).
+    ``kappa``: the Bayes filter's decision belief for the held-out trial figures.
     """
 
     models: tuple[str, ...] = MODELS
     components: tuple[int, ...] = tuple(range(2, 21))
     folds: int = 5
-    split: str = "trial"
+    split: str = "auto"
     test_size: float = 0.2
     seed: int = 0
     grids: dict | None = None
@@ -95,6 +129,9 @@ class TrainingConfig:
     search_max_rows: int | None = 2000
     n_jobs: int = 2
     measure_latency: bool = True
+    preprocessings: tuple[str, ...] = ("mean",)
+    baselines: bool = False
+    kappa: float = 0.95
 
     def resolved_grids(self) -> dict[str, dict[str, list]]:
         """The grid of every selected model."""
@@ -117,6 +154,9 @@ class TrainingConfig:
             "nmf_max_iter": self.nmf_max_iter,
             "nmf_max_rows": self.nmf_max_rows,
             "search_max_rows": self.search_max_rows,
+            "preprocessings": list(self.preprocessings),
+            "baselines": self.baselines,
+            "kappa": self.kappa,
         }
 
     def validate(self) -> None:
@@ -131,7 +171,14 @@ class TrainingConfig:
         if int(self.folds) < 2:
             raise TrainingError(f"cross-validation needs at least 2 folds, got {self.folds}.")
         if self.split not in SPLITS:
-            raise TrainingError(f"split must be 'trial' or 'spectrum', got {self.split!r}.")
+            raise TrainingError(f"split must be one of {', '.join(SPLITS)}, got {self.split!r}.")
+        if not self.preprocessings:
+            raise TrainingError("choose at least one preprocessing.")
+        for p in self.preprocessings:
+            if p not in PREPROCESSINGS:
+                raise TrainingError(
+                    f"unknown preprocessing {p!r}; choose from {', '.join(PREPROCESSINGS)}."
+                )
         if not 0.0 < float(self.test_size) < 1.0:
             raise TrainingError(f"test size must be between 0 and 1, got {self.test_size}.")
         for m, g in self.resolved_grids().items():
@@ -145,8 +192,9 @@ class TrainingConfig:
 def split_indices(
     y: np.ndarray, groups: np.ndarray, split: str, test_size: float, seed: int
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(train, test) row indices. ``"trial"``: no group on both sides, stratified by
-    class; ``"spectrum"``: stratified random."""
+    """(train, test) row indices. ``"trial"``/``"object"``: no group (trial, object id) on
+    both sides, stratified by class, and only classes with at least two groups have any
+    held out; ``"spectrum"``: stratified random."""
     n = y.shape[0]
     if split == "spectrum":
         from sklearn.model_selection import train_test_split
@@ -158,14 +206,22 @@ def split_indices(
         return np.sort(tr), np.sort(te)
     from sklearn.model_selection import StratifiedGroupKFold
 
+    per_class = {c: np.unique(groups[y == c]).size for c in np.unique(y)}
+    eligible = np.isin(y, [c for c, k in per_class.items() if k >= 2])
+    if eligible.any() and not eligible.all():
+        rows = np.flatnonzero(eligible)
+        tr, te = split_indices(y[rows], groups[rows], split, test_size, seed)
+        test = rows[te]
+        return np.setdiff1d(np.arange(n), test), np.sort(test)
     n_groups = np.unique(groups).size
     n_splits = max(2, int(round(1.0 / test_size)))
     if n_groups < n_splits:
         n_splits = n_groups
     if n_splits < 2:
+        what = "objects" if split == "object" else "trials (groups)"
         raise TrainingError(
-            f"the trial split needs at least 2 trials (groups), the data has "
-            f"{n_groups}: record more trials or use --split spectrum."
+            f"the {split} split needs at least 2 {what}, the data has "
+            f"{n_groups}: record more or use --split spectrum."
         )
     sgk = StratifiedGroupKFold(n_splits=n_splits, shuffle=True, random_state=seed)
     import warnings
@@ -187,10 +243,12 @@ def cv_folds(
     n = y.shape[0]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
-        if split == "trial":
+        if split in ("trial", "object"):
             k = min(int(folds), np.unique(groups).size)
             if k < 2:
-                raise TrainingError("cross-validation by trial needs at least 2 training trials.")
+                raise TrainingError(
+                    f"cross-validation by {split} needs at least 2 training {split}s."
+                )
             cv = StratifiedGroupKFold(n_splits=k, shuffle=True, random_state=seed)
             return list(cv.split(np.zeros(n), y, groups))
         k = min(int(folds), n)
@@ -254,26 +312,27 @@ def _macro_f1(y_true: np.ndarray, y_pred: np.ndarray, k: int) -> float:
     return float(np.mean(f1s)) if f1s else 0.0
 
 
-def _run_cells(config: TrainingConfig, comps, folds, cell, cancel: threading.Event):
-    """Run ``cell(fold, k)`` for every (fold, k) on ``config.n_jobs`` threads; returns
-    ({(fold, k): H}, {(model, k, param index): [fold accuracies]})."""
-    H_cache: dict[tuple[int, int], np.ndarray] = {}
-    cv: dict[tuple[str, int, int], list[float]] = {}
-    tasks = [(f, k) for k in comps for f in range(len(folds))]
+def _run_cells(config: TrainingConfig, tasks, cell, cancel: threading.Event):
+    """Run ``cell(task)`` for every (preprocessing, fold, k) task on ``config.n_jobs``
+    threads; returns ({task: H}, {(model, preprocessing, k, param index): [fold
+    accuracies]})."""
+    H_cache: dict[tuple[str, int, int], np.ndarray] = {}
+    cv: dict[tuple[str, str, int, int], list[float]] = {}
 
-    def collect(f, k, H, scores):
-        H_cache[(f, k)] = H
+    def collect(task, H, scores):
+        H_cache[task] = H
+        prep, _f, k = task
         for (m, pi), s in scores.items():
-            cv.setdefault((m, k, pi), []).append(s)
+            cv.setdefault((m, prep, k, pi), []).append(s)
 
     n_jobs = max(1, int(config.n_jobs))
     if n_jobs == 1:
-        for f, k in tasks:
-            collect(*cell(f, k))
+        for task in tasks:
+            collect(*cell(task))
         return H_cache, cv
     pool = ThreadPoolExecutor(max_workers=n_jobs, thread_name_prefix="train-cv")
     try:
-        futs = [pool.submit(cell, f, k) for f, k in tasks]
+        futs = [pool.submit(cell, task) for task in tasks]
         for fut in as_completed(futs):
             collect(*fut.result())
     except BaseException:
@@ -282,6 +341,113 @@ def _run_cells(config: TrainingConfig, comps, folds, cell, cancel: threading.Eve
         raise
     pool.shutdown(wait=True)
     return H_cache, cv
+
+
+# ----------------------------------------------------------------------------- protocol
+def resolve_split(split: str, dataset: Dataset) -> tuple[str, np.ndarray, list[str]]:
+    """``(protocol, unit of each spectrum (n,), notes)`` for ``split`` on ``dataset``:
+    ``"auto"`` becomes object, trial or spectrum (module docstring); an object split on
+    data that names no objects, or whose objects cannot be split (no class with two), falls
+    back to the trial split with a note."""
+    notes: list[str] = []
+    y, groups = dataset.y, dataset.groups
+    if split in ("auto", "object"):
+        if dataset.has_objects:
+            objs = dataset.object_ids()
+            multi = [c for c in dataset.classes if np.unique(objs[y == c]).size >= 2]
+            if multi:
+                single = [c for c in dataset.classes if c not in multi]
+                if single:
+                    notes.append(
+                        f"object split: {len(single)} of {len(dataset.classes)} classes have "
+                        f"a single object ({', '.join(single[:6])}{' ...' if len(single) > 6 else ''}): "
+                        "they stay in training and are not tested on a new object."
+                    )
+                return "object", objs, notes
+            notes.append("object split: no class has two objects; split by trial instead.")
+        elif split == "object":
+            notes.append("object split: the data names no objects; split by trial instead.")
+        split = "trial" if split == "object" else split
+    if split == "auto":
+        split = "trial" if np.unique(groups).size < groups.size else "spectrum"
+    return split, groups, notes
+
+
+def _class_prior(y: np.ndarray, k: int) -> np.ndarray:
+    counts = np.bincount(y, minlength=k).astype(np.float64)
+    return np.maximum(counts, 0.5) / max(counts.sum(), 1.0)
+
+
+def _top_label_ece(P: np.ndarray, y: np.ndarray, bins: int = 10) -> tuple[float, list[dict]]:
+    """Top-label expected calibration error and the reliability table (per confidence bin:
+    ``confidence`` (mean), ``accuracy``, ``count``)."""
+    if P.shape[0] == 0:
+        return float("nan"), []
+    conf = P.max(axis=1)
+    right = (P.argmax(axis=1) == y).astype(np.float64)
+    edges = np.linspace(0.0, 1.0, bins + 1)
+    idx = np.clip(np.searchsorted(edges, conf, side="right") - 1, 0, bins - 1)
+    ece, table = 0.0, []
+    for b in range(bins):
+        m = idx == b
+        if not m.any():
+            continue
+        c, a = float(conf[m].mean()), float(right[m].mean())
+        ece += m.mean() * abs(c - a)
+        table.append({"confidence": c, "accuracy": a, "count": int(m.sum())})
+    return float(ece), table
+
+
+def trial_outcomes(
+    P: np.ndarray,
+    y: np.ndarray,
+    groups: np.ndarray,
+    *,
+    prior=None,
+    temper: float = 1.0,
+    kappa: float = 0.95,
+    unknown: np.ndarray | None = None,
+) -> dict[str, Any]:
+    """The Bayes filter over each trial's consecutive spectra (rows of one group, in
+    order), decided at ``kappa`` only: ``trials``, ``decided``, ``decision_accuracy``
+    (right decisions / trials), ``confident_wrong_rate`` (wrong decisions / decided trials,
+    0 without decisions), ``unknown_trials``, ``median_spectra_to_decide``. Labels < 0 (not
+    known to the model) make every decision wrong."""
+    from spectrogui.core.model.bayes import run_filter
+
+    order: dict[str, list[int]] = {}
+    for i, g in enumerate(groups.tolist()):
+        order.setdefault(g, []).append(i)
+    n = decided = right = wrong = unk = 0
+    steps = []
+    for rows in order.values():
+        r = np.asarray(rows)
+        dec, _b, step, is_unk = run_filter(
+            P[r],
+            prior=prior,
+            temper=temper,
+            kappa=kappa,
+            unknown=None if unknown is None else unknown[r],
+        )
+        n += 1
+        truth = np.bincount(np.maximum(y[r], 0)).argmax() if (y[r] >= 0).any() else -1
+        if is_unk:
+            unk += 1
+        elif dec is not None:
+            decided += 1
+            steps.append(step)
+            if dec == truth:
+                right += 1
+            else:
+                wrong += 1
+    return {
+        "trials": n,
+        "decided": decided,
+        "decision_accuracy": right / n if n else float("nan"),
+        "confident_wrong_rate": wrong / decided if decided else 0.0,
+        "unknown_trials": unk,
+        "median_spectra_to_decide": float(np.median(steps)) if steps else None,
+    }
 
 
 # ----------------------------------------------------------------------------- train
@@ -307,7 +473,7 @@ def train(
         if cancel.is_set():
             raise TrainingCancelled("training cancelled")
 
-    X, y_str, groups = dataset.X, dataset.y, dataset.groups
+    X, y_str = dataset.X, dataset.y
     if len(dataset) == 0:
         raise TrainingError("the dataset holds no spectra.")
     classes = dataset.classes
@@ -322,8 +488,9 @@ def train(
             f"class {small[0]!r} has only {counts[small[0]]} spectrum: every "
             "class needs at least 2."
         )
-    if config.split == "trial":
-        per_class = {c: np.unique(groups[y_str == c]).size for c in classes}
+    split, units, notes = resolve_split(config.split, dataset)
+    if split == "trial":
+        per_class = {c: np.unique(units[y_str == c]).size for c in classes}
         lonely = [c for c, n in per_class.items() if n < 2]
         if lonely:
             raise TrainingError(
@@ -337,9 +504,8 @@ def train(
     grids = config.resolved_grids()
     plists = {m: param_list(grids[m]) for m in config.models}
     comps = sorted({int(k) for k in config.components})
-    notes: list[str] = []
 
-    tr, te = split_indices(y, groups, config.split, config.test_size, config.seed)
+    tr, te = split_indices(y, units, split, config.test_size, config.seed)
     missing = sorted(set(range(K)) - set(y[tr].tolist()))
     if missing:
         raise TrainingError(
@@ -347,69 +513,107 @@ def train(
             "split: record more of it."
         )
     check()
-    chain_cfg = config.chain or ChainConfig()
-    try:
-        chain = chain_cfg.fit(X[tr], dataset.wavelengths)
-    except ChainError as err:
-        raise TrainingError(str(err)) from None
-    Z = chain.transform(X)
-    Ztr, ytr, gtr = Z[tr], y[tr], groups[tr]
-    max_k = min(chain.n_out, Ztr.shape[0] - 1)
-    if max(comps) > max_k:
+    base_chain = config.chain or ChainConfig()
+    nmf_models = [m for m in config.models if m in NMF_MODELS]
+    direct_models = [m for m in config.models if m in DIRECT_MODELS]
+    preps = list(dict.fromkeys(config.preprocessings))
+    if not nmf_models:
+        preps = []
+    needed = set(preps) | {DIRECT_MODELS[m] for m in direct_models}
+    if config.baselines:
+        needed |= {b[1] for b in BASELINES.values()}
+    chains, Zs = {}, {}
+    for prep in sorted(needed, key=list(PREPROCESSINGS).index):
+        try:
+            chains[prep] = base_chain.variant(prep).fit(X[tr], dataset.wavelengths)
+        except ChainError as err:
+            raise TrainingError(str(err)) from None
+        Zs[prep] = chains[prep].transform(X)
+    ytr, gtr = y[tr], units[tr]
+    trials_tr = dataset.groups[tr]
+    n_out = min(c.n_out for c in chains.values())
+    max_k = min(n_out, tr.size - 1)
+    if comps and max(comps) > max_k:
         dropped = [k for k in comps if k > max_k]
         comps = [k for k in comps if k <= max_k]
         notes.append(f"skipped NMF sizes {dropped}: at most {max_k} for this data.")
-        if not comps:
+        if not comps and nmf_models:
             raise TrainingError("too few spectra or wavelengths for any NMF size.")
-    folds = cv_folds(ytr, gtr, config.split, config.folds, config.seed)
+    folds = cv_folds(ytr, gtr, split, config.folds, config.seed)
+    thinned = [_thin(a, ytr, config.search_max_rows) for a, _ in folds]
 
-    n_fits_cell = sum(len(p) for p in plists.values())
-    units_cell = 1.0 + n_fits_cell
-    total = len(folds) * len(comps) * units_cell + len(config.models) * (len(folds) + 3)
+    # one cell = (preprocessing, fold, NMF size); k = 0: the chain's bins (direct models)
+    tasks = [(p, f, k) for p in preps for k in comps for f in range(len(folds))]
+    tasks += [
+        (DIRECT_MODELS[m], f, 0)
+        for m in direct_models
+        for f in range(len(folds))
+        if (DIRECT_MODELS[m], f, 0) not in tasks
+    ]
+    n_fits = sum(len(plists[m]) for m in config.models)
+    total = len(tasks) * (1.0 + n_fits) + len(config.models) * (len(folds) + 3) + 6
     prog = _Progress(progress, total)
     prog.step(0.0, "preparing")
-    rank = min(60, max(comps) + 25)
-    compressed = [
-        Compressed(
-            np.maximum(Ztr[a], 0.0), rank=rank, max_rows=config.nmf_max_rows, seed=config.seed
-        )
-        for a, _ in folds
-    ]
+    rank = min(60, (max(comps) if comps else 10) + 25)
+    compressed: dict[tuple[str, int], Compressed] = {}
 
-    thinned = [_thin(a, ytr, config.search_max_rows) for a, _ in folds]
+    def compressed_for(prep: str, f: int) -> Compressed:
+        key = (prep, f)
+        if key not in compressed:  # built before the threads start (see below)
+            a = folds[f][0]
+            compressed[key] = Compressed(
+                np.maximum(Zs[prep][tr][a], 0.0),
+                rank=rank,
+                max_rows=config.nmf_max_rows,
+                seed=config.seed,
+            )
+        return compressed[key]
+
+    for p, f, k in tasks:
+        if k:
+            compressed_for(p, f)
 
     def on_cancel():
         raise TrainingCancelled("training cancelled")
 
-    def cell(f: int, k: int):
-        a, v = folds[f]
-        check()
+    def projection(prep: str, f: int, k: int) -> tuple[np.ndarray, np.ndarray]:
+        if k == 0:
+            H = np.eye(chains[prep].n_out)
+            return H, H
         H = fit_nmf(
-            compressed[f],
+            compressed_for(prep, f),
             k,
             max_iter=config.nmf_max_iter,
             seed=config.seed,
             cancel=cancel,
             on_cancel=on_cancel,
         )
-        A = ls_projection(H)
+        return H, ls_projection(H)
+
+    def cell(task):
+        prep, f, k = task
+        a, v = folds[f]
+        check()
+        Ztr = Zs[prep][tr]
+        H, A = projection(prep, f, k)
         a_fit = thinned[f]
         Fa = Ztr[a_fit] @ A.T
         Fv = Ztr[v] @ A.T
         mu, sd = _standardise(Fa)
         Fa = (Fa - mu) / sd
         Fv = (Fv - mu) / sd
-        prog.step(1.0, f"NMF {k} components, fold {f + 1}")
+        prog.step(1.0, f"{prep}: {'bins' if k == 0 else f'NMF {k}'}, fold {f + 1}")
         scores = {}
         for m in config.models:
+            if (k == 0) != (m in DIRECT_MODELS) or (k == 0 and DIRECT_MODELS[m] != prep):
+                continue
             for pi, p in enumerate(plists[m]):
                 check()
                 est = fit_quietly(make_estimator(m, p, config.seed), Fa, ytr[a_fit], guard=False)
                 scores[(m, pi)] = float(np.mean(est.predict(Fv) == ytr[v]))
-                prog.step(1.0, f"{m} {k} components, fold {f + 1}")
-        return f, k, H, scores
+                prog.step(1.0, f"{m} {prep} {k} components, fold {f + 1}")
+        return task, H, scores
 
-    H_cache: dict[tuple[int, int], np.ndarray] = {}
     from threadpoolctl import threadpool_limits
 
     # one BLAS thread per worker: n_jobs workers x n BLAS threads would oversubscribe
@@ -422,80 +626,118 @@ def train(
         with warnings.catch_warnings():  # once here: worker threads must not touch filters
             warnings.simplefilter("ignore", ConvergenceWarning)
             warnings.simplefilter("ignore", UserWarning)
-            H_cache, cv = _run_cells(config, comps, folds, cell, cancel)
+            warnings.simplefilter("ignore", RuntimeWarning)
+            H_cache, cv = _run_cells(config, tasks, cell, cancel)
     finally:
         if limiter is not None:
             limiter.restore_original_limits()
     check()
 
-    # -- selection ---------------------------------------------------------------------
+    # -- selection (mean CV accuracy of predict: the decision rule used everywhere) -------
     curves: dict[str, dict[int, float]] = {}
-    best_cfg: dict[str, tuple[int, int, float]] = {}
+    best_cfg: dict[str, tuple[str, int, int, float]] = {}
     for m in config.models:
         curves[m] = {}
-        for k in comps:
-            accs = [float(np.mean(cv[(m, k, pi)])) for pi in range(len(plists[m]))]
-            curves[m][k] = max(accs)
+        cells = sorted({(p, k) for (mm, p, k, _pi) in cv if mm == m})
+        for p, k in cells:
+            accs = [float(np.mean(cv[(m, p, k, pi)])) for pi in range(len(plists[m]))]
             pi = int(np.argmax(accs))
-            if m not in best_cfg or accs[pi] > best_cfg[m][2] + 1e-12:
-                best_cfg[m] = (k, pi, accs[pi])
+            if k:
+                curves[m][k] = max(curves[m].get(k, 0.0), accs[pi])
+            if m not in best_cfg or accs[pi] > best_cfg[m][3] + 1e-12:
+                best_cfg[m] = (p, k, pi, accs[pi])
 
     # -- refit, calibrate, test --------------------------------------------------------
-    full_comp = Compressed(
-        np.maximum(Ztr, 0.0), rank=rank, max_rows=config.nmf_max_rows, seed=config.seed
-    )
-    H_full: dict[int, np.ndarray] = {}
-    models: dict[str, TrainedModel] = {}
-    rows: dict[str, ResultRow] = {}
-    settings = config.to_dict()
-    settings.update(
-        {"n_train": int(tr.size), "n_test": int(te.size), "n_folds": len(folds), "classes": classes}
-    )
-    data_hash = dataset.fingerprint()
-    from spectrogui.core.model.model_file import model_bytes
+    full_H: dict[tuple[str, int], np.ndarray] = {}
 
-    for m in config.models:
-        k, pi, cv_acc = best_cfg[m]
-        params = plists[m][pi]
-        check()
-        # out-of-fold decisions of this configuration for the calibration
-        D_oof, y_oof = [], []
-        for f, (_a, v) in enumerate(folds):
-            check()
-            A = ls_projection(H_cache[(f, k)])
-            Fa = Ztr[thinned[f]] @ A.T
-            mu, sd = _standardise(Fa)
-            est = fit_quietly(
-                make_estimator(m, params, config.seed), (Fa - mu) / sd, ytr[thinned[f]]
+    def full_projection(prep: str, k: int) -> tuple[np.ndarray, np.ndarray]:
+        if k == 0:
+            H = np.eye(chains[prep].n_out)
+            return H, H
+        if (prep, k) not in full_H:
+            comp = Compressed(
+                np.maximum(Zs[prep][tr], 0.0),
+                rank=rank,
+                max_rows=config.nmf_max_rows,
+                seed=config.seed,
             )
-            prog.step(1.0, f"calibrating {m}")
-            if len(est.classes_) != K:
-                continue  # a class missing from this fold's training part
-            dec = Decision(m, compile_estimator(m, est, K), K)
-            D_oof.append(dec((Ztr[v] @ A.T - mu) / sd))
-            y_oof.append(ytr[v])
-        if k not in H_full:
-            H_full[k] = fit_nmf(
-                full_comp,
+            full_H[(prep, k)] = fit_nmf(
+                comp,
                 k,
                 max_iter=config.nmf_max_iter,
                 seed=config.seed,
                 cancel=cancel,
                 on_cancel=on_cancel,
             )
-        H = H_full[k]
-        A = ls_projection(H)
+        H = full_H[(prep, k)]
+        return H, ls_projection(H)
+
+    settings = config.to_dict()
+    settings.update(
+        {
+            "split": split,
+            "n_train": int(tr.size),
+            "n_test": int(te.size),
+            "n_folds": len(folds),
+            "classes": classes,
+        }
+    )
+    data_hash = dataset.fingerprint()
+    train_rows = np.sort(row_hashes(X[tr]))
+    prior = _class_prior(ytr, K)
+    from spectrogui.core.model.model_file import model_bytes
+
+    def build(m: str, prep: str, k: int, params: dict, with_oof: bool) -> TrainedModel:
+        """Refit ``m`` on the training split; with ``with_oof`` its temperature, open-set
+        threshold and temper come from out-of-fold runs, else defaults (baselines)."""
+        D_oof, y_oof, g_oof, d_oof = [], [], [], []
+        Ztr = Zs[prep][tr]
+        if with_oof:
+            for f, (_a, v) in enumerate(folds):
+                check()
+                Hf = H_cache.get((prep, f, k))
+                A = Hf if k == 0 else ls_projection(Hf)
+                Fa = Ztr[thinned[f]] @ A.T
+                mu_f, sd_f = _standardise(Fa)
+                est_f = fit_quietly(
+                    make_estimator(m, params, config.seed), (Fa - mu_f) / sd_f, ytr[thinned[f]]
+                )
+                prog.step(1.0, f"calibrating {m}")
+                present = np.zeros(K, bool)
+                present[np.unique(ytr[thinned[f]])] = True
+                Fv = (Ztr[v] @ A.T - mu_f) / sd_f
+                os_f = OpenSet.fit((Fa - mu_f) / sd_f, ytr[thinned[f]], K)
+                known = present[ytr[v]]
+                d_oof.append(os_f.nearest(Fv[known]))
+                if len(est_f.classes_) != K:
+                    continue  # a class missing from this fold's training part
+                dec = Decision(m, compile_estimator(m, est_f, K), K)
+                D_oof.append(dec(Fv))
+                y_oof.append(ytr[v])
+                g_oof.append(trials_tr[v])
+        H, A = full_projection(prep, k)
         F = Ztr @ A.T
         mu, sd = _standardise(F)
-        est = fit_quietly(make_estimator(m, params, config.seed), (F - mu) / sd, ytr)
-        prog.step(1.0, f"refitting {m}")
+        Fs = (F - mu) / sd
+        est = fit_quietly(make_estimator(m, params, config.seed), Fs, ytr)
         arrays = compile_estimator(m, est, K)
+        temper = 1.0
         if D_oof:
-            calib = Softmax.fit(np.concatenate(D_oof), np.concatenate(y_oof), K)
-        else:  # pragma: no cover - every fold lacked a class
-            calib = Softmax(1.0, None, K)
-            notes.append(f"{m}: no complete CV fold to calibrate on; uncalibrated scores.")
-        model = TrainedModel(
+            Dc, yc, gc = np.concatenate(D_oof), np.concatenate(y_oof), np.concatenate(g_oof)
+            calib = Softmax.fit(Dc, yc, K)
+            Pc = calib(Dc)
+            seqs = []
+            for g in np.unique(gc):
+                r = np.flatnonzero(gc == g)
+                seqs.append((Pc[r], yc[r]))
+            temper = fit_temper(seqs, prior, kappa=config.kappa)
+        else:
+            calib = Softmax.fit(Decision(m, arrays, K)(Fs), ytr, K)
+        openset = OpenSet.fit(Fs, ytr, K)
+        if d_oof:
+            openset.threshold = calibrate_threshold(np.concatenate(d_oof))
+        chain = chains[prep]
+        return TrainedModel(
             classes=classes,
             chain=chain,
             components=H,
@@ -506,17 +748,50 @@ def train(
             params=params,
             estimator_arrays=arrays,
             calibration=calib,
-            settings=settings,
+            settings={**settings, "preprocessing": prep},
             data_sha256=data_hash,
+            openset=openset if with_oof else None,
+            class_prior=prior,
+            temper=temper,
+            train_rows=train_rows,
         )
+
+    def score(model: TrainedModel) -> dict[str, Any]:
         p_tr = model.predict_proba(X[tr]).argmax(axis=1)
-        train_acc = float(np.mean(p_tr == ytr))
+        out: dict[str, Any] = {"train_accuracy": float(np.mean(p_tr == ytr))}
         if te.size:
-            p_te = model.predict_proba(X[te]).argmax(axis=1)
-            test_acc = float(np.mean(p_te == y[te]))
-            f1 = _macro_f1(y[te], p_te, K)
+            P = model.predict_proba(X[te])
+            pred = P.argmax(axis=1)
+            unk = model.unknown(X[te])
+            out["test_accuracy"] = float(np.mean(pred == y[te]))
+            out["test_macro_f1"] = _macro_f1(y[te], pred, K)
+            out["ece"], out["reliability"] = _top_label_ece(P, y[te])
+            out["unknown_rate"] = float(unk.mean())
+            out.update(
+                trial_outcomes(
+                    P,
+                    y[te],
+                    dataset.groups[te],
+                    prior=model.class_prior,
+                    temper=model.temper,
+                    kappa=config.kappa,
+                    unknown=unk,
+                )
+            )
         else:
-            test_acc = f1 = float("nan")
+            out.update(test_accuracy=float("nan"), test_macro_f1=float("nan"))
+        return out
+
+    models: dict[str, TrainedModel] = {}
+    rows: dict[str, ResultRow] = {}
+    extra: dict[str, dict[str, Any]] = {}
+    for m in config.models:
+        prep, k, pi, cv_acc = best_cfg[m]
+        params = plists[m][pi]
+        check()
+        model = build(m, prep, k, params, with_oof=True)
+        prog.step(1.0, f"refitting {m}")
+        sc = score(model)
         prog.step(1.0, f"testing {m}")
         latency = 0.0
         if config.measure_latency:
@@ -530,31 +805,41 @@ def train(
             latency = float(np.median(ts) * 1e6)
         model.metrics = {
             "cv_accuracy": cv_acc,
-            "train_accuracy": train_acc,
-            "test_accuracy": test_acc,
-            "test_macro_f1": f1,
             "components": k,
+            "preprocessing": prep,
             "params": params,
             "inference_us": latency,
+            **{key: v for key, v in sc.items() if key != "reliability"},
         }
         model._model_id = None
         size = len(model_bytes(model))
-        row = ResultRow(
+        rows[m] = ResultRow(
             model=m,
             components=k,
             params=params,
             cv_accuracy=cv_acc,
-            train_accuracy=train_acc,
-            test_accuracy=test_acc,
-            test_macro_f1=f1,
+            train_accuracy=sc["train_accuracy"],
+            test_accuracy=sc["test_accuracy"],
+            test_macro_f1=sc["test_macro_f1"],
             size_bytes=size,
             inference_us=latency,
+            preprocessing=prep,
         )
         model.metrics["size_bytes"] = size
         model._model_id = None
         models[m] = model
-        rows[m] = row
+        extra[m] = sc
         prog.step(1.0, f"{m} done")
+
+    baselines: dict[str, float] = {}
+    if config.baselines and te.size:
+        for name, (m, prep, k, params) in BASELINES.items():
+            check()
+            k = min(k, max_k) if k else 0
+            bm = build(m, prep, k, params, with_oof=False)
+            pred = bm.predict_proba(X[te]).argmax(axis=1)
+            baselines[name] = float(np.mean(pred == y[te]))
+            prog.step(1.0, f"baseline {name}")
 
     table = [rows[m] for m in config.models]
     best = max(table, key=lambda r: (r.cv_accuracy, np.nan_to_num(r.test_accuracy)))
@@ -568,6 +853,7 @@ def train(
             n = conf[i].sum()
             if n:
                 per_class[c] = float(conf[i, i] / n)
+    sc = extra[best.model]
     if progress is not None:
         progress(1.0, "done")
     return TrainingResult(
@@ -579,9 +865,17 @@ def train(
         per_class_accuracy=per_class,
         model=model,
         models=models,
-        split=config.split,
+        split=split,
         n_train=int(tr.size),
         n_test=int(te.size),
         seconds=time.perf_counter() - t_start,
         notes=notes + list(dataset.notes),
+        baselines=baselines,
+        ece=sc.get("ece", float("nan")),
+        reliability=sc.get("reliability", []),
+        confident_wrong_rate=sc.get("confident_wrong_rate", float("nan")),
+        decision_accuracy=sc.get("decision_accuracy", float("nan")),
+        unknown_rate=sc.get("unknown_rate", float("nan")),
+        held_out_trials=int(sc.get("trials", 0)),
+        decided_trials=int(sc.get("decided", 0)),
     )

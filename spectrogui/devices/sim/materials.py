@@ -41,6 +41,7 @@ __all__ = [
     "CALIBRATION_TARGETS",
     "material_ids",
     "get_target",
+    "varied_reflectance",
 ]
 
 
@@ -646,3 +647,60 @@ def get_target(target_id: str) -> Material | CalibrationTarget:
             f"unknown target {target_id!r}: use a material id like 'kiwi/real' or "
             f"'kiwi/fake', 'white_tile' or 'dark_cap'"
         ) from None
+
+
+# ----------------------------------------------------------------------------- variability
+def _paint_absorbance(v: _Variety, wl: np.ndarray) -> np.ndarray:
+    """Absorbance (ln units) of the paint on a fake: the same colour as the fruit's pigments
+    but from paint pigments - a broad phthalo-like band near 640 nm instead of chlorophyll's
+    sharp 675/432 nm pair, a quinacridone-like band at 555 nm instead of anthocyanin, an azo
+    yellow edge instead of carotenoid's triple band, iron-oxide brown - on a white base
+    (titanium dioxide absorbs below ~400 nm)."""
+    base = 0.1 + 2.5 * _step(-wl, -395.0, 8.0)
+    green = _band(wl, 640.0, 45.0) + 0.35 * _band(wl, 430.0, 35.0)
+    red = _band(wl, 555.0, 45.0)
+    yellow = _step(-wl, -495.0, 18.0)
+    brown = np.exp(-(wl - 400.0) / 140.0)
+    return base + v.chl * green + v.anth * red + 0.9 * v.car * yellow + v.brown * brown
+
+
+def varied_reflectance(
+    material,
+    wavelengths_nm,
+    factors: dict[str, float],
+    *,
+    paint: bool = False,
+) -> np.ndarray:
+    """Reflectance of one *instance* of ``material``: its variety's parameters scaled by
+    ``factors`` (multipliers, 1 = the library curve): ``"pigments"`` (every pigment
+    absorbance), ``"water"`` (water bands), ``"plateau"`` (real and fake NIR plateaus) and
+    ``"gloss"`` (a flat specular reflectance added, 0..1). ``paint=True`` colours fakes with
+    paint pigments (:func:`_paint_absorbance`) instead of the fruit's own. Shape of
+    ``wavelengths_nm``; calibration targets are returned unchanged."""
+    from dataclasses import replace
+
+    wl = np.asarray(wavelengths_nm, dtype=np.float64)
+    if not isinstance(material, Material):
+        return material.reflectance(wl)
+    v = material._params
+    f = {"pigments": 1.0, "water": 1.0, "plateau": 1.0, "gloss": 0.0, **factors}
+    pig = float(f["pigments"])
+    v = replace(
+        v,
+        chl=v.chl * pig,
+        anth=v.anth * pig,
+        car=v.car * pig,
+        brown=v.brown * pig,
+        water=v.water * float(f["water"]),
+        plateau=v.plateau * float(f["plateau"]),
+        fake_plateau=v.fake_plateau * float(f["plateau"]),
+    )
+    if material.is_real:
+        r = _real_reflectance(v, wl)
+    elif paint:
+        s = _step(wl, 735.0, 14.0)
+        base = _scattering_base(v, wl) * (1.0 - s) + _plastic_nir(v, wl) * s
+        r = np.exp(-_paint_absorbance(v, wl)) * base * (1.0 + v.tint)
+    else:
+        r = _fake_reflectance(v, wl)
+    return np.clip(r + float(f["gloss"]), 0.0, 1.0)

@@ -62,6 +62,7 @@ class BeliefChart(pg.PlotWidget):
         self.x = np.zeros(0)
         self.heights = np.zeros(0)
         self.redraws = 0
+        self.unknown_title: str | None = None
 
     def set_kappa(self, kappa: float) -> None:
         """Move the threshold line to ``kappa``."""
@@ -129,6 +130,14 @@ class BeliefChart(pg.PlotWidget):
         self.heights = h
         self.bars.setOpts(height=h)
         self.redraws += 1
+
+    def show_unknown(self, unknown: bool) -> None:
+        """Title the chart "unknown material" while the object is unlike the training data
+        (its bars then show the belief on hold, not evidence)."""
+        title = "Unknown material: unlike the training data" if unknown else None
+        if title != self.unknown_title:
+            self.unknown_title = title
+            self.setTitle(title, color="#6b4e00")
 
     def belief_of(self) -> dict[str, float]:
         """``{class id: bar height}`` as drawn."""

@@ -54,6 +54,9 @@ class DecisionBanner(QtWidgets.QLabel):
             colour = QtGui.QColor(self.taxonomy.colour(snap.decision))
             fg = "#000000" if colour.lightnessF() > 0.55 else "#ffffff"
             self._restyle(colour.name(), fg)
+        elif getattr(snap, "unknown", False):
+            text = f"Unknown material — {snap.n_unknown} spectra unlike the training data"
+            self._restyle("#fff3cd", "#6b4e00")
         else:
             if snap.state == "classifying":
                 text = f"Classifying… {snap.n_updates} spectra"

@@ -146,6 +146,7 @@ class LivePanel(QtWidgets.QWidget):
         self.chart.set_kappa(snap.kappa)
         self.chart.set_classes(snap.classes)
         self.chart.show_belief(snap.belief)
+        self.chart.show_unknown(getattr(snap, "unknown", False))
         self.banner.show_snapshot(snap)
         self.history.show_snapshot(snap)
         lat = latency_text(snap)

@@ -13,6 +13,7 @@ from spectrogui.ui.training.settings import MODEL_NAMES
 __all__ = [
     "ResultsTable",
     "CurvesPlot",
+    "ReliabilityPlot",
     "MODEL_COLOURS",
     "model_label",
     "format_size",
@@ -25,6 +26,8 @@ MODEL_COLOURS = {
     "linear_svm": "#e69f00",
     "rbf_svm": "#009e73",
     "mlp": "#cc79a7",
+    "plsda": "#d55e00",
+    "snv_logistic": "#56b4e9",
 }
 _LABELS = dict(MODEL_NAMES)
 TABLE_COLUMNS = ("Model", "NMF", "CV acc", "Train acc", "Test acc", "Test F1", "Size", "Inference")
@@ -145,3 +148,37 @@ class CurvesPlot(pg.PlotWidget):
             )
             self.curves[name] = item
         self.enableAutoRange()
+
+
+class ReliabilityPlot(pg.PlotWidget):
+    """The best model's reliability diagram on the test split: accuracy (%) against mean
+    confidence (%) per confidence bin, with the diagonal of perfect calibration; the title
+    gives the split and the top-label ECE."""
+
+    def __init__(self, parent: QtWidgets.QWidget | None = None) -> None:
+        super().__init__(parent=parent, background="w")
+        self.setObjectName("reliabilityPlot")
+        self.setLabel("bottom", "Confidence", units="%")
+        self.setLabel("left", "Accuracy", units="%")
+        for axis in ("bottom", "left"):
+            self.getAxis(axis).enableAutoSIPrefix(False)
+        self.showGrid(x=True, y=True, alpha=0.25)
+        self.setMouseEnabled(x=False, y=False)
+        self.setXRange(0, 100, padding=0.02)
+        self.setYRange(0, 100, padding=0.02)
+        self.plot([0, 100], [0, 100], pen=pg.mkPen("#999999", width=1, style=QtCore.Qt.DashLine))
+        self.points = self.plot([], [], pen=pg.mkPen("#0072b2", width=2), symbol="o")
+        self.title = ""
+
+    def show_result(self, result) -> None:
+        """Draw ``result.reliability`` (None clears)."""
+        table = [] if result is None else list(getattr(result, "reliability", []) or [])
+        xs = [100.0 * r["confidence"] for r in table]
+        ys = [100.0 * r["accuracy"] for r in table]
+        self.points.setData(xs, ys)
+        ece = None if result is None else getattr(result, "ece", None)
+        if result is None or ece is None or not math.isfinite(ece):
+            self.title = ""
+        else:
+            self.title = f"{result.split} split: ECE {100 * ece:.1f} %"
+        self.setTitle(self.title or None)

@@ -16,19 +16,21 @@ MODEL_NAMES: tuple[tuple[str, str], ...] = (
     ("linear_svm", "Linear SVM"),
     ("rbf_svm", "RBF SVM"),
     ("mlp", "MLP"),
+    ("plsda", "PLS-DA"),
+    ("snv_logistic", "SNV + logistic"),
 )
 
 
 def training_settings(store: SettingsStore) -> dict[str, Setting]:
     """The tab's settings in ``store`` (added the first time), keyed by short name:
     ``model.<name>`` (bool), ``components_min``/``components_max`` (NMF components),
-    ``folds`` (cross-validation folds), ``split`` ("trial" or "spectrum"), ``test_size``
+    ``folds`` (cross-validation folds), ``split`` ("auto", "object", "trial" or "spectrum"), ``test_size``
     (fraction held out), ``seed``, ``label_column`` / ``group_column`` (CSV column names,
     "" for automatic)."""
     wanted = [
         Setting(
             f"training.model.{name}",
-            True,
+            name not in ("plsda", "snv_logistic"),  # measured as baselines on every run
             label=label,
             description=f"Train and compare {label} models.",
         )
@@ -61,11 +63,12 @@ def training_settings(store: SettingsStore) -> dict[str, Setting]:
         ),
         Setting(
             "training.split",
-            "trial",
-            choices=("trial", "spectrum"),
+            "auto",
+            choices=("auto", "object", "trial", "spectrum"),
             label="Split by",
-            description="Hold out whole trials (honest: spectra of one grasp are alike) "
-            "or single spectra (the paper's protocol; optimistic).",
+            description="Hold out whole objects (honest: in use every object is new), "
+            "whole trials (the same objects on both sides), or single spectra (the paper's "
+            "protocol; optimistic). Auto: objects when the data names them, else trials.",
         ),
         Setting(
             "training.test_size",

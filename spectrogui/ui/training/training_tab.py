@@ -15,7 +15,7 @@ from spectrogui.ui.bindings import bind
 from spectrogui.ui.training.confusion_view import ConfusionView
 from spectrogui.ui.training.dataset_list import DatasetList
 from spectrogui.ui.training.model_box import ModelBox
-from spectrogui.ui.training.results_view import CurvesPlot, ResultsTable
+from spectrogui.ui.training.results_view import CurvesPlot, ReliabilityPlot, ResultsTable
 from spectrogui.ui.training.settings import MODEL_NAMES, training_settings
 from spectrogui.ui.training.training_worker import TrainingController
 
@@ -150,9 +150,11 @@ class TrainingTab(QtWidgets.QWidget):
         # results
         self.results_table = ResultsTable()
         self.curves = CurvesPlot()
+        self.reliability = ReliabilityPlot()
         self.confusion = ConfusionView(taxonomy)
         plots = QtWidgets.QSplitter(QtCore.Qt.Orientation.Horizontal)
         plots.addWidget(self.curves)
+        plots.addWidget(self.reliability)
         plots.addWidget(self.confusion)
         right = QtWidgets.QSplitter(QtCore.Qt.Orientation.Vertical)
         right.addWidget(self.results_table)
@@ -204,6 +206,7 @@ class TrainingTab(QtWidgets.QWidget):
     # -- training ------------------------------------------------------------------------------
     def config(self):
         """A ``TrainingConfig`` from the settings on screen; ValueError says what is wrong."""
+        from spectrogui.core.model.chain import PREPROCESSINGS
         from spectrogui.core.model.training import TrainingConfig
 
         models = tuple(name for name, _l in MODEL_NAMES if self.settings[f"model.{name}"].value)
@@ -219,6 +222,8 @@ class TrainingTab(QtWidgets.QWidget):
             split=self.settings["split"].value,
             test_size=self.settings["test_size"].value,
             seed=self.settings["seed"].value,
+            preprocessings=tuple(PREPROCESSINGS),  # mean, SNV, MSC, SG 1st/2nd derivative
+            baselines=True,
         )
 
     def start_training(self) -> None:
@@ -277,10 +282,12 @@ class TrainingTab(QtWidgets.QWidget):
             f"Trained: best {best.model} with {best.components} NMF components, test "
             f"accuracy {100 * best.test_accuracy:.1f}% ({result.n_train} training / "
             f"{result.n_test} test spectra, {result.split} split)."
+            + _held_out_summary(result)
             + "".join(f" {n}" for n in result.notes)
         )
         self.results_table.show_result(result)
         self.curves.show_result(result)
+        self.reliability.show_result(result)
         self.confusion.show_result(result)
         self.model_box.show_result(result)
         self.trainingFinished.emit(result)
@@ -301,3 +308,23 @@ class TrainingTab(QtWidgets.QWidget):
     def shutdown(self) -> None:
         """Cancel a training and stop reading data; joins the threads."""
         self.controller.shutdown()
+
+
+def _held_out_summary(result) -> str:
+    """ " Baselines ...; ECE ...; confident-wrong ..." for the status line ('' if unknown)."""
+    import math
+
+    parts = []
+    base = getattr(result, "baselines", None) or {}
+    if base:
+        parts.append(
+            "Baselines: " + ", ".join(f"{k} {100 * v:.1f}%" for k, v in base.items()) + "."
+        )
+    ece = getattr(result, "ece", float("nan"))
+    if math.isfinite(ece):
+        parts.append(
+            f"ECE {100 * ece:.1f}%, unknown {100 * result.unknown_rate:.1f}% of test "
+            f"spectra, confident-wrong {100 * result.confident_wrong_rate:.1f}% of decided "
+            "held-out trials."
+        )
+    return "".join(f" {p}" for p in parts)

@@ -51,7 +51,8 @@ Three sources, each into a new ``.sgsession`` file (never into an existing one):
 
 :func:`import_slurp` - the SLURP dataset (``../shared/data/slurp``)
     * One trial per ``data/container_content/<ID>.csv`` file, in natural order. The trial
-      label is the container material, its ``object_id`` the file ID; material, content
+      label is the container material, its ``object_id`` the container letter (the
+      physical object: one container is filled with many contents); material, content
       (``Empty`` for a bare container letter, as the table's own header says) and container
       letter are kept as trial attributes (:func:`trial_attributes`), read from the table
       ``data/container_substrate.csv`` (``N/A`` cells: combinations not recorded).
@@ -60,9 +61,14 @@ Three sources, each into a new ``.sgsession`` file (never into an existing one):
       index, ``Pixel 1`` being its first entry), integration time from ``Integration_Time``.
     * Stream ``mantispectra``: the 16 SpectraPod channels as a second spectrum stream
       without a wavelength axis (channel names in its identity).
-    * The Hamamatsu white and dark references (``calibration/hamamatsu_{white,black}_ref
-      .csv``, aligned to the data by column name) are the session calibration (a
-      :class:`~spectrogui.core.spectra.calibration.Calibration` dict, integration time from the data).
+    * The session calibration (a :class:`~spectrogui.core.spectra.calibration.Calibration`
+      dict, integration time from the data, pixels with less than 5 % of the peak white
+      signal masked) is the Hamamatsu white reference (``calibration/hamamatsu_white_ref
+      .csv``, aligned to the data by column name) with the data's floor as the dark (each
+      pixel's lowest reading over all files), the same reflectance as
+      :func:`~spectrogui.core.model.dataset.load_slurp`: ``hamamatsu_black_ref.csv`` reads
+      above the data floor (half of all reflectance would be negative); it is kept in
+      metadata ``hamamatsu_black_reference``.
       The Mantispectra references are kept in metadata ``mantispectra_references``.
     * ``Lamp_Power``, ``Humidity``, ``Temperature``: an ``environment`` event (JSON) at the
       first spectrum of a file and wherever one of them changes.

@@ -109,10 +109,11 @@ def import_slurp(src: str | os.PathLike, out: str | os.PathLike) -> ImportResult
     276 files of 30 spectra become 276 trials, 8,280 spectra per stream; see the module
     docstring for labels, streams, calibration and times.
     """
-    from spectrogui.core.spectra.calibration import Calibration
+    from spectrogui.core.spectra.calibration import Calibration, Reference
     from spectrogui.core.spectra.spectrum import SpectrumError
 
     t0 = time.perf_counter()
+    black_reference = None
     src = Path(src)
     _check_src_dir(src, "the SLURP dataset (holding data/ and calibration/)")
     data_dir = src / "data" / "container_content"
@@ -174,13 +175,32 @@ def import_slurp(src: str | os.PathLike, out: str | os.PathLike) -> ImportResult
     cal_dir = src / "calibration"
     calibration = None
     try:
-        dark = _read_slurp_reference(
+        black = _read_slurp_reference(
             cal_dir / "hamamatsu_black_ref.csv", pixel_names, "dark", it_ms
         )
         white = _read_slurp_reference(
             cal_dir / "hamamatsu_white_ref.csv", pixel_names, "white", it_ms
         )
-        calibration = Calibration(dark, white)
+        # The dark is the data's floor (each pixel's lowest reading over every file), as
+        # load_slurp takes it: the black reference reads ~215 counts, above the darkest data
+        # (~130) and the white itself where the lamp gives nothing, so with it half of all
+        # reflectance values come out negative. The black reference is kept in metadata.
+        floor = np.min(
+            [b[:, [n.index(p) for p in pixel_names]].min(axis=0) for _, n, b in parsed], axis=0
+        )
+        dark = Reference.from_scans(
+            "dark",
+            floor,
+            integration_time_ms=it_ms,
+            acquired_at=black.acquired_at,
+            device_serial="SLURP",
+        )
+        calibration = Calibration(dark, white, min_signal_fraction=0.05)
+        black_reference = black.to_dict()
+        notes.append(
+            "calibration: dark = lowest reading per pixel over the data files "
+            "(hamamatsu_black_ref.csv is above the data floor; kept in metadata)."
+        )
         notes.extend(f"calibration: {w}" for w in calibration.warnings)
     except SessionError as err:
         if not Path(err.path or "").exists():
@@ -207,6 +227,8 @@ def import_slurp(src: str | os.PathLike, out: str | os.PathLike) -> ImportResult
     )
     if manti_refs:
         meta["mantispectra_references"] = manti_refs
+    if black_reference is not None:
+        meta["hamamatsu_black_reference"] = black_reference
     counts = Counter()
     n_events = 0
     attributes: dict[str, dict[str, str]] = {}
@@ -242,7 +264,7 @@ def import_slurp(src: str | os.PathLike, out: str | os.PathLike) -> ImportResult
             tid = s.begin_trial(
                 t_ns=start,
                 label=material,
-                object_id=path.stem,
+                object_id=letter,  # the physical object: one container, many contents
                 calibration_id=cid,
                 source=f"data/container_content/{path.name}",
                 author=IMPORT_AUTHOR,
