@@ -128,7 +128,6 @@ class TrainedModel:
         self.class_prior = np.asarray(prior, dtype=np.float64)
         if self.class_prior.shape != (len(self.classes),) or not np.all(self.class_prior > 0):
             raise ValueError("class prior must be positive, one value per class.")
-        self.class_prior = self.class_prior / self.class_prior.sum()
         #: Bayes filter evidence exponent fitted on held-out trials (:mod:`.bayes`).
         self.temper = float(temper)
         #: Sorted 64-bit hashes of the training split's spectra (:func:`row_hashes`).

@@ -116,7 +116,7 @@ class TrainingConfig:
     ``kappa``: the Bayes filter's decision belief for the held-out trial figures.
     """
 
-    models: tuple[str, ...] = MODELS
+    models: tuple[str, ...] = NMF_MODELS
     components: tuple[int, ...] = tuple(range(2, 21))
     folds: int = 5
     split: str = "auto"
@@ -374,8 +374,8 @@ def resolve_split(split: str, dataset: Dataset) -> tuple[str, np.ndarray, list[s
 
 
 def _class_prior(y: np.ndarray, k: int) -> np.ndarray:
-    counts = np.bincount(y, minlength=k).astype(np.float64)
-    return np.maximum(counts, 0.5) / max(counts.sum(), 1.0)
+    counts = np.maximum(np.bincount(y, minlength=k).astype(np.float64), 0.5)
+    return counts / counts.sum()
 
 
 def _top_label_ece(P: np.ndarray, y: np.ndarray, bins: int = 10) -> tuple[float, list[dict]]:
@@ -450,6 +450,26 @@ def trial_outcomes(
     }
 
 
+def _fold_decisions(m: str, est, F: np.ndarray, K: int) -> np.ndarray:
+    """Decision scores (n, K) of a fold's estimator, which may lack some classes (a class
+    with all its objects in the fold's validation part): those get a score far below every
+    other, so calibrated they have probability ~0 (the fold's model cannot name them)."""
+    present = np.asarray(est.classes_, dtype=np.int64)
+    if present.size == K:
+        return Decision(m, compile_estimator(m, est, K), K)(F)
+    if present.size < 2:
+        out = np.full((F.shape[0], K), -50.0)
+        out[:, present] = 0.0
+        return out
+    remap = np.searchsorted(present, present)  # 0..p-1: compile as a p-class problem
+    est.classes_ = remap
+    D = Decision(m, compile_estimator(m, est, present.size), present.size)(F)
+    est.classes_ = present
+    out = np.full((F.shape[0], K), float(D.min()) - 50.0)
+    out[:, present] = D
+    return out
+
+
 # ----------------------------------------------------------------------------- train
 def train(
     dataset: Dataset,
@@ -464,6 +484,15 @@ def train(
     Setting ``cancel`` makes :func:`train` raise :class:`TrainingCancelled` within about a
     second. Bad data or settings raise :class:`TrainingError`.
     """
+    from threadpoolctl import threadpool_limits
+
+    # one BLAS thread: the matrices are small, and threaded BLAS on a busy machine spins
+    # (the eigendecompositions of the NMF compression took seconds instead of ms)
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _train(dataset, config, progress, cancel)
+
+
+def _train(dataset, config, progress, cancel) -> TrainingResult:
     t_start = time.perf_counter()
     config = config or TrainingConfig()
     config.validate()
@@ -614,10 +643,7 @@ def train(
                 prog.step(1.0, f"{m} {prep} {k} components, fold {f + 1}")
         return task, H, scores
 
-    from threadpoolctl import threadpool_limits
-
-    # one BLAS thread per worker: n_jobs workers x n BLAS threads would oversubscribe
-    limiter = threadpool_limits(limits=1, user_api="blas") if config.n_jobs > 1 else None
+    limiter = None  # train() runs everything with one BLAS thread
     import warnings
 
     from sklearn.exceptions import ConvergenceWarning
@@ -709,11 +735,8 @@ def train(
                 os_f = OpenSet.fit((Fa - mu_f) / sd_f, ytr[thinned[f]], K)
                 known = present[ytr[v]]
                 d_oof.append(os_f.nearest(Fv[known]))
-                if len(est_f.classes_) != K:
-                    continue  # a class missing from this fold's training part
-                dec = Decision(m, compile_estimator(m, est_f, K), K)
-                D_oof.append(dec(Fv))
-                y_oof.append(ytr[v])
+                D_oof.append(_fold_decisions(m, est_f, Fv, K))
+                y_oof.append(np.where(present[ytr[v]], ytr[v], -1))
                 g_oof.append(trials_tr[v])
         H, A = full_projection(prep, k)
         F = Ztr @ A.T
@@ -724,11 +747,12 @@ def train(
         temper = 1.0
         if D_oof:
             Dc, yc, gc = np.concatenate(D_oof), np.concatenate(y_oof), np.concatenate(g_oof)
-            calib = Softmax.fit(Dc, yc, K)
+            ok = yc >= 0  # rows whose class the fold's model knew
+            calib = Softmax.fit(Dc[ok], yc[ok], K)
             Pc = calib(Dc)
             seqs = []
-            for g in np.unique(gc):
-                r = np.flatnonzero(gc == g)
+            for g in np.unique(gc[ok]):
+                r = np.flatnonzero((gc == g) & ok)
                 seqs.append((Pc[r], yc[r]))
             temper = fit_temper(seqs, prior, kappa=config.kappa)
         else:
