@@ -42,7 +42,11 @@ def test_rbf_svm_beats_chance_by_far_and_filter_improves(rbf_result):
     assert ev.accuracy > 0.6  # chance is 1/32
     seq = ev.sequence_accuracy
     assert seq is not None and len(seq) == 10
-    assert seq[0] == pytest.approx(ev.accuracy)
+    # one spectrum: the filter's decision is the likelihood's argmax (training prior out)
+    labels = np.array([rbf.classes.index(c) for c in held_out.y])
+    like = rbf.predict_proba(held_out.X) / rbf.class_prior
+    assert seq[0] == pytest.approx(np.mean(like.argmax(axis=1) == labels))
+    assert abs(seq[0] - ev.accuracy) < 0.02  # balanced data: nearly the classifier's own
     assert seq[9] > seq[0] + 0.03
     assert seq[4] >= seq[0]
 

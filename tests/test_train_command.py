@@ -179,3 +179,27 @@ def test_bad_input_gives_one_clear_line(tmp_path):
     raw[len(raw) // 3] ^= 0x55
     tampered.write_bytes(bytes(raw))
     assert "t.sgmodel" in one_clear_line(cli("evaluate", tampered, data), "evaluate")
+
+
+def test_train_json_has_the_honest_figures_and_evaluate_warns_on_training_data(tmp_path):
+    data = write_csv(tmp_path / "a.csv", seed=5)
+    model = tmp_path / "m.sgmodel"
+    res = cli(
+        "train", data, "--out", model, "--group-column", "trial", "--models", "logistic",
+        *FAST, "--json",
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    d = json.loads(res.stdout.strip().splitlines()[-1])
+    for key in ("split", "test_accuracy", "baselines", "ece", "confident_wrong_rate"):
+        assert key in d, key
+    assert d["split"] == "trial" and "unknown_rate" in d
+    assert set(d["baselines"]) >= {"nmf10_rbf_svm", "snv_logistic", "plsda"}
+    assert "baselines (same split)" in res.stdout
+    res = cli("evaluate", model, data, "--group-column", "trial", "--json")
+    assert res.returncode == 0, res.stderr
+    e = json.loads(res.stdout.strip().splitlines()[-1])
+    for key in ("accuracy", "macro_f1", "n", "sequence_accuracy", "confident_wrong_rate"):
+        assert key in e, key
+    assert "unknown_rate" in e
+    assert any("trained on" in w for w in e["warnings"])
+    assert "warning: this is the data the model was trained on" in res.stderr

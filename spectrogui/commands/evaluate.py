@@ -72,7 +72,7 @@ def run(args) -> int:
     except (DatasetError, ValueError) as err:
         return fail(str(err))
     for note in ds.notes:
-        if "dropped" in note or "left out" in note or "negative" in note:
+        if "dropped" in note or "left out" in note or "reflectance values" in note:
             sys.stderr.write(f"spectrogui evaluate: warning: {note}\n")
     if not 0.0 < args.kappa <= 1.0:
         return fail(f"--kappa must be in (0, 1], got {args.kappa}.")

@@ -146,7 +146,7 @@ def run(args) -> int:
     except (DatasetError, ValueError) as err:
         return fail(str(err))
     for note in ds.notes:
-        if "dropped" in note or "left out" in note or "negative" in note:
+        if "dropped" in note or "left out" in note or "reflectance values" in note:
             sys.stderr.write(f"spectrogui train: warning: {note}\n")
     from spectrogui.core.model.chain import PREPROCESSINGS
 

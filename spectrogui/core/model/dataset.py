@@ -689,8 +689,12 @@ def reflectance_notes(X: np.ndarray, where: str) -> list[str]:
     if not c["values"] or not (c["negative"] or c["high"]):
         return []
     pct = 100.0 / c["values"]
+    parts = []
+    if c["negative"]:
+        parts.append(f"{c['negative']} ({pct * c['negative']:.1f} %) are negative")
+    if c["high"]:
+        parts.append(f"{c['high']} ({pct * c['high']:.1f} %) above {REFLECTANCE_HIGH:g}")
     return [
-        f"{where}: {c['negative']} reflectance values ({pct * c['negative']:.1f} %) are "
-        f"negative and {c['high']} ({pct * c['high']:.1f} %) above {REFLECTANCE_HIGH:g} "
-        "(the chain clips them to its range: check the dark and white references)."
+        f"{where}: of {c['values']} reflectance values, {' and '.join(parts)} (the chain "
+        "clips them to its range: check the dark and white references)."
     ]

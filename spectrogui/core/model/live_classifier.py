@@ -86,7 +86,10 @@ class LiveClassifier:
         )
         f = self._features(x)
         if self._openset is not None:
-            self.last_unknown = self._openset.one(f) > self._openset.threshold
+            self.last_unknown = self._openset.one(f) > self._openset.threshold or (
+                np.isfinite(self._openset.residual_threshold)
+                and self._residual(x) > self._openset.residual_threshold
+            )
         d = self._decision.one(f)
         s = d * self._a
         s += self._b
@@ -94,6 +97,12 @@ class LiveClassifier:
         np.exp(s, out=s)
         s /= s.sum()
         return s
+
+    def _residual(self, x: np.ndarray) -> float:
+        from spectrogui.core.model.openset import relative_residual
+
+        z = self._chain.transform_one(x)
+        return float(relative_residual(z, self.model.components, self.model.projection))
 
     def predict_proba_counts(self, counts: np.ndarray, calibration) -> np.ndarray:
         """Probabilities (n_classes,) of one raw-count spectrum (n_pixels,) calibrated with

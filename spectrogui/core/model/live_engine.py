@@ -11,8 +11,10 @@ classification never slows acquisition. The worker, for each spectrum:
    classified and the belief is left as it is;
 3. resamples the reflectance onto the model's wavelength axis when the axes differ, asks the
    model for class probabilities (``LiveClassifier.predict_proba_one``) and updates the
-   Bayes filter (uniform prior at trial start, floored likelihoods, decision once one class
-   passes ``kappa`` or after ``max_samples`` updates);
+   Bayes filter (uniform prior at trial start, floored likelihoods with the model's
+   training prior divided out and its fitted temper applied, spectra the model's open set
+   calls unknown left out - mostly unknown: the snapshot's ``unknown`` -, decision once one
+   class passes ``kappa`` or after ``max_samples`` updates);
 4. while a recording runs, hands the prediction to the recorder (written by its writer
    thread with the model's id, in the trial in force when the spectrum arrived).
 

@@ -221,11 +221,12 @@ def _build(arrays: dict[str, np.ndarray], meta: dict) -> TrainedModel:
     if "openset_means" in arrays:
         from spectrogui.core.model.openset import OpenSet
 
-        thr = meta.get("openset_threshold")
+        thr, res = meta.get("openset_threshold"), meta.get("openset_residual")
         openset = OpenSet(
             arrays["openset_means"],
             arrays["openset_precision"],
             float("inf") if thr is None else float(thr),
+            float("inf") if res is None else float(res),
         )
     est = {k: v for k, v in est.items()}
     model = TrainedModel(

@@ -4,10 +4,13 @@
 features to the nearest class mean (one covariance pooled over the classes, shrunk towards
 its diagonal by Ledoit-Wolf so that it stays invertible with few spectra or many features).
 A spectrum farther than :attr:`OpenSet.threshold` from every class is *unknown*: the model
-has seen nothing like it, and its class probabilities say nothing.
+has seen nothing like it, and its class probabilities say nothing. So is one whose NMF
+reconstruction leaves more of it unexplained than :attr:`OpenSet.residual_threshold`
+(:func:`relative_residual`): a new material can differ exactly where the components do not
+look, and the features alone would never show it.
 
 The threshold is calibrated on held-out objects (:func:`calibrate_threshold`): the
-``quantile`` (default 0.95) of the distances of out-of-fold spectra - spectra of objects the
+``quantile`` (default 0.975, for each of the two tests) of the distances of out-of-fold spectra - spectra of objects the
 fold's model did not see - whose class the fold's model does know. So about 5 % of new
 objects of known materials are called unknown, and a material never trained on mostly is.
 """
@@ -16,10 +19,20 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["OpenSet", "calibrate_threshold"]
+__all__ = ["OpenSet", "calibrate_threshold", "relative_residual"]
 
-#: Quantile of the held-out known-class distances used as the threshold.
-DEFAULT_QUANTILE = 0.95
+#: Quantile of the held-out known-class distances (and residuals) used as thresholds.
+DEFAULT_QUANTILE = 0.975
+
+
+def relative_residual(Z: np.ndarray, components: np.ndarray, projection: np.ndarray):
+    """``|z - H^T A z| / |z|`` per row of chain output ``Z`` (n, m) or one (m,): how much of
+    a spectrum the NMF components ``H`` (k, m) cannot express (0 for a model on the bins)."""
+    Z = np.asarray(Z, dtype=np.float64)
+    R = Z - (Z @ projection.T) @ components
+    num = np.sqrt(np.sum(R * R, axis=-1))
+    den = np.sqrt(np.sum(Z * Z, axis=-1))
+    return num / np.where(den > 1e-12, den, 1.0)
 
 
 class OpenSet:
@@ -29,10 +42,19 @@ class OpenSet:
     ``threshold`` (squared distance; ``inf`` = nothing is unknown).
     """
 
-    def __init__(self, means: np.ndarray, precision: np.ndarray, threshold: float = np.inf):
+    def __init__(
+        self,
+        means: np.ndarray,
+        precision: np.ndarray,
+        threshold: float = np.inf,
+        residual_threshold: float = np.inf,
+    ):
         self.means = np.asarray(means, dtype=np.float64)
         self.precision = np.asarray(precision, dtype=np.float64)
         self.threshold = float(threshold)
+        #: largest relative NMF reconstruction residual of a known spectrum (see
+        #: :func:`relative_residual`): what the NMF components cannot express is new too
+        self.residual_threshold = float(residual_threshold)
         k = self.means.shape[1]
         if self.precision.shape != (k, k):
             raise ValueError("open-set precision does not match the class means.")

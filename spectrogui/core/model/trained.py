@@ -184,6 +184,9 @@ class TrainedModel:
             "openset_threshold": None
             if self.openset is None or not np.isfinite(self.openset.threshold)
             else self.openset.threshold,
+            "openset_residual": None
+            if self.openset is None or not np.isfinite(self.openset.residual_threshold)
+            else self.openset.residual_threshold,
         }
 
     @property
@@ -220,7 +223,12 @@ class TrainedModel:
             X = X[None, :]
         if self.openset is None:
             return np.zeros(X.shape[0], dtype=bool)
-        return self.openset.unknown(self.features(X))
+        from spectrogui.core.model.openset import relative_residual
+
+        Z = self.chain.transform(X)
+        F = (Z @ self.projection.T - self.scaler_mean) / self.scaler_scale
+        res = relative_residual(Z, self.components, self.projection)
+        return self.openset.unknown(F) | (res > self.openset.residual_threshold)
 
     def predict(self, X: np.ndarray) -> np.ndarray:
         """Class ids (n,) of the most probable class."""

@@ -67,7 +67,7 @@ from spectrogui.core.model.estimators import (
     param_list,
 )
 from spectrogui.core.model.nmf import Compressed, fit_nmf, ls_projection
-from spectrogui.core.model.openset import OpenSet, calibrate_threshold
+from spectrogui.core.model.openset import OpenSet, calibrate_threshold, relative_residual
 from spectrogui.core.model.results import ResultRow, TrainingResult
 from spectrogui.core.model.trained import TrainedModel, row_hashes
 
@@ -716,7 +716,7 @@ def _train(dataset, config, progress, cancel) -> TrainingResult:
     def build(m: str, prep: str, k: int, params: dict, with_oof: bool) -> TrainedModel:
         """Refit ``m`` on the training split; with ``with_oof`` its temperature, open-set
         threshold and temper come from out-of-fold runs, else defaults (baselines)."""
-        D_oof, y_oof, g_oof, d_oof = [], [], [], []
+        D_oof, y_oof, g_oof, d_oof, r_oof = [], [], [], [], []
         Ztr = Zs[prep][tr]
         if with_oof:
             for f, (_a, v) in enumerate(folds):
@@ -735,6 +735,8 @@ def _train(dataset, config, progress, cancel) -> TrainingResult:
                 os_f = OpenSet.fit((Fa - mu_f) / sd_f, ytr[thinned[f]], K)
                 known = present[ytr[v]]
                 d_oof.append(os_f.nearest(Fv[known]))
+                if k:
+                    r_oof.append(relative_residual(Ztr[v][known], Hf, A))
                 D_oof.append(_fold_decisions(m, est_f, Fv, K))
                 y_oof.append(np.where(present[ytr[v]], ytr[v], -1))
                 g_oof.append(trials_tr[v])
@@ -760,6 +762,8 @@ def _train(dataset, config, progress, cancel) -> TrainingResult:
         openset = OpenSet.fit(Fs, ytr, K)
         if d_oof:
             openset.threshold = calibrate_threshold(np.concatenate(d_oof))
+        if r_oof:
+            openset.residual_threshold = calibrate_threshold(np.concatenate(r_oof))
         chain = chains[prep]
         return TrainedModel(
             classes=classes,
