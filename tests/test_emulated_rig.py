@@ -33,7 +33,7 @@ def test_emulated_rig_streams_gripper_and_arm_and_stops_its_emulators():
             assert {"gripper", "arm"} <= {st.device for st in hub.stats().values()}
             rig.gripper.activate(timeout_s=10.0)
             assert rig.gripper.status().activated
-            rig.gripper.move(70.0, speed=1.0, force_n=5.9)
+            rig.gripper.move(70.0, speed=1.0)
             assert wait_for(
                 lambda: (
                     abs(rig.gripper.status().position_mm - 70.0) < 2.0
@@ -42,7 +42,7 @@ def test_emulated_rig_streams_gripper_and_arm_and_stops_its_emulators():
                 timeout=10.0,
             )
             # The emulator holds a 50 mm object between the fingers: closing stops on it.
-            rig.gripper.close_fingers(speed=1.0, force_n=5.9)
+            rig.gripper.close_fingers(speed=1.0)
             assert wait_for(lambda: rig.gripper.status().object_held, timeout=10.0)
             assert 45.0 < rig.gripper.status().position_mm < 55.0
             start = rig.arm.state().tcp_pose

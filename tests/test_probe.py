@@ -19,7 +19,9 @@ def test_probe_runs_here_and_lists_every_section(capsys):
     assert "stellarnet_driver3:" in out and "seabreeze:" in out
     assert cli.main(["probe", "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
-    assert set(report) == {"serial_ports", "usb_spectrometers", "cameras", "libraries"}
+    assert set(report) == {"serial_ports", "usb_spectrometers", "cameras", "libraries", "notes"}
+    notes = " ".join(report["notes"])
+    assert "Tool Communication Forwarder" in notes and "63352" in notes and "30003" in notes
     names = {lib["name"]: lib for lib in report["libraries"]}
     assert names["pyusb"]["importable"] is True
     assert {"stellarnet_driver3", "seabreeze", "ur_rtde", "pymodbus"} <= set(names)

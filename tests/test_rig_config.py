@@ -36,7 +36,9 @@ def test_the_example_file_loads_as_the_papers_rig():
     assert cfg.gripper.params["device_id"] == 9
     assert cfg.arm.backend == "ur-rtde" and cfg.arm.params["host"]
     assert set(cfg.waypoints) == {"HOME", "PRE_GRASP", "GRASP", "RELEASE"}
-    assert cfg.force_threshold_n == pytest.approx(0.025 * 235.0)  # the paper's 2.5 %
+    # The paper's "2.5 %" of the force register (rFR 6) is about 25 N on the 20-235 N scale.
+    assert cfg.force_threshold_n == pytest.approx(25.06, abs=0.01)
+    assert (cfg.gripper.params["open_count"], cfg.gripper.params["closed_count"]) == (3, 230)
     assert cfg.workspace is not None and cfg.workspace.contains(cfg.waypoints["GRASP"])
     settings = cfg.sequence_settings()
     assert settings["max_speed_m_s"] == 0.25 and settings["max_acceleration_m_s2"] == 1.2
@@ -107,11 +109,19 @@ def test_the_example_documents_every_key():
         ),
         (
             ("force_percent = 2.5", "force_percent = 250"),
-            "[gripper] force_percent = 250: must be between 0.1 and 100.",
+            "[gripper] force_percent = 250: must be between 0 and 100.",
         ),
         (
             ("force_percent = 2.5", "force_n = 500.0"),
-            "[gripper] force_n = 500.0: must be between 0.1 and 235.",
+            "[gripper] force_n = 500.0: must be between 20 and 235.",
+        ),
+        (
+            ("force_percent = 2.5", "force_n = 5.9"),
+            "[gripper] force_n = 5.9: must be between 20 and 235.",
+        ),
+        (
+            ("closed_count = 230", "closed_count = 300"),
+            "[gripper] closed_count = 300: must be between 100 and 255.",
         ),
         (
             ("max_speed_m_s = 0.25", "max_speed_m_s = 3.0"),
@@ -174,10 +184,10 @@ def test_missing_file_bad_toml_and_real_arm_without_workspace(tmp_path):
 def test_left_out_devices_are_simulated_and_defaults_apply(tmp_path):
     cfg = RigConfig.load(write(tmp_path, '[rig]\nname = "bench"\nseed = 4\n'))
     assert cfg.all_sim and cfg.name == "bench" and cfg.seed == 4
-    assert cfg.force_threshold_n == pytest.approx(5.875)
+    assert cfg.force_threshold_n == pytest.approx(25.06, abs=0.01)
     assert cfg.sequence_settings()["waypoints"] is None
-    cfg = RigConfig.load(write(tmp_path, "[gripper]\nforce_n = 12.5\n"))
-    assert cfg.force_threshold_n == 12.5
+    cfg = RigConfig.load(write(tmp_path, "[gripper]\nforce_n = 32.5\n"))
+    assert cfg.force_threshold_n == 32.5
 
 
 def test_relative_paths_are_relative_to_the_rig_file(tmp_path):

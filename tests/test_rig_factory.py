@@ -31,7 +31,7 @@ def test_a_sim_backed_rig_file_builds_a_working_simulated_rig(tmp_path):
     cfg = RigConfig.load(
         write(
             tmp_path,
-            '[rig]\nname = "bench sim"\nseed = 3\n[gripper]\nbackend = "sim"\nforce_n = 7.0\n',
+            '[rig]\nname = "bench sim"\nseed = 3\n[gripper]\nbackend = "sim"\nforce_n = 27.0\n',
         )
     )
     rig = build_rig(cfg, spectrometer_rate_hz=200.0)
@@ -154,7 +154,7 @@ def test_collect_takes_limits_waypoints_and_force_from_the_rig_file(tmp_path, ap
     out = tmp_path / "c.sgsession"
     rig_file = write(
         tmp_path,
-        '[rig]\nname = "sim from file"\n[gripper]\nforce_n = 8.0\n'
+        '[rig]\nname = "sim from file"\n[gripper]\nforce_n = 28.0\n'
         "[limits]\nmax_speed_m_s = 0.5\nmax_acceleration_m_s2 = 2.0\n"
         "[waypoints]\n"
         "HOME = [0.12, -0.25, 0.30, 3.14159265, 0.0, 0.0]\n"
@@ -223,7 +223,7 @@ def test_collect_takes_limits_waypoints_and_force_from_the_rig_file(tmp_path, ap
     with Session.open(out, read_only=True) as s:
         meta = s.meta
     assert meta["rig"] == "sim from file"
-    assert meta["rig_config"]["gripper"]["force_n"] == 8.0
+    assert meta["rig_config"]["gripper"]["force_n"] == 28.0
     assert meta["rig_config"]["limits"]["max_speed_m_s"] == 0.5
 
 

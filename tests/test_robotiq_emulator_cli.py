@@ -9,7 +9,6 @@ import subprocess
 import sys
 import time
 
-import pytest
 from pymodbus import FramerType
 from pymodbus.client import ModbusSerialClient
 
@@ -77,7 +76,8 @@ def test_standalone_emulator_serves_modbus_and_urcap_until_sigterm():
                 device_id=9,
             )
             assert wait_for(lambda: status().gOBJ == 2, 3)  # stopped on the 50 mm object
-            assert status().position_mm == pytest.approx(50.0, abs=0.4)
+            # gPO on a typical unit (3 open, 230 closed): 230 - 50 * 227 / 85
+            assert status().gPO == 96
         finally:
             client.close()
         with socket.create_connection(("127.0.0.1", int(m2.group(1))), timeout=2) as s:

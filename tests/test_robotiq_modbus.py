@@ -93,67 +93,82 @@ def test_activation_waits_for_gsta_3(grip, emu):
     assert emu.state.activated
 
 
-def test_activation_that_takes_too_long_is_a_timeout():
-    with RobotiqEmulator(activation_s=3.0) as emu:
+def test_a_slow_activation_is_a_timeout_and_activating_again_waits_for_it():
+    with RobotiqEmulator(activation_s=1.0) as emu:
         g = RobotiqModbusGripper(url(emu))
         g.open()
         try:
-            with pytest.raises(DeviceTimeout, match="activation did not finish within 0.3 s"):
+            with pytest.raises(DeviceTimeout, match="may still be finishing") as info:
                 g.activate(timeout_s=0.3)
+            assert "activate again" in info.value.hint
             assert emu.state.activating
+            requests = emu.state.command
+            g.activate()  # waits for the routine still running: no new reset
+            assert g.status().activated and emu.state.command == requests
         finally:
             g.close()
 
 
-def test_move_before_activation_is_fault_07_reported_by_the_gripper(grip, emu):
+def test_the_default_activation_timeout_is_generous():
+    import inspect
+
+    # The manual gives no bound: the driver waits 20 s before giving up, not 5 s.
+    default = inspect.signature(RobotiqModbusGripper.activate).parameters["timeout_s"].default
+    assert default >= 20.0
+
+
+def test_move_on_a_gripper_never_activated_is_refused_without_sending(grip, emu):
+    before = emu.state.command
     with pytest.raises(DeviceFault, match="fault 0x07: activate first") as info:
         grip.close_fingers()
     assert info.value.code == 0x07
-    assert emu.state.fault == 0x07  # the emulated gripper raised it, not only the driver
-    assert wait_for(lambda: grip.status().fault == 0x07)
-    assert grip.status().fault_message == "activate first"
-    grip.activate()  # the rising edge of rACT clears it
-    assert grip.status().fault == 0 and grip.status().activated
+    assert emu.state.command == before and emu.state.fault == 0  # nothing was sent
+    s = grip.status()
+    assert not s.moving and not s.activated
+    grip.activate()
+    grip.close_fingers()
+    assert settled(grip).position_mm < 1.0
 
 
 # --------------------------------------------------------------------------- grasping
 def test_close_on_an_object_stops_at_its_width_and_holds_it(grip, emu):
     emu.place_object(60.0)
     grip.activate()
-    grip.close_fingers(speed=1.0, force_n=5.9)
+    grip.close_fingers(speed=1.0)  # the paper's "2.5 %"
     assert wait_for(lambda: grip.status().moving, 2)  # on the way: gOBJ = 0
     assert grip.status().object is ObjectDetection.MOVING
     s = settled(grip)
     assert s.object is ObjectDetection.CONTACT_CLOSING and s.object_held
     assert s.position_mm == pytest.approx(60.0, abs=0.4)
     assert s.requested_mm == pytest.approx(0.0)
-    assert s.force_n == pytest.approx(5.9, abs=0.5)
+    assert s.force_n == pytest.approx(25.0, abs=0.5)  # rFR 6 on the 20-235 N scale
+    assert emu.state.command.rFR == 6
     assert s.current_ma > 0
     assert emu.state.object == 2 and emu.state.position_mm == pytest.approx(60.0)
 
 
 def test_an_object_slipping_out_shows_as_no_longer_held_and_the_fingers_close(grip, emu):
     grip.activate()
-    grip.close_fingers(speed=1.0, force_n=5.9)
+    grip.close_fingers(speed=1.0)
     settled(grip)
     with pytest.raises(RuntimeError, match="holds no object"):
         emu.slip()  # nothing between the fingers: nothing to slip
     grip.open_fingers()
     settled(grip)
     emu.place_object(60.0)
-    grip.close_fingers(speed=1.0, force_n=5.9)
+    grip.close_fingers(speed=1.0)
     assert settled(grip).object_held
     emu.slip()
     assert wait_for(lambda: not grip.status().object_held, 1)  # gOBJ 0: they move on
     s = settled(grip)
     assert s.object is ObjectDetection.AT_POSITION and not s.object_held
-    assert s.position_mm == pytest.approx(0.0, abs=0.4)
+    assert s.position_mm <= 1.0
 
 
 def test_a_harder_squeeze_draws_more_current_and_soft_objects_give_a_little(grip, emu):
     emu.place_object(60.0, hardness=0.2)
     grip.activate()
-    grip.close_fingers(force_n=5.9)
+    grip.close_fingers(force_n=20.0)
     gentle = settled(grip)
     grip.open_fingers()
     settled(grip)
@@ -169,7 +184,7 @@ def test_close_without_an_object_closes_fully_and_open_opens(grip, emu):
     grip.close_fingers()
     s = settled(grip)
     assert s.object is ObjectDetection.AT_POSITION and not s.object_held
-    assert s.position_mm == pytest.approx(0.0, abs=0.4)
+    assert s.position_mm <= 1.0
     grip.open_fingers()
     s = settled(grip)
     assert s.object is ObjectDetection.AT_POSITION and s.position_mm == pytest.approx(85.0)
@@ -212,6 +227,8 @@ def test_bad_move_values_are_config_errors(grip):
         grip.move(90)
     with pytest.raises(DeviceConfigError, match="force 300 N"):
         grip.move(10, force_n=300)
+    with pytest.raises(DeviceConfigError, match="force 5.9 N is outside the allowed range 20-235"):
+        grip.move(10, force_n=5.9)  # the old "2.5 % of 235 N": below the 2F-85's minimum
 
 
 # --------------------------------------------------------------------------- faults
@@ -232,11 +249,35 @@ def test_each_fault_surfaces_with_its_code_and_message_and_clears(grip, emu, cod
         assert not s.activated
         with pytest.raises(DeviceFault):
             grip.activate()  # a major fault needs clear_fault, not activate
+    if code == 0x08:
+        with pytest.raises(DeviceFault, match="cool down"):
+            grip.clear_fault()  # still hot: nothing to do but wait
+        emu.cool_down()
     grip.clear_fault()
     s = grip.status()
     assert s.fault == 0 and s.activated and grip.state is DeviceState.OPEN
     grip.move(40.0)
     assert settled(grip).position_mm == pytest.approx(40.0, abs=0.4)
+
+
+@pytest.mark.parametrize("code", [0x05, 0x07, 0x08, 0x09])
+def test_clearing_a_minor_fault_does_not_move_the_fingers_or_drop_the_object(grip, emu, code):
+    emu.place_object(40.0)
+    grip.activate()
+    grip.close_fingers()
+    assert settled(grip).object_held
+    emu.inject_fault(code)
+    assert wait_for(lambda: grip.status().fault == code)
+    if code == 0x08:
+        with pytest.raises(DeviceFault, match="0x08"):
+            grip.clear_fault()
+        emu.cool_down()
+    grip.clear_fault()
+    time.sleep(0.1)
+    st = emu.state
+    assert st.fault == 0 and st.activated and not st.moving and not st.activating
+    assert st.position_mm == pytest.approx(40.0)  # no activation sweep: still held
+    assert grip.status().object_held
 
 
 def test_activation_in_progress_refuses_a_move_with_0x05():

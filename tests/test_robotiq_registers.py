@@ -50,7 +50,8 @@ def test_status_bytes_decode_as_the_manual_says():
     st_ = R.decode_status([0xB900, 0x2EFF, 0x4B03])
     assert st_.gGTO and st_.gOBJ == 2 and st_.gFLT == 0x0E and st_.kFLT == 2
     assert (st_.gPR, st_.gPO, st_.gCU) == (255, 75, 3)
-    assert st_.position_mm == pytest.approx(60.0) and st_.current_ma == 30.0
+    # gPO 75 on a typical unit (3 open .. 230 closed): (230 - 75) / 227 * 85 mm.
+    assert st_.position_mm() == pytest.approx(58.04, abs=0.01) and st_.current_ma == 30.0
 
 
 @given(
@@ -80,29 +81,43 @@ def test_bad_register_values_are_refused_with_a_clear_message():
         R.decode_command([0, 0x10000, 0])
 
 
-def test_position_convention_open_is_zero_closed_is_255():
-    assert R.mm_to_position(85.0) == 0
-    assert R.mm_to_position(0.0) == 255
-    assert R.position_to_mm(0) == 85.0 and R.position_to_mm(255) == 0.0
-    assert R.mm_to_position(60.0) == 75
-    # Out-of-range openings clamp to the stroke.
+def test_position_counts_run_between_the_units_ends_not_0_to_255():
+    # A typical 2F-85: about 3 fully open (85 mm), about 230 fully closed (0 mm).
+    assert R.position_to_mm(3) == pytest.approx(85.0) and R.position_to_mm(230) == 0.0
+    assert R.position_to_mm(0) == 85.0 and R.position_to_mm(255) == 0.0  # beyond the ends
+    # Fully open / closed requests go to the ends of the register so any unit gets there.
+    assert R.mm_to_position(85.0) == 0 and R.mm_to_position(0.0) == 255
+    assert R.mm_to_position(40.0) == 123  # 230 - 40 * 227 / 85
     assert R.mm_to_position(120.0) == 0 and R.mm_to_position(-3.0) == 255
     with pytest.raises(ValueError, match="finite"):
         R.mm_to_position(float("nan"))
 
 
-@given(st.floats(0.0, 85.0))
+def test_a_calibrated_unit_reads_its_own_ends_as_85_and_0_mm():
+    unit = R.OpeningScale(open_count=6, closed_count=226)
+    assert R.position_to_mm(6, unit) == pytest.approx(85.0)
+    assert R.position_to_mm(226, unit) == 0.0
+    assert R.position_to_mm(226) == pytest.approx(1.5, abs=0.01)  # the typical scale is off
+    assert R.mm_to_position(42.5, unit) == 116
+    with pytest.raises(ValueError, match="at least 100 counts"):
+        R.OpeningScale(open_count=100, closed_count=150)
+
+
+@given(st.floats(0.5, 84.5))
 def test_position_round_trip_is_within_half_a_count(mm):
-    assert abs(R.position_to_mm(R.mm_to_position(mm)) - mm) <= 85.0 / 255 / 2 + 1e-9
+    half_count_mm = 85.0 / 227 / 2
+    assert abs(R.position_to_mm(R.mm_to_position(mm)) - mm) <= half_count_mm + 1e-9
 
 
-def test_force_scale_and_the_papers_threshold():
-    assert R.force_to_byte(235.0) == 255 and R.force_to_byte(0.0) == 0
+def test_force_runs_from_20_to_235_n_and_the_papers_2_5_percent_is_about_25_n():
+    assert R.byte_to_force(0) == 20.0 and R.byte_to_force(255) == 235.0  # 0 = minimum force
+    assert R.force_to_byte(235.0) == 255 and R.force_to_byte(20.0) == 0
+    assert R.force_to_byte(5.9) == 0  # below the minimum: the minimum
     threshold = R.force_from_percent(2.5)
-    assert threshold == pytest.approx(5.875)
-    assert R.force_to_byte(threshold) == 6
-    assert R.byte_to_force(6) == pytest.approx(5.53, abs=0.01)
-    assert R.force_to_percent(R.byte_to_force(255)) == pytest.approx(100.0)
+    assert R.force_to_byte(threshold) == 6  # the paper's rFR
+    assert threshold == pytest.approx(25.06, abs=0.01)
+    assert R.force_to_percent(threshold) == pytest.approx(2.35, abs=0.01)  # 6 / 255
+    assert R.force_to_percent(235.0) == pytest.approx(100.0)
 
 
 def test_speed_scale():
@@ -134,13 +149,13 @@ def test_specific_fault_meanings():
 
 def test_tracker_keeps_a_grip_across_a_stop_and_ignores_gobj_without_gto():
     tr = StatusTracker()
-    tr.commanded(R.force_to_byte(5.9))
+    tr.commanded(R.force_to_byte(25.0))
     closing = R.Status(gACT=True, gGTO=True, gSTA=3, gOBJ=0, gPR=255, gPO=30, gCU=27)
     s = tr.convert(closing, 1)
     assert s.moving and s.object is ObjectDetection.MOVING and s.force_n == 0
     held = tr.convert(R.Status(gACT=True, gGTO=True, gSTA=3, gOBJ=2, gPR=255, gPO=75, gCU=3), 2)
-    assert held.object_held and not held.moving and held.force_n == pytest.approx(5.53, abs=0.01)
-    assert held.position_mm == pytest.approx(60.0) and held.current_ma == 30.0
+    assert held.object_held and not held.moving and held.force_n == pytest.approx(25.06, abs=0.01)
+    assert held.position_mm == pytest.approx(58.04, abs=0.01) and held.current_ma == 30.0
     # After rGTO=0 gOBJ means nothing (here 0): the grip made before the stop is kept.
     stopped = tr.convert(R.Status(gACT=True, gGTO=False, gSTA=3, gOBJ=0, gPO=75), 3)
     assert stopped.object_held and not stopped.moving

@@ -9,6 +9,7 @@ import pytest
 
 from spectrogui.devices.base import (
     DeviceConfigError,
+    DeviceError,
     DeviceFault,
     DeviceNotFound,
     DeviceState,
@@ -77,11 +78,11 @@ def test_activation_close_on_object_and_open(grip, emu):
     grip.activate()
     assert grip.status().activated and emu.state.activated
     emu.place_object(45.0)
-    grip.close_fingers(force_n=5.9)
+    grip.close_fingers()
     s = settled(grip)
     assert s.object is ObjectDetection.CONTACT_CLOSING and s.object_held
     assert s.position_mm == pytest.approx(45.0, abs=0.4)
-    assert s.force_n == pytest.approx(5.9, abs=0.5)
+    assert s.force_n == pytest.approx(25.0, abs=0.5)
     assert s.current_ma == 0.0 and emu.state.current_ma > 0  # the protocol hides current
     grip.stop()
     assert grip.status().object_held  # stop keeps the grip
@@ -93,7 +94,8 @@ def test_activation_close_on_object_and_open(grip, emu):
 def test_move_before_activation_is_fault_07(grip, emu):
     with pytest.raises(DeviceFault, match="0x07: activate first") as info:
         grip.move(20.0)
-    assert info.value.code == 0x07 and emu.state.fault == 0x07
+    assert info.value.code == 0x07 and emu.state.fault == 0  # refused before sending
+    assert not grip.status().moving
     grip.activate()
     assert grip.status().fault == 0
 
@@ -107,6 +109,8 @@ def test_faults_surface_and_clear(grip, emu, code):
     assert info.value.code == code and R.FAULT_MESSAGES[code] in str(info.value)
     assert wait_for(lambda: grip.status().fault == code)
     assert grip.state is DeviceState.FAULT
+    if code == 0x08:
+        emu.cool_down()  # over temperature clears by itself once cool
     grip.clear_fault()
     assert grip.status().fault == 0 and grip.status().activated
     grip.move(30.0)
@@ -135,3 +139,20 @@ def test_refused_connection_and_bad_settings():
         RobotiqSocketGripper("127.0.0.1", 0)
     with pytest.raises(DeviceConfigError, match="poll rate"):
         RobotiqSocketGripper("127.0.0.1", poll_hz=1.0)
+
+
+def test_an_emergency_stop_reply_says_what_it_means(grip, emu):
+    emu.set_emergency_stop(True)
+
+    def failing():
+        try:
+            grip.status()
+        except DeviceError as err:
+            failing.err = err
+            return True
+        return False
+
+    assert wait_for(failing, 3)
+    assert "emergency stop" in str(failing.err) and "unexpected reply" not in str(failing.err)
+    emu.set_emergency_stop(False)
+    assert wait_for(lambda: not failing(), 3)

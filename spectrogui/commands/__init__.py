@@ -21,6 +21,7 @@ COMMANDS: list[str] = [
     "collect",
     "calibrate",
     "probe",
+    "calibrate_gripper",
     "train",
     "evaluate",
     "examples",

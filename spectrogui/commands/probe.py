@@ -187,6 +187,20 @@ def _libusb_available() -> bool:
         return False
 
 
+#: What probing a bus cannot see but a rig on a UR arm needs (printed after the report).
+ROBOT_NOTES = (
+    "Gripper on the UR tool port: either robotiq-modbus on socket://<ur-ip>:54321 (needs "
+    "UR's Tool Communication Forwarder URCap; Tool I/O 115200 baud, no parity, 1 stop bit, "
+    "RX idle 1.5 / TX idle 3.5 chars, 24 V; allow inbound connections on 54321 in "
+    "PolyScope's security settings) or robotiq-socket on <ur-ip>:63352 (the Robotiq "
+    "Grippers URCap). The two URCaps conflict: install one per robot.",
+    "UR arm (ur-rtde): the controller must accept connections on 29999 (dashboard), 30003 "
+    "(script upload) and 30004 (RTDE); ur_rtde uses the lower RTDE input/output registers, "
+    "so no other RTDE client or fieldbus may use them.",
+    "After installing a gripper, measure its stroke: spectrogui calibrate-gripper --rig rig.toml",
+)
+
+
 def probe(root: str | os.PathLike = "/") -> dict:
     """Everything :func:`run` reports, as plain data (the ``--json`` output)."""
     return {
@@ -194,6 +208,7 @@ def probe(root: str | os.PathLike = "/") -> dict:
         "usb_spectrometers": usb_spectrometers(root),
         "cameras": cameras(root),
         "libraries": libraries(),
+        "notes": list(ROBOT_NOTES),
     }
 
 
@@ -242,6 +257,8 @@ def format_text(report: dict) -> str:
         if lib.get("libusb") is False:
             state += "; libusb 1.0 not found (apt install libusb-1.0-0)"
         lines.append(f"  {lib['name']}: {state} - for {lib['backend']}")
+    lines.append("Notes:")
+    lines.extend(f"  {note}" for note in report.get("notes", ()))
     return "\n".join(lines)
 
 

@@ -294,26 +294,49 @@ class GripperStatus:
         return self.object is ObjectDetection.CONTACT_CLOSING
 
 
+#: The Robotiq 2F-85's grip force range (N): force register 0 applies the minimum force
+#: (not zero), 255 the maximum, linearly in between.
+MIN_GRIP_FORCE_N = 20.0
+MAX_GRIP_FORCE_N = 235.0
+
+
+def grip_force_from_percent(percent: float) -> float:
+    """Newtons the 2F-85 applies at ``percent`` of its force *register* range (rounded to a
+    whole register value): ``grip_force_from_percent(2.5)`` is rFR 6, about 25.1 N."""
+    register = round(min(100.0, max(0.0, float(percent))) / 100.0 * 255)
+    return MIN_GRIP_FORCE_N + (MAX_GRIP_FORCE_N - MIN_GRIP_FORCE_N) * register / 255.0
+
+
+#: The paper's grasp force "2.5 %" on the real scale: about 25.1 N (it printed 5.9 N,
+#: 2.5 % of 235 N, but register 0 already applies 20 N).
+PAPER_GRIP_FORCE_N = grip_force_from_percent(2.5)
+
+
 class Gripper(Device):
-    """A parallel gripper with position, speed and force control."""
+    """A parallel gripper with position, speed and force control (forces in N, on the
+    2F-85's 20-235 N scale)."""
 
     kind: ClassVar[str] = "gripper"
     max_opening_mm: ClassVar[float] = 85.0
-    max_force_n: ClassVar[float] = 235.0
+    min_force_n: ClassVar[float] = MIN_GRIP_FORCE_N
+    max_force_n: ClassVar[float] = MAX_GRIP_FORCE_N
 
     @abc.abstractmethod
-    def activate(self, timeout_s: float = 5.0) -> None:
+    def activate(self, timeout_s: float = 20.0) -> None:
         """Run the activation routine; blocks until activated or raises."""
 
     @abc.abstractmethod
-    def move(self, opening_mm: float, *, speed: float = 1.0, force_n: float = 5.9) -> None:
-        """Start moving to ``opening_mm``; returns at once. ``speed`` is 0..1 of maximum."""
+    def move(
+        self, opening_mm: float, *, speed: float = 1.0, force_n: float = PAPER_GRIP_FORCE_N
+    ) -> None:
+        """Start moving to ``opening_mm``; returns at once. ``speed`` is 0..1 of maximum,
+        ``force_n`` from :attr:`min_force_n` to :attr:`max_force_n`."""
 
     def open_fingers(self, *, speed: float = 1.0) -> None:
-        """Start opening fully."""
-        self.move(self.max_opening_mm, speed=speed, force_n=self.max_force_n * 0.025)
+        """Start opening fully (at the minimum force)."""
+        self.move(self.max_opening_mm, speed=speed, force_n=self.min_force_n)
 
-    def close_fingers(self, *, speed: float = 0.5, force_n: float = 5.9) -> None:
+    def close_fingers(self, *, speed: float = 0.5, force_n: float = PAPER_GRIP_FORCE_N) -> None:
         """Start closing until contact or fully closed, stopping at ``force_n``."""
         self.move(0.0, speed=speed, force_n=force_n)
 
@@ -327,7 +350,8 @@ class Gripper(Device):
 
     @abc.abstractmethod
     def clear_fault(self) -> None:
-        """Clear a fault the device allows to be cleared; re-activates if needed."""
+        """Clear a fault the device allows to be cleared; re-activates only where the
+        fault needs it (activation moves the fingers through their stroke)."""
 
 
 # --------------------------------------------------------------------------- arm

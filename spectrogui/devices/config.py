@@ -8,7 +8,10 @@ A rig file is TOML (see ``resources/rig_example.toml``, every key documented the
     [scene_camera]      backend = "sim" | "opencv"
     [endoscope_camera]  backend = "sim" | "opencv"
     [gripper]           backend = "sim" | "robotiq-modbus" | "robotiq-socket";
-                        force_n or force_percent (default 2.5 % of 235 N, the paper's)
+                        open_count, closed_count (this unit's gPO fully open / closed,
+                        from ``spectrogui calibrate-gripper``); force_n (20-235 N) or
+                        force_percent (of the force register range; default 2.5 %, the
+                        paper's, which the 2F-85 applies as about 25 N)
     [arm]               backend = "sim" | "ur-rtde"
     [waypoints]         HOME, PRE_GRASP, GRASP, RELEASE = [x, y, z, rx, ry, rz] (m, rad)
     [workspace]         min_xyz, max_xyz = [x, y, z] (m, robot base frame)
@@ -31,7 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from spectrogui.atomic_file import atomic_write_text
-from spectrogui.devices.base import DeviceConfigError, Gripper
+from spectrogui.devices.base import DeviceConfigError, Gripper, grip_force_from_percent
 
 try:  # Python 3.11+
     import tomllib
@@ -79,6 +82,12 @@ class _Param:
     hi: float | None = None
 
 
+#: A 2F-85's position counts at its ends (typical 3 and 230; each unit differs a little):
+#: ``spectrogui calibrate-gripper`` measures and stores them.
+_GRIPPER_SCALE = {
+    "open_count": _Param("int", 3, lo=0, hi=150),
+    "closed_count": _Param("int", 230, lo=100, hi=255),
+}
 _CAMERA = {
     "source": _Param("source"),
     "width": _Param("int", 640, lo=1, hi=16384),
@@ -122,8 +131,13 @@ BACKENDS: dict[str, dict[str, dict[str, _Param]]] = {
             "baudrate": _Param("int", 115200, choices=(9600, 19200, 38400, 57600, 115200)),
             "timeout_s": _Param("float", 0.5, lo=0.01, hi=10.0),
             "poll_hz": _Param("float", 50.0, lo=1.0, hi=1000.0),
+            **_GRIPPER_SCALE,
         },
-        "robotiq-socket": {"host": _Param("str"), "port": _Param("int", 63352, lo=1, hi=65535)},
+        "robotiq-socket": {
+            "host": _Param("str"),
+            "port": _Param("int", 63352, lo=1, hi=65535),
+            **_GRIPPER_SCALE,
+        },
     },
     "arm": {
         "sim": {},
@@ -244,12 +258,22 @@ class RigConfig:
 
     @property
     def force_threshold_n(self) -> float:
-        """Grip force threshold in N: ``force_n``, else ``force_percent`` of 235 N
-        (default 2.5 %, 5.9 N)."""
+        """Grip force threshold in N on the 2F-85's 20-235 N scale: ``force_n``, else the
+        force at ``force_percent`` of the force register range (default 2.5 %, the paper's:
+        register 6, about 25.1 N)."""
         if self.force_n is not None:
             return float(self.force_n)
         pct = 2.5 if self.force_percent is None else float(self.force_percent)
-        return Gripper.max_force_n * pct / 100.0
+        return grip_force_from_percent(pct)
+
+    def with_gripper_scale(self, open_count: int, closed_count: int) -> RigConfig:
+        """A copy whose gripper section holds the measured ``open_count`` and
+        ``closed_count`` (``spectrogui calibrate-gripper``); the rest is kept."""
+        grip = self.gripper
+        if grip.is_sim:
+            raise RigConfigError("the simulated gripper needs no calibration.")
+        params = {**grip.params, "open_count": int(open_count), "closed_count": int(closed_count)}
+        return replace(self, gripper=replace(grip, params=params))
 
     def sequence_settings(self) -> dict[str, Any]:
         """Keyword arguments for ``core.sequence.SequenceConfig``: waypoints (None when the
@@ -529,14 +553,14 @@ class _Validator:
                 "gripper",
                 "force_n",
                 grip_t["force_n"],
-                _Param("float", lo=0.1, hi=Gripper.max_force_n),
+                _Param("float", lo=Gripper.min_force_n, hi=Gripper.max_force_n),
             )
         if "force_percent" in grip_t:
             force_pct = self.value(
                 "gripper",
                 "force_percent",
                 grip_t["force_percent"],
-                _Param("float", lo=0.1, hi=100.0),
+                _Param("float", lo=0.0, hi=100.0),
             )
 
         ws_t = self.table(data, "workspace")

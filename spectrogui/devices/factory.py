@@ -23,7 +23,7 @@ from spectrogui.devices.base import (
 from spectrogui.devices.config import DEVICE_SECTIONS, DeviceConfig, RigConfig, RigConfigError
 from spectrogui.devices.rig import Rig
 
-__all__ = ["build_rig", "rig_from_spec", "DEVICE_NAMES", "BACKEND_CLASSES"]
+__all__ = ["build_rig", "build_device", "rig_from_spec", "DEVICE_NAMES", "BACKEND_CLASSES"]
 
 #: Human names of the devices (as the status bar and the hub's streams show them).
 DEVICE_NAMES = {
@@ -176,9 +176,10 @@ def _arguments(config: RigConfig, dev: DeviceConfig, name: str) -> tuple[tuple, 
             "name": name,
             "timeout_s": p["timeout_s"],
             "poll_hz": p["poll_hz"],
+            "scale": _gripper_scale(p),
         }
     if key == ("gripper", "robotiq-socket"):
-        return (p["host"],), {"port": p["port"], "name": name}
+        return (p["host"],), {"port": p["port"], "name": name, "scale": _gripper_scale(p)}
     if key == ("arm", "ur-rtde"):
         return (p["host"],), {
             "workspace": config.workspace.box(),
@@ -188,6 +189,31 @@ def _arguments(config: RigConfig, dev: DeviceConfig, name: str) -> tuple[tuple, 
             "name": name,
         }
     raise RigConfigError(f"no constructor for backend {dev.backend!r} of [{dev.section}]")
+
+
+def _gripper_scale(p: dict):
+    from spectrogui.devices.robotiq.registers import OpeningScale
+
+    try:
+        return OpeningScale(open_count=p["open_count"], closed_count=p["closed_count"])
+    except ValueError as err:
+        raise RigConfigError(f"[gripper] open_count / closed_count: {err}.") from None
+
+
+def build_device(config: RigConfig, section: str):
+    """The one (non-simulated) device of ``section`` that ``config`` describes, not opened.
+
+    Raises :class:`DeviceNotFound` when its library is missing, :class:`RigConfigError` for
+    a simulated section (build the whole rig for those)."""
+    dev = getattr(config, section)
+    if dev.is_sim:
+        raise RigConfigError(f"[{section}] is simulated; build_rig() builds simulated devices.")
+    name = DEVICE_NAMES[section]
+    cls, missing = _constructor(section, dev.backend, name)
+    if cls is None:
+        raise missing
+    args, kwargs = _arguments(config, dev, name)
+    return cls(*args, **kwargs)
 
 
 def build_rig(

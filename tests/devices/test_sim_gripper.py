@@ -76,7 +76,7 @@ def test_activation_takes_about_half_a_second(world):
 
 
 def test_closing_on_an_object_stops_at_its_width_and_grips(gripper, world):
-    gripper.close_fingers(speed=1.0, force_n=5.9)
+    gripper.close_fingers(speed=1.0, force_n=25.0)
     assert gripper.status().moving
     st = wait_until_still(gripper)
     assert st.object is ObjectDetection.CONTACT_CLOSING and st.object_held
@@ -84,7 +84,7 @@ def test_closing_on_an_object_stops_at_its_width_and_grips(gripper, world):
     assert st.requested_mm == 0.0
     time.sleep(0.2)  # the force builds up to the request
     st = gripper.status()
-    assert st.force_n == pytest.approx(5.9) and st.current_ma > 0
+    assert st.force_n == pytest.approx(25.0) and st.current_ma > 0
     assert world.is_held() and world.probe_distance_mm() == pytest.approx(10.0)
     gripper.open_fingers()
     st = wait_until_still(gripper)

@@ -14,7 +14,7 @@ import threading
 from collections import deque
 from collections.abc import Callable
 
-from spectrogui.devices.base import Arm, DeviceError, Gripper
+from spectrogui.devices.base import PAPER_GRIP_FORCE_N, Arm, DeviceError, Gripper
 
 log = logging.getLogger(__name__)
 
@@ -58,7 +58,9 @@ class ManualControl:
                 log.exception("manual command %s failed", what)
                 self.messages.append(f"Could not {what}: {err}")
 
-    def move_gripper(self, opening_mm: float, *, speed: float = 0.5, force_n: float = 5.9) -> None:
+    def move_gripper(
+        self, opening_mm: float, *, speed: float = 0.5, force_n: float = PAPER_GRIP_FORCE_N
+    ) -> None:
         """Move the fingers to ``opening_mm`` (activating the gripper first if needed)."""
 
         def go() -> None:

@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from spectrogui.devices.base import Arm, DeviceError, Gripper
+from spectrogui.devices.base import PAPER_GRIP_FORCE_N, Arm, DeviceError, Gripper
 
 log = logging.getLogger(__name__)
 
@@ -53,6 +53,10 @@ __all__ = [
 
 #: The phases in order (HOME appears twice: the start and the return).
 _HELD_PHASES = ("LIFT", "HOLD", "LOWER")  # the object must stay in the fingers
+
+# Fingers standing at or below this opening with no object detected closed on nothing (a
+# calibrated 2F-85 reads 0 mm fully closed; 1 mm leaves room for a unit calibrated loosely).
+_CLOSED_MM = 1.0
 
 PHASES: tuple[str, ...] = (
     "HOME",
@@ -140,8 +144,8 @@ class SequenceConfig:
     radians (default: the simulated world's poses). ``lower_to``: waypoint LOWER goes to
     ("GRASP"). ``speed_m_s`` / ``acceleration_m_s2``: arm moves, capped by
     ``max_speed_m_s`` / ``max_acceleration_m_s2``. ``grip_speed``: 0..1 of the gripper's
-    maximum. ``force_threshold_n``: CLOSE ends at contact or this grip force (default 2.5 %
-    of 235 N = 5.9 N, the paper's). ``hold_s``: HOLD duration (s). ``poll_hz``: polling rate
+    maximum. ``force_threshold_n``: CLOSE ends at contact or this grip force, in N on the
+    2F-85's 20-235 N scale (default the paper's "2.5 %": force register 6, about 25 N). ``hold_s``: HOLD duration (s). ``poll_hz``: polling rate
     of moves (>= 50 Hz). ``timeouts_s``: per-phase limits (s) overriding
     :data:`DEFAULT_TIMEOUTS_S`. ``trial_from`` / ``trial_until``: the trial starts when
     ``trial_from`` begins and stops when ``trial_until`` ends. ``snapshot_wait_s``: how long
@@ -158,7 +162,7 @@ class SequenceConfig:
     max_speed_m_s: float = 1.0
     max_acceleration_m_s2: float = 2.0
     grip_speed: float = 0.5
-    force_threshold_n: float = 0.025 * 235.0
+    force_threshold_n: float = PAPER_GRIP_FORCE_N
     hold_s: float = 1.0
     poll_hz: float = 100.0
     timeouts_s: Mapping[str, float] = field(default_factory=dict)
@@ -183,6 +187,11 @@ class SequenceConfig:
         positive("acceleration_m_s2", self.acceleration_m_s2, self.max_acceleration_m_s2)
         positive("grip_speed", self.grip_speed, 1.0)
         positive("force_threshold_n", self.force_threshold_n, Gripper.max_force_n)
+        if float(self.force_threshold_n) < Gripper.min_force_n:
+            raise ValueError(
+                f"force_threshold_n must be at least {Gripper.min_force_n:g} N (the gripper's "
+                f"minimum force), not {self.force_threshold_n!r}"
+            )
         positive("poll_hz", self.poll_hz)
         if self.poll_hz < 50:
             raise ValueError(f"poll_hz must be at least 50 Hz, not {self.poll_hz!r}")
@@ -699,7 +708,7 @@ class GraspSequence:
                 s = g.status()
                 if s.object_held or s.force_n >= c.force_threshold_n:
                     return True
-                if not s.moving and s.position_mm <= 0.5:
+                if not s.moving and s.position_mm <= _CLOSED_MM:
                     raise _Fail(
                         "CLOSE: the fingers closed fully without touching an object "
                         "(is it in place?)."

@@ -42,25 +42,33 @@ from spectrogui.devices.robotiq.registers import (
     COMMAND_ADDRESS,
     FAULT_MESSAGES,
     MAJOR_FAULTS,
-    MAX_FORCE_N,
-    MAX_OPENING_MM,
-    MIN_SPEED_MM_S,
     REGISTER_COUNT,
     STATUS_ADDRESS,
     Command,
     Status,
-    byte_to_force,
-    byte_to_speed,
-    byte_to_speed_mm_s,
     decode_command,
     encode_status,
-    mm_to_position,
-    position_to_mm,
 )
 
 __all__ = ["GripperModel", "EmulatorState", "RobotiqEmulator", "main"]
 
 _EPS_MM = 1e-6
+
+# The unit's physics, from the 2F-85 manual (kept here, not borrowed from the driver's
+# conversions, so that the driver is checked against the manual rather than itself).
+MAX_OPENING_MM = 85.0
+MIN_SPEED_MM_S, MAX_SPEED_MM_S = 20.0, 150.0  # rSP 0..255
+MIN_FORCE_N, MAX_FORCE_N = 20.0, 235.0  # rFR 0..255; 0 is the minimum force, not zero
+#: gPO of a typical activated unit fully open / fully closed (each unit differs a little).
+OPEN_COUNT, CLOSED_COUNT = 3, 230
+
+
+def _force_n(rfr: int) -> float:
+    return MIN_FORCE_N + (MAX_FORCE_N - MIN_FORCE_N) * rfr / 255.0
+
+
+def _speed_mm_s(rsp: int) -> float:
+    return MIN_SPEED_MM_S + (MAX_SPEED_MM_S - MIN_SPEED_MM_S) * rsp / 255.0
 
 
 @dataclass(frozen=True)
@@ -119,21 +127,31 @@ class GripperModel:
     """The emulated 2F-85, driven by command registers and read as status registers.
 
     ``GripperModel(*, activation_s=0.5, comm_timeout_s=1.0, object_width_mm=None,
-    hardness=1.0, initial_opening_mm=85.0, clock=time.monotonic)``.
+    hardness=1.0, initial_opening_mm=85.0, open_count=3, closed_count=230,
+    clock=time.monotonic)``.
 
+    * Positions: gPO runs linearly from ``open_count`` (85 mm) to ``closed_count`` (0 mm,
+      fingertips touching), this unit's ends; a request beyond an end (rPR 0 or 255) stops
+      at that end with gOBJ=3, as on a real 2F-85.
     * A rising edge of rACT clears any fault and starts activation: gSTA=1 for
       ``activation_s`` while the fingers travel to fully open, then gSTA=3. rACT=0 resets.
-    * With rGTO=1 the fingers travel towards rPR at ``20 + 130 * rSP/255`` mm/s. Closing on
-      the object stops at its width (less a little for soft objects: ``hardness`` 1 rigid ..
-      0 very soft, squeezed more at higher force) with gOBJ=2; opening inside a hollow object
-      (``inside=True``) stops at its inner width with gOBJ=1; otherwise gOBJ=3 on arrival,
-      0 while moving. rGTO=0 stops the fingers where they are (a grip already made is kept).
-    * gCU (10 mA units): 120 + 150 * speed mA while moving, 20 + 1.6 mA/N * force while
-      holding, 0 at rest.
+    * A motion starts on a rising edge of rGTO, or when rPR, rSP or rFR change while
+      rGTO=1 (writing the same command again moves nothing). The fingers travel towards rPR
+      at ``20 + 130 * rSP/255`` mm/s. Closing on the object stops at its width (less a
+      little for soft objects: ``hardness`` 1 rigid .. 0 very soft, squeezed more at higher
+      force) with gOBJ=2; opening inside a hollow object (``inside=True``) stops at its
+      inner width with gOBJ=1; otherwise gOBJ=3 on arrival, 0 while moving. rGTO=0 stops
+      the fingers where they are (a grip already made is kept).
+    * Force: rFR 0..255 is 20..235 N. gCU (10 mA units): 120 + 150 * speed mA while moving,
+      20 + 1.6 mA/N * force while holding, 0 at rest.
     * Faults: rGTO=1 without rACT -> 0x07; rGTO=1 while activating -> 0x05 (the move runs
       once activation completes); :meth:`inject_fault` sets any code (0x08 and up stop the
       fingers; 0x0A-0x0F also deactivate); rATR=1 runs the automatic release (0x0B, then
-      0x0F). Faults 0x07 and up block motion until a rising edge of rACT.
+      0x0F). Major faults (0x0A-0x0F) block motion until a rising edge of rACT. The minor
+      ones need no reset (the manual only asks a reset for the major faults; how a minor
+      one ends it leaves open, so this model keeps each until a sign the cause is gone):
+      0x08 until :meth:`cool_down`, 0x09 until the master writes a command again; 0x05 /
+      0x07 on an activated gripper clear at the next command.
     * Watchdog: once it has heard a first request, a gap of more than ``comm_timeout_s``
       between two requests sets 0x09 (``None`` disables it).
 
@@ -148,8 +166,15 @@ class GripperModel:
         object_width_mm: float | None = None,
         hardness: float = 1.0,
         initial_opening_mm: float = MAX_OPENING_MM,
+        open_count: int = OPEN_COUNT,
+        closed_count: int = CLOSED_COUNT,
         clock=time.monotonic,
     ) -> None:
+        if not 0 <= open_count < closed_count <= 255:
+            raise ValueError(
+                f"need 0 <= open_count < closed_count <= 255, got {open_count}, {closed_count}"
+            )
+        self.open_count, self.closed_count = int(open_count), int(closed_count)
         if activation_s < 0:
             raise ValueError(f"activation_s must be >= 0, got {activation_s!r}")
         if comm_timeout_s is not None and comm_timeout_s <= 0:
@@ -177,10 +202,23 @@ class GripperModel:
         self._last_request: float | None = None
         self._requests = 0
         self._silent = False
+        self._hot = False  # over temperature (0x08) until cool_down()
         self._object_width: float | None = None
         self._hardness = 1.0
         self._inside = False
         self.place_object(object_width_mm, hardness)
+
+    # ------------------------------------------------------------------ this unit's counts
+    def _count(self, mm: float) -> int:
+        """gPO for an opening of ``mm``."""
+        span = self.closed_count - self.open_count
+        return int(round(self.closed_count - mm / MAX_OPENING_MM * span))
+
+    def _target_mm(self, rpr: int) -> float:
+        """Where a request rPR takes the fingers (clamped to the unit's ends)."""
+        span = self.closed_count - self.open_count
+        count = min(self.closed_count, max(self.open_count, rpr))
+        return (self.closed_count - count) / span * MAX_OPENING_MM
 
     # ------------------------------------------------------------------ scene, faults
     def place_object(
@@ -214,7 +252,7 @@ class GripperModel:
             pos = self._motion.at(now)
             self._object_width = None
             self._motion = _Motion(
-                pos, position_to_mm(self._cmd.rPR), now, byte_to_speed_mm_s(self._cmd.rSP)
+                pos, self._target_mm(self._cmd.rPR), now, _speed_mm_s(self._cmd.rSP)
             )
             self._contact = 0
 
@@ -232,13 +270,22 @@ class GripperModel:
             if code in MAJOR_FAULTS:
                 self._act_done = None
                 self._pending_move = False
+            self._hot = code == 0x08
             self._fault = code
+
+    def cool_down(self) -> None:
+        """The over-temperature condition ends: fault 0x08 clears by itself."""
+        with self._lock:
+            self._hot = False
+            if self._fault == 0x08:
+                self._fault = 0
 
     def clear(self) -> None:
         """Clear any fault and re-arm the watchdog from the next request (test helper; does
         not re-activate a gripper a major fault deactivated)."""
         with self._lock:
             self._fault = 0
+            self._hot = False
             self._release = False
             self._last_request = None
 
@@ -284,7 +331,7 @@ class GripperModel:
                     self._fault = 0x07
                 return
             if not old.rACT:  # rising edge: clear faults, run the activation routine
-                self._fault = 0
+                self._fault = 0x08 if self._hot else 0
                 self._release = False
                 pos = self._motion.at(now)
                 if self.activation_s > 0 and pos < MAX_OPENING_MM:
@@ -304,7 +351,7 @@ class GripperModel:
             if cmd.rATR and not old.rATR and self._fault not in MAJOR_FAULTS:
                 self._start_release(now, cmd)
                 return
-            if self._release or self._fault >= 0x07:
+            if self._release or self._fault in MAJOR_FAULTS or self._fault == 0x08:
                 return
             if not self._activated(now):
                 if cmd.rGTO:
@@ -314,10 +361,12 @@ class GripperModel:
                         self._pending_move = True
                         self._fault = 0x05
                 return
-            if cmd.rGTO:
-                self._start_move(now, cmd)
-            else:
+            if self._fault in (0x05, 0x07, 0x09):
+                self._fault = 0  # the master is heard again / a new, valid command
+            if not cmd.rGTO:
                 self._stop(now)
+            elif not old.rGTO or (cmd.rPR, cmd.rSP, cmd.rFR) != (old.rPR, old.rSP, old.rFR):
+                self._start_move(now, cmd)
 
     def read_status(self, now: float | None = None) -> Status:
         """The status registers now, decoded."""
@@ -347,7 +396,7 @@ class GripperModel:
                 gOBJ=obj,
                 gFLT=self._fault,
                 gPR=self._cmd.rPR,
-                gPO=mm_to_position(pos),
+                gPO=self._count(pos),
                 gCU=min(255, int(round(current / 10.0))),
             )
 
@@ -362,7 +411,7 @@ class GripperModel:
                 activating=st.gSTA == 1,
                 moving=self._motion.moving(now),
                 position_mm=self._motion.at(now),
-                requested_mm=position_to_mm(self._cmd.rPR),
+                requested_mm=self._target_mm(self._cmd.rPR),
                 object=st.gOBJ,
                 fault=st.gFLT,
                 fault_message=FAULT_MESSAGES.get(st.gFLT, ""),
@@ -398,15 +447,15 @@ class GripperModel:
         squeeze = (
             (1.0 - self._hardness)
             * min(0.15 * width, 6.0)
-            * (0.25 + 0.75 * self._force_n / MAX_FORCE_N)
+            * (0.25 + 0.75 * (self._force_n - MIN_FORCE_N) / (MAX_FORCE_N - MIN_FORCE_N))
         )
         return width + squeeze if self._inside else width - squeeze
 
     def _start_move(self, t: float, cmd: Command) -> None:
         pos = self._motion.at(t)
-        target = position_to_mm(cmd.rPR)
-        self._force_n = byte_to_force(cmd.rFR)
-        self._speed = byte_to_speed(cmd.rSP)
+        target = self._target_mm(cmd.rPR)
+        self._force_n = _force_n(cmd.rFR)
+        self._speed = cmd.rSP / 255.0
         end, contact = target, 0
         stop = self._stop_point_mm()
         if stop is not None:
@@ -414,7 +463,7 @@ class GripperModel:
                 end, contact = stop, 2
             elif self._inside and pos - _EPS_MM <= stop < target:
                 end, contact = stop, 1
-        self._motion = _Motion(pos, end, t, byte_to_speed_mm_s(cmd.rSP))
+        self._motion = _Motion(pos, end, t, _speed_mm_s(cmd.rSP))
         self._contact = contact
 
     def _stop(self, t: float) -> None:
@@ -438,7 +487,10 @@ class RobotiqEmulator:
 
     ``RobotiqEmulator(host="127.0.0.1", modbus_port=0, socket_port=None, *, device_id=9,
     object_width_mm=None, hardness=1.0, activation_s=0.5, comm_timeout_s=1.0,
-    initial_opening_mm=85.0)``. Port 0 picks a free port (read :attr:`modbus_port` /
+    initial_opening_mm=85.0, open_count=3, closed_count=230, fc04=True)``.
+    ``open_count``/``closed_count``: this unit's gPO at its ends (see :class:`GripperModel`).
+    ``fc04=False``: a gripper of the 2016 manual, which lists FC03/06/16/23 only: FC04
+    requests get no answer. Port 0 picks a free port (read :attr:`modbus_port` /
     :attr:`socket_port` after :meth:`start`); ``socket_port=None`` does not serve the URCap
     text protocol, ``modbus_port=None`` does not serve Modbus. Use as a context manager or
     call :meth:`start` / :meth:`stop` (a stopped emulator can be started again; the gripper
@@ -458,6 +510,9 @@ class RobotiqEmulator:
         activation_s: float = 0.5,
         comm_timeout_s: float | None = 1.0,
         initial_opening_mm: float = MAX_OPENING_MM,
+        open_count: int = OPEN_COUNT,
+        closed_count: int = CLOSED_COUNT,
+        fc04: bool = True,
     ) -> None:
         if not 1 <= int(device_id) <= 247:
             raise ValueError(f"device id must be 1-247, got {device_id!r}")
@@ -473,7 +528,11 @@ class RobotiqEmulator:
             object_width_mm=object_width_mm,
             hardness=hardness,
             initial_opening_mm=initial_opening_mm,
+            open_count=open_count,
+            closed_count=closed_count,
         )
+        self.fc04 = bool(fc04)
+        self._estop = False
         self.modbus_port: int | None = None
         self.socket_port: int | None = None
         self._silent = False
@@ -601,6 +660,14 @@ class RobotiqEmulator:
         """See :meth:`GripperModel.inject_fault`."""
         self.model.inject_fault(code)
 
+    def cool_down(self) -> None:
+        """See :meth:`GripperModel.cool_down`."""
+        self.model.cool_down()
+
+    def set_emergency_stop(self, on: bool) -> None:
+        """The robot's e-stop: the URCap answers every GET with ``VAR ?`` meanwhile."""
+        self._estop = bool(on)
+
     def clear(self) -> None:
         """Clear faults and silence (see :meth:`GripperModel.clear`)."""
         self.set_silent(False)
@@ -622,7 +689,11 @@ class RobotiqEmulator:
     # ------------------------------------------------------------------ Modbus side
     def _trace_packet(self, sending: bool, data: bytes) -> bytes:
         # An empty reply frame is simply not written: the client waits and times out.
-        return b"" if sending and self._silent else data
+        if sending and self._silent:
+            return b""
+        if sending and not self.fc04 and len(data) > 1 and data[1] & 0x7F == 0x04:
+            return b""  # no FC04 on this gripper: no answer at all
+        return data
 
     async def _modbus_action(
         self,
@@ -681,6 +752,8 @@ class RobotiqEmulator:
             return b"ack"
         if len(words) == 2 and words[0].upper() == "GET":
             name = words[1].upper()
+            if self._estop:
+                return f"{name} ?\n".encode()  # what the URCap answers during an e-stop
             st = self.model.read_status()
             cmd = self.model.command
             values = {

@@ -25,6 +25,8 @@ import threading
 import time
 
 from spectrogui.devices.base import (
+    MIN_GRIP_FORCE_N,
+    PAPER_GRIP_FORCE_N,
     DeviceConfigError,
     DeviceDisconnected,
     DeviceError,
@@ -37,6 +39,7 @@ from spectrogui.devices.base import (
 from spectrogui.devices.robotiq.registers import (
     MAJOR_FAULTS,
     Command,
+    OpeningScale,
     Status,
     force_to_byte,
     mm_to_position,
@@ -50,6 +53,9 @@ __all__ = ["PolledRobotiqGripper"]
 
 _ACTION_POLL_S = 0.02  # status polling while waiting for activation
 _RESET_WAIT_S = 1.0  # how long a reset (rACT=0) may take to show as gACT=0
+# The manual gives no bound for the activation routine (a few seconds on a free gripper);
+# waiting generously is the safe side: giving up early leaves a gripper that finishes anyway.
+ACTIVATION_TIMEOUT_S = 20.0
 
 
 def _copy(err: DeviceError) -> DeviceError:
@@ -62,12 +68,22 @@ class PolledRobotiqGripper(Gripper):
 
     ``poll_hz`` must be at least 2 (the gripper faults after 1 s without a request);
     ``timeout_s`` is how long one exchange may take before it counts as no answer.
+    ``scale``: this unit's position counts when fully open and closed (from the rig file,
+    measured by :meth:`calibrate`); the default is a typical 2F-85.
     """
 
     #: False when the protocol does not report the motor current (current_ma is then 0).
     reports_current = True
 
-    def __init__(self, name: str, *, timeout_s: float, poll_hz: float, where: str) -> None:
+    def __init__(
+        self,
+        name: str,
+        *,
+        timeout_s: float,
+        poll_hz: float,
+        where: str,
+        scale: OpeningScale | None = None,
+    ) -> None:
         super().__init__(name)
         try:
             ok = float(poll_hz) >= 2.0
@@ -97,9 +113,14 @@ class PolledRobotiqGripper(Gripper):
         self._latest: tuple[Status, int] | None = None
         self._link_error: DeviceError | None = None
         self._last_cmd = Command()
-        self._tracker = StatusTracker()
+        self._tracker = StatusTracker(scale)
         self._poll_stop = threading.Event()
         self._poll_thread: threading.Thread | None = None
+
+    @property
+    def scale(self) -> OpeningScale:
+        """This unit's position counts at its ends (see :meth:`calibrate`)."""
+        return self._tracker.scale
 
     # ------------------------------------------------------------------ transport (subclass)
     @abc.abstractmethod
@@ -268,13 +289,15 @@ class PolledRobotiqGripper(Gripper):
                 self._raise_fault(st.gFLT)
             if time.monotonic() >= deadline:
                 raise DeviceTimeout(
-                    f"activation did not finish within {timeout_s:g} s.",
+                    f"activation did not finish within {timeout_s:g} s (the gripper may "
+                    "still be finishing it).",
                     device=self.name,
-                    hint="Check that nothing blocks the fingers, then try again.",
+                    hint="Check that nothing blocks the fingers, then activate again: a "
+                    "routine still running is waited for, not restarted.",
                 )
             time.sleep(_ACTION_POLL_S)
 
-    def activate(self, timeout_s: float = 5.0) -> None:
+    def activate(self, timeout_s: float = ACTIVATION_TIMEOUT_S) -> None:
         """Run the activation routine (reset, then rACT=1) and block until gSTA = 3.
 
         Returns at once if already activated. Raises :class:`DeviceFault` while a major
@@ -292,20 +315,22 @@ class PolledRobotiqGripper(Gripper):
             return
         self._reset_and_activate(timeout_s)
 
-    def move(self, opening_mm: float, *, speed: float = 1.0, force_n: float = 5.9) -> None:
+    def move(
+        self, opening_mm: float, *, speed: float = 1.0, force_n: float = PAPER_GRIP_FORCE_N
+    ) -> None:
         """Start moving to ``opening_mm`` (0..85) at ``speed`` (0..1) with grip force
-        ``force_n`` (0..235 N); returns once the command is written.
+        ``force_n`` (20..235 N, the 2F-85's scale); returns once the command is written.
 
         Raises :class:`DeviceConfigError` for values out of range, :class:`DeviceFault` with
-        the gripper's code while it reports a fault, or code 0x07 (not activated) / 0x05
-        (activation still running).
+        the gripper's code while it reports a fault, or code 0x07 (not activated: nothing
+        is sent) / 0x05 (activation still running).
         """
         opening, spd, force = check_move_args(self.name, opening_mm, speed, force_n)
         self._require_open()
         cmd = Command(
             rACT=True,
             rGTO=True,
-            rPR=mm_to_position(opening),
+            rPR=mm_to_position(opening, self.scale),
             rSP=speed_to_byte(spd),
             rFR=force_to_byte(force),
         )
@@ -314,11 +339,9 @@ class PolledRobotiqGripper(Gripper):
         if st.gFLT:
             self._raise_fault(st.gFLT)
         if not st.activated:
-            if st.gACT:
-                self._raise_fault(0x05)
-            # In reset the gripper itself answers a go-to with fault 0x07 (activate first).
-            self._write(Command(rGTO=True, rPR=cmd.rPR, rSP=cmd.rSP, rFR=cmd.rFR), fields)
-            self._raise_fault(self._fresh_status().gFLT or 0x07)
+            # Refuse here rather than provoke 0x07 on the gripper: a go-to in reset does
+            # nothing but fault, and status() must not show a motion that cannot happen.
+            self._raise_fault(0x05 if st.gACT else 0x07)
         self._write(cmd, fields)
         self._tracker.commanded(cmd.rFR)
         self._fresh_status()  # status() shows the motion as soon as move() returns
@@ -333,11 +356,84 @@ class PolledRobotiqGripper(Gripper):
         )
         self._fresh_status()
 
-    def clear_fault(self, timeout_s: float = 5.0) -> None:
-        """Clear the fault with a rising edge of rACT, which re-runs activation (blocks until
-        activated). Does nothing when there is no fault and the gripper is activated."""
+    def clear_fault(self, timeout_s: float = ACTIVATION_TIMEOUT_S) -> None:
+        """Clear the gripper's fault the way the manual says for its code.
+
+        * 0x0A-0x0F (major): reset and a rising edge of rACT, which re-runs activation (the
+          fingers sweep their stroke: a held object drops). Blocks until activated.
+        * not activated (0x07, or never activated): activate (nothing is held in reset).
+        * 0x05 / 0x07 on an activated gripper, 0x09 (no communication): the standing
+          command is sent again unchanged, so the gripper hears its master; no finger moves.
+        * 0x08 (over temperature): nothing to send; it clears by itself once cool.
+
+        Does nothing when there is no fault and the gripper is activated. Raises
+        :class:`DeviceFault` when the fault is still there afterwards (0x08 while hot).
+        """
         self._require_open()
         st = self._fresh_status()
-        if not st.gFLT and st.activated:
+        if st.gFLT in MAJOR_FAULTS:
+            self._reset_and_activate(timeout_s)
             return
-        self._reset_and_activate(timeout_s)
+        if not st.activated:
+            self.activate(timeout_s)
+            return
+        if not st.gFLT:
+            return
+        if st.gFLT != 0x08:
+            last = self._last_cmd
+            self._write(
+                Command(rACT=True, rGTO=st.gGTO, rPR=st.gPR, rSP=last.rSP, rFR=last.rFR),
+                ("rACT", "rGTO"),
+            )
+        st = self._fresh_status()
+        if st.gFLT:
+            self._raise_fault(st.gFLT)
+
+    # ------------------------------------------------------------------ calibration
+    def calibrate(self, timeout_s: float = 10.0) -> OpeningScale:
+        """Measure this unit's position counts fully open and fully closed.
+
+        Opens fully, reads gPO, closes fully at the minimum force, reads gPO, and opens
+        again; the result becomes :attr:`scale` (store it in the rig file as
+        ``open_count`` / ``closed_count``). Nothing may be between the fingers. Raises
+        :class:`DeviceError` when they stop on something, :class:`DeviceTimeout` when a
+        stroke does not end within ``timeout_s``; activates first if needed.
+        """
+        self._require_open()
+        if not self._fresh_status().activated:
+            self.activate()
+        counts = []
+        for request in (0, 255, 0):
+            self._write(
+                Command(rACT=True, rGTO=True, rPR=request, rSP=255, rFR=0),
+                ("rPR", "rSP", "rFR", "rGTO"),
+            )
+            self._tracker.commanded(force_to_byte(MIN_GRIP_FORCE_N))
+            st = self._wait_stroke(request, timeout_s)
+            if st.gOBJ in (1, 2):
+                raise DeviceError(
+                    f"calibration stopped: the fingers touched something at position {st.gPO}.",
+                    device=self.name,
+                    hint="Remove everything from between the fingers and calibrate again.",
+                )
+            counts.append(st.gPO)
+        scale = OpeningScale(open_count=counts[0], closed_count=counts[1])
+        self._tracker.scale = scale
+        return scale
+
+    def _wait_stroke(self, request: int, timeout_s: float) -> Status:
+        deadline = time.monotonic() + timeout_s
+        time.sleep(_ACTION_POLL_S)
+        while True:
+            st = self._fresh_status()
+            if st.gFLT:
+                self._raise_fault(st.gFLT)
+            if st.gGTO and st.gPR == request and st.gOBJ != 0:
+                return st
+            if time.monotonic() >= deadline:
+                raise DeviceTimeout(
+                    f"the fingers did not finish their stroke within {timeout_s:g} s.",
+                    device=self.name,
+                    hint="Check that nothing blocks the fingers.",
+                )
+            time.sleep(_ACTION_POLL_S)

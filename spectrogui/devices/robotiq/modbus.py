@@ -5,7 +5,15 @@ device id 9 by default). ``RobotiqModbusGripper("socket://192.168.1.10:54321")``
 same RTU frames over TCP through pyserial's socket URL: UR e-Series tool-communication
 forwarder, a serial-to-Ethernet bridge, or :class:`~spectrogui.devices.emulators.robotiq.
 RobotiqEmulator` on loopback. Both go through ``pymodbus.client.ModbusSerialClient`` with the
-RTU framer (status read with FC04 at 0x07D0, commands written with FC16 at 0x03E8).
+RTU framer (status read with FC04 at 0x07D0, commands written with FC16 at 0x03E8). The 2016
+manual lists FC03/06/16/23 and no FC04: when FC04 gets no answer (or "illegal function") at
+the first read, the driver reads the status with FC03 from then on.
+
+UR tool port (``socket://<robot>:54321``): the relay is UR's Tool Communication Forwarder
+URCap, which conflicts with the Robotiq Grippers URCap (the 63352 backend,
+:mod:`~spectrogui.devices.robotiq.urcap`): one or the other per robot. Set Tool I/O to
+115200 baud, no parity, 1 stop bit, RX idle 1.5 / TX idle 3.5 characters, 24 V; PolyScope's
+security settings (inbound connections) can block 54321.
 
 Everything the two drivers share (poll thread, activation, faults, errors) is in
 :class:`~spectrogui.devices.robotiq.driver.PolledRobotiqGripper`.
@@ -31,6 +39,7 @@ from spectrogui.devices.robotiq.registers import (
     REGISTER_COUNT,
     STATUS_ADDRESS,
     Command,
+    OpeningScale,
     Status,
     decode_status,
     encode_command,
@@ -45,7 +54,17 @@ except (ImportError, AttributeError):  # pragma: no cover - Windows
     fcntl = None
     _FIONREAD = None
 
-__all__ = ["RobotiqModbusGripper"]
+__all__ = ["RobotiqModbusGripper", "TOOL_PORT_HINT"]
+
+log = logging.getLogger(__name__)
+
+#: What to check when the UR tool-port relay (port 54321) does not answer.
+TOOL_PORT_HINT = (
+    "Port 54321 needs UR's Tool Communication Forwarder URCap, which cannot run beside the "
+    "Robotiq Grippers URCap (use backend robotiq-urcap, port 63352, with that one). Set Tool "
+    "I/O to 115200 baud, no parity, 1 stop bit, RX idle 1.5 / TX idle 3.5 chars, 24 V, and "
+    "allow inbound connections on 54321 in PolyScope's security settings."
+)
 
 
 def _quiet_pymodbus() -> None:
@@ -101,9 +120,11 @@ class RobotiqModbusGripper(PolledRobotiqGripper):
     without a request).
 
     Conventions (see :mod:`~spectrogui.devices.robotiq.registers`): opening 0..85 mm maps
-    to position 255..0; ``speed`` 0..1 to rSP 0..255 (20..150 mm/s); force 0..235 N to rFR
-    0..255 (the paper's 5.9 N is rFR 6); ``current_ma`` is gCU * 10 mA; ``force_n`` is the
-    commanded force while the fingers rest on an object (there is no force sensor).
+    to positions between ``scale``'s open and closed counts (measured per unit with
+    :meth:`calibrate`); ``speed`` 0..1 to rSP 0..255 (20..150 mm/s); force 20..235 N to rFR
+    0..255 (the paper's "2.5 %" is rFR 6, about 25 N); ``current_ma`` is gCU * 10 mA;
+    ``force_n`` is the commanded force while the fingers rest on an object (there is no
+    force sensor).
     """
 
     def __init__(
@@ -115,6 +136,7 @@ class RobotiqModbusGripper(PolledRobotiqGripper):
         name: str = "gripper",
         timeout_s: float = 0.5,
         poll_hz: float = 50.0,
+        scale: OpeningScale | None = None,
     ) -> None:
         if not isinstance(port, str) or not port.strip():
             raise DeviceConfigError(
@@ -142,8 +164,9 @@ class RobotiqModbusGripper(PolledRobotiqGripper):
         self.device_id = device_id
         self.baudrate = baudrate
         where = f"{self.port} (device id {device_id})"
-        super().__init__(name, timeout_s=timeout_s, poll_hz=poll_hz, where=where)
+        super().__init__(name, timeout_s=timeout_s, poll_hz=poll_hz, where=where, scale=scale)
         self._client = None
+        self._read_fc: int | None = None  # 4 or 3 once known; None: try FC04, then FC03
         self._identity = DeviceIdentity(
             kind="gripper",
             model="Robotiq 2F-85",
@@ -176,7 +199,9 @@ class RobotiqModbusGripper(PolledRobotiqGripper):
         if not client.connect():
             client.close()
             if self.port.startswith("socket://"):
-                hint = "Is the gripper forwarder (or emulator) running at that address?"
+                hint = "Is the gripper forwarder (or emulator) running at that address? " + (
+                    TOOL_PORT_HINT if self.port.endswith(":54321") else ""
+                )
             elif not os.path.exists(self.port):
                 hint = "That device does not exist: is the USB-RS485 adapter plugged in?"
             else:
@@ -185,6 +210,7 @@ class RobotiqModbusGripper(PolledRobotiqGripper):
         self._client = client
 
     def _disconnect(self) -> None:
+        self._read_fc = None
         client, self._client = self._client, None
         if client is not None:
             try:
@@ -233,18 +259,44 @@ class RobotiqModbusGripper(PolledRobotiqGripper):
             )
         return response
 
-    def _read_registers(self) -> Status:
-        rr = self._call(
-            "reading the status",
-            lambda c: c.read_input_registers(
-                STATUS_ADDRESS, count=REGISTER_COUNT, device_id=self.device_id
-            ),
-        )
+    def _read_fn(self, fc: int):
+        def read(c):
+            fn = c.read_input_registers if fc == 4 else c.read_holding_registers
+            return fn(STATUS_ADDRESS, count=REGISTER_COUNT, device_id=self.device_id)
+
+        return read
+
+    def _read_raw(self) -> list[int]:
+        """One read of the three status registers (``_io`` held), FC04 or the FC03
+        fallback (decided at the first read of a connection)."""
+        if self._read_fc is None:
+            try:
+                rr = self._call("reading the status", self._read_fn(4))
+                self._read_fc = 4
+            except (DeviceTimeout, DeviceError) as err:
+                if isinstance(err, DeviceDisconnected):
+                    raise
+                try:  # a 2016-manual gripper: FC03 only
+                    rr = self._call("reading the status (FC03)", self._read_fn(3))
+                except DeviceError:
+                    raise err from None
+                self._read_fc = 3
+                log.info("%s: no FC04 answer; reading the status with FC03", self.name)
+        else:
+            rr = self._call("reading the status", self._read_fn(self._read_fc))
         if len(rr.registers) != REGISTER_COUNT:
             raise DeviceError(
                 f"short status reply ({len(rr.registers)} registers).", device=self.name
             )
-        return decode_status(rr.registers)
+        return list(rr.registers)
+
+    @property
+    def status_function_code(self) -> int | None:
+        """4 or 3: the Modbus function the status is read with (None before the first read)."""
+        return self._read_fc
+
+    def _read_registers(self) -> Status:
+        return decode_status(self._read_raw())
 
     def _write_command(self, cmd: Command, fields: tuple[str, ...]) -> None:
         regs = encode_command(cmd)
@@ -254,13 +306,7 @@ class RobotiqModbusGripper(PolledRobotiqGripper):
         )
 
     def read_status_registers(self) -> list[int]:
-        """One raw FC04 read of the three status registers (for diagnostics and bench/)."""
+        """One raw read of the three status registers (for diagnostics and bench/)."""
         self._require_open()
         with self._io:
-            rr = self._call(
-                "reading the status",
-                lambda c: c.read_input_registers(
-                    STATUS_ADDRESS, count=REGISTER_COUNT, device_id=self.device_id
-                ),
-            )
-        return list(rr.registers)
+            return self._read_raw()

@@ -16,14 +16,19 @@ byte       command (0x03E8..)                    status (0x07D0..)
 5          rFR force 0..255                      gCU motor current, about 10 mA per unit
 =========  ====================================  =====================================
 
-Unit conventions (shared by the driver and the emulator; the simulated gripper works in mm):
+Unit conventions (from the 2F-85 manual and hardware.md; the driver and the emulator each
+apply them, the simulated gripper works in mm):
 
-* position: 0 = fully open (85 mm), 255 = fully closed (0 mm), linear in between, so one
-  count is 1/3 mm. (A real 2F-85 closes fingertip-to-fingertip a little before 255; the
-  linear map is the convention the SpectroGUI code uses everywhere.)
+* position: the counts are not millimetres. An activated 2F-85 travels from about
+  :data:`DEFAULT_OPEN_COUNT` (3, fully open, 85 mm) to about :data:`DEFAULT_CLOSED_COUNT`
+  (230, fingertips touching); the exact ends vary per unit, so an :class:`OpeningScale`
+  measured on the gripper (``spectrogui calibrate-gripper``, stored in the rig file) maps
+  counts to mm, linearly between the two ends. A request of 0 mm is rPR 255 and 85 mm is
+  rPR 0: the fingers stop at their mechanical end either way.
 * speed: 0..255 maps linearly to 20..150 mm/s; the driver's ``speed`` 0..1 is ``rSP/255``.
-* force: 0..255 maps linearly to 0..235 N (the 2F-85's maximum grip force). The paper's
-  2.5 % of maximum is :func:`force_from_percent` ``(2.5)`` = 5.9 N, i.e. ``rFR`` 6.
+* force: 0..255 maps linearly to 20..235 N; 0 is the *minimum* force, not zero. The paper's
+  "2.5 %" is 2.5 % of the register range (rFR 6), which applies about 25 N:
+  :func:`force_from_percent` ``(2.5)``.
 * current: ``gCU`` * 10 mA.
 """
 
@@ -38,7 +43,11 @@ __all__ = [
     "STATUS_ADDRESS",
     "REGISTER_COUNT",
     "MAX_OPENING_MM",
+    "MIN_FORCE_N",
     "MAX_FORCE_N",
+    "DEFAULT_OPEN_COUNT",
+    "DEFAULT_CLOSED_COUNT",
+    "OpeningScale",
     "MIN_SPEED_MM_S",
     "MAX_SPEED_MM_S",
     "CURRENT_MA_PER_UNIT",
@@ -72,7 +81,11 @@ STATUS_ADDRESS = 0x07D0
 REGISTER_COUNT = 3
 
 MAX_OPENING_MM = 85.0
-MAX_FORCE_N = 235.0
+MIN_FORCE_N = 20.0  # rFR 0: the gripper's minimum grip force
+MAX_FORCE_N = 235.0  # rFR 255
+#: Typical gPO of an activated 2F-85 fully open / fully closed (each unit differs a little).
+DEFAULT_OPEN_COUNT = 3
+DEFAULT_CLOSED_COUNT = 230
 MIN_SPEED_MM_S = 20.0
 MAX_SPEED_MM_S = 150.0
 CURRENT_MA_PER_UNIT = 10.0
@@ -137,15 +150,13 @@ class Status:
         """True once the activation routine completed (gSTA = 3)."""
         return self.gSTA == GripperActivity.ACTIVATED
 
-    @property
-    def position_mm(self) -> float:
-        """Actual finger opening in mm."""
-        return position_to_mm(self.gPO)
+    def position_mm(self, scale: OpeningScale | None = None) -> float:
+        """Actual finger opening in mm on ``scale`` (default: the typical unit)."""
+        return position_to_mm(self.gPO, scale)
 
-    @property
-    def requested_mm(self) -> float:
-        """Requested finger opening in mm (the gPR echo)."""
-        return position_to_mm(self.gPR)
+    def requested_mm(self, scale: OpeningScale | None = None) -> float:
+        """Requested finger opening in mm (the gPR echo) on ``scale``."""
+        return position_to_mm(self.gPR, scale)
 
     @property
     def current_ma(self) -> float:
@@ -232,36 +243,78 @@ def _finite(name: str, value: float) -> float:
     return v
 
 
-def mm_to_position(opening_mm: float) -> int:
-    """Finger opening in mm (0..85, clamped) -> position byte (0 = open, 255 = closed)."""
+@dataclass(frozen=True)
+class OpeningScale:
+    """One gripper's position counts at its ends: ``open_count`` (fully open,
+    :data:`MAX_OPENING_MM`) and ``closed_count`` (fingertips touching, 0 mm).
+
+    Measure them per unit (open and close fully after activation with nothing between the
+    fingers and read gPO at each end); the defaults are typical of a 2F-85."""
+
+    open_count: int = DEFAULT_OPEN_COUNT
+    closed_count: int = DEFAULT_CLOSED_COUNT
+
+    def __post_init__(self) -> None:
+        for name in ("open_count", "closed_count"):
+            _byte(name, getattr(self, name))
+        if self.closed_count - self.open_count < 100:
+            raise ValueError(
+                f"closed_count {self.closed_count} must be at least 100 counts above "
+                f"open_count {self.open_count} (a 2F-85 spans about 227)"
+            )
+
+    @property
+    def counts_per_mm(self) -> float:
+        """Position counts per mm of opening."""
+        return (self.closed_count - self.open_count) / MAX_OPENING_MM
+
+
+_TYPICAL = OpeningScale()
+
+
+def mm_to_position(opening_mm: float, scale: OpeningScale | None = None) -> int:
+    """Finger opening in mm (0..85, clamped) -> position request rPR on ``scale``.
+
+    0 mm asks for 255 and 85 mm for 0 (the fingers stop at their ends), so "close fully"
+    and "open fully" do not depend on the calibration."""
+    sc = scale or _TYPICAL
     mm = min(MAX_OPENING_MM, max(0.0, _finite("opening", opening_mm)))
-    return int(round((MAX_OPENING_MM - mm) / MAX_OPENING_MM * 255))
+    if mm <= 0.0:
+        return 255
+    if mm >= MAX_OPENING_MM:
+        return 0
+    return int(round(sc.closed_count - mm * sc.counts_per_mm))
 
 
-def position_to_mm(position: int) -> float:
-    """Position byte (0 = open, 255 = closed) -> finger opening in mm."""
-    return MAX_OPENING_MM * (255 - _byte("position", position)) / 255.0
+def position_to_mm(position: int, scale: OpeningScale | None = None) -> float:
+    """Position count (gPO or gPR) -> finger opening in mm on ``scale``, clamped to 0..85."""
+    sc = scale or _TYPICAL
+    mm = (sc.closed_count - _byte("position", position)) / sc.counts_per_mm
+    return min(MAX_OPENING_MM, max(0.0, mm))
 
 
 def force_to_byte(force_n: float) -> int:
-    """Grip force in N (0..235, clamped) -> force byte 0..255."""
-    f = min(MAX_FORCE_N, max(0.0, _finite("force", force_n)))
-    return int(round(f / MAX_FORCE_N * 255))
+    """Grip force in N (20..235, clamped) -> force byte rFR 0..255."""
+    f = min(MAX_FORCE_N, max(MIN_FORCE_N, _finite("force", force_n)))
+    return int(round((f - MIN_FORCE_N) / (MAX_FORCE_N - MIN_FORCE_N) * 255))
 
 
 def byte_to_force(value: int) -> float:
-    """Force byte 0..255 -> grip force in N."""
-    return MAX_FORCE_N * _byte("force", value) / 255.0
+    """Force byte rFR 0..255 -> grip force in N (20..235)."""
+    return MIN_FORCE_N + (MAX_FORCE_N - MIN_FORCE_N) * _byte("force", value) / 255.0
 
 
 def force_from_percent(percent: float) -> float:
-    """Percent of the maximum force (235 N) -> newtons; ``force_from_percent(2.5)`` = 5.875."""
-    return MAX_FORCE_N * _finite("force percent", percent) / 100.0
+    """Percent of the force *register* range -> the newtons the gripper applies.
+
+    ``force_from_percent(2.5)`` is rFR 6 = 25.1 N (the paper's "2.5 %"; not 5.9 N)."""
+    pct = min(100.0, max(0.0, _finite("force percent", percent)))
+    return byte_to_force(int(round(pct / 100.0 * 255)))
 
 
 def force_to_percent(force_n: float) -> float:
-    """Newtons -> percent of the maximum force (235 N)."""
-    return 100.0 * _finite("force", force_n) / MAX_FORCE_N
+    """Newtons -> percent of the force register range (20 N = 0 %, 235 N = 100 %)."""
+    return 100.0 * force_to_byte(force_n) / 255.0
 
 
 def speed_to_byte(speed: float) -> int:
@@ -297,4 +350,6 @@ def fault_hint(code: int) -> str:
         return "Check the cable, then clear the fault (the driver polls faster than 1 Hz)."
     if code == 0x0A:
         return "Check the 24 V supply, then clear the fault."
-    return "Clear the fault (this re-activates the gripper), then try again."
+    return (
+        "Clear the fault (this re-activates the gripper: the fingers open fully), then try again."
+    )

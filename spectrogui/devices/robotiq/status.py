@@ -11,6 +11,8 @@ from spectrogui.devices.robotiq.registers import (
     CURRENT_MA_PER_UNIT,
     MAX_FORCE_N,
     MAX_OPENING_MM,
+    MIN_FORCE_N,
+    OpeningScale,
     Status,
     byte_to_force,
     fault_hint,
@@ -38,7 +40,8 @@ def check_move_args(device: str, opening_mm, speed, force_n) -> tuple[float, flo
     for label, value, lo, hi, unit in (
         ("opening", opening_mm, 0.0, MAX_OPENING_MM, "mm"),
         ("speed", speed, 0.0, 1.0, ""),
-        ("force", force_n, 0.0, MAX_FORCE_N, "N"),
+        # The 2F-85 cannot grip more gently than its minimum: refuse rather than round up.
+        ("force", force_n, MIN_FORCE_N, MAX_FORCE_N, "N"),
     ):
         try:
             ok = math.isfinite(float(value)) and lo <= float(value) <= hi
@@ -63,7 +66,9 @@ class StatusTracker:
     rest on an object (the 2F-85 has no force sensor), else 0.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, scale: OpeningScale | None = None) -> None:
+        #: This unit's position counts at its ends (see :class:`OpeningScale`).
+        self.scale = scale or OpeningScale()
         self._lock = threading.Lock()
         self._kept: ObjectDetection | None = None
         self._force_byte = 0
@@ -104,8 +109,8 @@ class StatusTracker:
             activated=st.activated,
             moving=moving,
             object=obj,
-            position_mm=position_to_mm(st.gPO),
-            requested_mm=position_to_mm(st.gPR),
+            position_mm=position_to_mm(st.gPO, self.scale),
+            requested_mm=position_to_mm(st.gPR, self.scale),
             force_n=force,
             current_ma=st.gCU * CURRENT_MA_PER_UNIT if current else 0.0,
             fault=st.gFLT,

@@ -26,7 +26,7 @@ from spectrogui.devices.base import (
     DeviceTimeout,
 )
 from spectrogui.devices.robotiq.driver import PolledRobotiqGripper
-from spectrogui.devices.robotiq.registers import Command, Status
+from spectrogui.devices.robotiq.registers import Command, OpeningScale, Status
 
 __all__ = ["RobotiqSocketGripper", "URCAP_PORT"]
 
@@ -44,6 +44,7 @@ _VARS = {
 }
 _REPLY = re.compile(rb"\s*([A-Z]{3})\s+(\d+)\s*")
 _PARTIAL = re.compile(rb"\s*[A-Z]{0,3}(\s+\d*)?")  # what a GET reply looks like half-read
+_ESTOP_REPLY = re.compile(rb"\s*[A-Z]{3}\s+\?\s*")  # "VAR ?": the robot is e-stopped
 _STATUS_VARS = ("ACT", "GTO", "STA", "OBJ", "FLT", "PRE", "POS")
 
 
@@ -65,6 +66,7 @@ class RobotiqSocketGripper(PolledRobotiqGripper):
         name: str = "gripper",
         timeout_s: float = 0.5,
         poll_hz: float = 20.0,
+        scale: OpeningScale | None = None,
     ) -> None:
         if not isinstance(host, str) or not host.strip():
             raise DeviceConfigError(
@@ -80,7 +82,9 @@ class RobotiqSocketGripper(PolledRobotiqGripper):
             )
         self.host = host.strip()
         self.port = port
-        super().__init__(name, timeout_s=timeout_s, poll_hz=poll_hz, where=f"{self.host}:{port}")
+        super().__init__(
+            name, timeout_s=timeout_s, poll_hz=poll_hz, where=f"{self.host}:{port}", scale=scale
+        )
         self._sock: socket.socket | None = None
         self._identity = DeviceIdentity(
             kind="gripper",
@@ -103,7 +107,9 @@ class RobotiqSocketGripper(PolledRobotiqGripper):
                 f"cannot connect to the Robotiq URCap at {self.host}:{self.port} "
                 f"({err.strerror or err}).",
                 device=self.name,
-                hint="Is the robot on and the Robotiq URCap installed?",
+                hint="Is the robot on and the Robotiq Grippers URCap installed? (It cannot "
+                "run beside UR's Tool Communication Forwarder: with that one, use the "
+                "modbus backend on socket://<robot>:54321.)",
             ) from None
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         sock.settimeout(self.timeout_s)
@@ -155,6 +161,13 @@ class RobotiqSocketGripper(PolledRobotiqGripper):
                     f"the URCap refused {line!r} (reply {reply!r}).", device=self.name
                 )
             return None
+        if _ESTOP_REPLY.fullmatch(reply):
+            raise DeviceError(
+                f"the URCap answers {reply.strip().decode(errors='replace')!r} to {line!r}: "
+                "the robot is in an emergency stop, so the gripper's state is unknown.",
+                device=self.name,
+                hint="Release the emergency stop and re-enable the arm on the teach pendant.",
+            )
         m = _REPLY.fullmatch(reply)
         if m is None or m.group(1).decode() != expect_var:
             raise DeviceError(f"unexpected reply {reply!r} to {line!r}.", device=self.name)

@@ -10,6 +10,7 @@ import threading
 import time
 
 from spectrogui.devices.base import (
+    PAPER_GRIP_FORCE_N,
     DeviceFault,
     DeviceIdentity,
     DeviceState,
@@ -143,9 +144,11 @@ class SimGripper(Gripper):
             self._contact_ns = None
         self._world.set_finger_motion(self._motion, contact_ns=self._contact_ns)
 
-    def move(self, opening_mm: float, *, speed: float = 1.0, force_n: float = 5.9) -> None:
+    def move(
+        self, opening_mm: float, *, speed: float = 1.0, force_n: float = PAPER_GRIP_FORCE_N
+    ) -> None:
         """Start moving to ``opening_mm`` (0..85 mm) at ``speed`` (0..1) with grip force
-        ``force_n`` (0..235 N); returns at once. Raises :class:`DeviceConfigError` for values
+        ``force_n`` (20..235 N); returns at once. Raises :class:`DeviceConfigError` for values
         out of range, :class:`DeviceFault` while faulted or not activated (code 0x07)."""
         check_move_args(self.name, opening_mm, speed, force_n)
         target = float(opening_mm)
