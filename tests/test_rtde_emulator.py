@@ -1,7 +1,8 @@
 """The RTDE emulator against the real ur_rtde client (receive and control interfaces).
 
-Every emulator runs in its own process on its own 127.0.0.x address; every test checks the
-process was reaped.
+Every emulator runs in its own process on its own 127.0.0.x address and is reaped after.
+One emulator serves the module (reset to a fresh controller before each test); tests that
+kill it start their own.
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ import time
 import numpy as np
 import pytest
 
-from spectrogui.devices.emulators.rtde import _Profile, fake_pose
+from spectrogui.devices.emulators.rtde import fake_pose
+from spectrogui.devices.emulators.rtde_motion import Profile as _Profile
 from spectrogui.devices.emulators.rtde_process import (
     EmulatorError,
     RTDEEmulatorProcess,
@@ -34,8 +36,19 @@ pytestmark = pytest.mark.timeout(60)
 HOME = [0.30, -0.10, 0.20, 0.0, math.pi, 0.0]
 
 
+@pytest.fixture(scope="module")
+def shared_emu():
+    yield from running_rtde_emulator()
+
+
 @pytest.fixture
-def emu():
+def emu(shared_emu):
+    shared_emu.reset()
+    yield shared_emu
+
+
+@pytest.fixture
+def own_emu():
     yield from running_rtde_emulator()
 
 
@@ -131,9 +144,15 @@ def test_dropped_link_disconnects_both_interfaces_and_reconnect_resumes(emu, con
     assert wait_for(lambda: np.allclose(receive.getActualTCPPose(), target, atol=1e-4), 2)
 
 
-def test_killed_controller_shows_as_disconnected(emu, control, receive):
-    emu.kill()
-    assert wait_for(lambda: not receive.isConnected() and not control.isConnected(), 5)
+def test_killed_controller_shows_as_disconnected(own_emu):
+    receive = rtde_receive.RTDEReceiveInterface(own_emu.host, 125.0)
+    control = rtde_control.RTDEControlInterface(own_emu.host, 125.0)
+    try:
+        own_emu.kill()
+        assert wait_for(lambda: not receive.isConnected() and not control.isConnected(), 5)
+    finally:
+        control.disconnect()
+        receive.disconnect()
 
 
 def test_profile_is_trapezoidal():
@@ -193,3 +212,65 @@ def test_standalone_module_stops_cleanly_on_sigterm():
             p.wait()
     assert p.returncode == 0, err
     assert "RTDE emulator stopped" in out
+
+
+# --------------------------------------------------------------------------- as the manuals say
+def _dashboard(host: str, *lines: str) -> list[str]:
+    import socket
+
+    with socket.create_connection((host, 29999), timeout=2) as s:
+        f = s.makefile("rwb")
+        f.readline()  # greeting
+        out = []
+        for line in lines:
+            f.write(line.encode() + b"\n")
+            f.flush()
+            out.append(f.readline().decode().strip())
+        return out
+
+
+def test_polyscope_below_5_6_does_not_understand_the_remote_control_query(emu):
+    emu.set_version("5.4.3.77777")
+    version, remote = _dashboard(emu.host, "PolyscopeVersion", "is in remote control")
+    assert "5.4.3.77777" in version and remote.startswith("could not understand")
+    emu.set_version("5.15.0.1")
+    assert _dashboard(emu.host, "is in remote control") == ["true"]
+
+
+def test_the_control_script_answers_is_pose_within_safety_limits(emu, control):
+    emu.set_safety_box((0.1, -0.4, 0.1), (0.5, 0.4, 0.45))
+    assert control.isPoseWithinSafetyLimits(HOME) is True
+    assert control.isPoseWithinSafetyLimits([0.3, -0.1, 0.05, 0.0, math.pi, 0.0]) is False
+    assert control.isPoseWithinSafetyLimits([0.6, 0.3, 0.2, 0.0, math.pi, 0.0]) is False
+
+
+def test_a_safeguard_stop_pauses_the_program_and_its_reset_resumes_the_move(emu, control, receive):
+    target = [0.38, -0.10, 0.20, 0.0, math.pi, 0.0]
+    assert control.moveL(target, 0.1, 1.0, True)
+    assert wait_for(lambda: emu.state()["moving"], 2)
+    emu.safeguard_stop(True)
+    assert wait_for(lambda: receive.getSafetyMode() == 5, 2)
+    assert receive.getSafetyStatusBits() >> 4 & 1 and receive.getRuntimeState() == 4
+    time.sleep(0.2)
+    assert not emu.state()["moving"] and emu.state()["script_running"]
+    emu.safeguard_stop(False)
+    assert wait_for(lambda: np.allclose(receive.getActualTCPPose(), target, atol=1e-4), 3)
+    assert receive.getSafetyMode() == 1
+
+
+def test_a_watchdog_trip_stops_the_program_and_a_new_script_starts_it_again(emu, control):
+    assert control.setWatchdog(5.0)  # 0.2 s; nobody kicks it here
+    assert wait_for(lambda: emu.state()["watchdog_trips"] == 1, 2)
+    assert not control.isProgramRunning()
+    assert control.reuploadScript()
+    assert wait_for(control.isProgramRunning, 3)
+    assert emu.state()["watchdog_hz"] is None  # the new program has no watchdog yet
+
+
+def test_reset_gives_a_fresh_controller(emu):
+    emu.protective_stop()
+    emu.set_remote_control(False)
+    emu.reset()
+    st = emu.state()
+    assert not st["protective_stop"] and st["remote"] and st["moves_started"] == 0
+    np.testing.assert_allclose(st["pose"], HOME, atol=1e-9)

@@ -1,4 +1,7 @@
-"""URArm (ur_rtde) against the RTDE emulator in a subprocess, and in the acquisition hub."""
+"""URArm (ur_rtde) against the RTDE emulator in a subprocess, and in the acquisition hub.
+
+One emulator process serves the whole module (reset to a fresh controller before each
+test); the tests that kill the controller start their own."""
 
 from __future__ import annotations
 
@@ -41,8 +44,21 @@ def pose_at(dx=0.0, dy=0.0, dz=0.0) -> np.ndarray:
     return HOME + np.array([dx, dy, dz, 0, 0, 0])
 
 
+@pytest.fixture(scope="module")
+def shared_emu():
+    yield from running_rtde_emulator()
+
+
 @pytest.fixture
-def emu():
+def emu(shared_emu):
+    """The module's emulator as a fresh controller."""
+    shared_emu.reset()
+    yield shared_emu
+
+
+@pytest.fixture
+def own_emu():
+    """An emulator of this test's own, for tests that kill or replace the controller."""
     yield from running_rtde_emulator()
 
 
@@ -98,7 +114,17 @@ def test_stop_during_move_halts_it(arm, emu):
     assert 33 in emu.state()["commands"]  # stopL
 
 
-def test_killing_the_emulator_mid_move_gives_device_error_quickly(arm, emu):
+def test_killing_the_emulator_mid_move_gives_device_error_quickly(own_emu):
+    emu = own_emu
+    arm = URArm(emu.host, workspace=BOX)
+    arm.open()
+    try:
+        _kill_mid_move(arm, emu)
+    finally:
+        arm.close()
+
+
+def _kill_mid_move(arm, emu):
     arm.move_linear(pose_at(dz=0.1), speed=0.05, acceleration=1.0)
     assert wait_for(lambda: arm.state().moving, timeout=2)
     emu.kill()
@@ -296,7 +322,8 @@ def test_urarm_in_acquisition_hub_faults_and_reconnects(emu):
         )
 
 
-def test_hub_survives_a_dying_controller_and_resumes_when_it_is_back(emu):
+def test_hub_survives_a_dying_controller_and_resumes_when_it_is_back(own_emu):
+    emu = own_emu
     rig = build_sim_rig(seed=4)
     rig.arm = URArm(emu.host, workspace=BOX)
     hub = AcquisitionHub(rig, poll_hz=50.0, reconnect_interval_s=0.3)
@@ -453,3 +480,155 @@ def test_with_the_watchdog_off_a_move_runs_to_its_end_when_the_worker_dies(emu):
 def test_watchdog_setting_is_checked(emu):
     with pytest.raises(DeviceConfigError, match="watchdog_hz"):
         URArm(emu.host, watchdog_hz=-1)
+
+
+# ------------------------------------------------------------------ PolyScope versions
+@pytest.mark.parametrize("version", ["5.4.3.77777", "10.7.0.1234"])
+def test_opens_and_moves_on_polyscope_versions_without_the_remote_control_query(emu, version):
+    """ur_rtde's isInRemoteControl() is False below 5.6 and on other major versions: that
+    is "cannot tell", not "Local Control" (ur_rtde's control interface skips the check)."""
+    emu.set_version(version)
+    arm = URArm(emu.host, workspace=BOX)
+    try:
+        arm.open()
+        assert arm.identity.firmware.startswith(version.rsplit(".", 2)[0])
+        assert arm.remote_control is None
+        arm.move_linear(pose_at(dz=0.02), speed=0.25, acceleration=1.2)
+        assert abs(wait_still(arm).tcp_pose[2] - HOME[2] - 0.02) < 1e-3
+    finally:
+        arm.close()
+
+
+def test_on_5_6_and_later_remote_control_is_checked(arm):
+    assert arm.remote_control is True
+
+
+# ------------------------------------------------------------------ safety modes
+def test_a_safeguard_stop_is_reported_as_a_safeguard_stop_and_the_move_resumes(arm, emu):
+    target = pose_at(dx=0.08)
+    arm.move_linear(target, speed=0.1, acceleration=1.0)
+    assert wait_for(lambda: arm.state().moving, timeout=2)
+    emu.safeguard_stop(True)
+    assert wait_for(lambda: arm.state().mode == "safeguard_stop", timeout=2)
+    s = arm.state()
+    assert "safeguard stop" in s.stop_reason and "light curtain" in s.stop_reason
+    assert not s.moving and not s.protective_stop
+    sent = len(emu.state()["commands"])
+    with pytest.raises(DeviceFault, match="safeguard stop") as info:  # not a timeout
+        arm.move_linear(HOME)
+    assert "reset the input" in info.value.hint
+    assert len(emu.state()["commands"]) == sent  # refused here, nothing sent
+    emu.safeguard_stop(False)  # the input is reset: the program and the move resume
+    assert wait_for(lambda: arm.state().mode == "running", timeout=2)
+    s = wait_still(arm)
+    assert s.stop_reason == "" and np.linalg.norm(s.tcp_pose[:3] - target[:3]) < 1e-3
+
+
+@pytest.mark.parametrize(
+    "inject, words",
+    [
+        ("safety_violation", "violation"),
+        ("safety_fault", "safety system reports a fault"),
+        ("power_off", "powered off"),
+    ],
+)
+def test_safety_faults_and_power_off_each_have_their_message(arm, emu, inject, words):
+    getattr(emu, inject)()
+    assert wait_for(lambda: words in arm.state().stop_reason, timeout=2)
+    with pytest.raises(DeviceFault, match=words) as info:
+        arm.move_linear(HOME)
+    assert info.value.hint
+    assert emu.state()["moves_started"] == 0
+
+
+def test_reduced_mode_is_shown_and_moves_still_run(arm, emu):
+    emu.set_reduced(True)
+    assert wait_for(lambda: arm.state().mode == "reduced", timeout=2)
+    assert arm.state().stop_reason == ""
+    arm.move_linear(pose_at(dy=0.02), speed=0.25, acceleration=1.2)
+    assert abs(wait_still(arm).tcp_pose[1] - HOME[1] - 0.02) < 1e-3
+
+
+def test_a_pose_outside_the_controllers_safety_limits_is_refused_before_sending(arm, emu):
+    emu.set_safety_box((0.1, -0.4, 0.12), (0.5, 0.4, 0.45))  # a plane above our box's floor
+    low = pose_at(dz=-0.12)  # z = 0.08 m: inside the workspace box, below the safety plane
+    with pytest.raises(DeviceConfigError, match="outside the controller's safety limits"):
+        arm.move_linear(low)
+    far = [0.48, 0.35, 0.2, 0.0, math.pi, 0.0]  # inside the box, out of the UR3e's reach
+    with pytest.raises(DeviceConfigError, match="out of reach"):
+        arm.move_linear(far)
+    st = emu.state()
+    assert st["moves_started"] == 0 and 3 not in st["commands"] and 36 in st["commands"]
+    arm.move_linear(pose_at(dz=0.02), speed=0.25, acceleration=1.2)  # a good one still goes
+    assert abs(wait_still(arm).tcp_pose[2] - HOME[2] - 0.02) < 1e-3
+
+
+def test_a_move_that_ends_without_arriving_is_reported_and_the_next_move_recovers(arm, emu):
+    target = pose_at(dx=0.1)
+    arm.move_linear(target, speed=0.1, acceleration=1.0)
+    assert wait_for(lambda: arm.state().moving, timeout=2)
+    emu.halt_script()  # the program halts mid-move (a singularity, a runtime error)
+    assert wait_for(lambda: "short of its target" in arm.state().stop_reason, timeout=3)
+    arm.move_linear(target, speed=0.25, acceleration=1.2)
+    s = wait_still(arm)
+    assert s.stop_reason == "" and np.linalg.norm(s.tcp_pose[:3] - target[:3]) < 1e-3
+    assert "control script was sent again" in arm.notice
+
+
+# ------------------------------------------------------------------ watchdog recovery
+def test_after_a_watchdog_trip_the_next_move_resends_the_script_and_says_why(arm, emu):
+    import os
+    import signal
+
+    scripts = emu.state()["scripts_received"]
+    os.kill(arm.worker_pid, signal.SIGSTOP)  # the worker stalls: no kicks for 1 s
+    try:
+        assert wait_for(lambda: emu.state()["watchdog_trips"] == 1, timeout=3)
+    finally:
+        os.kill(arm.worker_pid, signal.SIGCONT)
+    assert not emu.state()["script_running"]
+    assert wait_for(lambda: arm.state().mode == "program_stopped", timeout=2)
+    arm.move_linear(pose_at(dz=0.03), speed=0.25, acceleration=1.2)
+    assert abs(wait_still(arm).tcp_pose[2] - HOME[2] - 0.03) < 1e-3
+    st = emu.state()
+    assert st["script_running"] and st["watchdog_hz"] == 2.0  # armed again
+    assert st["scripts_received"] > scripts and st["watchdog_trips"] == 1
+    assert "RTDE watchdog stopped the arm" in arm.notice
+
+
+# ------------------------------------------------------------------ connection hints
+def test_a_controller_without_port_30003_is_named_with_the_security_setting():
+    import socket
+
+    host = pick_free_host()
+    with socket.socket() as dashboard:  # only the dashboard answers; 30003 is closed
+        dashboard.bind((host, 29999))
+        dashboard.listen()
+        arm = URArm(host, connect_timeout_s=1.0)
+        with pytest.raises(DeviceNotFound, match="port 30003") as info:
+            arm.open()
+    assert "Security" in info.value.hint
+
+
+def test_failed_to_start_control_script_comes_with_a_hint():
+    from spectrogui.devices.ur.rtde_client import RemoteError
+
+    arm = URArm("127.0.0.2")
+    err = arm._map_error(
+        RemoteError("RuntimeError", "ur_rtde: Failed to start control script, before timeout"),
+        "connecting",
+        connecting=True,
+    )
+    for words in ("powered on", "brakes", "30003", "upper_range_registers"):
+        assert words in err.hint
+
+
+def test_the_upper_register_range_works_end_to_end(emu):
+    arm = URArm(emu.host, workspace=BOX, upper_range_registers=True)
+    try:
+        arm.open()
+        assert emu.state()["register_offset"] == 24
+        arm.move_linear(pose_at(dx=0.02), speed=0.25, acceleration=1.2)
+        assert abs(wait_still(arm).tcp_pose[0] - HOME[0] - 0.02) < 1e-3
+    finally:
+        arm.close()

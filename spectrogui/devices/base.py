@@ -361,6 +361,9 @@ class ArmState:
 
     ``tcp_pose``: (6,) x, y, z in metres and rx, ry, rz axis-angle in radians, base frame.
     ``joints``: (6,) joint angles in radians. ``moving`` is True while a motion runs.
+    ``stop_reason``: "" while the arm can move; otherwise one line saying what stopped it
+    (a safeguard stop, a safety fault, a move that ended short of its target...) and what
+    to do.
     """
 
     tcp_pose: np.ndarray
@@ -370,6 +373,7 @@ class ArmState:
     emergency_stop: bool = False
     mode: str = "running"
     device_time_ns: int | None = None
+    stop_reason: str = ""
 
 
 class Arm(Device):

@@ -141,7 +141,13 @@ BACKENDS: dict[str, dict[str, dict[str, _Param]]] = {
     },
     "arm": {
         "sim": {},
-        "ur-rtde": {"host": _Param("str"), "watchdog_hz": _Param("float", 2.0, lo=0.0, hi=125.0)},
+        "ur-rtde": {
+            "host": _Param("str"),
+            "watchdog_hz": _Param("float", 2.0, lo=0.0, hi=125.0),
+            # ur_rtde on RTDE registers 24-47 instead of 0-23 (a fieldbus or another RTDE
+            # client uses the lower ones)
+            "upper_range_registers": _Param("bool", False),
+        },
     },
 }
 #: Keys of a device section that are not backend parameters.

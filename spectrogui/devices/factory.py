@@ -186,6 +186,7 @@ def _arguments(config: RigConfig, dev: DeviceConfig, name: str) -> tuple[tuple, 
             "max_speed_m_s": config.limits.max_speed_m_s,
             "max_acceleration_m_s2": config.limits.max_acceleration_m_s2,
             "watchdog_hz": p["watchdog_hz"],
+            "upper_range_registers": p["upper_range_registers"],
             "name": name,
         }
     raise RigConfigError(f"no constructor for backend {dev.backend!r} of [{dev.section}]")

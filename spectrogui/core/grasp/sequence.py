@@ -586,6 +586,8 @@ class GraspSequence:
             st = self.arm.state()
         except DeviceError as err:
             raise _Fail(str(err)) from None
+        if st.stop_reason:  # a safeguard stop, a safety fault, a move that ended short...
+            raise _Fail(f"{self.arm.name}: {st.stop_reason}")
         if st.protective_stop or st.emergency_stop:
             what = "emergency stop" if st.emergency_stop else "protective stop"
             raise _Fail(

@@ -1,44 +1,37 @@
-"""A UR e-Series controller emulator that the real ``ur_rtde`` client connects to.
+"""A UR e-Series controller emulator that the real ``ur_rtde`` client connects to: the
+servers and the command line. The controller itself (motion, the control script's register
+protocol, robot and safety modes, safety limits, the watchdog) is
+:class:`~spectrogui.devices.emulators.rtde_robot.RobotModel`.
 
 What it serves on one host address (``127.0.0.x`` so that tests run several in parallel;
 the client's ports are fixed):
 
-* **29999 dashboard server**: greeting line, ``PolyscopeVersion`` (5.15), ``is in remote
-  control``, ``get serial number``, ``robotmode``, ``safetystatus``, ``safetymode``,
-  ``programState``, ``running``, ``stop``, ``unlock protective stop``, ``close safety
-  popup``, ``get robot model``, ``quit``; anything else gets "could not understand".
-* **30004 RTDE** (protocol version 2): ``V`` version, ``v`` controller version, ``O``
-  output recipes (any variable of the table below; others answer ``NOT_FOUND``), ``I``
-  input recipes, ``S``/``P`` start and pause, ``U`` data packages both ways.
+* **29999 dashboard server**: greeting line, ``PolyscopeVersion`` (default 5.15; any
+  version with ``--polyscope-version``), ``is in remote control`` and ``get serial number``
+  (PolyScope 5.6 and later 5.x only; older and other major versions answer "could not
+  understand", as real ones do), ``robotmode``, ``safetystatus``, ``safetymode``,
+  ``programState``, ``running``, ``stop``, ``unlock protective stop``, ``power on|off``,
+  ``brake release``, ``restart safety``, ``close safety popup``, ``get robot model``,
+  ``quit``; anything else gets "could not understand".
+* **30004 RTDE** (protocol version 2): ``V`` version, ``v`` controller version (the
+  PolyScope version), ``O`` output recipes (any variable of the table below; others answer
+  ``NOT_FOUND``), ``I`` input recipes, ``S``/``P`` start and pause, ``U`` data packages.
 * **30001-30003 script sinks**: whatever a client sends is dropped; receiving anything on
-  them counts as "a program was sent" and starts the emulated control script.
-
-The control script ur_rtde uploads is not interpreted; its register protocol is emulated:
-``output_int_register_0`` is 1 when ready for a command, 0 while a blocking command runs and
-2 when done (until the client writes command 0); ``input_int_register_0`` carries the
-command id (1 moveJ, 3 moveL, 33 stopL, 34 stopJ, 35 set watchdog, 255 stop script; other
-ids are acknowledged without effect), ``input_double_register_0..7`` its arguments and
-``input_int_register_1`` the asynchronous flag; ``output_int_register_2`` is the async
-operation status word (bit 15 running, bits 0-14 progress, bits 24-30 operation id).
-
-Motion: moveL interpolates the pose linearly in Cartesian space (position and the
-axis-angle vector, component-wise) with a trapezoidal speed profile at the commanded speed
-and acceleration; a move that is only a rotation uses the speed as rad/s. moveJ interpolates
-joints linearly (leading axis at the commanded speed) and the pose follows from them.
-Joints are the simulated arm's :func:`~spectrogui.devices.sim.arm.fake_joints` of the pose.
-stopL/stopJ decelerate along the path at the given deceleration. The watchdog (armed by
-``setWatchdog(hz)``): when ``input_int_register_0`` goes unwritten for longer than 1/hz
-(the client's ``kickWatchdog`` writes it), the program stops and the arm brakes, as a
-controller's ``rtde_set_watchdog(..., "stop")`` does.
+  them counts as "a program was sent" and starts the emulated control script. On PolyScope
+  X (10.x) ur_rtde 1.6.5 sends no script (it expects the External Control program started
+  on the pendant): there the control script starts when a control client's RTDE session
+  starts, standing in for the operator pressing play.
 
 Fault injection through a **line-based control port** (default 29998 on the same host,
 one command per line, one reply line each): ``protective_stop``, ``emergency_stop``,
-``clear`` (releases both), ``drop [seconds]`` (closes every client connection and refuses
-new ones for ``seconds``, default 2), ``mute [seconds]`` (sends no RTDE data and accepts no
-connection for ``seconds`` while keeping the open ones: a silent link), ``remote on|off`` (what ``is in remote control``
-answers), ``state`` (a JSON line: pose, moving, counters), ``ping``. A protective stop halts
-the arm at once and stops the control script, as on a real controller: the client must
-release the stop (dashboard ``unlock protective stop``) and send the script again.
+``safeguard on|off``, ``reduced on|off``, ``violation``, ``fault``, ``power_off``,
+``halt_script`` (the program halts mid-move), ``safety_box x0 y0 z0 x1 y1 z1``, ``version
+5.4.3.77777`` (what the next connections are told), ``clear``
+(releases every stop), ``drop [seconds]`` (closes every client connection and refuses new
+ones for ``seconds``, default 2), ``mute [seconds]`` (sends no RTDE data and accepts no
+connection for ``seconds`` while keeping the open ones: a silent link), ``remote on|off``
+(what ``is in remote control`` answers), ``reset`` (a fresh controller, for tests sharing
+one emulator), ``state`` (a JSON line: pose, moving, counters), ``ping``.
 
 Run standalone: ``python -m spectrogui.devices.emulators.rtde --host 127.0.0.2`` prints
 ``RTDE emulator ready on 127.0.0.2`` once listening and runs until Ctrl+C or SIGTERM.
@@ -58,10 +51,8 @@ import time
 
 import numpy as np
 
-from spectrogui.devices.emulators.rtde_motion import Motion as _Motion
-from spectrogui.devices.emulators.rtde_motion import Profile as _Profile
 from spectrogui.devices.emulators.rtde_motion import fake_pose
-from spectrogui.devices.emulators.rtde_motion import path_length as _path_length
+from spectrogui.devices.emulators.rtde_robot import RobotModel, parse_version
 
 __all__ = ["CONTROL_PORT", "DASHBOARD_PORT", "RTDE_PORT", "RTDEEmulator", "fake_pose", "main"]
 
@@ -69,22 +60,12 @@ RTDE_PORT = 30004
 DASHBOARD_PORT = 29999
 SCRIPT_PORTS = (30001, 30002, 30003)
 CONTROL_PORT = 29998
-CONTROLLER_VERSION = (5, 15, 0, 12345)
-POLYSCOPE_VERSION = "URSoftware 5.15.0.12345 (Oct 02 2023)"
+#: The PolyScope version emulated unless told otherwise.
+DEFAULT_VERSION = "5.15.0.12345"
 SERIAL_NUMBER = "20235300042"
 
 # RTDE message types
 _V, _v, _M, _U, _O, _I, _S, _P = (ord(c) for c in "VvMUOISP")
-
-# Command ids of ur_rtde's control script (rtde.h RobotCommand::Type)
-CMD_NONE, CMD_MOVEJ, CMD_MOVEL, CMD_STOPL, CMD_STOPJ, CMD_STOP_SCRIPT = 0, 1, 3, 33, 34, 255
-CMD_SET_WATCHDOG = 35  # rtde_set_watchdog on input_int_register_0, action "stop"
-READY, BUSY, DONE = 1, 0, 2
-
-# Robot/safety constants (RTDE guide)
-ROBOT_MODE_RUNNING = 7
-SAFETY_NORMAL, SAFETY_PROTECTIVE, SAFETY_ROBOT_ESTOP = 1, 3, 7
-RUNTIME_STOPPED, RUNTIME_PLAYING = 1, 2
 
 _FMT = {
     "DOUBLE": "d",
@@ -191,310 +172,6 @@ for _i in range(48):
     _INPUT_TYPES[f"input_double_register_{_i}"] = "DOUBLE"
 
 
-class _Robot:
-    """The emulated controller state and control-script register protocol."""
-
-    def __init__(self, initial_pose) -> None:
-        self.lock = threading.RLock()
-        pose = np.array(initial_pose, dtype=np.float64)
-        self.motion = _Motion("pose", pose, pose, _Profile(0, 0, 1, 1, 1), time.monotonic())
-        self.t_start = time.monotonic()
-        self.out_int = [0] * 48
-        self.out_double = [0.0] * 48
-        self.in_int = [0] * 48
-        self.in_double = [0.0] * 48
-        self.script_running = False
-        self.protective = False
-        self.estop = False
-        self.remote = True
-        self.op_id = 0
-        self.async_change = 0
-        self.async_running = False
-        self.async_motion: _Motion | None = None
-        self.sync_done_at_end: _Motion | None = None
-        self.moves_started = 0
-        self.commands: list[int] = []
-        self.scripts_received = 0
-        self.watchdog_hz: float | None = None  # armed by the client's setWatchdog
-        self.watchdog_seen = 0.0  # last update of input_int_register_0 (monotonic s)
-        self.watchdog_trips = 0
-
-    # -- motion ---------------------------------------------------------------------
-    def sample(self, now: float | None = None):
-        """(pose, joints, path speed, moving) now; also finishes commands whose move ended."""
-        now = time.monotonic() if now is None else now
-        with self.lock:
-            pose, q, v, moving = self.motion.at(now)
-            if not moving:
-                if self.async_running and self.async_motion is self.motion:
-                    self._set_async(False)
-                if self.sync_done_at_end is self.motion:
-                    self.sync_done_at_end = None
-                    self.out_int[0] = DONE if self.in_int[0] != CMD_NONE else READY
-            return pose, q, v, moving
-
-    def _set_async(self, running: bool, progress: float = 0.0) -> None:
-        self.async_running = running
-        self.async_change = (self.async_change + 1) & 0xFF
-        word = ((self.op_id & 0x7F) << 24) | (self.async_change << 16)
-        if running:
-            word |= 0x8000 | (int(max(0.0, min(1.0, progress)) * 0x7FFF) & 0x7FFF)
-        self.out_int[2] = word
-
-    def _start(self, space: str, target, speed: float, acc: float) -> _Motion:
-        now = time.monotonic()
-        pose, q, v, _ = self.motion.at(now)
-        start = q if space == "joints" else pose
-        length = _path_length(space, np.asarray(target) - start)
-        # Carry on at the current speed only when continuing in the same direction.
-        same = (
-            self.motion.space == space
-            and self.motion.length > 0
-            and length > 0
-            and float(np.dot(self.motion.unit, (np.asarray(target) - start) / length)) > 0.99
-        )
-        profile = _Profile(length, v if same else 0.0, speed, acc, acc)
-        self.motion = _Motion(space, start, target, profile, now, rx_ry=(pose[3], pose[4]))
-        self.moves_started += 1
-        return self.motion
-
-    def _decelerate(self, dec: float) -> _Motion:
-        now = time.monotonic()
-        pose, q, v, moving = self.motion.at(now)
-        m = self.motion
-        if not moving or v <= 0 or m.length <= 0:
-            here = q if m.space == "joints" else pose
-            self.motion = _Motion(m.space, here, here, _Profile(0, 0, 1, 1, 1), now, m.rx_ry)
-            return self.motion
-        s_now = m.profile.sample(now - m.t0)[0]
-        brake = v * v / (2 * max(1e-6, dec))
-        start, end = m.point(s_now), m.point(min(m.length, s_now + brake))
-        self.motion = _Motion(
-            m.space,
-            start,
-            end,
-            _Profile(_path_length(m.space, end - start), v, v, dec, dec),
-            now,
-            m.rx_ry,
-        )
-        return self.motion
-
-    def _halt(self) -> None:
-        now = time.monotonic()
-        pose, q, _, _ = self.motion.at(now)
-        here = q if self.motion.space == "joints" else pose
-        self.motion = _Motion(
-            self.motion.space, here, here, _Profile(0, 0, 1, 1, 1), now, self.motion.rx_ry
-        )
-
-    # -- control script ---------------------------------------------------------------
-    def script_received(self) -> None:
-        """A program arrived on a script port: the control script starts and is ready."""
-        with self.lock:
-            self.scripts_received += 1
-            if self.protective or self.estop:
-                return  # a real controller refuses to run a program in a stop
-            self.script_running = True
-            self.out_int[0] = READY if self.in_int[0] == CMD_NONE else DONE
-            self.sync_done_at_end = None
-
-    def stop_script(self) -> None:
-        """The control script ends (stop command, dashboard stop, safety stop)."""
-        with self.lock:
-            self.script_running = False
-            self.out_int[0] = 0
-            self.sync_done_at_end = None
-            self.watchdog_hz = None  # the watchdog belongs to the program
-            if self.async_running:
-                self._set_async(False)
-
-    def check_watchdog(self, now: float) -> None:
-        """The controller's RTDE watchdog: when input_int_register_0 has not been written
-        for longer than its period, the program stops and so does the arm."""
-        with self.lock:
-            hz = self.watchdog_hz
-            if hz is None or not self.script_running or now - self.watchdog_seen <= 1.0 / hz:
-                return
-            self.watchdog_trips += 1
-            self._decelerate(10.0)
-            self.stop_script()
-
-    def write_inputs(self, values: dict[str, object]) -> None:
-        """Apply one input data package and run the command it carries, if any."""
-        with self.lock:
-            for name, value in values.items():
-                if name.startswith("input_int_register_"):
-                    self.in_int[int(name.rsplit("_", 1)[1])] = int(value)
-                elif name.startswith("input_double_register_"):
-                    self.in_double[int(name.rsplit("_", 1)[1])] = float(value)
-            if "input_int_register_0" in values:
-                self.watchdog_seen = time.monotonic()  # any write kicks the watchdog
-                self._on_command(int(values["input_int_register_0"]))
-
-    def _on_command(self, cmd: int) -> None:
-        if not self.script_running:
-            return
-        if cmd == CMD_NONE:
-            if self.out_int[0] == DONE:
-                self.out_int[0] = READY
-            return
-        if self.out_int[0] != READY:
-            return  # busy or done: the client clears (command 0) before the next one
-        self.commands.append(cmd)
-        d = self.in_double
-        asynchronous = self.in_int[1] == 1
-        if cmd in (CMD_MOVEL, CMD_MOVEJ):
-            target = np.array(d[0:6], dtype=np.float64)
-            speed, acc = max(1e-6, d[6]), max(1e-6, d[7])
-            if cmd == CMD_MOVEJ:
-                motion = self._start("joints", target, speed, acc)
-            else:
-                motion = self._start("pose", target, speed, acc)
-            if asynchronous:
-                self.op_id = (self.op_id + 1) & 0x7F
-                self.async_motion = motion
-                self._set_async(True, 0.0)
-                self.out_int[0] = DONE
-            else:
-                if self.async_running:
-                    self._set_async(False)
-                self.out_int[0] = BUSY
-                self.sync_done_at_end = motion
-        elif cmd in (CMD_STOPL, CMD_STOPJ):
-            dec = d[0] if d[0] > 0 else (10.0 if cmd == CMD_STOPL else 2.0)
-            motion = self._decelerate(dec)
-            if self.async_running:
-                self._set_async(False)
-            if asynchronous or motion.profile.duration <= 0:
-                self.out_int[0] = DONE
-            else:
-                self.out_int[0] = BUSY
-                self.sync_done_at_end = motion
-        elif cmd == CMD_STOP_SCRIPT:
-            self._decelerate(10.0)
-            self.stop_script()
-        elif cmd == CMD_SET_WATCHDOG:
-            self.watchdog_hz = d[0] if d[0] > 0 else None  # min frequency, Hz
-            self.watchdog_seen = time.monotonic()
-            self.out_int[0] = DONE
-        else:
-            self.out_int[0] = DONE  # acknowledged, no effect in the emulator
-
-    # -- safety ---------------------------------------------------------------------
-    def protective_stop(self) -> None:
-        """Protective stop: halt at once, stop the program, flag the safety state."""
-        with self.lock:
-            self._halt()
-            self.protective = True
-            self.stop_script()
-
-    def emergency_stop(self) -> None:
-        """Emergency stop: as a protective stop, with the e-stop flags."""
-        with self.lock:
-            self._halt()
-            self.estop = True
-            self.stop_script()
-
-    def unlock_protective_stop(self) -> bool:
-        """Release a protective stop (not an e-stop); True if one was released."""
-        with self.lock:
-            was = self.protective
-            self.protective = False
-            return was
-
-    def clear(self) -> None:
-        """Release both protective and emergency stops (the operator's reset)."""
-        with self.lock:
-            self.protective = False
-            self.estop = False
-
-    # -- RTDE outputs -----------------------------------------------------------------
-    def outputs(self) -> dict[str, object]:
-        """The values of every output variable the emulator knows, now."""
-        now = time.monotonic()
-        pose, q, v, moving = self.sample(now)
-        with self.lock:
-            if self.async_running and self.async_motion is self.motion:
-                self._set_async(True, self.motion.progress(now))
-            m = self.motion
-            speed6 = (m.unit * v) if m.length > 0 else np.zeros(6)
-            if m.space == "joints":
-                qd, tcp_speed = speed6, np.zeros(6)
-            else:
-                qd, tcp_speed = np.zeros(6), speed6
-            safety_bits = 0
-            if self.protective:
-                safety_bits |= 1 << 2
-                safety_mode = SAFETY_PROTECTIVE
-            elif self.estop:
-                safety_bits |= (1 << 6) | (1 << 7)
-                safety_mode = SAFETY_ROBOT_ESTOP
-            else:
-                safety_bits |= 1
-                safety_mode = SAFETY_NORMAL
-            if self.estop and self.protective:
-                safety_bits |= (1 << 6) | (1 << 7)
-            robot_status = 1 | (2 if self.script_running else 0)
-            values = {
-                "timestamp": now - self.t_start,
-                "actual_q": q,
-                "target_q": q,
-                "actual_qd": qd,
-                "target_qd": qd,
-                "actual_TCP_pose": pose,
-                "target_TCP_pose": pose,
-                "actual_TCP_speed": tcp_speed,
-                "target_TCP_speed": tcp_speed,
-                "robot_mode": ROBOT_MODE_RUNNING,
-                "joint_mode": [253] * 6,
-                "safety_mode": safety_mode,
-                "safety_status": safety_mode,
-                "runtime_state": RUNTIME_PLAYING if self.script_running else RUNTIME_STOPPED,
-                "robot_status_bits": robot_status,
-                "safety_status_bits": safety_bits,
-                "speed_scaling": 1.0,
-                "target_speed_fraction": 1.0,
-                "actual_main_voltage": 48.0,
-                "actual_robot_voltage": 48.0,
-                "actual_robot_current": 0.8 if moving else 0.4,
-                "joint_temperatures": [30.0] * 6,
-                "actual_joint_voltage": [47.5] * 6,
-                "actual_tool_accelerometer": [0.0, 0.0, -9.81],
-                "elbow_position": [0.0, 0.0, 0.0],
-                "elbow_velocity": [0.0, 0.0, 0.0],
-                "actual_execution_time": 0.5,
-                "payload": 0.9,
-                "payload_cog": [0.0, 0.0, 0.05],
-                "tool_temperature": 32.0,
-            }
-            for i in range(48):
-                values[f"output_int_register_{i}"] = self.out_int[i]
-                values[f"output_double_register_{i}"] = self.out_double[i]
-                values[f"input_int_register_{i}"] = self.in_int[i]
-                values[f"input_double_register_{i}"] = self.in_double[i]
-            return values
-
-    def summary(self) -> dict[str, object]:
-        """What the control port's ``state`` command reports."""
-        pose, q, v, moving = self.sample()
-        with self.lock:
-            return {
-                "pose": [float(x) for x in pose],
-                "joints": [float(x) for x in q],
-                "moving": bool(moving),
-                "speed": float(v),
-                "protective_stop": self.protective,
-                "emergency_stop": self.estop,
-                "script_running": self.script_running,
-                "moves_started": self.moves_started,
-                "commands": list(self.commands[-50:]),
-                "scripts_received": self.scripts_received,
-                "remote": self.remote,
-                "watchdog_hz": self.watchdog_hz,
-                "watchdog_trips": self.watchdog_trips,
-            }
-
-
 def _zero(type_name: str):
     fmt = _FMT[type_name]
     n = int(fmt[:-1]) if len(fmt) > 1 else 1
@@ -505,7 +182,7 @@ class RTDEEmulator:
     """The emulator's servers on one host; :meth:`start` listens, :meth:`stop` closes all.
 
     ``RTDEEmulator(host="127.0.0.2", *, control_port=29998, max_rate_hz=125.0,
-    initial_pose=None)``. ``max_rate_hz`` caps how often data packages are sent (the client
+    initial_pose=None, polyscope_version="5.15.0.12345", safety_box=None)``. ``max_rate_hz`` caps how often data packages are sent (the client
     asks for 500 Hz on e-Series; every sample is fresh, only fewer are sent). The robot starts
     at ``initial_pose`` (default the simulated world's GRASP-like pose 0.30, -0.10, 0.20 m,
     tool down). The fault-injection methods mirror the control-port commands.
@@ -518,12 +195,15 @@ class RTDEEmulator:
         control_port: int = CONTROL_PORT,
         max_rate_hz: float = 125.0,
         initial_pose=None,
+        polyscope_version: str = DEFAULT_VERSION,
+        safety_box=None,
     ) -> None:
         self.host = host
         self.control_port = int(control_port)
         self.max_rate_hz = float(max_rate_hz)
         pose = [0.30, -0.10, 0.20, 0.0, math.pi, 0.0] if initial_pose is None else initial_pose
-        self.robot = _Robot(pose)
+        self.robot = RobotModel(pose, safety_box=safety_box)
+        self.version = self._start_version = parse_version(polyscope_version)
         self._stop = threading.Event()
         self._listeners: dict[int, socket.socket] = {}
         self._conns: set[socket.socket] = set()
@@ -665,6 +345,17 @@ class RTDEEmulator:
         self._refuse_until = time.monotonic() + max(0.0, float(seconds))
         self._close_clients()
 
+    def reset(self) -> None:
+        """Back to a fresh controller (between tests sharing one emulator): the robot model
+        resets, stops and silences end, remote control is on, the version is the one it
+        started with, client links are closed."""
+        self.version = self._start_version
+        self._refuse_until = 0.0
+        self._mute_until = 0.0
+        self.robot.remote = True
+        self._close_clients()
+        self.robot.reset()
+
     def mute(self, seconds: float = 2.0) -> None:
         """Stop sending RTDE data for ``seconds`` with every connection left open, and refuse
         new connections meanwhile: a link that goes silent, like a pulled cable, rather than
@@ -698,11 +389,34 @@ class RTDEEmulator:
                 if reply == "Disconnected":
                     return
 
+    _MODE_NAMES = {3: "POWER_OFF", 5: "IDLE", 7: "RUNNING"}
+    _SAFETY_NAMES = {
+        1: "NORMAL",
+        2: "REDUCED",
+        3: "PROTECTIVE_STOP",
+        5: "SAFEGUARD_STOP",
+        7: "ROBOT_EMERGENCY_STOP",
+        8: "VIOLATION",
+        9: "FAULT",
+    }
+
+    @property
+    def has_remote_control_query(self) -> bool:
+        """``is in remote control`` and ``get serial number`` exist from PolyScope 5.6 on
+        (5.x only); older and other major versions do not understand them."""
+        major, minor = self.version[:2]
+        return major == 5 and minor >= 6
+
     def _dashboard_reply(self, cmd: str) -> str:
         r = self.robot
         low = cmd.lower()
+        major, minor, bugfix, build = self.version
         if low == "polyscopeversion":
-            return POLYSCOPE_VERSION
+            return f"URSoftware {major}.{minor}.{bugfix}.{build} (Oct 02 2023)"
+        if low in ("is in remote control", "get serial number") and (
+            not self.has_remote_control_query
+        ):
+            return f"could not understand: '{cmd}'"
         if low == "is in remote control":
             return "true" if r.remote else "false"
         if low == "get serial number":
@@ -710,23 +424,10 @@ class RTDEEmulator:
         if low == "get robot model":
             return "UR3"
         if low == "robotmode":
-            return "Robotmode: RUNNING"
-        if low == "safetystatus":
-            return "Safetystatus: " + (
-                "PROTECTIVE_STOP"
-                if r.protective
-                else "ROBOT_EMERGENCY_STOP"
-                if r.estop
-                else "NORMAL"
-            )
-        if low == "safetymode":
-            return "Safetymode: " + (
-                "PROTECTIVE_STOP"
-                if r.protective
-                else "ROBOT_EMERGENCY_STOP"
-                if r.estop
-                else "NORMAL"
-            )
+            return "Robotmode: " + self._MODE_NAMES.get(r.robot_mode, str(r.robot_mode))
+        if low in ("safetystatus", "safetymode"):
+            name = self._SAFETY_NAMES.get(r.safety()[0], "UNDEFINED_SAFETY_MODE")
+            return ("Safetystatus: " if low == "safetystatus" else "Safetymode: ") + name
         if low == "programstate":
             return ("PLAYING" if r.script_running else "STOPPED") + " <unnamed>"
         if low == "running":
@@ -744,9 +445,17 @@ class RTDEEmulator:
         if low == "close popup":
             return "closing popup"
         if low == "power on":
+            r.power_on()
             return "Powering on"
+        if low == "power off":
+            r.power_off()
+            return "Powering off"
         if low == "brake release":
+            r.brake_release()
             return "Brake releasing"
+        if low == "restart safety":
+            r.restart_safety()
+            return "Restarting safety"
         if low == "quit":
             return "Disconnected"
         return f"could not understand: '{cmd}'"
@@ -794,6 +503,33 @@ class RTDEEmulator:
             return "ok"
         if cmd == "remote" and args and args[0] in ("on", "off"):
             self.robot.remote = args[0] == "on"
+            return "ok"
+        if cmd in ("safeguard", "reduced") and args and args[0] in ("on", "off"):
+            on = args[0] == "on"
+            (self.robot.safeguard_stop if cmd == "safeguard" else self.robot.set_reduced)(on)
+            return "ok"
+        simple = {
+            "violation": self.robot.safety_violation,
+            "fault": self.robot.safety_fault,
+            "power_off": self.robot.power_off,
+            "halt_script": self.robot.halt_script,
+            "reset": self.reset,
+        }
+        if cmd in simple and not args:
+            simple[cmd]()
+            return "ok"
+        if cmd == "version" and len(args) == 1:
+            try:
+                self.version = parse_version(args[0])
+            except ValueError as err:
+                return f"error: {err}"
+            return "ok"
+        if cmd == "safety_box":
+            try:
+                lo_hi = [float(a) for a in args]
+                self.robot.set_safety_box(lo_hi[:3], lo_hi[3:])
+            except ValueError as err:
+                return f"error: safety_box takes 6 numbers (x y z x y z): {err}"
             return "ok"
         if cmd == "state":
             return "ok " + json.dumps(self.robot.summary())
@@ -863,7 +599,7 @@ class RTDEEmulator:
                 if kind == _V:
                     send(_V, b"\x01")
                 elif kind == _v:
-                    send(_v, struct.pack(">IIII", *CONTROLLER_VERSION))
+                    send(_v, struct.pack(">IIII", *self.version))
                 elif kind == _O:
                     freq = struct.unpack(">d", payload[:8])[0]
                     names = [n for n in payload[8:].decode().split(",") if n]
@@ -877,6 +613,10 @@ class RTDEEmulator:
                 elif kind == _I:
                     names = [n for n in payload.decode().split(",") if n]
                     types = [_INPUT_TYPES.get(n, "NOT_FOUND") for n in names]
+                    if "input_int_register_24" in names:
+                        self.robot.register_offset = 24  # the client uses the upper range
+                    elif "input_int_register_0" in names:
+                        self.robot.register_offset = 0
                     if "NOT_FOUND" in types:
                         send(_I, b"\x00" + ",".join(types).encode())
                     else:
@@ -885,6 +625,14 @@ class RTDEEmulator:
                         send(_I, bytes([rid]) + ",".join(types).encode())
                 elif kind == _S:
                     send(_S, b"\x01")
+                    if self.version[0] >= 10 and any(
+                        "input_int_register_0" in n or "input_int_register_24" in n
+                        for n, _ in in_recipes.values()
+                    ):
+                        # PolyScope X: ur_rtde 1.6.5 uploads no script there; the operator
+                        # runs it with the External Control program on the pendant, which
+                        # this stands in for as soon as a control client is in sync.
+                        self.robot.script_received()
                     if not streaming.is_set():
                         streaming.set()
                         sender = threading.Thread(
@@ -938,8 +686,34 @@ def main(argv: list[str] | None = None) -> int:
         default=125.0,
         help="highest RTDE data rate sent, Hz (default 125)",
     )
+    parser.add_argument(
+        "--polyscope-version",
+        default=DEFAULT_VERSION,
+        help=f"PolyScope version the dashboard and RTDE report (default {DEFAULT_VERSION}; "
+        "e.g. 5.4.3.77777 or 10.7.0.1234)",
+    )
+    parser.add_argument(
+        "--safety-box",
+        type=float,
+        nargs=6,
+        metavar=("X0", "Y0", "Z0", "X1", "Y1", "Z1"),
+        default=None,
+        help="TCP box of the safety limits (m); the 0.5 m reach always applies",
+    )
     args = parser.parse_args(argv)
-    emu = RTDEEmulator(args.host, control_port=args.control_port, max_rate_hz=args.max_rate)
+    try:
+        version = parse_version(args.polyscope_version)
+    except ValueError as err:
+        print(f"RTDE emulator: {err}", file=sys.stderr)
+        return 2
+    box = (args.safety_box[:3], args.safety_box[3:]) if args.safety_box else None
+    emu = RTDEEmulator(
+        args.host,
+        control_port=args.control_port,
+        max_rate_hz=args.max_rate,
+        polyscope_version=".".join(map(str, version)),
+        safety_box=box,
+    )
     try:
         emu.start()
     except OSError as err:

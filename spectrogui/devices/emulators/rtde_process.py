@@ -68,14 +68,19 @@ def _die_with_parent() -> None:  # pragma: no cover - runs in the child before e
 class RTDEEmulatorProcess:
     """The emulator (:mod:`spectrogui.devices.emulators.rtde`) as a child process.
 
-    ``RTDEEmulatorProcess(host="127.0.0.2", *, startup_timeout_s=10, control_port=29998)``.
+    ``RTDEEmulatorProcess(host="127.0.0.2", *, startup_timeout_s=10, control_port=29998,
+    polyscope_version=None, safety_box=None)`` (``polyscope_version`` e.g. "5.4.3.77777";
+    ``safety_box`` ``((x, y, z), (x, y, z))``; None: the emulator's defaults).
     :meth:`start` returns once the emulator listens; :meth:`stop` terminates and reaps it
     (SIGTERM, then SIGKILL after 5 s); it is a context manager. On Linux the child also
     gets SIGTERM if this process dies, so it never outlives its owner.
 
     Fault injection: :meth:`protective_stop`, :meth:`clear_protective_stop`,
-    :meth:`emergency_stop`, :meth:`drop_connections`, :meth:`mute`, :meth:`set_remote_control`,
-    :meth:`kill` (SIGKILL, a peer that dies), and :meth:`state` (pose, moving, commands).
+    :meth:`emergency_stop`, :meth:`safeguard_stop`, :meth:`set_reduced`,
+    :meth:`safety_violation`, :meth:`safety_fault`, :meth:`power_off`, :meth:`halt_script`,
+    :meth:`set_safety_box`, :meth:`drop_connections`, :meth:`mute`,
+    :meth:`set_remote_control`, :meth:`reset` (a fresh controller), :meth:`kill` (SIGKILL,
+    a peer that dies), and :meth:`state` (pose, moving, commands).
     """
 
     def __init__(
@@ -84,8 +89,12 @@ class RTDEEmulatorProcess:
         *,
         startup_timeout_s: float = 10.0,
         control_port: int = CONTROL_PORT,
+        polyscope_version: str | None = None,
+        safety_box=None,
     ) -> None:
         self.host = host
+        self.polyscope_version = polyscope_version
+        self.safety_box = safety_box
         self.startup_timeout_s = float(startup_timeout_s)
         self.control_port = int(control_port)
         self._proc: subprocess.Popen | None = None
@@ -119,6 +128,10 @@ class RTDEEmulatorProcess:
             "--control-port",
             str(self.control_port),
         ]
+        if self.polyscope_version is not None:
+            cmd += ["--polyscope-version", str(self.polyscope_version)]
+        if self.safety_box is not None:
+            cmd += ["--safety-box", *(str(float(v)) for c in self.safety_box for v in c)]
         self._proc = subprocess.Popen(
             cmd,
             stdout=subprocess.PIPE,
@@ -240,6 +253,42 @@ class RTDEEmulatorProcess:
     def set_remote_control(self, on: bool) -> None:
         """What the dashboard answers to ``is in remote control``."""
         self.command("remote on" if on else "remote off")
+
+    def safeguard_stop(self, on: bool = True) -> None:
+        """Open (``on``) or reset a safeguard input: the arm and its program pause / resume."""
+        self.command("safeguard on" if on else "safeguard off")
+
+    def set_reduced(self, on: bool) -> None:
+        """Reduced mode on or off."""
+        self.command("reduced on" if on else "reduced off")
+
+    def safety_violation(self) -> None:
+        """A safety violation: the arm halts, the program stops."""
+        self.command("violation")
+
+    def safety_fault(self) -> None:
+        """A safety system fault: the arm halts, the program stops."""
+        self.command("fault")
+
+    def power_off(self) -> None:
+        """The arm is switched off (robot mode POWER_OFF)."""
+        self.command("power_off")
+
+    def halt_script(self) -> None:
+        """The control program halts on a runtime error: a move ends short."""
+        self.command("halt_script")
+
+    def set_safety_box(self, lo, hi) -> None:
+        """The TCP box of the controller's safety limits (m)."""
+        self.command("safety_box " + " ".join(str(float(v)) for v in (*lo, *hi)))
+
+    def set_version(self, version: str) -> None:
+        """The PolyScope version the dashboard and RTDE report to the next connections."""
+        self.command(f"version {version}")
+
+    def reset(self) -> None:
+        """A fresh controller: initial pose, no stops, no program, counters zero."""
+        self.command("reset")
 
     def state(self) -> dict:
         """The emulator's robot: pose (6,), joints (6,), moving, stops, command ids seen."""

@@ -9,14 +9,25 @@ longer freeze the GUI. One worker serves one connection: :meth:`URArm.open` star
 :meth:`URArm.close` ends it, a lost link kills it, and the next ``open()`` starts afresh.
 
 Connection: :meth:`URArm.open` first checks with a plain socket that the controller answers
-on the dashboard (29999) and RTDE (30004) ports within ``connect_timeout_s`` (ur_rtde's own
-connect can wait for the operating system's TCP timeout), then asks the dashboard whether
-the robot is in Remote Control, then opens the receive and control interfaces. The control
-interface uses ur_rtde's default flags (``FLAG_UPLOAD_SCRIPT``: ur_rtde sends its control
-script to the controller; its remote-control check stays on), which is what a real UR3e
-in Remote Control needs and what the emulator in ``spectrogui.devices.emulators.rtde``
-answers. Both interfaces run at ``frequency_hz`` (default 125 Hz, not ur_rtde's e-Series
-500 Hz: the GUI polls at 50 Hz and 500 Hz costs CPU for nothing).
+on the dashboard (29999), script (30003: ur_rtde uploads its control script there) and RTDE
+(30004) ports within ``connect_timeout_s`` (ur_rtde's own connect can wait for the
+operating system's TCP timeout), then asks the dashboard whether the robot is in Remote
+Control -- which it can tell only on PolyScope 5.6 and later 5.x; on older or other major
+versions (10.x) the check is skipped, as ur_rtde's control interface skips it -- then opens
+the receive and control interfaces. The control interface uses ur_rtde's default flags
+(``FLAG_UPLOAD_SCRIPT``: ur_rtde sends its control script to the controller), which is what
+a real UR3e needs and what the emulator in ``spectrogui.devices.emulators.rtde`` answers.
+ur_rtde uses the lower RTDE input/output registers (0-23); another RTDE client or a fieldbus
+(EtherNet/IP, PROFINET, Modbus) writing them collides with it: ``upper_range_registers=True``
+moves ur_rtde to registers 24-47. Both interfaces run at ``frequency_hz`` (default 125 Hz,
+not ur_rtde's e-Series 500 Hz: the GUI polls at 50 Hz and 500 Hz costs CPU for nothing).
+
+Safety: robot mode, safety mode and safety status bits are read with every state; a
+protective, emergency or safeguard stop, reduced mode, a safety violation or fault, and an
+arm powered off or with brakes on each have their own message with what to do
+(``ArmState.stop_reason``; a command is refused with :class:`DeviceFault` while one lasts).
+A target is checked against the controller's own safety limits (``isPoseWithinSafetyLimits``)
+before it is sent, and a move that ended without arriving (the program halted) is reported.
 
 Limits: the TCP target is checked against the :class:`WorkspaceBox` before anything is
 sent. Speed and acceleration above the configured maxima are **clamped** to them (a safe
@@ -26,7 +37,9 @@ refused with :class:`DeviceConfigError`.
 Watchdog: after connecting, the controller's RTDE watchdog is armed (``watchdog_hz``,
 default 2 Hz) and the worker kicks it; if the app or the worker dies or the network stalls
 for longer than its period, the controller stops the program and the arm instead of
-finishing the move.
+finishing the move. Once tripped, the controller refuses moves until the control script is
+sent again: the next command does that by itself (and arms the watchdog again), and
+:attr:`URArm.notice` says that the watchdog had stopped the arm.
 
 Never hang: every request to the worker has a deadline, and :meth:`URArm.state` declares
 the link lost when an interface disconnected, the worker died or stopped answering, or the
@@ -65,7 +78,36 @@ __all__ = ["ROBOT_MODES", "URArm"]
 log = logging.getLogger(__name__)
 
 DASHBOARD_PORT = 29999
+SCRIPT_PORT = 30003  # ur_rtde uploads its control script here
 RTDE_PORT = 30004
+
+#: RTDE ``safety_status_bits`` (RTDE guide).
+SAFETY_BITS = {
+    "normal": 0,
+    "reduced": 1,
+    "protective": 2,
+    "recovery": 3,
+    "safeguard": 4,
+    "system_estop": 5,
+    "robot_estop": 6,
+    "estop": 7,
+    "violation": 8,
+    "fault": 9,
+    "stopped_by_safety": 10,
+}
+#: RTDE ``safety_mode`` values that stop the arm, with the ArmState mode name.
+SAFETY_MODES = {
+    2: "reduced",
+    3: "protective_stop",
+    4: "recovery",
+    5: "safeguard_stop",
+    6: "system_emergency_stop",
+    7: "robot_emergency_stop",
+    8: "violation",
+    9: "fault",
+    12: "automatic_mode_safeguard_stop",
+    13: "three_position_enabling_stop",
+}
 
 #: RTDE ``robot_mode`` values.
 ROBOT_MODES = {
@@ -87,14 +129,31 @@ _PSTOP_HINT = (
     "pendant, or Clear protective stop in the app)."
 )
 _ESTOP_HINT = "Release the emergency stop button, then re-enable the arm on the teach pendant."
+_SAFEGUARD_HINT = (
+    "A safeguard input (door switch, light curtain, enabling device) stopped the arm: clear "
+    "what tripped it and reset the input; the program resumes by itself."
+)
+_SAFETY_FAULT_HINT = (
+    "Read the pendant's log, fix the cause, then restart the safety system on the pendant "
+    "(or power-cycle the controller) and reconnect."
+)
+_POWER_HINT = "Power the arm on and release the brakes on the teach pendant, then reconnect."
+_SCRIPT_HINT = (
+    "The controller did not run ur_rtde's control script: check that the arm is powered on "
+    "with brakes released, that port 30003 is open (PolyScope Settings > Security > "
+    "Services), and that no other RTDE client or fieldbus uses the lower RTDE registers "
+    "(upper_range_registers = true in the rig file moves ur_rtde to 24-47)."
+)
 _MOVING_SPEED = 1e-4  # m/s or rad/s above which the arm counts as moving
+_RUNTIME_STOPPED = (0, 1)  # RTDE runtime_state STOPPING, STOPPED: no program runs
 
 
 class URArm(Arm):
     """A UR3e (any e-Series UR) driven through ur_rtde, asynchronously.
 
     ``URArm(host, *, workspace=None, max_speed_m_s=0.25, max_acceleration_m_s2=1.2,
-    name="arm", frequency_hz=125.0, connect_timeout_s=5.0, watchdog_hz=2.0)``.
+    name="arm", frequency_hz=125.0, connect_timeout_s=5.0, watchdog_hz=2.0,
+    upper_range_registers=False)``.
     ``workspace`` is the box the TCP must stay in (None: no box, only the controller's own
     safety limits). ``watchdog_hz``: the controller's RTDE watchdog, kicked by the worker
     process; if the app or its worker dies, or the network stalls, for longer than
@@ -119,6 +178,7 @@ class URArm(Arm):
         frequency_hz: float = 125.0,
         connect_timeout_s: float = 5.0,
         watchdog_hz: float | None = 2.0,
+        upper_range_registers: bool = False,
     ) -> None:
         super().__init__(name)
         if not isinstance(host, str) or not host.strip():
@@ -155,6 +215,15 @@ class URArm(Arm):
         self.frequency_hz = float(frequency_hz)
         self.connect_timeout_s = float(connect_timeout_s)
         self.watchdog_hz = float(watchdog_hz) if watchdog_hz else None
+        self.upper_range_registers = bool(upper_range_registers)
+        #: True / False: what the dashboard said about Remote Control; None: it cannot say
+        #: (PolyScope below 5.6, or 10.x), so the check was skipped.
+        self.remote_control: bool | None = None
+        #: The last thing the arm recovered from by itself (e.g. a watchdog trip), "" if none.
+        self.notice = ""
+        self._target: np.ndarray | None = None  # the last move's target, until it arrives
+        self._target_t = 0.0
+        self._target_seen_moving = False
         #: (asked speed, asked acceleration, used speed, used acceleration) of the last
         #: move whose speed or acceleration was clamped, else None.
         self.last_clamp: tuple[float, float, float, float] | None = None
@@ -190,17 +259,28 @@ class URArm(Arm):
         return err
 
     def _probe(self) -> None:
-        for port in (DASHBOARD_PORT, RTDE_PORT):
+        for port in (DASHBOARD_PORT, SCRIPT_PORT, RTDE_PORT):
             try:
                 with socket.create_connection((self.host, port), timeout=self.connect_timeout_s):
                     pass
             except OSError as err:
+                if port == DASHBOARD_PORT:
+                    what = f"no UR controller answers at {self.host}"
+                    hint = (
+                        "Check the IP address in the rig config, the network cable, and "
+                        "that the controller is switched on."
+                    )
+                else:
+                    what = f"the UR controller at {self.host} does not accept port {port}"
+                    hint = (
+                        f"Port {port} ({'script upload' if port == SCRIPT_PORT else 'RTDE'}) "
+                        "may be closed in PolyScope's Settings > Security > Services; "
+                        "ur_rtde needs 29999, 30003 and 30004."
+                    )
                 raise self._err(
                     DeviceNotFound,
-                    f"no UR controller answers at {self.host} (port {port}: "
-                    f"{err.strerror or err}).",
-                    hint="Check the IP address in the rig config, the network cable, and "
-                    "that the controller is switched on.",
+                    f"{what} (port {port}: {err.strerror or err}).",
+                    hint=hint,
                 ) from None
 
     def _map_error(
@@ -216,6 +296,8 @@ class URArm(Arm):
             )
         if "protective" in low:
             return self._err(DeviceFault, f"{doing} failed: {text}", hint=_PSTOP_HINT)
+        if "control script" in low or "register" in low:
+            return self._err(DeviceError, f"{doing} failed: {text}", hint=_SCRIPT_HINT)
         if any(
             k in low
             for k in (
@@ -296,21 +378,29 @@ class URArm(Arm):
                     hint="Is the controller booted?",
                 )
             self._firmware, self._serial = info.get("firmware", ""), info.get("serial", "")
-            if not info.get("remote"):
+            self.remote_control = info.get("remote")
+            if self.remote_control is False:
                 raise self._err(
                     DeviceConfigError,
                     "the robot is in Local Control; programs from the network are refused.",
                     hint=_REMOTE_HINT,
                 )
-            worker.call("open_receive", host, self.frequency_hz, timeout_s=slow)
+            if self.remote_control is None:
+                log.info(
+                    "%s: PolyScope %s cannot report Remote Control; not checked",
+                    self.name,
+                    self._firmware or "?",
+                )
+            upper = self.upper_range_registers
+            worker.call("open_receive", host, self.frequency_hz, upper, timeout_s=slow)
             link = worker.call("link", timeout_s=self.query_timeout_s)
             self._check_safety(link)
-            worker.call("open_control", host, self.frequency_hz, timeout_s=slow)
+            worker.call("open_control", host, self.frequency_hz, upper, timeout_s=slow)
             if not worker.call("c", "isProgramRunning", timeout_s=self.query_timeout_s):
                 raise self._err(
                     DeviceError,
                     "the ur_rtde control script is not running on the controller.",
-                    hint="Check the teach pendant for a popup, then reconnect.",
+                    hint=self._script_hint(),
                 )
             self._arm_watchdog(worker)
         except TimeoutError as err:
@@ -327,6 +417,16 @@ class URArm(Arm):
             ) from None
         except RemoteError as err:
             raise self._map_error(err, "connecting", connecting=True) from None
+
+    def _script_hint(self) -> str:
+        """What to check when the control script does not run (PolyScope X differs)."""
+        major = self._firmware.strip().split(".")[0]
+        if major.isdigit() and int(major) >= 10:
+            return (
+                "On PolyScope X (10.x) ur_rtde does not upload its control script: start "
+                "the External Control program on the teach pendant, then reconnect."
+            )
+        return _SCRIPT_HINT
 
     def _arm_watchdog(self, worker: RTDEWorkerProcess) -> None:
         """Arm the controller's watchdog (again after a script restart)."""
@@ -448,10 +548,13 @@ class URArm(Arm):
     def move_linear(self, pose, *, speed: float = 0.1, acceleration: float = 0.5) -> None:
         """Start a linear TCP move to ``pose`` (6,) (m, rad) at ``speed`` m/s; returns at once.
 
-        The target is checked against the workspace box first (outside:
-        :class:`DeviceConfigError`, nothing is sent); speed and acceleration are clamped to
-        the configured maxima. Raises :class:`DeviceFault` in a protective or emergency
-        stop, :class:`DeviceDisconnected` when the link is gone.
+        The target is checked against the workspace box and then against the controller's
+        safety limits (``isPoseWithinSafetyLimits``: reach and safety planes); outside
+        either: :class:`DeviceConfigError`, nothing is sent. Speed and acceleration are
+        clamped to the configured maxima. A control script the watchdog (or anything else)
+        stopped is sent again first (see :attr:`notice`). Raises :class:`DeviceFault` in a
+        safety stop (protective, emergency, safeguard, violation, fault, power off),
+        :class:`DeviceDisconnected` when the link is gone.
         """
         try:
             target = np.asarray(pose, dtype=np.float64).reshape(-1)
@@ -469,6 +572,19 @@ class URArm(Arm):
                 raise self._err(DeviceConfigError, err.detail, hint=err.hint) from None
         v, a = self._limits(speed, acceleration)
         self._check_safety(self._link())
+        self._ensure_script()
+        if not self._command(
+            "isPoseWithinSafetyLimits", target.tolist(), what="checking the safety limits"
+        ):
+            raise self._err(
+                DeviceConfigError,
+                "the target "
+                + ", ".join(f"{x:.3f}" for x in target[:3])
+                + " m is outside the controller's safety limits (out of reach or past a "
+                "safety plane); nothing was sent.",
+                hint="Choose a pose inside the robot's safety configuration (PolyScope "
+                "Safety > Planes, Tool position) and within its reach.",
+            )
         ok = self._command("moveL", target.tolist(), v, a, True, what="moveL")
         if not ok:
             self._check_safety(self._link())
@@ -485,6 +601,43 @@ class URArm(Arm):
                 "the controller refused the move.",
                 hint="Check the teach pendant for a message.",
             )
+        self._target, self._target_t = target, time.monotonic()
+        self._target_seen_moving = False
+
+    def _ensure_script(self) -> None:
+        """Send the control script again when its program stopped without a safety stop
+        (the RTDE watchdog, or a halt): after a trip the controller refuses every move
+        until then. Arms the watchdog again and says so in :attr:`notice`."""
+        runtime = self._link().get("runtime_state")
+        if runtime is not None and int(runtime) not in _RUNTIME_STOPPED:
+            return  # read without the control interface: a kick inside it cannot block this
+        if runtime is None and self._ask(
+            "c", "isProgramRunning", what="checking the control script"
+        ):
+            return
+        if self.watchdog_hz is not None:
+            why = (
+                f"the RTDE watchdog stopped the arm (no kick for more than "
+                f"{1.0 / self.watchdog_hz:g} s: the app, its worker or the network stalled)"
+            )
+        else:
+            why = "the control script had stopped (halted on the controller)"
+        self._command("reuploadScript", what="re-sending the control script", timeout_s=5.0)
+        deadline = time.monotonic() + 5.0
+        while not self._ask("c", "isProgramRunning", what="checking the control script"):
+            if time.monotonic() > deadline:
+                raise self._err(
+                    DeviceError,
+                    f"{why}; sending the control script again did not start it.",
+                    hint=self._script_hint(),
+                )
+            time.sleep(0.01)
+        try:
+            self._arm_watchdog(self._worker)
+        except (TimeoutError, WorkerDied, RemoteError) as err:
+            raise self._map_error(err, "arming the watchdog") from None
+        self.notice = f"{why}; the control script was sent again."
+        log.warning("%s: %s", self.name, self.notice)
 
     def move_joints(self, q, *, speed: float = 0.5, acceleration: float = 1.0) -> None:
         """Start a joint move to ``q`` (6,) rad at ``speed`` rad/s (leading axis); returns.
@@ -505,6 +658,8 @@ class URArm(Arm):
                     DeviceConfigError, f"{label} must be a positive number, got {value!r}."
                 )
         self._check_safety(self._link())
+        self._ensure_script()
+        self._target = None  # no Cartesian target to check arrival against
         ok = self._command(
             "moveJ", target.tolist(), float(speed), float(acceleration), True, what="moveJ"
         )
@@ -512,15 +667,56 @@ class URArm(Arm):
             self._check_safety(self._link())
             raise self._err(DeviceError, "the controller refused the joint move.")
 
+    def _safety(self, link: dict) -> tuple[str, str, str]:
+        """(mode name, stop reason, hint) from a worker reply; ("", "", "") when the arm
+        may move. Mode and reason follow the safety status bits, then the safety mode,
+        then the robot mode."""
+        bits = int(link.get("safety_bits") or 0)
+        smode = int(link.get("safety_mode") or 1)
+        rmode = link.get("robot_mode")
+
+        def bit(name: str) -> bool:
+            return bool(bits >> SAFETY_BITS[name] & 1)
+
+        if link.get("estop") or bit("estop") or bit("robot_estop") or bit("system_estop"):
+            return "emergency_stop", "is in an emergency stop.", _ESTOP_HINT
+        if bit("violation") or smode == 8:
+            return "violation", "the safety system reports a violation.", _SAFETY_FAULT_HINT
+        if bit("fault") or smode == 9:
+            return "fault", "the safety system reports a fault.", _SAFETY_FAULT_HINT
+        if link.get("protective") or bit("protective") or smode == 3:
+            return "protective_stop", "is in a protective stop.", _PSTOP_HINT
+        if bit("safeguard") or smode in (5, 12):
+            return "safeguard_stop", "is in a safeguard stop.", _SAFEGUARD_HINT
+        if smode == 13:
+            return (
+                "three_position_enabling_stop",
+                "the three-position enabling device stopped the arm.",
+                "Hold the enabling device in its middle position to move.",
+            )
+        if bit("recovery") or smode == 4:
+            return (
+                "recovery",
+                "is in recovery mode (a joint is outside its safety limits).",
+                "Move the arm back inside its limits on the teach pendant.",
+            )
+        if rmode is not None and int(rmode) != 7 and int(rmode) in ROBOT_MODES:
+            name = ROBOT_MODES[int(rmode)]
+            if int(rmode) in (3, 4, 5):
+                what = "is powered off" if int(rmode) == 3 else "has its brakes engaged"
+                return name, f"{what} (robot mode {name}).", _POWER_HINT
+            return name, f"is not ready (robot mode {name}).", "Check the teach pendant."
+        return "", "", ""
+
     def _check_safety(self, link: dict) -> None:
-        """Raise :class:`DeviceFault` if ``link`` (a worker reply) shows an e-stop or a
-        protective stop."""
-        if link.get("estop"):
+        """Raise :class:`DeviceFault` if ``link`` (a worker reply) shows anything that stops
+        the arm (see :meth:`_safety`); reduced mode only logs (the arm moves, slower)."""
+        mode, reason, hint = self._safety(link)
+        if reason:
             self._state = DeviceState.FAULT
-            raise self._err(DeviceFault, "is in an emergency stop.", hint=_ESTOP_HINT)
-        if link.get("protective"):
-            self._state = DeviceState.FAULT
-            raise self._err(DeviceFault, "is in a protective stop.", hint=_PSTOP_HINT)
+            raise self._err(DeviceFault, reason, hint=hint)
+        if bool(int(link.get("safety_bits") or 0) >> SAFETY_BITS["reduced"] & 1):
+            log.info("%s: the controller is in reduced mode (speeds are scaled down)", self.name)
 
     def stop(self, deceleration: float = 2.0) -> None:
         """Stop now: stopL at ``deceleration`` m/s^2, asynchronous (returns before standstill;
@@ -533,14 +729,18 @@ class URArm(Arm):
             raise self._err(
                 DeviceConfigError, f"deceleration must be a positive number, got {deceleration!r}."
             )
+        self._target = None  # stopping short is what was asked
         link = self._link()
-        if link.get("protective") or link.get("estop"):
-            return
+        if self._safety(link)[1]:
+            return  # a safety stop: the arm already stands
         self._command("stopL", dec, True, what="stopL")
 
     def state(self) -> ArmState:
         """Actual TCP pose (6,), joints (6,), moving (async move running or TCP/joint speed
-        above 0.1 mm/s), protective/emergency stop and the robot mode name.
+        above 0.1 mm/s), the stop flags, the mode (robot mode name, or the safety stop's:
+        "protective_stop", "safeguard_stop", "reduced", ...) and ``stop_reason``: one line
+        naming what stopped the arm (a safety stop, or a move that ended short of its
+        target) with what to do, "" while it may move.
 
         Raises :class:`DeviceDisconnected` within ``stale_after_s`` of the link going away.
         """
@@ -555,15 +755,25 @@ class URArm(Arm):
         except (KeyError, TypeError, ValueError) as err:
             raise self._map_error(err, "reading the arm state") from None
         moving = progress >= 0 or tcp_speed > _MOVING_SPEED or joint_speed > _MOVING_SPEED
-        if protective:
-            mode = "protective_stop"
-        elif estop:
-            mode = "emergency_stop"
+        safety_mode, reason, hint = self._safety(snap)
+        if safety_mode:
+            mode = safety_mode
+        elif int(snap.get("safety_mode") or 1) == 2:
+            mode = "reduced"
+        elif snap.get("runtime_state") is not None and int(snap["runtime_state"]) in (
+            _RUNTIME_STOPPED
+        ):
+            mode = "program_stopped"  # e.g. the watchdog tripped: the next move restarts it
         else:
             mode = ROBOT_MODES.get(mode_id, f"mode {mode_id}")
+        if reason:
+            stop_reason = f"{reason.rstrip('.')}. {hint}"
+            moving = moving and not (protective or estop or safety_mode == "safeguard_stop")
+        else:
+            stop_reason = self._ended_short(pose, moving)
         with self._lock:
             if self._state is not DeviceState.CLOSED:
-                self._state = DeviceState.FAULT if (protective or estop) else DeviceState.OPEN
+                self._state = DeviceState.FAULT if reason else DeviceState.OPEN
         return ArmState(
             tcp_pose=pose,
             joints=q,
@@ -572,6 +782,29 @@ class URArm(Arm):
             emergency_stop=estop,
             mode=mode,
             device_time_ns=time.monotonic_ns(),
+            stop_reason=stop_reason,
+        )
+
+    def _ended_short(self, pose: np.ndarray, moving: bool) -> str:
+        """ "" unless the last move ended (standing still, its operation over) away from
+        its target; then what happened. Judged once the arm was seen moving, or 0.5 s
+        after the command (an accepted move starts well within that)."""
+        target = self._target
+        if target is None:
+            return ""
+        if moving:
+            self._target_seen_moving = True
+            return ""
+        if not self._target_seen_moving and time.monotonic() - self._target_t < 0.5:
+            return ""
+        miss_mm = 1000.0 * float(np.linalg.norm(pose[:3] - target[:3]))
+        if miss_mm <= 2.0:
+            self._target = None  # arrived
+            return ""
+        return (
+            f"the last move ended {miss_mm:.0f} mm short of its target: the controller "
+            "halted it (unreachable, a singularity or a safety limit). Read the teach "
+            "pendant's log, then move the arm again."
         )
 
     def clear_protective_stop(self) -> None:
@@ -582,6 +815,7 @@ class URArm(Arm):
         the controller keeps the stop; :class:`DeviceNotFound` if nothing answers.
         """
         is_open = self._state is not DeviceState.CLOSED and self._worker is not None
+        self._target = None  # the stop ended the move; the next one starts afresh
         if is_open and self._link().get("estop"):
             raise self._err(
                 DeviceFault,

@@ -15,9 +15,11 @@ ur_rtde cannot be imported). ur_rtde's own console output goes to stderr. The wo
 when stdin closes, which includes its parent dying.
 
 Ops: ``dashboard_info(host, timeout_ms)``, ``unlock(host, timeout_ms)``,
-``open_receive(host, hz)``, ``open_control(host, hz)``, ``r(method, *args)`` and
+``open_receive(host, hz, upper)``, ``open_control(host, hz, upper)`` (``upper``: use
+the upper RTDE register range 24-47), ``r(method, *args)`` and
 ``c(method, *args)`` (a method of the receive / control interface), ``link()`` (connected
-flags, controller timestamp, stop flags), ``snapshot()`` (that and the arm state in one
+flags, controller timestamp, stop flags, robot mode, safety mode and safety status bits,
+runtime state), ``snapshot()`` (that and the arm state in one
 reply), ``start_watchdog(hz)``, ``disconnect()``. Requests run on a thread each (ur_rtde
 releases the GIL while it waits); calls into the control interface are serialised, as
 ur_rtde expects.
@@ -56,17 +58,23 @@ class _Worker:
 
     # -- ops -------------------------------------------------------------------------------
     def op_dashboard_info(self, host: str, timeout_ms: int) -> dict:
+        """Version, serial and Remote Control state. ``remote`` is None where the dashboard
+        cannot tell: ``is in remote control`` exists on PolyScope 5.6 and later 5.x only
+        (ur_rtde's ``isInRemoteControl()`` returns False elsewhere, and its control
+        interface skips the check there)."""
         dash = self._modules[0].DashboardClient(host)
         try:
             dash.connect(int(timeout_ms))
             if not dash.isConnected():
                 return {"connected": False}
-            info = {"connected": True, "firmware": dash.polyscopeVersion(), "serial": ""}
-            try:
-                info["serial"] = dash.getSerialNumber()
-            except RuntimeError:
-                pass
-            info["remote"] = bool(dash.isInRemoteControl())
+            firmware = dash.polyscopeVersion()
+            info = {"connected": True, "firmware": firmware, "serial": "", "remote": None}
+            if _has_remote_query(firmware):
+                try:
+                    info["serial"] = dash.getSerialNumber()
+                except RuntimeError:
+                    pass
+                info["remote"] = bool(dash.isInRemoteControl())
             return info
         finally:
             try:
@@ -82,13 +90,17 @@ class _Worker:
         finally:
             dash.disconnect()
 
-    def op_open_receive(self, host: str, hz: float) -> bool:
-        self.rtde_r = self._modules[1].RTDEReceiveInterface(host, float(hz))
+    def op_open_receive(self, host: str, hz: float, upper: bool = False) -> bool:
+        self.rtde_r = self._modules[1].RTDEReceiveInterface(host, float(hz), [], False, bool(upper))
         return True
 
-    def op_open_control(self, host: str, hz: float) -> bool:
+    def op_open_control(self, host: str, hz: float, upper: bool = False) -> bool:
+        control = self._modules[2].RTDEControlInterface
+        flags = control.FLAG_UPLOAD_SCRIPT
+        if upper:  # registers 24-47, clear of fieldbuses and other RTDE clients on 0-23
+            flags = flags | control.FLAG_UPPER_RANGE_REGISTERS
         with self._c_lock:
-            self.rtde_c = self._modules[2].RTDEControlInterface(host, float(hz))
+            self.rtde_c = control(host, float(hz), flags)
         return True
 
     def op_r(self, method: str, *args):
@@ -131,8 +143,19 @@ class _Worker:
         return ok
 
     def _kick(self, period_s: float) -> None:
+        # Behind a command stuck inside ur_rtde the kicks stop, as they should (the
+        # controller then stops the arm). No op holds the control lock while it waits on the
+        # controller for long: moves are asynchronous, the state reads are lock-free, and
+        # the one slow call, reuploadScript, runs after the program (and with it the
+        # watchdog) has stopped; the arm arms the watchdog again afterwards.
+        # A stopped program has no watchdog to kick, and kicking into it is what blocks:
+        # ur_rtde's kick then waits (seconds) for a script that no longer answers, holding
+        # the control interface from every other call.
         while not self._kick_stop.wait(period_s):
-            with self._c_lock:  # behind a stuck command the kicks stop: as they should
+            r = self.rtde_r
+            if r is not None and _quietly_value(r.getRuntimeState) in (0, 1):  # stopping/ped
+                continue
+            with self._c_lock:
                 c = self.rtde_c
                 if c is not None:
                     _quietly(c.kickWatchdog)
@@ -148,6 +171,10 @@ class _Worker:
                 timestamp=r.getTimestamp(),
                 protective=bool(r.isProtectiveStopped()),
                 estop=bool(r.isEmergencyStopped()),
+                robot_mode=int(r.getRobotMode()),
+                safety_mode=int(r.getSafetyMode()),
+                safety_bits=int(r.getSafetyStatusBits()),
+                runtime_state=int(r.getRuntimeState()),
             )
         return link
 
@@ -176,6 +203,20 @@ class _Worker:
             self.reply({"id": rid, "value": value})
         except BaseException as err:  # handed to the parent, which maps it
             self.reply({"id": rid, "error": [type(err).__name__, str(err)]})
+
+
+def _has_remote_query(version: str) -> bool:
+    """True for PolyScope 5.6 and later 5.x ("5.11.1.108318"), where the dashboard answers
+    ``is in remote control``."""
+    parts = [p for p in str(version).strip().split(".") if p.isdigit()]
+    return len(parts) >= 2 and int(parts[0]) == 5 and int(parts[1]) >= 6
+
+
+def _quietly_value(fn):
+    try:
+        return fn()
+    except Exception:  # the link is already gone
+        return None
 
 
 def _quietly(fn) -> None:
