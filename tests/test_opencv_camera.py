@@ -165,3 +165,30 @@ def test_close_stops_the_reader_thread(video):
         assert cam.read_frame(timeout_s=2.0).image.shape == (H, W, 3)
     finally:
         cam.close()
+
+
+class RecordingCapture:
+    """The property calls a V4L2 capture gets (no camera sensor can run in a test)."""
+
+    def __init__(self) -> None:
+        self.sets: list[tuple[int, float]] = []
+        self.values: dict[int, float] = {}
+
+    def set(self, prop, value):
+        self.sets.append((prop, value))
+        self.values[prop] = value
+        return True
+
+    def get(self, prop):
+        return self.values.get(prop, 0.0)
+
+
+def test_a_device_keeps_a_few_v4l2_buffers_not_one():
+    cam = OpenCVCamera("/dev/v4l/by-id/usb-cam-video-index0", width=W, height=H, fps=FPS)
+    cap = RecordingCapture()
+    cam._apply_settings(cap, cv2)
+    sizes = [v for p, v in cap.sets if p == cv2.CAP_PROP_BUFFERSIZE]
+    assert sizes and sizes[-1] >= 3  # one buffer drops frames while a MJPG frame decodes
+    order = [p for p, _ in cap.sets]
+    assert order.index(cv2.CAP_PROP_FOURCC) < order.index(cv2.CAP_PROP_FRAME_WIDTH)
+    assert order.index(cv2.CAP_PROP_FRAME_HEIGHT) < order.index(cv2.CAP_PROP_FPS)

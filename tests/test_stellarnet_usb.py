@@ -1,9 +1,12 @@
 """The pyusb StellarNet driver against a fake USB device that answers like the hardware.
 
 The fake implements the vendor requests of reference/hardware.md byte for byte: EEPROM
-select (0xB6) + read (0xB5, echo byte first), timing (0xB4), start (0xB2), ready (0xB3) and
-2048 little-endian uint16 from bulk endpoint 0x88; the bare Cypress chip takes firmware
-through 0xA0 and re-enumerates. Everything above it is the real driver.
+select (0xB6) + read (0xB5, echo byte first), timing (0xB4), start (0xB2), ready (0xB3),
+FIFO flags (0xB7) and 2048 little-endian uint16 from bulk endpoint 0x88; the bare Cypress
+chip takes firmware through 0xA0 and re-enumerates. As the public drivers describe the
+hardware, a scan read the moment "ready" is answered comes out right-shifted, and the scan
+started right after a timing change still carries the old exposure. Everything above it is
+the real driver.
 """
 
 from __future__ import annotations
@@ -34,10 +37,10 @@ def _block(text: str, last: bytes = b" ") -> bytes:
     return raw
 
 
-def bluewave_eeprom(serial="19041201") -> dict[int, bytes]:
+def bluewave_eeprom(serial="19041201", model="BLUE-Wave ") -> dict[int, bytes]:
     """EEPROM blocks of a calibrated BLUE-Wave CCD (detector type 1 = 2048 pixels)."""
     blocks = {a: b"\xff" * 32 for a in range(0, 0x100, 0x20)}
-    blocks[0x20] = _block(f"BLUE-Wave #{serial}")
+    blocks[0x20] = _block(f"{model}#{serial}")
     blocks[0x80] = _block(f"{C1:.9e}", b"1")
     blocks[0xA0] = _block(f"{C2:.9e}")
     blocks[0xC0] = _block(f"{C3:.9e}")
@@ -45,13 +48,48 @@ def bluewave_eeprom(serial="19041201") -> dict[int, bytes]:
     return blocks
 
 
+class FakeClock:
+    """A clock the driver's sleep advances: tests take no real time."""
+
+    def __init__(self) -> None:
+        self.t = 1000.0
+        self.sleeps: list[float] = []
+
+    def __call__(self) -> float:
+        return self.t
+
+    def sleep(self, s: float) -> None:
+        self.sleeps.append(s)
+        self.t += s
+
+
+CLOCK = FakeClock()
+
+
 class FakeStellarNet:
     """A re-enumerated StellarNet (0BD7:A012) answering vendor requests like the device."""
 
     idVendor, idProduct = P.VENDOR_ID, P.PRODUCT_ID
 
-    def __init__(self, serial="19041201", polls_until_ready=2, scan=None):
-        self.eeprom = bluewave_eeprom(serial)
+    def __init__(
+        self,
+        serial="19041201",
+        polls_until_ready=2,
+        scan=None,
+        model="BLUE-Wave ",
+        clock=CLOCK,
+        counts_per_ms=None,
+    ):
+        self.eeprom = bluewave_eeprom(serial, model)
+        self.clock = clock
+        self.ready_at = None  # when "ready" was first answered for the scan under way
+        self.shifted_reads = 0
+        self.fifo_requests: list[bytes] = []
+        self.exposure_ms = None  # the detector's timing now
+        self.pending_ms = None  # a new timing, applied after the scan under way
+        self.scan_exposure = None
+        self.read_exposures: list[int] = []
+        self.counts_per_ms = counts_per_ms
         self.selected = None
         self.timing_requests: list[bytes] = []
         self.scans_started = 0
@@ -94,9 +132,22 @@ class FakeStellarNet:
             elif bRequest == P.REQ_TIMING:
                 assert len(data) == 4
                 self.timing_requests.append(data)
+                t_ms = P.decode_timing(data)[0]
+                if self.exposure_ms is None:
+                    self.exposure_ms = t_ms  # nothing integrates before the first timing
+                else:
+                    self.pending_ms = t_ms
+            elif bRequest == P.REQ_FIFO:
+                assert len(data) == 4
+                self.fifo_requests.append(data)
             elif bRequest == P.REQ_START:
                 self.scans_started += 1
                 self.polls = 0
+                self.ready_at = None
+                # The frame latched now integrated (partly) at the old timing.
+                self.scan_exposure = self.exposure_ms
+                if self.pending_ms is not None:
+                    self.exposure_ms, self.pending_ms = self.pending_ms, None
             else:
                 raise usb.core.USBError("Pipe error", -9, 32)
             return len(data)
@@ -106,13 +157,22 @@ class FakeStellarNet:
         if bRequest == P.REQ_READY:
             self.polls += 1
             ready = not self.stalled and self.polls >= self.polls_until_ready
+            if ready and self.ready_at is None:
+                self.ready_at = self.clock()
             return bytes([P.REQ_READY, 1 if ready else 0])
         raise usb.core.USBError("Pipe error", -9, 32)
 
     def read(self, endpoint, size, timeout=None):
         self._check()
         assert endpoint == P.SPECTRUM_ENDPOINT and size == 4096
-        counts = np.asarray(self.scan(self.scans_read))
+        if self.counts_per_ms is not None:
+            counts = np.full(2048, self.counts_per_ms * (self.scan_exposure or 0))
+        else:
+            counts = np.asarray(self.scan(self.scans_read))
+        if self.ready_at is None or self.clock() - self.ready_at < 0.0025:
+            counts = np.r_[0, counts[:-1]]  # read too soon after "ready": right-shifted
+            self.shifted_reads += 1
+        self.read_exposures.append(self.scan_exposure)
         self.scans_read += 1
         return P.encode_spectrum(counts)
 
@@ -161,8 +221,8 @@ class FakeBus:
         self.devices.append(FakeStellarNet(serial="77"))
 
 
-def no_sleep(_s):
-    time.sleep(0)
+def no_sleep(s):
+    CLOCK.sleep(s)
 
 
 @pytest.fixture
@@ -368,3 +428,62 @@ def test_protocol_round_trips():
     with pytest.raises(ValueError, match="x_timing"):
         P.encode_timing(10, 4)
     assert P.parse_device_id(_block("BLUE-Wave #12345")) == ("BLUE-Wave", "12345")
+
+
+# --------------------------------------------------------------------------- as public drivers do
+def test_the_bulk_read_waits_3_ms_after_ready_so_the_spectrum_is_not_shifted(fake):
+    spec = open_driver(fake, integration_time_ms=2)
+    try:
+        reading = spec.read_spectrum()
+        np.testing.assert_array_equal(reading.counts, np.arange(2048) % 1000)
+        assert fake.shifted_reads == 0 and P.READY_SETTLE_S in CLOCK.sleeps
+    finally:
+        spec.close()
+
+
+def test_without_the_settle_delay_the_fake_shifts_the_spectrum(fake, monkeypatch):
+    monkeypatch.setattr(P, "READY_SETTLE_S", 0.0)  # the control: what the wait prevents
+    spec = open_driver(fake, integration_time_ms=2)
+    try:
+        reading = spec.read_spectrum()
+        assert fake.shifted_reads == 1 and reading.counts[1] == 0
+    finally:
+        spec.close()
+
+
+def test_the_serial_is_the_number_before_the_feature_codes_and_a_large_fifo_is_set_up():
+    large = FakeStellarNet(serial="21032432f2g1", model="BLACK CXR-SR 50")
+    plain = FakeStellarNet(serial="19041201")
+    spec = open_driver(plain, large, serial="21032432")  # the rig file names the serial
+    try:
+        assert spec.identity.serial == "21032432"
+        assert spec.identity.model == "StellarNet BLACK CXR-SR 50"
+        assert large.fifo_requests == P.fifo_setup_payloads()
+        assert large.fifo_requests[0] == bytes([3, 128, 0, 0])
+        assert plain.fifo_requests == []
+    finally:
+        spec.close()
+    info = P.parse_eeprom(bluewave_eeprom("21032432f2g1", "BLACK CXR-SR 50"))
+    assert (info.serial, info.features, info.large_fifo) == ("21032432", "f2g1", True)
+    spec = open_driver(FakeStellarNet(serial="19041201"))
+    try:
+        assert spec.identity.serial == "19041201"
+    finally:
+        spec.close()
+
+
+def test_after_an_integration_change_the_stale_scan_is_discarded():
+    fake = FakeStellarNet(counts_per_ms=100)
+    spec = open_driver(fake, integration_time_ms=10)
+    try:
+        assert spec.read_spectrum().counts[5] == 1000  # 10 ms
+        spec.configure(integration_time_ms=20)
+        reading = spec.read_spectrum()
+        assert reading.counts[5] == 2000 and reading.integration_time_ms == 20.0
+        assert fake.read_exposures == [10, 10, 20]  # the old-exposure scan was dropped
+        spec.read_spectrum()
+        spec.configure(integration_time_ms=20)  # no change: nothing to drop
+        spec.read_spectrum()
+        assert fake.read_exposures == [10, 10, 20, 20, 20]
+    finally:
+        spec.close()

@@ -100,8 +100,24 @@ def test_vendor_backend_without_a_device(vendor_module):
         StellarNetVendor(index=1).open()
 
 
-def fake_seabreeze(serials=("FLMS01234",)):
-    """``seabreeze`` + ``seabreeze.spectrometers`` with a USB4000-like device."""
+class FakeClock:
+    """Seconds; advanced by the fake device as it integrates (no real waiting)."""
+
+    def __init__(self) -> None:
+        self.t = 100.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def fake_seabreeze(serials=("FLMS01234",), clock=None, counts_per_ms=None):
+    """``seabreeze`` + ``seabreeze.spectrometers`` with a USB4000-like device.
+
+    Like the hardware python-seabreeze issues #110 and #177 describe, the device integrates
+    frame after frame: ``intensities()`` blocks until the next frame ends, and a new
+    integration time applies from the frame after the one under way. Counts are
+    ``100 * n`` for the n-th spectrum, or ``counts_per_ms`` times the frame's exposure."""
+    clock = clock or FakeClock()
     pkg = types.ModuleType("seabreeze")
     pkg.backend = None
 
@@ -123,6 +139,8 @@ def fake_seabreeze(serials=("FLMS01234",)):
         def __init__(self, serial):
             self.serial_number = serial
             self.t_us = None
+            self.frame = None  # (start s, exposure us) of the frame under way
+            self.exposures: list[int] = []  # of every spectrum handed out
             self.closed = False
             self.scans = 0
             self.unplugged = False
@@ -144,12 +162,20 @@ def fake_seabreeze(serials=("FLMS01234",)):
             return np.linspace(340.0, 1030.0, 2048)
 
         def integration_time_micros(self, us):
-            self.t_us = us
+            self.t_us = us  # the frame under way keeps its exposure
 
         def intensities(self, correct_dark_counts=False, correct_nonlinearity=False):
             if self.unplugged:
                 raise SeaBreezeError("Data transfer error")
+            if self.frame is None:
+                self.frame = (clock.t, self.t_us)
+            start, exposure = self.frame
+            clock.t = max(clock.t, start + exposure / 1e6)  # wait for it to end
+            self.frame = (clock.t, self.t_us)  # the next one starts at the current time
             self.scans += 1
+            self.exposures.append(exposure)
+            if counts_per_ms is not None:
+                return np.full(2048, counts_per_ms * exposure / 1000.0)
             return np.full(2048, 100.0 * self.scans)
 
         def close(self):
@@ -158,6 +184,7 @@ def fake_seabreeze(serials=("FLMS01234",)):
     specs.SeaBreezeError = SeaBreezeError
     specs.Spectrometer = Spectrometer
     specs.opened = []
+    specs.clock = clock
     pkg.spectrometers = specs
     return pkg, specs
 
@@ -166,7 +193,9 @@ def test_ocean_backend_through_fake_seabreeze(monkeypatch):
     pkg, specs = fake_seabreeze(serials=("FLMS01234", "FLMS05678"))
     monkeypatch.setitem(sys.modules, "seabreeze", pkg)
     monkeypatch.setitem(sys.modules, "seabreeze.spectrometers", specs)
-    spec = OceanSpectrometer(serial="FLMS05678", integration_time_ms=20, scans_to_average=3)
+    spec = OceanSpectrometer(
+        serial="FLMS05678", integration_time_ms=20, scans_to_average=3, clock=specs.clock
+    )
     spec.open()
     try:
         assert pkg.backend == "pyseabreeze"
@@ -177,7 +206,9 @@ def test_ocean_backend_through_fake_seabreeze(monkeypatch):
         assert spec.wavelengths[0] == 340.0 and spec.n_pixels == 2048
         assert dev.t_us == 20000
         reading = spec.read_spectrum()
-        np.testing.assert_allclose(reading.counts, 200.0)  # mean of 100, 200, 300
+        # The first spectrum after open is dropped (the device's previous exposure is
+        # unknown): the mean of spectra 2, 3 and 4.
+        np.testing.assert_allclose(reading.counts, 300.0)
         assert reading.scans_averaged == 3
         spec.configure(integration_time_ms=5.5)
         assert dev.t_us == 5500
@@ -201,3 +232,25 @@ def test_ocean_backend_not_found_and_not_installed(monkeypatch):
     with pytest.raises(DeviceNotFound) as info:
         OceanSpectrometer().open()
     assert "spectrogui[ocean]" in str(info.value)
+
+
+def test_ocean_spectra_with_the_old_exposure_are_discarded_after_a_change(monkeypatch):
+    pkg, specs = fake_seabreeze(counts_per_ms=10.0)
+    monkeypatch.setitem(sys.modules, "seabreeze", pkg)
+    monkeypatch.setitem(sys.modules, "seabreeze.spectrometers", specs)
+    spec = OceanSpectrometer(integration_time_ms=100, clock=specs.clock)
+    spec.open()
+    try:
+        dev = specs.opened[-1]
+        assert spec.read_spectrum().counts[0] == pytest.approx(1000.0)  # 100 ms
+        dev.intensities()  # a frame is under way at 100 ms when the time changes
+        spec.configure(integration_time_ms=10)
+        reading = spec.read_spectrum()
+        assert reading.integration_time_ms == 10.0
+        assert reading.counts[0] == pytest.approx(100.0)  # a 10 ms frame, not a 100 ms one
+        assert 100_000 in dev.exposures[-3:-1]  # the stale frame was read, and dropped
+        before = len(dev.exposures)
+        spec.read_spectrum()  # settled: nothing more is dropped
+        assert len(dev.exposures) == before + 1
+    finally:
+        spec.close()

@@ -4,7 +4,9 @@ Devices are opened by their stable path (``/dev/v4l/by-id/usb-...-video-index0``
 to ``/dev/videoN`` at each open so a replugged camera is found again, with the V4L2 backend.
 FOURCC is set first, then the size, then the rate (the order V4L2 drivers need), and what
 the driver accepted is read back. A reader thread keeps only the newest frame, since OpenCV
-queues several V4L2 buffers and a slow consumer would otherwise see old frames.
+queues several V4L2 buffers and a slow consumer would otherwise see old frames. The device
+keeps :data:`V4L2_BUFFERS` buffers: with one, the driver drops every frame that arrives while
+an MJPG frame is being decoded; the newest-frame reader does the discarding instead.
 
 Files (``scene.avi``, ``frames/%04d.png``) are played at their own frame rate (or
 ``playback_fps``) and loop by default, which makes them stand-ins for cameras in tests
@@ -53,6 +55,10 @@ def _cv2():
             hint="pip install opencv-python-headless",
         ) from None
     return cv2
+
+
+#: V4L2 buffers asked for on a device (OpenCV's V4L2 default is 4).
+V4L2_BUFFERS = 4
 
 
 class OpenCVCamera(Camera):
@@ -216,7 +222,9 @@ class OpenCVCamera(Camera):
             cap.set(cv2.CAP_PROP_FRAME_WIDTH, width)
             cap.set(cv2.CAP_PROP_FRAME_HEIGHT, height)
             cap.set(cv2.CAP_PROP_FPS, fps)
-            cap.set(cv2.CAP_PROP_BUFFERSIZE, 1)  # fewer stale buffers where supported
+            # A few buffers, not 1 (which drops frames while one decodes): the reader
+            # thread keeps only the newest anyway.
+            cap.set(cv2.CAP_PROP_BUFFERSIZE, V4L2_BUFFERS)
         got_w = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH) or 0) or width
         got_h = int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT) or 0) or height
         got_fps = float(cap.get(cv2.CAP_PROP_FPS) or 0.0) or fps

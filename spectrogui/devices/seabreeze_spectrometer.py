@@ -3,6 +3,13 @@
 An optional extra (``pip install 'spectrogui[ocean]'``); imported only when this backend
 opens. Uses seabreeze's pure-Python ``pyseabreeze`` backend (pyusb underneath), so no
 compiled SeaBreeze library is needed. Scans are averaged here.
+
+After ``integration_time_micros()`` the next spectra can still carry the old exposure
+(python-seabreeze issues #110, #177): the frame under way finishes at the old time, and
+some devices hand out one more. Labelled with the new time they would mis-scale dark and
+white references, so every spectrum that arrives before the old exposure plus one full new
+exposure have elapsed since the change is discarded. (No manual gives the exact count; this
+bound errs towards dropping one clean spectrum rather than keeping a stale one.)
 """
 
 from __future__ import annotations
@@ -54,7 +61,8 @@ class OceanSpectrometer(Spectrometer):
 
     ``serial`` picks one by serial number; None takes the first found. Dark-count and
     nonlinearity corrections of the device are off by default (raw counts, like the other
-    backends): ``correct_dark_counts`` / ``correct_nonlinearity`` turn them on.
+    backends): ``correct_dark_counts`` / ``correct_nonlinearity`` turn them on. Spectra
+    that may still carry a previous integration time are discarded (module docstring).
     """
 
     def __init__(
@@ -66,8 +74,11 @@ class OceanSpectrometer(Spectrometer):
         scans_to_average: int = 1,
         correct_dark_counts: bool = False,
         correct_nonlinearity: bool = False,
+        clock=time.monotonic,
     ) -> None:
         super().__init__(name)
+        self._clock = clock  # seconds; tests pass the fake device's clock
+        self._fresh_after = 0.0  # spectra returned before this time may be stale
         self._serial_wanted = str(serial) if serial not in (None, "") else None
         self._dark = bool(correct_dark_counts)
         self._nonlin = bool(correct_nonlinearity)
@@ -149,7 +160,7 @@ class OceanSpectrometer(Spectrometer):
             self._spec = spec
             self._state = DeviceState.OPEN
             t = min(max(self._t_ms, self._limits[0]), self._limits[1])
-            self._set_time(t)
+            self._set_time(t, old_ms=t)  # what it ran at before is unknown: assume as long
             self._t_ms = t
 
     def close(self) -> None:
@@ -163,13 +174,16 @@ class OceanSpectrometer(Spectrometer):
             except Exception:  # already unplugged: nothing left to release
                 pass
 
-    def _set_time(self, t_ms: float) -> None:
+    def _set_time(self, t_ms: float, *, old_ms: float) -> None:
         try:
             self._spec.integration_time_micros(int(round(t_ms * 1000)))
         except Exception as err:
             raise DeviceDisconnected(
                 f"setting the integration time failed ({err}).", device=self.name
             ) from None
+        # The frame under way ends within the old exposure; the first clean one a full new
+        # exposure after that.
+        self._fresh_after = self._clock() + (old_ms + t_ms) / 1000.0
 
     def configure(
         self, *, integration_time_ms: float | None = None, scans_to_average: int | None = None
@@ -190,8 +204,8 @@ class OceanSpectrometer(Spectrometer):
             )
         with self._lock:
             if integration_time_ms is not None:
-                if self._spec is not None:
-                    self._set_time(float(integration_time_ms))
+                if self._spec is not None and float(integration_time_ms) != self._t_ms:
+                    self._set_time(float(integration_time_ms), old_ms=self._t_ms)
                 self._t_ms = float(integration_time_ms)
             if scans_to_average is not None:
                 self._n_avg = int(scans_to_average)
@@ -200,20 +214,25 @@ class OceanSpectrometer(Spectrometer):
         """Mean of ``scans_to_average`` scans, counts (n_pixels,) float64.
 
         seabreeze blocks for the integration time and has no timeout of its own, so
-        ``timeout_s`` is not enforced. A failure raises :class:`DeviceDisconnected`.
+        ``timeout_s`` is not enforced. Spectra that may carry the previous integration time
+        are read and dropped first. A failure raises :class:`DeviceDisconnected`.
         """
         with self._lock:
             self._require_open()
             total = None
             try:
-                for _ in range(self._n_avg):
+                taken = 0
+                while taken < self._n_avg:
                     scan = np.asarray(
                         self._spec.intensities(
                             correct_dark_counts=self._dark, correct_nonlinearity=self._nonlin
                         ),
                         dtype=np.float64,
                     )
+                    if self._clock() < self._fresh_after - 1e-6:
+                        continue  # integrated (partly) before the change: stale
                     total = scan if total is None else total + scan
+                    taken += 1
                     self._seq += 1
             except Exception as err:
                 self._state = DeviceState.FAULT

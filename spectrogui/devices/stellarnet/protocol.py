@@ -10,9 +10,16 @@ re-enumerates as 0BD7:A012. Vendor requests on endpoint 0:
   it with an echo byte first.
 - 0xB4 (out) ``[msb, lsb, 1 << (x_timing + 1), 0x1F]`` sets the integration time (ms).
 - 0xB2 (out, no data) starts one integration; 0xB3 (in, 2 bytes): byte 1 non-zero = ready.
-- The scan is then read from bulk endpoint 0x88: ``n_pixels`` little-endian uint16.
+- The scan is then read from bulk endpoint 0x88: ``n_pixels`` little-endian uint16. Both
+  public drivers wait about 3 ms after "ready" before reading: at once "occasionally results
+  in a right-shifted spectrum" (:data:`READY_SETTLE_S`).
+- 0xB7 (out, 4 bytes) sets FIFO flags; devices with a large FIFO (feature ``f2`` in the id
+  string) get ``[3, 128, 0, 0]`` (FIFO size, frames) and ``[2, 0xF8, 0, 0]`` (program the
+  FIFO) in public code (:func:`fifo_setup_payloads`).
 
-EEPROM: the device id string ("BLUE-Wave #12345") at 0x20; wavelength coefficients c1..c4
+EEPROM: the device id string ("BLUE-Wave #12345", often with feature codes after the serial:
+"BLACK CXR-SR 50#21032432f2g1" is serial 21032432 with f2 = large FIFO and g1 = gain table
+entry 1) at 0x20; wavelength coefficients c1..c4
 as ASCII numbers at 0x80/0xA0/0xC0/0xE0 (the last byte of the 0x80 block is the detector
 type digit); ``lambda(p) = c3 + c1 p/2 + c2 p^2/4 + c4 p^3/8`` nm.
 """
@@ -50,6 +57,8 @@ __all__ = [
     "eeprom_select_payload",
     "parse_eeprom_block",
     "parse_device_id",
+    "parse_device_features",
+    "fifo_setup_payloads",
     "parse_coefficient",
     "detector_pixels",
     "parse_eeprom",
@@ -80,6 +89,9 @@ REQ_READY = 0xB3
 REQ_TIMING = 0xB4
 REQ_EEPROM_DATA = 0xB5
 REQ_EEPROM_SELECT = 0xB6
+REQ_FIFO = 0xB7
+#: Pause between the "ready" answer and the bulk read (s).
+READY_SETTLE_S = 0.003
 #: FX2 CPU control/status register: write 1 to hold the CPU in reset, 0 to run.
 CPUCS = 0xE600
 SPECTRUM_ENDPOINT = 0x88
@@ -107,6 +119,12 @@ class EepromInfo:
     serial: str
     coefficients: tuple[float, float, float, float]
     n_pixels: int
+    features: str = ""  # the id string's codes after the serial, e.g. "f2g1"
+
+    @property
+    def large_fifo(self) -> bool:
+        """True for a device with the large FIFO (feature ``f2``), which needs 0xB7 setup."""
+        return re.search(r"f2", self.features, flags=re.IGNORECASE) is not None
 
 
 def eeprom_select_payload(address: int) -> bytes:
@@ -128,16 +146,36 @@ def _text(block: bytes) -> str:
     return bytes(block).split(b"\x00", 1)[0].decode("ascii", "replace").strip()
 
 
+def _split_id(block: bytes) -> tuple[str, str, str]:
+    text = _text(block).replace("\xff", "").strip()
+    model, sep, rest = text.partition("#")
+    if not sep:
+        return text, "", ""
+    words = rest.strip().split()
+    m = re.match(r"(\d+)(.*)", words[0]) if words else None
+    if m is None:
+        return model.strip(), words[0] if words else "", ""
+    return model.strip(), m.group(1), m.group(2)
+
+
 def parse_device_id(block: bytes) -> tuple[str, str]:
-    """``(model, serial)`` from the id block: ``"BLUE-Wave #12345"`` -> ("BLUE-Wave", "12345").
+    """``(model, serial)`` from the id block: ``"BLUE-Wave #12345"`` -> ("BLUE-Wave", "12345");
+    the serial is the digits after ``#`` only: ``"#21032432f2g1"`` -> "21032432".
 
     A block without ``#`` gives the whole text as model and "" as serial.
     """
-    text = _text(block).replace("\xff", "").strip()
-    model, sep, serial = text.partition("#")
-    if not sep:
-        return text, ""
-    return model.strip(), serial.strip().split()[0] if serial.strip() else ""
+    model, serial, _ = _split_id(block)
+    return model, serial
+
+
+def parse_device_features(block: bytes) -> str:
+    """The feature codes after the serial in the id block (``"f2g1"``; "" if none)."""
+    return _split_id(block)[2]
+
+
+def fifo_setup_payloads() -> list[bytes]:
+    """Data of the two 0xB7 requests that set up a large-FIFO device, in order."""
+    return [bytes([3, 128, 0, 0]), bytes([2, 0xF8, 0, 0])]
 
 
 def parse_coefficient(block: bytes) -> float:
@@ -164,6 +202,7 @@ def parse_eeprom(blocks: dict[int, bytes]) -> EepromInfo:
     return EepromInfo(
         model=model or "StellarNet",
         serial=serial,
+        features=parse_device_features(blocks[DEVICE_ID_ADDR]),
         coefficients=coeffs,  # type: ignore[arg-type]
         n_pixels=detector_pixels(blocks[COEFF_ADDRS[0]]),
     )

@@ -53,10 +53,16 @@ class StellarNetUSB(Spectrometer):
     """A StellarNet spectrometer (BLUE-Wave and relatives) on USB through pyusb.
 
     ``serial`` picks one device by the number in its EEPROM id ("BLUE-Wave #12345" ->
-    "12345"); None takes the first. ``firmware_path`` is an Intel HEX file loaded into a
+    "12345"; feature codes after it are not part of it: "#21032432f2g1" -> "21032432");
+    None takes the first. ``firmware_path`` is an Intel HEX file loaded into a
     device still enumerating as the bare Cypress chip 04B4:8613. ``x_timing`` (1-3) is the
     detector read-out rate code. Scan averaging happens here: ``read_spectrum`` reads
-    ``scans_to_average`` scans and returns their mean. ``usb_find`` replaces
+    ``scans_to_average`` scans and returns their mean. As both public drivers do, the bulk
+    read waits about 3 ms after the device says "ready" (reading at once occasionally
+    gives a right-shifted spectrum); a large-FIFO device (id feature ``f2``) gets its FIFO
+    set up (0xB7) when opened; after the integration time changes, the next reading first
+    discards one scan (what the vendor API's ``clear=True`` does): it may carry the old
+    exposure. ``usb_find`` replaces
     ``usb.core.find`` (tests); ``sleep`` replaces ``time.sleep``.
     """
 
@@ -93,6 +99,7 @@ class StellarNetUSB(Spectrometer):
         self._t_ms = int(integration_time_ms)
         self._n_avg = int(scans_to_average)
         self._seq = 0
+        self._flush = False  # the next reading discards a scan taken at the old timing
 
     # ------------------------------------------------------------------ identity
     @property
@@ -214,7 +221,11 @@ class StellarNetUSB(Spectrometer):
                 self._info.serial or "unknown",
                 "stellarnet-usb",
             )
+            if self._info.large_fifo:
+                for payload in P.fifo_setup_payloads():
+                    self._ctrl(self._dev, P.CTRL_OUT, P.REQ_FIFO, payload, "setting up the FIFO")
             self._send_timing(self._t_ms)
+            self._flush = False  # nothing was started at another timing yet
             self._state = DeviceState.OPEN
 
     def close(self) -> None:
@@ -345,6 +356,7 @@ class StellarNetUSB(Spectrometer):
                 t = int(float(integration_time_ms))
                 if self._dev is not None:
                     self._send_timing(t)
+                    self._flush = self._flush or t != self._t_ms
                 self._t_ms = t
             if scans_to_average is not None:
                 self._n_avg = int(scans_to_average)
@@ -357,6 +369,7 @@ class StellarNetUSB(Spectrometer):
         while True:
             reply = self._ctrl(dev, P.CTRL_IN, P.REQ_READY, 2, "polling the scan")
             if P.is_ready(bytes(reply)):
+                self._sleep(P.READY_SETTLE_S)  # reading at once can right-shift the spectrum
                 break
             if time.monotonic() > deadline:
                 raise DeviceTimeout(
@@ -389,6 +402,9 @@ class StellarNetUSB(Spectrometer):
             t_ms, n_avg = self._t_ms, self._n_avg
             total = None
             try:
+                if self._flush:  # a scan in flight may carry the old exposure
+                    self._scan(time.monotonic() + timeout_s + t_ms / 1000.0)
+                    self._flush = False
                 for _ in range(n_avg):
                     deadline = time.monotonic() + timeout_s + t_ms / 1000.0
                     counts = self._scan(deadline)
