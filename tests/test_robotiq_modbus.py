@@ -567,3 +567,13 @@ def test_model_watchdog_trips_after_the_gap_and_can_be_disabled():
     assert on.read_status().gFLT == 0x09 and off.read_status().gFLT == 0
     on.write_command(R.Command(rACT=True))  # rising edge of rACT clears it
     assert on.read_status().gFLT == 0
+
+
+def test_the_ur_tool_port_hints_name_the_urcap_conflict_and_tool_io_settings():
+    g = RobotiqModbusGripper("socket://192.168.1.10:54321")
+    hint = g._no_answer_hint()
+    for words in ("Tool Communication Forwarder", "Robotiq Grippers URCap", "63352", "115200"):
+        assert words in hint
+    for words in ("RX idle 1.5", "TX idle 3.5", "24 V", "security settings"):
+        assert words in hint
+    assert "Forwarder" not in RobotiqModbusGripper("/dev/ttyUSB0")._no_answer_hint()

@@ -140,6 +140,10 @@ class PolledRobotiqGripper(Gripper):
         """Send ``cmd`` (``_io`` held); ``fields`` names the ones this action changes, for
         protocols that set variables one by one. Raises the DeviceError family."""
 
+    def _no_answer_hint(self) -> str:
+        """What to check when nothing answers at open (a transport may say more)."""
+        return "Check the gripper's power and cable and the address settings."
+
     # ------------------------------------------------------------------ life cycle
     def open(self) -> None:
         """Connect, check that the gripper answers, and start the poll thread.
@@ -156,7 +160,7 @@ class PolledRobotiqGripper(Gripper):
             raise DeviceNotFound(
                 f"no answer on {self._where} ({err.detail})",
                 device=self.name,
-                hint="Check the gripper's power and cable and the address settings.",
+                hint=self._no_answer_hint(),
             ) from None
         self._last_cmd = Command(rACT=st.gACT, rGTO=st.gGTO, rPR=st.gPR)
         self._tracker.reset()

@@ -180,6 +180,11 @@ class RobotiqModbusGripper(PolledRobotiqGripper):
         number over Modbus; the serial field names its id and port)."""
         return self._identity
 
+    def _no_answer_hint(self) -> str:
+        if self.port.startswith("socket://") and self.port.endswith(":54321"):
+            return TOOL_PORT_HINT
+        return "Check the gripper's power and cable, the baud rate and the device id."
+
     # ------------------------------------------------------------------ transport
     def _connect(self) -> None:
         from pymodbus import FramerType
