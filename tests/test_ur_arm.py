@@ -572,6 +572,7 @@ def test_a_move_that_ends_without_arriving_is_reported_and_the_next_move_recover
     arm.move_linear(target, speed=0.25, acceleration=1.2)
     s = wait_still(arm)
     assert s.stop_reason == "" and np.linalg.norm(s.tcp_pose[:3] - target[:3]) < 1e-3
+    assert "a runtime error halted it" in arm.notice and "watchdog" not in arm.notice
     assert "control script was sent again" in arm.notice
 
 

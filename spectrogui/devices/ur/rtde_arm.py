@@ -222,6 +222,7 @@ class URArm(Arm):
         #: The last thing the arm recovered from by itself (e.g. a watchdog trip), "" if none.
         self.notice = ""
         self._target: np.ndarray | None = None  # the last move's target, until it arrives
+        self._saw_safety_stop = False  # a safety stop was seen since the script last started
         self._target_t = 0.0
         self._target_seen_moving = False
         #: (asked speed, asked acceleration, used speed, used acceleration) of the last
@@ -357,6 +358,8 @@ class URArm(Arm):
                 worker.kill()
                 raise
             self._worker, self._stuck = worker, False
+            self._saw_safety_stop = False
+            self.notice = ""
             self._last_ts = None
             self._last_ts_change = time.monotonic()
             self._state = DeviceState.OPEN
@@ -615,13 +618,21 @@ class URArm(Arm):
             "c", "isProgramRunning", what="checking the control script"
         ):
             return
+        gap = 0.0
         if self.watchdog_hz is not None:
+            gap = float(self._ask("kick_gap", what="checking the watchdog") or 0.0)
+        if self.watchdog_hz is not None and gap > 1.0 / self.watchdog_hz:
             why = (
-                f"the RTDE watchdog stopped the arm (no kick for more than "
-                f"{1.0 / self.watchdog_hz:g} s: the app, its worker or the network stalled)"
+                f"the RTDE watchdog stopped the arm (no kick for {gap:.1f} s, more than its "
+                f"{1.0 / self.watchdog_hz:g} s: the app or its ur_rtde worker stalled)"
             )
+        elif self._saw_safety_stop:
+            why = "the control script had stopped with the safety stop"
         else:
-            why = "the control script had stopped (halted on the controller)"
+            why = (
+                "the control script had stopped on the controller (a runtime error halted "
+                "it, or it was stopped on the pendant)"
+            )
         self._command("reuploadScript", what="re-sending the control script", timeout_s=5.0)
         deadline = time.monotonic() + 5.0
         while not self._ask("c", "isProgramRunning", what="checking the control script"):
@@ -637,6 +648,7 @@ class URArm(Arm):
         except (TimeoutError, WorkerDied, RemoteError) as err:
             raise self._map_error(err, "arming the watchdog") from None
         self.notice = f"{why}; the control script was sent again."
+        self._saw_safety_stop = False
         log.warning("%s: %s", self.name, self.notice)
 
     def move_joints(self, q, *, speed: float = 0.5, acceleration: float = 1.0) -> None:
@@ -703,8 +715,8 @@ class URArm(Arm):
         if rmode is not None and int(rmode) != 7 and int(rmode) in ROBOT_MODES:
             name = ROBOT_MODES[int(rmode)]
             if int(rmode) in (3, 4, 5):
-                what = "is powered off" if int(rmode) == 3 else "has its brakes engaged"
-                return name, f"{what} (robot mode {name}).", _POWER_HINT
+                what = {3: "is powered off", 4: "is powering on", 5: "has its brakes engaged"}
+                return name, f"{what[int(rmode)]} (robot mode {name}).", _POWER_HINT
             return name, f"is not ready (robot mode {name}).", "Check the teach pendant."
         return "", "", ""
 
@@ -714,6 +726,7 @@ class URArm(Arm):
         mode, reason, hint = self._safety(link)
         if reason:
             self._state = DeviceState.FAULT
+            self._saw_safety_stop = True
             raise self._err(DeviceFault, reason, hint=hint)
         if bool(int(link.get("safety_bits") or 0) >> SAFETY_BITS["reduced"] & 1):
             log.info("%s: the controller is in reduced mode (speeds are scaled down)", self.name)
@@ -767,6 +780,7 @@ class URArm(Arm):
         else:
             mode = ROBOT_MODES.get(mode_id, f"mode {mode_id}")
         if reason:
+            self._saw_safety_stop = True
             stop_reason = f"{reason.rstrip('.')}. {hint}"
             moving = moving and not (protective or estop or safety_mode == "safeguard_stop")
         else:
@@ -875,6 +889,7 @@ class URArm(Arm):
                 self._arm_watchdog(self._worker)
             except (TimeoutError, WorkerDied, RemoteError) as err:
                 raise self._map_error(err, "arming the watchdog") from None
+        self._saw_safety_stop = False
         with self._lock:
             if self._state is DeviceState.FAULT:
                 self._state = DeviceState.OPEN

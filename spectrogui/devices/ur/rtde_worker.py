@@ -20,7 +20,8 @@ the upper RTDE register range 24-47), ``r(method, *args)`` and
 ``c(method, *args)`` (a method of the receive / control interface), ``link()`` (connected
 flags, controller timestamp, stop flags, robot mode, safety mode and safety status bits,
 runtime state), ``snapshot()`` (that and the arm state in one
-reply), ``start_watchdog(hz)``, ``disconnect()``. Requests run on a thread each (ur_rtde
+reply), ``start_watchdog(hz)``, ``kick_gap()`` (the longest pause between two watchdog kicks since
+the last call), ``disconnect()``. Requests run on a thread each (ur_rtde
 releases the GIL while it waits); calls into the control interface are serialised, as
 ur_rtde expects.
 """
@@ -31,6 +32,7 @@ import json
 import os
 import sys
 import threading
+import time
 
 __all__ = ["main"]
 
@@ -49,6 +51,8 @@ class _Worker:
         self.rtde_c = None
         self._kick_stop = threading.Event()
         self._kicker: threading.Thread | None = None
+        self._last_kick: float | None = None  # monotonic time of the last kick sent
+        self._max_kick_gap = 0.0  # longest time between two kicks since last asked
 
     def reply(self, message: dict) -> None:
         data = (json.dumps(message) + "\n").encode()
@@ -132,6 +136,8 @@ class _Worker:
         hz = float(hz)
         with self._c_lock:
             ok = bool(self.rtde_c.setWatchdog(hz))
+            if ok:  # arming counts as the first kick
+                self._last_kick, self._max_kick_gap = time.monotonic(), 0.0
         if ok and self._kicker is None:
             self._kicker = threading.Thread(
                 target=self._kick,
@@ -152,13 +158,27 @@ class _Worker:
         # ur_rtde's kick then waits (seconds) for a script that no longer answers, holding
         # the control interface from every other call.
         while not self._kick_stop.wait(period_s):
+            now = time.monotonic()
+            if self._last_kick is not None:  # a stall of this process shows here
+                self._max_kick_gap = max(self._max_kick_gap, now - self._last_kick)
             r = self.rtde_r
             if r is not None and _quietly_value(r.getRuntimeState) in (0, 1):  # stopping/ped
+                self._last_kick = None  # no program: no watchdog to starve
                 continue
             with self._c_lock:
                 c = self.rtde_c
                 if c is not None:
                     _quietly(c.kickWatchdog)
+                    done = time.monotonic()
+                    if self._last_kick is not None:  # a stall inside the kick shows here
+                        self._max_kick_gap = max(self._max_kick_gap, done - self._last_kick)
+                    self._last_kick = done
+
+    def op_kick_gap(self) -> float:
+        """The longest time (s) between two watchdog kicks since the last call: longer
+        than the watchdog's period means this process stalled and the watchdog tripped."""
+        gap, self._max_kick_gap = self._max_kick_gap, 0.0
+        return gap
 
     def op_link(self) -> dict:
         r, c = self.rtde_r, self.rtde_c
