@@ -261,7 +261,7 @@ def test_a_safeguard_stop_pauses_the_program_and_its_reset_resumes_the_move(emu,
 def test_a_watchdog_trip_stops_the_program_and_a_new_script_starts_it_again(emu, control):
     assert control.setWatchdog(5.0)  # 0.2 s; nobody kicks it here
     assert wait_for(lambda: emu.state()["watchdog_trips"] == 1, 2)
-    assert not control.isProgramRunning()
+    assert wait_for(lambda: not control.isProgramRunning(), 2)  # the client's view lags
     assert control.reuploadScript()
     assert wait_for(control.isProgramRunning, 3)
     assert emu.state()["watchdog_hz"] is None  # the new program has no watchdog yet

@@ -579,6 +579,8 @@ class URArm(Arm):
         if not self._command(
             "isPoseWithinSafetyLimits", target.tolist(), what="checking the safety limits"
         ):
+            # False also when the command itself failed: a stop that came meanwhile.
+            self._explain_failed_command()
             raise self._err(
                 DeviceConfigError,
                 "the target "
@@ -590,7 +592,7 @@ class URArm(Arm):
             )
         ok = self._command("moveL", target.tolist(), v, a, True, what="moveL")
         if not ok:
-            self._check_safety(self._link())
+            self._explain_failed_command()
             if not self._ask("c", "isProgramRunning", what="checking the control script"):
                 raise self._err(
                     DeviceFault,
@@ -607,11 +609,32 @@ class URArm(Arm):
         self._target, self._target_t = target, time.monotonic()
         self._target_seen_moving = False
 
+    def _explain_failed_command(self, wait_s: float = 0.1) -> None:
+        """A control command answered False: raise for what stopped the controller
+        meanwhile (a safety stop, a stopped program), looking for ``wait_s`` while the
+        receive side catches up; return when everything looks fine (the answer stands)."""
+        deadline = time.monotonic() + wait_s
+        while True:
+            link = self._link()
+            self._check_safety(link)
+            runtime = link.get("runtime_state")
+            if runtime is not None and int(runtime) in _RUNTIME_STOPPED:
+                raise self._err(
+                    DeviceFault,
+                    "the control script stopped while the command ran.",
+                    hint="Move again: the arm sends the script again by itself.",
+                )
+            if time.monotonic() >= deadline:
+                return
+            time.sleep(0.01)
+
     def _ensure_script(self) -> None:
         """Send the control script again when its program stopped without a safety stop
         (the RTDE watchdog, or a halt): after a trip the controller refuses every move
         until then. Arms the watchdog again and says so in :attr:`notice`."""
-        runtime = self._link().get("runtime_state")
+        link = self._link()
+        self._check_safety(link)  # a stop that came since the caller looked: name it
+        runtime = link.get("runtime_state")
         if runtime is not None and int(runtime) not in _RUNTIME_STOPPED:
             return  # read without the control interface: a kick inside it cannot block this
         if runtime is None and self._ask(
@@ -636,6 +659,7 @@ class URArm(Arm):
         self._command("reuploadScript", what="re-sending the control script", timeout_s=5.0)
         deadline = time.monotonic() + 5.0
         while not self._ask("c", "isProgramRunning", what="checking the control script"):
+            self._check_safety(self._link())  # a safety stop keeps any program from starting
             if time.monotonic() > deadline:
                 raise self._err(
                     DeviceError,
