@@ -233,6 +233,8 @@ class RobotModel:
         """The control script ends (stop command, dashboard stop, safety stop)."""
         with self.lock:
             self.script_running = False
+            # What the output registers hold once a program stops the RTDE guide does not
+            # say; 0 (not "ready") is the harsher case for a client waiting on them.
             self.out_int[0] = 0
             self.sync_done_at_end = None
             self.watchdog_hz = None  # the watchdog belongs to the program
