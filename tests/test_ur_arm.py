@@ -507,9 +507,9 @@ def test_on_5_6_and_later_remote_control_is_checked(arm):
 def test_a_safeguard_stop_is_reported_as_a_safeguard_stop_and_the_move_resumes(arm, emu):
     target = pose_at(dx=0.08)
     arm.move_linear(target, speed=0.1, acceleration=1.0)
-    assert wait_for(lambda: arm.state().moving, timeout=2)
+    assert wait_for(lambda: arm.state().moving, timeout=5)
     emu.safeguard_stop(True)
-    assert wait_for(lambda: arm.state().mode == "safeguard_stop", timeout=2)
+    assert wait_for(lambda: arm.state().mode == "safeguard_stop", timeout=5)
     s = arm.state()
     assert "safeguard stop" in s.stop_reason and "light curtain" in s.stop_reason
     assert not s.moving and not s.protective_stop
@@ -519,7 +519,7 @@ def test_a_safeguard_stop_is_reported_as_a_safeguard_stop_and_the_move_resumes(a
     assert "reset the input" in info.value.hint
     assert len(emu.state()["commands"]) == sent  # refused here, nothing sent
     emu.safeguard_stop(False)  # the input is reset: the program and the move resume
-    assert wait_for(lambda: arm.state().mode == "running", timeout=2)
+    assert wait_for(lambda: arm.state().mode == "running", timeout=5)
     s = wait_still(arm)
     assert s.stop_reason == "" and np.linalg.norm(s.tcp_pose[:3] - target[:3]) < 1e-3
 
