@@ -8,6 +8,7 @@ QSettings every few seconds when it changed and on close, so a crash keeps it to
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 
 from PySide6 import QtCore, QtGui, QtWidgets
 
@@ -19,6 +20,7 @@ from spectrogui.ui.camera_view import CameraView
 from spectrogui.ui.device_settings_panel import DeviceSettingsPanel
 from spectrogui.ui.help import install_help
 from spectrogui.ui.live import install_training_and_live
+from spectrogui.ui.pane_host import DockArea
 from spectrogui.ui.recording_panel import RecordingPanel
 from spectrogui.ui.review import open_review, open_session_dialog
 from spectrogui.ui.sim_table_panel import SimTablePanel
@@ -29,7 +31,7 @@ from spectrogui.ui.wizard.install import install_wizard
 
 log = logging.getLogger(__name__)
 
-__all__ = ["MainWindow"]
+__all__ = ["MainWindow", "DockArea"]
 
 DISPLAY_HZ = 30
 STATUS_EVERY_TICKS = 6  # status bar and panels at 5 Hz: numbers people read, not watch
@@ -78,22 +80,24 @@ class MainWindow(QtWidgets.QMainWindow):
 
         self.docks: dict[str, QtWidgets.QDockWidget] = {}
         self._dock_home: dict[str, tuple] = {}  # key -> (area, tab_with) for Reset layout
+        self._menus: dict[str, QtWidgets.QMenu] = {}
+        self._shutdown_hooks: list[Callable[[], None]] = []
+        #: Keyboard shortcuts that stop the arm anywhere in the window (:meth:`add_stop_key`).
+        self.stop_keys: list[QtGui.QShortcut] = []
         self._tabs_pending = False
-        right = QtCore.Qt.DockWidgetArea.RightDockWidgetArea
-        left = QtCore.Qt.DockWidgetArea.LeftDockWidgetArea
-        self._add_dock("scene", "Scene camera", self.scene_view, right)
-        self._add_dock("endoscope", "Endoscope camera", self.endoscope_view, right)
-        self._add_dock("calibration", "Calibration", self.calibration_panel, left)
-        self._add_dock("device", "Spectrometer", self.device_panel, left)
-        self._add_dock("recording", "Recording", self.recording_panel, left)
+        self._build_menus()
+        self.add_dock("scene", "Scene camera", self.scene_view, DockArea.RIGHT)
+        self.add_dock("endoscope", "Endoscope camera", self.endoscope_view, DockArea.RIGHT)
+        self.add_dock("calibration", "Calibration", self.calibration_panel, DockArea.LEFT)
+        self.add_dock("device", "Spectrometer", self.device_panel, DockArea.LEFT)
+        self.add_dock("recording", "Recording", self.recording_panel, DockArea.LEFT)
         self.sim_panel: SimTablePanel | None = None
         if ctx.world is not None:
             self.sim_panel = SimTablePanel(ctx.world, ctx.manual)
-            self._add_dock("sim", "Simulated table", self.sim_panel, left)
+            self.add_dock("sim", "Simulated table", self.sim_panel, DockArea.LEFT)
 
         self.status = DeviceStatusBar(ctx.hub.streams)
         self.setStatusBar(self.status)
-        self._build_menus()
         self.wizard = install_wizard(self, ctx)
         install_training_and_live(self, ctx)  # self.training_tab, self.live_panel
         install_help(self, ctx)  # Help > About SpectroGUI, Open log file
@@ -105,24 +109,73 @@ class MainWindow(QtWidgets.QMainWindow):
         self.display_timer.timeout.connect(self.refresh)
 
     # -- construction ----------------------------------------------------------------------
-    def _add_dock(
-        self, key: str, title: str, widget: QtWidgets.QWidget, area, tab_with: str | None = None
+    def add_dock(
+        self,
+        key: str,
+        title: str,
+        widget: QtWidgets.QWidget,
+        area: DockArea = DockArea.LEFT,
+        *,
+        tab_with: str | None = None,
     ) -> QtWidgets.QDockWidget:
-        """Add ``widget`` as dock ``key`` in ``area``, or as a tab beside dock ``tab_with``
-        (remembered, so *Reset layout* puts it back there)."""
+        """Add ``widget`` as the pane ``key`` (unique; it names the pane in the saved
+        layout) titled ``title``, in ``area`` or as a tab beside the pane ``tab_with``
+        (remembered, so *Reset layout* puts it back there). Its show/hide toggle goes into
+        the View menu. Returns the dock; :attr:`docks` ``[key]`` finds it later."""
+        if key in self.docks:
+            raise ValueError(f"the window already has a pane {key!r}")
+        if tab_with is not None and tab_with not in self.docks:
+            raise ValueError(f"no pane {tab_with!r} to put {key!r} beside")
+        area = DockArea(area)
         dock = QtWidgets.QDockWidget(title, self)
         dock.setObjectName(f"dock_{key}")  # saveState() identifies docks by objectName
         dock.setWidget(widget)
         # Tabs are made once the window is shown (_apply_tabs): QMainWindow (Qt 6.x) leaves
         # stale, visible tab bars behind when docks of several areas are tabified before.
-        self.addDockWidget(self._dock_home[tab_with][0] if tab_with else area, dock)
+        self.addDockWidget(self._dock_home[tab_with][0].qt if tab_with else area.qt, dock)
         self.docks[key] = dock
         self._dock_home[key] = (area, tab_with)
+        self.menu("View").insertAction(self._view_panes_end, dock.toggleViewAction())
         return dock
 
+    def menu(self, name: str) -> QtWidgets.QMenu:
+        """The menu-bar menu ``name`` ("File", "View", "Calibration", "Recording", "Help",
+        or one an installer adds, e.g. "Grasp"), created when it does not exist yet: before
+        Help, with ``&`` before its first letter unless ``name`` has a ``&`` of its own.
+        Add actions to it with ``addAction``."""
+        plain = name.replace("&", "")
+        found = self._menus.get(plain)
+        if found is not None:
+            return found
+        created = QtWidgets.QMenu(name if "&" in name else "&" + name, self)
+        created.setObjectName(f"menu_{plain}")
+        help_menu = self._menus.get("Help")
+        if help_menu is not None:
+            self.menuBar().insertMenu(help_menu.menuAction(), created)
+        else:
+            self.menuBar().addMenu(created)
+        self._menus[plain] = created
+        return created
+
+    def add_stop_key(self, key: str | QtGui.QKeySequence, stop: Callable[[], None]):
+        """Make ``key`` call ``stop`` anywhere in the window (the arm's Stop: Esc, Space;
+        a text field with focus keeps its own keys). Returns the shortcut, also kept in
+        :attr:`stop_keys`."""
+        shortcut = QtGui.QShortcut(QtGui.QKeySequence(key), self)
+        shortcut.setContext(QtCore.Qt.ShortcutContext.WindowShortcut)
+        shortcut.activated.connect(stop)
+        self.stop_keys.append(shortcut)
+        return shortcut
+
+    def add_shutdown_hook(self, hook: Callable[[], None]) -> None:
+        """Call ``hook()`` when the window shuts down, before the context stops its threads
+        and devices (a pane stops its timers and workers there). Hooks run once, in order."""
+        self._shutdown_hooks.append(hook)
+
     def _build_menus(self) -> None:
-        bar = self.menuBar()
-        file_menu = bar.addMenu("&File")
+        for name in ("File", "View", "Calibration", "Recording", "Help"):
+            self.menu(name)  # in this order; installers' menus go before Help
+        file_menu = self.menu("File")
         open_action = file_menu.addAction("&Open session\u2026")
         open_action.setShortcut(QtGui.QKeySequence.StandardKey.Open)
         open_action.triggered.connect(
@@ -133,7 +186,7 @@ class MainWindow(QtWidgets.QMainWindow):
         quit_action.setShortcut(QtGui.QKeySequence.StandardKey.Quit)
         quit_action.triggered.connect(self.close)
 
-        view = bar.addMenu("&View")
+        view = self.menu("View")
         group = QtGui.QActionGroup(self)
         self.mode_actions: dict[DisplayMode, QtGui.QAction] = {}
         for i, mode in enumerate(DisplayMode, start=1):
@@ -150,9 +203,7 @@ class MainWindow(QtWidgets.QMainWindow):
             )
         )
         view.addSeparator()
-        for dock in self.docks.values():
-            view.addAction(dock.toggleViewAction())
-        view.addSeparator()
+        self._view_panes_end = view.addSeparator()  # add_dock puts pane toggles before it
         reset = view.addAction("Reset layout")
         reset.triggered.connect(self.reset_layout)
         full = view.addAction("Full screen")
@@ -161,7 +212,7 @@ class MainWindow(QtWidgets.QMainWindow):
             lambda: self.showNormal() if self.isFullScreen() else self.showFullScreen()
         )
 
-        cal = bar.addMenu("&Calibration")
+        cal = self.menu("Calibration")
         start = cal.addAction("Start calibration")
         start.setShortcut(QtGui.QKeySequence("Ctrl+K"))
         start.triggered.connect(self.calibration_panel.start)
@@ -169,14 +220,14 @@ class MainWindow(QtWidgets.QMainWindow):
         record.setShortcut(QtGui.QKeySequence("Ctrl+R"))
         record.triggered.connect(self.calibration_panel.record)
 
-        rec = bar.addMenu("&Recording")
+        rec = self.menu("Recording")
         rec.addAction("Record to session…").triggered.connect(self.recording_panel.choose_file)
         trial = rec.addAction("Start / stop trial")
         trial.setShortcut(QtGui.QKeySequence("Ctrl+T"))
         trial.triggered.connect(self.recording_panel.toggle_trial)
         rec.addAction("Stop recording").triggered.connect(self.recording_panel.stop_recording)
 
-        help_menu = bar.addMenu("&Help")
+        help_menu = self.menu("Help")
         keys = help_menu.addAction("Keyboard shortcuts")
         keys.setShortcut(QtGui.QKeySequence.StandardKey.HelpContents)
         keys.triggered.connect(self._show_shortcuts)
@@ -221,7 +272,12 @@ class MainWindow(QtWidgets.QMainWindow):
         self._shut_down = True
         self.display_timer.stop()
         self.layout_keeper.stop()
-        self.wizard.shutdown()
+        hooks, self._shutdown_hooks = self._shutdown_hooks, []
+        for hook in hooks:
+            try:
+                hook()
+            except Exception:  # one pane's bug must not keep the devices running
+                log.exception("main window: a shutdown hook failed")
         self.ctx.shutdown()
 
     def closeEvent(self, event: QtGui.QCloseEvent) -> None:  # noqa: N802 (Qt API)
@@ -263,7 +319,7 @@ class MainWindow(QtWidgets.QMainWindow):
             self.removeDockWidget(dock)
         for key, dock in self.docks.items():
             area, tab_with = self._dock_home[key]
-            self.addDockWidget(self._dock_home[tab_with][0] if tab_with else area, dock)
+            self.addDockWidget((self._dock_home[tab_with][0] if tab_with else area).qt, dock)
             dock.show()
         self._apply_tabs()
         self._hide_stale_tab_bars()

@@ -301,3 +301,37 @@ def test_reset_layout_puts_floated_and_closed_panes_back_in_their_tabs(qtbot, op
     qtbot.wait(100)  # the layout settles on the next event-loop turns
     after = visible_tab_groups(win)
     assert all(g in after for g in groups) and all(g in groups for g in after), after
+
+
+def test_an_installer_adds_a_pane_a_menu_and_a_stop_key_through_the_public_api(qtbot, open_window):
+    from spectrogui.ui.pane_host import DockArea
+
+    win = open_window()
+    titles = [a.text() for a in win.menuBar().actions()]
+    assert titles[-1] == "&Help" and "&Grasp" in titles and "C&lassification" in titles
+    assert win.menu("Help") is win.menu("&Help"), "one menu per name, with or without &"
+    about = win.menu("Help").addAction("About SpectroGUI")
+    assert about in win.menuBar().actions()[-1].menu().actions()
+
+    notes = QtWidgets.QLabel("notes")
+    dock = win.add_dock("notes", "Notes", notes, DockArea.RIGHT, tab_with="scene")
+    assert win.docks["notes"] is dock and dock.widget() is notes
+    view = [a.text() for a in win.menu("View").actions()]
+    assert view.index("Notes") < view.index("Reset layout"), "its toggle is among the panes'"
+    tools = win.menu("Tools")
+    titles = [a.text() for a in win.menuBar().actions()]
+    assert titles.index("&Tools") == len(titles) - 2, "a new menu goes before Help"
+    assert tools.title() == "&Tools"
+
+    stopped = []
+    win.add_stop_key("F9", lambda: stopped.append(True))
+    win.activateWindow()
+    qtbot.waitUntil(lambda: QtWidgets.QApplication.activeWindow() is win, timeout=3000)
+    qtbot.keyClick(win, QtCore.Qt.Key.Key_F9)
+    assert stopped == [True]
+    try:
+        win.add_dock("notes", "Again", QtWidgets.QLabel(), DockArea.LEFT)
+    except ValueError as err:
+        assert "notes" in str(err)
+    else:
+        raise AssertionError("a second pane with the same key was accepted")

@@ -9,9 +9,10 @@ window closes.
 
 from __future__ import annotations
 
-from PySide6 import QtCore, QtGui, QtWidgets
+from PySide6 import QtGui, QtWidgets
 
 from spectrogui.ui.live.live_panel import LivePanel
+from spectrogui.ui.pane_host import DockArea, PaneHost
 from spectrogui.ui.training import TrainingTab
 
 __all__ = ["install_training_and_live", "TRAINING_SHORTCUT", "LIVE_SHORTCUT"]
@@ -20,43 +21,25 @@ TRAINING_SHORTCUT = "Ctrl+Shift+T"
 LIVE_SHORTCUT = "Ctrl+Shift+L"
 
 
-class _CloseWatcher(QtCore.QObject):
-    """Stops the tab's threads and the panel's timer when the window closes."""
-
-    def __init__(self, win: QtWidgets.QMainWindow, on_close) -> None:
-        super().__init__(win)
-        self._on_close = on_close
-        win.installEventFilter(self)
-
-    def eventFilter(self, obj, event) -> bool:  # noqa: N802 (Qt API)
-        if event.type() == QtCore.QEvent.Type.Close:
-            self._on_close()
-        return False
-
-
 def _show_dock(dock: QtWidgets.QDockWidget) -> None:
     dock.show()
     dock.raise_()
     dock.widget().setFocus()
 
 
-def install_training_and_live(win: QtWidgets.QMainWindow, ctx) -> None:
+def install_training_and_live(win: PaneHost, ctx) -> None:
     """Give ``win`` (a MainWindow of ``ctx``) the training tab and, when ``ctx.live`` is
     set, the live panel. Sets ``win.training_tab`` and ``win.live_panel`` (or None)."""
     taxonomy = ctx.current_taxonomy()
-    bottom = QtCore.Qt.DockWidgetArea.BottomDockWidgetArea
     tab = TrainingTab(ctx.settings, taxonomy)
     engine = getattr(ctx, "live", None)
     panel = LivePanel(engine, taxonomy, ctx.settings) if engine is not None else None
     win.training_tab, win.live_panel = tab, panel
-    added = []
     if panel is not None:
-        win._add_dock("live", "Live classification", panel, bottom)
-        added.append(win.docks["live"])
-        win._add_dock("training", "Training", tab, bottom, tab_with="live")
+        win.add_dock("live", "Live classification", panel, DockArea.BOTTOM)
+        win.add_dock("training", "Training", tab, DockArea.BOTTOM, tab_with="live")
     else:
-        win._add_dock("training", "Training", tab, bottom)
-    added.append(win.docks["training"])
+        win.add_dock("training", "Training", tab, DockArea.BOTTOM)
 
     def use_live(model) -> None:
         try:
@@ -75,16 +58,7 @@ def install_training_and_live(win: QtWidgets.QMainWindow, ctx) -> None:
         tab.model_box.use_button.setEnabled(False)
         tab.model_box.use_button.setToolTip("Live classification is not available here.")
 
-    # menus: dock toggles in View, and a Classification menu before Help
-    bar = win.menuBar()
-    menus = {a.text(): a for a in bar.actions()}
-    view = menus.get("&View")
-    if view is not None and view.menu() is not None:
-        present = set(view.menu().actions())
-        for dock in added:
-            if dock.toggleViewAction() not in present:
-                view.menu().addAction(dock.toggleViewAction())
-    menu = QtWidgets.QMenu("C&lassification", win)
+    menu = win.menu("C&lassification")  # Alt+L: Alt+C is the Calibration menu's
     show_training = menu.addAction("Training")
     show_training.setShortcut(QtGui.QKeySequence(TRAINING_SHORTCUT))
     show_training.triggered.connect(lambda: _show_dock(win.docks["training"]))
@@ -93,16 +67,6 @@ def install_training_and_live(win: QtWidgets.QMainWindow, ctx) -> None:
         show_live.setShortcut(QtGui.QKeySequence(LIVE_SHORTCUT))
         show_live.triggered.connect(lambda: _show_dock(win.docks["live"]))
         menu.addAction("New trial (reset the belief)").triggered.connect(lambda: engine.reset())
-    help_action = menus.get("&Help")
-    if help_action is not None:
-        bar.insertMenu(help_action, menu)
-    else:
-        bar.addMenu(menu)
-    win.classification_menu = menu
-
-    def on_close() -> None:
-        tab.shutdown()
-        if panel is not None:
-            panel.stop()
-
-    win._classification_close_watcher = _CloseWatcher(win, on_close)
+    win.add_shutdown_hook(tab.shutdown)
+    if panel is not None:
+        win.add_shutdown_hook(panel.stop)

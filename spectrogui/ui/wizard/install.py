@@ -2,19 +2,24 @@
 
 from __future__ import annotations
 
-from PySide6 import QtCore, QtGui, QtWidgets
+from PySide6 import QtCore, QtGui
 
 from spectrogui.core.acquisition.hub import ARM
 from spectrogui.ui.labelling import LabellingPanel
+from spectrogui.ui.pane_host import DockArea, PaneHost
 from spectrogui.ui.wizard.waypoints_panel import WaypointsPanel
 from spectrogui.ui.wizard.wizard_panel import WizardPanel
 
-__all__ = ["install_wizard"]
+__all__ = ["install_wizard", "STOP_KEYS"]
+
+#: Keys that stop the arm anywhere in the main window (text fields keep Space).
+STOP_KEYS = ("Esc", "Space")
 
 
-def install_wizard(window, ctx) -> WizardPanel:
-    """Add the wizard, labelling and waypoint docks and the Collect menu to ``window``
-    (a :class:`~spectrogui.ui.main_window.MainWindow`); returns the wizard panel."""
+def install_wizard(window: PaneHost, ctx) -> WizardPanel:
+    """Add the wizard, labelling and waypoint docks, the Grasp menu and the Stop keys to
+    ``window`` (a :class:`~spectrogui.ui.main_window.MainWindow`, through its public
+    ``add_dock`` / ``menu`` / ``add_stop_key``); returns the wizard panel."""
     store = ctx.taxonomy
     wizard = WizardPanel(ctx.collection, ctx.settings, lambda: store.taxonomy)
     labelling = LabellingPanel(store)
@@ -24,17 +29,17 @@ def install_wizard(window, ctx) -> WizardPanel:
         return None if sample is None else sample.data
 
     waypoints = WaypointsPanel(ctx.waypoints, arm_state, ctx.manual)
-    left = QtCore.Qt.DockWidgetArea.LeftDockWidgetArea
-    right = QtCore.Qt.DockWidgetArea.RightDockWidgetArea
-    window._add_dock("wizard", "Grasp wizard", wizard, left, tab_with="recording")
-    window._add_dock("labelling", "Labelling", labelling, right, tab_with="endoscope")
-    window._add_dock("waypoints", "Waypoints", waypoints, right, tab_with="labelling")
+    window.add_dock("wizard", "Grasp wizard", wizard, DockArea.LEFT, tab_with="recording")
+    window.add_dock("labelling", "Labelling", labelling, DockArea.RIGHT, tab_with="endoscope")
+    window.add_dock("waypoints", "Waypoints", waypoints, DockArea.RIGHT, tab_with="labelling")
 
     labelling.changed.connect(wizard.apply_label_change)
     wizard.trialShown.connect(labelling.set_current)
-    window._stop_keys = wizard.install_stop_keys(window)
+    for key in STOP_KEYS:
+        window.add_stop_key(key, wizard.stop)
+    window.add_shutdown_hook(wizard.shutdown)
 
-    menu = window.menuBar().addMenu("&Grasp")
+    menu = window.menu("Grasp")
     begin = menu.addAction("Begin plan")
     begin.triggered.connect(wizard.begin)
     start = menu.addAction("Start trial")
@@ -54,10 +59,6 @@ def install_wizard(window, ctx) -> WizardPanel:
             labelling.picker.search.selectAll(),
         )
     )
-    view = next((a.menu() for a in window.menuBar().actions() if a.text() == "&View"), None)
-    if isinstance(view, QtWidgets.QMenu):
-        for key in ("wizard", "labelling", "waypoints"):
-            view.addAction(window.docks[key].toggleViewAction())
     window.wizard_panel, window.labelling_panel, window.waypoints_panel = (
         wizard,
         labelling,

@@ -254,17 +254,6 @@ class WizardPanel(QtWidgets.QWidget):
         self.offer_resume()
         self.refresh()
 
-    # -- shortcuts the window installs -------------------------------------------------------
-    def install_stop_keys(self, window: QtWidgets.QWidget) -> list[QtGui.QShortcut]:
-        """Esc and Space anywhere in ``window`` stop the arm (text fields keep Space)."""
-        keys = []
-        for key in ("Esc", "Space"):
-            sc = QtGui.QShortcut(QtGui.QKeySequence(key), window)
-            sc.setContext(QtCore.Qt.ShortcutContext.WindowShortcut)
-            sc.activated.connect(self.stop)
-            keys.append(sc)
-        return keys
-
     # -- state ----------------------------------------------------------------------------------
     @property
     def run(self) -> PlanRun | None:
