@@ -75,9 +75,9 @@ def measure(n: int, rate: float, model_name: str, seed: int = 0) -> dict:
         try:
             flow.start()
             flow.record()
-            _wait(lambda: (flow.poll(), flow.step)[1] is CalibrationStep.WHITE_PROMPT, 20)
+            _wait(lambda: flow.step is CalibrationStep.WHITE_PROMPT, 20)
             flow.record()
-            _wait(lambda: (flow.poll(), flow.step)[1] is CalibrationStep.DONE, 20)
+            _wait(lambda: flow.step is CalibrationStep.DONE, 20)
             live.set_model(model)
             rng = random.Random(seed)
             right = 0

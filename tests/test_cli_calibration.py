@@ -103,7 +103,6 @@ def test_a_saturated_white_reference_on_the_emulated_rig_is_refused_with_the_gui
 def test_the_calibration_procedure_refuses_a_saturated_white_and_offers_the_step_again():
     from spectrogui.composition import build_station
     from spectrogui.core.spectra.calibration_procedure import CalibrationStep
-    from tests.waiting import wait_for
 
     station = build_station("sim", spectrometer_rate_hz=100.0, n_scans=5)
     flow = station.calibration
@@ -113,15 +112,10 @@ def test_the_calibration_procedure_refuses_a_saturated_white_and_offers_the_step
         flow.start()
         flow.record()
 
-        def step_is(step):
-            flow.poll()
-            return flow.step is step
-
-        assert wait_for(lambda: step_is(CalibrationStep.WHITE_PROMPT), timeout=10.0)
+        assert flow.wait_for(CalibrationStep.WHITE_PROMPT, 10.0)  # advances by itself
         assert flow.error == ""
         flow.record()
-        assert wait_for(lambda: flow.poll() or flow.error, timeout=10.0)
-        assert flow.step is CalibrationStep.WHITE_PROMPT  # the tile is asked for again
+        assert flow.wait_for(CalibrationStep.WHITE_PROMPT, 10.0)  # the tile is asked again
         assert flow.error.startswith("White reference is saturated in ")
         assert flow.calibration is None
     finally:

@@ -78,13 +78,9 @@ class Rig:
         flow = self.flow
         flow.start()
         flow.record()
-        assert wait_for(
-            lambda: (flow.poll(), flow.step)[1] is CalibrationStep.WHITE_PROMPT, timeout=10
-        )
+        assert flow.wait_for(CalibrationStep.WHITE_PROMPT, 10), flow.error
         flow.record()
-        assert wait_for(lambda: (flow.poll(), flow.step)[1] is CalibrationStep.DONE, timeout=10), (
-            flow.error
-        )
+        assert flow.wait_for(CalibrationStep.DONE, 10), flow.error
 
     def sequence(self) -> GraspSequence:
         if self.seq is None:

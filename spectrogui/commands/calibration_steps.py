@@ -191,8 +191,7 @@ def take_references(
                         f"no spectra for the reference within {timeout_s:g} s: is the "
                         "spectrometer connected and running?"
                     )
-                time.sleep(0.01)
-                flow.poll()
+                flow.wait_for(CalibrationStep.DONE, 0.01)  # it advances by itself
             else:  # IDLE: cancelled from elsewhere
                 raise CalibrationFailed("the calibration was cancelled.")
     finally:

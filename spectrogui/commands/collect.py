@@ -362,8 +362,8 @@ def _run(args, owned: list) -> int:
                     raise _Quit("stopped by the operator")
                 run.start_current()
                 calibrating.trials_since += 1
-                while (result := run.poll()) is None:
-                    seq.join(0.05)
+                while (result := run.wait(0.05)) is None:  # Ctrl+C gets through
+                    pass
                 if result.status == "completed":
                     print(f"{tag}: completed in {result.duration_s:.1f} s", flush=True)
                     continue

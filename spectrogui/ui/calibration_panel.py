@@ -18,7 +18,13 @@ def _set_text(widget, text: str) -> None:
 
 
 class CalibrationPanel(QtWidgets.QWidget):
-    """Drives a :class:`CalibrationFlow`; :meth:`refresh` is called by the display timer."""
+    """Shows a :class:`CalibrationFlow` and sends it the technician's clicks.
+
+    :meth:`refresh` (the display timer's tick) pulls the flow's snapshot and redraws only
+    when its version moved, or when the age/staleness line would read differently (a new
+    minute, other spectrometer settings, another validity period); ``redraws`` counts the
+    redraws. The flow advances by itself: the panel only reads it.
+    """
 
     calibrationChanged = QtCore.Signal()  # a new calibration is in force
 
@@ -27,6 +33,9 @@ class CalibrationPanel(QtWidgets.QWidget):
         self.flow = flow
         self.max_age_min = max_age_min  # Setting
         self._last_step = flow.step
+        self._shown: tuple | None = None  # (flow version, staleness inputs) on screen
+        #: Redraws so far (a tick where nothing shown changed is not one).
+        self.redraws = 0
         self.prompt = QtWidgets.QLabel(flow.prompt)
         self.prompt.setObjectName("calibrationPrompt")
         self.prompt.setWordWrap(True)
@@ -83,23 +92,27 @@ class CalibrationPanel(QtWidgets.QWidget):
         self.refresh()
 
     def refresh(self) -> None:
-        """Advance the flow and redraw; cheap enough for every display tick."""
-        flow = self.flow
-        flow.poll()
-        step = flow.step
+        """Redraw if anything shown changed; cheap otherwise (every display tick)."""
+        snap = self.flow.snapshot()
+        key = (snap.version, *self._staleness_inputs(snap))
+        if key == self._shown:
+            return
+        self._shown = key
+        self.redraws += 1
+        step = snap.step
         if step is not self._last_step:
             if step is CalibrationStep.DONE:
                 self.calibrationChanged.emit()
             self._last_step = step
-        _set_text(self.prompt, flow.prompt)
+        _set_text(self.prompt, snap.prompt)
         prompting = step in (CalibrationStep.DARK_PROMPT, CalibrationStep.WHITE_PROMPT)
         # An instruction to act stands out; a status line does not.
         style = (
             "font-weight: bold; font-size: 11pt; color: #0b4f8a;"
-            if prompting or flow.recording
+            if prompting or snap.recording
             else ""
         )
-        if self.prompt.styleSheet() != style:  # re-styling every tick is costly
+        if self.prompt.styleSheet() != style:  # re-styling is costly
             self.prompt.setStyleSheet(style)
         self.record_button.setEnabled(prompting)
         _set_text(
@@ -109,17 +122,24 @@ class CalibrationPanel(QtWidgets.QWidget):
             else "Record dark",
         )
         self.cancel_button.setEnabled(step not in (CalibrationStep.IDLE, CalibrationStep.DONE))
-        self.start_button.setEnabled(not flow.recording)
-        self.progress.setVisible(flow.recording)
-        self.progress.setValue(int(flow.progress * 100))
-        if flow.error:
-            _set_text(self.error_label, flow.error)
-        elif not flow.load_error:
+        self.start_button.setEnabled(not snap.recording)
+        self.progress.setVisible(snap.recording)
+        self.progress.setValue(int(snap.progress * 100))
+        if snap.error:
+            _set_text(self.error_label, snap.error)
+        elif not snap.load_error:
             _set_text(self.error_label, "")
-        _set_text(self.state_label, self._describe_state())
+        _set_text(self.state_label, self._describe_state(snap.calibration))
 
-    def _describe_state(self) -> str:
-        cal = self.flow.calibration
+    def _staleness_inputs(self, snap) -> tuple:
+        """What the state line depends on besides the flow: the minute (its age), the
+        spectrometer's settings and the validity period."""
+        if snap.calibration is None:
+            return ()
+        minute = int((time.time() - snap.calibration.white.acquired_at) // 60)
+        return (minute, self.flow.hub.spectrometer_settings(), self.max_age_min.value)
+
+    def _describe_state(self, cal) -> str:
         if cal is None:
             return "<b>Not calibrated</b>: reflectance is unavailable."
         age_min = (time.time() - cal.white.acquired_at) / 60.0

@@ -58,6 +58,8 @@ class CameraView(QtWidgets.QWidget):
 
     def show_message(self, text: str) -> None:
         """Show ``text`` instead of a frame (camera missing, error)."""
+        if text == self.message and self._image is None:
+            return  # the status tick repeats it: nothing to repaint
         self.message = text
         self._image = None
         self.update()

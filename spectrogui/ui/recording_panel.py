@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 from PySide6 import QtCore, QtWidgets
@@ -19,7 +20,12 @@ class RecordingPanel(QtWidgets.QWidget):
 
     ``calibration`` is a callable returning the calibration in force (stored with the
     session); ``review`` opens a review window for a path (it follows the recording).
+    A refresh redraws only when the recording's state (file, trial, stopping, error)
+    changed, and its figures (spectra written, queue, MB/s) at most ``STATS_HZ`` times a
+    second while recording; ``redraws`` counts the redraws.
     """
+
+    STATS_HZ = 5.0  # figures people read, not watch
 
     def __init__(
         self,
@@ -90,6 +96,10 @@ class RecordingPanel(QtWidgets.QWidget):
         self.stop_button.clicked.connect(self.stop_recording)
         self.trial_button.clicked.connect(self.toggle_trial)
         self.review_button.clicked.connect(self.open_review)
+        self._shown: tuple | None = None
+        self._stats_due = 0.0  # monotonic s
+        #: Redraws so far.
+        self.redraws = 0
         self.refresh()
 
     # -- actions -------------------------------------------------------------------------------
@@ -153,8 +163,16 @@ class RecordingPanel(QtWidgets.QWidget):
 
     # -- display -------------------------------------------------------------------------------
     def refresh(self) -> None:
-        """Redraw from the recorder's statistics (cheap; called by the display timer)."""
+        """Redraw if the recording's state changed, its figures at most STATS_HZ times a
+        second (cheap otherwise; called by the display timer)."""
         c = self.control
+        key = (c.recording, c.stopping, c.path, c.trial_open, c.last_error)
+        now = time.monotonic()
+        if key == self._shown and not (c.recording and now >= self._stats_due):
+            return
+        self._shown = key
+        self._stats_due = now + 1.0 / self.STATS_HZ
+        self.redraws += 1
         recording = c.recording
         self.stop_button.setEnabled(recording)
         self.new_button.setEnabled(not recording)

@@ -11,7 +11,9 @@ __all__ = ["SimTablePanel"]
 
 class SimTablePanel(QtWidgets.QWidget):
     """Only on the simulated rig. ``world`` is the sim world (``place``, ``target``,
-    ``materials``); finger moves go through ``manual`` like any jog command."""
+    ``materials``, ``changed``); finger moves go through ``manual`` like any jog command.
+    A refresh redraws only when the world changed (its ``changed`` counter moved) or the
+    probe distance shown would read differently; ``redraws`` counts the redraws."""
 
     def __init__(
         self, world, manual: ManualControl, max_opening_mm: float = 85.0, parent=None
@@ -46,6 +48,9 @@ class SimTablePanel(QtWidgets.QWidget):
         form.addRow("On the table", self.object_combo)
         form.addRow("Finger opening", row)
         form.addRow("Probe distance", self.distance_label)
+        self._shown: tuple | None = None
+        #: Redraws so far.
+        self.redraws = 0
         self.refresh()
 
     def _place(self, index: int) -> None:
@@ -56,12 +61,17 @@ class SimTablePanel(QtWidgets.QWidget):
 
     def refresh(self) -> None:
         """Follow the world (calibration may have placed the tile or the cap)."""
+        d = self.world.probe_distance_mm()  # moves during a motion, between changes
+        text = "-" if d != d or d == float("inf") else f"{d:.0f} mm"
+        key = (self.world.changed, text)
+        if key == self._shown:
+            return
+        self._shown = key
+        self.redraws += 1
         idx = self.object_combo.findData(self.world.target or "")
         if idx >= 0 and idx != self.object_combo.currentIndex():
             blocked = self.object_combo.blockSignals(True)
             self.object_combo.setCurrentIndex(idx)
             self.object_combo.blockSignals(blocked)
-        d = self.world.probe_distance_mm()
-        text = "-" if d != d or d == float("inf") else f"{d:.0f} mm"
         if self.distance_label.text() != text:
             self.distance_label.setText(text)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 import time
 
 import numpy as np
@@ -14,13 +15,10 @@ from spectrogui.core.spectra.calibration_procedure import CalibrationStep
 
 
 def run_until(flow, step, timeout=10.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        flow.poll()
-        if flow.step is step:
-            return
-        time.sleep(0.01)
-    raise AssertionError(f"flow stuck at {flow.step}, wanted {step}; error {flow.error!r}")
+    """Wait, doing nothing, until the flow reaches ``step`` by itself (no poll, no window)."""
+    assert flow.wait_for(step, timeout), (
+        f"flow stuck at {flow.step}, wanted {step}; error {flow.error!r}"
+    )
 
 
 @pytest.fixture
@@ -105,3 +103,40 @@ def test_corrupt_stored_calibration_is_reported_not_fatal(app_home):
     c = build_context(home=app_home)
     assert c.calibration.calibration is None
     assert "calibration.json" in c.calibration.load_error
+
+
+def test_the_flow_advances_by_itself_and_its_version_moves_only_on_change(ctx):
+    flow = ctx.calibration
+    flow.n_scans = 40
+    idle = flow.snapshot()
+    time.sleep(0.1)  # spectra keep arriving; nothing the panel shows changes
+    assert flow.snapshot().version == idle.version
+    flow.start()
+    prompt = flow.snapshot()
+    assert prompt.version > idle.version and prompt.step is CalibrationStep.DARK_PROMPT
+    time.sleep(0.1)
+    assert flow.snapshot() == prompt, "a prompt waiting for the technician is not a change"
+    flow.record()
+    seen = []
+    deadline = time.monotonic() + 10
+    while flow.step is not CalibrationStep.WHITE_PROMPT and time.monotonic() < deadline:
+        seen.append(flow.snapshot())
+        time.sleep(0.005)
+    assert flow.step is CalibrationStep.WHITE_PROMPT, flow.error
+    progress = [s.progress for s in seen if s.recording]
+    assert len(set(progress)) > 3 and progress == sorted(progress)
+    versions = [s.version for s in seen]
+    assert versions == sorted(versions)
+    for a, b in zip(seen, seen[1:], strict=False):
+        assert a.version != b.version or a == b, "same version, different content"
+
+
+def test_closing_the_flow_mid_reference_stops_its_worker(ctx):
+    flow = ctx.calibration
+    flow.n_scans = 100000  # would take minutes
+    flow.start()
+    flow.record()
+    assert any(t.name == "calibration-dark" for t in threading.enumerate())
+    flow.close()
+    assert flow.step is CalibrationStep.IDLE
+    assert not any(t.name.startswith("calibration-") for t in threading.enumerate())

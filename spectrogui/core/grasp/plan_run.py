@@ -4,8 +4,12 @@
 to a :class:`~spectrogui.core.grasp.sequence.GraspSequence`: which trial is current, progress per
 class, an ETA from the trials done so far, the one-time confirmation before the plan's first
 motion, retry and skip (with a reason) of a failed trial, and what to tell the operator
-after each trial (rotate the object, or swap it for the next class). Qt-free: the wizard
-calls :meth:`PlanRun.poll` from its display timer and shows what it returns.
+after each trial (rotate the object, or swap it for the next class). Qt-free.
+
+The run advances by itself: it listens to its sequence, so a trial that ends (on the
+sequence's worker thread) is settled at once, with or without a window. Whoever shows it
+pulls :meth:`PlanRun.snapshot`, whose ``version`` moves whenever anything shown changed
+(a phase, a trial's status, the prompt...); a headless caller waits with :meth:`PlanRun.wait`.
 
 Progress is in the session file (the plan in its metadata, trials by ``plan_index``, skips),
 so a run that was killed resumes at the first unfinished trial: :attr:`PlanRun.resumed_at`.
@@ -15,6 +19,7 @@ Writes during recording go through the recorder's writer thread, never from the 
 from __future__ import annotations
 
 import statistics
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -33,7 +38,14 @@ if TYPE_CHECKING:
     from spectrogui.core.session.recorder import Recorder
     from spectrogui.core.session.store import Session
 
-__all__ = ["PlanRun", "PlanRunError", "ClassProgress", "ResumePoint", "RecordingTarget"]
+__all__ = [
+    "PlanRun",
+    "PlanRunError",
+    "PlanRunSnapshot",
+    "ClassProgress",
+    "ResumePoint",
+    "RecordingTarget",
+]
 
 
 class RecordingTarget(Protocol):
@@ -78,6 +90,43 @@ class ResumePoint:
     last_status: str
 
 
+@dataclass(frozen=True)
+class PlanRunSnapshot:
+    """What the wizard shows of a :class:`PlanRun`, copied out at one moment.
+
+    ``version`` increases with every change of what is below (from any thread).
+    ``current``: the trial running or next (None when the plan is complete), with its
+    ``current_status``; ``progress``: per class; ``eta_s``: seconds left; ``prompt``: what
+    the operator does next (place / rotate / swap); ``state``, ``phase``, ``next_action``:
+    the grasp sequence's; ``last_result``: how the last trial ended; ``trials_ended``:
+    trials that ended in this run (it moves once per trial: a viewer announces each once).
+    """
+
+    version: int
+    total: int
+    done: int
+    current: PlanEntry | None
+    current_status: str
+    progress: tuple[ClassProgress, ...]
+    eta_s: float
+    prompt: str
+    confirmed: bool
+    running: bool
+    needs_attention: bool
+    needs_confirmation: bool
+    state: SequenceState
+    phase: str | None
+    next_action: str
+    last_result: SequenceResult | None
+    trials_ended: int
+    any_completed: bool
+
+    @property
+    def finished(self) -> bool:
+        """True when every trial is completed or skipped."""
+        return self.current is None
+
+
 class PlanRun:
     """Run ``plan`` into the session ``recording`` is recording (a :class:`RecordingTarget`:
     a :class:`~spectrogui.core.session.recording.RecordingControl` already started).
@@ -88,7 +137,7 @@ class PlanRun:
     trial on the simulated rig (puts the class's object on the simulated table);
     ``taxonomy`` (a ``Taxonomy``, or a callable returning the current one, so a variety
     renamed during a run is named anew) names classes in prompts.
-    The owner calls :meth:`close`.
+    The owner calls :meth:`close`. Thread-safe: the sequence's worker settles trials.
     """
 
     def __init__(
@@ -126,6 +175,12 @@ class PlanRun:
         self.last_result: SequenceResult | None = None
         self._running_entry: PlanEntry | None = None
         self._overrides: dict[str, object] = {}
+        self._lock = threading.RLock()
+        self._changed = threading.Condition(self._lock)
+        self._version = 0
+        self._trials_ended = 0
+        self._settled: SequenceResult | None = None  # the sequence result last applied
+        self._unlisten = self.sequence.add_listener(self._sequence_changed)
         cur = self.current
         self.resumed_at: ResumePoint | None = None
         if had_trials and cur is not None:
@@ -228,15 +283,19 @@ class PlanRun:
     # -- control ------------------------------------------------------------------------------
     def confirm_first_motion(self) -> None:
         """The operator has checked the workspace: the plan's first motion may start."""
-        self.confirmed = True
+        with self._lock:
+            self.confirmed = True
+            self._bump()
 
     def override(self, field: str, value) -> None:
         """Change ``field`` ("label", "object_id", "rotation_deg") of the trial in progress
         (a label event once it is recording) or of the next trial started."""
         if self.running:
-            self.sequence.relabel(value, field=field)
+            self.sequence.relabel(value, field=field)  # its event moves the version
         else:
-            self._overrides[field] = value
+            with self._lock:
+                self._overrides[field] = value
+                self._bump()
 
     def start_current(self) -> PlanEntry:
         """Start the current trial's grasp (returns at once); returns its entry.
@@ -244,6 +303,7 @@ class PlanRun:
         Raises :class:`PlanRunError` before the first motion is confirmed, when the plan is
         done, while a grasp runs, or after an abort/failure not yet confirmed.
         """
+        self._settle()  # a trial that just ended is counted before the next starts
         if not self.confirmed:
             raise PlanRunError("confirm that the workspace is clear before the robot moves.")
         if self.running:
@@ -258,47 +318,112 @@ class PlanRun:
                 self.sequence.configure(self.config_source())
             except ValueError as err:
                 raise PlanRunError(f"bad motion setting: {err}.") from None
-        fields = {
-            "label": entry.label,
-            "object_id": entry.object_id,
-            "rotation_deg": entry.rotation_deg,
-            **self._overrides,
-        }
-        self._overrides = {}
+        with self._lock:
+            fields = {
+                "label": entry.label,
+                "object_id": entry.object_id,
+                "rotation_deg": entry.rotation_deg,
+                **self._overrides,
+            }
+            self._overrides = {}
+            previous_status = self.status[entry.index]
+            # Set before the sequence starts: its end may be settled on its worker at once.
+            self._running_entry = entry
+            self.status[entry.index] = "running"
+            self._bump()
         if self.place is not None:
             self.place(str(fields["label"]))
-        self.sequence.start(
-            fields["label"],
-            object_id=fields["object_id"],
-            rotation_deg=fields["rotation_deg"],
-            plan_index=entry.index,
-        )
-        self._running_entry = entry
-        self.status[entry.index] = "running"
+        try:  # not under the lock: start() joins the last worker, which may be settling
+            self.sequence.start(
+                fields["label"],
+                object_id=fields["object_id"],
+                rotation_deg=fields["rotation_deg"],
+                plan_index=entry.index,
+            )
+        except Exception:
+            with self._lock:
+                self._running_entry = None
+                self.status[entry.index] = previous_status
+                self._bump()
+            raise
         return entry
 
     def abort(self, reason: str = "stopped by the operator") -> bool:
         """Stop now (the arm at once, the grip kept, the trial "aborted" with its data)."""
         return self.sequence.abort(reason)
 
-    def poll(self) -> SequenceResult | None:
-        """Call often (the display timer): returns the result once when a trial ends."""
-        entry = self._running_entry
-        if entry is None or self.sequence.state is SequenceState.RUNNING:
-            return None
-        result = self.sequence.result
-        if result is None:
-            return None
-        self._running_entry = None
-        self.last_result = result
-        self.status[entry.index] = result.status
-        if result.status == "completed":
-            self.durations.append(result.duration_s)
-        return result
+    def wait(self, timeout_s: float | None = None) -> SequenceResult | None:
+        """Wait up to ``timeout_s`` seconds (None: forever) until no trial runs; returns
+        how the last trial ended, or None on a timeout (or before any trial ended). For
+        headless callers; a window pulls :meth:`snapshot` instead."""
+        with self._changed:
+            if not self._changed.wait_for(lambda: self._running_entry is None, timeout_s):
+                return None
+            return self.last_result
+
+    def snapshot(self) -> PlanRunSnapshot:
+        """What the run shows now, consistent with its ``version`` (a grasp whose result
+        is there shows as ended, even before its worker's change callback ran)."""
+        self._settle()
+        with self._lock:
+            seq = self.sequence
+            cur = self.current
+            return PlanRunSnapshot(
+                version=self._version,
+                total=self.total,
+                done=self.done,
+                current=cur,
+                current_status=self.status[cur.index] if cur is not None else "",
+                progress=tuple(self.progress_by_class()),
+                eta_s=self.eta_s(),
+                prompt=self.prompt(),
+                confirmed=self.confirmed,
+                running=self.running,
+                needs_attention=self.needs_attention,
+                needs_confirmation=seq.needs_confirmation,
+                state=seq.state,
+                phase=seq.phase,
+                next_action=seq.next_action,
+                last_result=self.last_result,
+                trials_ended=self._trials_ended,
+                any_completed=bool(self.durations),
+            )
+
+    @property
+    def version(self) -> int:
+        """Increases whenever anything :meth:`snapshot` shows changed."""
+        return self._version
+
+    def _bump(self) -> None:
+        with self._changed:
+            self._version += 1
+            self._changed.notify_all()
+
+    def _sequence_changed(self, _state: SequenceState, _message: str) -> None:
+        """Every change of the sequence (phase, state, relabel), on its thread."""
+        self._settle()
+        self._bump()
+
+    def _settle(self) -> None:
+        """Count the running trial's end once its sequence result is there (idempotent:
+        the sequence's listener and :meth:`start_current` may both get here)."""
+        with self._lock:
+            entry = self._running_entry
+            result = self.sequence.result
+            if entry is None or result is None or result is self._settled:
+                return
+            self._settled = result
+            self._running_entry = None
+            self.last_result = result
+            self.status[entry.index] = result.status
+            if result.status == "completed":
+                self.durations.append(result.duration_s)
+            self._trials_ended += 1
+            self._bump()
 
     def confirm_safe(self) -> None:
         """After an abort or failure: the operator allows motion again."""
-        self.sequence.confirm_after_abort()
+        self.sequence.confirm_after_abort()  # its event moves the version
 
     def retry(self) -> PlanEntry:
         """Run the current (failed or aborted) trial again; implies :meth:`confirm_safe`."""
@@ -310,17 +435,23 @@ class PlanRun:
         reason = str(reason).strip()
         if not reason:
             raise PlanRunError("say why the trial is skipped.")
+        self._settle()
         if self.running:
             raise PlanRunError("stop the running trial before skipping it.")
         entry = self.current
         if entry is None:
             raise PlanRunError("the plan is complete.")
         self.confirm_safe()
-        self.skipped[entry.index] = reason
-        items = [{"index": i, "reason": r, "at": time.time()} for i, r in self.skipped.items()]
-        self.recording.recorder.set_meta(META_SKIPS, items)
-        self.status[entry.index] = "skipped"
+        with self._lock:
+            self.skipped[entry.index] = reason
+            items = [{"index": i, "reason": r, "at": time.time()} for i, r in self.skipped.items()]
+            self.recording.recorder.set_meta(META_SKIPS, items)
+            self.status[entry.index] = "skipped"
+            self._bump()
 
     def close(self, timeout_s: float = 10.0) -> None:
-        """Abort a trial in progress and stop the sequence's worker. Safe twice."""
+        """Abort a trial in progress and stop the sequence's worker (its end is settled
+        on the way). Safe twice."""
         self.sequence.close(timeout_s)
+        self._settle()
+        self._unlisten()

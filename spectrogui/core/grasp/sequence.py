@@ -283,6 +283,7 @@ class GraspSequence:
         self.config = (config or SequenceConfig()).checked()
         self._poses = self.config.poses()
         self.on_change = on_change
+        self._listeners: tuple[Callable[[SequenceState, str], None], ...] = ()
         self.scene_stream = scene_stream
         self.endoscope_stream = endoscope_stream
         #: Every :class:`SequenceEvent`, oldest first (drain it from any thread).
@@ -346,13 +347,29 @@ class GraspSequence:
             return "Nothing: the sequence is closed"
         return "Start the grasp: " + _ACTIONS["HOME"]
 
+    def add_listener(self, fn: Callable[[SequenceState, str], None]) -> Callable[[], None]:
+        """Also call ``fn(state, message)`` at every change, like ``on_change`` (on the
+        worker thread, or the thread calling ``start``/``abort``/``relabel``/
+        ``confirm_after_abort``); returns a function that removes it. For owners such as
+        the plan run, so ``on_change`` stays free for whoever shows the events."""
+        with self._lock:
+            self._listeners = self._listeners + (fn,)
+
+        def remove() -> None:
+            with self._lock:
+                self._listeners = tuple(f for f in self._listeners if f is not fn)
+
+        return remove
+
     def _emit(self, state: SequenceState, message: str) -> None:
         self.events.put(SequenceEvent(time.monotonic_ns(), state, self._phase, message))
-        if self.on_change is not None:
+        for fn in (*self._listeners, self.on_change):
+            if fn is None:
+                continue
             try:
-                self.on_change(state, message)
+                fn(state, message)
             except Exception:  # a UI bug must not stop the arm logic
-                log.exception("grasp sequence: on_change callback failed")
+                log.exception("grasp sequence: a change callback failed")
 
     # -- control ------------------------------------------------------------------------------
     def configure(self, config: SequenceConfig) -> None:

@@ -8,8 +8,12 @@ Steps a technician goes through::
 ``cancel()`` goes back to IDLE from anywhere and keeps the previous calibration. A white
 reference with saturated pixels, or one too little above the dark, is refused: the step goes
 back to its prompt with :attr:`CalibrationFlow.error` saying why. Scans are
-collected by a hub subscription on the spectrometer's reader thread; the GUI calls
-:meth:`CalibrationFlow.poll` from its timer to advance, so nothing blocks the GUI thread.
+collected by a hub subscription on the spectrometer's reader thread; the flow advances by
+itself once a reference is complete (or failed): a worker thread the flow owns, one per
+reference, takes the result and saves it, so nothing waits on the GUI and nothing needs a
+window. Viewers pull :meth:`CalibrationFlow.snapshot`, whose ``version`` moves whenever
+anything shown changes (step, progress, error, calibration); headless callers wait with
+:meth:`CalibrationFlow.wait_for`. ``cancel()`` (or ``close()``) stops the worker.
 
 ``prepare_step`` lets the composition root act for the technician on the simulated rig
 (cover the simulated probe, present the simulated tile); on a real rig it is not set and the
@@ -19,8 +23,10 @@ prompts ask a person to do it.
 from __future__ import annotations
 
 import enum
+import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
 
@@ -32,7 +38,7 @@ from spectrogui.core.spectra.calibration import (
 )
 from spectrogui.core.spectra.spectrum import SpectrumError
 
-__all__ = ["CalibrationStep", "CalibrationFlow", "CalibrationSource"]
+__all__ = ["CalibrationStep", "CalibrationFlow", "CalibrationSnapshot", "CalibrationSource"]
 
 
 class CalibrationSource(Protocol):
@@ -67,11 +73,39 @@ PROMPTS = {
 }
 
 
+@dataclass(frozen=True)
+class CalibrationSnapshot:
+    """What the calibration panel shows, copied out at one moment. ``version`` increases
+    with every change of the fields below; ``progress`` 0..1 of the reference recorded."""
+
+    version: int
+    step: CalibrationStep
+    prompt: str
+    progress: float
+    recording: bool
+    error: str
+    load_error: str
+    calibration: Calibration | None
+
+
+class _Collection:
+    """One reference being recorded: its accumulator, subscription and worker."""
+
+    def __init__(self, kind: str, acc: ReferenceAccumulator) -> None:
+        self.kind = kind
+        self.acc = acc
+        self.failed: list[str] = []
+        self.ready = threading.Event()  # complete, failed or cancelled
+        self.sub: Subscription | None = None
+        self.worker: threading.Thread | None = None
+
+
 class CalibrationFlow:
     """Runs the calibration steps against ``hub`` and keeps the current :class:`Calibration`.
 
     ``n_scans`` readings are averaged per reference. The result is saved to ``path`` (JSON,
     atomic) when given, and loaded from it at construction, so references survive a restart.
+    Thread-safe; the owner calls :meth:`close` (or :meth:`cancel`) to stop a recording.
     """
 
     def __init__(
@@ -90,9 +124,11 @@ class CalibrationFlow:
         self.error = ""
         self.calibration: Calibration | None = None
         self._dark = None
-        self._acc: ReferenceAccumulator | None = None
-        self._failed: list[str] = []
-        self._sub: Subscription | None = None
+        self._collection: _Collection | None = None
+        self._progress = 0.0  # of the collection, as of the last version
+        self._lock = threading.RLock()
+        self._changed = threading.Condition(self._lock)
+        self._version = 0
         self.load_error = ""
         if self.path is not None and self.path.exists():
             try:
@@ -109,19 +145,45 @@ class CalibrationFlow:
     @property
     def progress(self) -> float:
         """0..1 progress of the reference being recorded (0 when not recording)."""
-        return self._acc.progress if self._acc is not None else 0.0
+        return self._progress if self._collection is not None else 0.0
 
     @property
     def recording(self) -> bool:
         """True while scans are being collected."""
         return self.step in (CalibrationStep.DARK_RECORDING, CalibrationStep.WHITE_RECORDING)
 
+    @property
+    def version(self) -> int:
+        """Increases whenever anything :meth:`snapshot` shows changed."""
+        return self._version
+
+    def snapshot(self) -> CalibrationSnapshot:
+        """Step, prompt, progress, error and calibration now, with their ``version``."""
+        with self._lock:
+            return CalibrationSnapshot(
+                self._version,
+                self.step,
+                self.prompt,
+                self.progress,
+                self.recording,
+                self.error,
+                self.load_error,
+                self.calibration,
+            )
+
+    def wait_for(self, step: CalibrationStep, timeout_s: float | None = None) -> bool:
+        """Wait up to ``timeout_s`` seconds (None: forever) for ``step``; True if reached.
+        For headless callers and tests (the window pulls :meth:`snapshot` instead)."""
+        with self._changed:
+            return self._changed.wait_for(lambda: self.step is step, timeout_s)
+
     def staleness(self, *, max_age_s: float = 1800.0, now: float | None = None) -> list[str]:
         """Why the stored references should be retaken (empty when fresh or uncalibrated)."""
-        if self.calibration is None:
+        cal = self.calibration
+        if cal is None:
             return []
         it, n = self.hub.spectrometer_settings()
-        return self.calibration.staleness(
+        return cal.staleness(
             now=now, integration_time_ms=it, scans_to_average=n, max_age_s=max_age_s
         )
 
@@ -129,77 +191,109 @@ class CalibrationFlow:
     def start(self) -> None:
         """Begin a new calibration at the dark step."""
         self.cancel()
-        self.error = ""
-        self._goto(CalibrationStep.DARK_PROMPT)
+        with self._lock:
+            self.error = ""
+            self._goto(CalibrationStep.DARK_PROMPT)
 
     def record(self) -> None:
-        """Start collecting the reference the current prompt asks for."""
-        if self.step is CalibrationStep.DARK_PROMPT:
-            self._begin("dark", CalibrationStep.DARK_RECORDING)
-        elif self.step is CalibrationStep.WHITE_PROMPT:
-            self._begin("white", CalibrationStep.WHITE_RECORDING)
+        """Start collecting the reference the current prompt asks for (returns at once;
+        the flow moves on by itself when the reference is complete)."""
+        with self._lock:
+            if self.step is CalibrationStep.DARK_PROMPT:
+                self._begin("dark", CalibrationStep.DARK_RECORDING)
+            elif self.step is CalibrationStep.WHITE_PROMPT:
+                self._begin("white", CalibrationStep.WHITE_RECORDING)
 
     def cancel(self) -> None:
-        """Abandon the workflow; the previous calibration stays in force."""
-        self._stop_collecting()
-        if self.step is not CalibrationStep.IDLE:
-            self._goto(CalibrationStep.IDLE)
+        """Abandon the workflow; the previous calibration stays in force. Stops (and joins)
+        the worker of a reference being recorded."""
+        with self._lock:
+            coll = self._detach()
+            if self.step is not CalibrationStep.IDLE:
+                self._goto(CalibrationStep.IDLE)
+        self._join(coll)
 
-    def poll(self) -> None:
-        """Advance when a reference is complete or failed. Call often (the GUI's timer does)."""
-        acc = self._acc
-        if acc is None:
-            return
-        if self._failed:
-            message = self._failed[0]
-            self._stop_collecting()
-            self._fail(message)
-            return
-        if not acc.done:
-            return
-        self._stop_collecting()
-        try:
-            ref = acc.result(acquired_at=time.time())
-            if self.step is CalibrationStep.DARK_RECORDING:
-                self._dark = ref
-                self._goto(CalibrationStep.WHITE_PROMPT)
-            elif self.step is CalibrationStep.WHITE_RECORDING:
-                saturated = white_saturation(ref)
-                if saturated:  # refused: reflectance would read too high there
-                    self._fail(saturated)
-                    return
-                cal = Calibration(self._dark, ref)
-                if self.path is not None:
-                    cal.save(self.path)
-                self.calibration = cal
-                self._goto(CalibrationStep.DONE)
-        except (SpectrumError, OSError) as err:
-            self._fail(str(err))
+    def close(self) -> None:
+        """Stop what the flow owns (the app is quitting): same as :meth:`cancel`."""
+        self.cancel()
 
     def _begin(self, kind: str, step: CalibrationStep) -> None:
         ident = self.hub.identities().get(SPECTRUM)
         acc = ReferenceAccumulator(kind, self.n_scans, device_serial=ident.serial if ident else "")
-        failed: list[str] = []
+        coll = _Collection(kind, acc)
 
-        def collect(sample: Sample) -> None:
-            if acc.done or failed:
+        def collect(sample: Sample) -> None:  # on the spectrometer's reader thread
+            if coll.ready.is_set():
                 return
             try:
                 acc.add(sample.data)
             except SpectrumError as err:
-                failed.append(str(err))
+                coll.failed.append(str(err))
+                coll.ready.set()
+                return
+            with self._lock:
+                if self._collection is coll:
+                    self._progress = acc.progress
+                    self._bump()
+            if acc.done:
+                coll.ready.set()
 
         self.error = ""
-        self._acc, self._failed = acc, failed
+        self._collection = coll
+        self._progress = 0.0
         self._goto(step)
-        self._sub = self.hub.subscribe(collect, [SPECTRUM])
+        coll.worker = threading.Thread(
+            target=self._finish_when_ready,
+            args=(coll,),
+            name=f"calibration-{kind}",
+            daemon=True,  # joined by cancel()/close(); daemon only as a safety net
+        )
+        coll.worker.start()
+        coll.sub = self.hub.subscribe(collect, [SPECTRUM])
 
-    def _stop_collecting(self) -> None:
-        if self._sub is not None:
-            self._sub.close()
-            self._sub = None
-        self._acc = None
-        self._failed = []
+    def _finish_when_ready(self, coll: _Collection) -> None:
+        """The worker: wait for the reference, then move on (or back, on failure)."""
+        coll.ready.wait()
+        with self._lock:
+            if self._collection is not coll:  # cancelled or restarted meanwhile
+                return
+            self._detach()
+            if coll.failed:
+                self._fail(coll.failed[0])
+                return
+            try:
+                ref = coll.acc.result(acquired_at=time.time())
+                if self.step is CalibrationStep.DARK_RECORDING:
+                    self._dark = ref
+                    self._goto(CalibrationStep.WHITE_PROMPT)
+                elif self.step is CalibrationStep.WHITE_RECORDING:
+                    saturated = white_saturation(ref)
+                    if saturated:  # refused: reflectance would read too high there
+                        self._fail(saturated)
+                        return
+                    cal = Calibration(self._dark, ref)
+                    if self.path is not None:
+                        cal.save(self.path)
+                    self.calibration = cal
+                    self._goto(CalibrationStep.DONE)
+            except (SpectrumError, OSError) as err:
+                self._fail(str(err))
+
+    def _detach(self) -> _Collection | None:
+        """Stop collecting (under the lock); returns the collection whose worker to join."""
+        coll, self._collection = self._collection, None
+        if coll is not None:
+            if coll.sub is not None:
+                coll.sub.close()
+            coll.ready.set()
+            self._bump()
+        return coll
+
+    @staticmethod
+    def _join(coll: _Collection | None) -> None:
+        worker = coll.worker if coll is not None else None
+        if worker is not None and worker is not threading.current_thread():
+            worker.join(5.0)
 
     def _fail(self, message: str) -> None:
         self.error = message
@@ -208,8 +302,16 @@ class CalibrationFlow:
             self._goto(CalibrationStep.WHITE_PROMPT)
         elif self.step is CalibrationStep.DARK_RECORDING:
             self._goto(CalibrationStep.DARK_PROMPT)
+        else:
+            self._bump()
+
+    def _bump(self) -> None:
+        with self._changed:
+            self._version += 1
+            self._changed.notify_all()
 
     def _goto(self, step: CalibrationStep) -> None:
         self.step = step
         if self.prepare_step is not None:
             self.prepare_step(step)
+        self._bump()

@@ -4,8 +4,9 @@ Shows the plan with per-class progress and an ETA; for the current trial the cla
 the prompt (place / rotate / swap), what the robot does next and the live phase; asks once
 before the plan's first motion; a big Stop (also Esc and Space) aborts at once; a stopped or
 failed trial shows why and offers retry or skip (with a reason). Everything runs through a
-:class:`~spectrogui.core.grasp.collection_control.CollectionControl`; the panel's :meth:`refresh` is called
-by the window's display timer and only reads state.
+:class:`~spectrogui.core.grasp.collection_control.CollectionControl`. The plan run advances by
+itself (core settles each trial as its grasp ends); the panel's :meth:`refresh`, called by the
+window's display timer, only reads the run's snapshot and redraws when its version moved.
 """
 
 from __future__ import annotations
@@ -42,7 +43,10 @@ class WizardPanel(QtWidgets.QWidget):
     ``settings`` (a SettingsStore) keeps the session path for the resume offer
     (``wizard.session_path``); ``taxonomy()`` returns the taxonomy in use.
     Signals: :attr:`trialShown` ``(label, object_id, rotation_deg)`` whenever the current
-    trial changes (the labelling panel shows it); :attr:`trialEnded` ``(status)``.
+    trial changes (the labelling panel shows it); :attr:`trialEnded` ``(status)`` once per
+    trial that ended, :attr:`planFinished` when the last one did (both emitted by the next
+    :meth:`refresh` after it). ``redraws`` counts redraws (a tick where nothing shown
+    changed is not one).
     """
 
     trialShown = QtCore.Signal(object, object, object)
@@ -62,6 +66,10 @@ class WizardPanel(QtWidgets.QWidget):
         self.taxonomy = taxonomy
         self._shown_entry = None
         self._last_phase = None
+        self._shown: tuple | None = None  # (run, snapshot version, taxonomy) on screen
+        self._ended_seen = 0  # trials of the run on screen announced by trialEnded
+        #: Redraws so far.
+        self.redraws = 0
 
         self.editor = PlanEditor(taxonomy())
         self.speed = bind(settings["sequence.speed_m_s"], QtWidgets.QDoubleSpinBox())
@@ -480,14 +488,28 @@ class WizardPanel(QtWidgets.QWidget):
 
     # -- display (the window's timer) ----------------------------------------------------------
     def refresh(self) -> None:
-        """Show the run's state; call often (it only reads)."""
+        """Show the run's state if it changed; call often (it only reads)."""
         run = self.run
+        snap = run.snapshot() if run is not None else None
+        taxonomy = self.taxonomy()
+        shown = self._shown
+        if (
+            shown is not None
+            and shown[0] is run
+            and shown[1] == (snap.version if snap is not None else -1)
+            and shown[2] is taxonomy
+        ):
+            return
+        if shown is None or shown[0] is not run:
+            self._ended_seen = 0
+        self._shown = (run, snap.version if snap is not None else -1, taxonomy)
+        self.redraws += 1
         self.begin_button.setEnabled(run is None)
         self.close_button.setEnabled(run is not None)
         self.session_path.setEnabled(run is None)
         self.browse_button.setEnabled(run is None)
         self.editor.setEnabled(run is None)
-        if run is None:
+        if snap is None:
             self.place_label.setText("No plan open")
             self.detail_label.setText(
                 "Make or load a plan, choose the session file, then Begin plan."
@@ -498,28 +520,27 @@ class WizardPanel(QtWidgets.QWidget):
             self.start_button.setEnabled(False)
             self.attention_box.hide()
             return
-        result = run.poll()
-        if result is not None:
+        if snap.trials_ended > self._ended_seen:
+            self._ended_seen = snap.trials_ended
+            result = snap.last_result
             self.trialEnded.emit(result.status)
             if result.status == "completed":
                 self._say(f"Trial completed in {result.duration_s:.1f} s.")
-            if run.finished:
+            if snap.finished:
                 self.planFinished.emit()
-        taxonomy = self.taxonomy()
         self.plan_table.show_progress(
-            run.progress_by_class(),
+            list(snap.progress),
             taxonomy.display_name,
             taxonomy.colour,
-            run.done,
-            run.total,
-            run.eta_s(),
-            run.current.label if run.current else None,
+            snap.done,
+            snap.total,
+            snap.eta_s,
+            snap.current.label if snap.current else None,
         )
-        entry = run.current
-        seq = run.sequence
+        entry = snap.current
         if entry is None:
             self.place_label.setText("Plan complete")
-            self.detail_label.setText(f"All {run.total} trials are done.")
+            self.detail_label.setText(f"All {snap.total} trials are done.")
             self.prompt_label.setText("Close the plan, or begin another.")
             self.next_label.setText("")
             self.start_button.setEnabled(False)
@@ -534,32 +555,31 @@ class WizardPanel(QtWidgets.QWidget):
             f"color: {QtGui.QColor(taxonomy.colour(entry.label)).darker(130).name()};"
         )
         self.detail_label.setText(
-            f"Trial {entry.index + 1} of {run.total} · rotated {entry.rotation_deg:g}°"
+            f"Trial {entry.index + 1} of {snap.total} · rotated {entry.rotation_deg:g}°"
             + (f" · object {entry.object_id}" if entry.object_id else "")
-            + f" · {run.status[entry.index]}"
+            + f" · {snap.current_status}"
         )
-        state = seq.state
-        if run.running:
-            idx = PHASES.index(seq.phase) if seq.phase in PHASES else -1
-            if seq.phase == "HOME" and self.phases.current > 0:
+        if snap.running:
+            idx = PHASES.index(snap.phase) if snap.phase in PHASES else -1
+            if snap.phase == "HOME" and self.phases.current > 0:
                 idx = len(PHASES) - 1
             self.phases.show_phase(idx)
-            self.prompt_label.setText(f"Running: {(seq.phase or '').replace('_', '-')}")
-        elif state in (SequenceState.ABORTED, SequenceState.FAILED) or run.needs_attention:
+            self.prompt_label.setText(f"Running: {(snap.phase or '').replace('_', '-')}")
+        elif snap.state in (SequenceState.ABORTED, SequenceState.FAILED) or snap.needs_attention:
             self.phases.show_phase(self.phases.current, stopped=True)
             self.prompt_label.setText("")
         else:
-            self.prompt_label.setText(run.prompt())
-        self.next_label.setText("Next: " + seq.next_action)
-        attention = not run.running and run.status.get(entry.index) in ("failed", "aborted")
+            self.prompt_label.setText(snap.prompt)
+        self.next_label.setText("Next: " + snap.next_action)
+        attention = not snap.running and snap.current_status in ("failed", "aborted")
         if attention:
-            res = run.last_result
+            res = snap.last_result
             why = (
                 f"{res.status} in {res.phase}: {res.reason}"
                 if res
-                else f"the last attempt {run.status[entry.index]}"
+                else f"the last attempt {snap.current_status}"
             )
-            locked = seq.needs_confirmation
+            locked = snap.needs_confirmation
             self.attention_text.setText(
                 f"Trial {entry.index + 1} {why}. Its data is kept."
                 + (" Nothing moves until you confirm it is safe." if locked else "")
@@ -568,7 +588,7 @@ class WizardPanel(QtWidgets.QWidget):
             self.attention_box.show()
         else:
             self.attention_box.hide()
-        self.start_button.setEnabled(not run.running and not attention)
+        self.start_button.setEnabled(not snap.running and not attention)
         self.start_button.setText(
-            "Start trial ▶" if run.done == 0 and not run.durations else "Start next trial ▶"
+            "Start trial ▶" if snap.done == 0 and not snap.any_completed else "Start next trial ▶"
         )
