@@ -7,10 +7,12 @@ live) do on each display tick. Printed per phase: the GUI thread's CPU (``time.t
 in that thread) per wall second, the part of it spent in the panes' ``refresh`` methods,
 and the panes' redraws per second where a pane counts them. Median of ``--runs`` runs.
 
-    python bench/gui_idle.py [--runs 3] [--seconds 5] [--json]
+    python bench/gui_idle.py [--runs 3] [--seconds 5] [--json] [--compare DIR]
 
-Compare versions by running the same script with ``PYTHONPATH`` set to another checkout
-(e.g. ``git archive main | tar -x -C /tmp/base``; ``PYTHONPATH=/tmp/base``).
+``--compare DIR`` measures another checkout too (e.g. the commit before,
+``git archive <commit> | tar -x -C /tmp/base``): each run is a fresh process, the two
+versions alternate run by run (the machine's load hits both alike), and the ratios of the
+medians are printed.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import argparse
 import json
 import os
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -27,6 +30,8 @@ from pathlib import Path
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 if not os.environ.get("PYTHONPATH"):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+else:  # a --compare run: the checkout named there, not the installed one
+    sys.path.insert(0, os.environ["PYTHONPATH"].split(os.pathsep)[0])
 
 from PySide6 import QtCore, QtWidgets  # noqa: E402
 
@@ -133,21 +138,15 @@ def one_run(seconds: float) -> dict[str, dict[str, float]]:
     return {"idle": idle, "plan": plan}
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--runs", type=int, default=3, help="runs, median reported (default 3)")
-    p.add_argument("--seconds", type=float, default=5.0, help="seconds per phase (default 5)")
-    p.add_argument("--json", action="store_true", help="also print one JSON line")
-    a = p.parse_args(argv)
-    import spectrogui
-
-    runs = [one_run(a.seconds) for _ in range(a.runs)]
-    med = {
+def _medians(runs: list[dict]) -> dict[str, dict[str, float]]:
+    return {
         phase: {k: statistics.median(r[phase][k] for r in runs) for k in runs[0][phase]}
         for phase in ("idle", "plan")
     }
-    print(f"spectrogui from {Path(spectrogui.__file__).parent}")
-    print(f"main window, simulated rig, offscreen; median of {a.runs} runs of {a.seconds:g} s")
+
+
+def _print(label: str, med: dict) -> None:
+    print(label)
     print(f"{'':8}{'GUI CPU s/s':>14}{'panes s/s':>12}{'pane redraws/s':>16}")
     for phase in ("idle", "plan"):
         m = med[phase]
@@ -160,8 +159,53 @@ def main(argv: list[str] | None = None) -> int:
     for _m, name in _PANES:
         k = f"{name}_cpu_per_s"
         print(f"  {name:18}{1000 * med['idle'][k]:8.2f}{1000 * med['plan'][k]:8.2f}")
+
+
+def _run_in(checkout: Path, seconds: float) -> dict:
+    """One run in a fresh process importing spectrogui from ``checkout``."""
+    env = {**os.environ, "PYTHONPATH": str(checkout)}
+    out = subprocess.run(
+        [sys.executable, __file__, "--one", "--seconds", str(seconds)],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--runs", type=int, default=3, help="runs, median reported (default 3)")
+    p.add_argument("--seconds", type=float, default=5.0, help="seconds per phase (default 5)")
+    p.add_argument("--json", action="store_true", help="also print one JSON line")
+    p.add_argument("--compare", type=Path, help="another checkout to measure alike")
+    p.add_argument("--one", action="store_true", help=argparse.SUPPRESS)
+    a = p.parse_args(argv)
+    if a.one:
+        print(json.dumps(one_run(a.seconds)))
+        return 0
+    here = Path(__file__).resolve().parents[1]
+    print(f"main window, simulated rig, offscreen; median of {a.runs} runs of {a.seconds:g} s")
+    if a.compare is None:
+        med = _medians([_run_in(here, a.seconds) for _ in range(a.runs)])
+        _print(f"spectrogui from {here}", med)
+        if a.json:
+            print(json.dumps({"runs": a.runs, "seconds": a.seconds, "median": med}))
+        return 0
+    base_runs, our_runs = [], []
+    for _ in range(a.runs):  # alternate, so load changes hit both versions alike
+        base_runs.append(_run_in(a.compare.resolve(), a.seconds))
+        our_runs.append(_run_in(here, a.seconds))
+    base, ours = _medians(base_runs), _medians(our_runs)
+    _print(f"baseline: spectrogui from {a.compare.resolve()}", base)
+    _print(f"this checkout: spectrogui from {here}", ours)
+    for phase in ("idle", "plan"):
+        gui = ours[phase]["gui_cpu_per_s"] / base[phase]["gui_cpu_per_s"]
+        panes = ours[phase]["pane_cpu_per_s"] / base[phase]["pane_cpu_per_s"]
+        print(f"{phase}: GUI thread CPU x{gui:.2f} of the baseline, panes x{panes:.2f}")
     if a.json:
-        print(json.dumps({"runs": a.runs, "seconds": a.seconds, "median": med}))
+        print(json.dumps({"runs": a.runs, "seconds": a.seconds, "baseline": base, "ours": ours}))
     return 0
 
 

@@ -1,7 +1,11 @@
 """The main window: docked panes around the live spectrum, fed by a display timer.
 
 The window pulls the newest samples from the hub's ring buffers about 30 times a second and
-redraws what changed; it never waits on a device. Layout (dock positions, sizes) is saved to
+redraws what changed; it never waits on a device. Panes pull their domain object's
+versioned snapshot on the same tick and redraw only when its ``version`` moved; nothing here
+advances domain state (the plan run and the calibration flow advance by themselves in
+core). Installers add panes, menus, stop keys and shutdown hooks through the public
+:class:`~spectrogui.ui.pane_host.PaneHost` methods. Layout (dock positions, sizes) is saved to
 QSettings every few seconds when it changed and on close, so a crash keeps it too.
 """
 
@@ -351,7 +355,8 @@ class MainWindow(QtWidgets.QMainWindow):
             self.set_display_mode(DisplayMode.REFLECTANCE)
 
     def refresh(self) -> None:
-        """Pull the newest samples and redraw what changed (the display timer's tick)."""
+        """Pull the newest samples and redraw what changed (the display timer's tick); each
+        pane's ``refresh`` returns at once when its snapshot did not move."""
         hub = self.ctx.hub
         sample = hub.latest(SPECTRUM)
         if sample is not None and sample.seq != self._last_spectrum_seq:
