@@ -93,11 +93,11 @@ class CalibrationPanel(QtWidgets.QWidget):
 
     def refresh(self) -> None:
         """Redraw if anything shown changed; cheap otherwise (every display tick)."""
-        snap = self.flow.snapshot()
-        key = (snap.version, *self._staleness_inputs(snap))
-        if key == self._shown:
-            return
-        self._shown = key
+        flow = self.flow
+        if (flow.version, *self._staleness_inputs(flow.calibration)) == self._shown:
+            return  # checked before copying a snapshot: most ticks end here
+        snap = flow.snapshot()
+        self._shown = (snap.version, *self._staleness_inputs(snap.calibration))
         self.redraws += 1
         step = snap.step
         if step is not self._last_step:
@@ -131,12 +131,12 @@ class CalibrationPanel(QtWidgets.QWidget):
             _set_text(self.error_label, "")
         _set_text(self.state_label, self._describe_state(snap.calibration))
 
-    def _staleness_inputs(self, snap) -> tuple:
-        """What the state line depends on besides the flow: the minute (its age), the
-        spectrometer's settings and the validity period."""
-        if snap.calibration is None:
+    def _staleness_inputs(self, cal) -> tuple:
+        """What the state line of calibration ``cal`` depends on besides the flow: the
+        minute (its age), the spectrometer's settings and the validity period."""
+        if cal is None:
             return ()
-        minute = int((time.time() - snap.calibration.white.acquired_at) // 60)
+        minute = int((time.time() - cal.white.acquired_at) // 60)
         return (minute, self.flow.hub.spectrometer_settings(), self.max_age_min.value)
 
     def _describe_state(self, cal) -> str:

@@ -102,8 +102,8 @@ class MainWindow(QtWidgets.QMainWindow):
 
         self.status = DeviceStatusBar(ctx.hub.streams)
         self.setStatusBar(self.status)
-        self.wizard = install_wizard(self, ctx)
-        install_training_and_live(self, ctx)  # self.training_tab, self.live_panel
+        self.wizard, self.labelling_panel, self.waypoints_panel = install_wizard(self, ctx)
+        self.training_tab, self.live_panel = install_training_and_live(self, ctx)
         install_help(self, ctx)  # Help > About SpectroGUI, Open log file
         self.resize(1400, 860)
         self._restore_layout()

@@ -2,34 +2,19 @@
 
 from __future__ import annotations
 
-from PySide6 import QtCore, QtGui, QtWidgets
+from PySide6 import QtCore, QtGui
 
 from spectrogui.log_file import LOG_NAME
 from spectrogui.ui.help.about_dialog import AboutDialog
+from spectrogui.ui.pane_host import PaneHost
 
 __all__ = ["install_help"]
 
 
-def _help_menu(window: QtWidgets.QMainWindow) -> QtWidgets.QMenu:
-    """The window's Help menu (made if missing)."""
-    menu_api = getattr(window, "menu", None)  # MainWindow.menu(name), where it exists
-    if callable(menu_api):
-        try:
-            found = menu_api("Help")
-        except (KeyError, LookupError):
-            found = None
-        if isinstance(found, QtWidgets.QMenu):
-            return found
-    for action in window.menuBar().actions():
-        if action.text().replace("&", "") == "Help" and action.menu() is not None:
-            return action.menu()
-    return window.menuBar().addMenu("&Help")
-
-
-def install_help(window: QtWidgets.QMainWindow, ctx) -> QtGui.QAction:
+def install_help(window: PaneHost, ctx) -> QtGui.QAction:
     """Add *About SpectroGUI* (versions, rig, *Copy*) and *Open log file* to ``window``'s
     Help menu for the app context ``ctx``; returns the About action."""
-    menu = _help_menu(window)
+    menu = window.menu("Help")
     log_path = ctx.home / LOG_NAME
     menu.addSeparator()
     log_action = menu.addAction("Open log file")

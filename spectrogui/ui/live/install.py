@@ -27,14 +27,13 @@ def _show_dock(dock: QtWidgets.QDockWidget) -> None:
     dock.widget().setFocus()
 
 
-def install_training_and_live(win: PaneHost, ctx) -> None:
+def install_training_and_live(win: PaneHost, ctx) -> tuple[TrainingTab, LivePanel | None]:
     """Give ``win`` (a MainWindow of ``ctx``) the training tab and, when ``ctx.live`` is
-    set, the live panel. Sets ``win.training_tab`` and ``win.live_panel`` (or None)."""
+    set, the live panel; returns both (the panel None without ``ctx.live``)."""
     taxonomy = ctx.current_taxonomy()
     tab = TrainingTab(ctx.settings, taxonomy)
     engine = getattr(ctx, "live", None)
     panel = LivePanel(engine, taxonomy, ctx.settings) if engine is not None else None
-    win.training_tab, win.live_panel = tab, panel
     if panel is not None:
         win.add_dock("live", "Live classification", panel, DockArea.BOTTOM)
         win.add_dock("training", "Training", tab, DockArea.BOTTOM, tab_with="live")
@@ -70,3 +69,4 @@ def install_training_and_live(win: PaneHost, ctx) -> None:
     win.add_shutdown_hook(tab.shutdown)
     if panel is not None:
         win.add_shutdown_hook(panel.stop)
+    return tab, panel

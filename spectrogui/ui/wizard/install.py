@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 from PySide6 import QtCore, QtGui
 
 from spectrogui.core.acquisition.hub import ARM
@@ -10,16 +12,24 @@ from spectrogui.ui.pane_host import DockArea, PaneHost
 from spectrogui.ui.wizard.waypoints_panel import WaypointsPanel
 from spectrogui.ui.wizard.wizard_panel import WizardPanel
 
-__all__ = ["install_wizard", "STOP_KEYS"]
+__all__ = ["install_wizard", "WizardPanes", "STOP_KEYS"]
 
 #: Keys that stop the arm anywhere in the main window (text fields keep Space).
 STOP_KEYS = ("Esc", "Space")
 
 
-def install_wizard(window: PaneHost, ctx) -> WizardPanel:
+class WizardPanes(NamedTuple):
+    """The panes :func:`install_wizard` added."""
+
+    wizard: WizardPanel
+    labelling: LabellingPanel
+    waypoints: WaypointsPanel
+
+
+def install_wizard(window: PaneHost, ctx) -> WizardPanes:
     """Add the wizard, labelling and waypoint docks, the Grasp menu and the Stop keys to
     ``window`` (a :class:`~spectrogui.ui.main_window.MainWindow`, through its public
-    ``add_dock`` / ``menu`` / ``add_stop_key``); returns the wizard panel."""
+    ``add_dock`` / ``menu`` / ``add_stop_key``); returns the panes."""
     store = ctx.taxonomy
     wizard = WizardPanel(ctx.collection, ctx.settings, lambda: store.taxonomy)
     labelling = LabellingPanel(store)
@@ -59,9 +69,4 @@ def install_wizard(window: PaneHost, ctx) -> WizardPanel:
             labelling.picker.search.selectAll(),
         )
     )
-    window.wizard_panel, window.labelling_panel, window.waypoints_panel = (
-        wizard,
-        labelling,
-        waypoints,
-    )
-    return wizard
+    return WizardPanes(wizard, labelling, waypoints)
