@@ -159,18 +159,19 @@ def test_quit_with_devices_running_leaves_no_thread(qtbot, open_window):
     wait_new_spectra(qtbot, win, 5)
     win.sim_panel.opening.setValue(20)  # a jog command starts the control worker too
     qtbot.waitUntil(lambda: any(t.name == "manual-control" for t in threading.enumerate()))
-    ours = [t for t in threading.enumerate() if t.name.startswith(("acq-", "manual-"))]
-    assert len(ours) >= 6
+    win.ctx.settings["calibration.n_scans"].set(1000)  # a dark reference of 10 s
+    qtbot.mouseClick(win.calibration_panel.start_button, QtCore.Qt.MouseButton.LeftButton)
+    qtbot.mouseClick(win.calibration_panel.record_button, QtCore.Qt.MouseButton.LeftButton)
+    assert win.calibration_panel.progress.isVisible()
+    prefixes = ("acq-", "manual-", "calibration-")
+    ours = [t for t in threading.enumerate() if t.name.startswith(prefixes)]
+    assert len(ours) >= 7
     quit_action = next(
         a for a in win.menuBar().actions()[0].menu().actions() if a.text() == "&Quit"
     )
     quit_action.trigger()
     assert not win.isVisible()
-    left = [
-        t.name
-        for t in threading.enumerate()
-        if t.is_alive() and t.name.startswith(("acq-", "manual-"))
-    ]
+    left = [t.name for t in threading.enumerate() if t.is_alive() and t.name.startswith(prefixes)]
     assert left == []
 
 
