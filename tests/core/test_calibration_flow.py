@@ -107,7 +107,7 @@ def test_corrupt_stored_calibration_is_reported_not_fatal(app_home):
 
 def test_the_flow_advances_by_itself_and_its_version_moves_only_on_change(ctx):
     flow = ctx.calibration
-    flow.n_scans = 40
+    flow.n_scans = 200  # about 1 s at 200 spectra/s
     idle = flow.snapshot()
     time.sleep(0.1)  # spectra keep arriving; nothing the panel shows changes
     assert flow.snapshot().version == idle.version

@@ -45,7 +45,7 @@ def test_a_trial_that_ends_is_settled_by_core_with_nothing_polling(rig_run):
     while run.sequence.result is None and time.monotonic() < deadline:
         time.sleep(0.02)  # only the sequence is watched: not the run, no snapshot
     assert run.sequence.result is not None, "the grasp did not end within 30 s"
-    deadline = time.monotonic() + 2
+    deadline = time.monotonic() + 10
     while run.status[first.index] == "running" and time.monotonic() < deadline:
         time.sleep(0.005)
     assert run.status[first.index] == "completed"

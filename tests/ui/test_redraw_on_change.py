@@ -22,6 +22,7 @@ def pane_redraws(win) -> dict[str, int]:
 
 def test_idle_panes_do_not_redraw_while_the_plot_keeps_drawing(qtbot, open_window):
     win = open_window()
+    win.ctx.settings["calibration.n_scans"].set(100)  # a reference of about 1 s
     wait_new_spectra(qtbot, win, 3)
     qtbot.wait(200)  # the first ticks after the start settle
     before = pane_redraws(win)
