@@ -159,18 +159,19 @@ def test_quit_with_devices_running_leaves_no_thread(qtbot, open_window):
     wait_new_spectra(qtbot, win, 5)
     win.sim_panel.opening.setValue(20)  # a jog command starts the control worker too
     qtbot.waitUntil(lambda: any(t.name == "manual-control" for t in threading.enumerate()))
-    ours = [t for t in threading.enumerate() if t.name.startswith(("acq-", "manual-"))]
-    assert len(ours) >= 6
+    win.ctx.settings["calibration.n_scans"].set(1000)  # a dark reference of 10 s
+    qtbot.mouseClick(win.calibration_panel.start_button, QtCore.Qt.MouseButton.LeftButton)
+    qtbot.mouseClick(win.calibration_panel.record_button, QtCore.Qt.MouseButton.LeftButton)
+    assert win.calibration_panel.progress.isVisible()
+    prefixes = ("acq-", "manual-", "calibration-")
+    ours = [t for t in threading.enumerate() if t.name.startswith(prefixes)]
+    assert len(ours) >= 7
     quit_action = next(
         a for a in win.menuBar().actions()[0].menu().actions() if a.text() == "&Quit"
     )
     quit_action.trigger()
     assert not win.isVisible()
-    left = [
-        t.name
-        for t in threading.enumerate()
-        if t.is_alive() and t.name.startswith(("acq-", "manual-"))
-    ]
+    left = [t.name for t in threading.enumerate() if t.is_alive() and t.name.startswith(prefixes)]
     assert left == []
 
 
@@ -301,3 +302,37 @@ def test_reset_layout_puts_floated_and_closed_panes_back_in_their_tabs(qtbot, op
     qtbot.wait(100)  # the layout settles on the next event-loop turns
     after = visible_tab_groups(win)
     assert all(g in after for g in groups) and all(g in groups for g in after), after
+
+
+def test_an_installer_adds_a_pane_a_menu_and_a_stop_key_through_the_public_api(qtbot, open_window):
+    from spectrogui.ui.pane_host import DockArea
+
+    win = open_window()
+    titles = [a.text() for a in win.menuBar().actions()]
+    assert titles[-1] == "&Help" and "&Grasp" in titles and "C&lassification" in titles
+    assert win.menu("Help") is win.menu("&Help"), "one menu per name, with or without &"
+    about = win.menu("Help").addAction("About SpectroGUI")
+    assert about in win.menuBar().actions()[-1].menu().actions()
+
+    notes = QtWidgets.QLabel("notes")
+    dock = win.add_dock("notes", "Notes", notes, DockArea.RIGHT, tab_with="scene")
+    assert win.docks["notes"] is dock and dock.widget() is notes
+    view = [a.text() for a in win.menu("View").actions()]
+    assert view.index("Notes") < view.index("Reset layout"), "its toggle is among the panes'"
+    tools = win.menu("Tools")
+    titles = [a.text() for a in win.menuBar().actions()]
+    assert titles.index("&Tools") == len(titles) - 2, "a new menu goes before Help"
+    assert tools.title() == "&Tools"
+
+    stopped = []
+    win.add_stop_key("F9", lambda: stopped.append(True))
+    win.activateWindow()
+    qtbot.waitUntil(lambda: QtWidgets.QApplication.activeWindow() is win, timeout=3000)
+    qtbot.keyClick(win, QtCore.Qt.Key.Key_F9)
+    assert stopped == [True]
+    try:
+        win.add_dock("notes", "Again", QtWidgets.QLabel(), DockArea.LEFT)
+    except ValueError as err:
+        assert "notes" in str(err)
+    else:
+        raise AssertionError("a second pane with the same key was accepted")
