@@ -18,6 +18,19 @@ import threading
 NAME = "train"
 HELP = "train a spectrum classifier (NMF + logistic/SVM/MLP, PLS-DA grid search) and save it"
 
+#: The estimator keys of :data:`spectrogui.core.model.estimators.MODELS` and ``NMF_MODELS``
+#: (the default), spelled out so that building the argument parser does not import the ML
+#: stack (scipy, scikit-learn) into every ``spectrogui`` process; a test checks they agree.
+MODEL_CHOICES: tuple[str, ...] = (
+    "logistic",
+    "linear_svm",
+    "rbf_svm",
+    "mlp",
+    "plsda",
+    "snv_logistic",
+)
+NMF_MODEL_CHOICES: tuple[str, ...] = ("logistic", "linear_svm", "rbf_svm", "mlp")
+
 
 def parse_components(text: str) -> tuple[int, ...]:
     """``"2-20"``, ``"5,10,15"`` or ``"2-6,10"`` -> sorted tuple of ints (ValueError)."""
@@ -42,8 +55,6 @@ def parse_components(text: str) -> tuple[int, ...]:
 def add_arguments(parser) -> None:
     """Arguments: DATA..., --out, --models, --split, --preprocessing, --label-column,
     --group-column, --object-column, --components, --folds, --seed, --json."""
-    from spectrogui.core.model.estimators import MODELS, NMF_MODELS
-
     parser.add_argument(
         "data",
         nargs="+",
@@ -56,8 +67,8 @@ def add_arguments(parser) -> None:
     parser.add_argument(
         "--models",
         nargs="+",
-        choices=MODELS,
-        default=list(NMF_MODELS),
+        choices=MODEL_CHOICES,
+        default=list(NMF_MODEL_CHOICES),
         help="estimators to try (default: the four on NMF features; plsda and snv_logistic "
         "are measured as baselines on every run anyway)",
     )
