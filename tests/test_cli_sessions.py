@@ -1,12 +1,16 @@
-"""The session commands as a user runs them: ``spectrogui info|import|export`` in a process.
+"""The session commands as a user runs them: ``spectrogui info|import|export|record``.
 
 Bad files give one line on stderr naming the file and the problem, exit status 1, no
-traceback, and the file is left as it was.
+traceback, and the file is left as it was. Most cases call :func:`spectrogui.cli.main` in
+this process (:func:`run_cli`: what it prints, its exit code, and no log line that a process
+would show on stderr); each command also runs once as a real process (:func:`cli`), so the
+entry point, the exit status and stderr of a process are covered too.
 """
 
 from __future__ import annotations
 
 import json
+import logging
 import os
 import sqlite3
 import subprocess
@@ -17,6 +21,7 @@ import h5py
 import numpy as np
 import pytest
 
+from spectrogui import cli as spectrogui_cli
 from spectrogui.core.session import SCHEMA_VERSION, Session
 from tests.conftest import shared_data
 
@@ -24,6 +29,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def cli(*args, timeout: float = 120) -> subprocess.CompletedProcess:
+    """``spectrogui ARGS`` as a process (the smoke test of each command)."""
     env = {**os.environ, "QT_QPA_PLATFORM": "offscreen"}
     return subprocess.run(
         [sys.executable, "-m", "spectrogui", *map(str, args)],
@@ -33,6 +39,30 @@ def cli(*args, timeout: float = 120) -> subprocess.CompletedProcess:
         text=True,
         timeout=timeout,
     )
+
+
+@pytest.fixture
+def run_cli(capsys, caplog):
+    """``run_cli(*args)``: ``spectrogui ARGS`` in this process, as a CompletedProcess.
+
+    Its stderr also holds every log record of level INFO or above, as a process's would
+    (``spectrogui`` logs INFO and up to stderr); an exception escaping ``main`` fails the test.
+    """
+
+    def run(*args) -> subprocess.CompletedProcess:
+        argv = [str(a) for a in args]
+        capsys.readouterr()
+        caplog.clear()
+        with caplog.at_level(logging.INFO):
+            try:
+                code = spectrogui_cli.main(argv)
+            except SystemExit as exit_:  # argparse's usage errors
+                code = exit_.code
+        out, err = capsys.readouterr()
+        logged = "".join(f"{r.levelname} {r.name}: {r.getMessage()}\n" for r in caplog.records)
+        return subprocess.CompletedProcess(["spectrogui", *argv], code, out, err + logged)
+
+    return run
 
 
 def assert_one_clear_line(res: subprocess.CompletedProcess, command: str, *words: str):
@@ -132,19 +162,28 @@ BAD_NAMES = [f"truncated{f}.sgsession" for f in (0.002, 0.3, 0.7, 0.98)] + [
 
 @pytest.mark.parametrize("name", BAD_NAMES)
 @pytest.mark.parametrize("as_json", [False, True])
-def test_info_on_a_bad_file_is_one_clear_line_and_the_file_is_untouched(bad_files, name, as_json):
+def test_info_on_a_bad_file_is_one_clear_line_and_the_file_is_untouched(
+    bad_files, name, as_json, run_cli
+):
     path, words = bad_files[name]
     before = path.read_bytes()
-    res = cli("info", path, *(["--json"] if as_json else []))
+    res = run_cli("info", path, *(["--json"] if as_json else []))
     assert_one_clear_line(res, "info", str(path), *words)
     assert path.read_bytes() == before
 
 
-def test_info_on_a_missing_file_or_a_folder(tmp_path):
+def test_info_on_a_truncated_file_in_a_process_is_one_clear_line(bad_files):
+    path, words = bad_files["truncated0.3.sgsession"]
+    before = path.read_bytes()
+    assert_one_clear_line(cli("info", path, "--json"), "info", str(path), *words)
+    assert path.read_bytes() == before
+
+
+def test_info_on_a_missing_file_or_a_folder(tmp_path, run_cli):
     assert_one_clear_line(
-        cli("info", tmp_path / "nope.sgsession"), "info", "nope.sgsession", "does not exist"
+        run_cli("info", tmp_path / "nope.sgsession"), "info", "nope.sgsession", "does not exist"
     )
-    assert_one_clear_line(cli("info", tmp_path), "info", "is a folder")
+    assert_one_clear_line(run_cli("info", tmp_path), "info", "is a folder")
 
 
 def test_info_json_has_schema_trials_with_counts_and_stream_totals(tmp_path):
@@ -166,9 +205,9 @@ def test_info_json_has_schema_trials_with_counts_and_stream_totals(tmp_path):
     assert info["time_span_ns"] == [0, 10_000_000_000 + 29 * 10_000_000]
 
 
-def test_info_text_shows_trials_labels_counts_span_and_statuses(tmp_path):
+def test_info_text_shows_trials_labels_counts_span_and_statuses(tmp_path, run_cli):
     path = make_session(tmp_path / "s.sgsession")
-    res = cli("info", path)
+    res = run_cli("info", path)
     assert res.returncode == 0, res.stderr
     out = res.stdout
     assert "time span 10.3 s" in out
@@ -181,19 +220,23 @@ def test_info_text_shows_trials_labels_counts_span_and_statuses(tmp_path):
     ]
 
 
-def test_import_csv_bad_input_is_one_line_and_leaves_nothing_behind(tmp_path):
+def test_import_csv_bad_input_is_one_line_and_leaves_nothing_behind(tmp_path, run_cli):
     src = tmp_path / "ragged.csv"
     src.write_text("label,400,500\nkiwi,1,2\npear,3\n")
-    res = cli("import", "csv", src, "--out", tmp_path / "x.sgsession", "--label-column", "label")
+    res = run_cli(
+        "import", "csv", src, "--out", tmp_path / "x.sgsession", "--label-column", "label"
+    )
     assert_one_clear_line(res, "import", "ragged.csv", "line 3 has 2 fields")
     assert src.read_text() == "label,400,500\nkiwi,1,2\npear,3\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ragged.csv"]
     src.write_text("label,400,500\nkiwi,1,2\n")
-    res = cli("import", "csv", src, "--out", tmp_path / "x.sgsession", "--label-column", "class")
+    res = run_cli(
+        "import", "csv", src, "--out", tmp_path / "x.sgsession", "--label-column", "class"
+    )
     assert_one_clear_line(res, "import", "no label column 'class'", "'label', '400', '500'")
 
 
-def test_import_then_export_through_the_command_line(tmp_path):
+def test_import_then_export_through_the_command_line(tmp_path, run_cli):
     src = tmp_path / "s.csv"
     src.write_text("id,label,400,450.5\nA,kiwi,1,2\nA,kiwi,3,4\nB,pear,5,6\n")
     res = cli(
@@ -214,28 +257,28 @@ def test_import_then_export_through_the_command_line(tmp_path):
     with h5py.File(tmp_path / "h" / "s.h5", "r") as f:
         assert f["spectra/counts"][...].tolist() == [[1, 2], [3, 4], [5, 6]]
         assert [x.decode() for x in f["spectra/label"][...]] == ["kiwi", "kiwi", "pear"]
-    res = cli("export", tmp_path / "s.sgsession", "--format", "hdf5", "--out", tmp_path / "h")
+    res = run_cli("export", tmp_path / "s.sgsession", "--format", "hdf5", "--out", tmp_path / "h")
     assert_one_clear_line(res, "export", "s.h5", "already exists")
-    res = cli("export", tmp_path / "s.sgsession", "--format", "xls", "--out", tmp_path)
+    res = run_cli("export", tmp_path / "s.sgsession", "--format", "xls", "--out", tmp_path)
     assert res.returncode == 2 and "invalid choice" in res.stderr
     assert "Traceback" not in res.stderr
 
 
-def test_import_slurp_command_and_info(tmp_path):
+def test_import_slurp_command_and_info(tmp_path, run_cli):
     src = shared_data("slurp")
     out = tmp_path / "slurp.sgsession"
-    res = cli("import", "slurp", src, "--out", out)
+    res = run_cli("import", "slurp", src, "--out", out)
     assert res.returncode == 0, res.stderr
     assert "imported 276 trials (8,280 spectrometer, 8,280 mantispectra" in res.stdout
     assert "Traceback" not in res.stderr
-    info = json.loads(cli("info", out, "--json").stdout)
+    info = json.loads(run_cli("info", out, "--json").stdout)
     assert len(info["trials"]) == 276
     assert info["streams"]["spectrometer"] == 8280
     assert {t["attributes"]["content"] for t in info["trials"]} >= {"Empty", "Milk", "Coke"}
     assert info["calibrations"] == 1
 
 
-def test_record_sim_then_export_hdf5_gives_identical_spectra_labels_and_times(tmp_path):
+def test_record_sim_then_export_hdf5_gives_identical_spectra_labels_and_times(tmp_path, run_cli):
     out = tmp_path / "rec.sgsession"
     res = cli(
         "record", "--sim", "--seconds", "2", "--out", out, "--label", "kiwi/real", timeout=120
@@ -243,7 +286,7 @@ def test_record_sim_then_export_hdf5_gives_identical_spectra_labels_and_times(tm
     if res.returncode == 2 and "not available" in res.stdout + res.stderr:
         pytest.skip("spectrogui record is not available yet")
     assert res.returncode == 0, res.stderr
-    res = cli("export", out, "--format", "hdf5", "--out", tmp_path / "h")
+    res = run_cli("export", out, "--format", "hdf5", "--out", tmp_path / "h")
     assert res.returncode == 0, res.stderr
     with Session.open(out, read_only=True) as s, h5py.File(tmp_path / "h" / "rec.h5", "r") as f:
         sp = s.spectra()
