@@ -12,6 +12,7 @@ a copy plus a few drawing calls (well under 3 ms at 640x480).
 
 from __future__ import annotations
 
+import functools
 import math
 
 import cv2
@@ -34,19 +35,15 @@ class NoiseBank:
 
     ``NoiseBank((height, width), sigma=2.0, count=4, seed=0)``; :meth:`apply` adds one
     positive and subtracts one negative uint8 noise frame with saturation (cv2.add/subtract).
+    Banks of equal arguments share their (read-only) frames: making them costs about 0.1 s
+    at 640x480, paid once per process rather than per camera opened.
     """
 
     def __init__(
         self, shape_hw: tuple[int, int], *, sigma: float = 2.0, count: int = 4, seed: int = 0
     ) -> None:
-        rng = np.random.default_rng([int(seed), 0xCA3])
         h, w = shape_hw
-        self._pos = []
-        self._neg = []
-        for _ in range(count):
-            n = rng.normal(0.0, sigma, size=(h, w, 3)).astype(np.float32)
-            self._pos.append(np.clip(n, 0, 255).astype(np.uint8))
-            self._neg.append(np.clip(-n, 0, 255).astype(np.uint8))
+        self._pos, self._neg = _noise_frames(int(h), int(w), float(sigma), int(count), int(seed))
         self._count = count
 
     def apply(self, image: np.ndarray, frame_no: int) -> np.ndarray:
@@ -56,6 +53,22 @@ class NoiseBank:
         cv2.add(image, self._pos[i], dst=image)
         cv2.subtract(image, self._neg[j], dst=image)
         return image
+
+
+@functools.lru_cache(maxsize=8)
+def _noise_frames(
+    h: int, w: int, sigma: float, count: int, seed: int
+) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
+    """``count`` positive and negative (h, w, 3) uint8 noise frames of N(0, sigma), read-only."""
+    rng = np.random.default_rng([seed, 0xCA3])
+    pos, neg = [], []
+    for _ in range(count):
+        n = rng.normal(0.0, sigma, size=(h, w, 3)).astype(np.float32)
+        pos.append(np.clip(n, 0, 255).astype(np.uint8))
+        neg.append(np.clip(-n, 0, 255).astype(np.uint8))
+    for a in (*pos, *neg):
+        a.setflags(write=False)
+    return tuple(pos), tuple(neg)
 
 
 def put_label(image: np.ndarray, text: str) -> None:
