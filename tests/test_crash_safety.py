@@ -88,7 +88,7 @@ def test_sigkill_at_20_random_moments_loses_nothing_committed(tmp_path):
     env = env_for(tmp_path)
     earlier: list = []  # TrialInfo of the runs before, as they read after their kill
     for run in range(KILLS):
-        delay = rng.uniform(0.3, 2.5)
+        delay = rng.uniform(0.05, 1.2)
         log_path = tmp_path / f"run{run}.stderr"
         with open(log_path, "w") as err:
             proc = subprocess.Popen(
@@ -146,7 +146,7 @@ def test_sigkill_at_20_random_moments_loses_nothing_committed(tmp_path):
                 killed.counts,
             )
             assert sum(t.counts.get(stream, 0) for t in trials) == counts.get(stream, 0)
-        if delay > 1.0:  # long enough that the kill hit a recording with data in it
+        if delay > 0.6:  # long enough that the kill hit a recording with data in it
             assert reported["spectrometer"] > 0 and killed.counts["spectrometer"] > 0, where
         earlier = trials
 
