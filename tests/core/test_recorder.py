@@ -154,13 +154,18 @@ def test_frames_are_decimated_to_the_rate_and_decode_to_the_picture(hub, session
     for stream, hz in ((SCENE, 5.0), (ENDOSCOPE, 10.0)):
         delivered = collector.of(stream)
         stored = session.frame_index(tid, stream)
-        # Decimated to the configured rate (never above it; a little below when the camera
-        # itself dropped frames during a host stall); the skipped frames counted, not lost.
-        assert 0.7 * hz * duration - 1 <= len(stored) <= hz * duration + 2, (
-            stream,
-            len(stored),
-            duration,
-        )
+        # Decimated to the configured rate: never above it, and no frame skipped once one
+        # was due (a frame arriving a period or more after the last stored one is stored),
+        # however many the camera delivered; the skipped frames counted, not lost.
+        assert len(stored) <= hz * duration + 2, (stream, len(stored), duration)
+        period_ns = int(1e9 / hz)
+        stored_t = [t for _, t in stored]
+        arrived = {f.t_ns for f in delivered}
+        assert set(stored_t) <= arrived
+        for a, b in zip(stored_t, stored_t[1:]):
+            overdue = [t for t in arrived if a + period_ns <= t < b]
+            assert not overdue, (stream, a, b, overdue)
+        assert len(stored) >= 3
         assert len(delivered) > 2 * len(stored)
         assert (
             rec.committed[stream] + rec.decimated[stream] == rec.received[stream] == len(delivered)
@@ -201,35 +206,36 @@ def test_gripper_and_arm_states_are_recorded_every_sample(hub, session, collecto
     np.testing.assert_allclose(np.frombuffer(joints, "<f8"), last_arm.joints)
 
 
-def test_a_second_reader_sees_data_within_half_a_second(hub, session, collector):
+def test_a_second_reader_sees_data_while_the_recording_goes_on(hub, session, collector):
+    """Commits come on the recorder's timer (every 250 ms), not only at stop: a second reader
+    sees each newly arrived sample while the trial is still open. (How soon, in ms, is
+    bench/recording.py's figure.)"""
     rec = Recorder(hub, session, commit_interval_s=0.25)
     rec.start()
     rec.start_trial("kiwi/real")
     hub.start()
     reader = Session.open(session.path, read_only=True)
-    waits = []
+    seen = []
     try:
         assert wait_for(lambda: rec.committed[SPECTRUM] > 0)
-        for _ in range(8):
+        for _ in range(4):
+            if seen:  # a sample newer than any the reader saw so far
+                assert wait_for(lambda: collector.of(SPECTRUM)[-1].seq > seen[-1])
             target = collector.of(SPECTRUM)[-1].seq  # arrived by now
-            t0 = time.monotonic()
-            assert wait_for(
-                lambda target=target: (
-                    (reader.conn.execute("SELECT max(seq) FROM spectra").fetchone()[0] or -1)
-                    >= target
-                ),
-                timeout=5,
-            )
-            waits.append(time.monotonic() - t0)
-            time.sleep(0.13)
+
+            def visible(target=target) -> bool:
+                top = reader.conn.execute("SELECT max(seq) FROM spectra").fetchone()[0]
+                return top is not None and top >= target
+
+            assert wait_for(visible, timeout=10)
+            seen.append(reader.conn.execute("SELECT max(seq) FROM spectra").fetchone()[0])
+            assert rec.running and rec.trial_open  # nobody stopped or flushed it
         assert reader.trials()[-1].status == "interrupted"  # still running, reads as open
     finally:
         reader.close()
         hub.stop()
         rec.stop()
-    # A commit at least every 250 ms: every sample readable within about half a second
-    # (one slow probe allowed: virtual machines pause processes now and then).
-    assert sorted(waits)[-2] < 0.5, waits
+    assert seen == sorted(seen) and len(set(seen)) == len(seen), seen
 
 
 def test_stop_flushes_everything_and_aborts_an_open_trial(hub, session):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
@@ -248,19 +249,26 @@ def test_protective_stop_fails_the_trial_and_the_plan_can_skip_it(slow_env):
         s.close()
 
 
-def test_an_object_that_slips_out_during_hold_fails_the_trial_at_once(slow_env):
-    env = slow_env
+def test_an_object_that_slips_out_during_hold_fails_the_trial_at_once(tmp_path):
+    env = Env(tmp_path / "hold.sgsession", hold_s=60.0)  # a HOLD far longer than the wait
+    try:
+        _slip_during_hold_then_retry(env)
+    finally:
+        env.close()
+
+
+def _slip_during_hold_then_retry(env):
     env.world.place("kiwi/real")
     env.seq.start("kiwi/real", plan_index=0)
     assert wait_for(lambda: env.seq.phase == "HOLD", 15)
     env.rig.gripper.slip()
-    t0 = time.monotonic()
-    result = env.seq.join(5.0)
-    assert time.monotonic() - t0 < 0.5  # not at the end of HOLD, nor at RELEASE
+    result = env.seq.join(10.0)  # ended long before the 60 s HOLD would have, not at RELEASE
+    assert result is not None, "the slip went unnoticed until the end of HOLD"
     assert result.status == "failed" and result.phase == "HOLD"
     assert "slipped out of the fingers" in result.reason
     assert not env.rig.arm.state().moving
     env.seq.confirm_after_abort()
+    env.seq.config = dataclasses.replace(env.seq.config, hold_s=FAST["hold_s"])  # quick retry
     assert env.run("kiwi/real", plan_index=0).status == "completed"  # retried, held all along
     s = env.finish()
     try:

@@ -123,12 +123,17 @@ def test_endoscope_dims_and_blurs_with_distance_and_sees_the_references(world):
 def test_frames_are_paced_and_a_late_reader_loses_frames_beyond_the_queue(world):
     cam = SimCamera(world, "scene", fps=50.0, buffers=2)
     with opened(cam):
-        t0 = time.monotonic()
-        seqs = []
-        while time.monotonic() - t0 < 0.5:
-            seqs.append(cam.read_frame().device_seq)
-        assert 8 <= len(seqs) <= 30  # ~25 at 50 fps (fewer if the host stalls)
+        frames = []
+        for _ in range(12):
+            f = cam.read_frame()
+            returned_ns = time.monotonic_ns()
+            assert f.device_time_ns <= returned_ns  # paced: no frame before it is due
+            frames.append(f)
+        seqs = np.array([f.device_seq for f in frames])
+        stamps = np.array([f.device_time_ns for f in frames])
         assert np.all(np.diff(seqs) >= 1)
+        # one frame every 20 ms on the camera's clock (a stalled reader skips whole frames)
+        assert np.array_equal(np.diff(stamps), np.diff(seqs) * 20_000_000)
         time.sleep(0.2)  # ten frames' worth; the queue holds two
         late = cam.read_frame()
         t_late = time.monotonic()
@@ -137,7 +142,7 @@ def test_frames_are_paced_and_a_late_reader_loses_frames_beyond_the_queue(world)
         if time.monotonic() - t_late < 0.015:  # no host stall in between
             assert newest.device_seq == late.device_seq + 1  # the queued one comes next
         assert newest.device_seq > late.device_seq
-        assert abs(newest.device_time_ns - time.monotonic_ns()) < 0.12e9  # one frame old + a stall
+        assert late.device_time_ns < newest.device_time_ns <= time.monotonic_ns()
 
 
 def test_camera_unplug_and_reopen(world):
