@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import gc
+import logging
 import os
+import subprocess
 import threading
 import time
 from pathlib import Path
@@ -71,9 +73,98 @@ def no_leaked_widgets(request):
 
 
 @pytest.fixture
+def run_cli(capsys, caplog):
+    """``run_cli(*args)``: ``spectrogui ARGS`` in this process, as a CompletedProcess.
+
+    Its stderr also holds every log record of level INFO or above, as a process's would
+    (``spectrogui`` logs INFO and up to stderr); an exception escaping ``main`` fails the test.
+    """
+    from spectrogui import cli
+
+    def run(*args) -> subprocess.CompletedProcess:
+        argv = [str(a) for a in args]
+        capsys.readouterr()
+        caplog.clear()
+        with caplog.at_level(logging.INFO):
+            try:
+                code = cli.main(argv)
+            except SystemExit as exit_:  # argparse's usage errors
+                code = exit_.code
+        out, err = capsys.readouterr()
+        logged = "".join(f"{r.levelname} {r.name}: {r.getMessage()}\n" for r in caplog.records)
+        return subprocess.CompletedProcess(["spectrogui", *argv], code, out, err + logged)
+
+    return run
+
+
+@pytest.fixture
 def app_home(tmp_path, monkeypatch) -> Path:
     """An empty settings folder for the app, used instead of the user's."""
     home = tmp_path / "home"
     home.mkdir()
     monkeypatch.setenv("SPECTROGUI_HOME", str(home))
     return home
+
+
+# -- trained models, one per test session (training takes seconds; tests only read them) ----
+
+#: Visually similar pairs (real vs fake twin) and two other fruits: the live-grasp classes.
+LIVE_CLASSES = (
+    "green apple/real",
+    "green apple/fake",
+    "banana/real",
+    "banana/fake",
+    "kiwi/real",
+    "lemon/fake",
+)
+#: Two fruits and their fakes at 150 pixels, 420-1000 nm: the command-line data sets
+#: (tests/test_train_command.py writes CSV files of the same kind).
+CLI_CLASSES = ("kiwi/real", "kiwi/fake", "banana/real", "banana/fake")
+CLI_WAVELENGTHS = (420.0, 1000.0, 150)
+
+
+@pytest.fixture(scope="session")
+def live_model():
+    """A small real model of :data:`LIVE_CLASSES`: logistic regression on NMF features of
+    simulated grasps (TrainedModel; test accuracy > 0.9). Shared: do not modify it."""
+    from spectrogui.core.model.synthetic import make_sim_dataset
+    from spectrogui.core.model.training import TrainingConfig, train
+
+    data = make_sim_dataset(960, classes=list(LIVE_CLASSES), trials_per_class=4, seed=3)
+    result = train(
+        data,
+        TrainingConfig(models=("logistic",), components=(6, 8), folds=3, split="trial", seed=0),
+    )
+    assert result.best.test_accuracy > 0.9, result.format_table()
+    return result.model
+
+
+@pytest.fixture(scope="session")
+def four_estimators():
+    """``(dataset, TrainingResult)``: all four estimators (one grid point each, 4 NMF components)
+    trained on 480 simulated spectra of :data:`CLI_CLASSES` at :data:`CLI_WAVELENGTHS`.
+    Shared: do not modify it."""
+    import numpy as np
+
+    from spectrogui.core.model.synthetic import make_sim_dataset
+    from spectrogui.core.model.training import TrainingConfig, train
+
+    ds = make_sim_dataset(
+        480,
+        classes=list(CLI_CLASSES),
+        trials_per_class=4,
+        seed=1,
+        wavelengths=np.linspace(*CLI_WAVELENGTHS),
+        integration_time_ms=0.3,
+    )
+    cfg = TrainingConfig(
+        components=(4,),
+        folds=2,
+        grids={
+            "logistic": {"C": [1.0]},
+            "linear_svm": {"C": [1.0]},
+            "rbf_svm": {"C": [10.0], "gamma": [0.1]},
+            "mlp": {"hidden_layer_sizes": [[16]]},
+        },
+    )
+    return ds, train(ds, cfg)

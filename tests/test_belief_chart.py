@@ -11,28 +11,18 @@ from PySide6 import QtCore, QtWidgets
 from spectrogui.app import build_context
 from spectrogui.core.grasp.sequence import GraspSequence, SequenceConfig
 from spectrogui.core.model.model_file import save_model
-from spectrogui.core.model.synthetic import make_sim_dataset
-from spectrogui.core.model.training import TrainingConfig, train
 from spectrogui.core.spectra.calibration_procedure import CalibrationStep
 from spectrogui.core.taxonomy.classes import default_taxonomy
+from tests.conftest import LIVE_CLASSES
 
-CLASSES = [
-    "green apple/real",
-    "green apple/fake",
-    "banana/real",
-    "banana/fake",
-    "kiwi/real",
-    "lemon/fake",
-]
+CLASSES = list(LIVE_CLASSES)
 LEFT = QtCore.Qt.MouseButton.LeftButton
 
 
 @pytest.fixture(scope="module")
-def model_file(tmp_path_factory):
-    data = make_sim_dataset(960, classes=CLASSES, trials_per_class=4, seed=4)
-    result = train(data, TrainingConfig(models=("logistic",), components=(6,), folds=3))
+def model_file(tmp_path_factory, live_model):
     path = tmp_path_factory.mktemp("model") / "live.sgmodel"
-    save_model(result.model, path)
+    save_model(live_model, path)
     return path
 
 

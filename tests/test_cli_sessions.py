@@ -3,14 +3,13 @@
 Bad files give one line on stderr naming the file and the problem, exit status 1, no
 traceback, and the file is left as it was. Most cases call :func:`spectrogui.cli.main` in
 this process (:func:`run_cli`: what it prints, its exit code, and no log line that a process
-would show on stderr); each command also runs once as a real process (:func:`cli`), so the
+would show on stderr; the fixture is in conftest.py); each command also runs once as a real process (:func:`cli`), so the
 entry point, the exit status and stderr of a process are covered too.
 """
 
 from __future__ import annotations
 
 import json
-import logging
 import os
 import sqlite3
 import subprocess
@@ -21,7 +20,6 @@ import h5py
 import numpy as np
 import pytest
 
-from spectrogui import cli as spectrogui_cli
 from spectrogui.core.session import SCHEMA_VERSION, Session
 from tests.conftest import shared_data
 
@@ -39,30 +37,6 @@ def cli(*args, timeout: float = 120) -> subprocess.CompletedProcess:
         text=True,
         timeout=timeout,
     )
-
-
-@pytest.fixture
-def run_cli(capsys, caplog):
-    """``run_cli(*args)``: ``spectrogui ARGS`` in this process, as a CompletedProcess.
-
-    Its stderr also holds every log record of level INFO or above, as a process's would
-    (``spectrogui`` logs INFO and up to stderr); an exception escaping ``main`` fails the test.
-    """
-
-    def run(*args) -> subprocess.CompletedProcess:
-        argv = [str(a) for a in args]
-        capsys.readouterr()
-        caplog.clear()
-        with caplog.at_level(logging.INFO):
-            try:
-                code = spectrogui_cli.main(argv)
-            except SystemExit as exit_:  # argparse's usage errors
-                code = exit_.code
-        out, err = capsys.readouterr()
-        logged = "".join(f"{r.levelname} {r.name}: {r.getMessage()}\n" for r in caplog.records)
-        return subprocess.CompletedProcess(["spectrogui", *argv], code, out, err + logged)
-
-    return run
 
 
 def assert_one_clear_line(res: subprocess.CompletedProcess, command: str, *words: str):

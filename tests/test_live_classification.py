@@ -14,38 +14,24 @@ from spectrogui.commands.info import render, summarize
 from spectrogui.core.acquisition.hub import AcquisitionHub
 from spectrogui.core.grasp.sequence import GraspSequence, SequenceConfig
 from spectrogui.core.model.live_engine import LiveClassification, SignalGate
-from spectrogui.core.model.synthetic import make_sim_dataset
-from spectrogui.core.model.training import TrainingConfig, train
 from spectrogui.core.session import SCHEMA_VERSION, Session
 from spectrogui.core.session.recorder import Recorder
 from spectrogui.core.session.schema import DDL, PREDICTIONS_DDL
 from spectrogui.core.spectra.calibration_procedure import CalibrationFlow, CalibrationStep
 from spectrogui.devices.sim import build_sim_rig
+from tests.conftest import LIVE_CLASSES
 
 from .waiting import wait_for
 
 #: Visually similar pairs (real vs fake twin) and two other fruits.
-CLASSES = [
-    "green apple/real",
-    "green apple/fake",
-    "banana/real",
-    "banana/fake",
-    "kiwi/real",
-    "lemon/fake",
-]
+CLASSES = list(LIVE_CLASSES)
 FAST = dict(speed_m_s=1.0, grip_speed=0.3, hold_s=0.3)
 
 
-@pytest.fixture(scope="module")
-def model():
-    """A small real model: logistic regression on simulated grasps of six classes."""
-    data = make_sim_dataset(960, classes=CLASSES, trials_per_class=4, seed=3)
-    result = train(
-        data,
-        TrainingConfig(models=("logistic",), components=(6, 8), folds=3, split="trial", seed=0),
-    )
-    assert result.best.test_accuracy > 0.9, result.format_table()
-    return result.model
+@pytest.fixture
+def model(live_model):
+    """The session's small real model of six classes (tests/conftest.py)."""
+    return live_model
 
 
 class Rig:

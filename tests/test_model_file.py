@@ -9,31 +9,14 @@ import zipfile
 import numpy as np
 import pytest
 
-from spectrogui.core.model import ModelFileError, TrainingConfig, load_model, save_model, train
+from spectrogui.core.model import ModelFileError, load_model, save_model
 from spectrogui.core.model.model_file import unwrap_payload, wrap_payload
-from spectrogui.core.model.synthetic import make_sim_dataset
 
 
-@pytest.fixture(scope="module")
-def models():
-    ds = make_sim_dataset(
-        640,
-        classes=["kiwi/real", "kiwi/fake", "plum/real", "plum/fake"],
-        trials_per_class=4,
-        seed=4,
-        integration_time_ms=0.2,
-    )
-    cfg = TrainingConfig(
-        components=(3, 5),
-        folds=3,
-        grids={
-            "logistic": {"C": [1.0]},
-            "linear_svm": {"C": [1.0]},
-            "rbf_svm": {"C": [10.0], "gamma": [0.1]},
-            "mlp": {"hidden_layer_sizes": [[16]]},
-        },
-    )
-    return ds, train(ds, cfg)
+@pytest.fixture
+def models(four_estimators):
+    """(dataset, result) of the four estimators trained once per session (conftest.py)."""
+    return four_estimators
 
 
 def test_saved_and_loaded_models_give_identical_probabilities(models, tmp_path):

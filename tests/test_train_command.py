@@ -13,9 +13,10 @@ import numpy as np
 
 from spectrogui.core.model.synthetic import make_sim_dataset, sim_calibration
 from spectrogui.core.session import Session
+from tests.conftest import CLI_CLASSES, CLI_WAVELENGTHS
 
 ROOT = Path(__file__).resolve().parents[1]
-CLASSES = ["kiwi/real", "kiwi/fake", "banana/real", "banana/fake"]
+CLASSES = list(CLI_CLASSES)  # the classes of the session-wide trained models
 FAST = ["--components", "3-5", "--folds", "3", "--preprocessing", "mean"]
 
 
@@ -46,7 +47,7 @@ def write_csv(path: Path, seed: int, nan_rows: int = 0) -> Path:
         classes=CLASSES,
         trials_per_class=4,
         seed=seed,
-        wavelengths=np.linspace(420, 1000, 150),
+        wavelengths=np.linspace(*CLI_WAVELENGTHS),
         integration_time_ms=0.3,
     )
     with open(path, "w", newline="") as f:
@@ -101,9 +102,22 @@ def make_session(path: Path, seed: int) -> Path:
 
 
 def test_train_and_evaluate_on_csv(tmp_path):
+    """The two commands as processes (the other tests here call them in-process)."""
     data = write_csv(tmp_path / "train.csv", seed=1, nan_rows=3)
     model = tmp_path / "m.sgmodel"
-    res = cli("train", data, "--out", model, "--group-column", "trial", *FAST, "--json")
+    res = cli(
+        "train",
+        data,
+        "--out",
+        model,
+        "--group-column",
+        "trial",
+        *FAST,
+        "--json",
+        "--models",
+        "rbf_svm",
+        "logistic",  # all four: tests/test_model_file.py, in-process
+    )
     assert res.returncode == 0, res.stderr
     assert "%" in res.stderr and "dropped 3 row(s)" in res.stderr  # progress bar, warning
     assert "RBF SVM" in res.stdout and "Logistic" in res.stdout
@@ -125,14 +139,14 @@ def test_train_and_evaluate_on_csv(tmp_path):
     assert out["sequence_accuracy"] is None
 
 
-def test_train_and_evaluate_on_recorded_sessions(tmp_path):
+def test_train_and_evaluate_on_recorded_sessions(tmp_path, run_cli):
     a = make_session(tmp_path / "a.sgsession", seed=3)
     b = make_session(tmp_path / "b.sgsession", seed=4)
     model = tmp_path / "s.sgmodel"
-    res = cli("train", a, "--out", model, "--models", "rbf_svm", "logistic", *FAST)
+    res = run_cli("train", a, "--out", model, "--models", "rbf_svm", "logistic", *FAST)
     assert res.returncode == 0, res.stderr
     assert "MLP" not in res.stdout and "saved" in res.stdout
-    res = cli("evaluate", model, b, "--json")
+    res = run_cli("evaluate", model, b, "--json")
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout.strip().splitlines()[-1])
     assert out["n"] == 480 - 30  # the excluded trial is left out
@@ -140,21 +154,23 @@ def test_train_and_evaluate_on_recorded_sessions(tmp_path):
     assert out["sequence_accuracy"] and len(out["sequence_accuracy"]) == 10
 
 
-def test_bad_input_gives_one_clear_line(tmp_path):
+def test_bad_input_gives_one_clear_line(tmp_path, run_cli):
     data = write_csv(tmp_path / "d.csv", seed=1)
-    line = one_clear_line(cli("train", tmp_path / "missing.csv", "--out", tmp_path / "x"), "train")
+    line = one_clear_line(
+        run_cli("train", tmp_path / "missing.csv", "--out", tmp_path / "x"), "train"
+    )
     assert "does not exist" in line
     nolabel = tmp_path / "nolabel.csv"
     nolabel.write_text("400,500,600\n0.1,0.2,0.3\n0.2,0.3,0.4\n")
     assert "no label column" in one_clear_line(
-        cli("train", nolabel, "--out", tmp_path / "x"), "train"
+        run_cli("train", nolabel, "--out", tmp_path / "x"), "train"
     )
     single = tmp_path / "single.csv"
     single.write_text("label,400,500,600,700\n" + "a,0.1,0.2,0.3,0.4\n" * 5)
     assert "two classes" in one_clear_line(
-        cli("train", single, "--out", tmp_path / "x", "--split", "spectrum"), "train"
+        run_cli("train", single, "--out", tmp_path / "x", "--split", "spectrum"), "train"
     )
-    res = cli(
+    res = run_cli(
         "train",
         data,
         "--out",
@@ -172,13 +188,13 @@ def test_bad_input_gives_one_clear_line(tmp_path):
     short = tmp_path / "short.csv"
     short.write_text("label,1500,1600,1700\nkiwi/real,0.1,0.2,0.3\n")
     assert "do not overlap" in one_clear_line(
-        cli("evaluate", tmp_path / "m.sgmodel", short), "evaluate"
+        run_cli("evaluate", tmp_path / "m.sgmodel", short), "evaluate"
     )
     tampered = tmp_path / "t.sgmodel"
     raw = bytearray((tmp_path / "m.sgmodel").read_bytes())
     raw[len(raw) // 3] ^= 0x55
     tampered.write_bytes(bytes(raw))
-    assert "t.sgmodel" in one_clear_line(cli("evaluate", tampered, data), "evaluate")
+    assert "t.sgmodel" in one_clear_line(run_cli("evaluate", tampered, data), "evaluate")
 
 
 def test_train_json_has_the_honest_figures_and_evaluate_warns_on_training_data(tmp_path):
