@@ -24,15 +24,22 @@ from ..grasp_checks import check_grasp_trials
 from ..waiting import wait_for
 
 FAST = dict(speed_m_s=1.0, grip_speed=1.0, hold_s=0.1)
+#: Simulated arm and fingers this many times faster than commanded, where a test does not
+#: act in the middle of a move (a grasp then takes about 0.5 s instead of 2 s).
+QUICK = 4.0
 
 
 class Env:
     """A simulated rig, hub, session and recorder, stopped in the right order."""
 
-    def __init__(self, path, **config) -> None:
+    def __init__(self, path, *, time_scale: float = 1.0, **config) -> None:
         self.path = path
         self.rig = build_sim_rig(
-            seed=5, spectrometer_rate_hz=150.0, camera_fps=10.0, gripper_activation_s=0.05
+            seed=5,
+            spectrometer_rate_hz=150.0,
+            camera_fps=10.0,
+            gripper_activation_s=0.05,
+            time_scale=time_scale,
         )
         self.world = self.rig.world
         self.hub = AcquisitionHub(self.rig)
@@ -41,6 +48,9 @@ class Env:
         self.recorder = Recorder(self.hub, self.session, frame_rate_hz=None)
         self.recorder.start()
         self.hub.start()
+        # Both cameras streaming before the first grasp marks their frames (the first
+        # frames take a while on a loaded machine).
+        assert wait_for(lambda: all(self.hub.latest(c) is not None for c in ("scene", "endoscope")))
         self.changes = []
         self.seq = GraspSequence(
             self.rig.arm,
@@ -78,7 +88,7 @@ class Env:
 
 @pytest.fixture
 def env(tmp_path):
-    e = Env(tmp_path / "seq.sgsession")
+    e = Env(tmp_path / "seq.sgsession", time_scale=QUICK)
     yield e
     e.close()
 
@@ -250,7 +260,7 @@ def test_protective_stop_fails_the_trial_and_the_plan_can_skip_it(slow_env):
 
 
 def test_an_object_that_slips_out_during_hold_fails_the_trial_at_once(tmp_path):
-    env = Env(tmp_path / "hold.sgsession", hold_s=60.0)  # a HOLD far longer than the wait
+    env = Env(tmp_path / "hold.sgsession", time_scale=QUICK, hold_s=60.0)  # HOLD >> the wait
     try:
         _slip_during_hold_then_retry(env)
     finally:

@@ -105,3 +105,30 @@ def test_needs_to_be_open(world):
         a.state()
     with pytest.raises(DeviceDisconnected):
         a.move_linear(world.GRASP)
+
+
+@pytest.mark.parametrize("scale", [1.0, 4.0])
+def test_a_time_scaled_arm_moves_that_many_times_faster_than_commanded(world, scale):
+    arm = SimArm(world, time_scale=scale)
+    arm.open()
+    start = arm.state().tcp_pose
+    target = start.copy()
+    target[2] += 0.1
+    t_before = time.monotonic_ns()
+    arm.move_linear(target, speed=0.05)
+    t_after = time.monotonic_ns()
+    st = arm.state()
+    arm.stop()
+    arm.close()
+    # The pose at the state's own time lies where the scaled speed puts it (the move began
+    # between t_before and t_after), whatever the load on the machine.
+    travelled = float(np.linalg.norm(st.tcp_pose[:3] - start[:3]))
+    v = 0.05 * scale
+    lo = min(0.1, v * (st.device_time_ns - t_after) / 1e9)
+    hi = min(0.1, v * (st.device_time_ns - t_before) / 1e9)
+    assert lo - 1e-9 <= travelled <= hi + 1e-9
+
+
+def test_time_scale_must_be_positive(world):
+    with pytest.raises(ValueError, match="time_scale"):
+        SimArm(world, time_scale=0)

@@ -168,3 +168,21 @@ def test_out_of_range_commands_are_refused(gripper):
         gripper.move(10.0, force_n=500.0)
     with pytest.raises(ValueError):
         gripper.inject_fault(0x42)
+
+
+@pytest.mark.parametrize("scale", [1.0, 4.0])
+def test_time_scaled_fingers_move_that_many_times_faster(world, scale):
+    g = SimGripper(world, activation_s=0.0, time_scale=scale)
+    g.open()
+    g.activate()
+    start = g.status().position_mm
+    t_before = time.monotonic_ns()
+    g.move(start - 5.0, speed=0.0)  # 20 mm/s at speed 0, 5 mm: a quarter second unscaled
+    t_after = time.monotonic_ns()
+    st = g.status()
+    g.close()
+    travelled = start - st.position_mm
+    v = 20.0 * scale  # mm/s
+    lo = min(5.0, v * (st.device_time_ns - t_after) / 1e9)
+    hi = min(5.0, v * (st.device_time_ns - t_before) / 1e9)
+    assert lo - 1e-9 <= travelled <= hi + 1e-9

@@ -51,6 +51,7 @@ def build_sim_rig(
     initial_target: str | None = "green apple/real",
     gripper_activation_s: float = 0.5,
     spectrometer_buffer_s: float = 0.25,
+    time_scale: float = 1.0,
 ) -> Rig:
     """A :class:`~spectrogui.devices.rig.Rig` of simulated devices sharing one world.
 
@@ -66,6 +67,10 @@ def build_sim_rig(
     spectrometers with an on-board buffer do, so that a host that stalls briefly (virtual
     machines here pause a process for 30-150 ms several times a minute) catches up instead of
     losing scans; a reader that falls further behind loses them, and the hub counts them.
+
+    ``time_scale`` > 1 runs the arm's moves and the fingers that many times faster than
+    commanded, so tests run simulated grasps faster than real time; the spectrometer and the
+    cameras keep their real rates, and every timestamp stays on ``time.monotonic_ns``.
     """
     fifo_depth = max(64, math.ceil(spectrometer_buffer_s * spectrometer_rate_hz))
     world = SimWorld(seed=seed, target=initial_target)
@@ -87,9 +92,13 @@ def build_sim_rig(
         name="endoscope camera",
     )
     gripper = SimGripper(
-        world, name="gripper", seed=world.derive_seed("gripper"), activation_s=gripper_activation_s
+        world,
+        name="gripper",
+        seed=world.derive_seed("gripper"),
+        activation_s=gripper_activation_s,
+        time_scale=time_scale,
     )
-    arm = SimArm(world, name="arm", seed=world.derive_seed("arm"))
+    arm = SimArm(world, name="arm", seed=world.derive_seed("arm"), time_scale=time_scale)
     return Rig(
         spectrometer=spectrometer,
         scene_camera=scene,

@@ -57,8 +57,10 @@ class SimArm(Arm):
     """A simulated UR3e acting on a :class:`SimWorld`.
 
     ``SimArm(world, *, name="arm", seed=0, initial_pose=None, reach_m=0.5, min_z_m=0.025,
-    max_speed=1.0, max_angular_speed=1.0)``. It starts at ``initial_pose`` (default the
-    world's GRASP pose, fingers either side of the object) and puts the world's TCP there.
+    max_speed=1.0, max_angular_speed=1.0, time_scale=1.0)``. It starts at ``initial_pose``
+    (default the world's GRASP pose, fingers either side of the object) and puts the world's
+    TCP there. ``time_scale`` > 1 makes every move that many times faster than commanded
+    (tests run simulated grasps faster than real time; 1 is the real arm's timing).
 
     :meth:`move_linear` interpolates the pose linearly at ``speed`` m/s (rotations at up to
     ``max_angular_speed`` rad/s; acceleration is accepted but not modelled). The workspace
@@ -79,9 +81,13 @@ class SimArm(Arm):
         min_z_m: float = 0.025,
         max_speed: float = 1.0,
         max_angular_speed: float = 1.0,
+        time_scale: float = 1.0,
     ) -> None:
         super().__init__(name)
+        if not (math.isfinite(time_scale) and time_scale > 0):
+            raise ValueError(f"time_scale must be a positive number, not {time_scale!r}")
         self._world = world
+        self._time_scale = float(time_scale)
         self._lock = threading.Lock()
         self._reach = float(reach_m)
         self._min_z = float(min_z_m)
@@ -170,7 +176,7 @@ class SimArm(Arm):
                 )
             now = time.monotonic_ns()
             start = self._motion.at(now)
-            self._motion = Motion.linear(start, target, v, now, metric=metric)
+            self._motion = Motion.linear(start, target, v * self._time_scale, now, metric=metric)
             self._world.set_arm_motion(self._motion)
 
     def _halt(self) -> None:

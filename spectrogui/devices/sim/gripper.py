@@ -6,6 +6,7 @@ No thread: the finger position is computed from the elapsed time whenever anyone
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 
@@ -34,8 +35,10 @@ _FORCE_RAMP_S = 0.15  # time for the grip force to build up after contact
 class SimGripper(Gripper):
     """A simulated Robotiq 2F-85 acting on a :class:`SimWorld`.
 
-    ``SimGripper(world, *, name="gripper", seed=0, activation_s=0.5, initial_opening_mm=None)``
-    (default: the world's current finger opening).
+    ``SimGripper(world, *, name="gripper", seed=0, activation_s=0.5, initial_opening_mm=None,
+    time_scale=1.0)`` (default: the world's current finger opening). ``time_scale`` > 1 runs
+    the fingers' motion and the force ramp that many times faster (tests run simulated grasps
+    faster than real time; 1 is the real gripper's timing; ``activation_s`` is as given).
 
     * :meth:`activate` takes ``activation_s`` (the status says activated afterwards); moving
       before that raises :class:`DeviceFault` code 0x07 "activate first".
@@ -58,9 +61,13 @@ class SimGripper(Gripper):
         seed: int = 0,
         activation_s: float = 0.5,
         initial_opening_mm: float | None = None,
+        time_scale: float = 1.0,
     ) -> None:
         super().__init__(name)
+        if not (math.isfinite(time_scale) and time_scale > 0):
+            raise ValueError(f"time_scale must be a positive number, not {time_scale!r}")
         self._world = world
+        self._time_scale = float(time_scale)
         self._activation_ns = int(activation_s * 1e9)
         self._lock = threading.RLock()
         opening = (
@@ -132,7 +139,8 @@ class SimGripper(Gripper):
 
     # ------------------------------------------------------------------ motion
     def _speed_mm_s(self, speed: float) -> float:
-        return MIN_SPEED_MM_S + (MAX_SPEED_MM_S - MIN_SPEED_MM_S) * speed
+        """Finger speed of the simulation (mm/s): the Robotiq's at ``speed``, time-scaled."""
+        return (MIN_SPEED_MM_S + (MAX_SPEED_MM_S - MIN_SPEED_MM_S) * speed) * self._time_scale
 
     def _freeze(self, now: int) -> None:
         """(lock held) Stop the fingers where they are at ``now``, keeping a grip."""
@@ -212,7 +220,7 @@ class SimGripper(Gripper):
             force = 0.0
             if contact:
                 obj = ObjectDetection.CONTACT_CLOSING
-                ramp = min(1.0, (now - self._contact_ns) / (_FORCE_RAMP_S * 1e9))
+                ramp = min(1.0, (now - self._contact_ns) * self._time_scale / (_FORCE_RAMP_S * 1e9))
                 force = self._force_req * ramp
                 moving = False
             elif moving:
