@@ -25,8 +25,12 @@ run: $(STAMP) system-deps
 	  echo "No display found (DISPLAY is empty): run this on a desktop, or try 'xvfb-run make run'."
 	$(PY) -m spectrogui $(ARGS)
 
+# Two test processes (pytest-xdist); a module's tests, and modules sharing a trained model,
+# stay in one (tests/conftest.py). PYTHONDONTWRITEBYTECODE is cleared so the many child
+# processes (`spectrogui record`, emulators) reuse compiled bytecode instead of compiling
+# the package each time. PYTEST_ARGS="-n 0" runs everything in one process.
 test: $(STAMP) lint
-	QT_QPA_PLATFORM=offscreen $(PY) -m pytest $(PYTEST_ARGS)
+	QT_QPA_PLATFORM=offscreen PYTHONDONTWRITEBYTECODE= $(PY) -m pytest -n 2 --dist loadgroup $(PYTEST_ARGS)
 
 # Style (ruff) and layer rules (import-linter contracts in pyproject.toml).
 lint: $(STAMP)

@@ -30,6 +30,30 @@ def shared_data(*parts: str) -> Path:
     return path
 
 
+#: Test modules that share a session-wide fixture: run in one process under pytest-xdist,
+#: so the fixture is built once (``make test`` runs ``-n 2 --dist loadgroup``).
+SHARED_FIXTURE_GROUPS = {
+    "test_live_classification.py": "live_model",
+    "test_belief_chart.py": "live_model",
+    "test_model_file.py": "four_estimators",
+    "test_evaluate_command.py": "four_estimators",
+}
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    """Under pytest-xdist, keep each module's tests in one process (its module fixtures are
+    built once) and modules sharing a session fixture together (:data:`SHARED_FIXTURE_GROUPS`)."""
+    if not config.pluginmanager.hasplugin("xdist"):
+        return
+    for item in items:
+        if item.get_closest_marker("xdist_group") is None:
+            name = item.path.name
+            item.add_marker(
+                pytest.mark.xdist_group(SHARED_FIXTURE_GROUPS.get(name, str(item.path)))
+            )
+
+
 @pytest.fixture(autouse=True)
 def no_leaked_threads():
     """Fail a test that leaves a non-daemon thread running (every thread needs an owner)."""
