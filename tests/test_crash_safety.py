@@ -57,8 +57,11 @@ def parse_committed(line: str) -> dict[str, int]:
     return {k: int(v) for k, v in (part.split("=") for part in line.split()[1:])}
 
 
-def read_until_first_commit(proc: subprocess.Popen, timeout_s: float = 30.0) -> list[str]:
-    """Lines of stdout up to and including the first ``committed`` line."""
+def read_until_first_commit(
+    proc: subprocess.Popen, timeout_s: float = 30.0, *, with_spectra: bool = False
+) -> list[str]:
+    """Lines of stdout up to and including the first ``committed`` line (``with_spectra``:
+    the first that counts spectra, i.e. the recording has data in the file)."""
     lines = []
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
@@ -66,7 +69,9 @@ def read_until_first_commit(proc: subprocess.Popen, timeout_s: float = 30.0) -> 
         if not line:
             break
         lines.append(line.rstrip("\n"))
-        if line.startswith("committed "):
+        if line.startswith("committed ") and (
+            not with_spectra or parse_committed(line)["spectrometer"] > 0
+        ):
             return lines
     raise AssertionError(f"no commit reported; stdout so far: {lines}")
 
@@ -89,6 +94,10 @@ def test_sigkill_at_20_random_moments_loses_nothing_committed(tmp_path):
     earlier: list = []  # TrialInfo of the runs before, as they read after their kill
     for run in range(KILLS):
         delay = rng.uniform(0.05, 1.2)
+        # Every other run is killed while spectra are flowing into the file (after a commit
+        # that holds some, whatever the machine's load); the others at any moment after
+        # the recorder's first commit, possibly before any data.
+        with_data = run % 2 == 1
         log_path = tmp_path / f"run{run}.stderr"
         with open(log_path, "w") as err:
             proc = subprocess.Popen(
@@ -100,7 +109,7 @@ def test_sigkill_at_20_random_moments_loses_nothing_committed(tmp_path):
                 cwd=tmp_path,
             )
             try:
-                lines = read_until_first_commit(proc)
+                lines = read_until_first_commit(proc, with_spectra=with_data)
                 time.sleep(delay)
                 proc.send_signal(signal.SIGKILL)
                 lines += proc.stdout.read().splitlines()  # what it printed before dying
@@ -110,7 +119,7 @@ def test_sigkill_at_20_random_moments_loses_nothing_committed(tmp_path):
                 proc.stdout.close()
         assert proc.returncode == -signal.SIGKILL, log_path.read_text()
         reported = parse_committed([ln for ln in lines if ln.startswith("committed ")][-1])
-        where = f"run {run}, killed {delay:.2f} s after its first commit"
+        where = f"run {run}, killed {delay:.2f} s after its first commit (data: {with_data})"
 
         # The file opens read-only (as the review would, before any recovery) ...
         trials, counts, progress = snapshot(path, read_only=True)
@@ -146,7 +155,7 @@ def test_sigkill_at_20_random_moments_loses_nothing_committed(tmp_path):
                 killed.counts,
             )
             assert sum(t.counts.get(stream, 0) for t in trials) == counts.get(stream, 0)
-        if delay > 0.6:  # long enough that the kill hit a recording with data in it
+        if with_data:  # the kill hit a recording with data in it
             assert reported["spectrometer"] > 0 and killed.counts["spectrometer"] > 0, where
         earlier = trials
 

@@ -111,18 +111,17 @@ def test_trial_split_never_puts_a_trial_on_both_sides():
 
 
 def test_cancel_stops_training_promptly():
-    import time
-
+    """Cancelled at its first progress report, a sweep of minutes ends after a small part of
+    its work (measured as the progress it reported, not in seconds)."""
     ds = make_sim_dataset(1280, trials_per_class=4, seed=2)
     cancel = threading.Event()
     seen = []
 
     def progress(frac, msg):
         seen.append(frac)
-        if frac > 0.05:
+        if frac > 0:
             cancel.set()
 
-    t0 = time.monotonic()
     with pytest.raises(TrainingCancelled):
         train(
             ds,
@@ -130,8 +129,8 @@ def test_cancel_stops_training_promptly():
             progress=progress,
             cancel=cancel,
         )
-    assert time.monotonic() - t0 < 60  # the whole sweep would take minutes
     assert seen and all(0.0 <= f <= 1.0 for f in seen)
+    assert max(seen) < 0.2, seen  # the cells already running finish; no new ones start
 
 
 def test_bad_training_data_is_refused_clearly():
