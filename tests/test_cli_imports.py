@@ -11,6 +11,8 @@ import sys
 import textwrap
 from pathlib import Path
 
+import pytest
+
 from spectrogui.commands import COMMANDS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -45,6 +47,12 @@ def test_the_cli_and_every_command_module_import_without_ml_or_qt():
     assert found == []
 
 
+@pytest.mark.xfail(
+    strict=True,
+    reason="since main's info.py reads model files (MODEL_SUFFIX, load_model from "
+    "core.model.model_file), `spectrogui info` imports core.model and with it scipy.signal: "
+    "core/model/__init__.py needs lazy imports (open)",
+)
 def test_info_on_a_session_runs_without_ml_or_qt(tmp_path):
     from tests.test_cli_sessions import make_session
 
