@@ -11,20 +11,29 @@ import sys
 import textwrap
 from pathlib import Path
 
-import pytest
-
 from spectrogui.commands import COMMANDS
 
 ROOT = Path(__file__).resolve().parents[1]
-HEAVY = ("sklearn", "scipy", "PySide6", "pyqtgraph", "cv2", "h5py")
+#: Packages (and scipy's big subpackages) a command must not load unless it runs them.
+#: scipy.sparse's kernels are allowed: reading a model file evaluates a sparse SVM with them.
+HEAVY = (
+    "sklearn",
+    "scipy.signal",
+    "scipy.stats",
+    "scipy.optimize",
+    "PySide6",
+    "pyqtgraph",
+    "cv2",
+    "h5py",
+)
 
 
 def heavy_modules_after(code: str) -> list[str]:
-    """Top-level packages of :data:`HEAVY` that ``code`` leaves in ``sys.modules``."""
+    """The modules of :data:`HEAVY` that ``code`` leaves in ``sys.modules``."""
     script = textwrap.dedent(code) + textwrap.dedent(
         f"""
         import json, sys
-        print(json.dumps(sorted({{m.split(".")[0] for m in sys.modules}} & set({HEAVY!r}))))
+        print(json.dumps(sorted(h for h in {HEAVY!r} if h in sys.modules)))
         """
     )
     res = subprocess.run(
@@ -47,12 +56,6 @@ def test_the_cli_and_every_command_module_import_without_ml_or_qt():
     assert found == []
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="since main's info.py reads model files (MODEL_SUFFIX, load_model from "
-    "core.model.model_file), `spectrogui info` imports core.model and with it scipy.signal: "
-    "core/model/__init__.py needs lazy imports (open)",
-)
 def test_info_on_a_session_runs_without_ml_or_qt(tmp_path):
     from tests.test_cli_sessions import make_session
 

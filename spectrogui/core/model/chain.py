@@ -40,7 +40,6 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
-from scipy.signal import savgol_filter
 
 __all__ = ["ChainConfig", "Chain", "ChainError", "NORMALISATIONS", "SCATTERS", "PREPROCESSINGS"]
 
@@ -233,6 +232,10 @@ class Chain:
             w, p = max(w, 7), max(p, deriv)
             w = w if n_out >= w else (n_out if n_out % 2 else n_out - 1)
         if w > 1 and n_out >= w and w > p:
+            from scipy.signal import (
+                savgol_filter,
+            )  # here: reading a model file needs no scipy.signal
+
             self.smoother: np.ndarray | None = savgol_filter(
                 np.eye(n_out), w, p, deriv=deriv, axis=0, mode="interp"
             )
