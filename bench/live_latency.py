@@ -62,7 +62,7 @@ def measure(n: int, rate: float, model_name: str, seed: int = 0) -> dict:
         session = Session.create(Path(tmp) / "bench.sgsession")
         recorder = Recorder(hub, session, frame_rate_hz=1.0)
         recorder.start()
-        live = LiveClassification(hub, flow, recorder=lambda: recorder)
+        live = LiveClassification(hub, flow, phases=recorder.timeline, predictions=recorder)
         seq = GraspSequence(
             rig.arm,
             rig.gripper,

@@ -149,22 +149,17 @@ def build_context(
 
 def _live_classification(ctx: AppContext) -> LiveClassification:
     """The live classifier: spectra of the hub, reflectance with the current calibration,
-    gated by the recorded grasp phase, predictions into the running recording (no model
-    until the user picks one)."""
+    gated by the recorded grasp phase each spectrum arrived in (the recording's trial
+    timeline: updates only from CLOSE to RELEASE of a grasp, by the spectrum alone
+    otherwise), predictions into the running recording (no model until the user picks
+    one)."""
     return LiveClassification(
         ctx.hub,
         ctx.calibration,
         taxonomy=ctx.current_taxonomy(),
-        recorder=lambda: ctx.recording.recorder,
-        phase=lambda: _grasp_phase(ctx),
+        phases=ctx.recording.timeline,
+        predictions=ctx.recording,
     )
-
-
-def _grasp_phase(ctx: AppContext) -> str | None:
-    """The phase of the grasp being recorded (None when none runs): the live belief is
-    updated only from CLOSE to RELEASE of a grasp, and by the spectrum alone otherwise."""
-    rec = ctx.recording.recorder
-    return rec.phase if rec is not None and rec.running else None
 
 
 def _rig_config_collection(rig: Rig) -> dict:

@@ -5,6 +5,7 @@ next trial, stays put while nothing is in view, and its predictions land in the 
 from __future__ import annotations
 
 import sqlite3
+import threading
 
 import numpy as np
 import pytest
@@ -17,8 +18,10 @@ from spectrogui.core.model.live_engine import LiveClassification, SignalGate
 from spectrogui.core.model.synthetic import make_sim_dataset
 from spectrogui.core.model.training import TrainingConfig, train
 from spectrogui.core.session import SCHEMA_VERSION, Session
-from spectrogui.core.session.recorder import Recorder
+from spectrogui.core.session.predictions import PredictionSink
+from spectrogui.core.session.recording import RecordingControl
 from spectrogui.core.session.schema import DDL, PREDICTIONS_DDL
+from spectrogui.core.session.timeline import TrialTimeline
 from spectrogui.core.spectra.calibration_procedure import CalibrationFlow, CalibrationStep
 from spectrogui.devices.sim import build_sim_rig
 
@@ -49,8 +52,9 @@ def model():
 
 
 class Rig:
-    """Simulated rig + hub + calibration + live engine (+ optional recorder), stopped in
-    order."""
+    """Simulated rig + hub + calibration + live engine (+ optional recording), stopped in
+    order. A recording is wired as the app wires it: the engine looks phases up on the
+    recording control's trial timeline and puts its predictions into the recording."""
 
     def __init__(self, tmp_path, *, record: bool = False, **engine_kw) -> None:
         self.rig = build_sim_rig(
@@ -61,15 +65,14 @@ class Rig:
         self.flow = CalibrationFlow(
             self.hub, n_scans=10, prepare_step=_sim_prepare_step(self.world)
         )
-        self.session = self.recorder = None
+        self.recording = self.recorder = None
         if record:
             self.path = tmp_path / "live.sgsession"
-            self.session = Session.create(self.path)
-            self.recorder = Recorder(self.hub, self.session, frame_rate_hz=1.0)
-            self.recorder.start()
-        self.live = LiveClassification(
-            self.hub, self.flow, recorder=lambda: self.recorder, **engine_kw
-        )
+            self.recording = RecordingControl(self.hub, frame_rate_hz=1.0)
+            self.recording.start(self.path)
+            self.recorder = self.recording.recorder
+            engine_kw.update(phases=self.recording.timeline, predictions=self.recording)
+        self.live = LiveClassification(self.hub, self.flow, **engine_kw)
         self.seq = None
         self.hub.start()
         self.live.start()
@@ -104,15 +107,19 @@ class Rig:
         assert result is not None and result.status == "completed", result
         return result
 
+    def stop_recording(self) -> None:
+        """Stop the recording and wait until the file is written and closed."""
+        self.recording.shutdown()
+        assert not self.recording.last_error, self.recording.last_error
+        self.recorder = None
+
     def close(self) -> None:
         if self.seq is not None:
             self.seq.close()
         self.live.stop()
         self.hub.stop()
-        if self.recorder is not None:
-            self.recorder.stop(timeout_s=10.0)
-        if self.session is not None:
-            self.session.close()
+        if self.recording is not None:
+            self.recording.shutdown()
 
 
 @pytest.fixture
@@ -200,10 +207,7 @@ def test_grasp_classifies_the_placed_object_and_records_predictions(make_rig, mo
     # the second trial started from a uniform prior, not from the first one's belief
     assert np.allclose(rig.live.snapshot().history[0], 1 / 6)
 
-    assert rig.recorder.stop(timeout_s=20)
-    rig.recorder = None
-    rig.session.close()
-    rig.session = None
+    rig.stop_recording()
     with Session.open(rig.path, read_only=True) as s:
         models = s.models()
         assert list(models) == [model.model_id]
@@ -231,17 +235,13 @@ def test_grasp_classifies_the_placed_object_and_records_predictions(make_rig, mo
 
 
 def test_while_a_grasp_runs_the_belief_moves_only_from_close_to_release(make_rig, model):
-    """The app's phase source (the recorded grasp phase): at GRASP the object is already in
-    view, but only CLOSE..RELEASE spectra update the belief; between grasps the spectrum
-    alone decides again."""
-    from types import SimpleNamespace
-
-    from spectrogui.app import _grasp_phase
+    """The recorded grasp phase gates the belief, looked up by each spectrum's arrival time
+    (however late the engine processes it): at GRASP the object is already in view, but only
+    CLOSE..RELEASE spectra update the belief and are stored as predictions; between grasps
+    the spectrum alone decides again."""
     from spectrogui.core.model.live_engine import CLASSIFY_PHASES
 
-    holder = {}
-    rig = make_rig(record=True, phase=lambda: _grasp_phase(holder["ctx"]))
-    holder["ctx"] = SimpleNamespace(recording=SimpleNamespace(recorder=rig.recorder))
+    rig = make_rig(record=True)
     rig.calibrate()
     rig.live.set_model(model)
     rig.world.place(None)
@@ -265,10 +265,7 @@ def test_while_a_grasp_runs_the_belief_moves_only_from_close_to_release(make_rig
     rig.live.on_trial_start()
     assert wait_for(lambda: rig.live.snapshot().decision == "kiwi/real", timeout=10)
     assert rig.live.snapshot().processed > n
-    assert rig.recorder.stop(timeout_s=20)
-    rig.recorder = None
-    rig.session.close()
-    rig.session = None
+    rig.stop_recording()
     with Session.open(rig.path, read_only=True) as s:
         (trial,) = s.trials()
         rows = s.conn.execute(
@@ -280,6 +277,57 @@ def test_while_a_grasp_runs_the_belief_moves_only_from_close_to_release(make_rig
         assert preds, "the grasp was classified"
         phases = {phase_of[p.spectrum_seq] for p in preds}
         assert phases <= CLASSIFY_PHASES, phases
+
+
+class PredictionList:
+    """A prediction sink that keeps what it is given (a list, as a recorder's would be)."""
+
+    def __init__(self) -> None:
+        self.items = []
+        self.lock = threading.Lock()
+
+    def add_prediction(self, prediction) -> None:
+        with self.lock:
+            self.items.append(prediction)
+
+    def copy(self):
+        with self.lock:
+            return list(self.items)
+
+
+def test_a_spectrum_processed_late_is_gated_by_the_phase_it_arrived_in(make_rig, model):
+    """The worker stalls while the phase moves from GRASP to CLOSE: the spectra that arrived
+    during GRASP are classified after CLOSE began, and still none of them updates the
+    belief or becomes a prediction."""
+    timeline = TrialTimeline()
+    sink = PredictionList()
+    entered, release = threading.Event(), threading.Event()
+    signal_gate = SignalGate()
+
+    def stalling_gate(wl, refl):
+        entered.set()
+        release.wait(10)
+        return signal_gate(wl, refl)
+
+    rig = make_rig(phases=timeline, predictions=sink, gate=stalling_gate)
+    assert isinstance(sink, PredictionSink)
+    rig.calibrate()
+    rig.world.place("kiwi/real")
+    rig.world.tcp_pose = rig.world.GRASP
+    rig.world.finger_opening_mm = rig.world.target_object.width_mm  # in view all along
+    timeline.set_phase("GRASP")
+    rig.live.set_model(model)
+    assert entered.wait(10)
+    seq = rig.hub.latest("spectrometer").seq
+    assert wait_for(lambda: rig.hub.latest("spectrometer").seq > seq + 10, timeout=10)
+    t_close = timeline.set_phase("CLOSE")  # GRASP spectra are still queued
+    release.set()
+    assert wait_for(lambda: len(sink.copy()) >= 5, timeout=10)
+    preds = sink.copy()
+    assert all(p.t_ns >= t_close for p in preds), [p.t_ns - t_close for p in preds]
+    assert rig.live.snapshot().out_of_view >= 10  # the queued GRASP spectra were skipped
+    assert {p.model.model_id for p in preds} == {model.model_id}
+    assert all(p.model.classes == tuple(model.classes) for p in preds)
 
 
 def test_trial_start_hook_resets_and_old_spectra_do_not_count(make_rig, model):

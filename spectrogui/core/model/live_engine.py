@@ -15,8 +15,10 @@ classification never slows acquisition. The worker, for each spectrum:
    training prior divided out and its fitted temper applied, spectra the model's open set
    calls unknown left out - mostly unknown: the snapshot's ``unknown`` -, decision once one
    class passes ``kappa`` or after ``max_samples`` updates);
-4. while a recording runs, hands the prediction to the recorder (written by its writer
-   thread with the model's id, in the trial in force when the spectrum arrived).
+4. hands the prediction to its prediction sink, if it has one (a
+   :class:`~spectrogui.core.session.predictions.PredictionSink`: the recorder, or the app's
+   recording control for whatever recording runs), which stores it with the model's id in
+   the trial in force when the spectrum arrived.
 
 The gate (documented choice). By default an object is in view when the mean reflectance
 over 780-1000 nm reaches ``min_level`` (0.1). With nothing near the probe, the reading is
@@ -24,17 +26,19 @@ room light only (the overhead LED), which has almost nothing beyond 750 nm (refl
 ~0.01 there on the simulated rig), while an object under the probe's halogen lamp returns
 0.1-0.8 from about 40 mm to the 10 mm grasp distance: the NIR level is the probe distance
 made visible in the spectrum, on the real rig as on the simulated one, with no robot state
-needed. When a phase source is set (``phase=`` or :meth:`set_phase_source`, e.g. the
-running grasp sequence's phase) and it reports a phase, updates are further limited to the
-trial's phases CLOSE..RELEASE; it reports None when no sequence runs, leaving the spectral
-gate alone.
+needed. When a phase lookup is set (``phases=``, a
+:class:`~spectrogui.core.session.timeline.PhaseLookup` such as the recording's
+:class:`~spectrogui.core.session.timeline.TrialTimeline`), each spectrum's grasp phase is
+looked up by the spectrum's own arrival time ``t_ns``, never "the phase now" (the worker may
+run behind the reader thread), and when it has one, updates are further limited to the
+phases CLOSE..RELEASE; a spectrum outside any grasp phase is left to the spectral gate.
 
 Trial start (uniform prior again): :meth:`on_trial_start` (call it when a trial starts or
-the sequence enters CLOSE); the engine also watches the recorder's
-``last_trial_start_ns`` and resets by itself when a recorded trial starts. Spectra taken
-before the reset (device timestamp where there is one, else hub arrival) do not update the
-new belief. Without trials (a demonstrator moving the fingers by hand) an object coming into
-view after ``rearm_s`` out of view starts a new belief too.
+the sequence enters CLOSE); with a phase lookup the engine also resets by itself at the
+start of the trial a spectrum arrived in, when that trial started after the current belief
+did. Spectra taken before the reset (device timestamp where there is one, else hub arrival)
+do not update the new belief. Without trials (a demonstrator moving the fingers by hand) an
+object coming into view after ``rearm_s`` out of view starts a new belief too.
 
 The UI pulls :meth:`snapshot` on its timer; ``version`` tells it whether anything changed.
 Latency per classified spectrum (hub arrival to belief updated, and compute only) is kept
@@ -55,6 +59,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from spectrogui.core.acquisition.hub import SPECTRUM, AcquisitionHub, Sample
+from spectrogui.core.session.predictions import LivePrediction, ModelRecord, PredictionSink
+from spectrogui.core.session.timeline import PhaseLookup
 from spectrogui.core.spectra.spectrum import SpectrumError
 
 if TYPE_CHECKING:
@@ -190,10 +196,12 @@ class LiveClassification:
     """The live classifier of one :class:`AcquisitionHub`.
 
     ``calibration``: a ``CalibrationFlow`` (its ``.calibration`` is read for every
-    spectrum) or a callable returning the current ``Calibration`` or None. ``recorder``: a
-    callable returning the running ``Recorder`` or None (predictions are recorded into it).
+    spectrum) or a callable returning the current ``Calibration`` or None. ``predictions``:
+    a :class:`PredictionSink` that stores each prediction (None: not stored). ``phases``: a
+    :class:`PhaseLookup` (the trial timeline) giving each spectrum's grasp phase and trial
+    by its arrival time (None: the spectral gate alone, resets by hand only).
     ``gate``: ``gate(wavelengths, reflectance) -> bool``, default :class:`SignalGate`.
-    ``phase``: callable returning the running sequence's phase or None. ``floor``,
+    ``floor``,
     ``kappa``, ``max_samples``: the Bayes filter's. ``queue_size``: spectra waiting at
     most. ``history_len``: belief history kept per trial. ``top_k``: classes in the
     history. ``rearm_s``: out-of-view time after which a new approach starts a new belief
@@ -209,9 +217,9 @@ class LiveClassification:
         hub: AcquisitionHub,
         calibration: CalibrationSource | Callable[[], Calibration | None] | None,
         *,
-        recorder: Callable[[], Any] | None = None,
+        predictions: PredictionSink | None = None,
+        phases: PhaseLookup | None = None,
         gate: Callable[[np.ndarray, np.ndarray], bool] | None = None,
-        phase: Callable[[], str | None] | None = None,
         floor: float = 1e-3,
         kappa: float = 0.95,
         max_samples: int = 30,
@@ -225,9 +233,9 @@ class LiveClassification:
             raise ValueError(f"queue_size must be at least 1, not {queue_size}")
         self.hub = hub
         self._calibration_source = calibration
-        self._recorder_source = recorder
+        self._sink = predictions
         self.gate = gate if gate is not None else SignalGate()
-        self._phase_source = phase
+        self._phases = phases
         self.floor, self.kappa, self.max_samples = float(floor), float(kappa), int(max_samples)
         self.history_len = int(history_len)
         self.top_k = int(top_k)
@@ -268,7 +276,6 @@ class LiveClassification:
         self._errors = 0
         self._latency: deque[float] = deque(maxlen=1024)
         self._compute: deque[float] = deque(maxlen=1024)
-        self._registered: tuple[int, str] | None = None  # (id(recorder), model_id)
         self._snapshot_cache: LiveSnapshot | None = None
 
     # -- life cycle ------------------------------------------------------------------------
@@ -326,7 +333,6 @@ class LiveClassification:
             self._wl_cache = None
             self._filter = None if clf is None else self._new_filter(len(self._classes))
             self._clear_trial(time.monotonic_ns())
-            self._registered = None
             self._latency.clear()
             self._compute.clear()
             self._bump()
@@ -368,9 +374,10 @@ class LiveClassification:
                     self._set_state("waiting")
             self._bump()
 
-    def set_phase_source(self, phase: Callable[[], str | None] | None) -> None:
-        """Limit updates to CLOSE..RELEASE while ``phase()`` reports a sequence phase."""
-        self._phase_source = phase
+    def set_phase_lookup(self, phases: PhaseLookup | None) -> None:
+        """Look each spectrum's grasp phase and trial up in ``phases`` from now on (None:
+        the spectral gate alone)."""
+        self._phases = phases
 
     def _new_filter(self, n: int):
         from spectrogui.core.model.bayes import BayesFilter
@@ -458,19 +465,17 @@ class LiveClassification:
             return None
         return src() if callable(src) else getattr(src, "calibration", None)
 
-    def _recorder(self):
-        return None if self._recorder_source is None else self._recorder_source()
-
     def _process(self, sample: Sample) -> None:
         t0 = time.perf_counter_ns()
         with self._lock:
             clf = self._clf
             if clf is None:
                 return
-            recorder = self._recorder()
-            trial_start = getattr(recorder, "last_trial_start_ns", None)
+            phases = self._phases
+            # The spectrum's trial and grasp phase at its arrival, whenever it is processed.
+            trial_start = None if phases is None else phases.trial_start_at(sample.t_ns)
             if trial_start is not None and trial_start > self._reset_at_ns:
-                self._clear_trial(trial_start)  # a recorded trial started: uniform again
+                self._clear_trial(trial_start)  # it arrived in a new trial: uniform again
                 self._bump()
             # When the spectrum was taken: the device's time where it has one (a scan
             # buffered in the device arrives late but shows the world before the reset).
@@ -495,7 +500,7 @@ class LiveClassification:
                 return
             wl = self.hub.wavelengths
             in_view = bool(self.gate(wl, refl))
-            phase = self._phase_source() if self._phase_source is not None else None
+            phase = None if phases is None else phases.phase_at(sample.t_ns)
             if phase is not None and phase not in CLASSIFY_PHASES:
                 in_view = False
             if not in_view:
@@ -554,8 +559,15 @@ class LiveClassification:
                     "classifying", f"Classifying: {self._filter.n_updates} spectra so far."
                 )
             model = self._model
-        if recorder is not None:
-            self._record(recorder, model, sample, p, belief, decision)
+            classes = self._classes
+        sink = self._sink
+        if sink is not None:
+            record = ModelRecord(
+                str(getattr(model, "model_id", "")), str(getattr(model, "name", "")), classes
+            )
+            sink.add_prediction(
+                LivePrediction(sample.t_ns, sample.seq, record, p, belief, decision)
+            )
 
     def _on_model_axis(self, wl: np.ndarray, refl: np.ndarray) -> np.ndarray:
         """The reflectance on the model's wavelength axis (interpolated when they differ)."""
@@ -593,19 +605,6 @@ class LiveClassification:
         self._hist_t[n] = t
         self._hist_b[n] = belief
         self._hist_n = n + 1
-
-    def _record(self, recorder, model, sample: Sample, p, belief, decision) -> None:
-        from spectrogui.core.session.recorder import RecorderError
-
-        model_id = str(getattr(model, "model_id", ""))
-        try:
-            key = (id(recorder), model_id)
-            if self._registered != key:
-                recorder.add_model(model_id, str(getattr(model, "name", "")), self._classes)
-                self._registered = key
-            recorder.add_prediction(sample.t_ns, sample.seq, model_id, p, belief, decision)
-        except RecorderError:
-            pass  # the recording is stopping: nothing more to store
 
     # -- state for the UI ----------------------------------------------------------------------
     def _name(self, class_id: str) -> str:

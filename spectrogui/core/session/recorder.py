@@ -18,9 +18,15 @@ Nothing is dropped silently:
 
 Trial control (:meth:`Recorder.start_trial`, :meth:`Recorder.stop_trial`,
 :meth:`Recorder.mark_phase`), events and calibrations travel through the same queue as the
-samples. Their time is taken when they are called, and a sample belongs to the trial (and
-phase) in force at its arrival time ``t_ns``: a trial holds exactly the samples with
-``start_ns <= t_ns < stop_ns``.
+samples. Their time is taken when they are called; trial and phase boundaries go onto the
+recorder's :class:`~spectrogui.core.session.timeline.TrialTimeline` at that moment, and a
+sample belongs to the trial (and phase) the timeline says was in force at its arrival time
+``t_ns``: a trial holds exactly the samples with ``start_ns <= t_ns < stop_ns``. Others (the
+live classifier) look phases up on the same timeline (:attr:`Recorder.timeline`).
+
+Parts: :mod:`.frames` (which frames are stored, JPEG), :mod:`.recorder_batch` (the rows of
+the next transaction), :mod:`.recorder_ops` (controls and how each is written),
+:mod:`.recorder_stats` (what it reports).
 
 Each commit also stores the recorder's committed count per stream (cumulative over the file,
 i.e. the rows of that stream in the file) with ``Session.set_recorder_progress`` in the same
@@ -33,7 +39,6 @@ recording. The control methods may be called from any thread.
 
 from __future__ import annotations
 
-import bisect
 import dataclasses
 import logging
 import math
@@ -59,20 +64,17 @@ from spectrogui.core.acquisition.hub import (
     Sample,
 )
 from spectrogui.core.session.errors import SessionError
+from spectrogui.core.session.frames import FrameDecimator, JpegEncoder
+from spectrogui.core.session.predictions import LivePrediction
+from spectrogui.core.session.recorder_batch import Batch
 from spectrogui.core.session.recorder_ops import CalibrationRef as _CalibrationRef
 from spectrogui.core.session.recorder_ops import Control as _Control
-from spectrogui.core.session.recorder_ops import TrialRef as _TrialRef
 from spectrogui.core.session.recorder_ops import run_op
 from spectrogui.core.session.recorder_stats import RecordingStats
 from spectrogui.core.session.recorder_stats import Window as _Window
 from spectrogui.core.session.store import Session
-from spectrogui.devices.base import (
-    ArmState,
-    DeviceError,
-    FrameReading,
-    GripperStatus,
-    SpectrumReading,
-)
+from spectrogui.core.session.timeline import TimelineTrial, TrialTimeline
+from spectrogui.devices.base import DeviceError, FrameReading
 
 log = logging.getLogger(__name__)
 
@@ -90,7 +92,6 @@ _STREAM_KINDS = {
     ARM: "arm",
 }
 
-_NEVER = -(2**63)
 _FOREVER = 2**63 - 1
 
 
@@ -113,6 +114,8 @@ class Recorder:
     ``jpeg_quality``: 0-100 for ``cv2.imencode``. ``retry_interval_s``: first wait before
     retrying a failed write (doubling up to 2 s). ``on_commit(committed)`` is called on the
     writer thread after each commit with this recorder's committed counts per stream.
+    ``timeline``: the :class:`TrialTimeline` it writes (a new one by default; one timeline
+    may serve several recorders one after the other, never two at once).
 
     A recorder records once: :meth:`start`, then :meth:`stop`. The session stays open (the
     owner closes it).
@@ -130,11 +133,11 @@ class Recorder:
         jpeg_quality: int = 90,
         retry_interval_s: float = 0.25,
         on_commit: Callable[[dict[str, int]], None] | None = None,
+        timeline: TrialTimeline | None = None,
     ) -> None:
         if not commit_interval_s > 0:
             raise ValueError(f"commit_interval_s must be > 0, not {commit_interval_s!r}")
-        if not 0 <= int(jpeg_quality) <= 100:
-            raise ValueError(f"jpeg_quality must be 0..100, not {jpeg_quality!r}")
+        self._jpeg = JpegEncoder(jpeg_quality)
         self.hub = hub
         self.session = session
         self.commit_interval_s = float(commit_interval_s)
@@ -143,13 +146,15 @@ class Recorder:
         self.jpeg_quality = int(jpeg_quality)
         self.retry_interval_s = float(retry_interval_s)
         self.on_commit = on_commit
+        #: Trials and phases on the hub's clock, written as the controls are called.
+        self.timeline = timeline if timeline is not None else TrialTimeline()
         streams = list(hub.streams)
-        self._frame_period_ns = {s: self._period_ns(frame_rate_hz, s) for s in streams}
+        self._frames = FrameDecimator(streams, frame_rate_hz)
         # Counters: ``received`` is written only by each stream's reader thread (under
         # ``_in_lock``), the others only by the writer thread.
         self._received = dict.fromkeys(streams, 0)
         self._committed = dict.fromkeys(streams, 0)
-        self._decimated = dict.fromkeys(streams, 0)
+        self._decimated = self._frames.decimated
         self._unstored = dict.fromkeys(streams, 0)
         self._base: dict[str, int] = dict.fromkeys(streams, 0)
         self._queue: deque = deque()
@@ -163,28 +168,15 @@ class Recorder:
         self._thread: threading.Thread | None = None
         self._subscription = None
         self._started = False
-        # caller-side trial state (under _ctl_lock)
-        self._open_trial: _TrialRef | None = None
-        self._phase: str | None = None
-        self._last_trial_start_ns: int | None = None
+        # caller-side trial state (under _ctl_lock): the open trial, if this recorder opened it
+        self._open_trial: TimelineTrial | None = None
+        self._started_ns: int | None = None  # trials starting from then on are this one's
         # writer-side state
-        self._timeline_t: list[int] = [_NEVER]
-        self._timeline: list[tuple[_TrialRef | None, str | None]] = [(None, None)]
         self._staging: dict[str, deque[Sample]] = {s: deque() for s in streams}
-        self._next_frame_ns: dict[str, int] = dict.fromkeys(streams, _NEVER)
-        # Frames the decimation dropped lately, and frames asked for before they arrived,
-        # so keep_frame() can store a snapshot frame whatever the stored frame rate.
-        self._dropped_frames: dict[str, deque] = {s: deque(maxlen=4) for s in streams}
-        self._keep_frames: set[tuple[str, int]] = set()
-        self._ops: list[tuple] = []
-        self._spectra: list[tuple] = []
-        self._frames: list[tuple] = []
-        self._grippers: list[tuple] = []
-        self._arms: list[tuple] = []
-        self._batch_counts = dict.fromkeys(streams, 0)
-        self._batch_rows = 0
-        self._batch_bytes = 0
-        self._futures: list[tuple[Future, _TrialRef]] = []
+        self._batch = Batch(streams)
+        self._trial: TimelineTrial | None = None  # in force after the last control applied
+        self._models: set[str] = set()  # model ids named in the file by this recorder
+        self._futures: list[tuple[Future, TimelineTrial]] = []
         self._urgent = False
         self._calibration: _CalibrationRef | None = None
         self._registered: dict[str, tuple] = {}
@@ -199,19 +191,6 @@ class Recorder:
         self._last_error: str | None = None
         self._failing = False
         self._sizes: deque[tuple[float, int]] = deque(maxlen=64)
-        self._cv2 = None
-
-    @staticmethod
-    def _period_ns(rate: float | Mapping[str, float] | None, stream: str) -> int:
-        if isinstance(rate, Mapping):
-            rate = rate.get(stream)
-        if rate is None or rate == 0:
-            return 0
-        if not rate > 0 or not math.isfinite(rate):
-            raise ValueError(
-                f"frame rate for {stream} must be > 0 Hz (or 0 for every frame), not {rate!r}"
-            )
-        return int(round(1e9 / float(rate)))
 
     # -- life cycle ---------------------------------------------------------------------------
     @property
@@ -230,9 +209,7 @@ class Recorder:
         s = self.session
         if s.read_only:
             raise SessionError(s.path, "is open read-only: cannot record into it.")
-        import cv2  # noqa: F401 (imported here so the writer thread does not stall on it)
-
-        self._cv2 = cv2
+        self._jpeg.load()  # here, so the writer thread does not stall on importing OpenCV
         try:
             counts = s.counts()
             self._register_streams(immediate=True)
@@ -248,6 +225,7 @@ class Recorder:
         self._started = True
         with self._ctl_lock:
             self._controls_open = True
+            self._started_ns = time.monotonic_ns()
         with self._in_lock:
             self._accepting = True
         self._size_sample()
@@ -281,6 +259,8 @@ class Recorder:
         with self._ctl_lock:
             self._controls_open = False
             self._stopping = True
+            if self.timeline.phase is not None:  # no grasp phase once nothing is recorded
+                self.timeline.set_phase(None)
         self._wake.set()
         self._thread.join(max(0.0, timeout_s) + 2.0)
         if self._thread.is_alive():  # pragma: no cover - only a hung disk gets here
@@ -314,17 +294,21 @@ class Recorder:
                 raise RecorderError("the recorder is not recording (start it first).")
             if need_trial is True and self._open_trial is None:
                 raise RecorderError("no trial is open.")
-            if need_trial is False and self._open_trial is not None:
+            if need_trial is False and self.timeline.open_trial is not None:
                 raise RecorderError("a trial is already open; stop it before starting another.")
-            item = _Control(op, time.monotonic_ns(), args, ref, future)
+            # Trial and phase boundaries are stamped by the timeline (under its lock), so a
+            # lookup of any earlier instant already sees them.
             if op == "start":
-                self._open_trial = ref
-                self._last_trial_start_ns = item.t_ns
+                ref = self._open_trial = self.timeline.start_trial()
+                t_ns = ref.start_ns
             elif op == "stop":
-                item.ref = self._open_trial
-                self._open_trial = None
+                ref, self._open_trial = self._open_trial, None
+                t_ns = self.timeline.stop_trial().stop_ns
             elif op == "phase":
-                self._phase = args["name"]
+                t_ns = self.timeline.set_phase(args["name"])
+            else:
+                t_ns = time.monotonic_ns()
+            item = _Control(op, t_ns, args, ref, future)
             self._queue.append(item)
         if future is not None:
             self._wake.set()
@@ -352,7 +336,7 @@ class Recorder:
                 "rotation_deg": None if rotation_deg is None else float(rotation_deg),
                 "plan_index": plan_index,
             },
-            _TrialRef(),
+            None,
             future,
             need_trial=False,
         )
@@ -413,8 +397,7 @@ class Recorder:
     @property
     def phase(self) -> str | None:
         """The current phase name (set it to mark a phase, like :meth:`mark_phase`)."""
-        with self._ctl_lock:
-            return self._phase
+        return self.timeline.phase
 
     @phase.setter
     def phase(self, name: str | None) -> None:
@@ -486,37 +469,32 @@ class Recorder:
             {"model_id": str(model_id), "name": str(name), "classes": [str(c) for c in classes]},
         )
 
-    def add_prediction(
-        self,
-        t_ns: int,
-        spectrum_seq: int,
-        model_id: str,
-        probabilities,
-        belief,
-        decision: str | None = None,
-    ) -> None:
-        """Store the live classifier's output for the spectrum that arrived at ``t_ns``
-        (hub ``spectrum_seq``): ``probabilities`` and ``belief`` (k,) in the model's class
-        order, ``decision`` the class id decided so far or None. It belongs to the trial in
-        force at ``t_ns``; written by the writer thread with its batch. Returns at once."""
-        self._enqueue(
-            "prediction",
-            {
-                "t_ns": int(t_ns),
-                "seq": int(spectrum_seq),
-                "model_id": str(model_id),
-                "p": np.asarray(probabilities, dtype=np.float32),
-                "b": np.asarray(belief, dtype=np.float32),
-                "decision": decision,
-            },
-        )
+    def add_prediction(self, prediction: LivePrediction) -> None:
+        """Store the live classifier's output for one spectrum (the recorder is a
+        :class:`~spectrogui.core.session.predictions.PredictionSink`): it belongs to the
+        trial in force at the spectrum's arrival ``prediction.t_ns``, and its model is named
+        in the file with its first prediction. Written by the writer thread with its batch.
+        Returns at once; dropped when the recorder is not recording."""
+        m = prediction.model
+        try:
+            self._enqueue(
+                "prediction",
+                {
+                    "t_ns": int(prediction.t_ns),
+                    "seq": int(prediction.spectrum_seq),
+                    "model": (str(m.model_id), str(m.name), [str(c) for c in m.classes]),
+                    "p": np.asarray(prediction.probabilities, dtype=np.float32),
+                    "b": np.asarray(prediction.belief, dtype=np.float32),
+                    "decision": prediction.decision,
+                },
+            )
+        except RecorderError:
+            pass  # not recording (any more): nothing to store it in
 
     @property
     def last_trial_start_ns(self) -> int | None:
-        """Start time (monotonic ns) of the latest trial started, None before the first;
-        a new value means a new trial (the live classifier resets its belief on it)."""
-        with self._ctl_lock:
-            return self._last_trial_start_ns
+        """Start time (monotonic ns) of the latest trial started, None before the first."""
+        return self.timeline.last_trial_start_ns
 
     # -- reporting (any thread) ------------------------------------------------------------------
     @property
@@ -612,13 +590,13 @@ class Recorder:
                 log.exception("recorder: unexpected error while preparing a batch")
                 self._last_error = f"recorder error: {_one_line(err)}"
             now = time.monotonic()
-            pending = bool(self._ops or self._batch_rows)
+            pending = self._batch.pending
             due = (
                 now >= next_commit
                 or self._urgent
                 or stopping
-                or self._batch_rows >= self.max_batch_rows
-                or self._batch_bytes >= self.max_batch_bytes
+                or self._batch.rows >= self.max_batch_rows
+                or self._batch.nbytes >= self.max_batch_bytes
             )
             if pending and due and now >= next_try:
                 # The next commit is due one interval after this one began, so commits come
@@ -631,10 +609,7 @@ class Recorder:
                     self._retry_wait = min(2.0, self._retry_wait * 2)
             if stopping:
                 done = (
-                    not self._queue
-                    and not self._ops
-                    and not self._batch_rows
-                    and not any(self._staging.values())
+                    not self._queue and not self._batch.pending and not any(self._staging.values())
                 )
                 if done or time.monotonic() >= self._stop_deadline:
                     break
@@ -646,7 +621,7 @@ class Recorder:
                 wait = 0.05
             self._wake.wait(wait)
             self._wake.clear()
-        if self._ops or self._batch_rows:
+        if self._batch.pending:
             log.error(
                 "recorder stopped with %d samples unwritten: %s", self.queue_depth, self._last_error
             )
@@ -670,192 +645,89 @@ class Recorder:
             while st and st[0].t_ns < horizon:
                 self._add_sample(st.popleft())
 
-    def _state_at(self, t_ns: int) -> tuple[_TrialRef | None, str | None]:
-        return self._timeline[bisect.bisect_right(self._timeline_t, t_ns) - 1]
+    def _state_at(self, t_ns: int) -> tuple[TimelineTrial | None, str | None]:
+        """The trial of this recording and the phase in force at ``t_ns`` (a shared
+        timeline also holds the trials of earlier recordings: those are not in this file)."""
+        m = self.timeline.at(t_ns)
+        if m is None:
+            return None, None
+        trial = m.trial
+        if trial is not None and (self._started_ns is None or trial.start_ns < self._started_ns):
+            trial = None
+        return trial, m.phase
 
-    def _set_state(self, t_ns: int, trial: _TrialRef | None, phase: str | None) -> None:
-        if t_ns == self._timeline_t[-1]:
-            self._timeline[-1] = (trial, phase)
-        else:
-            self._timeline_t.append(t_ns)
-            self._timeline.append((trial, phase))
+    def _trial_at(self, t_ns: int) -> TimelineTrial | None:
+        return self._state_at(t_ns)[0]
 
     def _apply_control(self, c: _Control) -> None:
-        trial, phase = self._timeline[-1]
+        ops = self._batch.ops
         t = c.t_ns
         if c.op == "start":
-            self._set_state(t, c.ref, phase)
-            self._ops.append(("start", c.ref, t, c.args, self._calibration))
-            if phase is not None:
-                self._ops.append(("phase", c.ref, phase, t))
-            if c.future is not None:
-                self._futures.append((c.future, c.ref))
-                self._urgent = True
+            self._trial = c.ref
+            self._ops_start(c)
         elif c.op == "stop":
-            self._set_state(t, None, phase)
-            if c.ref is not None:
-                self._ops.append(("stop", c.ref, t, c.args["status"], c.args["reason"]))
+            self._trial = None
+            ops.append(("stop", c.ref, t, c.args["status"], c.args["reason"]))
         elif c.op == "phase":
-            self._set_state(t, trial, c.args["name"])
+            trial = self._trial_at(t)
             if trial is not None and c.args["name"] is not None:
-                self._ops.append(("phase", trial, c.args["name"], t))
+                ops.append(("phase", trial, c.args["name"], t))
         elif c.op == "event":
-            self._ops.append(
-                ("event", trial, c.args["kind"], c.args["message"], c.args["stream"], t)
-            )
+            a = c.args
+            ops.append(("event", self._trial_at(t), a["kind"], a["message"], a["stream"], t))
         elif c.op == "calibration":
             self._calibration = c.ref
-            self._ops.append(("calibration", c.ref, c.args["data"], t))
+            ops.append(("calibration", c.ref, c.args["data"], t))
         elif c.op == "label":
-            self._ops.append(("label", c.ref, c.args))
+            ops.append(("label", c.ref, c.args))
         elif c.op == "keep_frame":
-            key = (c.args["stream"], c.args["seq"])
-            dropped = self._dropped_frames.get(key[0], ())
-            for sample in dropped:
-                if sample.seq == key[1]:
-                    dropped.remove(sample)
-                    self._decimated[key[0]] -= 1
-                    self._keep_frames.add(key)
-                    self._add_sample(sample)
-                    break
-            else:
-                if len(self._keep_frames) < 64:  # stored when it arrives (if it does)
-                    self._keep_frames.add(key)
+            sample = self._frames.keep(c.args["stream"], c.args["seq"])
+            if sample is not None:
+                self._add_sample(sample)
         elif c.op == "meta":
-            self._ops.append(("meta", c.args["key"], c.args["value"]))
+            ops.append(("meta", c.args["key"], c.args["value"]))
         elif c.op == "model":
-            self._ops.append(("model", c.args["model_id"], c.args["name"], c.args["classes"]))
+            self._name_model(c.args["model_id"], c.args["name"], c.args["classes"])
         elif c.op == "prediction":
             a = c.args
-            self._ops.append(
-                (
-                    "prediction",
-                    self._state_at(a["t_ns"])[0],
-                    a["t_ns"],
-                    a["seq"],
-                    a["model_id"],
-                    a["p"],
-                    a["b"],
-                    a["decision"],
-                )
-            )
+            self._name_model(*a["model"])
+            trial = self._trial_at(a["t_ns"])
+            row = (a["t_ns"], a["seq"], a["model"][0], a["p"], a["b"], a["decision"])
+            ops.append(("prediction", trial, *row))
+
+    def _ops_start(self, c: _Control) -> None:
+        self._batch.ops.append(("start", c.ref, c.t_ns, c.args, self._calibration))
+        phase = self.timeline.phase_at(c.t_ns)
+        if phase is not None:  # the phase in force is the trial's phase at its start
+            self._batch.ops.append(("phase", c.ref, phase, c.t_ns))
+        if c.future is not None:
+            self._futures.append((c.future, c.ref))
+            self._urgent = True
+
+    def _name_model(self, model_id: str, name: str, classes) -> None:
+        if model_id not in self._models:
+            self._models.add(model_id)
+            self._batch.ops.append(("model", model_id, name, classes))
 
     def _add_sample(self, s: Sample) -> None:
-        data = s.data
+        batch = self._batch
         trial, phase = self._state_at(s.t_ns)
-        if isinstance(data, SpectrumReading):
-            counts = data.counts
-            self._spectra.append(
-                (
-                    s.stream,
-                    trial,
-                    s.seq,
-                    s.t_ns,
-                    s.device_seq,
-                    s.device_time_ns,
-                    float(data.integration_time_ms),
-                    int(data.scans_averaged),
-                    phase,
-                    counts,
-                )
-            )
-            self._batch_bytes += counts.nbytes
-        elif isinstance(data, FrameReading):
-            period = self._frame_period_ns.get(s.stream, 0)
-            if (s.stream, s.seq) in self._keep_frames:
-                self._keep_frames.discard((s.stream, s.seq))
-                period = 0
-            if period:
-                # Frames are kept on a schedule of one per period, with a quarter period of
-                # slack so camera jitter does not skip the frame that is due (the stored rate
-                # is exact on average). A frame that arrives late (after a stall) moves the
-                # schedule on, so two stored frames are never less than half a period apart.
-                due = self._next_frame_ns[s.stream]
-                slack = period // 4
-                if s.t_ns < due - slack:
-                    self._decimated[s.stream] += 1
-                    self._dropped_frames.setdefault(s.stream, deque(maxlen=4)).append(s)
-                    return
-                self._next_frame_ns[s.stream] = max(
-                    due + period, s.t_ns + period - period // 2 + slack
-                )
-            jpeg = self._encode(data.image)
+        if isinstance(s.data, FrameReading):
+            if not self._frames.admit(s):
+                return
+            jpeg = self._jpeg.encode(s.data.image)
             if jpeg is None:
                 self._unstored[s.stream] += 1
-                self._ops.append(
-                    (
-                        "event",
-                        trial,
-                        "error",
-                        f"frame {s.seq} could not be JPEG-encoded; not stored.",
-                        s.stream,
-                        s.t_ns,
-                    )
-                )
+                msg = f"frame {s.seq} could not be JPEG-encoded; not stored."
+                batch.ops.append(("event", trial, "error", msg, s.stream, s.t_ns))
                 return
-            h, w = data.image.shape[:2]
-            self._frames.append(
-                (s.stream, trial, s.seq, s.t_ns, s.device_seq, int(w), int(h), jpeg)
-            )
-            self._batch_bytes += len(jpeg)
-        elif isinstance(data, GripperStatus):
-            self._grippers.append(
-                (
-                    trial,
-                    s.seq,
-                    s.t_ns,
-                    float(data.position_mm),
-                    float(data.requested_mm),
-                    float(data.force_n),
-                    float(data.current_ma),
-                    int(data.object),
-                    int(bool(data.activated)),
-                    int(bool(data.moving)),
-                    int(data.fault),
-                )
-            )
-            self._batch_bytes += 100
-        elif isinstance(data, ArmState):
-            pose = np.asarray(data.tcp_pose, dtype=float)
-            self._arms.append(
-                (
-                    trial,
-                    s.seq,
-                    s.t_ns,
-                    *map(float, pose[:6]),
-                    np.asarray(data.joints, "<f8"),
-                    int(bool(data.moving)),
-                    int(bool(data.protective_stop)),
-                )
-            )
-            self._batch_bytes += 150
-        else:
+            batch.add_frame(s, trial, jpeg)
+        elif not batch.add_sample(s, trial, phase):
             self._unstored[s.stream] = self._unstored.get(s.stream, 0) + 1
             if self._unstored[s.stream] == 1:
-                self._ops.append(
-                    (
-                        "event",
-                        trial,
-                        "error",
-                        f"samples of type {type(data).__name__} cannot be stored; not recorded.",
-                        s.stream,
-                        s.t_ns,
-                    )
-                )
-            return
-        self._batch_counts[s.stream] = self._batch_counts.get(s.stream, 0) + 1
-        self._batch_rows += 1
-
-    def _encode(self, image: np.ndarray) -> bytes | None:
-        cv2 = self._cv2
-        try:
-            img = np.asarray(image)
-            bgr = cv2.cvtColor(img, cv2.COLOR_RGB2BGR) if img.ndim == 3 else img
-            ok, buf = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
-        except cv2.error as err:
-            log.warning("recorder: JPEG encoding failed: %s", _one_line(err))
-            return None
-        return buf.tobytes() if ok else None
+                kind = type(s.data).__name__
+                msg = f"samples of type {kind} cannot be stored; not recorded."
+                batch.ops.append(("event", trial, "error", msg, s.stream, s.t_ns))
 
     def _register_streams(self, immediate: bool = False) -> None:
         """Declare each stream with its identity and wavelengths, once each is known."""
@@ -876,20 +748,21 @@ class Recorder:
             if immediate:
                 run_op(self.session, op, {})
             else:
-                self._ops.append(op)
+                self._batch.ops.append(op)
 
     def _check_devices(self) -> None:
         """Register newly opened devices; record device errors and losses as events."""
         self._register_streams()
         now = time.monotonic_ns()
-        trial = self._timeline[-1][0]
+        trial = self._trial  # as far as the controls are applied (its start is in the batch)
+        ops = self._batch.ops
         for name, st in self.hub.stats().items():
             if st.error and st.error != self._device_errors.get(name, ""):
-                self._ops.append(("event", trial, "error", st.error, name, now))
+                ops.append(("event", trial, "error", st.error, name, now))
             self._device_errors[name] = st.error
             lost = self._device_lost.get(name, 0)
             if st.lost > lost:
-                self._ops.append(
+                ops.append(
                     (
                         "event",
                         trial,
@@ -905,30 +778,14 @@ class Recorder:
     def _flush(self) -> bool:
         """Write the batch and the progress in one transaction; keep it all on failure."""
         s = self.session
+        batch = self._batch
         new_ids: dict = {}
-
-        def tid(ref):
-            if ref is None:
-                return None
-            return ref.id if ref.id is not None else new_ids[ref]
-
         t0 = time.perf_counter()
         try:
-            for op in self._ops:
-                run_op(self.session, op, new_ids)
-            if self._spectra:
-                s.insert_spectra([(r[0], tid(r[1]), *r[2:]) for r in self._spectra])
-            if self._frames:
-                s.insert_frames([(r[0], tid(r[1]), *r[2:]) for r in self._frames])
-            if self._grippers:
-                s.insert_gripper_states([(tid(r[0]), *r[1:]) for r in self._grippers])
-            if self._arms:
-                s.insert_arm_states([(tid(r[0]), *r[1:]) for r in self._arms])
+            batch.write(s, new_ids)
             progress = {
-                name: self._base.get(name, 0)
-                + self._committed.get(name, 0)
-                + self._batch_counts.get(name, 0)
-                for name in self._batch_counts
+                name: self._base.get(name, 0) + self._committed.get(name, 0) + n
+                for name, n in batch.counts.items()
             }
             s.set_recorder_progress(progress)
             s.commit()
@@ -950,16 +807,9 @@ class Recorder:
         self._latency.add((time.perf_counter() - t0) * 1000.0)
         for ref, new_id in new_ids.items():
             ref.id = new_id
-        for name, n in self._batch_counts.items():
+        for name, n in batch.counts.items():
             self._committed[name] = self._committed.get(name, 0) + n
-            self._batch_counts[name] = 0
-        self._ops.clear()
-        self._spectra.clear()
-        self._frames.clear()
-        self._grippers.clear()
-        self._arms.clear()
-        self._batch_rows = 0
-        self._batch_bytes = 0
+        batch.clear()
         self._urgent = False
         self._commits += 1
         futures, self._futures = self._futures, []
@@ -972,10 +822,10 @@ class Recorder:
             self._fail_since = None
             self._retry_wait = self.retry_interval_s
             log.info("recorder: writing works again after %.1f s; nothing lost", down)
-            self._ops.append(
+            batch.ops.append(
                 (
                     "event",
-                    self._timeline[-1][0],
+                    self._trial,
                     "warning",
                     f"writing failed for {down:.1f} s ({self._last_error}); "
                     "recovered, no samples lost.",

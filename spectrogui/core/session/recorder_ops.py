@@ -3,9 +3,9 @@
 Control requests (trial start/stop, phases, events, label changes, metadata, calibrations,
 models, predictions) become :class:`Control` items in the sample queue, so they are ordered
 with the samples by time; the writer thread turns them into operations and
-:func:`run_op` writes each into the session inside the batch's transaction. A
-:class:`TrialRef` / :class:`CalibrationRef` stands for a row whose id is known only once
-the batch that creates it is committed.
+:func:`run_op` writes each into the session inside the batch's transaction. A trial
+(:class:`~spectrogui.core.session.timeline.TimelineTrial`) or :class:`CalibrationRef` stands
+for a row whose id is known only once the batch that creates it is committed.
 """
 
 from __future__ import annotations
@@ -16,18 +16,7 @@ from typing import Any
 
 from spectrogui.core.session.store import Session
 
-__all__ = ["TrialRef", "CalibrationRef", "Control", "run_op"]
-
-
-class TrialRef:
-    """A trial as the recorder knows it: ``id`` is the file's trial id once committed."""
-
-    __slots__ = ("id", "fields")
-
-    def __init__(self) -> None:
-        self.id: int | None = None
-        #: The trial's label fields as last set (writer thread only), for relabel's "old".
-        self.fields: dict[str, Any] = {}
+__all__ = ["CalibrationRef", "Control", "run_op"]
 
 
 class CalibrationRef:
@@ -43,7 +32,7 @@ class CalibrationRef:
 class Control:
     """A control request travelling through the sample queue."""
 
-    op: str  # "start" | "stop" | "phase" | "event" | "calibration" | "label" | "meta"
+    op: str  # "start" | "stop" | "phase" | "event" | "calibration" | "label" | "meta" | ...
     t_ns: int
     args: dict
     ref: Any = None

@@ -3,6 +3,11 @@
 :class:`RecordingControl` owns the :class:`~.recorder.Recorder` and its session file for the
 live window. Stopping flushes and closes on a thread of its own (a flush can take a few
 commits), which :meth:`RecordingControl.shutdown` joins.
+
+It also owns the app's :class:`~.timeline.TrialTimeline` (every recording it starts writes
+it, so it outlives them: a lookup by sample time works whether or not a recording runs) and
+is the live classifier's :class:`~.predictions.PredictionSink` (predictions go into the
+running recording, and are dropped when none runs).
 """
 
 from __future__ import annotations
@@ -14,8 +19,10 @@ from typing import Any
 
 from spectrogui.core.acquisition.hub import AcquisitionHub
 from spectrogui.core.session.errors import SessionError
+from spectrogui.core.session.predictions import LivePrediction
 from spectrogui.core.session.recorder import Recorder, RecordingStats
 from spectrogui.core.session.store import Session
+from spectrogui.core.session.timeline import TrialTimeline
 
 __all__ = ["RecordingControl"]
 
@@ -24,11 +31,13 @@ class RecordingControl:
     """One recording at a time into a ``.sgsession`` file, fed by ``hub``.
 
     ``frame_rate_hz`` is how many frames per camera per second are stored as JPEG.
+    :attr:`timeline`: the trials and grasp phases of every recording, on the hub's clock.
     """
 
     def __init__(self, hub: AcquisitionHub, *, frame_rate_hz: float = 10.0) -> None:
         self.hub = hub
         self.frame_rate_hz = frame_rate_hz
+        self.timeline = TrialTimeline()
         self.recorder: Recorder | None = None
         self.session: Session | None = None
         self.path: Path | None = None
@@ -57,7 +66,9 @@ class RecordingControl:
         self._join_stopper()
         path = Path(path)
         session = Session.open_or_create(path, metadata=metadata)
-        recorder = Recorder(self.hub, session, frame_rate_hz=self.frame_rate_hz)
+        recorder = Recorder(
+            self.hub, session, frame_rate_hz=self.frame_rate_hz, timeline=self.timeline
+        )
         try:
             recorder.start()
         except Exception:
@@ -90,6 +101,12 @@ class RecordingControl:
     def trial_open(self) -> bool:
         """True while a trial is being recorded."""
         return self.recorder is not None and self.recorder.trial_open
+
+    def add_prediction(self, prediction: LivePrediction) -> None:
+        """Store a live prediction in the running recording (dropped when none runs)."""
+        recorder = self.recorder
+        if recorder is not None:
+            recorder.add_prediction(prediction)
 
     def stats(self) -> RecordingStats | None:
         """The recorder's statistics, or None when not recording."""
