@@ -1,7 +1,8 @@
 """``spectrogui export FILE --format hdf5|csv|labcsv --out DIR``: a session for other tools.
 
-The layouts are documented in :mod:`spectrogui.core.session.exporters` (the HDF5 file also
-describes itself in its attributes). The session is only read, so exporting a session that is
+Each layout is documented in its module of :mod:`spectrogui.core.session.exporters`
+(``hdf5``, ``spectra_csv``, ``labcsv``; the HDF5 file also describes itself in its
+attributes). The session is only read, so exporting a session that is
 still being recorded is safe. Existing output files are never overwritten.
 """
 

@@ -43,8 +43,8 @@ Three sources, each into a new ``.sgsession`` file (never into an existing one):
       rows' most common label (the first one on a tie); rows labelled otherwise get a
       sample-range label at their own time, so every spectrum keeps its own label.
       Empty label cells mean unlabelled.
-    * Times: ``time_column`` (or a column named ``t_s``, as :mod:`.exporters` writes) in
-      seconds, kept to the ns; without one, rows are 1 ms apart in file order.
+    * Times: ``time_column`` (or a column named ``t_s``, as the spectra CSV exporter
+      writes) in seconds, kept to the ns; without one, rows are 1 ms apart in file order.
     * Wavelength columns not in increasing order are sorted (a note says so); duplicate
       wavelengths are refused. Comma-separated; a file whose header has no comma but tabs or
       semicolons is read with that separator. UTF-8 (a BOM is fine).

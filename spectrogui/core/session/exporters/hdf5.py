@@ -1,193 +1,63 @@
-"""Exporters: a session file to HDF5, to spectra CSV, and to the original lab's CSV layout.
+"""The HDF5 export (for MATLAB and h5py users): :func:`export_hdf5` writes
+``<out_dir>/<session name>.h5``.
 
-Every exporter reads the session read-only inside one read transaction (a consistent
-snapshot even while another process is still recording into it) and writes into the folder
-``out_dir``, through temporary files renamed into place, so a failure leaves no half file.
-Existing outputs are never overwritten.
+Self-describing: every dataset has a ``description`` attribute, quantities a ``units``
+attribute; the root attributes explain the layout. Arrays are row-major (one row per
+sample); MATLAB's ``h5read`` shows them transposed. Missing values: ``""`` for text,
+``-1`` for ids and times, NaN for numbers.
 
-HDF5 (:func:`export_hdf5`, ``<out_dir>/<session name>.h5``)
-    Self-describing: every dataset has a ``description`` attribute, quantities a ``units``
-    attribute; the root attributes explain the layout. Arrays are row-major (one row per
-    sample); MATLAB's ``h5read`` shows them transposed. Missing values: ``""`` for text,
-    ``-1`` for ids and times, NaN for numbers.
-
-    ====================================  =====================================================
-    ``/spectra/counts`` (n, px) float64   raw counts of stream ``spectrometer`` (exact values)
-    ``/spectra/t_ns``, ``trial_id``, ...  per spectrum: time (ns), trial (-1: none), current
-                                          ``label`` (range labels applied), ``excluded``
-                                          (0/1), ``integration_ms``, ``scans``, ``phase``, ``id``
-    ``/spectra/wavelengths_nm`` (px,)     wavelength axis; other spectrum streams are
-                                          ``/spectra_<stream>`` (``channel`` if no axis)
-    ``/trials/*``                         one row per trial: ``id``, ``label``, ``object_id``,
-                                          ``rotation_deg``, ``status``, ``reason``,
-                                          ``start_ns``, ``stop_ns``, ``started_at``,
-                                          ``excluded``, ``source``, ``plan_index`` and any
-                                          imported attributes (SLURP ``material``, ...)
-    ``/frames/<stream>/jpeg`` vlen uint8  JPEG bytes per frame, with ``t_ns``, ``trial_id``,
-                                          ``width``, ``height``, ``id``
-    ``/gripper/*``, ``/arm/*``            robot state columns (``/arm/joints`` (n, 6) rad)
-    ``/events/*``, ``/phases/*``          events and phase boundaries
-    ``/annotations/label_events|exclusions|notes/*``  the full annotation history
-    ``/calibration/dark|white|...``       latest calibration (per-pixel means, std, mask)
-    ``/metadata``                         session metadata as attributes
-    ====================================  =====================================================
-
-CSV (:func:`export_csv`, ``<out_dir>/<session name>.csv``)
-    One spectrum per row of stream ``spectrometer``: ``trial, label, t_s, excluded,
-    object_id``, any imported trial attributes, then one column per wavelength (header: the
-    wavelength in nm, written so it reads back exactly). ``t_s`` is exact decimal seconds of
-    ``t_ns``. ``spectrogui import csv FILE --label-column label --group-column trial`` reads
-    it back to the same spectra, times and labels. Other spectrum streams with a wavelength
-    axis go to ``<name>_<stream>.csv``; streams without one are left out (with a note).
-
-Lab layout (:func:`export_labcsv`, into ``out_dir`` itself, which must be empty or new)
-    The layout :func:`~.importers.import_labcsv` reads: per trial ``spectral/{id}.csv``,
-    ``finger_pos/{id}.csv`` (gripper position and force), ``torque/{id}.csv`` (from torque
-    events, if any), ``img_close/{id}.png`` and ``img_full/{id}.png`` (the trial's first
-    endoscope and scene frame, decoded from JPEG), and ``labels.csv`` (``id, label,
-    object_id, rotation_deg``). The sample id is the stem of the trial's ``source`` (so an
-    imported dataset keeps its ids), else the trial id. Numbers are written so they read
-    back exactly. Range labels and exclusions have no place in the layout and are left out
-    (a note counts them).
+====================================  =====================================================
+``/spectra/counts`` (n, px) float64   raw counts of stream ``spectrometer`` (exact values)
+``/spectra/t_ns``, ``trial_id``, ...  per spectrum: time (ns), trial (-1: none), current
+                                      ``label`` (range labels applied), ``excluded``
+                                      (0/1), ``integration_ms``, ``scans``, ``phase``, ``id``
+``/spectra/wavelengths_nm`` (px,)     wavelength axis; other spectrum streams are
+                                      ``/spectra_<stream>`` (``channel`` if no axis)
+``/trials/*``                         one row per trial: ``id``, ``label``, ``object_id``,
+                                      ``rotation_deg``, ``status``, ``reason``,
+                                      ``start_ns``, ``stop_ns``, ``started_at``,
+                                      ``excluded``, ``source``, ``plan_index`` and any
+                                      imported attributes (SLURP ``material``, ...)
+``/frames/<stream>/jpeg`` vlen uint8  JPEG bytes per frame, with ``t_ns``, ``trial_id``,
+                                      ``width``, ``height``, ``id``
+``/gripper/*``, ``/arm/*``            robot state columns (``/arm/joints`` (n, 6) rad)
+``/events/*``, ``/phases/*``          events and phase boundaries
+``/annotations/label_events|exclusions|notes/*``  the full annotation history
+``/calibration/dark|white|...``       latest calibration (per-pixel means, std, mask)
+``/metadata``                         session metadata as attributes
+====================================  =====================================================
 """
 
 from __future__ import annotations
 
-import csv
 import json
 import os
-import re
-import shutil
-import sqlite3
 import time
-from collections import Counter
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from spectrogui.core.session.errors import SessionError
-from spectrogui.core.session.importers import (
-    LAB_FOLDERS,
-    TORQUE_EVENT,
-    TRIAL_ATTRIBUTES_KEY,
-    ns_to_seconds,
-    trial_attributes,
+from spectrogui.core.session.exporters.common import (
+    SPECTRUM_STREAM,
+    ExportResult,
+    atomic_file,
+    new_target_file,
+    read_snapshot,
+    session_stem,
+    spectrum_streams,
+    text_or_empty,
 )
+from spectrogui.core.session.importers import TRIAL_ATTRIBUTES_KEY, trial_attributes
 from spectrogui.core.session.store import Session
 
-__all__ = [
-    "ExportResult",
-    "export_session",
-    "export_hdf5",
-    "export_csv",
-    "export_labcsv",
-    "FORMATS",
-    "HDF5_FORMAT",
-    "HDF5_FORMAT_VERSION",
-]
+__all__ = ["export_hdf5", "HDF5_FORMAT", "HDF5_FORMAT_VERSION"]
 
 #: ``format`` attribute of an exported HDF5 file, and its layout version.
 HDF5_FORMAT = "spectrogui-session"
 HDF5_FORMAT_VERSION = 1
-SPECTRUM_STREAM = "spectrometer"
 
 
-@dataclass
-class ExportResult:
-    """What an export wrote: ``paths`` (files, or the folder), ``notes`` for the user, and
-    ``seconds`` of wall time."""
-
-    paths: list[Path] = field(default_factory=list)
-    notes: list[str] = field(default_factory=list)
-    seconds: float = 0.0
-
-
-# ---------------------------------------------------------------------------------- helpers
-@contextmanager
-def _reading(session: Session | str | os.PathLike) -> Iterator[Session]:
-    """The session (opened read-only if a path) inside one read transaction."""
-    owned = not isinstance(session, Session)
-    s = Session.open(session, read_only=True) if owned else session
-    path = s.path
-    began = False
-    try:
-        try:
-            if not s.conn.in_transaction:
-                s.conn.execute("BEGIN")
-                began = True
-            yield s
-        except sqlite3.DatabaseError as err:
-            raise SessionError(path, f"is damaged or truncated ({err}).") from None
-    finally:
-        try:
-            if began:
-                s.conn.rollback()
-        except sqlite3.Error:
-            pass
-        if owned:
-            try:
-                s.close()
-            except sqlite3.Error:
-                pass
-
-
-def _target_file(out_dir: Path, name: str) -> Path:
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise SessionError(out_dir, f"cannot be created ({err.strerror or err}).") from None
-    if not out_dir.is_dir():
-        raise SessionError(out_dir, "is not a folder.")
-    target = out_dir / name
-    if target.exists():
-        raise SessionError(target, "already exists: remove it or export to another folder.")
-    return target
-
-
-@contextmanager
-def _atomic_file(target: Path) -> Iterator[Path]:
-    """A temporary path beside ``target``, renamed to it when the block succeeds."""
-    tmp = target.with_name(f".{target.name}.{os.getpid()}.partial")
-    tmp.unlink(missing_ok=True)
-    ok = False
-    try:
-        yield tmp
-        os.replace(tmp, target)
-        ok = True
-    except OSError as err:
-        raise SessionError(target, f"could not be written ({err.strerror or err}).") from None
-    finally:
-        if not ok:
-            tmp.unlink(missing_ok=True)
-
-
-def _str(x: Any) -> str:
-    return "" if x is None else str(x)
-
-
-def _float_text(x: float) -> str:
-    """A float as the shortest text that reads back to the same float."""
-    return repr(float(x))
-
-
-def _stem(session: Session) -> str:
-    name = session.path.name
-    return name[: -len(".sgsession")] if name.endswith(".sgsession") else session.path.stem
-
-
-def _spectrum_streams(s: Session) -> list[str]:
-    declared = {n: d for n, d in s.streams().items() if d["kind"] == "spectrum"}
-    used = [r[0] for r in s.conn.execute("SELECT DISTINCT stream FROM spectra")]
-    names = list(dict.fromkeys([*declared, *used]))
-    names.sort(key=lambda n: (n != SPECTRUM_STREAM, n))
-    return names
-
-
-# -------------------------------------------------------------------------------------- HDF5
 def export_hdf5(session: Session | str | os.PathLike, out_dir: str | os.PathLike) -> ExportResult:
     """Write ``<out_dir>/<session name>.h5`` (layout in the module docstring)."""
     import h5py
@@ -195,9 +65,9 @@ def export_hdf5(session: Session | str | os.PathLike, out_dir: str | os.PathLike
     t0 = time.perf_counter()
     out_dir = Path(out_dir)
     result = ExportResult()
-    with _reading(session) as s:
-        target = _target_file(out_dir, _stem(s) + ".h5")
-        with _atomic_file(target) as tmp:
+    with read_snapshot(session) as s:
+        target = new_target_file(out_dir, session_stem(s) + ".h5")
+        with atomic_file(target) as tmp:
             try:
                 with h5py.File(tmp, "w") as f:
                     _write_hdf5(s, f, result)
@@ -222,7 +92,7 @@ def _ds(group, name: str, data, description: str, units: str | None = None, **at
 def _text_ds(group, name: str, values: list, description: str):
     import h5py
 
-    arr = np.array([_str(v) for v in values], dtype=object)
+    arr = np.array([text_or_empty(v) for v in values], dtype=object)
     ds = group.create_dataset(name, shape=(len(values),), dtype=h5py.string_dtype("utf-8"))
     if len(values):
         ds[...] = arr
@@ -240,7 +110,7 @@ def _write_hdf5(s: Session, f, result: ExportResult) -> None:
     f.attrs["source_file"] = str(s.path)
     f.attrs["exported_at"] = time.time()
     f.attrs["schema_version"] = s.schema_version
-    f.attrs["app_version"] = _str(meta.get("app_version"))
+    f.attrs["app_version"] = text_or_empty(meta.get("app_version"))
     f.attrs["description"] = (
         "Spectra, trials, frames, robot state, annotations and calibration of one SpectroGUI "
         "recording session. Arrays are row-major, one row per sample (MATLAB h5read shows "
@@ -252,7 +122,7 @@ def _write_hdf5(s: Session, f, result: ExportResult) -> None:
 
     # spectra, one group per spectrum stream
     streams = s.streams()
-    for name in _spectrum_streams(s):
+    for name in spectrum_streams(s):
         g = f.create_group("spectra" if name == SPECTRUM_STREAM else f"spectra_{name}")
         table = s.spectra(None, stream=name)
         labels = s.sample_labels(table)
@@ -695,7 +565,7 @@ def _write_calibration(f, s: Session, meta: dict, result: ExportResult) -> None:
                     integration_time_ms=float(ref.get("integration_time_ms", np.nan)),
                     scans_to_average=int(ref.get("scans_to_average", 0)),
                     acquired_at=float(ref.get("acquired_at", np.nan)),
-                    device_serial=_str(ref.get("device_serial")),
+                    device_serial=text_or_empty(ref.get("device_serial")),
                 )
             if "std" in ref:
                 _ds(
@@ -741,241 +611,3 @@ def _write_calibration(f, s: Session, meta: dict, result: ExportResult) -> None:
                     "counts",
                     n_scans=int(ref.get("n_scans", 0)),
                 )
-
-
-# --------------------------------------------------------------------------------------- CSV
-_CSV_COLUMNS = ("trial", "label", "t_s", "excluded", "object_id")
-
-
-def export_csv(session: Session | str | os.PathLike, out_dir: str | os.PathLike) -> ExportResult:
-    """Write ``<out_dir>/<session name>.csv`` (and one per extra spectrum stream)."""
-    t0 = time.perf_counter()
-    out_dir = Path(out_dir)
-    result = ExportResult()
-    with _reading(session) as s:
-        streams = s.streams()
-        trials = {t.id: t for t in s.trials()}
-        attrs = trial_attributes(s)
-        attr_names = sorted({k for a in attrs.values() for k in a})
-        # attribute columns must not be mistaken for a standard or a wavelength column
-        attr_cols = [
-            n if n not in _CSV_COLUMNS and not n[:1].isdigit() else f"attr_{n}" for n in attr_names
-        ]
-        names = _spectrum_streams(s)
-        if not names:
-            raise SessionError(s.path, "has no spectra to export.")
-        jobs = []
-        for name in names:
-            wl = (streams.get(name) or {}).get("wavelengths")
-            if wl is None:
-                if name == SPECTRUM_STREAM:
-                    raise SessionError(
-                        s.path,
-                        f"has no wavelength axis for stream '{name}': "
-                        "CSV columns need wavelengths in nm.",
-                    )
-                result.notes.append(
-                    f"stream '{name}' has no wavelength axis: not exported "
-                    "to CSV (it is in the HDF5 export)."
-                )
-                continue
-            file = _stem(s) + (".csv" if name == SPECTRUM_STREAM else f"_{name}.csv")
-            jobs.append((name, wl, _target_file(out_dir, file)))
-        for name, wl, target in jobs:
-            table = s.spectra(None, stream=name)
-            if len(table) and table.counts.shape[1] != wl.size:
-                raise SessionError(
-                    s.path,
-                    f"stream '{name}' has {table.counts.shape[1]} pixels "
-                    f"but {wl.size} wavelengths.",
-                )
-            labels = s.sample_labels(table)
-            with _atomic_file(target) as tmp:
-                with open(tmp, "w", newline="", encoding="utf-8") as fh:
-                    w = csv.writer(fh, lineterminator="\n")
-                    w.writerow([*_CSV_COLUMNS, *attr_cols, *map(_float_text, wl)])
-                    for i in range(len(table)):
-                        tid = int(table.trial_id[i])
-                        t = trials.get(tid)
-                        a = attrs.get(tid, {})
-                        w.writerow(
-                            [
-                                tid if tid >= 0 else "",
-                                _str(labels[i]),
-                                ns_to_seconds(int(table.t_ns[i])),
-                                int(table.excluded[i]),
-                                _str(t.object_id if t else None),
-                                *(_str(a.get(n)) for n in attr_names),
-                                *map(repr, table.counts[i].tolist()),
-                            ]
-                        )
-            result.paths.append(target)
-    result.seconds = time.perf_counter() - t0
-    return result
-
-
-# -------------------------------------------------------------------------------- lab layout
-_SAFE_ID = re.compile(r"^[\w.\-]+$")
-
-
-def _sample_ids(trials) -> dict[int, str]:
-    cand = {}
-    for t in trials:
-        stem = Path(t.source).stem if t.source else ""
-        cand[t.id] = stem if stem and _SAFE_ID.match(stem) else ""
-    used = Counter(cand.values())
-    taken = set()
-    out = {}
-    for t in trials:
-        c = cand[t.id]
-        sid = c if c and used[c] == 1 else str(t.id)
-        while sid in taken:
-            sid = f"{sid}_{t.id}"
-        taken.add(sid)
-        out[t.id] = sid
-    return out
-
-
-def export_labcsv(session: Session | str | os.PathLike, out_dir: str | os.PathLike) -> ExportResult:
-    """Write the original lab's layout into ``out_dir`` (which must be empty or new)."""
-    import cv2
-
-    t0 = time.perf_counter()
-    out_dir = Path(out_dir)
-    result = ExportResult()
-    if out_dir.exists() and (not out_dir.is_dir() or any(out_dir.iterdir())):
-        raise SessionError(
-            out_dir, "is not an empty folder: the lab layout is written into a new or empty folder."
-        )
-    with _reading(session) as s:
-        wl = s.wavelengths(SPECTRUM_STREAM)
-        n_spectra = s.counts().get(SPECTRUM_STREAM, 0)
-        if n_spectra and wl is None:
-            raise SessionError(
-                s.path,
-                "has no wavelength axis for its spectra: the lab "
-                "layout's spectral files need wavelengths in nm.",
-            )
-        trials = s.trials()
-        ids = _sample_ids(trials)
-        tmp = out_dir.with_name(f".{out_dir.name}.{os.getpid()}.partial")
-        shutil.rmtree(tmp, ignore_errors=True)
-        try:
-            for folder in LAB_FOLDERS:
-                (tmp / folder).mkdir(parents=True)
-            n_ranges = 0
-            for t in trials:
-                sid = ids[t.id]
-                table = s.spectra(t.id, stream=SPECTRUM_STREAM)
-                if len(table):
-                    rows = s.conn.execute(
-                        "SELECT device_seq FROM spectra WHERE stream=? AND trial_id=? ORDER BY id",
-                        (SPECTRUM_STREAM, t.id),
-                    ).fetchall()
-                    index = [r[0] if r[0] is not None else k for k, r in enumerate(rows)]
-                    _write_rows(
-                        tmp / "spectral" / f"{sid}.csv",
-                        ["", "time", *map(_float_text, wl)],
-                        (
-                            [
-                                index[k],
-                                ns_to_seconds(int(table.t_ns[k])),
-                                *map(repr, table.counts[k].tolist()),
-                            ]
-                            for k in range(len(table))
-                        ),
-                    )
-                g = s.gripper_states(t.id)
-                if g["t_ns"].size:
-                    _write_rows(
-                        tmp / "finger_pos" / f"{sid}.csv",
-                        ["time", "pos", "force"],
-                        (
-                            [ns_to_seconds(int(tt)), repr(float(p)), repr(float(fo))]
-                            for tt, p, fo in zip(
-                                g["t_ns"].tolist(), g["position_mm"].tolist(), g["force_n"].tolist()
-                            )
-                        ),
-                    )
-                torque = [
-                    (tt, json.loads(m))
-                    for tt, kind, _st, m in s.events(t.id)
-                    if kind == TORQUE_EVENT
-                ]
-                if torque:
-                    _write_rows(
-                        tmp / "torque" / f"{sid}.csv",
-                        ["time", "x", "y", "z"],
-                        (
-                            [
-                                ns_to_seconds(tt),
-                                repr(float(v["x"])),
-                                repr(float(v["y"])),
-                                repr(float(v["z"])),
-                            ]
-                            for tt, v in torque
-                        ),
-                    )
-                for folder, stream in (("img_close", "endoscope"), ("img_full", "scene")):
-                    frames = s.frame_index(t.id, stream)
-                    if frames:
-                        rgb = s.frame_image(frames[0][0])
-                        ok, png = cv2.imencode(".png", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
-                        if not ok:
-                            raise SessionError(
-                                s.path, f"frame {frames[0][0]} could not be encoded as PNG."
-                            )
-                        (tmp / folder / f"{sid}.png").write_bytes(png.tobytes())
-                n_ranges += len(s.range_labels(t.id))
-            _write_rows(
-                tmp / "labels.csv",
-                ["id", "label", "object_id", "rotation_deg"],
-                (
-                    [
-                        ids[t.id],
-                        _str(t.label),
-                        _str(t.object_id),
-                        "" if t.rotation_deg is None else repr(float(t.rotation_deg)),
-                    ]
-                    for t in trials
-                ),
-            )
-            n_ex = len(s.exclusions())
-            if n_ranges or n_ex:
-                result.notes.append(
-                    f"left out {n_ranges} sample-range label(s) and {n_ex} "
-                    "exclusion event(s): the lab layout has no place for them."
-                )
-            if out_dir.exists():
-                out_dir.rmdir()
-            out_dir.parent.mkdir(parents=True, exist_ok=True)
-            os.replace(tmp, out_dir)
-        except OSError as err:
-            raise SessionError(out_dir, f"could not be written ({err.strerror or err}).") from None
-        finally:
-            shutil.rmtree(tmp, ignore_errors=True)
-        result.paths.append(out_dir)
-    result.seconds = time.perf_counter() - t0
-    return result
-
-
-def _write_rows(path: Path, header: list, rows) -> None:
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh, lineterminator="\n")
-        w.writerow(header)
-        w.writerows(rows)
-
-
-#: ``--format`` name -> exporter.
-FORMATS: dict[str, Callable[..., ExportResult]] = {
-    "hdf5": export_hdf5,
-    "csv": export_csv,
-    "labcsv": export_labcsv,
-}
-
-
-def export_session(path: str | os.PathLike, fmt: str, out_dir: str | os.PathLike) -> ExportResult:
-    """Export the session file ``path`` as ``fmt`` (a key of :data:`FORMATS`) into ``out_dir``."""
-    if fmt not in FORMATS:
-        raise ValueError(f"unknown export format {fmt!r}; choose from {', '.join(FORMATS)}")
-    return FORMATS[fmt](path, out_dir)
