@@ -24,9 +24,11 @@ sample belongs to the trial (and phase) the timeline says was in force at its ar
 ``t_ns``: a trial holds exactly the samples with ``start_ns <= t_ns < stop_ns``. Others (the
 live classifier) look phases up on the same timeline (:attr:`Recorder.timeline`).
 
-Parts: :mod:`.frames` (which frames are stored, JPEG), :mod:`.recorder_batch` (the rows of
+This module is the recorder's face to its callers (life cycle, controls, reports). Parts:
+:mod:`.recorder_writer` (the writer thread: draining, batching, commits, retries, device
+events), :mod:`.frames` (which frames are stored, JPEG), :mod:`.recorder_batch` (the rows of
 the next transaction), :mod:`.recorder_ops` (controls and how each is written),
-:mod:`.recorder_stats` (what it reports).
+:mod:`.recorder_stats` (what it reports), :mod:`.timeline` (trials and phases in time).
 
 Each commit also stores the recorder's committed count per stream (cumulative over the file,
 i.e. the rows of that stream in the file) with ``Session.set_recorder_progress`` in the same
@@ -39,11 +41,7 @@ recording. The control methods may be called from any thread.
 
 from __future__ import annotations
 
-import dataclasses
 import logging
-import math
-import os
-import sqlite3
 import threading
 import time
 from collections import deque
@@ -54,27 +52,15 @@ from typing import Any
 
 import numpy as np
 
-from spectrogui.core.acquisition.hub import (
-    ARM,
-    ENDOSCOPE,
-    GRIPPER,
-    SCENE,
-    SPECTRUM,
-    AcquisitionHub,
-    Sample,
-)
+from spectrogui.core.acquisition.hub import AcquisitionHub, Sample
 from spectrogui.core.session.errors import SessionError
-from spectrogui.core.session.frames import FrameDecimator, JpegEncoder
 from spectrogui.core.session.predictions import LivePrediction
-from spectrogui.core.session.recorder_batch import Batch
 from spectrogui.core.session.recorder_ops import CalibrationRef as _CalibrationRef
 from spectrogui.core.session.recorder_ops import Control as _Control
-from spectrogui.core.session.recorder_ops import run_op
 from spectrogui.core.session.recorder_stats import RecordingStats
-from spectrogui.core.session.recorder_stats import Window as _Window
+from spectrogui.core.session.recorder_writer import RecordingWriter
 from spectrogui.core.session.store import Session
 from spectrogui.core.session.timeline import TimelineTrial, TrialTimeline
-from spectrogui.devices.base import DeviceError, FrameReading
 
 log = logging.getLogger(__name__)
 
@@ -83,25 +69,9 @@ __all__ = ["Recorder", "RecorderError", "RecordingStats", "TRIAL_STOP_STATUSES"]
 #: Statuses :meth:`Recorder.stop_trial` accepts (a trial without a stop reads "interrupted").
 TRIAL_STOP_STATUSES = ("completed", "aborted", "failed")
 
-#: Kind of each hub stream in the session's ``streams`` table.
-_STREAM_KINDS = {
-    SPECTRUM: "spectrum",
-    SCENE: "frame",
-    ENDOSCOPE: "frame",
-    GRIPPER: "gripper",
-    ARM: "arm",
-}
-
-_FOREVER = 2**63 - 1
-
 
 class RecorderError(RuntimeError):
     """A recorder request that cannot be done now; ``str(err)`` is one line for the operator."""
-
-
-def _one_line(err: BaseException) -> str:
-    text = " ".join(str(err).split())
-    return text or type(err).__name__
 
 
 class Recorder:
@@ -137,60 +107,43 @@ class Recorder:
     ) -> None:
         if not commit_interval_s > 0:
             raise ValueError(f"commit_interval_s must be > 0, not {commit_interval_s!r}")
-        self._jpeg = JpegEncoder(jpeg_quality)
         self.hub = hub
         self.session = session
-        self.commit_interval_s = float(commit_interval_s)
-        self.max_batch_rows = int(max_batch_rows)
-        self.max_batch_bytes = int(max_batch_bytes)
         self.jpeg_quality = int(jpeg_quality)
-        self.retry_interval_s = float(retry_interval_s)
-        self.on_commit = on_commit
         #: Trials and phases on the hub's clock, written as the controls are called.
         self.timeline = timeline if timeline is not None else TrialTimeline()
-        streams = list(hub.streams)
-        self._frames = FrameDecimator(streams, frame_rate_hz)
-        # Counters: ``received`` is written only by each stream's reader thread (under
-        # ``_in_lock``), the others only by the writer thread.
-        self._received = dict.fromkeys(streams, 0)
-        self._committed = dict.fromkeys(streams, 0)
-        self._decimated = self._frames.decimated
-        self._unstored = dict.fromkeys(streams, 0)
-        self._base: dict[str, int] = dict.fromkeys(streams, 0)
+        # ``received`` is written only by each stream's reader thread (under ``_in_lock``).
+        self._received = dict.fromkeys(hub.streams, 0)
         self._queue: deque = deque()
         self._in_lock = threading.Lock()  # the hub callback vs. stop()
         self._ctl_lock = threading.Lock()  # control stamps vs. the writer's horizon
+        self._writer = RecordingWriter(
+            hub,
+            session,
+            self.timeline,
+            self._queue,
+            self._ctl_lock,
+            self._received,
+            commit_interval_s=commit_interval_s,
+            max_batch_rows=max_batch_rows,
+            max_batch_bytes=max_batch_bytes,
+            frame_rate_hz=frame_rate_hz,
+            jpeg_quality=jpeg_quality,
+            retry_interval_s=retry_interval_s,
+            on_commit=on_commit,
+        )
         self._accepting = False  # samples (under _in_lock)
         self._controls_open = False  # controls (under _ctl_lock)
-        self._stopping = False  # (under _ctl_lock)
-        self._stop_deadline = math.inf
-        self._wake = threading.Event()
         self._thread: threading.Thread | None = None
         self._subscription = None
         self._started = False
-        # caller-side trial state (under _ctl_lock): the open trial, if this recorder opened it
+        # the open trial, if this recorder opened it (under _ctl_lock)
         self._open_trial: TimelineTrial | None = None
-        self._started_ns: int | None = None  # trials starting from then on are this one's
-        # writer-side state
-        self._staging: dict[str, deque[Sample]] = {s: deque() for s in streams}
-        self._batch = Batch(streams)
-        self._trial: TimelineTrial | None = None  # in force after the last control applied
-        self._models: set[str] = set()  # model ids named in the file by this recorder
-        self._futures: list[tuple[Future, TimelineTrial]] = []
-        self._urgent = False
-        self._calibration: _CalibrationRef | None = None
-        self._registered: dict[str, tuple] = {}
-        self._last_device_check = 0.0
-        self._device_errors: dict[str, str] = {}
-        self._device_lost: dict[str, int] = {}
-        self._fail_since: float | None = None
-        self._retry_wait = self.retry_interval_s
-        # reporting
-        self._latency = _Window()
-        self._commits = 0
-        self._last_error: str | None = None
-        self._failing = False
-        self._sizes: deque[tuple[float, int]] = deque(maxlen=64)
+
+    @property
+    def commit_interval_s(self) -> float:
+        """Longest time between two commits while data arrives (s)."""
+        return self._writer.commit_interval_s
 
     # -- life cycle ---------------------------------------------------------------------------
     @property
@@ -209,27 +162,16 @@ class Recorder:
         s = self.session
         if s.read_only:
             raise SessionError(s.path, "is open read-only: cannot record into it.")
-        self._jpeg.load()  # here, so the writer thread does not stall on importing OpenCV
-        try:
-            counts = s.counts()
-            self._register_streams(immediate=True)
-            s.commit()
-        except sqlite3.Error as err:
-            try:
-                s.conn.rollback()
-            except sqlite3.Error:
-                pass
-            raise SessionError(s.path, f"cannot be recorded into ({_one_line(err)}).") from None
-        for name in self._base:
-            self._base[name] = int(counts.get(name, 0))
+        self._writer.prepare()
         self._started = True
         with self._ctl_lock:
             self._controls_open = True
-            self._started_ns = time.monotonic_ns()
+            self._writer.started_ns = time.monotonic_ns()
         with self._in_lock:
             self._accepting = True
-        self._size_sample()
-        self._thread = threading.Thread(target=self._run, name="session-recorder", daemon=False)
+        self._thread = threading.Thread(
+            target=self._writer.run, name="session-recorder", daemon=False
+        )
         self._thread.start()
         self._subscription = self.hub.subscribe(self._on_sample)
 
@@ -255,18 +197,18 @@ class Recorder:
                 self.stop_trial("aborted", "recording stopped")
             except RecorderError:
                 pass
-        self._stop_deadline = time.monotonic() + max(0.0, timeout_s)
+        self._writer.stop_deadline = time.monotonic() + max(0.0, timeout_s)
         with self._ctl_lock:
             self._controls_open = False
-            self._stopping = True
+            self._writer.stopping = True
             if self.timeline.phase is not None:  # no grasp phase once nothing is recorded
                 self.timeline.set_phase(None)
-        self._wake.set()
+        self._writer.wake.set()
         self._thread.join(max(0.0, timeout_s) + 2.0)
         if self._thread.is_alive():  # pragma: no cover - only a hung disk gets here
             log.error("recorder writer did not stop within %.1f s", timeout_s)
             return False
-        return self.queue_depth == 0 and not self._failing
+        return self.queue_depth == 0 and not self._writer.failing
 
     def __enter__(self) -> Recorder:
         self.start()
@@ -311,7 +253,7 @@ class Recorder:
             item = _Control(op, t_ns, args, ref, future)
             self._queue.append(item)
         if future is not None:
-            self._wake.set()
+            self._writer.wake.set()
         return item
 
     def start_trial_nowait(
@@ -364,7 +306,7 @@ class Recorder:
         try:
             return future.result(timeout_s)
         except FutureTimeout:
-            why = self._last_error or "the writer is busy"
+            why = self._writer.last_error or "the writer is busy"
             raise RecorderError(
                 f"the trial was not written within {timeout_s:g} s ({why}); "
                 "it stays queued and will be written."
@@ -506,352 +448,55 @@ class Recorder:
     def committed(self) -> dict[str, int]:
         """Samples committed to the file per stream since :meth:`start` (decimated frames
         not included)."""
-        return dict(self._committed)
+        return dict(self._writer.committed)
 
     @property
     def decimated(self) -> dict[str, int]:
         """Camera frames skipped on purpose by ``frame_rate_hz``, per stream."""
-        return dict(self._decimated)
+        return dict(self._writer.decimated)
 
     @property
     def queue_depth(self) -> int:
         """Samples received but not committed yet (in the queue or the pending batch)."""
-        r, c, d, u = self._received, self._committed, self._decimated, self._unstored
-        return sum(max(0, r[s] - c.get(s, 0) - d.get(s, 0) - u.get(s, 0)) for s in list(r))
+        return self._writer.queue_depth
 
     @property
     def commit_latency(self) -> tuple[float, float]:
         """(p50, p99) duration of a commit transaction in ms over the last 1024 commits."""
-        return self._latency.percentiles()
+        return self._writer.commit_latency()
 
     @property
     def last_error(self) -> str | None:
         """The most recent write failure as one line, None if writing never failed."""
-        return self._last_error
+        return self._writer.last_error
 
     @property
     def failing(self) -> bool:
         """True while the latest write attempt failed (samples wait in memory)."""
-        return self._failing
+        return self._writer.failing
 
     def bytes_written(self) -> int:
         """Size in bytes of the session file plus its WAL."""
-        total = 0
-        for suffix in ("", "-wal"):
-            try:
-                total += os.stat(f"{self.session.path}{suffix}").st_size
-            except OSError:
-                pass
-        return total
+        return self._writer.bytes_written()
 
     def stats(self) -> RecordingStats:
         """A :class:`RecordingStats` snapshot (cheap: call it at a few Hz)."""
-        p50, p99 = self.commit_latency
-        size = self.bytes_written()
-        now = time.monotonic()
-        ref = None
-        for ref in reversed(list(self._sizes)):  # the newest sample at least 2 s old
-            if now - ref[0] >= 2.0:
-                break
-        dt = 0.0 if ref is None else now - ref[0]
-        rate = (size - ref[1]) / dt / 1e6 if dt > 0 else 0.0
+        w = self._writer
+        p50, p99 = w.commit_latency()
+        size, rate = w.write_rate()
         return RecordingStats(
             running=self.running,
             queue_depth=self.queue_depth,
             received=self.received,
             committed=self.committed,
             decimated=self.decimated,
-            commits=self._commits,
+            commits=w.commits,
             commit_p50_ms=p50,
             commit_p99_ms=p99,
             bytes_written=size,
-            mb_per_s=max(0.0, rate),
+            mb_per_s=rate,
             trial_id=self.trial_id,
             phase=self.phase,
-            last_error=self._last_error,
-            failing=self._failing,
+            last_error=w.last_error,
+            failing=w.failing,
         )
-
-    # -- writer thread -----------------------------------------------------------------------------
-    def _run(self) -> None:
-        next_commit = time.monotonic() + self.commit_interval_s
-        next_try = 0.0
-        while True:
-            with self._ctl_lock:
-                stopping = self._stopping
-                horizon = _FOREVER if stopping else time.monotonic_ns()
-            try:
-                self._drain(horizon)
-                now = time.monotonic()
-                if now - self._last_device_check >= 0.5 and not stopping:
-                    self._last_device_check = now
-                    self._check_devices()
-            except Exception as err:  # a bug here must not end the recording silently
-                log.exception("recorder: unexpected error while preparing a batch")
-                self._last_error = f"recorder error: {_one_line(err)}"
-            now = time.monotonic()
-            pending = self._batch.pending
-            due = (
-                now >= next_commit
-                or self._urgent
-                or stopping
-                or self._batch.rows >= self.max_batch_rows
-                or self._batch.nbytes >= self.max_batch_bytes
-            )
-            if pending and due and now >= next_try:
-                # The next commit is due one interval after this one began, so commits come
-                # every commit_interval_s (or back to back if one takes longer).
-                next_commit = now + self.commit_interval_s
-                if self._flush():
-                    next_try = 0.0
-                else:
-                    next_try = time.monotonic() + self._retry_wait
-                    self._retry_wait = min(2.0, self._retry_wait * 2)
-            if stopping:
-                done = (
-                    not self._queue and not self._batch.pending and not any(self._staging.values())
-                )
-                if done or time.monotonic() >= self._stop_deadline:
-                    break
-                if self._failing:
-                    time.sleep(min(0.05, max(0.0, next_try - time.monotonic())))
-                continue
-            wait = min(0.02, max(0.0, next_commit - time.monotonic()))
-            if self._failing:
-                wait = 0.05
-            self._wake.wait(wait)
-            self._wake.clear()
-        if self._batch.pending:
-            log.error(
-                "recorder stopped with %d samples unwritten: %s", self.queue_depth, self._last_error
-            )
-
-    def _drain(self, horizon: int) -> None:
-        """Move queued items into the batch: controls first in order, then the samples
-        that arrived before ``horizon`` (later ones wait: a control stamped before them may
-        still be on its way)."""
-        q = self._queue
-        staging = self._staging
-        for _ in range(len(q)):
-            item = q.popleft()
-            if type(item) is _Control:
-                self._apply_control(item)
-            else:
-                st = staging.get(item.stream)
-                if st is None:
-                    st = staging[item.stream] = deque()
-                st.append(item)
-        for st in staging.values():
-            while st and st[0].t_ns < horizon:
-                self._add_sample(st.popleft())
-
-    def _state_at(self, t_ns: int) -> tuple[TimelineTrial | None, str | None]:
-        """The trial of this recording and the phase in force at ``t_ns`` (a shared
-        timeline also holds the trials of earlier recordings: those are not in this file)."""
-        m = self.timeline.at(t_ns)
-        if m is None:
-            return None, None
-        trial = m.trial
-        if trial is not None and (self._started_ns is None or trial.start_ns < self._started_ns):
-            trial = None
-        return trial, m.phase
-
-    def _trial_at(self, t_ns: int) -> TimelineTrial | None:
-        return self._state_at(t_ns)[0]
-
-    def _apply_control(self, c: _Control) -> None:
-        ops = self._batch.ops
-        t = c.t_ns
-        if c.op == "start":
-            self._trial = c.ref
-            self._ops_start(c)
-        elif c.op == "stop":
-            self._trial = None
-            ops.append(("stop", c.ref, t, c.args["status"], c.args["reason"]))
-        elif c.op == "phase":
-            trial = self._trial_at(t)
-            if trial is not None and c.args["name"] is not None:
-                ops.append(("phase", trial, c.args["name"], t))
-        elif c.op == "event":
-            a = c.args
-            ops.append(("event", self._trial_at(t), a["kind"], a["message"], a["stream"], t))
-        elif c.op == "calibration":
-            self._calibration = c.ref
-            ops.append(("calibration", c.ref, c.args["data"], t))
-        elif c.op == "label":
-            ops.append(("label", c.ref, c.args))
-        elif c.op == "keep_frame":
-            sample = self._frames.keep(c.args["stream"], c.args["seq"])
-            if sample is not None:
-                self._add_sample(sample)
-        elif c.op == "meta":
-            ops.append(("meta", c.args["key"], c.args["value"]))
-        elif c.op == "model":
-            self._name_model(c.args["model_id"], c.args["name"], c.args["classes"])
-        elif c.op == "prediction":
-            a = c.args
-            self._name_model(*a["model"])
-            trial = self._trial_at(a["t_ns"])
-            row = (a["t_ns"], a["seq"], a["model"][0], a["p"], a["b"], a["decision"])
-            ops.append(("prediction", trial, *row))
-
-    def _ops_start(self, c: _Control) -> None:
-        self._batch.ops.append(("start", c.ref, c.t_ns, c.args, self._calibration))
-        phase = self.timeline.phase_at(c.t_ns)
-        if phase is not None:  # the phase in force is the trial's phase at its start
-            self._batch.ops.append(("phase", c.ref, phase, c.t_ns))
-        if c.future is not None:
-            self._futures.append((c.future, c.ref))
-            self._urgent = True
-
-    def _name_model(self, model_id: str, name: str, classes) -> None:
-        if model_id not in self._models:
-            self._models.add(model_id)
-            self._batch.ops.append(("model", model_id, name, classes))
-
-    def _add_sample(self, s: Sample) -> None:
-        batch = self._batch
-        trial, phase = self._state_at(s.t_ns)
-        if isinstance(s.data, FrameReading):
-            if not self._frames.admit(s):
-                return
-            jpeg = self._jpeg.encode(s.data.image)
-            if jpeg is None:
-                self._unstored[s.stream] += 1
-                msg = f"frame {s.seq} could not be JPEG-encoded; not stored."
-                batch.ops.append(("event", trial, "error", msg, s.stream, s.t_ns))
-                return
-            batch.add_frame(s, trial, jpeg)
-        elif not batch.add_sample(s, trial, phase):
-            self._unstored[s.stream] = self._unstored.get(s.stream, 0) + 1
-            if self._unstored[s.stream] == 1:
-                kind = type(s.data).__name__
-                msg = f"samples of type {kind} cannot be stored; not recorded."
-                batch.ops.append(("event", trial, "error", msg, s.stream, s.t_ns))
-
-    def _register_streams(self, immediate: bool = False) -> None:
-        """Declare each stream with its identity and wavelengths, once each is known."""
-        identities = self.hub.identities()
-        try:
-            wavelengths = np.asarray(self.hub.wavelengths, dtype=float)
-        except (DeviceError, AttributeError):
-            wavelengths = None
-        for name in self.hub.streams:
-            ident = identities.get(name)
-            ident_d = dataclasses.asdict(ident) if ident is not None else None
-            wl = wavelengths if name == SPECTRUM else None
-            key = (repr(ident_d), None if wl is None else wl.size)
-            if self._registered.get(name) == key:
-                continue
-            self._registered[name] = key
-            op = ("stream", name, _STREAM_KINDS.get(name, "unknown"), ident_d, wl)
-            if immediate:
-                run_op(self.session, op, {})
-            else:
-                self._batch.ops.append(op)
-
-    def _check_devices(self) -> None:
-        """Register newly opened devices; record device errors and losses as events."""
-        self._register_streams()
-        now = time.monotonic_ns()
-        trial = self._trial  # as far as the controls are applied (its start is in the batch)
-        ops = self._batch.ops
-        for name, st in self.hub.stats().items():
-            if st.error and st.error != self._device_errors.get(name, ""):
-                ops.append(("event", trial, "error", st.error, name, now))
-            self._device_errors[name] = st.error
-            lost = self._device_lost.get(name, 0)
-            if st.lost > lost:
-                ops.append(
-                    (
-                        "event",
-                        trial,
-                        "warning",
-                        f"{st.lost - lost} samples lost by the device ({st.lost} in all).",
-                        name,
-                        now,
-                    )
-                )
-            self._device_lost[name] = st.lost
-
-    # -- writing ---------------------------------------------------------------------------------
-    def _flush(self) -> bool:
-        """Write the batch and the progress in one transaction; keep it all on failure."""
-        s = self.session
-        batch = self._batch
-        new_ids: dict = {}
-        t0 = time.perf_counter()
-        try:
-            batch.write(s, new_ids)
-            progress = {
-                name: self._base.get(name, 0) + self._committed.get(name, 0) + n
-                for name, n in batch.counts.items()
-            }
-            s.set_recorder_progress(progress)
-            s.commit()
-        except (sqlite3.Error, SessionError, OSError) as err:
-            try:
-                s.conn.rollback()
-            except sqlite3.Error:
-                pass
-            self._write_failed(err)
-            return False
-        except Exception as err:  # a bug: keep the data, report, retry
-            log.exception("recorder: unexpected error while writing")
-            try:
-                s.conn.rollback()
-            except sqlite3.Error:
-                pass
-            self._write_failed(err)
-            return False
-        self._latency.add((time.perf_counter() - t0) * 1000.0)
-        for ref, new_id in new_ids.items():
-            ref.id = new_id
-        for name, n in batch.counts.items():
-            self._committed[name] = self._committed.get(name, 0) + n
-        batch.clear()
-        self._urgent = False
-        self._commits += 1
-        futures, self._futures = self._futures, []
-        for future, ref in futures:
-            if not future.done():
-                future.set_result(ref.id)
-        if self._failing:
-            down = time.monotonic() - (self._fail_since or time.monotonic())
-            self._failing = False
-            self._fail_since = None
-            self._retry_wait = self.retry_interval_s
-            log.info("recorder: writing works again after %.1f s; nothing lost", down)
-            batch.ops.append(
-                (
-                    "event",
-                    self._trial,
-                    "warning",
-                    f"writing failed for {down:.1f} s ({self._last_error}); "
-                    "recovered, no samples lost.",
-                    "",
-                    time.monotonic_ns(),
-                )
-            )
-            self._urgent = True
-        self._size_sample()
-        if self.on_commit is not None:
-            try:
-                self.on_commit(dict(self._committed))
-            except Exception:
-                log.exception("recorder: on_commit callback failed")
-        return True
-
-    def _write_failed(self, err: BaseException) -> None:
-        message = (
-            f"cannot write to {self.session.path}: {_one_line(err)}; keeping "
-            f"{self.queue_depth} samples in memory and retrying."
-        )
-        if not self._failing:
-            log.error("recorder: %s", message)
-            self._fail_since = time.monotonic()
-        self._failing = True
-        self._last_error = message
-
-    def _size_sample(self) -> None:
-        self._sizes.append((time.monotonic(), self.bytes_written()))
