@@ -78,7 +78,7 @@ __all__ = [
     "STATES",
 ]
 
-#: Sequence phases during which the belief is updated when a phase source is set.
+#: Grasp phases whose spectra update the belief when a phase lookup is set.
 CLASSIFY_PHASES = frozenset({"CLOSE", "LIFT", "HOLD", "LOWER", "RELEASE"})
 #: Every value of :attr:`LiveSnapshot.state`.
 STATES = ("stopped", "no model", "needs calibration", "waiting", "classifying", "decided", "error")
