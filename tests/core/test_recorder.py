@@ -140,6 +140,18 @@ def test_every_spectrum_is_in_the_file_once_in_order_with_its_trial_and_phase(
     assert rec.stats().commits < len(delivered) / 20
 
 
+def test_the_hub_stopping_before_the_recorder_keeps_the_device_identities(hub, session):
+    rec = Recorder(hub, session)
+    rec.start()
+    hub.start()
+    serial = hub.rig.spectrometer.identity.serial
+    assert wait_for(lambda: (session.streams()[SPECTRUM]["identity"] or {}).get("serial") == serial)
+    hub.stop()  # the devices close: their identities are gone from the hub
+    time.sleep(1.2)  # the writer checks the devices every 0.5 s meanwhile
+    assert rec.stop()
+    assert session.streams()[SPECTRUM]["identity"]["serial"] == serial
+
+
 def test_frames_are_decimated_to_the_rate_and_decode_to_the_picture(hub, session, collector):
     rec = Recorder(hub, session, frame_rate_hz={SCENE: 5.0, ENDOSCOPE: 10.0}, jpeg_quality=90)
     rec.start()

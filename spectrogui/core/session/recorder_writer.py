@@ -369,8 +369,9 @@ class RecordingWriter:
             ident_d = dataclasses.asdict(ident) if ident is not None else None
             wl = wavelengths if name == SPECTRUM else None
             key = (repr(ident_d), None if wl is None else wl.size)
-            if self._registered.get(name) == key:
-                continue
+            prev = self._registered.get(name)
+            if prev == key or (ident_d is None and prev is not None and prev[0] != "None"):
+                continue  # a device closed (e.g. the hub stopped first) keeps its identity
             self._registered[name] = key
             op = ("stream", name, _STREAM_KINDS.get(name, "unknown"), ident_d, wl)
             if immediate:
