@@ -18,9 +18,17 @@ Nothing is dropped silently:
 
 Trial control (:meth:`Recorder.start_trial`, :meth:`Recorder.stop_trial`,
 :meth:`Recorder.mark_phase`), events and calibrations travel through the same queue as the
-samples. Their time is taken when they are called, and a sample belongs to the trial (and
-phase) in force at its arrival time ``t_ns``: a trial holds exactly the samples with
-``start_ns <= t_ns < stop_ns``.
+samples. Their time is taken when they are called; trial and phase boundaries go onto the
+recorder's :class:`~spectrogui.core.session.timeline.TrialTimeline` at that moment, and a
+sample belongs to the trial (and phase) the timeline says was in force at its arrival time
+``t_ns``: a trial holds exactly the samples with ``start_ns <= t_ns < stop_ns``. Others (the
+live classifier) look phases up on the same timeline (:attr:`Recorder.timeline`).
+
+This module is the recorder's face to its callers (life cycle, controls, reports). Parts:
+:mod:`.recorder_writer` (the writer thread: draining, batching, commits, retries, device
+events), :mod:`.frames` (which frames are stored, JPEG), :mod:`.recorder_batch` (the rows of
+the next transaction), :mod:`.recorder_ops` (controls and how each is written),
+:mod:`.recorder_stats` (what it reports), :mod:`.timeline` (trials and phases in time).
 
 Each commit also stores the recorder's committed count per stream (cumulative over the file,
 i.e. the rows of that stream in the file) with ``Session.set_recorder_progress`` in the same
@@ -33,12 +41,7 @@ recording. The control methods may be called from any thread.
 
 from __future__ import annotations
 
-import bisect
-import dataclasses
 import logging
-import math
-import os
-import sqlite3
 import threading
 import time
 from collections import deque
@@ -49,30 +52,15 @@ from typing import Any
 
 import numpy as np
 
-from spectrogui.core.acquisition.hub import (
-    ARM,
-    ENDOSCOPE,
-    GRIPPER,
-    SCENE,
-    SPECTRUM,
-    AcquisitionHub,
-    Sample,
-)
+from spectrogui.core.acquisition.hub import AcquisitionHub, Sample
 from spectrogui.core.session.errors import SessionError
+from spectrogui.core.session.predictions import LivePrediction
 from spectrogui.core.session.recorder_ops import CalibrationRef as _CalibrationRef
 from spectrogui.core.session.recorder_ops import Control as _Control
-from spectrogui.core.session.recorder_ops import TrialRef as _TrialRef
-from spectrogui.core.session.recorder_ops import run_op
 from spectrogui.core.session.recorder_stats import RecordingStats
-from spectrogui.core.session.recorder_stats import Window as _Window
+from spectrogui.core.session.recorder_writer import RecordingWriter
 from spectrogui.core.session.store import Session
-from spectrogui.devices.base import (
-    ArmState,
-    DeviceError,
-    FrameReading,
-    GripperStatus,
-    SpectrumReading,
-)
+from spectrogui.core.session.timeline import TimelineTrial, TrialTimeline
 
 log = logging.getLogger(__name__)
 
@@ -81,26 +69,9 @@ __all__ = ["Recorder", "RecorderError", "RecordingStats", "TRIAL_STOP_STATUSES"]
 #: Statuses :meth:`Recorder.stop_trial` accepts (a trial without a stop reads "interrupted").
 TRIAL_STOP_STATUSES = ("completed", "aborted", "failed")
 
-#: Kind of each hub stream in the session's ``streams`` table.
-_STREAM_KINDS = {
-    SPECTRUM: "spectrum",
-    SCENE: "frame",
-    ENDOSCOPE: "frame",
-    GRIPPER: "gripper",
-    ARM: "arm",
-}
-
-_NEVER = -(2**63)
-_FOREVER = 2**63 - 1
-
 
 class RecorderError(RuntimeError):
     """A recorder request that cannot be done now; ``str(err)`` is one line for the operator."""
-
-
-def _one_line(err: BaseException) -> str:
-    text = " ".join(str(err).split())
-    return text or type(err).__name__
 
 
 class Recorder:
@@ -113,6 +84,8 @@ class Recorder:
     ``jpeg_quality``: 0-100 for ``cv2.imencode``. ``retry_interval_s``: first wait before
     retrying a failed write (doubling up to 2 s). ``on_commit(committed)`` is called on the
     writer thread after each commit with this recorder's committed counts per stream.
+    ``timeline``: the :class:`TrialTimeline` it writes (a new one by default; one timeline
+    may serve several recorders one after the other, never two at once).
 
     A recorder records once: :meth:`start`, then :meth:`stop`. The session stays open (the
     owner closes it).
@@ -130,88 +103,47 @@ class Recorder:
         jpeg_quality: int = 90,
         retry_interval_s: float = 0.25,
         on_commit: Callable[[dict[str, int]], None] | None = None,
+        timeline: TrialTimeline | None = None,
     ) -> None:
         if not commit_interval_s > 0:
             raise ValueError(f"commit_interval_s must be > 0, not {commit_interval_s!r}")
-        if not 0 <= int(jpeg_quality) <= 100:
-            raise ValueError(f"jpeg_quality must be 0..100, not {jpeg_quality!r}")
         self.hub = hub
         self.session = session
-        self.commit_interval_s = float(commit_interval_s)
-        self.max_batch_rows = int(max_batch_rows)
-        self.max_batch_bytes = int(max_batch_bytes)
         self.jpeg_quality = int(jpeg_quality)
-        self.retry_interval_s = float(retry_interval_s)
-        self.on_commit = on_commit
-        streams = list(hub.streams)
-        self._frame_period_ns = {s: self._period_ns(frame_rate_hz, s) for s in streams}
-        # Counters: ``received`` is written only by each stream's reader thread (under
-        # ``_in_lock``), the others only by the writer thread.
-        self._received = dict.fromkeys(streams, 0)
-        self._committed = dict.fromkeys(streams, 0)
-        self._decimated = dict.fromkeys(streams, 0)
-        self._unstored = dict.fromkeys(streams, 0)
-        self._base: dict[str, int] = dict.fromkeys(streams, 0)
+        #: Trials and phases on the hub's clock, written as the controls are called.
+        self.timeline = timeline if timeline is not None else TrialTimeline()
+        # ``received`` is written only by each stream's reader thread (under ``_in_lock``).
+        self._received = dict.fromkeys(hub.streams, 0)
         self._queue: deque = deque()
         self._in_lock = threading.Lock()  # the hub callback vs. stop()
         self._ctl_lock = threading.Lock()  # control stamps vs. the writer's horizon
+        self._writer = RecordingWriter(
+            hub,
+            session,
+            self.timeline,
+            self._queue,
+            self._ctl_lock,
+            self._received,
+            commit_interval_s=commit_interval_s,
+            max_batch_rows=max_batch_rows,
+            max_batch_bytes=max_batch_bytes,
+            frame_rate_hz=frame_rate_hz,
+            jpeg_quality=jpeg_quality,
+            retry_interval_s=retry_interval_s,
+            on_commit=on_commit,
+        )
         self._accepting = False  # samples (under _in_lock)
         self._controls_open = False  # controls (under _ctl_lock)
-        self._stopping = False  # (under _ctl_lock)
-        self._stop_deadline = math.inf
-        self._wake = threading.Event()
         self._thread: threading.Thread | None = None
         self._subscription = None
         self._started = False
-        # caller-side trial state (under _ctl_lock)
-        self._open_trial: _TrialRef | None = None
-        self._phase: str | None = None
-        self._last_trial_start_ns: int | None = None
-        # writer-side state
-        self._timeline_t: list[int] = [_NEVER]
-        self._timeline: list[tuple[_TrialRef | None, str | None]] = [(None, None)]
-        self._staging: dict[str, deque[Sample]] = {s: deque() for s in streams}
-        self._next_frame_ns: dict[str, int] = dict.fromkeys(streams, _NEVER)
-        # Frames the decimation dropped lately, and frames asked for before they arrived,
-        # so keep_frame() can store a snapshot frame whatever the stored frame rate.
-        self._dropped_frames: dict[str, deque] = {s: deque(maxlen=4) for s in streams}
-        self._keep_frames: set[tuple[str, int]] = set()
-        self._ops: list[tuple] = []
-        self._spectra: list[tuple] = []
-        self._frames: list[tuple] = []
-        self._grippers: list[tuple] = []
-        self._arms: list[tuple] = []
-        self._batch_counts = dict.fromkeys(streams, 0)
-        self._batch_rows = 0
-        self._batch_bytes = 0
-        self._futures: list[tuple[Future, _TrialRef]] = []
-        self._urgent = False
-        self._calibration: _CalibrationRef | None = None
-        self._registered: dict[str, tuple] = {}
-        self._last_device_check = 0.0
-        self._device_errors: dict[str, str] = {}
-        self._device_lost: dict[str, int] = {}
-        self._fail_since: float | None = None
-        self._retry_wait = self.retry_interval_s
-        # reporting
-        self._latency = _Window()
-        self._commits = 0
-        self._last_error: str | None = None
-        self._failing = False
-        self._sizes: deque[tuple[float, int]] = deque(maxlen=64)
-        self._cv2 = None
+        # the open trial, if this recorder opened it (under _ctl_lock)
+        self._open_trial: TimelineTrial | None = None
 
-    @staticmethod
-    def _period_ns(rate: float | Mapping[str, float] | None, stream: str) -> int:
-        if isinstance(rate, Mapping):
-            rate = rate.get(stream)
-        if rate is None or rate == 0:
-            return 0
-        if not rate > 0 or not math.isfinite(rate):
-            raise ValueError(
-                f"frame rate for {stream} must be > 0 Hz (or 0 for every frame), not {rate!r}"
-            )
-        return int(round(1e9 / float(rate)))
+    @property
+    def commit_interval_s(self) -> float:
+        """Longest time between two commits while data arrives (s)."""
+        return self._writer.commit_interval_s
 
     # -- life cycle ---------------------------------------------------------------------------
     @property
@@ -230,28 +162,16 @@ class Recorder:
         s = self.session
         if s.read_only:
             raise SessionError(s.path, "is open read-only: cannot record into it.")
-        import cv2  # noqa: F401 (imported here so the writer thread does not stall on it)
-
-        self._cv2 = cv2
-        try:
-            counts = s.counts()
-            self._register_streams(immediate=True)
-            s.commit()
-        except sqlite3.Error as err:
-            try:
-                s.conn.rollback()
-            except sqlite3.Error:
-                pass
-            raise SessionError(s.path, f"cannot be recorded into ({_one_line(err)}).") from None
-        for name in self._base:
-            self._base[name] = int(counts.get(name, 0))
+        self._writer.prepare()
         self._started = True
         with self._ctl_lock:
             self._controls_open = True
+            self._writer.started_ns = time.monotonic_ns()
         with self._in_lock:
             self._accepting = True
-        self._size_sample()
-        self._thread = threading.Thread(target=self._run, name="session-recorder", daemon=False)
+        self._thread = threading.Thread(
+            target=self._writer.run, name="session-recorder", daemon=False
+        )
         self._thread.start()
         self._subscription = self.hub.subscribe(self._on_sample)
 
@@ -277,16 +197,18 @@ class Recorder:
                 self.stop_trial("aborted", "recording stopped")
             except RecorderError:
                 pass
-        self._stop_deadline = time.monotonic() + max(0.0, timeout_s)
+        self._writer.stop_deadline = time.monotonic() + max(0.0, timeout_s)
         with self._ctl_lock:
             self._controls_open = False
-            self._stopping = True
-        self._wake.set()
+            self._writer.stopping = True
+            if self.timeline.phase is not None:  # no grasp phase once nothing is recorded
+                self.timeline.set_phase(None)
+        self._writer.wake.set()
         self._thread.join(max(0.0, timeout_s) + 2.0)
         if self._thread.is_alive():  # pragma: no cover - only a hung disk gets here
             log.error("recorder writer did not stop within %.1f s", timeout_s)
             return False
-        return self.queue_depth == 0 and not self._failing
+        return self.queue_depth == 0 and not self._writer.failing
 
     def __enter__(self) -> Recorder:
         self.start()
@@ -314,20 +236,24 @@ class Recorder:
                 raise RecorderError("the recorder is not recording (start it first).")
             if need_trial is True and self._open_trial is None:
                 raise RecorderError("no trial is open.")
-            if need_trial is False and self._open_trial is not None:
+            if need_trial is False and self.timeline.open_trial is not None:
                 raise RecorderError("a trial is already open; stop it before starting another.")
-            item = _Control(op, time.monotonic_ns(), args, ref, future)
+            # Trial and phase boundaries are stamped by the timeline (under its lock), so a
+            # lookup of any earlier instant already sees them.
             if op == "start":
-                self._open_trial = ref
-                self._last_trial_start_ns = item.t_ns
+                ref = self._open_trial = self.timeline.start_trial()
+                t_ns = ref.start_ns
             elif op == "stop":
-                item.ref = self._open_trial
-                self._open_trial = None
+                ref, self._open_trial = self._open_trial, None
+                t_ns = self.timeline.stop_trial().stop_ns
             elif op == "phase":
-                self._phase = args["name"]
+                t_ns = self.timeline.set_phase(args["name"])
+            else:
+                t_ns = time.monotonic_ns()
+            item = _Control(op, t_ns, args, ref, future)
             self._queue.append(item)
         if future is not None:
-            self._wake.set()
+            self._writer.wake.set()
         return item
 
     def start_trial_nowait(
@@ -352,7 +278,7 @@ class Recorder:
                 "rotation_deg": None if rotation_deg is None else float(rotation_deg),
                 "plan_index": plan_index,
             },
-            _TrialRef(),
+            None,
             future,
             need_trial=False,
         )
@@ -380,7 +306,7 @@ class Recorder:
         try:
             return future.result(timeout_s)
         except FutureTimeout:
-            why = self._last_error or "the writer is busy"
+            why = self._writer.last_error or "the writer is busy"
             raise RecorderError(
                 f"the trial was not written within {timeout_s:g} s ({why}); "
                 "it stays queued and will be written."
@@ -413,8 +339,7 @@ class Recorder:
     @property
     def phase(self) -> str | None:
         """The current phase name (set it to mark a phase, like :meth:`mark_phase`)."""
-        with self._ctl_lock:
-            return self._phase
+        return self.timeline.phase
 
     @phase.setter
     def phase(self, name: str | None) -> None:
@@ -486,37 +411,32 @@ class Recorder:
             {"model_id": str(model_id), "name": str(name), "classes": [str(c) for c in classes]},
         )
 
-    def add_prediction(
-        self,
-        t_ns: int,
-        spectrum_seq: int,
-        model_id: str,
-        probabilities,
-        belief,
-        decision: str | None = None,
-    ) -> None:
-        """Store the live classifier's output for the spectrum that arrived at ``t_ns``
-        (hub ``spectrum_seq``): ``probabilities`` and ``belief`` (k,) in the model's class
-        order, ``decision`` the class id decided so far or None. It belongs to the trial in
-        force at ``t_ns``; written by the writer thread with its batch. Returns at once."""
-        self._enqueue(
-            "prediction",
-            {
-                "t_ns": int(t_ns),
-                "seq": int(spectrum_seq),
-                "model_id": str(model_id),
-                "p": np.asarray(probabilities, dtype=np.float32),
-                "b": np.asarray(belief, dtype=np.float32),
-                "decision": decision,
-            },
-        )
+    def add_prediction(self, prediction: LivePrediction) -> None:
+        """Store the live classifier's output for one spectrum (the recorder is a
+        :class:`~spectrogui.core.session.predictions.PredictionSink`): it belongs to the
+        trial in force at the spectrum's arrival ``prediction.t_ns``, and its model is named
+        in the file with its first prediction. Written by the writer thread with its batch.
+        Returns at once; dropped when the recorder is not recording."""
+        m = prediction.model
+        try:
+            self._enqueue(
+                "prediction",
+                {
+                    "t_ns": int(prediction.t_ns),
+                    "seq": int(prediction.spectrum_seq),
+                    "model": (str(m.model_id), str(m.name), [str(c) for c in m.classes]),
+                    "p": np.asarray(prediction.probabilities, dtype=np.float32),
+                    "b": np.asarray(prediction.belief, dtype=np.float32),
+                    "decision": prediction.decision,
+                },
+            )
+        except RecorderError:
+            pass  # not recording (any more): nothing to store it in
 
     @property
     def last_trial_start_ns(self) -> int | None:
-        """Start time (monotonic ns) of the latest trial started, None before the first;
-        a new value means a new trial (the live classifier resets its belief on it)."""
-        with self._ctl_lock:
-            return self._last_trial_start_ns
+        """Start time (monotonic ns) of the latest trial started, None before the first."""
+        return self.timeline.last_trial_start_ns
 
     # -- reporting (any thread) ------------------------------------------------------------------
     @property
@@ -528,480 +448,55 @@ class Recorder:
     def committed(self) -> dict[str, int]:
         """Samples committed to the file per stream since :meth:`start` (decimated frames
         not included)."""
-        return dict(self._committed)
+        return dict(self._writer.committed)
 
     @property
     def decimated(self) -> dict[str, int]:
         """Camera frames skipped on purpose by ``frame_rate_hz``, per stream."""
-        return dict(self._decimated)
+        return dict(self._writer.decimated)
 
     @property
     def queue_depth(self) -> int:
         """Samples received but not committed yet (in the queue or the pending batch)."""
-        r, c, d, u = self._received, self._committed, self._decimated, self._unstored
-        return sum(max(0, r[s] - c.get(s, 0) - d.get(s, 0) - u.get(s, 0)) for s in list(r))
+        return self._writer.queue_depth
 
     @property
     def commit_latency(self) -> tuple[float, float]:
         """(p50, p99) duration of a commit transaction in ms over the last 1024 commits."""
-        return self._latency.percentiles()
+        return self._writer.commit_latency()
 
     @property
     def last_error(self) -> str | None:
         """The most recent write failure as one line, None if writing never failed."""
-        return self._last_error
+        return self._writer.last_error
 
     @property
     def failing(self) -> bool:
         """True while the latest write attempt failed (samples wait in memory)."""
-        return self._failing
+        return self._writer.failing
 
     def bytes_written(self) -> int:
         """Size in bytes of the session file plus its WAL."""
-        total = 0
-        for suffix in ("", "-wal"):
-            try:
-                total += os.stat(f"{self.session.path}{suffix}").st_size
-            except OSError:
-                pass
-        return total
+        return self._writer.bytes_written()
 
     def stats(self) -> RecordingStats:
         """A :class:`RecordingStats` snapshot (cheap: call it at a few Hz)."""
-        p50, p99 = self.commit_latency
-        size = self.bytes_written()
-        now = time.monotonic()
-        ref = None
-        for ref in reversed(list(self._sizes)):  # the newest sample at least 2 s old
-            if now - ref[0] >= 2.0:
-                break
-        dt = 0.0 if ref is None else now - ref[0]
-        rate = (size - ref[1]) / dt / 1e6 if dt > 0 else 0.0
+        w = self._writer
+        p50, p99 = w.commit_latency()
+        size, rate = w.write_rate()
         return RecordingStats(
             running=self.running,
             queue_depth=self.queue_depth,
             received=self.received,
             committed=self.committed,
             decimated=self.decimated,
-            commits=self._commits,
+            commits=w.commits,
             commit_p50_ms=p50,
             commit_p99_ms=p99,
             bytes_written=size,
-            mb_per_s=max(0.0, rate),
+            mb_per_s=rate,
             trial_id=self.trial_id,
             phase=self.phase,
-            last_error=self._last_error,
-            failing=self._failing,
+            last_error=w.last_error,
+            failing=w.failing,
         )
-
-    # -- writer thread -----------------------------------------------------------------------------
-    def _run(self) -> None:
-        next_commit = time.monotonic() + self.commit_interval_s
-        next_try = 0.0
-        while True:
-            with self._ctl_lock:
-                stopping = self._stopping
-                horizon = _FOREVER if stopping else time.monotonic_ns()
-            try:
-                self._drain(horizon)
-                now = time.monotonic()
-                if now - self._last_device_check >= 0.5 and not stopping:
-                    self._last_device_check = now
-                    self._check_devices()
-            except Exception as err:  # a bug here must not end the recording silently
-                log.exception("recorder: unexpected error while preparing a batch")
-                self._last_error = f"recorder error: {_one_line(err)}"
-            now = time.monotonic()
-            pending = bool(self._ops or self._batch_rows)
-            due = (
-                now >= next_commit
-                or self._urgent
-                or stopping
-                or self._batch_rows >= self.max_batch_rows
-                or self._batch_bytes >= self.max_batch_bytes
-            )
-            if pending and due and now >= next_try:
-                # The next commit is due one interval after this one began, so commits come
-                # every commit_interval_s (or back to back if one takes longer).
-                next_commit = now + self.commit_interval_s
-                if self._flush():
-                    next_try = 0.0
-                else:
-                    next_try = time.monotonic() + self._retry_wait
-                    self._retry_wait = min(2.0, self._retry_wait * 2)
-            if stopping:
-                done = (
-                    not self._queue
-                    and not self._ops
-                    and not self._batch_rows
-                    and not any(self._staging.values())
-                )
-                if done or time.monotonic() >= self._stop_deadline:
-                    break
-                if self._failing:
-                    time.sleep(min(0.05, max(0.0, next_try - time.monotonic())))
-                continue
-            wait = min(0.02, max(0.0, next_commit - time.monotonic()))
-            if self._failing:
-                wait = 0.05
-            self._wake.wait(wait)
-            self._wake.clear()
-        if self._ops or self._batch_rows:
-            log.error(
-                "recorder stopped with %d samples unwritten: %s", self.queue_depth, self._last_error
-            )
-
-    def _drain(self, horizon: int) -> None:
-        """Move queued items into the batch: controls first in order, then the samples
-        that arrived before ``horizon`` (later ones wait: a control stamped before them may
-        still be on its way)."""
-        q = self._queue
-        staging = self._staging
-        for _ in range(len(q)):
-            item = q.popleft()
-            if type(item) is _Control:
-                self._apply_control(item)
-            else:
-                st = staging.get(item.stream)
-                if st is None:
-                    st = staging[item.stream] = deque()
-                st.append(item)
-        for st in staging.values():
-            while st and st[0].t_ns < horizon:
-                self._add_sample(st.popleft())
-
-    def _state_at(self, t_ns: int) -> tuple[_TrialRef | None, str | None]:
-        return self._timeline[bisect.bisect_right(self._timeline_t, t_ns) - 1]
-
-    def _set_state(self, t_ns: int, trial: _TrialRef | None, phase: str | None) -> None:
-        if t_ns == self._timeline_t[-1]:
-            self._timeline[-1] = (trial, phase)
-        else:
-            self._timeline_t.append(t_ns)
-            self._timeline.append((trial, phase))
-
-    def _apply_control(self, c: _Control) -> None:
-        trial, phase = self._timeline[-1]
-        t = c.t_ns
-        if c.op == "start":
-            self._set_state(t, c.ref, phase)
-            self._ops.append(("start", c.ref, t, c.args, self._calibration))
-            if phase is not None:
-                self._ops.append(("phase", c.ref, phase, t))
-            if c.future is not None:
-                self._futures.append((c.future, c.ref))
-                self._urgent = True
-        elif c.op == "stop":
-            self._set_state(t, None, phase)
-            if c.ref is not None:
-                self._ops.append(("stop", c.ref, t, c.args["status"], c.args["reason"]))
-        elif c.op == "phase":
-            self._set_state(t, trial, c.args["name"])
-            if trial is not None and c.args["name"] is not None:
-                self._ops.append(("phase", trial, c.args["name"], t))
-        elif c.op == "event":
-            self._ops.append(
-                ("event", trial, c.args["kind"], c.args["message"], c.args["stream"], t)
-            )
-        elif c.op == "calibration":
-            self._calibration = c.ref
-            self._ops.append(("calibration", c.ref, c.args["data"], t))
-        elif c.op == "label":
-            self._ops.append(("label", c.ref, c.args))
-        elif c.op == "keep_frame":
-            key = (c.args["stream"], c.args["seq"])
-            dropped = self._dropped_frames.get(key[0], ())
-            for sample in dropped:
-                if sample.seq == key[1]:
-                    dropped.remove(sample)
-                    self._decimated[key[0]] -= 1
-                    self._keep_frames.add(key)
-                    self._add_sample(sample)
-                    break
-            else:
-                if len(self._keep_frames) < 64:  # stored when it arrives (if it does)
-                    self._keep_frames.add(key)
-        elif c.op == "meta":
-            self._ops.append(("meta", c.args["key"], c.args["value"]))
-        elif c.op == "model":
-            self._ops.append(("model", c.args["model_id"], c.args["name"], c.args["classes"]))
-        elif c.op == "prediction":
-            a = c.args
-            self._ops.append(
-                (
-                    "prediction",
-                    self._state_at(a["t_ns"])[0],
-                    a["t_ns"],
-                    a["seq"],
-                    a["model_id"],
-                    a["p"],
-                    a["b"],
-                    a["decision"],
-                )
-            )
-
-    def _add_sample(self, s: Sample) -> None:
-        data = s.data
-        trial, phase = self._state_at(s.t_ns)
-        if isinstance(data, SpectrumReading):
-            counts = data.counts
-            self._spectra.append(
-                (
-                    s.stream,
-                    trial,
-                    s.seq,
-                    s.t_ns,
-                    s.device_seq,
-                    s.device_time_ns,
-                    float(data.integration_time_ms),
-                    int(data.scans_averaged),
-                    phase,
-                    counts,
-                )
-            )
-            self._batch_bytes += counts.nbytes
-        elif isinstance(data, FrameReading):
-            period = self._frame_period_ns.get(s.stream, 0)
-            if (s.stream, s.seq) in self._keep_frames:
-                self._keep_frames.discard((s.stream, s.seq))
-                period = 0
-            if period:
-                # Frames are kept on a schedule of one per period, with a quarter period of
-                # slack so camera jitter does not skip the frame that is due (the stored rate
-                # is exact on average). A frame that arrives late (after a stall) moves the
-                # schedule on, so two stored frames are never less than half a period apart.
-                due = self._next_frame_ns[s.stream]
-                slack = period // 4
-                if s.t_ns < due - slack:
-                    self._decimated[s.stream] += 1
-                    self._dropped_frames.setdefault(s.stream, deque(maxlen=4)).append(s)
-                    return
-                self._next_frame_ns[s.stream] = max(
-                    due + period, s.t_ns + period - period // 2 + slack
-                )
-            jpeg = self._encode(data.image)
-            if jpeg is None:
-                self._unstored[s.stream] += 1
-                self._ops.append(
-                    (
-                        "event",
-                        trial,
-                        "error",
-                        f"frame {s.seq} could not be JPEG-encoded; not stored.",
-                        s.stream,
-                        s.t_ns,
-                    )
-                )
-                return
-            h, w = data.image.shape[:2]
-            self._frames.append(
-                (s.stream, trial, s.seq, s.t_ns, s.device_seq, int(w), int(h), jpeg)
-            )
-            self._batch_bytes += len(jpeg)
-        elif isinstance(data, GripperStatus):
-            self._grippers.append(
-                (
-                    trial,
-                    s.seq,
-                    s.t_ns,
-                    float(data.position_mm),
-                    float(data.requested_mm),
-                    float(data.force_n),
-                    float(data.current_ma),
-                    int(data.object),
-                    int(bool(data.activated)),
-                    int(bool(data.moving)),
-                    int(data.fault),
-                )
-            )
-            self._batch_bytes += 100
-        elif isinstance(data, ArmState):
-            pose = np.asarray(data.tcp_pose, dtype=float)
-            self._arms.append(
-                (
-                    trial,
-                    s.seq,
-                    s.t_ns,
-                    *map(float, pose[:6]),
-                    np.asarray(data.joints, "<f8"),
-                    int(bool(data.moving)),
-                    int(bool(data.protective_stop)),
-                )
-            )
-            self._batch_bytes += 150
-        else:
-            self._unstored[s.stream] = self._unstored.get(s.stream, 0) + 1
-            if self._unstored[s.stream] == 1:
-                self._ops.append(
-                    (
-                        "event",
-                        trial,
-                        "error",
-                        f"samples of type {type(data).__name__} cannot be stored; not recorded.",
-                        s.stream,
-                        s.t_ns,
-                    )
-                )
-            return
-        self._batch_counts[s.stream] = self._batch_counts.get(s.stream, 0) + 1
-        self._batch_rows += 1
-
-    def _encode(self, image: np.ndarray) -> bytes | None:
-        cv2 = self._cv2
-        try:
-            img = np.asarray(image)
-            bgr = cv2.cvtColor(img, cv2.COLOR_RGB2BGR) if img.ndim == 3 else img
-            ok, buf = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
-        except cv2.error as err:
-            log.warning("recorder: JPEG encoding failed: %s", _one_line(err))
-            return None
-        return buf.tobytes() if ok else None
-
-    def _register_streams(self, immediate: bool = False) -> None:
-        """Declare each stream with its identity and wavelengths, once each is known."""
-        identities = self.hub.identities()
-        try:
-            wavelengths = np.asarray(self.hub.wavelengths, dtype=float)
-        except (DeviceError, AttributeError):
-            wavelengths = None
-        for name in self.hub.streams:
-            ident = identities.get(name)
-            ident_d = dataclasses.asdict(ident) if ident is not None else None
-            wl = wavelengths if name == SPECTRUM else None
-            key = (repr(ident_d), None if wl is None else wl.size)
-            if self._registered.get(name) == key:
-                continue
-            self._registered[name] = key
-            op = ("stream", name, _STREAM_KINDS.get(name, "unknown"), ident_d, wl)
-            if immediate:
-                run_op(self.session, op, {})
-            else:
-                self._ops.append(op)
-
-    def _check_devices(self) -> None:
-        """Register newly opened devices; record device errors and losses as events."""
-        self._register_streams()
-        now = time.monotonic_ns()
-        trial = self._timeline[-1][0]
-        for name, st in self.hub.stats().items():
-            if st.error and st.error != self._device_errors.get(name, ""):
-                self._ops.append(("event", trial, "error", st.error, name, now))
-            self._device_errors[name] = st.error
-            lost = self._device_lost.get(name, 0)
-            if st.lost > lost:
-                self._ops.append(
-                    (
-                        "event",
-                        trial,
-                        "warning",
-                        f"{st.lost - lost} samples lost by the device ({st.lost} in all).",
-                        name,
-                        now,
-                    )
-                )
-            self._device_lost[name] = st.lost
-
-    # -- writing ---------------------------------------------------------------------------------
-    def _flush(self) -> bool:
-        """Write the batch and the progress in one transaction; keep it all on failure."""
-        s = self.session
-        new_ids: dict = {}
-
-        def tid(ref):
-            if ref is None:
-                return None
-            return ref.id if ref.id is not None else new_ids[ref]
-
-        t0 = time.perf_counter()
-        try:
-            for op in self._ops:
-                run_op(self.session, op, new_ids)
-            if self._spectra:
-                s.insert_spectra([(r[0], tid(r[1]), *r[2:]) for r in self._spectra])
-            if self._frames:
-                s.insert_frames([(r[0], tid(r[1]), *r[2:]) for r in self._frames])
-            if self._grippers:
-                s.insert_gripper_states([(tid(r[0]), *r[1:]) for r in self._grippers])
-            if self._arms:
-                s.insert_arm_states([(tid(r[0]), *r[1:]) for r in self._arms])
-            progress = {
-                name: self._base.get(name, 0)
-                + self._committed.get(name, 0)
-                + self._batch_counts.get(name, 0)
-                for name in self._batch_counts
-            }
-            s.set_recorder_progress(progress)
-            s.commit()
-        except (sqlite3.Error, SessionError, OSError) as err:
-            try:
-                s.conn.rollback()
-            except sqlite3.Error:
-                pass
-            self._write_failed(err)
-            return False
-        except Exception as err:  # a bug: keep the data, report, retry
-            log.exception("recorder: unexpected error while writing")
-            try:
-                s.conn.rollback()
-            except sqlite3.Error:
-                pass
-            self._write_failed(err)
-            return False
-        self._latency.add((time.perf_counter() - t0) * 1000.0)
-        for ref, new_id in new_ids.items():
-            ref.id = new_id
-        for name, n in self._batch_counts.items():
-            self._committed[name] = self._committed.get(name, 0) + n
-            self._batch_counts[name] = 0
-        self._ops.clear()
-        self._spectra.clear()
-        self._frames.clear()
-        self._grippers.clear()
-        self._arms.clear()
-        self._batch_rows = 0
-        self._batch_bytes = 0
-        self._urgent = False
-        self._commits += 1
-        futures, self._futures = self._futures, []
-        for future, ref in futures:
-            if not future.done():
-                future.set_result(ref.id)
-        if self._failing:
-            down = time.monotonic() - (self._fail_since or time.monotonic())
-            self._failing = False
-            self._fail_since = None
-            self._retry_wait = self.retry_interval_s
-            log.info("recorder: writing works again after %.1f s; nothing lost", down)
-            self._ops.append(
-                (
-                    "event",
-                    self._timeline[-1][0],
-                    "warning",
-                    f"writing failed for {down:.1f} s ({self._last_error}); "
-                    "recovered, no samples lost.",
-                    "",
-                    time.monotonic_ns(),
-                )
-            )
-            self._urgent = True
-        self._size_sample()
-        if self.on_commit is not None:
-            try:
-                self.on_commit(dict(self._committed))
-            except Exception:
-                log.exception("recorder: on_commit callback failed")
-        return True
-
-    def _write_failed(self, err: BaseException) -> None:
-        message = (
-            f"cannot write to {self.session.path}: {_one_line(err)}; keeping "
-            f"{self.queue_depth} samples in memory and retrying."
-        )
-        if not self._failing:
-            log.error("recorder: %s", message)
-            self._fail_since = time.monotonic()
-        self._failing = True
-        self._last_error = message
-
-    def _size_sample(self) -> None:
-        self._sizes.append((time.monotonic(), self.bytes_written()))
