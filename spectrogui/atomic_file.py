@@ -10,7 +10,7 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["atomic_write_text", "atomic_write_bytes"]
+__all__ = ["atomic_write_text", "atomic_write_bytes", "set_aside"]
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
@@ -52,3 +52,23 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
         pass
     finally:
         os.close(dir_fd)
+
+
+def set_aside(path: str | os.PathLike) -> Path | None:
+    """Rename a damaged file to ``NAME.broken-YYYYMMDD-HHMMSS`` beside it, so the app can
+    start from defaults without overwriting it; returns the new path (None if the rename
+    failed, e.g. in a read-only folder)."""
+    import time
+
+    path = Path(path)
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    aside = path.with_name(f"{path.name}.broken-{stamp}")
+    n = 1
+    while aside.exists():
+        n += 1
+        aside = path.with_name(f"{path.name}.broken-{stamp}-{n}")
+    try:
+        os.replace(path, aside)
+    except OSError:
+        return None
+    return aside

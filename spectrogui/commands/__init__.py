@@ -15,6 +15,8 @@ __all__ = ["COMMANDS", "load"]
 COMMANDS: list[str] = [
     "record",
     "info",
+    "check",
+    "copy_session",
     "export",
     "import_data",
     "review",

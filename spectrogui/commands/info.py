@@ -12,6 +12,7 @@ classes and metrics (see :func:`summarize_model`).
 from __future__ import annotations
 
 import json
+import math
 import sqlite3
 import sys
 import time
@@ -378,6 +379,19 @@ def _run_model(args) -> int:
     return 0
 
 
+def _finite(value: Any) -> Any:
+    """``value`` with every non-finite float replaced by None (JSON has no NaN)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {str(k): _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    if isinstance(value, (str, int, bool)) or value is None:
+        return value
+    return str(value)
+
+
 def run(args) -> int:
     """Print the report; returns the exit code (SessionError is reported by the caller)."""
     if _is_model_file(str(args.file)):
@@ -395,7 +409,8 @@ def run(args) -> int:
         except sqlite3.Error:
             pass
     if args.json:
-        print(json.dumps(summary, sort_keys=False))
+        # Strict JSON: a NaN or infinity stored in the file becomes null, not bare NaN.
+        print(json.dumps(_finite(summary), sort_keys=False, allow_nan=False))
     else:
         print(render(summary))
     return 0

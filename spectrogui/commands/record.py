@@ -30,6 +30,7 @@ import time
 from pathlib import Path
 
 from spectrogui.commands import calibration_steps
+from spectrogui.commands.arg_types import non_negative_int
 from spectrogui.commands.termination import Terminated, install_sigterm, restore_sigterm
 
 NAME = "record"
@@ -79,7 +80,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--seed",
-        type=int,
+        type=non_negative_int,
         metavar="N",
         default=argparse.SUPPRESS,
         help="seed of the simulated rig (default 0)",
@@ -87,15 +88,36 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     calibration_steps.add_arguments(parser)
 
 
+#: Fastest rate the simulated spectrometer reaches: its shortest integration is 0.1 ms and
+#: :func:`integration_for` leaves a fifth of the period free.
+MAX_RATE_HZ = 8000.0
+
+
 def integration_for(rate_hz: float) -> float:
     """Integration time in ms short enough for the simulated spectrometer to reach
-    ``rate_hz`` spectra/s (10 ms, the default, up to 80 spectra/s)."""
-    return round(min(10.0, 0.8 * 1000.0 / rate_hz), 2)
+    ``rate_hz`` spectra/s (10 ms, the default, up to 80 spectra/s; at least 0.1 ms)."""
+    return max(0.1, round(min(10.0, 0.8 * 1000.0 / rate_hz), 2))
 
 
 def _fail(message: str, code: int = 2) -> int:
     print(f"spectrogui {NAME}: {message}", file=sys.stderr)
     return code
+
+
+def _out_problem(out: Path) -> str | None:
+    """What makes ``--out`` unusable, checked before anything is started."""
+    from spectrogui.core.session.file_access import folder_problem, name_problem, read_only_reason
+
+    problem = name_problem(out)
+    if problem:
+        return f"--out {out.name[:40]}... cannot be created: {problem}"
+    if out.is_dir():
+        return f"--out {out} is a folder: name a session file (e.g. {out}/run.sgsession)."
+    if out.exists():
+        why = read_only_reason(out)
+        return f"--out {out} cannot be recorded into: {why}." if why else None
+    problem = folder_problem(out)
+    return f"--out {out} cannot be created: {problem}" if problem else None
 
 
 def _counts_line(counts: dict[str, int]) -> str:
@@ -113,14 +135,20 @@ def run(args) -> int:
     seconds = float(args.seconds)
     if not (seconds > 0 and seconds < float("inf")):
         return _fail(f"--seconds must be a positive number, not {args.seconds:g}.")
-    if not (0 < rate <= 20_000):
-        return _fail(f"--rate must be between 0 and 20000 spectra/s, not {rate:g}.")
+    if not (0 < rate <= MAX_RATE_HZ):
+        return _fail(
+            f"--rate must be above 0 and at most {MAX_RATE_HZ:g} spectra/s (the simulated "
+            f"spectrometer's shortest integration is 0.1 ms), not {rate:g}."
+        )
     if not (args.frame_rate >= 0 and args.frame_rate < float("inf")):
         return _fail(f"--frame-rate must be 0 or more frames/s, not {args.frame_rate:g}.")
     problem = calibration_steps.check_arguments(args)
     if problem:
         return _fail(problem)
     out = Path(args.out)
+    problem = _out_problem(out)
+    if problem:
+        return _fail(problem)
     home = getattr(args, "home", None)
 
     from spectrogui.composition import build_station

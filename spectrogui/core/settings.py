@@ -10,13 +10,12 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 import threading
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from spectrogui.atomic_file import atomic_write_text
+from spectrogui.atomic_file import atomic_write_text, set_aside
 
 log = logging.getLogger(__name__)
 
@@ -189,22 +188,21 @@ class SettingsStore:
             self.load_warnings.append(f"{err} Using the default {setting.default!r}.")
 
     def load(self) -> None:
-        """Read the file (if any) into the settings. A corrupt file is renamed aside."""
+        """Read the file (if any) into the settings. A damaged file is renamed aside
+        (``settings.json.broken-DATE``) and the defaults are used."""
         if self.path is None or not self.path.exists():
             return
         try:
             data = json.loads(self.path.read_text(encoding="utf-8"))
             if not isinstance(data, dict):
                 raise ValueError("not a JSON object")
-        except (OSError, ValueError) as err:
-            aside = self.path.with_suffix(self.path.suffix + ".corrupt")
-            try:
-                os.replace(self.path, aside)
-            except OSError:
-                pass
+        except (OSError, ValueError, RecursionError) as err:
+            why = "nested too deeply" if isinstance(err, RecursionError) else str(err)
+            aside = set_aside(self.path)
+            where = f"it was moved to {aside}" if aside else "it could not be moved aside"
             self.load_warnings.append(
-                f"Settings file {self.path} could not be read ({err}); it was moved to {aside} "
-                "and defaults are used."
+                f"Settings file {self.path} could not be read ({why}); {where} and defaults "
+                "are used."
             )
             return
         self._loading = True

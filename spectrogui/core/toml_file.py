@@ -38,3 +38,5 @@ def read_toml(
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise error(source, f"is not valid TOML ({err}).") from None
+    except RecursionError:
+        raise error(source, f"is nested too deeply to be a {kind} file.") from None

@@ -307,6 +307,8 @@ class RigConfig:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as err:
             raise RigConfigError(f"{label}: not valid TOML ({err}).") from None
+        except RecursionError:
+            raise RigConfigError(f"{label}: nested too deeply to be a rig file.") from None
         return cls.from_dict(data, source=label, base_dir=p.resolve().parent, path=p)
 
     @classmethod

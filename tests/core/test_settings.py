@@ -84,7 +84,8 @@ def test_corrupt_file_is_moved_aside_and_defaults_used(tmp_path):
     store = make_store(path)
     assert store["spec.scans"].value == 1
     assert "could not be read" in store.load_warnings[0]
-    assert (tmp_path / "settings.json.corrupt").read_text() == '{"spec.scans": 4,'
+    (aside,) = tmp_path.glob("settings.json.broken-*")
+    assert aside.read_text() == '{"spec.scans": 4,'
 
 
 def test_out_of_range_value_in_file_falls_back_with_warning_and_unknown_keys_are_kept(tmp_path):

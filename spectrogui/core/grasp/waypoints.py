@@ -57,7 +57,7 @@ def load_json(path: str | Path) -> dict[str, list[float]] | None:
     try:
         data = json.loads(Path(path).read_text("utf-8"))
         return {str(k): [float(x) for x in v] for k, v in data["waypoints"].items()}
-    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+    except (OSError, ValueError, KeyError, TypeError, AttributeError, RecursionError):
         return None
 
 

@@ -10,6 +10,13 @@ least every 250 ms). Annotation calls commit at once: a relabel is never lost.
 
 Every problem with a file is a :class:`SessionError` naming the file: missing, empty,
 truncated, not SQLite, not a session, or from a newer app.
+
+The file alone is (nearly) the whole session: while recording, :meth:`Session.checkpoint_if_due`
+folds the write-ahead log (``-wal``) into the main file every ``CHECKPOINT_INTERVAL_S``, so a
+copy of just the ``.sgsession`` after a crash lacks at most the last ~2 s; a clean close, and
+opening for writing after a crash, fold it in completely and truncate it. A session in a
+read-only place (a CD, a write-protected share, another user's folder) opens read-only
+without SQLite writing anything beside it.
 """
 
 from __future__ import annotations
@@ -26,6 +33,12 @@ from typing import Any
 import numpy as np
 
 from spectrogui.core.session.errors import SessionError
+from spectrogui.core.session.file_access import (
+    describe_os_error,
+    folder_problem,
+    network_filesystem,
+    read_only_reason,
+)
 from spectrogui.core.session.models import (
     Exclusion,
     LabelEvent,
@@ -34,12 +47,15 @@ from spectrogui.core.session.models import (
     SpectraTable,
     TrialInfo,
 )
-from spectrogui.core.session.predictions import ModelRecord, Prediction, from_blob, to_blob
+from spectrogui.core.session.predictions import ModelRecord, Prediction, to_blob
 from spectrogui.core.session.schema import SCHEMA_VERSION, check_schema, create_schema, migrate
 
-__all__ = ["Session", "SESSION_SUFFIX", "default_author"]
+__all__ = ["Session", "SESSION_SUFFIX", "CHECKPOINT_INTERVAL_S", "default_author"]
 
 SESSION_SUFFIX = ".sgsession"
+#: Longest time (s) between two WAL checkpoints while recording: the main file alone is at
+#: most this plus one commit interval behind what is committed.
+CHECKPOINT_INTERVAL_S = 1.0
 LABEL_FIELDS = ("label", "object_id", "rotation_deg")
 #: Row tables holding one stream's samples, and the column that names the stream.
 SAMPLE_TABLES = {
@@ -65,10 +81,18 @@ def _json(value: Any) -> str:
 class Session:
     """An open ``.sgsession`` file. Use :meth:`create` or :meth:`open`, not the constructor."""
 
-    def __init__(self, path: Path, conn: sqlite3.Connection, read_only: bool) -> None:
+    def __init__(
+        self, path: Path, conn: sqlite3.Connection, read_only: bool, *, why_read_only: str = ""
+    ) -> None:
         self.path = path
         self.conn = conn
         self.read_only = read_only
+        #: Why a read-only open used SQLite's ``immutable`` mode (the place is read-only), or "".
+        self.why_read_only = why_read_only
+        self._last_checkpoint = time.monotonic()
+        #: Seconds the last checkpoint took (for the recorder's statistics), and how many ran.
+        self.checkpoint_s = 0.0
+        self.checkpoints = 0
 
     # -- opening -----------------------------------------------------------------------------
     @classmethod
@@ -77,7 +101,14 @@ class Session:
         path = Path(path)
         if path.exists():
             raise SessionError(path, "already exists; open it to add to it.")
-        path.parent.mkdir(parents=True, exist_ok=True)
+        problem = folder_problem(path)
+        if problem:
+            raise SessionError(path, f"cannot be created: {problem}")
+        _refuse_network_fs(path)
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise SessionError(path, f"cannot be created: {describe_os_error(err)}.") from None
         conn = cls._connect(path, read_only=False)
         try:
             conn.execute("PRAGMA journal_mode=WAL")
@@ -103,6 +134,50 @@ class Session:
             raise SessionError(path, f"could not be created ({err}).") from None
         return cls(path, conn, read_only=False)
 
+    def checkpoint(self, *, truncate: bool = False) -> bool:
+        """Copy the committed write-ahead log into the main file (``truncate``: and empty
+        the ``-wal`` file). Returns True if every committed page is now in the main file
+        (False while a reader holds an older snapshot, or another writer is busy)."""
+        if self.read_only:
+            return False
+        t0 = time.perf_counter()
+        try:
+            row = self.conn.execute(
+                f"PRAGMA wal_checkpoint({'TRUNCATE' if truncate else 'PASSIVE'})"
+            ).fetchone()
+        except sqlite3.Error:
+            return False
+        finally:
+            self._last_checkpoint = time.monotonic()
+        self.checkpoint_s = time.perf_counter() - t0
+        self.checkpoints += 1
+        busy, log_pages, done = row if row else (1, -1, -1)
+        return not busy and log_pages == done
+
+    def checkpoint_if_due(self) -> bool:
+        """Checkpoint if ``CHECKPOINT_INTERVAL_S`` has passed since the last one (the
+        recorder calls this after each commit). Returns True if it checkpointed."""
+        if self.read_only or time.monotonic() - self._last_checkpoint < CHECKPOINT_INTERVAL_S:
+            return False
+        self.checkpoint()
+        return True
+
+    def _fold_leftover_wal(self) -> None:
+        """After a crash the ``-wal`` still holds committed data: fold it into the main file
+        so the file alone is the session again. Skipped (never waited for) while another
+        process is writing."""
+        wal = Path(f"{self.path}-wal")
+        try:
+            if not wal.exists() or wal.stat().st_size == 0:
+                return
+        except OSError:
+            return
+        self.conn.execute("PRAGMA busy_timeout=0")
+        try:
+            self.checkpoint(truncate=True)
+        finally:
+            self.conn.execute("PRAGMA busy_timeout=5000")
+
     @classmethod
     def open(cls, path: str | os.PathLike, *, read_only: bool = False) -> Session:
         """Open an existing session. Read-only never writes to the file, not even a migration.
@@ -120,17 +195,31 @@ class Session:
             head = fh.read(16)
         if head != b"SQLite format 3\x00":
             raise SessionError(path, "is not a SpectroGUI session (not an SQLite file).")
-        if not Path(f"{path}-wal").exists():
+        wal_exists = Path(f"{path}-wal").exists()
+        if not wal_exists:
             cls._check_untouched(path)
-        conn = cls._connect(path, read_only=read_only)
+        why = read_only_reason(path)
+        if why and not read_only:
+            raise SessionError(
+                path,
+                f"cannot be opened for writing: {why}. It opens read-only (info, review, "
+                "export, train); to record into it or annotate it, copy it somewhere "
+                "writable (spectrogui copy).",
+            )
+        if not read_only:
+            _refuse_network_fs(path)
+        immutable = bool(why) and not (wal_exists and Path(f"{path}-shm").exists())
+        conn = cls._connect(path, read_only=read_only, immutable=immutable)
         try:
             if read_only:
                 check_schema(conn, path)
             else:
                 migrate(conn, path)
                 conn.execute("PRAGMA journal_mode=WAL")
-            session = cls(path, conn, read_only)
+            session = cls(path, conn, read_only, why_read_only=why or "")
             session._probe()
+            if not read_only:
+                session._fold_leftover_wal()
         except sqlite3.DatabaseError as err:
             conn.close()
             raise SessionError(path, f"is damaged or truncated ({err}).") from None
@@ -147,7 +236,7 @@ class Session:
         log exists; a file that fails here is refused leaving its folder as it was.
         """
         try:
-            probe = sqlite3.connect(f"file:{path.resolve()}?mode=ro&immutable=1", uri=True)
+            probe = sqlite3.connect(f"{_file_uri(path)}?mode=ro&immutable=1", uri=True)
         except sqlite3.Error as err:
             raise SessionError(path, f"could not be opened ({err}).") from None
         try:
@@ -167,11 +256,14 @@ class Session:
         return cls.open(path) if path.exists() else cls.create(path, metadata=metadata)
 
     @staticmethod
-    def _connect(path: Path, *, read_only: bool) -> sqlite3.Connection:
+    def _connect(path: Path, *, read_only: bool, immutable: bool = False) -> sqlite3.Connection:
         try:
             if read_only:
+                # immutable: the place is read-only, so nobody can be writing it, and SQLite
+                # must not try to create -shm/-wal beside it.
+                flags = "mode=ro&immutable=1" if immutable else "mode=ro"
                 conn = sqlite3.connect(
-                    f"file:{path.resolve()}?mode=ro", uri=True, check_same_thread=False, timeout=5.0
+                    f"{_file_uri(path)}?{flags}", uri=True, check_same_thread=False, timeout=5.0
                 )
             else:
                 conn = sqlite3.connect(path, check_same_thread=False, timeout=5.0)
@@ -191,10 +283,12 @@ class Session:
             self.conn.execute(f"SELECT count(*) FROM {table}").fetchone()
 
     def close(self) -> None:
-        """Commit pending writes and close the file."""
+        """Commit pending writes, fold the write-ahead log into the file and close it."""
         try:
             if not self.read_only:
                 self.conn.commit()
+                self.conn.execute("PRAGMA busy_timeout=0")  # another writer: leave it be
+                self.checkpoint(truncate=True)
         finally:
             self.conn.close()
 
@@ -216,7 +310,35 @@ class Session:
     @property
     def meta(self) -> dict[str, Any]:
         """Session metadata (schema version, app version, origins, rig, devices, ...)."""
-        return {k: json.loads(v) for k, v in self.conn.execute("SELECT key, value FROM meta")}
+        return {
+            k: self._loads(v, f"metadata {k!r}")
+            for k, v in self.conn.execute("SELECT key, value FROM meta")
+        }
+
+    def _loads(self, text: Any, what: str) -> Any:
+        """JSON stored in the file; damage is a :class:`SessionError` naming ``what``."""
+        try:
+            return json.loads(text)
+        except (ValueError, TypeError, RecursionError):
+            raise SessionError(self.path, f"{what} is damaged (not valid JSON).") from None
+
+    def _array(self, blob: Any, dtype: Any, what: str, n: int | None = None) -> np.ndarray:
+        """A numpy vector stored as bytes; a wrong length or type is a :class:`SessionError`
+        naming ``what``."""
+        try:
+            dt = np.dtype(dtype)
+            if dt.kind not in "fiub" or not isinstance(blob, (bytes, memoryview)):
+                raise TypeError
+            arr = np.frombuffer(blob, dtype=dt)
+        except (TypeError, ValueError):
+            raise SessionError(
+                self.path,
+                f"{what} is damaged ({len(blob) if blob is not None else 0} bytes "
+                f"of {dtype!r} do not make an array).",
+            ) from None
+        if n is not None and arr.size != n:
+            raise SessionError(self.path, f"{what} is damaged (it has {arr.size} values, not {n}).")
+        return arr
 
     @property
     def schema_version(self) -> int:
@@ -256,8 +378,12 @@ class Session:
         ):
             out[name] = {
                 "kind": kind,
-                "identity": json.loads(ident) if ident else None,
-                "wavelengths": None if wl is None else np.frombuffer(wl, "<f8"),
+                "identity": self._loads(ident, f"the identity of stream {name!r}")
+                if ident
+                else None,
+                "wavelengths": None
+                if wl is None
+                else self._array(wl, "<f8", f"the wavelength axis of stream {name!r}"),
             }
         return out
 
@@ -266,7 +392,9 @@ class Session:
         row = self.conn.execute(
             "SELECT wavelengths FROM streams WHERE name=?", (stream,)
         ).fetchone()
-        return None if row is None or row[0] is None else np.frombuffer(row[0], "<f8")
+        if row is None or row[0] is None:
+            return None
+        return self._array(row[0], "<f8", f"the wavelength axis of stream {stream!r}")
 
     def add_calibration(self, calibration: dict, t_ns: int) -> int:
         """Store a calibration (``Calibration.to_dict()``); returns its id."""
@@ -283,7 +411,7 @@ class Session:
         else:
             row = self.conn.execute("SELECT data FROM calibrations WHERE id=?", (calibration_id,))
         row = row.fetchone()
-        return None if row is None else json.loads(row[0])
+        return None if row is None else self._loads(row[0], "a stored calibration")
 
     # -- trials (raw) ------------------------------------------------------------------------------
     def begin_trial(
@@ -467,7 +595,7 @@ class Session:
         if not self._has_predictions():
             return {}
         return {
-            mid: ModelRecord(mid, name, tuple(json.loads(classes)))
+            mid: ModelRecord(mid, name, tuple(self._loads(classes, f"model {mid!r}")))
             for mid, name, classes in self.conn.execute(
                 "SELECT model_id, name, classes FROM models ORDER BY rowid"
             )
@@ -479,7 +607,16 @@ class Session:
             return []
         where, args = ("WHERE trial_id=?", (trial_id,)) if trial_id is not None else ("", ())
         return [
-            Prediction(i, tid, t, seq, mid, from_blob(p), from_blob(b), d)
+            Prediction(
+                i,
+                tid,
+                t,
+                seq,
+                mid,
+                self._array(p, "<f4", f"prediction {i}"),
+                self._array(b, "<f4", f"prediction {i}"),
+                d,
+            )
             for i, tid, t, seq, mid, p, b, d in self.conn.execute(
                 "SELECT id, trial_id, t_ns, spectrum_seq, model_id, probabilities, belief, "
                 f"decision FROM predictions {where} ORDER BY t_ns, id",
@@ -616,11 +753,13 @@ class Session:
         ).fetchall()
         n = len(rows)
         npx = rows[0][7] if rows else 0
+        if not isinstance(npx, int) or not 0 <= npx <= 1_000_000:
+            raise SessionError(self.path, f"spectrum {rows[0][0]} has a damaged pixel count.")
         counts = np.empty((n, npx), dtype=np.float64)
         for i, r in enumerate(rows):
             if r[7] != npx:
                 raise SessionError(self.path, f"spectrum {r[0]} has {r[7]} pixels, others {npx}.")
-            counts[i] = np.frombuffer(r[8], dtype=r[6])
+            counts[i] = self._array(r[8], r[6], f"spectrum {r[0]}", npx)
         table = SpectraTable(
             ids=np.array([r[0] for r in rows], dtype=np.int64),
             trial_id=np.array([-1 if r[1] is None else r[1] for r in rows], dtype=np.int64),
@@ -1016,6 +1155,25 @@ class Session:
                 f"SELECT id, trial_id, t_ns, text, author, at FROM notes {where} ORDER BY id", args
             )
         ]
+
+
+def _refuse_network_fs(path: Path) -> None:
+    """Writing a WAL-mode SQLite file on NFS/SMB can corrupt it: refuse, saying what to do."""
+    fstype = network_filesystem(path)
+    if fstype:
+        raise SessionError(
+            path,
+            f"is on a network filesystem ({fstype}), where SQLite's write-ahead log is not "
+            "safe and the session could be corrupted: record to a local folder, then copy "
+            "the finished file there (spectrogui copy).",
+        )
+
+
+def _file_uri(path: Path) -> str:
+    """``file:`` URI of ``path`` with ``?``, ``#`` and ``%`` in the name escaped."""
+    from urllib.parse import quote
+
+    return "file:" + quote(str(path.resolve()), safe="/")
 
 
 def _active_ids(pairs: Iterable[tuple[int, int | None]]) -> set[int]:

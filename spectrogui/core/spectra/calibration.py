@@ -811,6 +811,10 @@ class Calibration:
             raise SpectrumError(
                 f"{where} is damaged or not a calibration file (not text)."
             ) from None
+        except RecursionError:
+            raise SpectrumError(
+                f"{where} is damaged or not a calibration file (nested too deeply)."
+            ) from None
         except json.JSONDecodeError as exc:
             if exc.pos >= len(exc.doc.rstrip()):
                 raise SpectrumError(

@@ -15,7 +15,7 @@ import re
 from collections.abc import Callable
 from pathlib import Path
 
-from spectrogui.atomic_file import atomic_write_text
+from spectrogui.atomic_file import atomic_write_text, set_aside
 from spectrogui.core.taxonomy.classes import (
     TAXONOMY_FORMAT,
     Taxonomy,
@@ -105,7 +105,10 @@ class TaxonomyStore:
             try:
                 self.taxonomy = load_taxonomy(self.path)
             except TaxonomyError as err:  # keep working on the default, say why
-                self.load_error = f"{err} The shipped taxonomy is used instead."
+                # Set aside, so the next edit does not overwrite what the user may repair.
+                aside = set_aside(self.path)
+                moved = f" It was moved to {aside}." if aside else ""
+                self.load_error = f"{err}{moved} The shipped taxonomy is used instead."
                 log.warning("%s", self.load_error)
         self._listeners: list[Callable[[Taxonomy], None]] = []
 
