@@ -43,6 +43,8 @@ def input_files(args: Any) -> list[str]:
         value = getattr(args, name, None)
         if value is None or isinstance(value, bool):
             continue
+        if name == "rig" and value in ("sim", "emulated"):
+            continue
         values = value if isinstance(value, (list, tuple)) else [value]
         out += [os.fspath(v) for v in values if isinstance(v, (str, os.PathLike))]
     return out

@@ -28,9 +28,11 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     """Run the export; returns the exit code (SessionError is reported by the caller)."""
+    from spectrogui.core.session.errors import damage_is_session_error
     from spectrogui.core.session.exporters import export_session
 
-    res = export_session(args.file, args.format, args.out)
+    with damage_is_session_error(args.file):
+        res = export_session(args.file, args.format, args.out)
     for note in res.notes:
         print(f"note: {note}", file=sys.stderr)
     for path in res.paths:

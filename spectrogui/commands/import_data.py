@@ -48,6 +48,16 @@ def add_arguments(parser) -> None:
         help="rows with the same value here form one trial (e.g. object instance)",
     )
     p.add_argument(
+        "--sep",
+        choices=[",", ";", "tab", "|"],
+        help="the file's field separator (default: detected)",
+    )
+    p.add_argument(
+        "--decimal",
+        choices=[".", ","],
+        help="the file's decimal mark (default: detected; ',' for e.g. 0,123)",
+    )
+    p.add_argument(
         "--time-column",
         metavar="NAME",
         help="column of times in seconds (default: a column named t_s if any; "
@@ -67,6 +77,7 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     """Run the import; returns the exit code (SessionError is reported by the caller)."""
     from spectrogui.core.session import importers
+    from spectrogui.core.session.csv_dialect import parse_sep
 
     fmt = args.source_format
     if fmt == "labcsv":
@@ -78,6 +89,8 @@ def run(args) -> int:
             label_column=args.label_column,
             group_column=args.group_column,
             time_column=args.time_column,
+            sep=parse_sep(args.sep),
+            decimal=args.decimal,
         )
     else:
         res = importers.import_slurp(args.src, args.out)

@@ -397,10 +397,13 @@ def run(args) -> int:
     if _is_model_file(str(args.file)):
         return _run_model(args)
     from spectrogui.core.session import Session, SessionError
+    from spectrogui.core.session.errors import damage_is_session_error
 
     session = Session.open(args.file, read_only=True)
     try:
-        summary = summarize(session)
+        with damage_is_session_error(args.file):
+            summary = summarize(session)
+            text = None if args.json else render(summary)
     except sqlite3.DatabaseError as err:
         raise SessionError(args.file, f"is damaged or truncated ({err}).") from None
     finally:
@@ -412,5 +415,5 @@ def run(args) -> int:
         # Strict JSON: a NaN or infinity stored in the file becomes null, not bare NaN.
         print(json.dumps(_finite(summary), sort_keys=False, allow_nan=False))
     else:
-        print(render(summary))
+        print(text)
     return 0

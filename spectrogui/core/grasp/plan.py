@@ -182,6 +182,15 @@ class Plan:
         fmt = data.get("format", PLAN_FORMAT)
         if fmt != PLAN_FORMAT:
             raise PlanError(source, f"format must be {PLAN_FORMAT!r}, not {fmt!r}.")
+        version = data.get("version", 1)
+        if isinstance(version, bool) or not isinstance(version, int) or version < 1:
+            raise PlanError(source, f"version must be a whole number from 1, not {version!r}.")
+        if version > 1:
+            raise PlanError(
+                source,
+                f"is a version {version} plan; this SpectroGUI reads version 1 plans: "
+                "update SpectroGUI.",
+            )
         known = {
             "format",
             "version",

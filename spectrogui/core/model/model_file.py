@@ -14,11 +14,17 @@ any edited byte is refused), then a zip written by ``numpy.savez_compressed`` ho
   manifest of arrays (dtype and shape of each) and ``checksum``: SHA-256 over the arrays and
   the settings.
 
-Loading uses ``allow_pickle=False`` (an object array cannot even be read), checks the
-format and version, that the arrays are exactly the manifest's with the listed dtypes and
-shapes, recomputes the checksum, and rebuilds the model through its validating
-constructor. Any failure is one :class:`ModelFileError` saying what is wrong. The checksum
-is an integrity check against damage and casual edits, not a signature.
+Loading never unpacks more than the file says it holds: it refuses files over
+``MAX_FILE_BYTES``, unpacks ``meta.json`` alone first (at most ``MAX_META_BYTES``), checks the
+format and version and that the zip's entries are exactly the manifest's arrays, with
+numeric dtypes and shapes whose total is at most ``MAX_ARRAY_BYTES``; then each array is
+unpacked up to its declared size only (a zip bomb or a header claiming 10^12 values is
+refused before any memory is spent), its ``.npy`` header checked against the manifest, and
+read with ``allow_pickle=False``. Then the checksum is recomputed and the model rebuilt
+through its validating constructor. Any failure is one :class:`ModelFileError` saying what
+is wrong. The checksums catch damage and accidental edits; they are not a signature (anyone
+can recompute them after a deliberate edit), so a model file is as trustworthy as whoever
+gave it to you. Loading never runs code from the file.
 """
 
 from __future__ import annotations
@@ -55,6 +61,13 @@ MODEL_VERSION = 1
 MODEL_SUFFIX = ".sgmodel"
 _MAGIC = b"SGMODEL1\n"
 _DTYPES = {"<f8", "<i8", "|b1", "|u1"}
+#: Largest model file read at all (bytes); trained models are a few MB.
+MAX_FILE_BYTES = 512_000_000
+#: Largest ``meta.json`` unpacked (bytes).
+MAX_META_BYTES = 16_000_000
+#: Largest total of the arrays a model file may declare (bytes, unpacked).
+MAX_ARRAY_BYTES = 1_000_000_000
+_NPY_HEADER_MAX = 65_536 + 16
 
 
 class ModelFileError(ValueError):
@@ -130,6 +143,12 @@ def load_model(path: str | os.PathLike) -> TrainedModel:
     path = Path(path)
     where = str(path)
     try:
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES and not path.is_dir():
+            raise ModelFileError(
+                f"{where}: is {size / 1e6:.0f} MB, more than a model file can be "
+                f"({MAX_FILE_BYTES / 1e6:.0f} MB): not a model file."
+            )
         raw = path.read_bytes()
     except FileNotFoundError:
         raise ModelFileError(f"{where}: does not exist.") from None
@@ -144,19 +163,138 @@ def load_model_bytes(raw: bytes, where: str = "model") -> TrainedModel:
     """:func:`load_model` from bytes; ``where`` names the source in messages."""
     raw = unwrap_payload(raw, where)
     try:
-        with np.load(io.BytesIO(raw), allow_pickle=False) as npz:
-            names = list(npz.files)
-            if "meta.json" not in names:
+        with zipfile.ZipFile(io.BytesIO(raw)) as zf:
+            entries = {i.filename: i for i in zf.infolist()}
+            if "meta.json.npy" not in entries:
                 raise ModelFileError(f"{where}: is not a SpectroGUI model file (no meta.json).")
-            data = {n: npz[n] for n in names}
+            meta_arr = _read_npy(zf, entries["meta.json.npy"], MAX_META_BYTES, where)
+            doc = _parse_doc(meta_arr, where)
+            manifest = _check_manifest(doc, entries, where)
+            data = {
+                name: _read_npy(zf, entries[f"a.{name}.npy"], nbytes, where, spec)
+                for name, (spec, nbytes) in manifest.items()
+            }
     except ModelFileError:
         raise
-    except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError, KeyError) as err:
+    except (
+        zipfile.BadZipFile,
+        zlib.error,
+        EOFError,
+        OSError,
+        ValueError,
+        KeyError,
+        NotImplementedError,
+        RuntimeError,
+    ) as err:
         raise ModelFileError(f"{where}: is damaged or was modified ({err}).") from None
+    return _from_doc(doc, {f"a.{k}": v for k, v in data.items()}, where)
+
+
+def _read_npy(
+    zf: zipfile.ZipFile,
+    info: zipfile.ZipInfo,
+    nbytes: int,
+    where: str,
+    spec: tuple[str, tuple[int, ...]] | None = None,
+) -> np.ndarray:
+    """Unpack one ``.npy`` entry, at most its header plus ``nbytes`` of data, and check its
+    header against ``spec`` (dtype, shape) before reading the data."""
+    limit = nbytes + _NPY_HEADER_MAX
+    if info.file_size > limit:
+        raise ModelFileError(
+            f"{where}: entry {info.filename!r} claims {info.file_size} bytes, more than "
+            "its manifest allows: refused unopened."
+        )
+    with zf.open(info) as fh:
+        blob = fh.read(limit + 1)
+    if len(blob) > limit:
+        raise ModelFileError(
+            f"{where}: entry {info.filename!r} unpacks to more than its manifest allows: refused."
+        )
+    bio = io.BytesIO(blob)
+    version = np.lib.format.read_magic(bio)
+    if version == (1, 0):
+        shape, fortran, dtype = np.lib.format.read_array_header_1_0(bio)
+    elif version == (2, 0):
+        shape, fortran, dtype = np.lib.format.read_array_header_2_0(bio)
+    else:
+        raise ValueError(f"unsupported .npy version {version}")
+    if spec is not None and (dtype.str != spec[0] or tuple(shape) != spec[1] or fortran):
+        raise ModelFileError(
+            f"{where}: array {info.filename[2:-4]!r} has dtype {dtype.str} and shape "
+            f"{tuple(shape)}, not what the file lists: it was modified."
+        )
+    if spec is None and (dtype.str != "|u1" or len(shape) != 1):
+        raise ModelFileError(f"{where}: its settings are damaged (not a byte array).")
+    bio.seek(0)
+    return np.lib.format.read_array(bio, allow_pickle=False)
+
+
+def _parse_doc(meta_arr: np.ndarray, where: str) -> dict:
     try:
-        doc = json.loads(data.pop("meta.json").tobytes().decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError, ValueError):
+        doc = json.loads(meta_arr.tobytes().decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError, ValueError, RecursionError):
         raise ModelFileError(f"{where}: its settings are damaged (not valid JSON).") from None
+    if not isinstance(doc, dict) or doc.get("format") != MODEL_FORMAT:
+        raise ModelFileError(f"{where}: is not a SpectroGUI model file.")
+    return doc
+
+
+def _check_manifest(
+    doc: dict, entries: dict[str, zipfile.ZipInfo], where: str
+) -> dict[str, tuple[tuple[str, tuple[int, ...]], int]]:
+    """``{name: ((dtype, shape), bytes)}`` of the manifest, once the zip's entries are
+    exactly the manifest's arrays, every dtype numeric and the total within the cap."""
+    version = doc.get("version")
+    if not isinstance(version, int) or isinstance(version, bool):
+        raise ModelFileError(f"{where}: has no valid format version.")
+    if version > MODEL_VERSION:
+        raise ModelFileError(
+            f"{where}: was written by a newer SpectroGUI (format version "
+            f"{version}, this app reads up to {MODEL_VERSION}): update."
+        )
+    manifest = doc.get("arrays")
+    if not isinstance(manifest, dict) or not isinstance(doc.get("model"), dict):
+        raise ModelFileError(f"{where}: its settings are incomplete.")
+    names = set()
+    for entry in entries:
+        if entry == "meta.json.npy":
+            continue
+        if not (entry.startswith("a.") and entry.endswith(".npy")):
+            raise ModelFileError(f"{where}: holds an unexpected entry {entry[:60]!r}.")
+        names.add(entry[2:-4])
+    if names != set(manifest):
+        extra = sorted(names ^ set(manifest))
+        raise ModelFileError(
+            f"{where}: its arrays do not match its manifest ({extra[:3]}): the file was modified."
+        )
+    out = {}
+    total = 0
+    for name, spec in manifest.items():
+        ok = (
+            isinstance(spec, list)
+            and len(spec) == 2
+            and spec[0] in _DTYPES
+            and isinstance(spec[1], list)
+            and len(spec[1]) <= 8
+            and all(isinstance(d, int) and not isinstance(d, bool) and d >= 0 for d in spec[1])
+        )
+        if not ok:
+            raise ModelFileError(f"{where}: the manifest entry of array {name!r} is damaged.")
+        shape = tuple(spec[1])
+        nbytes = int(np.dtype(spec[0]).itemsize) * int(np.prod(shape, dtype=object))
+        total += nbytes
+        if total > MAX_ARRAY_BYTES:
+            raise ModelFileError(
+                f"{where}: its arrays would take more than {MAX_ARRAY_BYTES / 1e9:.0f} GB "
+                "unpacked: not a model this app made; refused before unpacking."
+            )
+        out[name] = ((spec[0], shape), nbytes)
+    return out
+
+
+def _from_doc(doc: dict, data: dict[str, np.ndarray], where: str) -> TrainedModel:
+    """Check the settings and the checksum of an unpacked file; rebuild the model."""
     if not isinstance(doc, dict) or doc.get("format") != MODEL_FORMAT:
         raise ModelFileError(f"{where}: is not a SpectroGUI model file.")
     version = doc.get("version")
@@ -195,14 +333,27 @@ def load_model_bytes(raw: bytes, where: str = "model") -> TrainedModel:
                 f"{tuple(arr.shape)}, not what the file lists: it was "
                 "modified."
             )
-    if content_hash(arrays, meta) != doc.get("checksum"):
+    try:
+        digest = content_hash(arrays, meta)
+    except (TypeError, ValueError, RecursionError):
+        raise ModelFileError(f"{where}: its settings are damaged.") from None
+    if digest != doc.get("checksum"):
         raise ModelFileError(
             f"{where}: checksum mismatch: the file was modified or damaged; "
             "train the model again or restore the original file."
         )
     try:
         model = _build(arrays, meta)
-    except (ValueError, KeyError, TypeError, ChainError, IndexError) as err:
+    except (
+        ValueError,
+        KeyError,
+        TypeError,
+        ChainError,
+        IndexError,
+        AttributeError,
+        OverflowError,
+        RecursionError,
+    ) as err:
         raise ModelFileError(f"{where}: its contents are inconsistent ({err}).") from None
     written_by = doc.get("app_version")
     model.app_version = written_by if isinstance(written_by, str) else None

@@ -69,6 +69,7 @@ from typing import Any
 
 import numpy as np
 
+from spectrogui.core.session.csv_dialect import spreadsheet_safe
 from spectrogui.core.session.errors import SessionError
 from spectrogui.core.session.importers import (
     LAB_FOLDERS,
@@ -166,7 +167,10 @@ def _atomic_file(target: Path) -> Iterator[Path]:
 
 
 def _str(x: Any) -> str:
-    return "" if x is None else str(x)
+    """A text cell, spreadsheet-safe: text starting with ``= + - @`` (or a tab or CR) gets a
+    leading ``'`` so Excel or LibreOffice shows it instead of running it as a formula (CSV
+    injection); the importers remove that quote again."""
+    return spreadsheet_safe("" if x is None else str(x))
 
 
 def _float_text(x: float) -> str:
@@ -898,7 +902,7 @@ def export_labcsv(session: Session | str | os.PathLike, out_dir: str | os.PathLi
                         ),
                     )
                 torque = [
-                    (tt, json.loads(m))
+                    (tt, _torque(s, m))
                     for tt, kind, _st, m in s.events(t.id)
                     if kind == TORQUE_EVENT
                 ]
@@ -957,6 +961,15 @@ def export_labcsv(session: Session | str | os.PathLike, out_dir: str | os.PathLi
         result.paths.append(out_dir)
     result.seconds = time.perf_counter() - t0
     return result
+
+
+def _torque(s: Session, message: str) -> dict:
+    """One torque event's ``{"x", "y", "z"}``; damage is a SessionError naming the file."""
+    try:
+        v = json.loads(message)
+        return {k: float(v[k]) for k in ("x", "y", "z")}
+    except (ValueError, TypeError, KeyError, RecursionError):
+        raise SessionError(s.path, f"a torque event is damaged ({message[:40]!r}).") from None
 
 
 def _write_rows(path: Path, header: list, rows) -> None:

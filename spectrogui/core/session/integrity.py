@@ -100,7 +100,7 @@ def check_session(path: str | os.PathLike) -> CheckReport:
             report.trials = len(trials)
             report.interrupted = [t.id for t in trials if t.status == "interrupted"]
             report.spectra = _count(conn, "spectra")
-        except (sqlite3.DatabaseError, SessionError, ValueError) as err:
+        except (sqlite3.DatabaseError, SessionError, ValueError, TypeError, OverflowError) as err:
             report.problems.append(f"trials cannot be read ({err}).")
         report.problems += _blob_problems(session)
         if session.why_read_only:
@@ -149,8 +149,8 @@ def _blob_problems(session) -> list[str]:
                 f"(first: spectrum {bad[1]})."
             )
         for name, wl in conn.execute("SELECT name, wavelengths FROM streams"):
-            if wl is not None and len(wl) % 8:
-                out.append(f"stream {name!r} has a damaged wavelength axis ({len(wl)} bytes).")
+            if wl is not None and (not isinstance(wl, bytes) or len(wl) % 8):
+                out.append(f"stream {name!r} has a damaged wavelength axis.")
     except sqlite3.DatabaseError as err:
         out.append(f"spectra cannot be read ({err}).")
     return out

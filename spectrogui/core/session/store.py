@@ -331,10 +331,10 @@ class Session:
                 raise TypeError
             arr = np.frombuffer(blob, dtype=dt)
         except (TypeError, ValueError):
+            size = len(blob) if isinstance(blob, (bytes, str, memoryview)) else None
+            held = f"{size} bytes" if size is not None else f"a {type(blob).__name__}"
             raise SessionError(
-                self.path,
-                f"{what} is damaged ({len(blob) if blob is not None else 0} bytes "
-                f"of {dtype!r} do not make an array).",
+                self.path, f"{what} is damaged ({held} of {str(dtype)[:20]!r} is no array)."
             ) from None
         if n is not None and arr.size != n:
             raise SessionError(self.path, f"{what} is damaged (it has {arr.size} values, not {n}).")

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from spectrogui.core.session.csv_dialect import CsvDialect, comma_to_point, detect_dialect
 from spectrogui.core.session.errors import SessionError
 from spectrogui.core.session.store import Session
 
@@ -142,42 +143,156 @@ def _read_text(path: Path) -> str:
     return text
 
 
-def _read_csv(path: Path, text: str) -> tuple[list[str], list[list[str]], list[int]]:
-    """Header (stripped names), data rows and their line numbers; ragged rows refused."""
-    first = text.lstrip("\r\n").split("\n", 1)[0]
-    delimiter = ","
-    if "," not in first:
-        if "\t" in first:
-            delimiter = "\t"
-        elif ";" in first:
-            delimiter = ";"
-    reader = csv.reader(io.StringIO(text, newline=""), delimiter=delimiter)
-    header: list[str] | None = None
-    rows: list[list[str]] = []
-    lines: list[int] = []
+def _read_csv(
+    path: Path, text: str, sep: str | None = None, decimal: str | None = None
+) -> tuple[list[str], list[list[str]], list[int]]:
+    """Header (stripped names), data rows and their line numbers; ragged rows refused.
+
+    The separator and decimal mark are detected (:func:`~.csv_dialect.detect_dialect`)
+    unless given; decimal-comma numbers are returned with a point."""
+    dialect = detect_dialect(text[:200_000].splitlines()[:50], sep, decimal)
+    rows_, lines_ = _csv_rows(path, io.StringIO(text, newline=""), dialect)
+    if not rows_:
+        raise SessionError(path, "is empty (no header, no rows).")
+    header = [h.strip() for h in rows_[0]]
+    return header, rows_[1:], lines_[1:]
+
+
+def _csv_rows(path: Path, fh, dialect: CsvDialect) -> tuple[list[list[str]], list[int]]:
+    """Every non-blank row of ``fh`` (header first) with its line number."""
+    rows, lines = [], []
+    for line, row in iter_csv(path, fh, dialect):
+        rows.append(row)
+        lines.append(line)
+    return rows, lines
+
+
+def iter_csv(
+    path: Path, fh, dialect: CsvDialect, *, points: bool = True
+) -> Iterator[tuple[int, list[str]]]:
+    """``(line number, fields)`` of each non-blank row of the open text file ``fh``, header
+    first; ragged rows are a :class:`SessionError` naming the line and the likely fix.
+    ``points``: turn decimal-comma numbers into point ones (else the caller does, for the
+    numeric columns only)."""
+    reader = csv.reader(fh, delimiter=dialect.sep)
+    width = None
+    fix = (
+        "if the file uses another separator or decimal mark, say so with --sep ';' / --decimal ','"
+    )
     try:
         for row in reader:
             if not row or (len(row) == 1 and not row[0].strip()):
                 continue  # blank line
-            if header is None:
-                header = [h.strip() for h in row]
-                continue
-            if len(row) != len(header):
+            if points and dialect.decimal == ",":
+                row = [comma_to_point(c) for c in row]
+            if width is None:
+                width = len(row)
+            elif len(row) != width:
                 raise SessionError(
                     path,
                     f"line {reader.line_num} has {len(row)} fields but "
-                    f"the header has {len(header)} (ragged rows): "
-                    "every row needs one value per column.",
+                    f"the header has {width} (ragged rows; read as {dialect.describe()}): "
+                    f"every row needs one value per column; {fix}.",
                 )
-            rows.append(row)
-            lines.append(reader.line_num)
+            yield reader.line_num, row
     except csv.Error as err:
         raise SessionError(
             path, f"is not a readable CSV file (line {reader.line_num}: {err})."
         ) from None
-    if header is None:
+
+
+def check_text_file(path: Path) -> None:
+    """Refuse a missing, empty, binary or non-UTF-8 file without reading it all into memory
+    (1 MB at a time): the same messages as :func:`_read_text`."""
+    import codecs
+
+    decoder = codecs.getincrementaldecoder("utf-8")()
+    offset = 0
+    seen_text = False
+    try:
+        with open(path, "rb") as fh:
+            while chunk := fh.read(1 << 20):
+                nul = chunk.find(b"\x00")
+                if nul >= 0:
+                    raise SessionError(
+                        path,
+                        f"is not a CSV text file (binary data: a NUL byte at offset "
+                        f"{offset + nul}).",
+                    )
+                try:
+                    text = decoder.decode(chunk)
+                except UnicodeDecodeError as err:
+                    at = offset + err.start
+                    raise SessionError(
+                        path,
+                        f"is not UTF-8 text (byte 0x{chunk[err.start]:02x} at offset {at} is "
+                        "not valid UTF-8): save it as UTF-8 CSV.",
+                    ) from None
+                seen_text = seen_text or bool(text.replace("\ufeff", "").strip())
+                offset += len(chunk)
+            decoder.decode(b"", final=True)
+    except FileNotFoundError:
+        raise SessionError(path, "does not exist.") from None
+    except IsADirectoryError:
+        raise SessionError(path, "is a folder, not a CSV file.") from None
+    except UnicodeDecodeError:
+        raise SessionError(path, "is not UTF-8 text (it ends inside a character).") from None
+    except OSError as err:
+        raise SessionError(path, f"cannot be read ({err.strerror or err}).") from None
+    if not seen_text:
         raise SessionError(path, "is empty (no header, no rows).")
-    return header, rows, lines
+
+
+def open_csv(
+    path: Path, sep: str | None = None, decimal: str | None = None
+) -> tuple[Any, CsvDialect]:
+    """The checked text file ``path`` open for :func:`iter_csv`, and its dialect."""
+    check_text_file(path)
+    with open(path, encoding="utf-8-sig", newline="") as fh:
+        head = [line for _, line in zip(range(50), fh)]
+    dialect = detect_dialect(head, sep, decimal)
+    return open(path, encoding="utf-8-sig", newline=""), dialect
+
+
+def float_row(
+    path: Path,
+    row: Sequence[str],
+    line: int,
+    cols: Sequence[int],
+    names: Sequence[str],
+    decimal: str = ".",
+) -> np.ndarray:
+    """float64 of the given cells of one row (``decimal``: the file's decimal mark); names
+    the cell of a bad value."""
+    if decimal == ",":
+        row = list(row)
+        for j in cols:
+            row[j] = comma_to_point(row[j])
+    try:
+        arr = np.array([row[j] for j in cols], dtype=np.float64)
+    except (ValueError, TypeError, OverflowError):
+        for k, j in enumerate(cols):
+            v = row[j]
+            try:
+                float(v)
+            except (ValueError, TypeError, OverflowError):
+                what = "is empty" if not v.strip() else f"{_short(v)} is not a number"
+                hint = ""
+                if "," in v and _LOOKS_NUMERIC.match(v.strip()):
+                    hint = " (a decimal comma? say --decimal ',')"
+                raise SessionError(
+                    path, f"line {line}, column {names[k]!r}: the value {what}{hint}."
+                ) from None
+        raise SessionError(path, f"line {line} has values that are not numbers.") from None
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise SessionError(
+            path,
+            f"line {line}, column {names[k]!r}: the value {_short(row[cols[k]])} is not "
+            "finite (NaN or infinity); fix or remove that row.",
+        )
+    return arr
 
 
 def _float_block(

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from spectrogui.core.session.csv_dialect import unescape_text
 from spectrogui.core.session.errors import SessionError
 from spectrogui.core.session.importers.common import (
     _INT_TEXT,
@@ -164,8 +165,8 @@ def _read_lab_labels(path: Path) -> dict[str, dict[str, Any]]:
                     f"{_short(r[rc])} is not a finite number of degrees.",
                 )
         out[sid] = {
-            "label": r[label_col].strip() or None,
-            "object_id": (r[oc].strip() or None) if oc is not None else None,
+            "label": unescape_text(r[label_col].strip()) or None,
+            "object_id": (unescape_text(r[oc].strip()) or None) if oc is not None else None,
             "rotation_deg": rot,
         }
     return out

@@ -1,4 +1,9 @@
-"""Generic spectra CSV, one spectrum per row, into a new session (see the package docstring)."""
+"""Generic spectra CSV, one spectrum per row, into a new session (see the package docstring).
+
+The file is read row by row (never held as text or as Python strings), each row turned into
+a float64 vector at once, so an import needs about the memory of the spectra as float64
+(roughly the file's size) plus the app. The separator and decimal mark are detected
+(``;`` with decimal commas, tabs, ...) unless ``sep`` / ``decimal`` say them."""
 
 from __future__ import annotations
 
@@ -7,6 +12,9 @@ import time
 from collections import Counter
 from pathlib import Path
 
+import numpy as np
+
+from spectrogui.core.session.csv_dialect import CsvDialect, comma_to_point, unescape_text
 from spectrogui.core.session.errors import SessionError
 from spectrogui.core.session.importers.common import (
     IMPORT_AUTHOR,
@@ -14,14 +22,13 @@ from spectrogui.core.session.importers.common import (
     ImportResult,
     _check_src_file,
     _describe,
-    _float_block,
     _import_meta,
     _new_session,
-    _read_csv,
-    _read_text,
-    _sorted_axis,
     _times_ns,
     _wavelength_columns,
+    float_row,
+    iter_csv,
+    open_csv,
 )
 
 
@@ -33,27 +40,50 @@ def import_spectra_csv(
     label_column: str,
     group_column: str | None = None,
     time_column: str | None = None,
+    sep: str | None = None,
+    decimal: str | None = None,
 ) -> ImportResult:
     """Import a generic spectra CSV (one spectrum per row) into a new session ``out``.
 
     ``label_column``: the column holding each spectrum's class. ``group_column``: rows of
     one group value form one trial (without it each row is its own trial). ``time_column``:
-    seconds (default: a column named ``t_s`` if there is one). See the module docstring for
-    the rules; every bad input is one :class:`SessionError` naming the file.
+    seconds (default: a column named ``t_s`` if there is one). ``sep`` (``,`` ``;`` tab
+    ``|``) and ``decimal`` (``.`` or ``,``): the file's dialect, detected when None. See the
+    module docstring for the rules; every bad input is one :class:`SessionError` naming the
+    file.
     """
     t0 = time.perf_counter()
     src = Path(src)
     _check_src_file(src)
-    header, rows, lines = _read_csv(src, _read_text(src))
-    names = header
+    fh, dialect = open_csv(src, sep, decimal)
+    with fh:
+        return _import(src, out, fh, dialect, label_column, group_column, time_column, t0)
+
+
+def _import(src, out, fh, dialect, label_column, group_column, time_column, t0) -> ImportResult:
+    rows_iter = iter_csv(src, fh, dialect, points=False)
+    first = next(rows_iter, None)
+    if first is None:
+        raise SessionError(src, "is empty (no header, no rows).")
+    point = comma_to_point if dialect.decimal == "," else str
+    names = [point(h.strip()) for h in first[1]]
     notes: list[str] = []
+    if dialect != CsvDialect():
+        notes.append(f"{src.name}: read as {dialect.describe()}.")
 
     def find(name: str, what: str, option: str) -> int:
         hits = [i for i, h in enumerate(names) if h == name.strip()]
         if not hits:
+            hint = ""
+            if len(names) == 1 and any(c in names[0] for c in ";\t|,"):
+                hint = (
+                    f" (the header was read as one column, {dialect.describe()}: "
+                    "say the separator with --sep ';', --sep tab, ...)"
+                )
             raise SessionError(
                 src,
-                f"has no {what} column {name!r} ({option}); its columns are: {_describe(names)}.",
+                f"has no {what} column {name!r} ({option}); its columns are: "
+                f"{_describe(names)}{hint}.",
             )
         if len(hits) > 1:
             raise SessionError(
@@ -70,16 +100,31 @@ def import_spectra_csv(
         ti = hits[0] if len(hits) == 1 else None
     special = {i for i in (li, gi, ti) if i is not None}
     wl_idx, wl, others = _wavelength_columns(src, names, special)
+    wl_names = [names[i] for i in wl_idx]
+    # Only the few text columns are kept as strings; the spectra become float64 at once.
+    keep = [i for i in (li, gi, ti) if i is not None]
+    rows: list[dict[int, str]] = []
+    lines: list[int] = []
+    block: list[np.ndarray] = []
+    for line, row in rows_iter:
+        block.append(float_row(src, row, line, wl_idx, wl_names, dialect.decimal))
+        if ti is not None:
+            row[ti] = point(row[ti])
+        rows.append({i: row[i] for i in keep})
+        lines.append(line)
     if not rows:
         raise SessionError(src, "has a header but no spectra (no data rows).")
-    block = _float_block(src, rows, lines, wl_idx, [names[i] for i in wl_idx])
-    wl, block, _ = _sorted_axis(wl, block, notes, src.name)
+    order = None
+    if wl.size >= 2 and not bool(np.all(np.diff(wl) > 0)):
+        order = np.argsort(wl, kind="stable")
+        wl = wl[order]
+        notes.append(f"{src.name}: wavelength columns were not in increasing order; sorted them.")
     if others:
         notes.append(
             f"{src.name}: ignored {len(others)} column(s) that are not wavelengths: "
             f"{_describe(others, 8)}."
         )
-    labels = [r[li].strip() or None for r in rows]
+    labels = [unescape_text(r[li].strip()) or None for r in rows]
     if ti is not None:
         t_ns = _times_ns(src, rows, lines, ti, names[ti])
         if ti not in (li, gi) and names[ti] == "t_s" and not time_column:
@@ -98,7 +143,7 @@ def import_spectra_csv(
         where: dict[str, int] = {}
         n_alone = 0
         for i, r in enumerate(rows):
-            g = r[gi].strip()
+            g = unescape_text(r[gi].strip())
             if not g:
                 group_list.append((None, [i]))
                 n_alone += 1
@@ -144,8 +189,9 @@ def import_spectra_csv(
             )
             at_time: dict[int, tuple[str | None, int]] = {}
             for i in idxs:
+                counts = block[i] if order is None else block[i][order]
                 spectra_rows.append(
-                    (SPECTRUM_STREAM, tid, seq, t_ns[i], None, None, 0.0, 1, None, block[i])
+                    (SPECTRUM_STREAM, tid, seq, t_ns[i], None, None, 0.0, 1, None, counts)
                 )
                 seq += 1
                 prev = at_time.setdefault(t_ns[i], (labels[i], lines[i]))
