@@ -74,13 +74,10 @@ def _mounts() -> list[tuple[str, str]]:
 def filesystem_type(path: str | os.PathLike) -> str | None:
     """The type (``ext4``, ``nfs4``, ``tmpfs``, ...) of the filesystem holding ``path`` (or
     its nearest existing parent); None where /proc/mounts cannot tell."""
-    p = Path(os.path.abspath(path))
-    while not p.exists() and p != p.parent:
-        p = p.parent
     try:
-        real = os.path.realpath(p)
-    except OSError:
-        real = str(p)
+        real = os.path.realpath(path)  # resolves the part that exists
+    except (OSError, ValueError):
+        real = os.path.abspath(path)
     best, best_type = "", None
     for point, fstype in _mounts():
         if (real == point or real.startswith(point.rstrip("/") + "/")) and len(point) >= len(best):

@@ -129,6 +129,8 @@ class Session:
                 [(k, _json(v)) for k, v in base.items()],
             )
             conn.commit()
+            # The schema into the main file at once: the file alone is always a session.
+            conn.execute("PRAGMA wal_checkpoint(TRUNCATE)")
         except sqlite3.Error as err:
             conn.close()
             raise SessionError(path, f"could not be created ({err}).") from None
