@@ -117,6 +117,19 @@ class _Bar:
             self.stream.flush()
 
 
+def _out_problem(out) -> str | None:
+    """What stops the model being saved at ``out``, or None (checked before training)."""
+    from pathlib import Path
+
+    from spectrogui.core.session.file_access import folder_problem
+
+    out = Path(out)
+    if out.is_dir():
+        return f"--out {out} is a folder: name the model file (e.g. {out}/model.sgmodel)."
+    problem = folder_problem(out)
+    return f"--out {out} cannot be written: {problem}" if problem else None
+
+
 def run(args) -> int:
     """Load, train, save, print; 0 on success, 1 on bad input."""
     import numpy as np
@@ -132,6 +145,9 @@ def run(args) -> int:
         return 1
 
     bar = _Bar(sys.stderr)
+    problem = _out_problem(args.out)
+    if problem:  # before training, not after minutes of it
+        return fail(problem)
     try:
         comps = parse_components(args.components)
     except ValueError as err:

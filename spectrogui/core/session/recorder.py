@@ -985,6 +985,7 @@ class Recorder:
             )
             self._urgent = True
         self._size_sample()
+        s.checkpoint_if_due()  # the main file alone stays within ~1 s of what is committed
         if self.on_commit is not None:
             try:
                 self.on_commit(dict(self._committed))

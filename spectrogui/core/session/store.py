@@ -92,6 +92,7 @@ class Session:
         self._last_checkpoint = time.monotonic()
         #: Seconds the last checkpoint took (for the recorder's statistics), and how many ran.
         self.checkpoint_s = 0.0
+        self.checkpoint_total_s = 0.0
         self.checkpoints = 0
 
     # -- opening -----------------------------------------------------------------------------
@@ -152,6 +153,7 @@ class Session:
         finally:
             self._last_checkpoint = time.monotonic()
         self.checkpoint_s = time.perf_counter() - t0
+        self.checkpoint_total_s += self.checkpoint_s
         self.checkpoints += 1
         busy, log_pages, done = row if row else (1, -1, -1)
         return not busy and log_pages == done

@@ -63,6 +63,10 @@ CONTROL_PORT = 29998
 #: The PolyScope version emulated unless told otherwise.
 DEFAULT_VERSION = "5.15.0.12345"
 SERIAL_NUMBER = "20235300042"
+#: Longest dashboard/control line accepted (bytes); a longer one closes the connection.
+MAX_LINE_BYTES = 65_536
+#: Connections served at once over all ports (one thread each); more are closed at accept.
+MAX_CONNECTIONS = 64
 
 # RTDE message types
 _V, _v, _M, _U, _O, _I, _S, _P = (ord(c) for c in "VvMUOISP")
@@ -297,6 +301,12 @@ class RTDEEmulator:
             if not control and time.monotonic() < self._refuse_until:
                 conn.close()  # link "down": the peer sees its connection closed at once
                 continue
+            with self._conns_lock:
+                self._threads = [x for x in self._threads if x.is_alive()]
+                full = len(self._threads) >= MAX_CONNECTIONS
+            if full:  # one thread per connection: a flood of connections must not exhaust it
+                conn.close()
+                continue
             conn.settimeout(None)
             conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
             if not control:
@@ -374,20 +384,32 @@ class RTDEEmulator:
                 return
             self.robot.script_received()
 
-    def _serve_dashboard(self, conn: socket.socket) -> None:
-        conn.sendall(b"Connected: Universal Robots Dashboard Server\n")
-        buf = b""
+    def _lines(self, conn: socket.socket):
+        """Lines received on ``conn`` (without the newline) until it closes; a line longer
+        than ``MAX_LINE_BYTES`` ends the connection (linear time, bounded memory)."""
+        buf = bytearray()
         while not self._stop.is_set():
             data = conn.recv(4096)
             if not data:
                 return
+            start = len(buf)
             buf += data
-            while b"\n" in buf:
-                line, buf = buf.split(b"\n", 1)
-                reply = self._dashboard_reply(line.decode("utf-8", "replace").strip())
-                conn.sendall(reply.encode() + b"\n")
-                if reply == "Disconnected":
-                    return
+            nl = buf.find(b"\n", start)
+            while nl >= 0:
+                yield bytes(buf[:nl])
+                del buf[: nl + 1]
+                nl = buf.find(b"\n")
+            if len(buf) > MAX_LINE_BYTES:
+                conn.sendall(b"line too long\n")
+                return
+
+    def _serve_dashboard(self, conn: socket.socket) -> None:
+        conn.sendall(b"Connected: Universal Robots Dashboard Server\n")
+        for line in self._lines(conn):
+            reply = self._dashboard_reply(line.decode("utf-8", "replace").strip())
+            conn.sendall(reply.encode() + b"\n")
+            if reply == "Disconnected":
+                return
 
     _MODE_NAMES = {3: "POWER_OFF", 5: "IDLE", 7: "RUNNING"}
     _SAFETY_NAMES = {
@@ -461,15 +483,9 @@ class RTDEEmulator:
         return f"could not understand: '{cmd}'"
 
     def _serve_control(self, conn: socket.socket) -> None:
-        buf = b""
-        while not self._stop.is_set():
-            data = conn.recv(4096)
-            if not data:
-                return
-            buf += data
-            while b"\n" in buf:
-                line, buf = buf.split(b"\n", 1)
-                conn.sendall(self._control_reply(line.decode().strip()).encode() + b"\n")
+        for line in self._lines(conn):
+            reply = self._control_reply(line.decode("utf-8", "replace").strip())
+            conn.sendall(reply.encode() + b"\n")
 
     def _control_reply(self, line: str) -> str:
         parts = line.split()

@@ -184,13 +184,22 @@ def import_labcsv(
     src = Path(src)
     _check_src_dir(src, "the lab's recordings (spectral/, finger_pos/, ...)")
     present = [f for f in LAB_FOLDERS if (src / f).is_dir()]
+    notes: list[str] = []
+    not_folders = [f for f in LAB_FOLDERS if (src / f).exists() and not (src / f).is_dir()]
+    if "spectral" in not_folders:
+        raise SessionError(
+            src / "spectral",
+            "is a file, but the lab layout's spectral/ is a folder of one CSV per sample: "
+            "without it the trials would have no spectra.",
+        )
+    for f in not_folders:
+        notes.append(f"{f} is a file, not the folder {f}/ of the lab layout: ignored.")
     if not present:
         raise SessionError(
             src,
             "is not the lab's recording layout (no spectral/, "
             "finger_pos/, torque/, img_close/ or img_full/ folder).",
         )
-    notes: list[str] = []
     files: dict[str, dict[str, Path]] = {}
     for folder in present:
         suffix = LAB_FOLDERS[folder]
