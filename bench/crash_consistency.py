@@ -122,9 +122,9 @@ def recording_cost(seconds: float, checkpoint_s: float) -> dict:
         out = {
             "commit_p50_ms": round(p50, 2),
             "commit_p99_ms": round(p99, 2),
-            "checkpoints": session.checkpoints,
+            "checkpoints": session.checkpoint_stats[0],
             "checkpoint_mean_ms": round(
-                1000 * session.checkpoint_total_s / max(1, session.checkpoints), 2
+                1000 * session.checkpoint_stats[1] / max(1, session.checkpoint_stats[0]), 2
             ),
             "mb": round(size / 1e6, 1),
         }

@@ -90,7 +90,7 @@ def clean_leftovers(paths: Iterable[str | os.PathLike]) -> list[str]:
         if removed:
             lines.append(
                 f"removed {removed} unfinished file(s) ({size / 1e6:.1f} MB) that an "
-                f"interrupted export, import or copy left in {folder}"
+                f"interrupted export, import, copy or recording left in {folder}"
             )
         if kept:
             lines.append(f"could not remove unfinished files in {folder}: {', '.join(kept)}")

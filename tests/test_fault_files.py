@@ -10,6 +10,7 @@ import shutil
 import sqlite3
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -103,7 +104,10 @@ def test_a_periodic_checkpoint_keeps_the_main_file_current(tmp_path, monkeypatch
     )
     s.commit()
     assert main_file_spectra(tmp_path / "p.sgsession") == 0  # still only in the -wal
-    assert s.checkpoint_if_due()
+    assert s.checkpoint_if_due()  # runs on the checkpoint thread
+    deadline = time.monotonic() + 10
+    while main_file_spectra(tmp_path / "p.sgsession") < 3 and time.monotonic() < deadline:
+        time.sleep(0.02)
     assert main_file_spectra(tmp_path / "p.sgsession") == 3
     pin.close()
     s.close()

@@ -217,11 +217,16 @@ def run(args) -> int:
             hub.start()
             t_start = time.monotonic()
             next_report = 1.0
+            warned = ""
             while True:
                 elapsed = time.monotonic() - t_start
                 if elapsed >= next_report:
-                    _progress(recorder, elapsed, SPECTRUM)
+                    warned = _progress(recorder, elapsed, SPECTRUM, warned)
                     next_report += 1.0
+                if recorder.disk_full:
+                    status, reason, code = "failed", recorder.disk_full, 1
+                    print(f"spectrogui {NAME}: {recorder.disk_full}", file=sys.stderr, flush=True)
+                    break
                 if elapsed >= seconds:
                     break
                 time.sleep(min(0.1, max(0.0, seconds - elapsed)))
@@ -250,15 +255,26 @@ def run(args) -> int:
         session.close()
     elapsed = time.monotonic() - t_start
     committed = recorder.committed
-    if not complete:
+    if not complete and not recorder.disk_full:
         print(
             f"spectrogui {NAME}: {recorder.queue_depth} samples could not be written: "
             f"{recorder.last_error}",
             file=sys.stderr,
         )
         code = 1
+    dropped = recorder.stats().dropped or {}
+    if dropped:
+        lost = ", ".join(f"{n} {k}" for k, n in sorted(dropped.items()))
+        print(f"spectrogui {NAME}: not written (disk full): {lost}", file=sys.stderr)
     if trial_id is None:
         return code or 1
+    # The last line says what the file says (status and counts as `info` reads them).
+    in_file = _trial_in_file(out, trial_id)
+    if in_file is not None:
+        status, counts = in_file
+        if status not in ("completed", "aborted") or (status == "aborted" and code == 0):
+            code = code or 1
+        committed = counts
     size_mb = sum(p.stat().st_size for p in (out, Path(f"{out}-wal")) if p.exists()) / 1e6
     parts = ", ".join(f"{committed.get(n, 0)} {n}" for n in _STREAM_ORDER)
     print(
@@ -296,8 +312,25 @@ def _references(args, station, session, settings, home):
     )
 
 
-def _progress(recorder, elapsed: float, spectrum_stream: str) -> None:
+def _trial_in_file(out: Path, trial_id: int) -> tuple[str, dict[str, int]] | None:
+    """(status, counts) of the trial as the file holds it, None if it cannot be read."""
+    from spectrogui.core.session import Session, SessionError
+
+    try:
+        with Session.open(out, read_only=True) as s:
+            t = s.trial(trial_id)
+            return t.status, dict(t.counts)
+    except (SessionError, OSError, ValueError):
+        return None
+
+
+def _progress(recorder, elapsed: float, spectrum_stream: str, warned: str = "") -> str:
+    """One progress line on stderr, and once the disk runs low a warning line; returns the
+    warning shown so far."""
     st = recorder.stats()
+    if st.disk_warning and st.disk_warning != warned:
+        print(f"spectrogui {NAME}: warning: {st.disk_warning}", file=sys.stderr, flush=True)
+        warned = st.disk_warning
     line = (
         f"{elapsed:5.0f} s  spectra committed {st.committed.get(spectrum_stream, 0):>8}  "
         f"queue {st.queue_depth:>6}  {st.mb_per_s:5.1f} MB/s"
@@ -305,3 +338,4 @@ def _progress(recorder, elapsed: float, spectrum_stream: str) -> None:
     if st.failing:
         line += f"  WRITE ERROR: {st.last_error}"
     print(line, file=sys.stderr, flush=True)
+    return warned

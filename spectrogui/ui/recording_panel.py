@@ -175,9 +175,13 @@ class RecordingPanel(QtWidgets.QWidget):
                 f"{trial} · {spectra:,} spectra written · queue {st.queue_depth:,}"
                 f" · {st.mb_per_s:.1f} MB/s"
             )
-            if st.failing:
+            if st.disk_full:  # the banner: recording into the file has stopped
+                stats += f"<br><span style='color:#c62828'><b>{st.disk_full}</b></span>"
+            elif st.failing:
                 stats += f"<br><span style='color:#c62828'>Writes failing: {st.last_error}"
                 stats += " (samples kept in memory)</span>"
+            elif st.disk_warning:
+                stats += f"<br><span style='color:#e65100'><b>{st.disk_warning}</b></span>"
         if c.last_error and self.error_label.text() != c.last_error:
             self.error_label.setText(c.last_error)
         if self.file_label.text() != info:

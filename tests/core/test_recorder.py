@@ -257,32 +257,44 @@ def test_stop_flushes_everything_and_aborts_an_open_trial(hub, session):
         rec.start_trial("again")
 
 
-def test_disk_full_keeps_samples_in_memory_and_writes_them_when_space_returns(hub, session):
-    pages = session.conn.execute("PRAGMA page_count").fetchone()[0]
-    session.conn.execute(f"PRAGMA max_page_count = {pages + 8}")  # the "disk" is nearly full
+def test_a_full_disk_stops_recording_into_the_file_and_keeps_what_is_committed(hub, session):
     rec = Recorder(hub, session, retry_interval_s=0.05)
     rec.start()
     tid = rec.start_trial("kiwi/real")
     hub.start()
-    assert wait_for(lambda: rec.failing)
-    assert "full" in rec.last_error and str(session.path) in rec.last_error
-    depth = rec.queue_depth
-    assert wait_for(lambda: rec.queue_depth > depth + 100)  # still receiving, not dropping
+    assert wait_for(lambda: rec.committed[SPECTRUM] > 0)
+    pages = session.conn.execute("PRAGMA page_count").fetchone()[0]
+    session.conn.execute(f"PRAGMA max_page_count = {pages + 2}")  # the "disk" fills
+    assert wait_for(lambda: rec.disk_full)
+    assert "is full" in rec.disk_full and "everything committed is kept" in rec.disk_full
+    committed = dict(rec.committed)
+    time.sleep(0.5)
     st = rec.stats()
-    assert isinstance(st, RecordingStats) and st.failing and st.queue_depth > 100
-    assert rec.committed[SPECTRUM] == 0
+    assert isinstance(st, RecordingStats) and st.disk_full == rec.disk_full
+    assert st.queue_depth == 0 and rec.received == st.received  # nothing piles up in memory
+    assert sum(st.dropped.values()) > 0
     hub.stop()
-    session.conn.execute("PRAGMA max_page_count = 1073741823")  # space freed
-    assert wait_for(lambda: not rec.failing)
-    rec.stop_trial()
-    assert rec.stop() is True
+    session.conn.execute("PRAGMA max_page_count = 1073741823")  # space freed: the stop fits
+    assert rec.stop(timeout_s=5) is False
     for stream in STREAMS:
-        assert (
-            session.counts(tid).get(stream, 0) == rec.received[stream] - rec.decimated[stream] > 0
-        )
-    assert rec.last_error is not None  # still says what happened
-    assert any("recovered, no samples lost" in e[3] for e in session.events())
-    assert session.trial(tid).status == "completed"
+        assert session.counts(tid).get(stream, 0) >= committed.get(stream, 0)
+    assert session.trial(tid).status == "failed"
+    assert "is full" in session.trial(tid).reason
+
+
+def test_writes_failing_for_long_keep_at_most_max_pending_bytes_in_memory(hub, tmp_path):
+    session = Session.create(tmp_path / "ro.sgsession")
+    rec = Recorder(hub, session, retry_interval_s=0.05, max_pending_bytes=200_000)
+    rec.start()
+    session.conn.execute("PRAGMA query_only=1")  # every write fails, not for lack of space
+    hub.start()
+    assert wait_for(lambda: rec.disk_full)
+    assert "keeps failing" in rec.disk_full and "MB wait in memory" in rec.disk_full
+    hub.stop()
+    assert rec.stop(timeout_s=1) is False
+    assert rec.queue_depth == 0
+    session.conn.execute("PRAGMA query_only=0")
+    session.close()
 
 
 def test_a_closed_file_is_reported_and_stop_returns_without_hanging(hub, tmp_path):

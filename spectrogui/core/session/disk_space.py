@@ -17,7 +17,11 @@ from pathlib import Path
 
 from spectrogui.core.session.file_access import filesystem_type
 
-__all__ = ["DiskState", "FreeSpaceMonitor", "disk_name"]
+__all__ = ["DiskState", "FreeSpaceMonitor", "SpaceReserve", "disk_name"]
+
+#: Bytes kept free on the disk for the last writes of a recording (the trial's stop row,
+#: the events saying what happened) once the disk is full.
+RESERVE_BYTES = 256 * 1024
 
 
 def _mount_point(path: Path) -> Path:
@@ -121,3 +125,30 @@ class FreeSpaceMonitor:
                 "or record elsewhere.",
             )
         return DiskState("ok", free)
+
+
+class SpaceReserve:
+    """A file of ``RESERVE_BYTES`` beside the session, deleted when the disk is full so the
+    last small writes (the trial's stop, an event) still fit.
+
+    Named ``.NAME.PID.partial`` so a killed run's reserve is cleaned up like any leftover
+    (:mod:`spectrogui.leftovers`). Creating it never fails the recording.
+    """
+
+    def __init__(self, session_path: str | os.PathLike) -> None:
+        p = Path(session_path)
+        self.path = p.with_name(f".{p.name}.{os.getpid()}.partial")
+        try:
+            with open(self.path, "wb") as fh:
+                fh.write(b"\0" * RESERVE_BYTES)
+                fh.flush()
+                os.fsync(fh.fileno())
+        except OSError:
+            self.release()
+
+    def release(self) -> None:
+        """Delete the reserve (idempotent)."""
+        try:
+            self.path.unlink()
+        except OSError:
+            pass

@@ -12,9 +12,18 @@ Nothing is dropped silently:
   waits on the disk);
 * camera frames are JPEG-encoded at ``frame_rate_hz`` per camera; the frames skipped by that
   decimation are counted as ``decimated``, not lost;
-* when writing fails (disk full, file gone, read-only) the batch is kept in memory and
+* when writing fails (file gone, read-only, an I/O error) the batch is kept in memory and
   retried, ``last_error`` says what happened, and everything is written once the file
-  accepts writes again.
+  accepts writes again;
+* a disk that fills is the exception: a :class:`~.disk_space.FreeSpaceMonitor` warns while
+  space runs low (``stats().disk_warning``) and, once it is nearly gone or a write fails for
+  lack of space, recording into the file stops (``stats().disk_full`` names the disk): the
+  samples not yet written are counted as ``dropped`` and released (memory stays bounded),
+  the open trial is stopped as "failed", and everything committed stays in the file.
+
+Commits are due ``commit_interval_s`` after the *arrival* of the oldest uncommitted sample,
+less the time a commit (and its checkpoint) has lately taken, so a sample is committed
+within the interval even when commits are slow.
 
 Trial control (:meth:`Recorder.start_trial`, :meth:`Recorder.stop_trial`,
 :meth:`Recorder.mark_phase`), events and calibrations travel through the same queue as the
@@ -58,6 +67,7 @@ from spectrogui.core.acquisition.hub import (
     AcquisitionHub,
     Sample,
 )
+from spectrogui.core.session.disk_space import FreeSpaceMonitor, SpaceReserve
 from spectrogui.core.session.errors import SessionError
 from spectrogui.core.session.recorder_ops import CalibrationRef as _CalibrationRef
 from spectrogui.core.session.recorder_ops import Control as _Control
@@ -98,6 +108,16 @@ class RecorderError(RuntimeError):
     """A recorder request that cannot be done now; ``str(err)`` is one line for the operator."""
 
 
+def _is_disk_full(err: BaseException) -> bool:
+    """A write error that means no space is left (SQLITE_FULL, ENOSPC, EDQUOT)."""
+    import errno
+
+    if isinstance(err, OSError) and err.errno in (errno.ENOSPC, errno.EDQUOT):
+        return True
+    code = getattr(err, "sqlite_errorcode", None)
+    return code == sqlite3.SQLITE_FULL or "disk is full" in str(err)
+
+
 def _one_line(err: BaseException) -> str:
     text = " ".join(str(err).split())
     return text or type(err).__name__
@@ -113,6 +133,8 @@ class Recorder:
     ``jpeg_quality``: 0-100 for ``cv2.imencode``. ``retry_interval_s``: first wait before
     retrying a failed write (doubling up to 2 s). ``on_commit(committed)`` is called on the
     writer thread after each commit with this recorder's committed counts per stream.
+    ``max_pending_bytes``: while writes fail, at most this much (estimated) waits in memory;
+    beyond it recording into the file stops as for a full disk.
 
     A recorder records once: :meth:`start`, then :meth:`stop`. The session stays open (the
     owner closes it).
@@ -130,6 +152,7 @@ class Recorder:
         jpeg_quality: int = 90,
         retry_interval_s: float = 0.25,
         on_commit: Callable[[dict[str, int]], None] | None = None,
+        max_pending_bytes: int = 256_000_000,
     ) -> None:
         if not commit_interval_s > 0:
             raise ValueError(f"commit_interval_s must be > 0, not {commit_interval_s!r}")
@@ -143,6 +166,7 @@ class Recorder:
         self.jpeg_quality = int(jpeg_quality)
         self.retry_interval_s = float(retry_interval_s)
         self.on_commit = on_commit
+        self.max_pending_bytes = int(max_pending_bytes)
         streams = list(hub.streams)
         self._frame_period_ns = {s: self._period_ns(frame_rate_hz, s) for s in streams}
         # Counters: ``received`` is written only by each stream's reader thread (under
@@ -151,6 +175,7 @@ class Recorder:
         self._committed = dict.fromkeys(streams, 0)
         self._decimated = dict.fromkeys(streams, 0)
         self._unstored = dict.fromkeys(streams, 0)
+        self._dropped = dict.fromkeys(streams, 0)  # released unwritten: the disk was full
         self._base: dict[str, int] = dict.fromkeys(streams, 0)
         self._queue: deque = deque()
         self._in_lock = threading.Lock()  # the hub callback vs. stop()
@@ -184,6 +209,12 @@ class Recorder:
         self._batch_counts = dict.fromkeys(streams, 0)
         self._batch_rows = 0
         self._batch_bytes = 0
+        self._batch_oldest_ns: int | None = None  # arrival of the oldest uncommitted item
+        self._recent_commit_s: deque[float] = deque(maxlen=16)
+        self._disk: FreeSpaceMonitor | None = None
+        self._reserve: SpaceReserve | None = None
+        self._disk_warning = ""
+        self._disk_full = ""
         self._futures: list[tuple[Future, _TrialRef]] = []
         self._urgent = False
         self._calibration: _CalibrationRef | None = None
@@ -251,6 +282,9 @@ class Recorder:
         with self._in_lock:
             self._accepting = True
         self._size_sample()
+        self._disk = FreeSpaceMonitor(s.path)
+        self._reserve = SpaceReserve(s.path)
+        self._check_disk()
         self._thread = threading.Thread(target=self._run, name="session-recorder", daemon=False)
         self._thread.start()
         self._subscription = self.hub.subscribe(self._on_sample)
@@ -259,6 +293,7 @@ class Recorder:
         """Stop receiving, stop an open trial as "aborted", write everything queued, and end
         the writer thread.
 
+        Returns False after a full disk stopped the recording (see :attr:`disk_full`).
         Waits up to ``timeout_s`` for the queue to be written (retrying failed writes until
         then). Returns True if every received sample is committed; False if some could not
         be written (see :attr:`last_error` and :attr:`queue_depth`). Safe to call twice.
@@ -278,15 +313,19 @@ class Recorder:
             except RecorderError:
                 pass
         self._stop_deadline = time.monotonic() + max(0.0, timeout_s)
+        if self._disk_full:  # only the stop row is left to try; do not wait on a full disk
+            self._stop_deadline = min(self._stop_deadline, time.monotonic() + 2.0)
         with self._ctl_lock:
             self._controls_open = False
             self._stopping = True
         self._wake.set()
         self._thread.join(max(0.0, timeout_s) + 2.0)
+        if self._reserve is not None:
+            self._reserve.release()
         if self._thread.is_alive():  # pragma: no cover - only a hung disk gets here
             log.error("recorder writer did not stop within %.1f s", timeout_s)
             return False
-        return self.queue_depth == 0 and not self._failing
+        return self.queue_depth == 0 and not self._failing and not self._disk_full
 
     def __enter__(self) -> Recorder:
         self.start()
@@ -539,7 +578,10 @@ class Recorder:
     def queue_depth(self) -> int:
         """Samples received but not committed yet (in the queue or the pending batch)."""
         r, c, d, u = self._received, self._committed, self._decimated, self._unstored
-        return sum(max(0, r[s] - c.get(s, 0) - d.get(s, 0) - u.get(s, 0)) for s in list(r))
+        x = self._dropped
+        return sum(
+            max(0, r[s] - c.get(s, 0) - d.get(s, 0) - u.get(s, 0) - x.get(s, 0)) for s in list(r)
+        )
 
     @property
     def commit_latency(self) -> tuple[float, float]:
@@ -592,11 +634,29 @@ class Recorder:
             phase=self.phase,
             last_error=self._last_error,
             failing=self._failing,
+            disk_warning=self._disk_warning,
+            disk_full=self._disk_full,
+            dropped={k: v for k, v in self._dropped.items() if v},
         )
 
+    @property
+    def disk_full(self) -> str:
+        """One line naming the disk once it filled and recording into the file stopped,
+        else ""."""
+        return self._disk_full
+
     # -- writer thread -----------------------------------------------------------------------------
+    def _commit_due(self) -> bool:
+        """True once the oldest uncommitted item arrived ``commit_interval_s`` ago, less
+        what recent commits (with their checkpoint) took and the loop's 20 ms wake-up."""
+        oldest = self._batch_oldest_ns
+        if oldest is None:
+            return False
+        took = max(self._recent_commit_s, default=0.0)
+        margin = min(self.commit_interval_s / 2, took + 0.03)
+        return time.monotonic_ns() >= oldest + int((self.commit_interval_s - margin) * 1e9)
+
     def _run(self) -> None:
-        next_commit = time.monotonic() + self.commit_interval_s
         next_try = 0.0
         while True:
             with self._ctl_lock:
@@ -608,22 +668,28 @@ class Recorder:
                 if now - self._last_device_check >= 0.5 and not stopping:
                     self._last_device_check = now
                     self._check_devices()
+                    self._check_disk()
             except Exception as err:  # a bug here must not end the recording silently
                 log.exception("recorder: unexpected error while preparing a batch")
                 self._last_error = f"recorder error: {_one_line(err)}"
             now = time.monotonic()
+            if self._failing and self._batch_bytes > self.max_pending_bytes:
+                self._stop_for_full_disk(
+                    f"writing to {self.session.path} keeps failing ({self._last_error}) and "
+                    f"{self._batch_bytes / 1e6:.0f} MB wait in memory: recording into the file "
+                    "stopped; everything committed is kept."
+                )
             pending = bool(self._ops or self._batch_rows)
+            if pending and self._batch_oldest_ns is None:  # ops the writer added itself
+                self._batch_oldest_ns = time.monotonic_ns()
             due = (
-                now >= next_commit
+                self._commit_due()
                 or self._urgent
                 or stopping
                 or self._batch_rows >= self.max_batch_rows
                 or self._batch_bytes >= self.max_batch_bytes
             )
             if pending and due and now >= next_try:
-                # The next commit is due one interval after this one began, so commits come
-                # every commit_interval_s (or back to back if one takes longer).
-                next_commit = now + self.commit_interval_s
                 if self._flush():
                     next_try = 0.0
                 else:
@@ -641,9 +707,7 @@ class Recorder:
                 if self._failing:
                     time.sleep(min(0.05, max(0.0, next_try - time.monotonic())))
                 continue
-            wait = min(0.02, max(0.0, next_commit - time.monotonic()))
-            if self._failing:
-                wait = 0.05
+            wait = 0.05 if self._failing else 0.02
             self._wake.wait(wait)
             self._wake.clear()
         if self._ops or self._batch_rows:
@@ -657,6 +721,8 @@ class Recorder:
         still be on its way)."""
         q = self._queue
         staging = self._staging
+        if q and self._batch_oldest_ns is None:
+            self._batch_oldest_ns = q[0].t_ns  # arrival order: the oldest is first
         for _ in range(len(q)):
             item = q.popleft()
             if type(item) is _Control:
@@ -960,6 +1026,7 @@ class Recorder:
         self._arms.clear()
         self._batch_rows = 0
         self._batch_bytes = 0
+        self._batch_oldest_ns = None
         self._urgent = False
         self._commits += 1
         futures, self._futures = self._futures, []
@@ -986,6 +1053,7 @@ class Recorder:
             self._urgent = True
         self._size_sample()
         s.checkpoint_if_due()  # the main file alone stays within ~1 s of what is committed
+        self._recent_commit_s.append(time.perf_counter() - t0)
         if self.on_commit is not None:
             try:
                 self.on_commit(dict(self._committed))
@@ -993,7 +1061,73 @@ class Recorder:
                 log.exception("recorder: on_commit callback failed")
         return True
 
+    def _check_disk(self) -> None:
+        """Warn once when the disk runs low; stop recording into the file when it is full."""
+        if self._disk is None or self._disk_full:
+            return
+        state = self._disk.check()
+        if state.level == "full":
+            self._stop_for_full_disk(state.message)
+        elif state.level == "low" and not self._disk_warning:
+            self._disk_warning = state.message
+            log.warning("recorder: %s", state.message)
+            self._ops.append(
+                ("event", self._timeline[-1][0], "warning", state.message, "", time.monotonic_ns())
+            )
+        elif state.level == "ok":
+            self._disk_warning = ""
+
+    def _stop_for_full_disk(self, message: str) -> None:
+        """Stop acquiring into the file: no more samples are taken, those not yet written are
+        released (counted as dropped), the open trial ends "failed"; the trial stop and
+        events still go in if the file takes them, and everything committed stays."""
+        if self._disk_full:
+            return
+        self._disk_full = message
+        log.error("recorder: %s", message)
+        with self._ctl_lock:
+            if self._stopping:  # only the stop row is left to try: do not wait on the disk
+                self._stop_deadline = min(self._stop_deadline, time.monotonic() + 2.0)
+        if self._reserve is not None:
+            self._reserve.release()  # room for the trial's stop and this event
+        with self._in_lock:
+            self._accepting = False
+        now = time.monotonic_ns()
+        with self._ctl_lock:
+            ref, self._open_trial = self._open_trial, None
+        self._drain(_FOREVER)  # controls queued so far (a stop, a phase) keep their order
+        self._release_samples()
+        trial = self._timeline[-1][0]
+        if ref is not None and trial is ref:
+            self._set_state(now, None, self._timeline[-1][1])
+            self._ops.append(("stop", ref, now, "failed", message))
+        self._ops.append(("event", None, "error", message, "", now))
+        self._urgent = True
+
+    def _release_samples(self) -> None:
+        """Forget every sample not yet written (disk full): memory stays bounded."""
+        for st in self._staging.values():
+            for smp in st:
+                self._dropped[smp.stream] = self._dropped.get(smp.stream, 0) + 1
+            st.clear()
+        for name, n in self._batch_counts.items():
+            self._dropped[name] = self._dropped.get(name, 0) + n
+            self._batch_counts[name] = 0
+        self._spectra.clear()
+        self._frames.clear()
+        self._grippers.clear()
+        self._arms.clear()
+        self._batch_rows = 0
+        self._batch_bytes = 0
+
     def _write_failed(self, err: BaseException) -> None:
+        if _is_disk_full(err):
+            from spectrogui.core.session.disk_space import disk_name
+
+            self._stop_for_full_disk(
+                f"{disk_name(self.session.path)} is full ({_one_line(err)}): recording into "
+                f"{self.session.path.name} stopped; everything committed is kept."
+            )
         message = (
             f"cannot write to {self.session.path}: {_one_line(err)}; keeping "
             f"{self.queue_depth} samples in memory and retrying."

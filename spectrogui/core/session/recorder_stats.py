@@ -25,6 +25,10 @@ class RecordingStats:
     over the last two seconds or so. ``trial_id``: the open trial once written (None between
     trials). ``last_error``: the most recent write failure (kept after recovery),
     ``failing``: True while writes are failing and samples pile up in memory.
+    ``disk_warning``: one line naming the disk when it is nearly full (recording goes on),
+    else "". ``disk_full``: one line naming the disk once it is full and recording into the
+    file stopped (what was committed is kept), else "". ``dropped``: samples per stream not
+    written because the disk was full.
     """
 
     running: bool
@@ -41,6 +45,9 @@ class RecordingStats:
     phase: str | None
     last_error: str | None
     failing: bool
+    disk_warning: str = ""
+    disk_full: str = ""
+    dropped: dict[str, int] | None = None
 
 
 class Window:

@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from spectrogui.core.session.checkpointer import Checkpointer
 from spectrogui.core.session.errors import SessionError
 from spectrogui.core.session.file_access import (
     describe_os_error,
@@ -94,6 +95,7 @@ class Session:
         self.checkpoint_s = 0.0
         self.checkpoint_total_s = 0.0
         self.checkpoints = 0
+        self._checkpointer: Checkpointer | None = None
 
     # -- opening -----------------------------------------------------------------------------
     @classmethod
@@ -159,12 +161,26 @@ class Session:
         return not busy and log_pages == done
 
     def checkpoint_if_due(self) -> bool:
-        """Checkpoint if ``CHECKPOINT_INTERVAL_S`` has passed since the last one (the
-        recorder calls this after each commit). Returns True if it checkpointed."""
+        """Ask for a checkpoint if ``CHECKPOINT_INTERVAL_S`` has passed since the last one
+        (the recorder calls this after each commit). It runs on a thread of its own
+        (:class:`~.checkpointer.Checkpointer`), so a slow disk never delays a commit.
+        Returns True if one was requested."""
         if self.read_only or time.monotonic() - self._last_checkpoint < CHECKPOINT_INTERVAL_S:
             return False
-        self.checkpoint()
+        self._last_checkpoint = time.monotonic()
+        if self._checkpointer is None:
+            try:
+                self._checkpointer = Checkpointer(self.path)
+            except sqlite3.Error:
+                return False
+        self._checkpointer.request()
         return True
+
+    @property
+    def checkpoint_stats(self) -> tuple[int, float]:
+        """(checkpoints run in the background, their total seconds)."""
+        c = self._checkpointer
+        return (0, 0.0) if c is None else (c.count, c.total_s)
 
     def _fold_leftover_wal(self) -> None:
         """After a crash the ``-wal`` still holds committed data: fold it into the main file
@@ -289,6 +305,9 @@ class Session:
     def close(self) -> None:
         """Commit pending writes, fold the write-ahead log into the file and close it."""
         try:
+            if self._checkpointer is not None:
+                self._checkpointer.close()
+                self._checkpointer = None
             if not self.read_only:
                 self.conn.commit()
                 self.conn.execute("PRAGMA busy_timeout=0")  # another writer: leave it be
