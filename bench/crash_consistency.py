@@ -33,8 +33,9 @@ import time
 from pathlib import Path
 
 
-def newest_spectrum_ns(path: Path, with_wal: bool) -> int | None:
-    """t_ns of the newest spectrum in a copy of ``path`` (with or without its -wal)."""
+def newest_spectrum_ns(path: Path, with_wal: bool) -> int | None | str:
+    """t_ns of the newest spectrum in a copy of ``path`` (with or without its -wal); None
+    when it holds no spectrum yet; "damaged" when it fails SQLite's integrity check."""
     with tempfile.TemporaryDirectory(prefix="crash.") as tmp:
         copy = Path(tmp) / path.name
         shutil.copy(path, copy)
@@ -48,9 +49,9 @@ def newest_spectrum_ns(path: Path, with_wal: bool) -> int | None:
             finally:
                 conn.close()
         except sqlite3.DatabaseError:
-            return None
+            return "damaged"
         if not ok:
-            return None
+            return "damaged"
         return None if row is None or row[0] is None else int(row[0])
 
 
@@ -87,9 +88,10 @@ def one_run(folder: Path, k: int, rng: random.Random) -> dict:
     res = {"delay_s": round(delay, 2)}
     for key, with_wal in (("with_wal_ms", True), ("file_only_ms", False)):
         t = newest_spectrum_ns(out, with_wal)
-        if t is None:  # nothing (or a damaged file): everything since the start is lost
+        if t is None or t == "damaged":  # nothing kept: everything since the start is lost
             res[key] = (kill_ns - (start_ns or kill_ns)) / 1e6
-            res[key.replace("_ms", "_damaged")] = True
+            if t == "damaged":
+                res[key.replace("_ms", "_damaged")] = True
         else:
             res[key] = (kill_ns - t) / 1e6
     for suffix in ("", "-wal", "-shm"):

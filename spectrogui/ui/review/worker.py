@@ -60,7 +60,12 @@ class SessionWorker(QtCore.QObject):
         def job(_session):
             ro = read_only
             if ro is None:
-                ro = not (os.access(path, os.W_OK) and os.access(Path(path).parent, os.W_OK))
+                from spectrogui.core.session.file_access import network_filesystem
+
+                # A network share is reviewed read-only: SQLite's WAL is unsafe to write there.
+                ro = not (
+                    os.access(path, os.W_OK) and os.access(Path(path).parent, os.W_OK)
+                ) or bool(network_filesystem(path))
             self.session = Session.open(path, read_only=ro)
             return self.session
 
