@@ -116,3 +116,15 @@ def test_formula_like_labels_are_exported_spreadsheet_safe_and_read_back(tmp_pat
     import_spectra_csv(path, tmp_path / "back.sgsession", label_column="label")
     with Session.open(tmp_path / "back.sgsession", read_only=True) as s:
         assert [t.label for t in s.trials()] == ["=cmd|'/c calc'!A1", "@SUM(A1)", "-1.5", "kiwi"]
+
+
+def test_a_lab_folder_whose_spectral_is_a_file_is_refused_not_imported_empty(tmp_path):
+    from spectrogui.core.session.importers import import_labcsv
+
+    src = tmp_path / "lab"
+    (src / "finger_pos").mkdir(parents=True)
+    (src / "finger_pos" / "1.csv").write_text("time,pos,force\n0,1,2\n")
+    (src / "spectral").write_text("not a folder")
+    with pytest.raises(SessionError, match="spectral.*is a file"):
+        import_labcsv(src, tmp_path / "lab.sgsession")
+    assert not (tmp_path / "lab.sgsession").exists()

@@ -303,7 +303,8 @@ class RTDEEmulator:
                 continue
             with self._conns_lock:
                 self._threads = [x for x in self._threads if x.is_alive()]
-                full = len(self._threads) >= MAX_CONNECTIONS
+                serving = sum(x.name == "rtde-emu-conn" for x in self._threads)
+                full = serving >= MAX_CONNECTIONS
             if full:  # one thread per connection: a flood of connections must not exhaust it
                 conn.close()
                 continue
