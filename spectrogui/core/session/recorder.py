@@ -648,13 +648,14 @@ class Recorder:
     # -- writer thread -----------------------------------------------------------------------------
     def _commit_due(self) -> bool:
         """True once the oldest uncommitted item arrived ``commit_interval_s`` ago, less
-        what recent commits took and 80 ms for the loop's wake-up on a loaded machine (at
-        most half the interval)."""
+        what a commit lately takes (the median of the last 16) and 30 ms for the loop's
+        wake-up, at most half the interval."""
         oldest = self._batch_oldest_ns
         if oldest is None:
             return False
-        took = max(self._recent_commit_s, default=0.0)
-        margin = min(self.commit_interval_s / 2, took + 0.08)
+        recent = sorted(self._recent_commit_s)
+        took = recent[len(recent) // 2] if recent else 0.0
+        margin = min(self.commit_interval_s / 2, took + 0.03)
         return time.monotonic_ns() >= oldest + int((self.commit_interval_s - margin) * 1e9)
 
     def _run(self) -> None:
@@ -738,15 +739,9 @@ class Recorder:
                 if st is None:
                     st = staging[item.stream] = deque()
                 st.append(item)
-        n = 0
         for st in staging.values():
             while st and st[0].t_ns < horizon:
                 self._add_sample(st.popleft())
-                n += 1
-                # A backlog (a starved process) must not hold back a commit that is due:
-                # the rest stays staged for the next round.
-                if n % 16 == 0 and not self._failing and self._commit_due():
-                    return
 
     def _state_at(self, t_ns: int) -> tuple[_TrialRef | None, str | None]:
         return self._timeline[bisect.bisect_right(self._timeline_t, t_ns) - 1]
