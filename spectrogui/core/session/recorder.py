@@ -671,6 +671,11 @@ class Recorder:
                     self._last_device_check = now
                     self._check_devices()
                     self._check_disk()
+                elif stopping and self._last_device_check >= 0:
+                    # Identities of devices that opened since the last check go in too,
+                    # however short the recording (a loaded machine checks late).
+                    self._last_device_check = -1.0
+                    self._register_streams()
             except Exception as err:  # a bug here must not end the recording silently
                 log.exception("recorder: unexpected error while preparing a batch")
                 self._last_error = f"recorder error: {_one_line(err)}"
@@ -939,6 +944,8 @@ class Recorder:
             wavelengths = None
         for name in self.hub.streams:
             ident = identities.get(name)
+            if ident is None and name in self._registered:
+                continue  # a device that closed keeps the identity it was recorded with
             ident_d = dataclasses.asdict(ident) if ident is not None else None
             wl = wavelengths if name == SPECTRUM else None
             key = (repr(ident_d), None if wl is None else wl.size)
