@@ -12,9 +12,18 @@ Nothing is dropped silently:
   waits on the disk);
 * camera frames are JPEG-encoded at ``frame_rate_hz`` per camera; the frames skipped by that
   decimation are counted as ``decimated``, not lost;
-* when writing fails (disk full, file gone, read-only) the batch is kept in memory and
+* when writing fails (file gone, read-only, an I/O error) the batch is kept in memory and
   retried, ``last_error`` says what happened, and everything is written once the file
-  accepts writes again.
+  accepts writes again;
+* a disk that fills is the exception: a :class:`~.disk_space.FreeSpaceMonitor` warns while
+  space runs low (``stats().disk_warning``) and, once it is nearly gone or a write fails for
+  lack of space, recording into the file stops (``stats().disk_full`` names the disk): the
+  samples not yet written are counted as ``dropped`` and released (memory stays bounded),
+  the open trial is stopped as "failed", and everything committed stays in the file.
+
+Commits are due ``commit_interval_s`` after the *arrival* of the oldest uncommitted sample,
+less the time a commit (and its checkpoint) has lately taken, so a sample is committed
+within the interval even when commits are slow.
 
 Trial control (:meth:`Recorder.start_trial`, :meth:`Recorder.stop_trial`,
 :meth:`Recorder.mark_phase`), events and calibrations travel through the same queue as the
@@ -86,6 +95,8 @@ class Recorder:
     writer thread after each commit with this recorder's committed counts per stream.
     ``timeline``: the :class:`TrialTimeline` it writes (a new one by default; one timeline
     may serve several recorders one after the other, never two at once).
+    ``max_pending_bytes``: while writes fail, at most this much (estimated) waits in memory;
+    beyond it recording into the file stops as for a full disk.
 
     A recorder records once: :meth:`start`, then :meth:`stop`. The session stays open (the
     owner closes it).
@@ -104,6 +115,7 @@ class Recorder:
         retry_interval_s: float = 0.25,
         on_commit: Callable[[dict[str, int]], None] | None = None,
         timeline: TrialTimeline | None = None,
+        max_pending_bytes: int = 256_000_000,
     ) -> None:
         if not commit_interval_s > 0:
             raise ValueError(f"commit_interval_s must be > 0, not {commit_interval_s!r}")
@@ -131,6 +143,8 @@ class Recorder:
             jpeg_quality=jpeg_quality,
             retry_interval_s=retry_interval_s,
             on_commit=on_commit,
+            max_pending_bytes=max_pending_bytes,
+            on_disk_full=self._disk_filled,
         )
         self._accepting = False  # samples (under _in_lock)
         self._controls_open = False  # controls (under _ctl_lock)
@@ -168,7 +182,7 @@ class Recorder:
             self._controls_open = True
             self._writer.started_ns = time.monotonic_ns()
         with self._in_lock:
-            self._accepting = True
+            self._accepting = not self._writer.disk_full  # a disk full at the start: no samples
         self._thread = threading.Thread(
             target=self._writer.run, name="session-recorder", daemon=False
         )
@@ -179,6 +193,7 @@ class Recorder:
         """Stop receiving, stop an open trial as "aborted", write everything queued, and end
         the writer thread.
 
+        Returns False after a full disk stopped the recording (see :attr:`disk_full`).
         Waits up to ``timeout_s`` for the queue to be written (retrying failed writes until
         then). Returns True if every received sample is committed; False if some could not
         be written (see :attr:`last_error` and :attr:`queue_depth`). Safe to call twice.
@@ -197,18 +212,21 @@ class Recorder:
                 self.stop_trial("aborted", "recording stopped")
             except RecorderError:
                 pass
-        self._writer.stop_deadline = time.monotonic() + max(0.0, timeout_s)
         with self._ctl_lock:
+            self._writer.stop_deadline = time.monotonic() + max(0.0, timeout_s)
+            if self._writer.disk_full:  # only the stop row is left to try; do not wait
+                self._writer.stop_deadline = min(self._writer.stop_deadline, time.monotonic() + 2.0)
             self._controls_open = False
             self._writer.stopping = True
             if self.timeline.phase is not None:  # no grasp phase once nothing is recorded
                 self.timeline.set_phase(None)
         self._writer.wake.set()
         self._thread.join(max(0.0, timeout_s) + 2.0)
+        self._writer.release_reserve()
         if self._thread.is_alive():  # pragma: no cover - only a hung disk gets here
             log.error("recorder writer did not stop within %.1f s", timeout_s)
             return False
-        return self.queue_depth == 0 and not self._writer.failing
+        return self.queue_depth == 0 and not self._writer.failing and not self._writer.disk_full
 
     def __enter__(self) -> Recorder:
         self.start()
@@ -224,6 +242,19 @@ class Recorder:
                 return
             self._received[sample.stream] = self._received.get(sample.stream, 0) + 1
             self._queue.append(sample)
+
+    def _disk_filled(self, message: str) -> None:
+        """Writer thread, once recording into the file stops (disk full): take no more
+        samples, and stop the open trial now as "failed" (its stop is queued like any
+        control, so it keeps its place among the controls before it)."""
+        with self._in_lock:
+            self._accepting = False
+        with self._ctl_lock:
+            ref, self._open_trial = self._open_trial, None
+            if ref is not None and self.timeline.open_trial is ref:
+                t_ns = self.timeline.stop_trial().stop_ns
+                args = {"status": "failed", "reason": message}
+                self._queue.append(_Control("stop", t_ns, args, ref, None))
 
     # -- control (any thread) ----------------------------------------------------------------------
     def _enqueue(
@@ -499,4 +530,13 @@ class Recorder:
             phase=self.phase,
             last_error=w.last_error,
             failing=w.failing,
+            disk_warning=w.disk_warning,
+            disk_full=w.disk_full,
+            dropped={k: v for k, v in w.dropped.items() if v},
         )
+
+    @property
+    def disk_full(self) -> str:
+        """One line naming the disk once it filled and recording into the file stopped,
+        else ""."""
+        return self._writer.disk_full

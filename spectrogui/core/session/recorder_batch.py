@@ -128,6 +128,19 @@ class Batch:
         if self._arms:
             session.insert_arm_states([(tid(r[0]), *r[1:]) for r in self._arms])
 
+    def drop_samples(self) -> dict[str, int]:
+        """Forget the sample rows, keep the operations; returns the samples dropped per
+        stream (the disk is full: memory stays bounded)."""
+        dropped = {name: n for name, n in self.counts.items() if n}
+        self._spectra.clear()
+        self._frames.clear()
+        self._grippers.clear()
+        self._arms.clear()
+        self.counts = dict.fromkeys(self.counts, 0)
+        self.rows = 0
+        self.nbytes = 0
+        return dropped
+
     def clear(self) -> None:
         """Forget everything (after a commit)."""
         self.ops.clear()

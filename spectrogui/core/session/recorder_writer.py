@@ -9,18 +9,31 @@ stamped earlier can still be on its way). Each sample goes to the trial and phas
 frames through :class:`~spectrogui.core.session.frames.FrameDecimator` and
 :class:`~spectrogui.core.session.frames.JpegEncoder`; rows into a
 :class:`~spectrogui.core.session.recorder_batch.Batch`, committed with the recorder's
-progress in one transaction at least every ``commit_interval_s``. A failed write keeps the
-batch and retries (waiting ``retry_interval_s``, doubling up to 2 s). Every 0.5 s it also
-registers newly opened devices and records device errors and losses as events.
+progress in one transaction. A commit is due ``commit_interval_s`` after the *arrival* of
+the oldest uncommitted item, less what a commit has lately taken, so a sample is committed
+within the interval even when commits are slow; after a commit the session folds its WAL into
+the main file once a second (``Session.checkpoint_if_due``). A failed write keeps the batch
+and retries (waiting ``retry_interval_s``, doubling up to 2 s). Every 0.5 s it also registers
+newly opened devices, records device errors and losses as events, and checks the free space
+of the session's disk.
 
-Counters and reports (``committed``, ``decimated``, ``unstored``, ``last_error``,
-``failing``, ``commits``, :meth:`RecordingWriter.commit_latency`) are written by the writer
+A full disk is not retried: once the :class:`~.disk_space.FreeSpaceMonitor` says it is
+nearly gone, a write fails for lack of space, or failing writes have piled up more than
+``max_pending_bytes`` in memory, recording into the file stops (:attr:`disk_full` names the
+disk): the recorder takes no more samples and stops its open trial as "failed"
+(``on_disk_full``), the samples not yet written are counted as ``dropped`` and released, and
+a 256 kB :class:`~.disk_space.SpaceReserve` is given back to make room for the trial's stop
+and the error event.
+
+Counters and reports (``committed``, ``decimated``, ``unstored``, ``dropped``,
+``last_error``, ``failing``, ``disk_warning``, ``disk_full``, ``commits``, :meth:`RecordingWriter.commit_latency`) are written by the writer
 thread only and may be read from any thread.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import errno
 import logging
 import math
 import os
@@ -42,6 +55,7 @@ from spectrogui.core.acquisition.hub import (
     AcquisitionHub,
     Sample,
 )
+from spectrogui.core.session.disk_space import FreeSpaceMonitor, SpaceReserve, disk_name
 from spectrogui.core.session.errors import SessionError
 from spectrogui.core.session.frames import FrameDecimator, JpegEncoder
 from spectrogui.core.session.recorder_batch import Batch
@@ -73,13 +87,24 @@ def one_line(err: BaseException) -> str:
     return text or type(err).__name__
 
 
+def _is_disk_full(err: BaseException) -> bool:
+    """A write error that means no space is left (SQLITE_FULL, ENOSPC, EDQUOT)."""
+    if isinstance(err, OSError) and err.errno in (errno.ENOSPC, errno.EDQUOT):
+        return True
+    code = getattr(err, "sqlite_errorcode", None)
+    return code == sqlite3.SQLITE_FULL or "disk is full" in str(err)
+
+
 class RecordingWriter:
     """Writes what ``queue`` receives into ``session`` (see the module docstring).
 
     ``queue``: the recorder's queue of samples and :class:`Control` items; ``ctl_lock``:
     the lock under which controls are stamped and queued; ``received``: samples received per
     stream (written by the hub's reader threads), for :attr:`queue_depth`. The other
-    arguments are the :class:`~spectrogui.core.session.recorder.Recorder`'s.
+    arguments are the :class:`~spectrogui.core.session.recorder.Recorder`'s, and
+    ``on_disk_full(message)``: called on the writer thread once recording into the file
+    stops (the recorder stops taking samples and queues the stop of its open trial as
+    "failed").
 
     The recorder sets ``started_ns`` (trials from then on are this recording's, under
     ``ctl_lock``), ``stopping`` (under ``ctl_lock``) and ``stop_deadline`` (monotonic s),
@@ -102,6 +127,8 @@ class RecordingWriter:
         jpeg_quality: int,
         retry_interval_s: float,
         on_commit: Callable[[dict[str, int]], None] | None,
+        max_pending_bytes: int = 256_000_000,
+        on_disk_full: Callable[[str], None] | None = None,
     ) -> None:
         self.hub = hub
         self.session = session
@@ -114,6 +141,8 @@ class RecordingWriter:
         self.max_batch_bytes = int(max_batch_bytes)
         self.retry_interval_s = float(retry_interval_s)
         self.on_commit = on_commit
+        self.max_pending_bytes = int(max_pending_bytes)
+        self._on_disk_full = on_disk_full
         self._jpeg = JpegEncoder(jpeg_quality)
         streams = list(hub.streams)
         self._frames = FrameDecimator(streams, frame_rate_hz)
@@ -125,10 +154,13 @@ class RecordingWriter:
         self.committed = dict.fromkeys(streams, 0)
         self.decimated = self._frames.decimated
         self.unstored = dict.fromkeys(streams, 0)
+        self.dropped = dict.fromkeys(streams, 0)  # released unwritten: the disk was full
         self._base: dict[str, int] = dict.fromkeys(streams, 0)
         # batch state
         self._staging: dict[str, deque[Sample]] = {s: deque() for s in streams}
         self._batch = Batch(streams)
+        self._batch_oldest_ns: int | None = None  # arrival of the oldest uncommitted item
+        self._recent_commit_s: deque[float] = deque(maxlen=16)
         self._trial: TimelineTrial | None = None  # in force after the last control applied
         self._models: set[str] = set()  # model ids named in the file by this recording
         self._futures: list[tuple[Future, TimelineTrial]] = []
@@ -146,6 +178,11 @@ class RecordingWriter:
         self.last_error: str | None = None
         self.failing = False
         self._sizes: deque[tuple[float, int]] = deque(maxlen=64)
+        # the session's disk
+        self._disk: FreeSpaceMonitor | None = None
+        self._reserve: SpaceReserve | None = None
+        self.disk_warning = ""
+        self.disk_full = ""
 
     def prepare(self) -> None:
         """Before the thread starts: load OpenCV, declare the streams and note the rows the
@@ -165,13 +202,23 @@ class RecordingWriter:
         for name in self._base:
             self._base[name] = int(counts.get(name, 0))
         self.size_sample()
+        self._disk = FreeSpaceMonitor(s.path)
+        self._reserve = SpaceReserve(s.path)
+        self._check_disk()
+
+    def release_reserve(self) -> None:
+        """Give back the space reserve (the recorder calls it once the thread has ended)."""
+        if self._reserve is not None:
+            self._reserve.release()
 
     # -- reporting (any thread) ----------------------------------------------------------------
     @property
     def queue_depth(self) -> int:
         """Samples received but not committed yet (in the queue or the pending batch)."""
-        r, c, d, u = self._received, self.committed, self.decimated, self.unstored
-        return sum(max(0, r[s] - c.get(s, 0) - d.get(s, 0) - u.get(s, 0)) for s in list(r))
+        r, c, d, u, x = self._received, self.committed, self.decimated, self.unstored, self.dropped
+        return sum(
+            max(0, r[s] - c.get(s, 0) - d.get(s, 0) - u.get(s, 0) - x.get(s, 0)) for s in list(r)
+        )
 
     def commit_latency(self) -> tuple[float, float]:
         """(p50, p99) duration of a commit transaction in ms over the last 1024 commits."""
@@ -200,9 +247,20 @@ class RecordingWriter:
         return size, max(0.0, rate)
 
     # -- the thread ----------------------------------------------------------------------------
+    def _commit_due(self) -> bool:
+        """True once the oldest uncommitted item arrived ``commit_interval_s`` ago, less
+        what a commit lately takes (the median of the last 16) and 30 ms for the loop's
+        wake-up, at most half the interval."""
+        oldest = self._batch_oldest_ns
+        if oldest is None:
+            return False
+        recent = sorted(self._recent_commit_s)
+        took = recent[len(recent) // 2] if recent else 0.0
+        margin = min(self.commit_interval_s / 2, took + 0.03)
+        return time.monotonic_ns() >= oldest + int((self.commit_interval_s - margin) * 1e9)
+
     def run(self) -> None:
         """The writer thread: drain, batch and commit until stopped (the recorder starts it)."""
-        next_commit = time.monotonic() + self.commit_interval_s
         next_try = 0.0
         while True:
             with self._ctl_lock:
@@ -214,22 +272,33 @@ class RecordingWriter:
                 if now - self._last_device_check >= 0.5 and not stopping:
                     self._last_device_check = now
                     self._check_devices()
+                    self._check_disk()
+                elif stopping and self._last_device_check >= 0:
+                    # Identities of devices that opened since the last check go in too,
+                    # however short the recording (a loaded machine checks late).
+                    self._last_device_check = -1.0
+                    self.register_streams()
             except Exception as err:  # a bug here must not end the recording silently
                 log.exception("recorder: unexpected error while preparing a batch")
                 self.last_error = f"recorder error: {one_line(err)}"
             now = time.monotonic()
+            if self.failing and self._batch.nbytes > self.max_pending_bytes:
+                self._stop_for_full_disk(
+                    f"writing to {self.session.path} keeps failing ({self.last_error}) and "
+                    f"{self._batch.nbytes / 1e6:.0f} MB wait in memory: recording into the file "
+                    "stopped; everything committed is kept."
+                )
             pending = self._batch.pending
+            if pending and self._batch_oldest_ns is None:  # ops the writer added itself
+                self._batch_oldest_ns = time.monotonic_ns()
             due = (
-                now >= next_commit
+                self._commit_due()
                 or self._urgent
                 or stopping
                 or self._batch.rows >= self.max_batch_rows
                 or self._batch.nbytes >= self.max_batch_bytes
             )
             if pending and due and now >= next_try:
-                # The next commit is due one interval after this one began, so commits come
-                # every commit_interval_s (or back to back if one takes longer).
-                next_commit = now + self.commit_interval_s
                 if self._flush():
                     next_try = 0.0
                 else:
@@ -244,9 +313,7 @@ class RecordingWriter:
                 if self.failing:
                     time.sleep(min(0.05, max(0.0, next_try - time.monotonic())))
                 continue
-            wait = min(0.02, max(0.0, next_commit - time.monotonic()))
-            if self.failing:
-                wait = 0.05
+            wait = 0.05 if self.failing else 0.02
             self.wake.wait(wait)
             self.wake.clear()
         if self._batch.pending:
@@ -260,6 +327,13 @@ class RecordingWriter:
         still be on its way)."""
         q = self._queue
         staging = self._staging
+        if self._batch_oldest_ns is None:
+            # Arrival order: the oldest is first in the queue and in each stream's staging.
+            heads = [st[0].t_ns for st in staging.values() if st]
+            if q:
+                heads.append(q[0].t_ns)
+            if heads:
+                self._batch_oldest_ns = min(heads)
         for _ in range(len(q)):
             item = q.popleft()
             if type(item) is Control:
@@ -439,6 +513,7 @@ class RecordingWriter:
         for name, n in batch.counts.items():
             self.committed[name] = self.committed.get(name, 0) + n
         batch.clear()
+        self._batch_oldest_ns = None
         self._urgent = False
         self.commits += 1
         futures, self._futures = self._futures, []
@@ -464,6 +539,8 @@ class RecordingWriter:
             )
             self._urgent = True
         self.size_sample()
+        s.checkpoint_if_due()  # the main file alone stays within ~1 s of what is committed
+        self._recent_commit_s.append(time.perf_counter() - t0)
         if self.on_commit is not None:
             try:
                 self.on_commit(dict(self.committed))
@@ -471,7 +548,57 @@ class RecordingWriter:
                 log.exception("recorder: on_commit callback failed")
         return True
 
+    def _check_disk(self) -> None:
+        """Warn once when the disk runs low; stop recording into the file when it is full."""
+        if self._disk is None or self.disk_full:
+            return
+        state = self._disk.check()
+        if state.level == "full":
+            self._stop_for_full_disk(state.message)
+        elif state.level == "low" and not self.disk_warning:
+            self.disk_warning = state.message
+            log.warning("recorder: %s", state.message)
+            self._batch.ops.append(
+                ("event", self._trial, "warning", state.message, "", time.monotonic_ns())
+            )
+        elif state.level == "ok":
+            self.disk_warning = ""
+
+    def _stop_for_full_disk(self, message: str) -> None:
+        """Stop acquiring into the file: no more samples are taken, those not yet written are
+        released (counted as dropped), the open trial ends "failed"; the trial stop and
+        events still go in if the file takes them, and everything committed stays."""
+        if self.disk_full:
+            return
+        self.disk_full = message
+        log.error("recorder: %s", message)
+        with self._ctl_lock:
+            if self.stopping:  # only the stop row is left to try: do not wait on the disk
+                self.stop_deadline = min(self.stop_deadline, time.monotonic() + 2.0)
+        if self._reserve is not None:
+            self._reserve.release()  # room for the trial's stop and this event
+        if self._on_disk_full is not None:
+            self._on_disk_full(message)  # no more samples; the trial's stop is queued
+        self._drain(_FOREVER)  # controls queued so far (a stop, a phase) keep their order
+        self._release_samples()
+        self._batch.ops.append(("event", None, "error", message, "", time.monotonic_ns()))
+        self._urgent = True
+
+    def _release_samples(self) -> None:
+        """Forget every sample not yet written (disk full): memory stays bounded."""
+        for st in self._staging.values():
+            for smp in st:
+                self.dropped[smp.stream] = self.dropped.get(smp.stream, 0) + 1
+            st.clear()
+        for name, n in self._batch.drop_samples().items():
+            self.dropped[name] = self.dropped.get(name, 0) + n
+
     def _write_failed(self, err: BaseException) -> None:
+        if _is_disk_full(err):
+            self._stop_for_full_disk(
+                f"{disk_name(self.session.path)} is full ({one_line(err)}): recording into "
+                f"{self.session.path.name} stopped; everything committed is kept."
+            )
         message = (
             f"cannot write to {self.session.path}: {one_line(err)}; keeping "
             f"{self.queue_depth} samples in memory and retrying."

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from spectrogui.core.session.csv_dialect import spreadsheet_safe
 from spectrogui.core.session.errors import SessionError
 from spectrogui.core.session.store import Session
 
@@ -23,6 +24,7 @@ __all__ = [
     "new_target_file",
     "atomic_file",
     "text_or_empty",
+    "csv_text_cell",
     "float_text",
     "session_stem",
     "spectrum_streams",
@@ -105,6 +107,13 @@ def atomic_file(target: Path) -> Iterator[Path]:
 def text_or_empty(x: Any) -> str:
     """``str(x)``, or "" for None."""
     return "" if x is None else str(x)
+
+
+def csv_text_cell(x: Any) -> str:
+    """A CSV text cell, spreadsheet-safe: text starting with ``= + - @`` (or a tab or CR) gets
+    a leading ``'`` so Excel or LibreOffice shows it instead of running it as a formula (CSV
+    injection); the CSV importers remove that quote again. "" for None."""
+    return spreadsheet_safe(text_or_empty(x))
 
 
 def float_text(x: float) -> str:

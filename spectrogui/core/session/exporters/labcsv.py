@@ -25,9 +25,9 @@ from spectrogui.core.session.errors import SessionError
 from spectrogui.core.session.exporters.common import (
     SPECTRUM_STREAM,
     ExportResult,
+    csv_text_cell,
     float_text,
     read_snapshot,
-    text_or_empty,
     write_rows,
 )
 from spectrogui.core.session.importers import LAB_FOLDERS, TORQUE_EVENT, ns_to_seconds
@@ -36,6 +36,15 @@ from spectrogui.core.session.store import Session
 __all__ = ["export_labcsv"]
 
 _SAFE_ID = re.compile(r"^[\w.\-]+$")
+
+
+def _torque(s: Session, message: str) -> dict:
+    """One torque event's ``{"x", "y", "z"}``; damage is a SessionError naming the file."""
+    try:
+        v = json.loads(message)
+        return {k: float(v[k]) for k in ("x", "y", "z")}
+    except (ValueError, TypeError, KeyError, RecursionError):
+        raise SessionError(s.path, f"a torque event is damaged ({message[:40]!r}).") from None
 
 
 def _sample_ids(trials) -> dict[int, str]:
@@ -118,7 +127,7 @@ def export_labcsv(session: Session | str | os.PathLike, out_dir: str | os.PathLi
                         ),
                     )
                 torque = [
-                    (tt, json.loads(m))
+                    (tt, _torque(s, m))
                     for tt, kind, _st, m in s.events(t.id)
                     if kind == TORQUE_EVENT
                 ]
@@ -153,8 +162,8 @@ def export_labcsv(session: Session | str | os.PathLike, out_dir: str | os.PathLi
                 (
                     [
                         ids[t.id],
-                        text_or_empty(t.label),
-                        text_or_empty(t.object_id),
+                        csv_text_cell(t.label),
+                        csv_text_cell(t.object_id),
                         "" if t.rotation_deg is None else repr(float(t.rotation_deg)),
                     ]
                     for t in trials

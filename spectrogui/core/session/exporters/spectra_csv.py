@@ -20,12 +20,12 @@ from spectrogui.core.session.exporters.common import (
     SPECTRUM_STREAM,
     ExportResult,
     atomic_file,
+    csv_text_cell,
     float_text,
     new_target_file,
     read_snapshot,
     session_stem,
     spectrum_streams,
-    text_or_empty,
 )
 from spectrogui.core.session.importers import ns_to_seconds, trial_attributes
 from spectrogui.core.session.store import Session
@@ -89,11 +89,11 @@ def export_csv(session: Session | str | os.PathLike, out_dir: str | os.PathLike)
                         w.writerow(
                             [
                                 tid if tid >= 0 else "",
-                                text_or_empty(labels[i]),
+                                csv_text_cell(labels[i]),
                                 ns_to_seconds(int(table.t_ns[i])),
                                 int(table.excluded[i]),
-                                text_or_empty(t.object_id if t else None),
-                                *(text_or_empty(a.get(n)) for n in attr_names),
+                                csv_text_cell(t.object_id if t else None),
+                                *(csv_text_cell(a.get(n)) for n in attr_names),
                                 *map(repr, table.counts[i].tolist()),
                             ]
                         )
