@@ -40,7 +40,63 @@ __all__ = [
     "build_rig_for",
     "build_station",
     "sim_prepare_step",
+    "REPLAY_PREFIX",
+    "replay_path",
+    "build_replay_rig_for",
 ]
+
+#: ``--rig replay:SESSION`` plays a recorded session as the rig.
+REPLAY_PREFIX = "replay:"
+
+
+def replay_path(rig) -> Path | None:
+    """The session a ``replay:SESSION`` rig spec names, else None."""
+    if isinstance(rig, str) and rig.startswith(REPLAY_PREFIX):
+        return Path(rig[len(REPLAY_PREFIX) :])
+    return None
+
+
+def build_replay_rig_for(path: str | os.PathLike, *, speed: float = 1.0, loop: bool = False):
+    """A replay rig of the session at ``path``: the session is read here (core) and its
+    streams handed to the replay devices as plain arrays. Returns the rig; its
+    ``extras["replay source"]`` is the :class:`~spectrogui.core.session.replay_source.
+    ReplaySource` (its recorded calibration), closed with the rig.
+
+    Raises ``SessionError`` for a file that cannot be replayed, ValueError for a bad speed.
+    """
+    from spectrogui.core.session.replay_source import read_replay_source
+    from spectrogui.devices.replay import ReplayFrames, ReplaySpectra, build_replay_rig
+
+    source = read_replay_source(path)
+    try:
+        sp = source.spectra
+        spectra = ReplaySpectra(
+            sp["t_ns"],
+            sp["counts"],
+            sp["integration_ms"],
+            sp["scans"],
+            sp["seq"],
+            source.wavelengths,
+        )
+        frames = {cam: ReplayFrames(f.t_ns, f.image, f.size) for cam, f in source.frames.items()}
+        rig = build_replay_rig(
+            spectra,
+            scene=frames.get("scene"),
+            endoscope=frames.get("endoscope"),
+            gripper=source.gripper,
+            arm=source.arm,
+            trial_starts_ns=source.trial_starts_ns,
+            identities=source.identities,
+            speed=speed,
+            loop=loop,
+            name=f"replay of {Path(path).name}",
+        )
+    except BaseException:
+        source.close()
+        raise
+    rig.extras["replay source"] = source
+    rig.closers.append(source.close)
+    return rig
 
 
 def app_home(override: str | os.PathLike | None = None) -> Path:
@@ -177,9 +233,12 @@ def build_rig_for(
     seed: int = 0,
     spectrometer_rate_hz: float = 100.0,
     camera_fps: float = 30.0,
+    replay_speed: float = 1.0,
+    replay_loop: bool = False,
 ) -> Rig:
-    """The rig ``--rig`` names ("sim", "emulated", a rig file path) or a loaded
-    :class:`~spectrogui.devices.config.RigConfig`; devices built, not opened.
+    """The rig ``--rig`` names ("sim", "emulated", "replay:SESSION", a rig file path) or a
+    loaded :class:`~spectrogui.devices.config.RigConfig`; devices built, not opened.
+    A replay plays at ``replay_speed`` times real time, in a loop with ``replay_loop``.
 
     Raises ``RigConfigError`` (a ValueError) for a bad rig file and ``DeviceError`` when the
     emulated rig cannot start; both carry a one-line message.
@@ -187,6 +246,9 @@ def build_rig_for(
     from spectrogui.devices.config import RigConfig
     from spectrogui.devices.factory import build_rig, rig_from_spec
 
+    session = replay_path(rig)
+    if session is not None:
+        return build_replay_rig_for(session, speed=replay_speed, loop=replay_loop)
     if isinstance(rig, RigConfig):
         return build_rig(rig, spectrometer_rate_hz=spectrometer_rate_hz, camera_fps=camera_fps)
     return rig_from_spec(
@@ -229,6 +291,18 @@ class Station:
         """Puts a class's object on the simulated table; None on a real rig."""
         table = self.table
         return table.place if table is not None else None
+
+    @property
+    def replay(self):
+        """The replay's :class:`~spectrogui.devices.replay.ReplayClock` (trial starts, end
+        of the replay), or None when the rig is not a replay."""
+        return self.rig.extras.get("replay clock")
+
+    def follow_replayed_trials(self, live) -> None:
+        """On a replay, start a new belief of ``live`` (a ``LiveClassification``) wherever
+        a recorded trial started, as the recording's did; nothing on other rigs."""
+        if self.replay is not None:
+            self.replay.on_trial_start(live.trial_starts_at)
 
     @property
     def places_references(self) -> bool:
@@ -276,22 +350,37 @@ def build_station(
     camera_fps: float = 30.0,
     n_scans: int = 20,
     calibration_path: Path | None = None,
+    replay_speed: float = 1.0,
+    replay_loop: bool = False,
 ) -> Station:
     """The :class:`Station` for ``rig`` (see :func:`build_rig_for`); nothing started.
 
     ``n_scans`` readings are averaged per reference; ``calibration_path`` is where the
     procedure keeps its references (the app's ``calibration.json``; None: not saved). On
     a rig with a simulated table (sim, emulated) the procedure places the probe cap and the
-    white tile itself.
+    white tile itself. A replay (``"replay:SESSION"``) calibrates with the session's own
+    references (and never saves them to ``calibration_path``).
     """
     the_rig = build_rig_for(
-        rig, seed=seed, spectrometer_rate_hz=spectrometer_rate_hz, camera_fps=camera_fps
+        rig,
+        seed=seed,
+        spectrometer_rate_hz=spectrometer_rate_hz,
+        camera_fps=camera_fps,
+        replay_speed=replay_speed,
+        replay_loop=replay_loop,
     )
+    source = the_rig.extras.get("replay source")
+    if source is not None:
+        calibration_path = None
     try:
         hub = AcquisitionHub(the_rig)
         table = the_rig.world if the_rig.world is not None else the_rig.extras.get("sim world")
         prepare = sim_prepare_step(table) if table is not None else None
         flow = CalibrationFlow(hub, n_scans=n_scans, path=calibration_path, prepare_step=prepare)
+        if source is not None and source.calibration is not None:
+            from spectrogui.core.spectra.calibration import Calibration
+
+            flow.calibration = Calibration.from_dict(source.calibration)
     except BaseException:
         the_rig.close_all()
         raise

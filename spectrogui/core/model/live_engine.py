@@ -277,6 +277,7 @@ class LiveClassification:
         self._latency: deque[float] = deque(maxlen=1024)
         self._compute: deque[float] = deque(maxlen=1024)
         self._snapshot_cache: LiveSnapshot | None = None
+        self._pending_starts: deque[int] = deque()  # trial_starts_at(), in order
 
     # -- life cycle ------------------------------------------------------------------------
     @property
@@ -408,6 +409,14 @@ class LiveClassification:
         entering CLOSE. Same as :meth:`reset`."""
         self.reset(t_ns)
 
+    def trial_starts_at(self, t_ns: int) -> None:
+        """A trial starts at ``t_ns`` (monotonic ns), in step with the spectra: those taken
+        earlier, even if still queued, update the old belief; the first one taken at or
+        after ``t_ns`` starts the new one. For sources that announce a trial ahead of the
+        spectra that reach the worker (a replay at 10x)."""
+        with self._lock:
+            self._pending_starts.append(int(t_ns))
+
     def _clear_trial(self, t_ns: int) -> None:
         self._reset_at_ns = t_ns
         if self._filter is not None:
@@ -484,6 +493,14 @@ class LiveClassification:
                 if sample.device_time_ns is None
                 else min(sample.t_ns, sample.device_time_ns)
             )
+            started = None
+            while self._pending_starts and self._pending_starts[0] <= taken:
+                started = self._pending_starts.popleft()
+            if started is not None and started > self._reset_at_ns:
+                self._clear_trial(started)  # the announced trial starts with this spectrum
+                if self._state == "decided":
+                    self._set_state("waiting")
+                self._bump()
             if taken < self._reset_at_ns:
                 return  # taken before the trial started
             cal = self._calibration()
