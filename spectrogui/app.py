@@ -119,9 +119,13 @@ def build_context(
     seed: int = 0,
     spectrometer_rate_hz: float = 100.0,
     camera_fps: float = 30.0,
+    replay_speed: float = 1.0,
+    replay_loop: bool = False,
 ) -> AppContext:
     """Build the app for ``rig``: "sim" (the simulated rig), "emulated" (real gripper and arm
-    drivers against protocol emulators) or the path of a rig file. Nothing is started yet.
+    drivers against protocol emulators), "replay:SESSION" (a recorded session played at
+    ``replay_speed``, looping with ``replay_loop``) or the path of a rig file. Nothing is
+    started yet.
 
     Raises ValueError (``RigConfigError``) for a bad rig file and ``DeviceError`` when the
     emulated rig cannot start; both carry a one-line message.
@@ -136,6 +140,8 @@ def build_context(
         camera_fps=camera_fps,
         n_scans=settings["calibration.n_scans"].value,
         calibration_path=home_dir / "calibration.json",
+        replay_speed=replay_speed,
+        replay_loop=replay_loop,
     )
     the_rig, hub = station.rig, station.hub
     manual = ManualControl(the_rig.gripper, the_rig.arm)
@@ -144,6 +150,7 @@ def build_context(
     ctx.station = station
     _add_collection(ctx, **_rig_config_collection(the_rig))
     ctx.live = _live_classification(ctx)
+    station.follow_replayed_trials(ctx.live)  # a replayed trial starts a new belief
     return ctx
 
 

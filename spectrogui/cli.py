@@ -30,10 +30,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--rig",
         default="sim",
-        metavar="sim|emulated|FILE",
+        metavar="sim|emulated|replay:SESSION|FILE",
         help="rig to drive: 'sim' (default) is simulated, 'emulated' runs the real "
-        "gripper and arm drivers against protocol emulators, FILE is a rig "
+        "gripper and arm drivers against protocol emulators, 'replay:SESSION' plays a "
+        "recorded session's streams as the devices, FILE is a rig "
         "file (see `spectrogui examples`)",
+    )
+    p.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        metavar="X",
+        help="replay speed, times real time (default 1; --rig replay:SESSION only)",
+    )
+    p.add_argument(
+        "--loop",
+        action="store_true",
+        help="replay the session again and again (--rig replay:SESSION only)",
     )
     p.add_argument(
         "--home",
@@ -97,6 +110,7 @@ def main(argv: list[str]) -> int:
         except BaseException as err:  # the error boundary: one line, never a traceback
             return _fail(prefix, err, files, args.verbose)
     from spectrogui.app import app_home
+    from spectrogui.core.session.errors import SessionError
     from spectrogui.devices.base import DeviceError
     from spectrogui.log_file import install_log_file
 
@@ -107,9 +121,14 @@ def main(argv: list[str]) -> int:
         from spectrogui.app import build_context
 
         ctx = build_context(
-            rig=args.rig, home=args.home, seed=args.seed, spectrometer_rate_hz=args.rate
+            rig=args.rig,
+            home=args.home,
+            seed=args.seed,
+            spectrometer_rate_hz=args.rate,
+            replay_speed=args.speed,
+            replay_loop=args.loop,
         )
-    except (ValueError, DeviceError) as err:
+    except (ValueError, DeviceError, SessionError) as err:
         print(f"spectrogui: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -266,6 +266,11 @@ class SessionRecording:
     session: Session
 
 
+def _every_spectrum(wavelengths, reflectance) -> bool:
+    """The in-view gate of a replay of imported spectra: every spectrum is of an object."""
+    return True
+
+
 @dataclass
 class Station:
     """One gripper station as built for the GUI or a command: the ``rig``, its ``hub`` and
@@ -300,9 +305,17 @@ class Station:
 
     def follow_replayed_trials(self, live) -> None:
         """On a replay, start a new belief of ``live`` (a ``LiveClassification``) wherever
-        a recorded trial started, as the recording's did; nothing on other rigs."""
-        if self.replay is not None:
-            self.replay.on_trial_start(live.trial_starts_at)
+        a recorded trial started, as the recording's did; nothing on other rigs. A replay
+        of imported spectra (no gripper states: SLURP, CSV) classifies every spectrum."""
+        if self.replay is None:
+            return
+        self.replay.on_trial_start(live.trial_starts_at)
+        source = self.rig.extras.get("replay source")
+        if source is not None and source.gripper is None and source.trial_starts_ns:
+            # Imported spectra (SLURP, CSV): every one was taken of an object, and nothing
+            # recorded tells an empty probe apart, so the in-view gate (tuned to the
+            # probe's lamp) is not applied.
+            live.gate = _every_spectrum
 
     @property
     def places_references(self) -> bool:

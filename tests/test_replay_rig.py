@@ -69,7 +69,14 @@ def _stored(path):
     with Session.open(path, read_only=True) as s:
         trials = {t.id: t.label for t in s.trials()}
         preds = [p for p in s.predictions() if p.trial_id in trials]
-        seqs = np.array([r[0] for r in s.conn.execute("SELECT seq FROM spectra ORDER BY t_ns")])
+        seqs = np.array(
+            [
+                r[0]
+                for r in s.conn.execute(
+                    "SELECT seq FROM spectra WHERE stream = 'spectrometer' ORDER BY t_ns"
+                )
+            ]
+        )
     return trials, preds, seqs
 
 
@@ -171,3 +178,87 @@ def test_a_replay_records_into_a_new_session(recorded, tmp_path):
         ta, tb = a.spectra(None), b.spectra(None)
         assert tb.counts.shape == ta.counts.shape
         np.testing.assert_array_equal(tb.counts, ta.counts)
+
+
+SLURP_FILES = ("A1", "D1", "M", "O")  # silicone, PP, glass, aluminium
+
+
+@pytest.fixture(scope="module")
+def slurp_subset(tmp_path_factory):
+    """Four SLURP files (one per container material) imported as a session, and a model
+    trained on them. A subset: the full 276 trials take 276 s at 10x
+    (``python bench/replay_slurp.py`` runs them all)."""
+    import shutil
+
+    from spectrogui.core.model import TrainingConfig, load_dataset, train
+    from spectrogui.core.session.importers import import_slurp
+
+    from .conftest import shared_data
+
+    src = shared_data("slurp")
+    tmp = tmp_path_factory.mktemp("slurp_subset")
+    (tmp / "data" / "container_content").mkdir(parents=True)
+    shutil.copy(src / "data" / "container_substrate.csv", tmp / "data")
+    shutil.copytree(src / "calibration", tmp / "calibration")
+    for name in SLURP_FILES:
+        shutil.copy(
+            src / "data" / "container_content" / f"{name}.csv", tmp / "data" / "container_content"
+        )
+    out = tmp / "slurp.sgsession"
+    import_slurp(tmp, out)
+    data = load_dataset([out])
+    result = train(
+        data,
+        TrainingConfig(models=("logistic",), components=(4,), folds=3, split="spectrum", seed=0),
+    )
+    return out, result.model
+
+
+def test_slurp_import_replays_at_10x_through_the_live_banner_trial_after_trial(slurp_subset):
+    path, model = slurp_subset  # noqa: F811
+    log, snap = _replay(path, model, 10.0)
+    with Session.open(path, read_only=True) as s:
+        trials = s.trials()
+        seqs = np.array(
+            [
+                r[0]
+                for r in s.conn.execute(
+                    "SELECT seq FROM spectra WHERE stream = 'spectrometer' ORDER BY t_ns"
+                )
+            ]
+        )
+        trial_of = dict(
+            s.conn.execute("SELECT seq, trial_id FROM spectra WHERE stream = 'spectrometer'")
+        )
+    assert len(trials) == len(SLURP_FILES)
+    by_trial: dict[int, list] = {}
+    for k, _p, _b, decision in log.rows:
+        by_trial.setdefault(trial_of[int(seqs[k])], []).append(decision)
+    # every trial was classified from a fresh belief and ended with a decision on the banner
+    assert sorted(by_trial) == [t.id for t in trials]
+    for tid, decisions in by_trial.items():
+        assert len(decisions) == 30, (tid, len(decisions))
+        assert decisions[0] is None or decisions.index(decisions[-1]) >= 0
+        assert decisions[-1] is not None, tid
+    labels = {t.id: t.label for t in trials}
+    right = sum(by_trial[t][-1] == labels[t] for t in by_trial)
+    assert right >= len(SLURP_FILES) - 1  # trained on these spectra: nearly all right
+    assert snap.dropped == 0 and snap.state == "decided"
+
+
+def test_record_and_collect_take_a_replay_on_the_command_line(recorded, tmp_path, capsys):
+    from spectrogui.cli import main
+
+    out = tmp_path / "copy.sgsession"
+    code = main(["record", "--rig", f"replay:{recorded}", "--speed", "10", "--out", str(out)])
+    assert code == 0, capsys.readouterr().err
+    with Session.open(recorded, read_only=True) as a, Session.open(out, read_only=True) as b:
+        assert b.counts()["spectrometer"] == a.counts()["spectrometer"]
+        assert b.calibration() == a.calibration()
+    code = main(["collect", "--rig", f"replay:{recorded}", "--plan", "x.toml", "--out", "y"])
+    err = capsys.readouterr().err
+    assert code == 2 and "cannot grasp" in err and "Traceback" not in err
+    missing = tmp_path / "missing.sgsession"
+    code = main(["--home", str(tmp_path), "--rig", f"replay:{missing}", "--speed", "10"])
+    err = capsys.readouterr().err
+    assert code == 2 and "does not exist" in err

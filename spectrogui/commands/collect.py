@@ -205,6 +205,12 @@ def _rig_config(rig_name: str):
 
 def _run(args, owned: list) -> int:
     rig_name = getattr(args, "rig", "sim")
+    if str(rig_name).startswith("replay:"):
+        return _fail(
+            f"{rig_name}: a replay plays a recording and cannot grasp; collect on 'sim', "
+            "'emulated' or a rig file, or record the replay with 'spectrogui record --rig "
+            f"{rig_name} --out FILE'."
+        )
     if args.yes and rig_name != "sim":
         return _fail(
             "--yes is allowed only on the simulated rig ('--rig sim'): on a real "

@@ -1,4 +1,7 @@
-"""``spectrogui record``: record the simulated rig into a session file, headless.
+"""``spectrogui record``: record the simulated rig (or a replayed session) into a session
+file, headless. ``spectrogui record --rig replay:SESSION [--speed X] [--loop --seconds S]
+--out FILE [--label CLASS]`` records a replay as one trial with the replayed session's
+references.
 
 ``spectrogui record --sim --seconds S --out FILE [--label CLASS] [--rate HZ]
 [--frame-rate HZ] [--seed N] [--calibration FILE|home | --no-calibration]
@@ -45,11 +48,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--sim", action="store_true", help="record the simulated rig (the only rig in this version)"
     )
     parser.add_argument(
+        "--rig",
+        metavar="replay:SESSION",
+        default=argparse.SUPPRESS,
+        help="record a replayed session instead of the simulated rig: its streams are "
+        "played as the devices (with --speed X, --loop) and recorded into --out",
+    )
+    parser.add_argument(
+        "--speed",
+        type=float,
+        default=argparse.SUPPRESS,
+        metavar="X",
+        help="replay speed, times real time (default 1)",
+    )
+    parser.add_argument(
+        "--loop", action="store_true", default=argparse.SUPPRESS, help="replay in a loop"
+    )
+    parser.add_argument(
         "--seconds",
         type=float,
-        default=10.0,
+        default=None,
         metavar="S",
-        help="how long to record, in seconds (default 10)",
+        help="how long to record, in seconds (default 10; a replay: until it ends)",
     )
     parser.add_argument(
         "--out",
@@ -128,11 +148,19 @@ def _counts_line(counts: dict[str, int]) -> str:
 def run(args) -> int:
     """Record; returns 0 on success, 130 after Ctrl+C, 1 if samples could not be written,
     2 for bad arguments."""
-    if not args.sim:
-        return _fail("only the simulated rig is available in this version: add --sim.")
+    from spectrogui.composition import replay_path
+
+    rig_spec = str(getattr(args, "rig", "sim"))
+    replay = replay_path(rig_spec)
+    if not args.sim and replay is None:
+        return _fail("record the simulated rig (--sim) or a replay (--rig replay:SESSION).")
+    if replay is None and rig_spec != "sim":
+        return _fail(f"record drives the simulated rig or a replay, not --rig {rig_spec}.")
+    if replay is not None:
+        return _record_replay(args, rig_spec)
     rate = float(getattr(args, "rate", 100.0))
     seed = int(getattr(args, "seed", 0))
-    seconds = float(args.seconds)
+    seconds = float(10.0 if args.seconds is None else args.seconds)
     if not (seconds > 0 and seconds < float("inf")):
         return _fail(f"--seconds must be a positive number, not {args.seconds:g}.")
     if not (0 < rate <= MAX_RATE_HZ):
@@ -280,6 +308,93 @@ def run(args) -> int:
     print(
         f"trial {trial_id} ({label}) {status}: {parts} in {elapsed:.1f} s "
         f"-> {out} ({size_mb:.1f} MB)",
+        flush=True,
+    )
+    return code
+
+
+def _record_replay(args, rig_spec: str) -> int:
+    """``record --rig replay:SESSION``: the replayed streams into ``--out`` as one trial,
+    calibrated with the replayed session's references, until the replay ends (or
+    ``--seconds``)."""
+    from spectrogui.composition import build_station
+    from spectrogui.core.acquisition.hub import SPECTRUM
+    from spectrogui.core.session import Session
+    from spectrogui.core.session.recorder import Recorder
+
+    speed = float(getattr(args, "speed", 1.0))
+    loop = bool(getattr(args, "loop", False))
+    if not (speed > 0 and speed < float("inf")):
+        return _fail(f"--speed must be above 0, not {speed:g}.")
+    if args.seconds is not None and not (0 < args.seconds < float("inf")):
+        return _fail(f"--seconds must be a positive number, not {args.seconds:g}.")
+    if loop and args.seconds is None:
+        return _fail("a looping replay never ends: give --seconds.")
+    out = Path(args.out)
+    station = build_station(rig_spec, replay_speed=speed, replay_loop=loop)
+    hub, clock = station.hub, station.replay
+    existed = out.exists()
+    try:
+        session = (
+            Session.open(out)
+            if existed
+            else Session.create(
+                out, metadata={"rig": station.rig.name, "created_by": "spectrogui record"}
+            )
+        )
+    except BaseException:
+        station.close()
+        raise
+    recorder = Recorder(hub, session, frame_rate_hz=args.frame_rate or None)
+    previous = install_sigterm()
+    status, reason, code = "completed", "", 0
+    t_start = time.monotonic()
+    try:
+        recorder.start()
+        calibration = station.calibration.calibration
+        if calibration is not None:
+            recorder.add_calibration(calibration)
+        recorder.set_meta(
+            calibration_steps.META_CALIBRATION,
+            "references" if calibration is not None else calibration_steps.RAW,
+        )
+        trial_id = recorder.start_trial(label=args.label)
+        print(
+            f"recording the replay of {rig_spec[len('replay:') :]} at {speed:g}x into {out}",
+            file=sys.stderr,
+            flush=True,
+        )
+        hub.start()
+        t_start = time.monotonic()
+        next_report = 1.0
+        try:
+            while True:
+                elapsed = time.monotonic() - t_start
+                if args.seconds is not None and elapsed >= args.seconds:
+                    break
+                if clock.finished and "ended" in hub.stats()[SPECTRUM].error:
+                    break
+                if elapsed >= next_report:
+                    _progress(recorder, elapsed, SPECTRUM)
+                    next_report += 1.0
+                time.sleep(0.05)
+        except (KeyboardInterrupt, Terminated):
+            status, reason, code = "aborted", "interrupted by the operator", 130
+        hub.stop()
+        recorder.stop_trial(status, reason)
+        if not recorder.stop(timeout_s=30.0):
+            print(f"spectrogui {NAME}: {recorder.last_error}", file=sys.stderr)
+            code = 1
+    finally:
+        station.close()
+        recorder.stop(timeout_s=5.0)
+        restore_sigterm(previous)
+        session.close()
+    committed = recorder.committed
+    parts = ", ".join(f"{committed.get(n, 0)} {n}" for n in _STREAM_ORDER)
+    print(
+        f"trial {trial_id} ({args.label or 'unlabelled'}) {status}: {parts} in "
+        f"{time.monotonic() - t_start:.1f} s -> {out}",
         flush=True,
     )
     return code
