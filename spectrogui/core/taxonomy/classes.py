@@ -89,8 +89,16 @@ class Taxonomy:
     """An ordered set of classes grouped by variety; look up by class id."""
 
     def __init__(
-        self, varieties: Iterable[Variety], kinds: Iterable[str], source: str = "<taxonomy>"
+        self,
+        varieties: Iterable[Variety],
+        kinds: Iterable[str],
+        source: str = "<taxonomy>",
+        profiles=None,
     ) -> None:
+        from spectrogui.core.taxonomy.grasp_profiles import GraspProfiles
+
+        #: Grasp profile per class, and the gentlest default for unknown and undecided.
+        self.profiles: GraspProfiles = profiles if profiles is not None else GraspProfiles()
         self.varieties: tuple[Variety, ...] = tuple(varieties)
         self.kinds: tuple[str, ...] = tuple(kinds)
         self.source = source
@@ -265,7 +273,14 @@ def parse_taxonomy(data: dict[str, Any], source: str = "<taxonomy>") -> Taxonomy
             )
             index += 1
         varieties.append(Variety(vid, name.strip(), colour, tuple(classes)))
-    return Taxonomy(varieties, kinds, source)
+    from spectrogui.core.taxonomy.grasp_profiles import GraspProfileError, GraspProfiles
+
+    known = {c.id for v in varieties for c in v.classes}
+    try:
+        profiles = GraspProfiles.from_dict(data.get("profiles"), known)
+    except GraspProfileError as err:
+        raise TaxonomyError(source, str(err)) from None
+    return Taxonomy(varieties, kinds, source, profiles)
 
 
 def load_taxonomy(path: str | os.PathLike | None = None) -> Taxonomy:

@@ -46,6 +46,7 @@ def taxonomy_to_dict(taxonomy: Taxonomy) -> dict:
         "version": 1,
         "kinds": list(taxonomy.kinds),
         "varieties": [{"id": v.id, "name": v.name, "colour": v.colour} for v in taxonomy.varieties],
+        "profiles": taxonomy.profiles.to_dict(),
     }
 
 
@@ -71,6 +72,14 @@ def taxonomy_to_toml(taxonomy: Taxonomy) -> str:
             f"name = {_quote(v.name)}",
             f"colour = {_quote(v.colour)}",
         ]
+    lines += [
+        "",
+        "# Grasp profile per class (grip force 20-235 N, finger speed 0-1, lift m/s, hold s);",
+        "# default: unknown, undecided and classes without their own (the gentlest).",
+    ]
+    for cid, table in taxonomy.profiles.to_dict().items():
+        lines += ["", f"[profiles.{_quote(cid)}]"]
+        lines += [f"{k} = {float(v)!r}" for k, v in table.items()]
     return "\n".join(lines) + "\n"
 
 
@@ -141,6 +150,20 @@ class TaxonomyStore:
     def recolour(self, variety_id: str, colour: str) -> None:
         """Give variety ``variety_id`` the colour ``"#rrggbb"``."""
         self._edit(variety_id, "colour", str(colour).lower())
+
+    def set_profile(self, class_id: str, profile) -> None:
+        """Give ``class_id`` the grasp profile ``profile`` (a ``GraspProfile``; None: back
+        to the default); ``"default"`` sets the profile of unknown and undecided."""
+        from spectrogui.core.taxonomy.grasp_profiles import DEFAULT_KEY
+
+        data = taxonomy_to_dict(self.taxonomy)
+        if profile is None:
+            if class_id == DEFAULT_KEY:
+                raise TaxonomyError("taxonomy", "the default profile cannot be removed.")
+            data["profiles"].pop(class_id, None)
+        else:
+            data["profiles"][class_id] = profile.to_dict()
+        self._apply(data)
 
     def _edit(self, variety_id: str, key: str, value: str) -> None:
         data = taxonomy_to_dict(self.taxonomy)
