@@ -153,7 +153,9 @@ def run(args) -> int:
     rig_spec = str(getattr(args, "rig", "sim"))
     replay = replay_path(rig_spec)
     if not args.sim and replay is None:
-        return _fail("record the simulated rig (--sim) or a replay (--rig replay:SESSION).")
+        return _fail(
+            "only the simulated rig or a replay is recorded: add --sim or --rig replay:SESSION."
+        )
     if replay is None and rig_spec != "sim":
         return _fail(f"record drives the simulated rig or a replay, not --rig {rig_spec}.")
     if replay is not None:

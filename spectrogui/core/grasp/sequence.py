@@ -153,6 +153,13 @@ class SequenceConfig:
     move before its snapshot (s). ``check_held``: when CLOSE ended on the object, LIFT,
     HOLD and LOWER fail the trial as soon as the gripper no longer reports it held (a
     slipped or dropped object).
+
+    Adaptive mode (``adaptive``): CLOSE starts at ``approach_speed`` with the gentlest
+    profile's force of ``profiles`` (a ``GraspProfiles``; None: the shipped default) while
+    the live classifier decides; a decision before contact closes the rest with that
+    class's profile (force, finger speed; LIFT and HOLD use its lift speed and hold time),
+    contact first keeps the gentlest. ``force_cap_n`` is the plan's cap: a profile above it
+    is refused (by :meth:`checked`, and at a decision the gentlest is kept).
     """
 
     waypoints: Mapping[str, object] | None = None
@@ -171,6 +178,10 @@ class SequenceConfig:
     snapshot_wait_s: float = 0.2
     settle_s: float = 0.0
     check_held: bool = True
+    adaptive: bool = False
+    approach_speed: float = 0.05
+    profiles: object = None
+    force_cap_n: float = 235.0
 
     def checked(self) -> SequenceConfig:
         """Validate; raises ValueError naming the setting. Returns self."""
@@ -213,6 +224,16 @@ class SequenceConfig:
             raise ValueError(
                 f"trial_from {self.trial_from} comes after trial_until {self.trial_until}"
             )
+        if self.adaptive:
+            positive("approach_speed", self.approach_speed, 1.0)
+            positive("force_cap_n", self.force_cap_n, Gripper.max_force_n)
+            profiles = self.grasp_profiles()
+            for cid, p in [("default", profiles.default), *profiles.classes.items()]:
+                if p.grip_force_n > self.force_cap_n:
+                    raise ValueError(
+                        f"the grasp profile of {cid} grips with {p.grip_force_n:g} N, above "
+                        f"the plan's cap of {self.force_cap_n:g} N: lower it or raise the cap"
+                    )
         wps = self.poses()
         if self.lower_to not in wps:
             raise ValueError(f"lower_to {self.lower_to!r} is not a waypoint ({', '.join(wps)})")
@@ -244,6 +265,12 @@ class SequenceConfig:
                 )
             out[name] = arr
         return out
+
+    def grasp_profiles(self):
+        """The ``GraspProfiles`` of adaptive mode (the shipped default when None)."""
+        from spectrogui.core.taxonomy.grasp_profiles import GraspProfiles
+
+        return self.profiles if self.profiles is not None else GraspProfiles()
 
     def timeout(self, phase: str) -> float:
         """Longest duration of ``phase`` in seconds (HOLD: at least ``hold_s`` + 5 s)."""
@@ -284,6 +311,7 @@ class GraspSequence:
         on_change: Callable[[SequenceState, str], None] | None = None,
         scene_stream: str = "scene",
         endoscope_stream: str = "endoscope",
+        decision: Callable[[int], tuple[str, float] | None] | None = None,
     ) -> None:
         self.arm = arm
         self.gripper = gripper
@@ -309,6 +337,13 @@ class GraspSequence:
         self._trial: dict = {}
         self._reason = ""
         self._gripped = False  # CLOSE ended on the object: LIFT..LOWER check it stays held
+        #: Adaptive mode: ``decision(since_ns)`` -> (class id, belief) once the live filter
+        #: decided on a belief started at or after ``since_ns``, else None.
+        self.decision = decision
+        self._trial_started_ns = 0
+        self._profile = None  # the profile of the grasp in progress (adaptive mode)
+        #: Adaptive mode: what the last CLOSE decided (the trial's attributes).
+        self.last_decision: dict | None = None
         self.abort_ns: int | None = None  # when the last abort() was called (monotonic ns)
 
     # -- observable state -------------------------------------------------------------------
@@ -519,6 +554,8 @@ class GraspSequence:
     def _run(self, trial: dict) -> None:
         t0 = time.monotonic()
         self._gripped = False
+        self._profile = None
+        self.last_decision = None
         snapshots: dict = {}
         status, reason = "completed", ""
         try:
@@ -578,6 +615,7 @@ class GraspSequence:
             try:
                 rec.mark_phase(phase)
                 if phase == self.config.trial_from and 0 < index < len(PHASES) - 1:
+                    self._trial_started_ns = time.monotonic_ns()
                     with self._lock:  # relabel() sees either the pending or the open trial
                         self._trial_future = rec.start_trial_nowait(**trial)
                         self._trial_open = True
@@ -649,12 +687,11 @@ class GraspSequence:
         except DeviceError as err:
             raise _Fail(str(err)) from None
 
-    def _move(self, phase: str, waypoint: str) -> None:
+    def _move(self, phase: str, waypoint: str, speed: float | None = None) -> None:
         c = self.config
         target = self._poses[waypoint]
-        self._call(
-            self.arm.move_linear, target, speed=c.speed_m_s, acceleration=c.acceleration_m_s2
-        )
+        speed = c.speed_m_s if speed is None else min(float(speed), c.max_speed_m_s)
+        self._call(self.arm.move_linear, target, speed=speed, acceleration=c.acceleration_m_s2)
 
         def arrived() -> bool:
             st = self._call(self.arm.state)
@@ -703,6 +740,77 @@ class GraspSequence:
                 "snapshot", f"{phase} {stream} frame t_ns={sample.t_ns} seq={sample.seq}", stream
             )
 
+    def _adaptive_close(self) -> None:
+        """CLOSE in adaptive mode (see :class:`SequenceConfig`); stores the decision as the
+        trial's attributes."""
+        from spectrogui.core.taxonomy.grasp_profiles import GraspProfileError
+
+        c, g = self.config, self.gripper
+        profiles = c.grasp_profiles()
+        gentle = profiles.default
+        profile, profile_of = gentle, "default"
+        t0 = time.monotonic_ns()
+        self._call(g.move, 0.0, speed=c.approach_speed, force_n=gentle.grip_force_n)
+        decided = None
+        before_contact = False
+        deadline = time.monotonic() + c.timeout("CLOSE")
+        while True:
+            self._check()
+            s = self._call(g.status)
+            contact = s.object_held
+            if decided is None and self.decision is not None:
+                d = self.decision(self._trial_started_ns)
+                if d is not None:
+                    decided = (str(d[0]), float(d[1]), float(s.position_mm), time.monotonic_ns())
+                    if not contact:
+                        before_contact = True
+                        try:
+                            wanted = profiles.for_class(decided[0])
+                            profile = profiles.within(wanted, c.force_cap_n, decided[0])
+                            profile_of = decided[0] if decided[0] in profiles.classes else "default"
+                        except GraspProfileError as err:
+                            if self.recorder is not None:
+                                self.recorder.add_event("warning", f"CLOSE: {err}", "gripper")
+                        if profile is not gentle:
+                            self._call(
+                                g.move,
+                                0.0,
+                                speed=profile.finger_speed,
+                                force_n=profile.grip_force_n,
+                            )
+            if contact:
+                break
+            if not s.moving and s.position_mm <= 0.5:
+                raise _Fail(
+                    "CLOSE: the fingers closed fully without touching an object (is it in place?)."
+                )
+            if time.monotonic() > deadline:
+                raise _Fail(
+                    f"CLOSE: the fingers did not reach the object within {c.timeout('CLOSE'):g} s."
+                )
+            self._sleep()
+        self._gripped = True
+        self._profile = profile
+        attrs = {
+            "adaptive": True,
+            "decided_class": None if decided is None else decided[0],
+            "decision_belief": None if decided is None else round(decided[1], 6),
+            "decision_opening_mm": None if decided is None else round(decided[2], 3),
+            "decision_time_s": None if decided is None else round((decided[3] - t0) / 1e9, 4),
+            "decided_before_contact": before_contact,
+            "grip_force_n": profile.grip_force_n,
+            "profile": profile_of,
+            "profile_finger_speed": profile.finger_speed,
+            "profile_lift_speed_m_s": profile.lift_speed_m_s,
+            "profile_hold_s": profile.hold_s,
+        }
+        self.last_decision = attrs
+        if self.recorder is not None and self._trial_open:
+            try:
+                self.recorder.set_trial_attributes(attrs)
+            except Exception as err:  # RecorderError: the recording ended meanwhile
+                log.warning("grasp sequence: could not store the decision: %s", err)
+
     def _do_phase(self, phase: str, snapshots: dict, trial: dict) -> None:
         c = self.config
         g = self.gripper
@@ -720,6 +828,8 @@ class GraspSequence:
         elif phase == "GRASP":
             self._move(phase, "GRASP")
             self._snapshot(phase, self.endoscope_stream, snapshots)
+        elif phase == "CLOSE" and c.adaptive:
+            self._adaptive_close()
         elif phase == "CLOSE":
             self._call(g.close_fingers, speed=c.grip_speed, force_n=c.force_threshold_n)
 
@@ -737,9 +847,11 @@ class GraspSequence:
             self._wait(phase, closed, "the fingers did not reach the object")
             self._gripped = self._call(g.status).object_held
         elif phase == "LIFT":
-            self._move(phase, "PRE_GRASP")
+            speed = None if self._profile is None else self._profile.lift_speed_m_s
+            self._move(phase, "PRE_GRASP", speed=speed)
         elif phase == "HOLD":
-            end = time.monotonic() + c.hold_s
+            hold = c.hold_s if self._profile is None else self._profile.hold_s
+            end = time.monotonic() + hold
             while time.monotonic() < end:
                 self._check()
                 self._sleep()

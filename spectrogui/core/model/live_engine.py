@@ -409,6 +409,15 @@ class LiveClassification:
         entering CLOSE. Same as :meth:`reset`."""
         self.reset(t_ns)
 
+    def decision_since(self, t_ns: int) -> tuple[str, float] | None:
+        """``(class id, belief at decision)`` if the filter has decided on a belief started
+        at or after ``t_ns`` (monotonic ns), else None: an adaptive grasp asks this while
+        its fingers close, so a decision left over from the previous trial never counts."""
+        with self._lock:
+            if self._decision is None or self._reset_at_ns < int(t_ns):
+                return None
+            return self._classes[self._decision], float(self._confidence or 0.0)
+
     def trial_starts_at(self, t_ns: int) -> None:
         """A trial starts at ``t_ns`` (monotonic ns), in step with the spectra: those taken
         earlier, even if still queued, update the old belief; the first one taken at or

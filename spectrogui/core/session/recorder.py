@@ -426,6 +426,14 @@ class Recorder:
         the writer thread (so the caller never waits on the file). Returns at once."""
         self._enqueue("meta", {"key": str(key), "value": value})
 
+    def set_trial_attributes(self, attributes: dict[str, Any]) -> None:
+        """Add ``attributes`` (JSON-serialisable ``{name: value}``) to the open trial's
+        attributes (``info --json`` shows them per trial), with the next commit. Returns at
+        once; raises :class:`RecorderError` if no trial is open."""
+        with self._ctl_lock:
+            ref = self._open_trial
+        self._enqueue("attributes", {"values": dict(attributes)}, ref, need_trial=True)
+
     def add_calibration(self, calibration: Any) -> None:
         """Store the calibration in use (a ``Calibration`` or its ``to_dict()``); trials
         started afterwards reference it. Returns at once."""

@@ -77,6 +77,13 @@ def run_op(s: Session, op: tuple, new_ids: dict) -> None:
             author=args["author"],
         )
         ref.fields[args["field"]] = args["new"]
+    elif kind == "attributes":
+        _, ref, values = op
+        from spectrogui.core.session.importers.common import TRIAL_ATTRIBUTES_KEY
+
+        attrs = s.meta.get(TRIAL_ATTRIBUTES_KEY) or {}
+        attrs.setdefault(str(tid(ref)), {}).update(values)
+        s.set_meta(TRIAL_ATTRIBUTES_KEY, attrs)
     elif kind == "meta":
         _, key, value = op
         s.set_meta(key, value)

@@ -382,6 +382,8 @@ class RecordingWriter:
             ops.append(("calibration", c.ref, c.args["data"], t))
         elif c.op == "label":
             ops.append(("label", c.ref, c.args))
+        elif c.op == "attributes":
+            ops.append(("attributes", c.ref, c.args["values"]))
         elif c.op == "keep_frame":
             sample = self._frames.keep(c.args["stream"], c.args["seq"])
             if sample is not None:

@@ -1,0 +1,135 @@
+"""Adaptive grasp on the simulated rig with a trained model: the fingers approach slowly
+while the live filter classifies; a decision before contact closes the rest with that
+class's grasp profile (the gripper's force requests show it), contact first or no
+decision keeps the gentlest, a profile above the plan's cap is refused, and every trial
+stores its decision as attributes that ``spectrogui info --json`` shows."""
+
+from __future__ import annotations
+
+import pytest
+
+from spectrogui.commands.info import summarize
+from spectrogui.core.grasp.sequence import GraspSequence, SequenceConfig
+from spectrogui.core.session import Session
+from spectrogui.core.taxonomy.grasp_profiles import GraspProfile, GraspProfiles
+
+from .test_live_classification import FAST, Rig, model  # noqa: F401  (fixture)
+
+REAL = GraspProfile(grip_force_n=25.0, finger_speed=0.3, lift_speed_m_s=0.5, hold_s=0.3)
+FAKE = GraspProfile(grip_force_n=90.0, finger_speed=0.6, lift_speed_m_s=1.0, hold_s=0.2)
+GENTLE = GraspProfile(grip_force_n=20.0, finger_speed=0.1, lift_speed_m_s=0.3, hold_s=0.3)
+PROFILES = GraspProfiles({"banana/real": REAL, "banana/fake": FAKE}, default=GENTLE)
+
+
+def _config(**kw) -> SequenceConfig:
+    settings = {"adaptive": True, "approach_speed": 0.05, "profiles": PROFILES}
+    settings.update({"force_cap_n": 120.0, **kw})
+    return SequenceConfig(**FAST, **settings)
+
+
+def _spy_moves(gripper) -> list[tuple[float, float, float]]:
+    """Every move the sequence asks of the (real, simulated) gripper: (opening, speed, N)."""
+    calls: list[tuple[float, float, float]] = []
+    move = gripper.move
+
+    def spy(opening_mm, *, speed=1.0, force_n=5.9):
+        calls.append((float(opening_mm), float(speed), float(force_n)))
+        return move(opening_mm, speed=speed, force_n=force_n)
+
+    gripper.move = spy
+    return calls
+
+
+def test_an_adaptive_two_class_plan_decides_before_contact_and_grips_with_each_class_force(
+    tmp_path,
+    model,  # noqa: F811
+):
+    rig = Rig(tmp_path, record=True)
+    try:
+        rig.calibrate()
+        rig.recorder.add_calibration(rig.flow.calibration)
+        rig.live.set_model(model)
+        rig.world.place(None)
+        rig.world.tcp_pose = rig.world.HOME
+        calls = _spy_moves(rig.rig.gripper)
+        rig.seq = GraspSequence(
+            rig.rig.arm,
+            rig.rig.gripper,
+            recorder=rig.recorder,
+            hub=rig.hub,
+            config=_config(),
+            decision=rig.live.decision_since,
+        )
+        plan = ["banana/real", "banana/fake"] * 2
+        per_trial = []
+        for label in plan:
+            n = len(calls)
+            rig.grasp(label)
+            closes = [c for c in calls[n:] if c[0] == 0.0]  # the CLOSE requests
+            per_trial.append((label, closes, dict(rig.seq.last_decision)))
+        assert rig.recorder.stop(timeout_s=20)
+        rig.recorder = None
+    finally:
+        rig.close()
+
+    before = 0
+    for label, closes, attrs in per_trial:
+        # the approach always starts slow and gentle
+        assert closes[0] == (0.0, 0.05, GENTLE.grip_force_n), (label, closes)
+        if attrs["decided_before_contact"]:
+            before += 1
+            assert attrs["decided_class"] == label
+            wanted = PROFILES.for_class(label)
+            assert closes[-1] == (0.0, wanted.finger_speed, wanted.grip_force_n)
+            assert attrs["grip_force_n"] == wanted.grip_force_n
+            assert 0 < attrs["decision_opening_mm"] < 85.0
+            assert attrs["decision_belief"] >= 0.95
+        else:  # contact came first: the gentlest holds
+            assert closes == [(0.0, 0.05, GENTLE.grip_force_n)]
+            assert attrs["grip_force_n"] == GENTLE.grip_force_n
+    assert before >= 3, per_trial  # most trials decide before contact
+
+    with Session.open(rig.path, read_only=True) as s:
+        trials = summarize(s)["trials"]
+    assert [t["label"] for t in trials] == plan
+    for t, (_label, _closes, attrs) in zip(trials, per_trial):
+        a = t["attributes"]
+        for key in (
+            "decided_class",
+            "decision_belief",
+            "decision_opening_mm",
+            "decided_before_contact",
+            "grip_force_n",
+            "decision_time_s",
+            "profile",
+        ):
+            assert a[key] == attrs[key], (key, a, attrs)
+
+
+def test_no_decision_keeps_the_gentlest_profile(tmp_path):
+    rig = Rig(tmp_path, record=True)  # no model: the filter never decides
+    try:
+        rig.world.place(None)
+        rig.world.tcp_pose = rig.world.HOME
+        calls = _spy_moves(rig.rig.gripper)
+        rig.seq = GraspSequence(
+            rig.rig.arm,
+            rig.rig.gripper,
+            recorder=rig.recorder,
+            hub=rig.hub,
+            config=_config(),
+            decision=rig.live.decision_since,
+        )
+        rig.grasp("banana/fake")
+        attrs = rig.seq.last_decision
+    finally:
+        rig.close()
+    assert [c for c in calls if c[0] == 0.0] == [(0.0, 0.05, GENTLE.grip_force_n)]
+    assert attrs["decided_class"] is None and not attrs["decided_before_contact"]
+    assert attrs["grip_force_n"] == GENTLE.grip_force_n and attrs["profile"] == "default"
+
+
+def test_a_profile_above_the_plans_cap_is_refused():
+    with pytest.raises(ValueError, match="banana/fake grips with 90 N, above the plan's cap"):
+        _config(force_cap_n=60.0).checked()
+    assert PROFILES.for_class("unknown") == GENTLE  # unknown grasps gently
