@@ -133,3 +133,46 @@ def test_a_profile_above_the_plans_cap_is_refused():
     with pytest.raises(ValueError, match="banana/fake grips with 90 N, above the plan's cap"):
         _config(force_cap_n=60.0).checked()
     assert PROFILES.for_class("unknown") == GENTLE  # unknown grasps gently
+
+
+def test_collect_adaptive_grips_each_class_with_its_profile_and_refuses_one_above_the_cap(
+    tmp_path,
+    model,  # noqa: F811
+    capsys,
+):
+    from spectrogui.cli import main
+    from spectrogui.core.model.model_file import save_model
+    from spectrogui.core.taxonomy.editing import TaxonomyStore
+
+    home = tmp_path / "home"
+    store = TaxonomyStore(home / "taxonomy.toml")
+    store.set_profile("banana/real", REAL)
+    store.set_profile("banana/fake", FAKE)
+    save_model(model, tmp_path / "m.sgmodel")
+    plan = tmp_path / "plan.toml"
+    plan.write_text(
+        'format = "spectrogui-plan"\nversion = 1\nname = "adaptive"\nrepeats = 1\n'
+        '[[classes]]\nid = "banana/real"\n[[classes]]\nid = "banana/fake"\n'
+    )
+    out = tmp_path / "a.sgsession"
+    common = ["--home", str(home), "collect", "--rig", "sim", "--plan", str(plan), "--yes"]
+    adaptive = ["--adaptive", "--model", str(tmp_path / "m.sgmodel")]
+    fast = ["--speed", "1.0", "--hold", "0.3"]
+    code = main([*common, "--out", str(out), *fast, *adaptive, "--force-cap", "120"])
+    text = capsys.readouterr().out
+    assert code == 0, text
+    with Session.open(out, read_only=True) as s:
+        trials = summarize(s)["trials"]
+    assert [t["label"] for t in trials] == ["banana/real", "banana/fake"]
+    for t in trials:
+        a = t["attributes"]
+        if a["decided_before_contact"]:
+            assert a["grip_force_n"] == PROFILES.for_class(a["decided_class"]).grip_force_n
+        else:
+            assert a["grip_force_n"] == GENTLE.grip_force_n
+    assert sum(t["attributes"]["decided_before_contact"] for t in trials) >= 1
+    code = main([*common, "--out", str(tmp_path / "b.sgsession"), *adaptive, "--force-cap", "60"])
+    err = capsys.readouterr().err
+    assert code == 2 and "above the plan's cap of 60 N" in err
+    code = main([*common, "--out", str(tmp_path / "c.sgsession"), "--adaptive"])
+    assert code == 2 and "--adaptive needs --model" in capsys.readouterr().err

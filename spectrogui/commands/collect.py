@@ -111,6 +111,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=argparse.SUPPRESS,
         help="seed of the simulated rig (default 0)",
     )
+    parser.add_argument(
+        "--adaptive",
+        action="store_true",
+        help="adaptive grasp: close slowly while --model classifies; a decision before "
+        "contact grips with that class's grasp profile (taxonomy), else the gentlest",
+    )
+    parser.add_argument("--model", metavar="MODEL", help="model file (.sgmodel) for --adaptive")
+    parser.add_argument(
+        "--force-cap",
+        type=float,
+        default=235.0,
+        metavar="N",
+        help="the plan's grip force cap in N for --adaptive (default 235): a grasp profile "
+        "above it is refused",
+    )
+    parser.add_argument(
+        "--approach-speed",
+        type=float,
+        default=0.05,
+        metavar="0-1",
+        help="finger speed while undecided, for --adaptive (default 0.05)",
+    )
     calibration_steps.add_arguments(parser)
 
 
@@ -186,12 +208,13 @@ class _Calibrating:
 
 def run(args) -> int:
     """Run the plan; see the module docstring for the exit codes."""
-    owned: list = []  # the station, closed on every way out (the emulated rig's emulators too)
-    try:
+    owned: list = []  # the station (the emulated rig's emulators too) and the live
+    try:  # classifier, stopped on every way out, the classifier first
         return _run(args, owned)
     finally:
-        for station in owned:
-            station.close()
+        for thing in owned:
+            stop = getattr(thing, "close", None) or thing.stop
+            stop()
 
 
 def _rig_config(rig_name: str):
@@ -242,8 +265,35 @@ def _run(args, owned: list) -> int:
     from spectrogui.core.grasp.sequence import SequenceConfig
     from spectrogui.core.taxonomy.classes import default_taxonomy
 
+    model = None
+    adaptive = {}
+    if getattr(args, "adaptive", False):
+        if not args.model:
+            return _fail("--adaptive needs --model MODEL (a .sgmodel file).")
+        from spectrogui.composition import app_home
+        from spectrogui.core.model.model_file import load_model
+        from spectrogui.core.taxonomy.classes import TaxonomyError
+        from spectrogui.core.taxonomy.editing import TAXONOMY_FILE, TaxonomyStore
+
+        try:
+            model = load_model(args.model)
+        except (OSError, ValueError) as err:
+            return _fail(f"--model {args.model}: {err}")
+        try:
+            store = TaxonomyStore(app_home(getattr(args, "home", None)) / TAXONOMY_FILE)
+        except TaxonomyError as err:
+            return _fail(str(err))
+        adaptive = {
+            "adaptive": True,
+            "profiles": store.taxonomy.profiles,
+            "force_cap_n": args.force_cap,
+            "approach_speed": args.approach_speed,
+        }
+    elif getattr(args, "model", None):
+        return _fail("--model is used by --adaptive: add --adaptive.")
     try:
         config = SequenceConfig(
+            **adaptive,
             speed_m_s=args.speed,
             hold_s=args.hold,
             grip_speed=args.grip_speed,
@@ -342,6 +392,16 @@ def _run(args, owned: list) -> int:
     )
     seq = run.sequence
     seq.on_change = on_change
+    live = None
+    if model is not None:
+        from spectrogui.core.model.live_engine import LiveClassification
+
+        live = LiveClassification(
+            hub, lambda: calibrating.calibration, recorder=lambda: recorder, taxonomy=taxonomy
+        )
+        live.set_model(model)
+        seq.decision = live.decision_since
+        owned.insert(0, live)
     run.confirm_first_motion()  # the terminal prompt before every trial is the confirmation
     previous = install_sigterm()
     code = 0
@@ -349,6 +409,8 @@ def _run(args, owned: list) -> int:
         try:
             recorder.start()
             hub.start()
+            if live is not None:
+                live.start()
             refs = calibration_steps.choose_references(
                 args, stored, settings, take=take, say=say, max_age_s=max_age_s
             )
@@ -372,6 +434,14 @@ def _run(args, owned: list) -> int:
                     pass
                 if result.status == "completed":
                     print(f"{tag}: completed in {result.duration_s:.1f} s", flush=True)
+                    if seq.last_decision is not None:
+                        d = seq.last_decision
+                        print(
+                            f"{tag}: decided {d['decided_class'] or 'nothing'}"
+                            f"{' before contact' if d['decided_before_contact'] else ''}, "
+                            f"gripped with {d['grip_force_n']:g} N ({d['profile']} profile)",
+                            flush=True,
+                        )
                     continue
                 print(f"{tag}: {result.status}: {result.reason}", flush=True)
                 if args.yes:
@@ -415,6 +485,8 @@ def _run(args, owned: list) -> int:
             )
             print(f"spectrogui {NAME}: {err}", file=sys.stderr, flush=True)
         run.close()
+        if live is not None:
+            live.stop()  # before the recorder: its last predictions are stored
         hub.stop()
         complete = recorder.stop(timeout_s=30.0)
         if not complete:
