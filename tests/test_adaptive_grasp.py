@@ -32,7 +32,7 @@ def _spy_moves(gripper) -> list[tuple[float, float, float]]:
     calls: list[tuple[float, float, float]] = []
     move = gripper.move
 
-    def spy(opening_mm, *, speed=1.0, force_n=5.9):
+    def spy(opening_mm, *, speed=1.0, force_n=20.0):
         calls.append((float(opening_mm), float(speed), float(force_n)))
         return move(opening_mm, speed=speed, force_n=force_n)
 
@@ -43,6 +43,7 @@ def _spy_moves(gripper) -> list[tuple[float, float, float]]:
 def test_an_adaptive_two_class_plan_decides_before_contact_and_grips_with_each_class_force(
     tmp_path,
     model,  # noqa: F811
+    qtbot,
 ):
     rig = Rig(tmp_path, record=True)
     try:
@@ -90,7 +91,29 @@ def test_an_adaptive_two_class_plan_decides_before_contact_and_grips_with_each_c
     assert before >= 3, per_trial  # most trials decide before contact
 
     with Session.open(rig.path, read_only=True) as s:
-        trials = summarize(s)["trials"]
+        summary = summarize(s)
+        trials = summary["trials"]
+        # the review: the decision point on the timeline, the class overview
+        from spectrogui.core.review.decisions import decision_overview
+        from spectrogui.core.review.trial_data import load_trial
+        from spectrogui.ui.review.timeline import TimelineView
+
+        data = load_trial(s, trials[0]["id"])
+        overview = {c.label: c for c in decision_overview(s)}
+    assert (
+        data.decision is not None
+        and data.decision["class"] == trials[0]["attributes"]["decided_class"]
+    )
+    assert 0 <= data.decision["t_s"] <= data.end_s
+    view = TimelineView()
+    qtbot.addWidget(view)
+    view.set_data(data, reset_view=True)
+    assert f"decided {data.decision['class']}" in view.decision_text
+    for label in set(plan):
+        c = overview[label]
+        assert c.trials == 2 and c.decided >= 1 and c.right == c.decided
+        assert c.time_s > 0 and c.distance_mm > 0  # decided with the fingers still open
+        assert summary["adaptive"] and all(a["trials"] == 2 for a in summary["adaptive"])
     assert [t["label"] for t in trials] == plan
     for t, (_label, _closes, attrs) in zip(trials, per_trial):
         a = t["attributes"]

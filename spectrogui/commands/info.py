@@ -130,7 +130,26 @@ def summarize(session) -> dict[str, Any]:
         "notes": len(session.notes()),
         "recorder_progress": session.recorder_progress(),
         "predictions": _predictions(session),
+        "adaptive": _adaptive(session),
     }
+
+
+def _adaptive(session) -> list[dict[str, Any]]:
+    """Per class of the adaptive trials: decisions before contact, median decision time,
+    opening and distance still to close at the decision (empty without adaptive trials)."""
+    import dataclasses
+    import math
+
+    from spectrogui.core.review.decisions import decision_overview
+
+    out = []
+    for c in decision_overview(session):
+        d = dataclasses.asdict(c)
+        d["grip_force_n"] = list(c.grip_force_n)
+        out.append(
+            {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in d.items()}
+        )
+    return out
 
 
 def _references(session, calibration_of: dict) -> list[dict[str, Any]]:
@@ -259,6 +278,16 @@ def render(summary: dict[str, Any]) -> str:
             f"  predictions {m['predictions']:,} by {m['name'] or 'model'} "
             f"(id {m['model_id']}) in {m['trials']:,} trial(s)"
         )
+    for c in summary.get("adaptive", []):
+        if c["decided"]:
+            out.append(
+                f"  adaptive {c['label']}: decided before contact in {c['decided']}/"
+                f"{c['trials']} ({c['right']} right), {1000 * c['time_s']:.0f} ms after CLOSE "
+                f"began, fingers at {c['opening_mm']:.1f} mm, {c['distance_mm']:.1f} mm before "
+                f"contact; grip {', '.join(f'{f:g}' for f in c['grip_force_n'])} N"
+            )
+        else:
+            out.append(f"  adaptive {c['label']}: never decided before contact ({c['trials']})")
     if summary.get("raw_counts"):
         out.append("calibration: none, raw counts (recorded with --no-calibration)")
     for ref in summary.get("references", []):

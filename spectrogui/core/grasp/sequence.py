@@ -797,6 +797,7 @@ class GraspSequence:
             "decision_belief": None if decided is None else round(decided[1], 6),
             "decision_opening_mm": None if decided is None else round(decided[2], 3),
             "decision_time_s": None if decided is None else round((decided[3] - t0) / 1e9, 4),
+            "decision_t_ns": None if decided is None else int(decided[3]),
             "decided_before_contact": before_contact,
             "grip_force_n": profile.grip_force_n,
             "profile": profile_of,

@@ -60,6 +60,9 @@ class TrialData:
     end_s: float
     requested_kind: str = RAW
     annotations_key: tuple = field(default=(), compare=False)
+    #: An adaptive grasp's decision: ``{"class", "belief", "opening_mm", "t_s",
+    #: "before_contact", "grip_force_n"}`` (``t_s`` from the trial start), else None.
+    decision: dict | None = None
 
     @property
     def trial_id(self) -> int:
@@ -207,4 +210,23 @@ def load_trial(
         end_s=float(to_seconds(end_ns, origin)),
         requested_kind=kind,
         annotations_key=key,
+        decision=decision_point(session, info),
     )
+
+
+def decision_point(session: Session, info: TrialInfo) -> dict | None:
+    """The adaptive grasp's decision in trial ``info`` from its attributes (None when the
+    trial was not adaptive or never decided)."""
+    from spectrogui.core.session.importers import trial_attributes
+
+    a = trial_attributes(session).get(info.id, {})
+    if a.get("decision_t_ns") is None:
+        return None
+    return {
+        "class": a.get("decided_class"),
+        "belief": a.get("decision_belief"),
+        "opening_mm": a.get("decision_opening_mm"),
+        "t_s": (int(a["decision_t_ns"]) - info.start_ns) / 1e9,
+        "before_contact": bool(a.get("decided_before_contact")),
+        "grip_force_n": a.get("grip_force_n"),
+    }

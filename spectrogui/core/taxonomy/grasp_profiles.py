@@ -29,9 +29,9 @@ __all__ = [
     "DEFAULT_KEY",
 ]
 
-#: The Robotiq 2F-85's grip force range, N.
-MIN_GRIP_FORCE_N = 20.0
-MAX_GRIP_FORCE_N = 235.0
+# The Robotiq 2F-85's grip force range, N (the gripper interface's).
+from spectrogui.devices.base import MAX_GRIP_FORCE_N, MIN_GRIP_FORCE_N  # noqa: E402
+
 #: The class id an open-set model reports for spectra unlike all training data.
 UNKNOWN_CLASS = "unknown"
 #: The key of the default profile in a taxonomy's ``[profiles]`` table.

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from spectrogui.devices.base import (
+    MIN_GRIP_FORCE_N,
     Arm,
     ArmState,
     Camera,
@@ -352,13 +353,15 @@ class ReplayGripper(Gripper):
         """Stop reporting."""
         self._state = DeviceState.CLOSED
 
-    def activate(self, timeout_s: float = 5.0) -> None:
+    def activate(self, timeout_s: float = 20.0) -> None:
         """Refused: a replay takes no commands."""
         raise DeviceConfigError(
             "a replayed gripper takes no commands.", device=self.name, hint=_NO_COMMANDS
         )
 
-    def move(self, opening_mm: float, *, speed: float = 1.0, force_n: float = 5.9) -> None:
+    def move(
+        self, opening_mm: float, *, speed: float = 1.0, force_n: float = MIN_GRIP_FORCE_N
+    ) -> None:
         """Refused: a replay takes no commands."""
         raise DeviceConfigError(
             "a replayed gripper takes no commands.", device=self.name, hint=_NO_COMMANDS

@@ -156,6 +156,7 @@ class TimelineView(pg.GraphicsLayoutWidget):
             for curve in (self.opening_curve, self.force_curve, self.z_curve):
                 curve.setData([], [])
             self._draw_bands([])
+            self._draw_decision(None)
             self._draw_excluded([], 0.0)
             self.message.setText("No trial selected")
             return
@@ -185,6 +186,7 @@ class TimelineView(pg.GraphicsLayoutWidget):
         for plot in self.plots[1:]:
             plot.enableAutoRange("y", True)
         self._draw_bands(data.phases)
+        self._draw_decision(data.decision)
         self._draw_excluded(data.excluded_spans, data.end_s)
         start = min(0.0, float(data.t_s[0]) if len(data.t_s) else 0.0)
         end = max(data.end_s, float(data.t_s[-1]) if len(data.t_s) else 0.0, start + 1e-3)
@@ -235,6 +237,38 @@ class TimelineView(pg.GraphicsLayoutWidget):
                 fill=pg.mkBrush(255, 255, 255, 170),
             )
             self._band_items.extend([edge, label])
+
+    def _draw_decision(self, decision: dict | None) -> None:
+        """The adaptive grasp's decision point: a line on every plot, labelled on the
+        spectra (class, belief, opening, before contact or not)."""
+        for item in getattr(self, "_decision_items", []):
+            item.getViewBox() and item.getViewBox().removeItem(item)
+        self._decision_items = []
+        #: The text of the decision marker ("" without one), for tests and tooltips.
+        self.decision_text = ""
+        if decision is None:
+            return
+        when = "before contact" if decision["before_contact"] else "after contact"
+        self.decision_text = (
+            f"decided {decision['class']} ({100 * (decision['belief'] or 0):.0f}%) at "
+            f"{decision['opening_mm']:.1f} mm, {when}: {decision['grip_force_n']:g} N"
+        )
+        pen = pg.mkPen("#d81b60", width=2)
+        for plot in self.plots:
+            line = pg.InfiniteLine(decision["t_s"], angle=90, movable=False, pen=pen)
+            line.setZValue(15)
+            line.setToolTip(self.decision_text)
+            plot.addItem(line, ignoreBounds=True)
+            self._decision_items.append(line)
+        label = pg.InfLineLabel(
+            self._decision_items[0],
+            self.decision_text,
+            position=0.85,
+            anchor=(0, 0),
+            color="#d81b60",
+            fill=pg.mkBrush(255, 255, 255, 200),
+        )
+        self._decision_items.append(label)
 
     def _draw_excluded(self, spans, end_s: float) -> None:
         key = [(round(a, 6), round(b, 6)) for a, b in spans]
