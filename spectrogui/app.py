@@ -151,6 +151,7 @@ def build_context(
     _add_collection(ctx, **_rig_config_collection(the_rig))
     ctx.live = _live_classification(ctx)
     station.follow_replayed_trials(ctx.live)  # a replayed trial starts a new belief
+    ctx.collection.decision = ctx.live.decision_since  # what an adaptive grasp asks
     return ctx
 
 
@@ -193,8 +194,9 @@ def _rig_config_collection(rig: Rig) -> dict:
     }
 
 
-def _motion(settings: SettingsStore, limits: dict | None = None):
-    """The grasp settings from ``settings`` (and the rig's speed/force limits)."""
+def _motion(settings: SettingsStore, limits: dict | None = None, profiles=None):
+    """The grasp settings from ``settings`` (and the rig's speed/force limits); adaptive
+    grasps use ``profiles()`` (the taxonomy's grasp profiles)."""
 
     def motion() -> dict:
         kw = {
@@ -203,6 +205,10 @@ def _motion(settings: SettingsStore, limits: dict | None = None):
             "grip_speed": settings["sequence.grip_speed"].value,
             "check_held": settings["sequence.check_held"].value,
         }
+        if settings["sequence.adaptive"].value:
+            kw["adaptive"] = True
+            kw["force_cap_n"] = settings["sequence.force_cap_n"].value
+            kw["profiles"] = profiles() if profiles is not None else None
         kw.update(limits or {})
         if "max_speed_m_s" in kw:
             kw["speed_m_s"] = min(kw["speed_m_s"], kw["max_speed_m_s"])
@@ -253,7 +259,7 @@ def _add_collection(
         ctx.recording,
         ctx.waypoints,
         taxonomy=lambda: ctx.taxonomy.taxonomy,
-        motion=_motion(ctx.settings, limits),
+        motion=_motion(ctx.settings, limits, lambda: ctx.taxonomy.taxonomy.profiles),
         calibration=ctx.calibration,
         place=station.place,
     )

@@ -195,6 +195,23 @@ def make_settings(path: Path | None) -> SettingsStore:
                 description="Closing speed, 0-1 of the gripper's maximum.",
             ),
             Setting(
+                "sequence.adaptive",
+                False,
+                label="Adaptive grasp",
+                description="Close slowly while the live classifier decides; a decision "
+                "before contact grips with that class's grasp profile, else the gentlest.",
+            ),
+            Setting(
+                "sequence.force_cap_n",
+                235.0,
+                minimum=20.0,
+                maximum=235.0,
+                unit="N",
+                label="Grip force cap",
+                description="The highest grip force an adaptive grasp may use; a grasp "
+                "profile above it is refused.",
+            ),
+            Setting(
                 "sequence.check_held",
                 True,
                 label="Fail if the object slips",

@@ -104,6 +104,8 @@ class CollectionControl:
         self.calibration = calibration
         self.place = place
         self.run: PlanRun | None = None
+        #: ``decision(since_ns)`` of the live classifier, asked by adaptive grasps.
+        self.decision: Callable[[int], tuple[str, float] | None] | None = None
 
     @property
     def simulated(self) -> bool:
@@ -154,6 +156,7 @@ class CollectionControl:
                 place=self.place,
                 config_source=self.sequence_config,
             )
+            self.run.sequence.decision = self.decision
         except Exception:
             if started_here:
                 rec.stop()

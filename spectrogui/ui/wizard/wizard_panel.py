@@ -88,6 +88,15 @@ class WizardPanel(QtWidgets.QWidget):
         )
         self.check_held.setObjectName("checkHeld")
         self.check_held.setToolTip(settings["sequence.check_held"].description)
+        self.adaptive = bind(
+            settings["sequence.adaptive"],
+            QtWidgets.QCheckBox("Adaptive grasp: decide before squeezing"),
+        )
+        self.adaptive.setObjectName("adaptiveGrasp")
+        self.adaptive.setToolTip(settings["sequence.adaptive"].description)
+        self.force_cap = bind(settings["sequence.force_cap_n"], QtWidgets.QDoubleSpinBox())
+        self.force_cap.setObjectName("forceCap")
+        self.force_cap.setToolTip(settings["sequence.force_cap_n"].description)
         self.session_path = QtWidgets.QLineEdit()
         self.session_path.setObjectName("wizardSessionPath")
         self.session_path.setPlaceholderText("Session file for this plan")
@@ -207,6 +216,8 @@ class WizardPanel(QtWidgets.QWidget):
         motion.addRow("Hold lifted", self.hold)
         motion.addRow("Finger speed", self.grip_speed)
         motion.addRow("", self.check_held)
+        motion.addRow("", self.adaptive)
+        motion.addRow("Grip force cap", self.force_cap)
         pl.addLayout(motion)
         drow = QtWidgets.QHBoxLayout()
         drow.addWidget(self.dry_button)
