@@ -121,11 +121,14 @@ def build_context(
     camera_fps: float = 30.0,
     replay_speed: float = 1.0,
     replay_loop: bool = False,
+    model_path: str | os.PathLike | None = None,
+    demo: bool = False,
 ) -> AppContext:
     """Build the app for ``rig``: "sim" (the simulated rig), "emulated" (real gripper and arm
     drivers against protocol emulators), "replay:SESSION" (a recorded session played at
     ``replay_speed``, looping with ``replay_loop``) or the path of a rig file. Nothing is
-    started yet.
+    started yet. ``model_path``: a model file the live classifier uses from the start;
+    ``demo``: the window opens as the demo workspace (live belief and banner large).
 
     Raises ValueError (``RigConfigError``) for a bad rig file and ``DeviceError`` when the
     emulated rig cannot start; both carry a one-line message.
@@ -152,6 +155,15 @@ def build_context(
     ctx.live = _live_classification(ctx)
     station.follow_replayed_trials(ctx.live)  # a replayed trial starts a new belief
     ctx.collection.decision = ctx.live.decision_since  # what an adaptive grasp asks
+    ctx.demo = bool(demo)
+    if model_path is not None:
+        from spectrogui.core.model.model_file import load_model
+
+        try:
+            ctx.live.set_model(load_model(model_path))
+        except BaseException:
+            station.close()
+            raise
     return ctx
 
 

@@ -44,6 +44,17 @@ def build_parser() -> argparse.ArgumentParser:
         help="replay speed, times real time (default 1; --rig replay:SESSION only)",
     )
     p.add_argument(
+        "--model",
+        metavar="MODEL",
+        help="classify live with this model file (.sgmodel) from the start",
+    )
+    p.add_argument(
+        "--demo",
+        action="store_true",
+        help="demo workspace: the live belief chart and decision banner raised and large "
+        "(e.g. --rig replay:SESSION --model MODEL --demo)",
+    )
+    p.add_argument(
         "--loop",
         action="store_true",
         help="replay the session again and again (--rig replay:SESSION only)",
@@ -127,6 +138,8 @@ def main(argv: list[str]) -> int:
             spectrometer_rate_hz=args.rate,
             replay_speed=args.speed,
             replay_loop=args.loop,
+            model_path=args.model,
+            demo=args.demo,
         )
     except (ValueError, DeviceError, SessionError) as err:
         print(f"spectrogui: {err}", file=sys.stderr)

@@ -1,0 +1,34 @@
+"""The demo workspace: ``spectrogui --rig replay:SESSION --model MODEL --demo`` opens with
+the model classifying the replayed spectra and the live belief chart and banner large."""
+
+from __future__ import annotations
+
+from spectrogui.core.model.model_file import save_model
+
+from ..test_live_classification import model  # noqa: F401  (fixture)
+
+
+def test_demo_workspace_replays_with_the_model_loaded_and_the_live_panel_large(
+    qtbot,
+    open_window,
+    tmp_path,
+    model,  # noqa: F811
+):
+    from spectrogui.cli import main  # the --record path makes a short session to replay
+
+    src = tmp_path / "src.sgsession"
+    assert (
+        main(["record", "--sim", "--seconds", "1", "--out", str(src), "--label", "banana/real"])
+        == 0
+    )
+    save_model(model, tmp_path / "m.sgmodel")
+    win = open_window(
+        rig=f"replay:{src}", replay_loop=True, model_path=tmp_path / "m.sgmodel", demo=True
+    )
+    dock = win.docks["live"]
+    qtbot.waitUntil(lambda: dock.isVisible() and dock.height() > 0.3 * win.height(), timeout=5000)
+    assert win.ctx.live.model is not None
+    assert win.ctx.rig.spectrometer.identity.backend == "replay"
+    qtbot.waitUntil(
+        lambda: win.ctx.live.snapshot().state in ("classifying", "decided"), timeout=15000
+    )
