@@ -39,7 +39,7 @@ class PredictionLog:
 
 
 @pytest.fixture(scope="module")
-def recorded(tmp_path_factory, model):  # noqa: F811
+def recorded(tmp_path_factory, live_model):
     """A short recording: two manual trials (about 0.6 s each) of two objects in the
     fingers, with the live engine storing its predictions, at 100 spectra/s."""
     tmp = tmp_path_factory.mktemp("replay")
@@ -47,7 +47,7 @@ def recorded(tmp_path_factory, model):  # noqa: F811
     try:
         rig.calibrate()
         rig.recorder.add_calibration(rig.flow.calibration)
-        rig.live.set_model(model)
+        rig.live.set_model(live_model)
         w = rig.world
         w.tcp_pose = w.GRASP
         for label in ("banana/real", "green apple/fake"):
