@@ -23,18 +23,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 
 class _Log:
-    last_trial_start_ns = None
-
     def __init__(self) -> None:
         self.lock = threading.Lock()
         self.rows: list[tuple[int, str | None]] = []
 
-    def add_model(self, *a) -> None:
-        pass
-
-    def add_prediction(self, t_ns, seq, model_id, p, belief, decision) -> None:
+    def add_prediction(self, prediction) -> None:
         with self.lock:
-            self.rows.append((int(seq), decision))
+            self.rows.append((int(prediction.spectrum_seq), prediction.decision))
 
 
 def main() -> int:
@@ -71,7 +66,7 @@ def main() -> int:
         span_s = (s.time_span()[1] - s.time_span()[0]) / 1e9
     station = build_station(f"replay:{path}", replay_speed=args.speed)
     log = _Log()
-    live = LiveClassification(station.hub, station.calibration, recorder=lambda: log)
+    live = LiveClassification(station.hub, station.calibration, predictions=log)
     live.set_model(model)
     station.follow_replayed_trials(live)
     t0 = time.perf_counter()

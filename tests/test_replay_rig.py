@@ -24,18 +24,20 @@ from .waiting import wait_for
 class PredictionLog:
     """Collects what the live engine hands a recorder (the recorder's interface)."""
 
-    last_trial_start_ns = None
-
     def __init__(self) -> None:
         self.lock = threading.Lock()
         self.rows: list[tuple] = []
 
-    def add_model(self, model_id, name, classes) -> None:
-        self.classes = list(classes)
-
-    def add_prediction(self, t_ns, seq, model_id, p, belief, decision) -> None:
+    def add_prediction(self, prediction) -> None:
         with self.lock:
-            self.rows.append((seq, np.array(p), np.array(belief), decision))
+            self.rows.append(
+                (
+                    prediction.spectrum_seq,
+                    np.array(prediction.probabilities),
+                    np.array(prediction.belief),
+                    prediction.decision,
+                )
+            )
 
 
 @pytest.fixture(scope="module")
@@ -99,7 +101,7 @@ def _settled(live):
 def _replay(path, model, speed):  # noqa: F811
     station = build_station(f"replay:{path}", replay_speed=speed)
     log = PredictionLog()
-    live = LiveClassification(station.hub, station.calibration, recorder=lambda: log)
+    live = LiveClassification(station.hub, station.calibration, predictions=log)
     live.set_model(model)
     station.follow_replayed_trials(live)
     try:

@@ -397,7 +397,11 @@ def _run(args, owned: list) -> int:
         from spectrogui.core.model.live_engine import LiveClassification
 
         live = LiveClassification(
-            hub, lambda: calibrating.calibration, recorder=lambda: recorder, taxonomy=taxonomy
+            hub,
+            lambda: calibrating.calibration,
+            predictions=recorder,
+            phases=recorder.timeline,
+            taxonomy=taxonomy,
         )
         live.set_model(model)
         seq.decision = live.decision_since
