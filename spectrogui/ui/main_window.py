@@ -39,7 +39,7 @@ __all__ = ["MainWindow", "DockArea"]
 
 DISPLAY_HZ = 30
 STATUS_EVERY_TICKS = 6  # status bar and panels at 5 Hz: numbers people read, not watch
-LAYOUT_VERSION = 2  # 2: wizard, labelling, waypoints, live and training docks
+LAYOUT_VERSION = 3  # 3: STOP bar, tabbed left docks, scrolling panes
 
 
 class MainWindow(QtWidgets.QMainWindow):
@@ -89,28 +89,39 @@ class MainWindow(QtWidgets.QMainWindow):
         #: Keyboard shortcuts that stop the arm anywhere in the window (:meth:`add_stop_key`).
         self.stop_keys: list[QtGui.QShortcut] = []
         self._tabs_pending = False
+        self.stop_bar = self._make_stop_bar()
         self._build_menus()
         self.add_dock("scene", "Scene camera", self.scene_view, DockArea.RIGHT)
         self.add_dock("endoscope", "Endoscope camera", self.endoscope_view, DockArea.RIGHT)
         self.add_dock("calibration", "Calibration", self.calibration_panel, DockArea.LEFT)
-        self.add_dock("device", "Spectrometer", self.device_panel, DockArea.LEFT)
+        self.add_dock(
+            "device", "Spectrometer", self.device_panel, DockArea.LEFT, tab_with="calibration"
+        )
         self.add_dock("recording", "Recording", self.recording_panel, DockArea.LEFT)
         self.sim_panel: SimTablePanel | None = None
         if ctx.world is not None:
             self.sim_panel = SimTablePanel(ctx.world, ctx.manual)
-            self.add_dock("sim", "Simulated table", self.sim_panel, DockArea.LEFT)
+            self.add_dock(
+                "sim", "Simulated table", self.sim_panel, DockArea.LEFT, tab_with="recording"
+            )
 
         self.status = DeviceStatusBar(ctx.hub.streams)
         self.setStatusBar(self.status)
         self.wizard, self.labelling_panel, self.waypoints_panel = install_wizard(self, ctx)
         self.training_tab, self.live_panel = install_training_and_live(self, ctx)
         install_help(self, ctx)  # Help > About SpectroGUI, Open log file
-        self.resize(1400, 860)
+        self._fit_screen()
         self._restore_layout()
 
         self.display_timer = QtCore.QTimer(self)
         self.display_timer.setInterval(int(1000 / DISPLAY_HZ))
         self.display_timer.timeout.connect(self.refresh)
+
+    def _fit_screen(self) -> None:
+        """Start at 1400x860 or the screen's free area, whichever is smaller."""
+        screen = self.screen() or QtGui.QGuiApplication.primaryScreen()
+        free = screen.availableGeometry() if screen is not None else QtCore.QRect(0, 0, 1400, 860)
+        self.resize(min(1400, free.width()), min(860, free.height()))
 
     # -- construction ----------------------------------------------------------------------
     def add_dock(
@@ -133,7 +144,9 @@ class MainWindow(QtWidgets.QMainWindow):
         area = DockArea(area)
         dock = QtWidgets.QDockWidget(title, self)
         dock.setObjectName(f"dock_{key}")  # saveState() identifies docks by objectName
-        dock.setWidget(widget)
+        # A pane scrolls inside its dock rather than forcing its full height on the window:
+        # the window then fits a 1366x768 screen with every pane reachable.
+        dock.setWidget(_scrolling(widget))
         # Tabs are made once the window is shown (_apply_tabs): QMainWindow (Qt 6.x) leaves
         # stale, visible tab bars behind when docks of several areas are tabified before.
         self.addDockWidget(self._dock_home[tab_with][0].qt if tab_with else area.qt, dock)
@@ -161,6 +174,15 @@ class MainWindow(QtWidgets.QMainWindow):
         self._menus[plain] = created
         return created
 
+    def add_stop_button(self, button: QtWidgets.QAbstractButton) -> None:
+        """Put ``button`` (the arm's STOP) into the window's STOP bar: a fixed bar above
+        the panes that cannot be closed, moved or scrolled away."""
+        button.setParent(None)
+        button.setSizePolicy(
+            QtWidgets.QSizePolicy.Policy.Expanding, QtWidgets.QSizePolicy.Policy.Fixed
+        )
+        self.stop_bar.addWidget(button)
+
     def add_stop_key(self, key: str | QtGui.QKeySequence, stop: Callable[[], None]):
         """Make ``key`` call ``stop`` anywhere in the window (the arm's Stop: Esc, Space;
         a text field with focus keeps its own keys). Returns the shortcut, also kept in
@@ -175,6 +197,18 @@ class MainWindow(QtWidgets.QMainWindow):
         """Call ``hook()`` when the window shuts down, before the context stops its threads
         and devices (a pane stops its timers and workers there). Hooks run once, in order."""
         self._shutdown_hooks.append(hook)
+
+    def _make_stop_bar(self) -> QtWidgets.QToolBar:
+        """The STOP bar: a toolbar at the top that has no close, move or hide handle."""
+        bar = QtWidgets.QToolBar("STOP", self)
+        bar.setObjectName("stopBar")
+        bar.setMovable(False)
+        bar.setFloatable(False)
+        bar.toggleViewAction().setVisible(False)
+        bar.toggleViewAction().setEnabled(False)  # not in the window's context menu
+        bar.setContextMenuPolicy(QtCore.Qt.ContextMenuPolicy.PreventContextMenu)
+        self.addToolBar(QtCore.Qt.ToolBarArea.TopToolBarArea, bar)
+        return bar
 
     def _build_menus(self) -> None:
         for name in ("File", "View", "Calibration", "Recording", "Help"):
@@ -310,6 +344,13 @@ class MainWindow(QtWidgets.QMainWindow):
             self._tabs_pending = False
             self._apply_tabs()
 
+    def createPopupMenu(self) -> QtWidgets.QMenu:  # noqa: N802 (Qt API)
+        """The panes' context menu, without an entry that would hide the STOP bar."""
+        menu = super().createPopupMenu()
+        if menu is not None:
+            menu.removeAction(self.stop_bar.toggleViewAction())
+        return menu
+
     def _default_sizes(self) -> None:
         """Camera column wide enough for 4:3 video, control column for the forms."""
         horizontal = QtCore.Qt.Orientation.Horizontal
@@ -391,3 +432,13 @@ class MainWindow(QtWidgets.QMainWindow):
                 view.show_message(st.error)
         self.status.update_stats(stats, hub.identities())
         self.device_panel.show_applied(*hub.spectrometer_settings())
+
+
+def _scrolling(widget: QtWidgets.QWidget) -> QtWidgets.QScrollArea:
+    """``widget`` in a frameless scroll area that resizes it (its pane's dock content)."""
+    area = QtWidgets.QScrollArea()
+    area.setObjectName(f"scroll_{widget.objectName() or type(widget).__name__}")
+    area.setWidgetResizable(True)
+    area.setFrameShape(QtWidgets.QFrame.Shape.NoFrame)
+    area.setWidget(widget)
+    return area

@@ -52,6 +52,10 @@ class PaneHost(Protocol):
         """The menu-bar menu ``name``, created (before Help) when it does not exist."""
         ...
 
+    def add_stop_button(self, button: QtWidgets.QAbstractButton) -> None:
+        """Put ``button`` into the window's fixed STOP bar (always visible)."""
+        ...
+
     def add_stop_key(
         self, key: str | QtGui.QKeySequence, stop: Callable[[], None]
     ) -> QtGui.QShortcut:

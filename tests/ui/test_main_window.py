@@ -279,11 +279,12 @@ def test_reset_layout_puts_floated_and_closed_panes_back_in_their_tabs(qtbot, op
     win = open_window()
     groups = visible_tab_groups(win)
     assert (
-        {"Recording", "Grasp wizard"} in groups
+        {"Recording", "Simulated table", "Grasp wizard"} in groups
+        and {"Calibration", "Spectrometer"} in groups
         and {"Live classification", "Training"} in groups
         and {"Endoscope camera", "Labelling", "Waypoints"} in groups
     )
-    assert len(groups) == 3, f"stray tab bars on screen: {groups}"
+    assert len(groups) == 4, f"stray tab bars on screen: {groups}"
     win.docks["wizard"].setFloating(True)
     win.docks["labelling"].close()
     win.docks["training"].setFloating(True)
@@ -292,6 +293,7 @@ def test_reset_layout_puts_floated_and_closed_panes_back_in_their_tabs(qtbot, op
     )
     reset.trigger()
     assert not win.docks["wizard"].isFloating()
+    assert win.docks["wizard"].isVisibleTo(win), "Reset layout keeps the wizard shown"
     assert win.docks["recording"] in win.tabifiedDockWidgets(win.docks["wizard"])
     assert win.docks["labelling"].isVisibleTo(win)
     assert win.docks["endoscope"] in win.tabifiedDockWidgets(win.docks["labelling"])
@@ -316,7 +318,7 @@ def test_an_installer_adds_a_pane_a_menu_and_a_stop_key_through_the_public_api(q
 
     notes = QtWidgets.QLabel("notes")
     dock = win.add_dock("notes", "Notes", notes, DockArea.RIGHT, tab_with="scene")
-    assert win.docks["notes"] is dock and dock.widget() is notes
+    assert win.docks["notes"] is dock and dock.widget().widget() is notes
     view = [a.text() for a in win.menu("View").actions()]
     assert view.index("Notes") < view.index("Reset layout"), "its toggle is among the panes'"
     tools = win.menu("Tools")
@@ -336,3 +338,15 @@ def test_an_installer_adds_a_pane_a_menu_and_a_stop_key_through_the_public_api(q
         assert "notes" in str(err)
     else:
         raise AssertionError("a second pane with the same key was accepted")
+
+
+def test_stop_sits_in_a_bar_that_cannot_be_closed_moved_or_hidden(qtbot, open_window):
+    win = open_window()
+    stop = win.wizard.stop_button
+    assert stop.parent() is not win.wizard and stop.isVisible() and stop.isEnabled()
+    assert win.stop_bar.isAncestorOf(stop) or stop.parentWidget() is win.stop_bar
+    assert not win.stop_bar.isMovable() and not win.stop_bar.isFloatable()
+    titles = [a.text() for a in win.createPopupMenu().actions()]
+    assert "STOP" not in titles and "Grasp wizard" in titles, titles
+    win.docks["wizard"].close()
+    assert stop.isVisible(), "closing the wizard pane leaves STOP on screen"

@@ -24,7 +24,8 @@ LIVE_SHORTCUT = "Ctrl+Shift+L"
 def _show_dock(dock: QtWidgets.QDockWidget) -> None:
     dock.show()
     dock.raise_()
-    dock.widget().setFocus()
+    pane = dock.widget()
+    (pane.widget() if isinstance(pane, QtWidgets.QScrollArea) else pane).setFocus()
 
 
 def install_training_and_live(win: PaneHost, ctx) -> tuple[TrainingTab, LivePanel | None]:

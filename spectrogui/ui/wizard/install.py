@@ -45,6 +45,7 @@ def install_wizard(window: PaneHost, ctx) -> WizardPanes:
 
     labelling.changed.connect(wizard.apply_label_change)
     wizard.trialShown.connect(labelling.set_current)
+    window.add_stop_button(wizard.stop_button)  # out of the dock: never scrolled away
     for key in STOP_KEYS:
         window.add_stop_key(key, wizard.stop)
     window.add_shutdown_hook(wizard.shutdown)
