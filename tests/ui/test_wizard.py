@@ -438,3 +438,82 @@ def test_the_wizard_drives_the_real_drivers_against_the_emulators(qtbot, open_wi
         assert (grip["object"] == 2).sum() > 5, "the Robotiq driver reported contact while closing"
     finally:
         s.close()
+
+
+#: Per phase STOP is pressed in: settings that make that phase last long enough to press
+#: it (arm speed m/s, hold s, finger speed) — the rest of the trial stays fast.
+_SLOW_IN = {
+    "HOME": ("0.2", "0.2", "1"),
+    "PRE_GRASP": ("0.2", "0.2", "1"),
+    "GRASP": ("0.2", "0.2", "1"),
+    "CLOSE": ("0.5", "0.2", "0.05"),
+    "LIFT": ("0.2", "0.2", "1"),
+    "HOLD": ("0.5", "1", "1"),
+    "LOWER": ("0.2", "0.2", "1"),
+    "RELEASE": ("0.5", "0.2", "0.05"),
+    "HOME return": ("0.2", "0.2", "1"),
+}
+
+
+def test_stop_in_every_phase_stores_what_the_wizard_shows_and_no_extra_trial(
+    qtbot, open_window, tmp_path
+):
+    """STOP in each phase of one trial, retrying after each: every stop the wizard reports
+    with data kept is one stored trial with the status it showed; a stop on the way back
+    to HOME leaves the trial completed and the plan complete (no retry, no extra trial)."""
+    win = open_window()
+    wiz = win.wizard
+    path = tmp_path / "stops.sgsession"
+    plan_by_clicks(qtbot, wiz, ["lemon/real"], 1, path)
+    assert wiz.stop_button.window() is win and wiz.stop_button.isVisible()
+    click(qtbot, wiz.begin_button)
+    shown: list[str] = []  # the status the wizard showed for each stored trial
+    ended: list[str] = []
+    wiz.trialEnded.connect(ended.append)
+    first = True
+    for target, (speed, hold, grip) in _SLOW_IN.items():
+        type_value(qtbot, wiz.speed, speed)
+        type_value(qtbot, wiz.hold, hold)
+        type_value(qtbot, wiz.grip_speed, grip)
+        wiz.refresh()
+        if first:
+            click(qtbot, wiz.start_button)
+            click(qtbot, wiz.confirm_yes)
+            first = False
+        else:
+            click(qtbot, wiz.retry_button)
+        seq = wiz.run.sequence
+        phase, returning = target.split()[0], target.endswith("return")
+        qtbot.waitUntil(
+            lambda: seq.phase == phase and (seq.phase_index > 0) == (returning or phase != "HOME"),
+            timeout=30000,
+        )
+        n = len(ended)
+        qtbot.mousePress(wiz.stop_button, LEFT)  # STOP acts on press
+        qtbot.mouseRelease(wiz.stop_button, LEFT)
+        qtbot.waitUntil(lambda: len(ended) > n, timeout=10000)
+        wiz.refresh()
+        text = wiz.attention_text.text()
+        assert wiz.attention_box.isVisible(), target
+        assert "Nothing moves until you confirm" in text, target
+        if returning:
+            assert ended[-1] == "completed", "the trial had ended at RELEASE"
+            assert "stored completed" in text and "arm stopped before HOME" in text
+            assert not wiz.retry_button.isEnabled(), "nothing to retry"
+            shown.append("completed")
+            click(qtbot, wiz.safe_button)
+            wiz.refresh()
+            assert wiz.place_label.text() == "Plan complete"
+            assert not wiz.attention_box.isVisible()
+        else:
+            assert ended[-1] == "aborted" and f"aborted in {phase}" in text, target
+            if phase in ("HOME", "PRE_GRASP", "GRASP"):
+                assert "Nothing was recorded" in text, target
+            else:
+                assert "Its data is kept" in text, target
+                shown.append("aborted")
+            click(qtbot, wiz.safe_button)
+            wiz.refresh()
+    wiz.trialEnded.disconnect(ended.append)
+    assert trial_statuses(qtbot, win, path) == shown
+    assert shown == ["aborted"] * 5 + ["completed"]

@@ -415,8 +415,10 @@ class PlanRun:
             self._settled = result
             self._running_entry = None
             self.last_result = result
-            self.status[entry.index] = result.status
-            if result.status == "completed":
+            # What the session stored: a stop on the way back to HOME leaves the trial
+            # completed (it was, at RELEASE); only motion waits for a confirmation.
+            self.status[entry.index] = result.stored_status
+            if result.stored_status == "completed":
                 self.durations.append(result.duration_s)
             self._trials_ended += 1
             self._bump()

@@ -126,7 +126,10 @@ class SequenceResult:
     """How one run ended: ``status`` "completed", "aborted" or "failed"; ``reason`` (empty
     when completed); ``phase`` in which it ended; ``trial_id`` of the recorded trial (None
     without a recorder or if it was never written); ``snapshots`` ``{phase: (stream, t_ns)}``
-    of the frames marked; ``duration_s`` of the run in seconds."""
+    of the frames marked; ``duration_s`` of the run in seconds; ``trial_status``: the
+    status the trial was stored with (None when none was stored). It differs from
+    ``status`` after a stop on the way back to HOME: the trial ended "completed" at
+    RELEASE, the run "aborted" (the arm stopped; motion waits for a confirmation)."""
 
     status: str
     reason: str
@@ -134,6 +137,12 @@ class SequenceResult:
     trial_id: int | None
     snapshots: dict = field(default_factory=dict)
     duration_s: float = 0.0
+    trial_status: str | None = None
+
+    @property
+    def stored_status(self) -> str:
+        """The trial's status as the session stores it (the run's when none was stored)."""
+        return self.trial_status or self.status
 
 
 @dataclass
@@ -306,6 +315,7 @@ class GraspSequence:
         self._thread: threading.Thread | None = None
         self._trial_future = None
         self._trial_open = False
+        self._trial_status: str | None = None  # how the running trial was stored
         self._trial: dict = {}
         self._reason = ""
         self._gripped = False  # CLOSE ended on the object: LIFT..LOWER check it stays held
@@ -321,6 +331,12 @@ class GraspSequence:
     def phase(self) -> str | None:
         """The phase in progress ("CLOSE", ...) or the one the last run ended in."""
         return self._phase
+
+    @property
+    def phase_index(self) -> int:
+        """Index of :attr:`phase` in :data:`PHASES` (the return to HOME is the last; -1
+        before the first run)."""
+        return self._phase_index
 
     @property
     def result(self) -> SequenceResult | None:
@@ -519,6 +535,7 @@ class GraspSequence:
     def _run(self, trial: dict) -> None:
         t0 = time.monotonic()
         self._gripped = False
+        self._trial_status = None
         snapshots: dict = {}
         status, reason = "completed", ""
         try:
@@ -556,7 +573,13 @@ class GraspSequence:
             except Exception:
                 trial_id = None
         result = SequenceResult(
-            status, reason, self._phase, trial_id, snapshots, time.monotonic() - t0
+            status,
+            reason,
+            self._phase,
+            trial_id,
+            snapshots,
+            time.monotonic() - t0,
+            self._trial_status,
         )
         with self._lock:
             self._result = result
@@ -590,6 +613,7 @@ class GraspSequence:
             if not self._trial_open:
                 return
             self._trial_open = False
+            self._trial_status = status
         try:
             self.recorder.stop_trial(status, reason)
         except Exception as err:

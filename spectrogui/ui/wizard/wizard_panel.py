@@ -487,6 +487,19 @@ class WizardPanel(QtWidgets.QWidget):
         )
 
     # -- display (the window's timer) ----------------------------------------------------------
+    def _show_stopped_after_trial(self, next_trial: int | None) -> None:
+        """STOP came after the trial was stored (on the way back to HOME): nothing to retry
+        or skip, only motion to allow again."""
+        self.attention_text.setText(
+            "The last trial is stored completed; the arm stopped before HOME. "
+            "Nothing moves until you confirm it is safe"
+            + (f" (trial {next_trial} is next)." if next_trial else ".")
+        )
+        self.safe_button.setEnabled(True)
+        self.retry_button.setEnabled(False)
+        self.skip_button.setEnabled(False)
+        self.attention_box.show()
+
     def refresh(self) -> None:
         """Show the run's state if it changed; call often (it only reads)."""
         run = self.run
@@ -523,9 +536,12 @@ class WizardPanel(QtWidgets.QWidget):
         if snap.trials_ended > self._ended_seen:
             self._ended_seen = snap.trials_ended
             result = snap.last_result
-            self.trialEnded.emit(result.status)
-            if result.status == "completed":
-                self._say(f"Trial completed in {result.duration_s:.1f} s.")
+            self.trialEnded.emit(result.stored_status)
+            if result.stored_status == "completed":
+                self._say(
+                    f"Trial completed in {result.duration_s:.1f} s."
+                    + (" The arm stopped before HOME." if result.status != "completed" else "")
+                )
             if snap.finished:
                 self.planFinished.emit()
         self.plan_table.show_progress(
@@ -544,8 +560,11 @@ class WizardPanel(QtWidgets.QWidget):
             self.prompt_label.setText("Close the plan, or begin another.")
             self.next_label.setText("")
             self.start_button.setEnabled(False)
-            self.attention_box.hide()
             self.phases.show_phase(len(PHASES))
+            if not snap.running and snap.needs_confirmation:
+                self._show_stopped_after_trial(None)
+            else:
+                self.attention_box.hide()
             return
         if entry != self._shown_entry:
             self._shown_entry = entry
@@ -572,6 +591,12 @@ class WizardPanel(QtWidgets.QWidget):
             self.prompt_label.setText(snap.prompt)
         self.next_label.setText("Next: " + snap.next_action)
         attention = not snap.running and snap.current_status in ("failed", "aborted")
+        if not snap.running and not attention and snap.needs_confirmation:
+            self._show_stopped_after_trial(entry.index + 1)
+            self.start_button.setEnabled(False)
+            return
+        self.retry_button.setEnabled(True)
+        self.skip_button.setEnabled(True)
         if attention:
             res = snap.last_result
             why = (
@@ -580,8 +605,13 @@ class WizardPanel(QtWidgets.QWidget):
                 else f"the last attempt {snap.current_status}"
             )
             locked = snap.needs_confirmation
+            kept = (
+                "Its data is kept."
+                if res is None or res.trial_status is not None
+                else "Nothing was recorded for it (it stopped before CLOSE)."
+            )
             self.attention_text.setText(
-                f"Trial {entry.index + 1} {why}. Its data is kept."
+                f"Trial {entry.index + 1} {why}. {kept}"
                 + (" Nothing moves until you confirm it is safe." if locked else "")
             )
             self.safe_button.setEnabled(locked)
