@@ -185,3 +185,53 @@ def test_ctrl_c_aborts_the_trial_in_progress_and_keeps_its_data(tmp_path):
         (trial,) = s.trials()
         assert trial.status == "aborted" and "Ctrl+C" in trial.reason
         assert trial.counts.get("spectrometer", 0) > 0
+
+
+def test_a_plan_records_its_trials_and_their_roll_not_the_idle_time_between_them(tmp_path):
+    """A 2x2 plan answered at an operator's pace (1.5 s idle before every trial, the
+    recording still open): the spectrometer stream holds at most 1.5x the trials'
+    spectra (a 0.25 s pre/post roll included), and ``info --json`` lists exactly 4 trials."""
+    import json
+
+    plan = write_plan(tmp_path / "plan.toml")
+    out = tmp_path / "idle.sgsession"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "spectrogui", "collect", "--plan", str(plan), "--out", str(out)]
+        + [*FAST, "--hold", "1.5", "--roll", "0.25"],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=ENV,
+    )
+    try:
+        seen, answered = "", 0
+        while chunk := os.read(proc.stdout.fileno(), 4096):  # the prompt has no newline
+            seen += chunk.decode(errors="replace")
+            while seen.count("press Enter") > answered:
+                time.sleep(1.5)  # the operator places the object: idle, recording open
+                proc.stdin.write("\n")
+                proc.stdin.flush()
+                answered += 1
+        proc.wait(timeout=60)
+        assert answered == 4, seen
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, proc.stderr.read()
+    with Session.open(out, read_only=True) as s:
+        trials = s.trials()
+        in_trials = sum(s.counts(t.id).get("spectrometer", 0) for t in trials)
+        total = s.counts().get("spectrometer", 0)
+    assert in_trials > 0 and total > in_trials, "the pre/post roll is stored too"
+    assert total <= 1.5 * in_trials, f"{total} spectra stored for {in_trials} in trials"
+    info = subprocess.run(
+        [sys.executable, "-m", "spectrogui", "info", str(out), "--json"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=ENV,
+    )
+    assert info.returncode == 0, info.stderr
+    assert len(json.loads(info.stdout)["trials"]) == 4

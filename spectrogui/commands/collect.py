@@ -1,9 +1,10 @@
 """``spectrogui collect``: run a dataset plan's grasps one after another, headless.
 
 ``spectrogui collect --rig sim|emulated|FILE --plan PLAN.toml --out SESSION [--yes]
-[--speed M/S] [--hold S] [--grip-speed F] [--rate HZ] [--frame-rate HZ] [--seed N]`` runs
+[--roll S | --record-all] [--speed M/S] [--hold S] [--grip-speed F] [--rate HZ] [--frame-rate HZ] [--seed N]`` runs
 every trial of the plan (see ``resources/example_plan.toml``) with the grasp sequence on the
-rig, recording every stream into SESSION. Before each trial (so also before the first
+rig, recording every stream into SESSION during each trial plus ``--roll`` seconds (0.5)
+before and after it; between trials nothing is written (``--record-all`` keeps everything). Before each trial (so also before the first
 motion) it asks on the terminal: "Place Kiwi (real), rotated 20°, then press Enter".
 ``--yes`` answers every prompt (allowed only on the simulated rig). On the simulated rig,
 placing the object is done for you (the simulated table gets the class's material). With a
@@ -96,6 +97,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="HZ",
         default=argparse.SUPPRESS,
         help="simulated spectrometer rate in spectra/s (default 100)",
+    )
+    parser.add_argument(
+        "--roll",
+        type=float,
+        default=0.5,
+        metavar="S",
+        help="seconds recorded before each trial's start and after its stop (default 0.5); "
+        "the time between trials is not recorded",
+    )
+    parser.add_argument(
+        "--record-all",
+        action="store_true",
+        help="record every stream all the time, also between trials",
     )
     parser.add_argument(
         "--frame-rate",
@@ -228,6 +242,9 @@ def _run(args, owned: list) -> int:
         return _fail(f"--rate must be between 0 and 20000 spectra/s, not {rate:g}.")
     if not (args.frame_rate >= 0 and args.frame_rate < float("inf")):
         return _fail(f"--frame-rate must be 0 or more frames/s, not {args.frame_rate:g}.")
+    roll = float(getattr(args, "roll", 0.5))
+    if not 0 <= roll < float("inf"):
+        return _fail(f"--roll must be 0 or more seconds, not {roll:g}.")
     problem = calibration_steps.check_arguments(args)
     if problem:
         return _fail(problem)
@@ -307,7 +324,12 @@ def _run(args, owned: list) -> int:
     settings = calibration_steps.spectrometer_settings(args, rate)
     calibration_steps.configure(hub, settings)
     stored = session.calibration()  # read now: once recording, the writer owns the session
-    recorder = Recorder(hub, session, frame_rate_hz=args.frame_rate or None)
+    recorder = Recorder(
+        hub,
+        session,
+        frame_rate_hz=args.frame_rate or None,
+        trial_roll_s=None if getattr(args, "record_all", False) else roll,
+    )
     current = {"tag": ""}
     print_lock = threading.Lock()
 

@@ -460,3 +460,33 @@ def test_record_command_imports_no_qt(tmp_path):
         env=dict(os.environ, QT_QPA_PLATFORM="offscreen"),
     )
     assert res.returncode == 0, res.stderr
+
+
+def test_trials_only_recording_stores_each_trial_with_its_roll_and_nothing_between(
+    hub, session, collector
+):
+    roll_ns = int(0.1e9)
+    rec = Recorder(hub, session, trial_roll_s=0.1)
+    rec.start()
+    hub.start()
+    assert wait_for(lambda: len(collector.of(SPECTRUM)) > 200)  # idle before the first trial
+    trials = []
+    for label in ("kiwi/real", "banana/fake"):
+        tid = rec.start_trial(label)
+        time.sleep(0.3)
+        rec.stop_trial("completed")
+        trials.append(tid)
+        n = len(collector.of(SPECTRUM))
+        assert wait_for(lambda n=n: len(collector.of(SPECTRUM)) > n + 200)  # idle after it
+    hub.stop()
+    assert rec.stop() is True
+    delivered = collector.of(SPECTRUM)
+    spans = [(t.start_ns - roll_ns, t.stop_ns + roll_ns) for t in map(session.trial, trials)]
+    wanted = [s for s in delivered if any(a <= s.t_ns < b for a, b in spans)]
+    rows = spectra_rows(session)
+    assert [(r[0], r[1]) for r in rows] == [(s.seq, s.t_ns) for s in wanted]
+    assert len(rows) < len(delivered) / 2, "the idle time is not stored"
+    assert rec.between_trials[SPECTRUM] == len(delivered) - len(rows), "counted, not lost"
+    assert rec.queue_depth == 0
+    for tid in trials:
+        assert len(session.spectra(tid)) > 0

@@ -27,6 +27,10 @@ log = logging.getLogger(__name__)
 
 __all__ = ["CollectionControl", "UnfinishedPlan", "find_unfinished"]
 
+#: Seconds a plan's recording keeps before each trial's start and after its stop; the time
+#: between trials (the operator placing the next object) and after the plan is not stored.
+PLAN_ROLL_S = 0.5
+
 
 @dataclass(frozen=True)
 class UnfinishedPlan:
@@ -140,6 +144,7 @@ class CollectionControl:
                     "created_by": "spectrogui grasp wizard",
                 },
                 calibration=cal.to_dict() if cal is not None else None,
+                trial_roll_s=PLAN_ROLL_S,  # a plan records its trials, not the idle time
             )
             started_here = True
         try:

@@ -113,6 +113,11 @@ class Recorder:
     ``jpeg_quality``: 0-100 for ``cv2.imencode``. ``retry_interval_s``: first wait before
     retrying a failed write (doubling up to 2 s). ``on_commit(committed)`` is called on the
     writer thread after each commit with this recorder's committed counts per stream.
+    ``trial_roll_s``: None records everything; a number records only the trials plus this
+    many seconds before each trial's start and after its stop (the pre/post roll), so a
+    plan's idle time between trials and after its end does not fill the disk; the samples
+    left out are counted in :attr:`between_trials`. Frames kept with :meth:`keep_frame`
+    (the sequence's snapshots) are stored whenever they come.
 
     A recorder records once: :meth:`start`, then :meth:`stop`. The session stays open (the
     owner closes it).
@@ -130,7 +135,10 @@ class Recorder:
         jpeg_quality: int = 90,
         retry_interval_s: float = 0.25,
         on_commit: Callable[[dict[str, int]], None] | None = None,
+        trial_roll_s: float | None = None,
     ) -> None:
+        if trial_roll_s is not None and not 0 <= float(trial_roll_s) < math.inf:
+            raise ValueError(f"trial_roll_s must be 0 or more seconds, not {trial_roll_s!r}")
         if not commit_interval_s > 0:
             raise ValueError(f"commit_interval_s must be > 0, not {commit_interval_s!r}")
         if not 0 <= int(jpeg_quality) <= 100:
@@ -151,6 +159,13 @@ class Recorder:
         self._committed = dict.fromkeys(streams, 0)
         self._decimated = dict.fromkeys(streams, 0)
         self._unstored = dict.fromkeys(streams, 0)
+        # Trials-only recording (writer side): samples outside [keep_from, keep_until) wait
+        # in a pre-roll buffer of roll_ns, then are counted in _outside.
+        self._roll_ns = None if trial_roll_s is None else int(float(trial_roll_s) * 1e9)
+        self._preroll: dict[str, deque[Sample]] = {s: deque() for s in streams}
+        self._keep_from_ns = _FOREVER
+        self._keep_until_ns = _NEVER
+        self._outside = dict.fromkeys(streams, 0)
         self._base: dict[str, int] = dict.fromkeys(streams, 0)
         self._queue: deque = deque()
         self._in_lock = threading.Lock()  # the hub callback vs. stop()
@@ -536,10 +551,19 @@ class Recorder:
         return dict(self._decimated)
 
     @property
+    def between_trials(self) -> dict[str, int]:
+        """Samples per stream left out because they came between trials (outside their
+        pre/post roll; trials-only recording), plus those still in the pre-roll buffer."""
+        return {k: v + len(self._preroll.get(k, ())) for k, v in self._outside.items()}
+
+    @property
     def queue_depth(self) -> int:
         """Samples received but not committed yet (in the queue or the pending batch)."""
         r, c, d, u = self._received, self._committed, self._decimated, self._unstored
-        return sum(max(0, r[s] - c.get(s, 0) - d.get(s, 0) - u.get(s, 0)) for s in list(r))
+        o = self.between_trials  # left out on purpose (trials-only recording)
+        return sum(
+            max(0, r[s] - c.get(s, 0) - d.get(s, 0) - u.get(s, 0) - o.get(s, 0)) for s in list(r)
+        )
 
     @property
     def commit_latency(self) -> tuple[float, float]:
@@ -685,6 +709,8 @@ class Recorder:
         t = c.t_ns
         if c.op == "start":
             self._set_state(t, c.ref, phase)
+            if self._roll_ns is not None:
+                self._open_roll(t)
             self._ops.append(("start", c.ref, t, c.args, self._calibration))
             if phase is not None:
                 self._ops.append(("phase", c.ref, phase, t))
@@ -693,6 +719,8 @@ class Recorder:
                 self._urgent = True
         elif c.op == "stop":
             self._set_state(t, None, phase)
+            if self._roll_ns is not None:
+                self._keep_until_ns = t + self._roll_ns
             if c.ref is not None:
                 self._ops.append(("stop", c.ref, t, c.args["status"], c.args["reason"]))
         elif c.op == "phase":
@@ -740,7 +768,37 @@ class Recorder:
                 )
             )
 
+    def _open_roll(self, start_ns: int) -> None:
+        """A trial starts at ``start_ns``: keep from its pre-roll on, store the buffered
+        samples of the pre-roll."""
+        self._keep_from_ns = start_ns - self._roll_ns
+        self._keep_until_ns = _FOREVER
+        for stream, buf in self._preroll.items():
+            while buf:
+                sample = buf.popleft()
+                if sample.t_ns >= self._keep_from_ns:
+                    self._store_sample(sample)
+                else:
+                    self._outside[stream] = self._outside.get(stream, 0) + 1
+
     def _add_sample(self, s: Sample) -> None:
+        """Store ``s``, or (trials-only recording, outside a trial's roll) buffer it as a
+        possible pre-roll of the next trial."""
+        roll = self._roll_ns
+        if (
+            roll is None
+            or self._keep_from_ns <= s.t_ns < self._keep_until_ns
+            or (s.stream, s.seq) in self._keep_frames
+        ):
+            self._store_sample(s)
+            return
+        buf = self._preroll.setdefault(s.stream, deque())
+        buf.append(s)
+        while buf[0].t_ns < s.t_ns - roll:
+            buf.popleft()
+            self._outside[s.stream] = self._outside.get(s.stream, 0) + 1
+
+    def _store_sample(self, s: Sample) -> None:
         data = s.data
         trial, phase = self._state_at(s.t_ns)
         if isinstance(data, SpectrumReading):

@@ -46,9 +46,16 @@ class RecordingControl:
         return self._stopper is not None and self._stopper.is_alive()
 
     def start(
-        self, path: str | Path, *, metadata: dict[str, Any] | None = None, calibration: Any = None
+        self,
+        path: str | Path,
+        *,
+        metadata: dict[str, Any] | None = None,
+        calibration: Any = None,
+        trial_roll_s: float | None = None,
     ) -> None:
-        """Open (or create) ``path`` and record every stream into it.
+        """Open (or create) ``path`` and record every stream into it (``trial_roll_s``
+        set: only trials plus that many seconds before and after each, see
+        :class:`~.recorder.Recorder`).
 
         Raises :class:`SessionError` for a file that cannot be used; nothing is left running.
         """
@@ -57,7 +64,9 @@ class RecordingControl:
         self._join_stopper()
         path = Path(path)
         session = Session.open_or_create(path, metadata=metadata)
-        recorder = Recorder(self.hub, session, frame_rate_hz=self.frame_rate_hz)
+        recorder = Recorder(
+            self.hub, session, frame_rate_hz=self.frame_rate_hz, trial_roll_s=trial_roll_s
+        )
         try:
             recorder.start()
         except Exception:
