@@ -747,8 +747,16 @@ class Recorder:
                     self._add_sample(sample)
                     break
             else:
-                if len(self._keep_frames) < 64:  # stored when it arrives (if it does)
-                    self._keep_frames.add(key)
+                waiting = self._preroll.get(key[0], ())  # trials-only: held back, not stored
+                for sample in waiting:
+                    if sample.seq == key[1]:
+                        waiting.remove(sample)
+                        self._keep_frames.add(key)
+                        self._store_sample(sample)
+                        break
+                else:
+                    if len(self._keep_frames) < 64:  # stored when it arrives (if it does)
+                        self._keep_frames.add(key)
         elif c.op == "meta":
             self._ops.append(("meta", c.args["key"], c.args["value"]))
         elif c.op == "model":
