@@ -51,6 +51,7 @@ recording. The control methods may be called from any thread.
 from __future__ import annotations
 
 import logging
+import math
 import threading
 import time
 from collections import deque
@@ -97,6 +98,11 @@ class Recorder:
     may serve several recorders one after the other, never two at once).
     ``max_pending_bytes``: while writes fail, at most this much (estimated) waits in memory;
     beyond it recording into the file stops as for a full disk.
+    ``trial_roll_s``: None records everything; a number records only the trials plus this
+    many seconds before each trial's start and after its stop (the pre/post roll), so a
+    plan's idle time between trials and after its end does not fill the disk; the samples
+    left out are counted in :attr:`between_trials`. Frames kept with :meth:`keep_frame`
+    (the sequence's snapshots) are stored whenever they come.
 
     A recorder records once: :meth:`start`, then :meth:`stop`. The session stays open (the
     owner closes it).
@@ -116,7 +122,10 @@ class Recorder:
         on_commit: Callable[[dict[str, int]], None] | None = None,
         timeline: TrialTimeline | None = None,
         max_pending_bytes: int = 256_000_000,
+        trial_roll_s: float | None = None,
     ) -> None:
+        if trial_roll_s is not None and not 0 <= float(trial_roll_s) < math.inf:
+            raise ValueError(f"trial_roll_s must be 0 or more seconds, not {trial_roll_s!r}")
         if not commit_interval_s > 0:
             raise ValueError(f"commit_interval_s must be > 0, not {commit_interval_s!r}")
         self.hub = hub
@@ -145,6 +154,7 @@ class Recorder:
             on_commit=on_commit,
             max_pending_bytes=max_pending_bytes,
             on_disk_full=self._disk_filled,
+            trial_roll_s=trial_roll_s,
         )
         self._accepting = False  # samples (under _in_lock)
         self._controls_open = False  # controls (under _ctl_lock)
@@ -485,6 +495,12 @@ class Recorder:
     def decimated(self) -> dict[str, int]:
         """Camera frames skipped on purpose by ``frame_rate_hz``, per stream."""
         return dict(self._writer.decimated)
+
+    @property
+    def between_trials(self) -> dict[str, int]:
+        """Samples per stream left out because they came between trials (outside their
+        pre/post roll; trials-only recording), plus those still in the pre-roll buffer."""
+        return self._writer.between_trials
 
     @property
     def queue_depth(self) -> int:

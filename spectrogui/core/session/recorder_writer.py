@@ -28,6 +28,11 @@ and the error event.
 Counters and reports (``committed``, ``decimated``, ``unstored``, ``dropped``,
 ``last_error``, ``failing``, ``disk_warning``, ``disk_full``, ``commits``, :meth:`RecordingWriter.commit_latency`) are written by the writer
 thread only and may be read from any thread.
+
+Trials-only recording (``trial_roll_s`` set): a sample is stored only when it arrived within
+``trial_roll_s`` before a trial's start and after its stop; others wait in a per-stream
+pre-roll buffer (stored if a trial starts within the roll) and are then counted in
+:attr:`RecordingWriter.between_trials`. A frame kept as a snapshot is stored anyway.
 """
 
 from __future__ import annotations
@@ -79,6 +84,7 @@ _STREAM_KINDS = {
 }
 
 _FOREVER = 2**63 - 1
+_NEVER = -(2**63)
 
 
 def one_line(err: BaseException) -> str:
@@ -129,6 +135,7 @@ class RecordingWriter:
         on_commit: Callable[[dict[str, int]], None] | None,
         max_pending_bytes: int = 256_000_000,
         on_disk_full: Callable[[str], None] | None = None,
+        trial_roll_s: float | None = None,
     ) -> None:
         self.hub = hub
         self.session = session
@@ -156,6 +163,13 @@ class RecordingWriter:
         self.unstored = dict.fromkeys(streams, 0)
         self.dropped = dict.fromkeys(streams, 0)  # released unwritten: the disk was full
         self._base: dict[str, int] = dict.fromkeys(streams, 0)
+        # Trials-only recording: samples outside [keep_from, keep_until) wait in a pre-roll
+        # buffer of roll_ns per stream, then are counted in _outside.
+        self._roll_ns = None if trial_roll_s is None else int(float(trial_roll_s) * 1e9)
+        self._preroll: dict[str, deque[Sample]] = {s: deque() for s in streams}
+        self._keep_from_ns = _FOREVER
+        self._keep_until_ns = _NEVER
+        self._outside = dict.fromkeys(streams, 0)
         # batch state
         self._staging: dict[str, deque[Sample]] = {s: deque() for s in streams}
         self._batch = Batch(streams)
@@ -213,11 +227,19 @@ class RecordingWriter:
 
     # -- reporting (any thread) ----------------------------------------------------------------
     @property
+    def between_trials(self) -> dict[str, int]:
+        """Samples per stream left out because they came between trials (outside their
+        pre/post roll; trials-only recording), plus those still in the pre-roll buffer."""
+        return {k: v + len(self._preroll.get(k, ())) for k, v in list(self._outside.items())}
+
+    @property
     def queue_depth(self) -> int:
         """Samples received but not committed yet (in the queue or the pending batch)."""
         r, c, d, u, x = self._received, self.committed, self.decimated, self.unstored, self.dropped
+        o = self.between_trials  # left out on purpose (trials-only recording)
         return sum(
-            max(0, r[s] - c.get(s, 0) - d.get(s, 0) - u.get(s, 0) - x.get(s, 0)) for s in list(r)
+            max(0, r[s] - c.get(s, 0) - d.get(s, 0) - u.get(s, 0) - x.get(s, 0) - o.get(s, 0))
+            for s in list(r)
         )
 
     def commit_latency(self) -> tuple[float, float]:
@@ -366,9 +388,13 @@ class RecordingWriter:
         t = c.t_ns
         if c.op == "start":
             self._trial = c.ref
+            if self._roll_ns is not None:
+                self._open_roll(t)
             self._ops_start(c)
         elif c.op == "stop":
             self._trial = None
+            if self._roll_ns is not None:
+                self._keep_until_ns = t + self._roll_ns
             ops.append(("stop", c.ref, t, c.args["status"], c.args["reason"]))
         elif c.op == "phase":
             trial = self._trial_at(t)
@@ -383,9 +409,15 @@ class RecordingWriter:
         elif c.op == "label":
             ops.append(("label", c.ref, c.args))
         elif c.op == "keep_frame":
-            sample = self._frames.keep(c.args["stream"], c.args["seq"])
+            stream, seq = str(c.args["stream"]), int(c.args["seq"])
+            sample = self._frames.keep(stream, seq)
+            if sample is None:  # trials-only: perhaps held back in the pre-roll buffer
+                waiting = self._preroll.get(stream, ())
+                sample = next((smp for smp in waiting if smp.seq == seq), None)
+                if sample is not None:
+                    waiting.remove(sample)
             if sample is not None:
-                self._add_sample(sample)
+                self._store_sample(sample)
         elif c.op == "meta":
             ops.append(("meta", c.args["key"], c.args["value"]))
         elif c.op == "model":
@@ -411,7 +443,37 @@ class RecordingWriter:
             self._models.add(model_id)
             self._batch.ops.append(("model", model_id, name, classes))
 
+    def _open_roll(self, start_ns: int) -> None:
+        """A trial starts at ``start_ns``: keep from its pre-roll on, and store the buffered
+        samples of the pre-roll (the older ones are counted as between trials)."""
+        self._keep_from_ns = start_ns - self._roll_ns
+        self._keep_until_ns = _FOREVER
+        for stream, buf in self._preroll.items():
+            while buf:
+                sample = buf.popleft()
+                if sample.t_ns >= self._keep_from_ns and not self.disk_full:
+                    self._store_sample(sample)
+                else:
+                    self._outside[stream] = self._outside.get(stream, 0) + 1
+
     def _add_sample(self, s: Sample) -> None:
+        """Store ``s``, or (trials-only recording, outside a trial's roll) buffer it as a
+        possible pre-roll of the next trial."""
+        roll = self._roll_ns
+        if (
+            roll is None
+            or self._keep_from_ns <= s.t_ns < self._keep_until_ns
+            or self._frames.wanted(s.stream, s.seq)
+        ):
+            self._store_sample(s)
+            return
+        buf = self._preroll.setdefault(s.stream, deque())
+        buf.append(s)
+        while buf[0].t_ns < s.t_ns - roll:
+            buf.popleft()
+            self._outside[s.stream] = self._outside.get(s.stream, 0) + 1
+
+    def _store_sample(self, s: Sample) -> None:
         batch = self._batch
         trial, phase = self._state_at(s.t_ns)
         if isinstance(s.data, FrameReading):
