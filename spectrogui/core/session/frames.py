@@ -84,6 +84,10 @@ class FrameDecimator:
         self._next_ns[stream] = max(due + period, sample.t_ns + period - period // 2 + slack)
         return True
 
+    def wanted(self, stream: str, seq: int) -> bool:
+        """True for a frame asked for with :meth:`keep` that has not arrived yet."""
+        return (stream, seq) in self._keep
+
     def keep(self, stream: str, seq: int) -> Sample | None:
         """Store frame ``seq`` of ``stream`` whatever the rate (a snapshot).
 
