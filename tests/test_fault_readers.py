@@ -372,3 +372,21 @@ def test_a_tampered_model_file_is_a_model_file_error(model_file, tmp_path, data)
     except ModelFileError as err:
         assert "t.sgmodel" in str(err)
     assert digest(path) == before
+
+
+def test_a_model_file_whose_array_header_is_not_python_syntax_is_a_model_file_error(
+    model_file, tmp_path
+):
+    """Found by the fuzzer: numpy parses a damaged .npy header with tokenize, whose
+    TokenError escaped as a traceback."""
+    from spectrogui.core.model import ModelFileError, load_model
+
+    entries = _entries(model_file)
+    name = next(n for n in sorted(entries) if n.startswith("a."))
+    blob = bytearray(entries[name])
+    blob[blob.index(b"{")] = ord("z")  # "{'descr': ..." -> "z'descr': ..."
+    entries[name] = bytes(blob)
+    path = tmp_path / "t.sgmodel"
+    path.write_bytes(_pack(entries))
+    with pytest.raises(ModelFileError, match="t.sgmodel"):
+        load_model(path)

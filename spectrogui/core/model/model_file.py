@@ -32,6 +32,7 @@ from __future__ import annotations
 import io
 import json
 import os
+import tokenize
 import zipfile
 import zlib
 from pathlib import Path
@@ -185,6 +186,9 @@ def load_model_bytes(raw: bytes, where: str = "model") -> TrainedModel:
         KeyError,
         NotImplementedError,
         RuntimeError,
+        # numpy parses a damaged .npy header with ast/tokenize (its Python 2 fallback)
+        SyntaxError,
+        tokenize.TokenError,
     ) as err:
         raise ModelFileError(f"{where}: is damaged or was modified ({err}).") from None
     return _from_doc(doc, {f"a.{k}": v for k, v in data.items()}, where)
