@@ -48,7 +48,16 @@ def calibrate(qtbot, win) -> None:
     panel = win.calibration_panel
     qtbot.mouseClick(panel.start_button, LEFT)
     qtbot.mouseClick(panel.record_button, LEFT)
-    qtbot.waitUntil(lambda: panel.flow.step is CalibrationStep.WHITE_PROMPT, timeout=10000)
+    # Click when a person could: the button says "Record white" and is enabled (the pane
+    # redraws on its display tick, a moment after the flow reached the white prompt).
+    qtbot.waitUntil(
+        lambda: (
+            panel.flow.step is CalibrationStep.WHITE_PROMPT
+            and panel.record_button.isEnabled()
+            and panel.record_button.text() == "Record white"
+        ),
+        timeout=10000,
+    )
     qtbot.mouseClick(panel.record_button, LEFT)
     qtbot.waitUntil(lambda: panel.flow.step is CalibrationStep.DONE, timeout=10000)
 
