@@ -19,17 +19,21 @@ CLASSES = ["kiwi/real", "kiwi/fake", "banana/real", "lemon/fake"]
 LEFT = QtCore.Qt.MouseButton.LeftButton
 
 
-def write_csv(path, n_spectra: int, seed: int = 1) -> dict[str, int]:
-    """A spectra CSV (wavelength headers, label column) of simulated grasps; returns the
-    spectra per class."""
-    wl = np.linspace(420.0, 1100.0, 120)
+def write_csv(
+    path, n_spectra: int, seed: int = 1, *, classes=CLASSES, trials=3, wl=None, groups=False
+) -> dict[str, int]:
+    """A spectra CSV (wavelength headers, label column, with ``groups`` a trial column) of
+    simulated grasps; returns the spectra per class."""
+    wl = np.linspace(420.0, 1100.0, 120) if wl is None else wl
     data = make_sim_dataset(
-        n_spectra, classes=CLASSES, trials_per_class=3, seed=seed, wavelengths=wl
+        n_spectra, classes=classes, trials_per_class=trials, seed=seed, wavelengths=wl
     )
     with open(path, "w", encoding="utf-8") as fh:
-        fh.write(",".join(["label"] + [f"{w:.2f}" for w in wl]) + "\n")
-        for label, row in zip(data.y, data.X):
-            fh.write(",".join([label] + [f"{v:.5f}" for v in row]) + "\n")
+        head = ["label"] + (["trial"] if groups else [])
+        fh.write(",".join(head + [f"{w:.2f}" for w in wl]) + "\n")
+        for label, group, row in zip(data.y, data.groups, data.X):
+            cells = [label] + ([f"t{group}"] if groups else [])
+            fh.write(",".join(cells + [f"{v:.5f}" for v in row]) + "\n")
     return data.class_counts()
 
 
@@ -63,6 +67,18 @@ def shown_counts(tab) -> dict[str, int]:
     return {t.item(r, 0).text(): int(t.item(r, 1).text()) for r in range(t.rowCount())}
 
 
+def choose_preset(qtbot, tab, label: str) -> None:
+    """Pick a preset in its combo box with the keyboard, as a person would."""
+    combo = tab.preset
+    combo.setFocus()
+    qtbot.keyClick(combo, QtCore.Qt.Key.Key_Home)
+    for _ in range(combo.count()):
+        if combo.currentText() == label:
+            break
+        qtbot.keyClick(combo, QtCore.Qt.Key.Key_Down)
+    assert combo.currentText() == label
+
+
 def choose_models(qtbot, tab, wanted) -> None:
     for name, box in tab.model_checks.items():
         if box.isChecked() != (name in wanted):
@@ -83,8 +99,10 @@ def test_train_save_load_and_bad_file(qtbot, monkeypatch, tmp_path, tab):
     choose_models(qtbot, tab, {"logistic", "linear_svm"})
     type_into(qtbot, tab.components_max, 4)
     type_into(qtbot, tab.components_min, 2)
+    type_into(qtbot, tab.components_step, 1)
     type_into(qtbot, tab.folds, 3)
     assert tab.settings["components_max"].value == 4 and tab.settings["folds"].value == 3
+    qtbot.waitUntil(lambda: tab.preset.currentText() == "Custom", timeout=5000)
 
     progress = []
     tab.controller.progress.connect(lambda f, m: progress.append(f))
@@ -116,6 +134,17 @@ def test_train_save_load_and_bad_file(qtbot, monkeypatch, tmp_path, tab):
     assert np.allclose(conf.normalised.sum(axis=1), 1.0)
     assert np.trace(conf.normalised) > 2.0  # mostly right
     assert "Confusion matrix" in conf.title
+    # every non-empty cell is labelled with its count, and a colour bar gives the scale
+    counts = np.asarray(result.confusion)
+    assert counts.sum() == result.n_test
+    for (r, c), n in np.ndenumerate(counts):
+        assert conf.cell_text(r, c) == (str(n) if n else "")
+    assert conf.colour_bar.isVisible() and tuple(conf.colour_bar.levels()) == (0.0, 1.0)
+    assert conf.colour_bar.getAxis("left").labelText == "share of the true class"
+    # calibration: ECE in the reliability plot's title, one point per confidence bin used
+    assert f"ECE {100 * result.ece:.1f} %" in tab.reliability.title
+    xs, _ys = tab.reliability.points.getData()
+    assert len(xs) == len(result.reliability) >= 1
     assert tab.model_box.model is result.model
     assert "(best)" in tab.model_box.choice.currentText()
 
@@ -167,10 +196,8 @@ def test_cancel_a_long_training(qtbot, monkeypatch, tmp_path, tab):
     write_csv(csv, 640, seed=2)
     add_file(qtbot, monkeypatch, tab, csv)
     qtbot.waitUntil(lambda: len(shown_counts(tab)) == 4, timeout=20000)
-    choose_models(qtbot, tab, {"logistic", "linear_svm", "rbf_svm", "mlp"})
-    type_into(qtbot, tab.components_max, 20)
-    type_into(qtbot, tab.components_min, 2)
-    type_into(qtbot, tab.folds, 5)
+    choose_preset(qtbot, tab, "Full")
+    assert tab.settings["components_max"].value == 20 and tab.settings["folds"].value == 5
     started = []
     tab.controller.progress.connect(lambda f, m: started.append(f))
     ticks = []
@@ -194,8 +221,10 @@ def test_cancel_a_long_training(qtbot, monkeypatch, tmp_path, tab):
 
 
 def test_unusable_file_and_missing_data_are_explained(qtbot, monkeypatch, tmp_path, tab):
-    qtbot.mouseClick(tab.train_button, LEFT)
-    assert tab.messages.is_error and "add session or CSV files" in tab.messages.label.text()
+    # before anything is pressed, under the Train button: no data, and a way to add some
+    assert "add session or CSV files" in tab.check_text.text()
+    assert tab.check_text.isVisible() and not tab.train_button.isEnabled()
+    assert tab.fix_button.isVisible() and tab.fix_button.text() == "Add data…"
     bad = tmp_path / "notes.csv"
     bad.write_text("a,b,c\n1,2,3\n", encoding="utf-8")
     add_file(qtbot, monkeypatch, tab, bad)
@@ -244,17 +273,179 @@ def test_csv_label_and_group_columns_are_chosen_on_screen(qtbot, monkeypatch, tm
     type_into(qtbot, tab.components_max, 3)
     type_into(qtbot, tab.components_min, 2)
     type_into(qtbot, tab.folds, 2)
-    with qtbot.waitSignal(tab.trainingFailed, timeout=60000) as failed:
-        qtbot.mouseClick(tab.train_button, LEFT)
-    assert "trial" in failed.args[0]
+    # said before Train is pressed, and Train waits for a fix
+    qtbot.waitUntil(lambda: "only one trial" in tab.check_text.text(), timeout=5000)
+    assert not tab.train_button.isEnabled()
     enter(tab.group_column, "grasp")
     qtbot.waitUntil(
         lambda: files.item(0, 3) is not None and files.item(0, 3).text() == str(n_grasps),
         timeout=10000,
     )
+    qtbot.waitUntil(tab.train_button.isEnabled, timeout=5000)
+    assert "only one trial" not in tab.check_text.text()
     with qtbot.waitSignal(tab.trainingFinished, timeout=90000) as done:
         qtbot.mouseClick(tab.train_button, LEFT)
     result = done.args[0]
     assert result.split == "trial" and "Trained: best" in tab.status.text()
     store = tab.settings
     assert (store["label_column"].value, store["group_column"].value) == ("fruit", "grasp")
+
+
+def test_problems_are_said_under_train_before_pressing_it_with_a_fix_button(
+    qtbot, monkeypatch, tmp_path, tab
+):
+    """One trial per class with the grouped split, one class only, and files on other
+    wavelength grids: each is said under Train in the tab's words before pressing it, and
+    the offered fix resolves it."""
+    tax = default_taxonomy()
+    single = tmp_path / "one_trial_each.csv"
+    write_csv(single, 160, seed=5, trials=1, groups=True)
+    tab.group_column.setFocus()
+    qtbot.keyClicks(tab.group_column, "trial")
+    qtbot.keyClick(tab.group_column, QtCore.Qt.Key.Key_Return)
+    add_file(qtbot, monkeypatch, tab, single)
+    assert "Reading the data files" in tab.check_text.text()
+    assert not tab.train_button.isEnabled()
+    qtbot.waitUntil(lambda: "only one trial" in tab.check_text.text(), timeout=20000)
+    text = tab.check_text.text()
+    assert tax.display_name("kiwi/real") in text and "kiwi/real" not in text  # GUI words
+    assert "--split" not in text
+    assert not tab.train_button.isEnabled()
+    assert tab.fix_button.isVisible() and tab.fix_button.text() == "Use single-spectrum split"
+    qtbot.mouseClick(tab.fix_button, LEFT)
+    qtbot.waitUntil(lambda: tab.split.currentText() == "Single spectra (paper)", timeout=5000)
+    assert tab.settings["split"].value == "spectrum"
+    assert tab.check_text.text() == "" and not tab.fix_button.isVisible()
+    assert tab.train_button.isEnabled()
+
+    # a file on another, overlapping grid: a note, Train stays possible
+    other = tmp_path / "other_grid.csv"
+    write_csv(other, 160, seed=6, wl=np.linspace(450.0, 1050.0, 90), groups=True)
+    add_file(qtbot, monkeypatch, tab, other)
+    qtbot.waitUntil(lambda: "interpolated" in tab.check_text.text(), timeout=20000)
+    grid = dict(tab.data.datasets())[str(other)].wavelengths
+    assert f"other_grid.csv was measured on another wavelength grid ({grid.size} points" in (
+        tab.check_text.text()
+    )
+    assert tab.train_button.isEnabled() and not tab.fix_button.isVisible()
+
+    # a file whose grid does not overlap: blocking, with a button that removes it
+    infrared = tmp_path / "infrared.csv"
+    write_csv(infrared, 160, seed=7, wl=np.linspace(1200.0, 1700.0, 60), groups=True)
+    add_file(qtbot, monkeypatch, tab, infrared)
+    qtbot.waitUntil(lambda: "does not overlap" in tab.check_text.text(), timeout=20000)
+    assert not tab.train_button.isEnabled()
+    assert tab.fix_button.text() == "Remove infrared.csv"
+    qtbot.mouseClick(tab.fix_button, LEFT)
+    names = [tab.data.files_table.item(r, 0).text() for r in range(tab.data.files_table.rowCount())]
+    assert names == ["one_trial_each.csv", "other_grid.csv"]
+    assert "does not overlap" not in tab.check_text.text() and tab.train_button.isEnabled()
+
+
+def test_one_class_only_is_said_before_train_and_add_data_fixes_it(
+    qtbot, monkeypatch, tmp_path, tab
+):
+    tax = default_taxonomy()
+    kiwi = tmp_path / "kiwi.csv"
+    write_csv(kiwi, 60, seed=8, classes=["kiwi/real"])
+    add_file(qtbot, monkeypatch, tab, kiwi)
+    qtbot.waitUntil(lambda: "one class" in tab.check_text.text(), timeout=20000)
+    assert tax.display_name("kiwi/real") in tab.check_text.text()
+    assert not tab.train_button.isEnabled() and tab.fix_button.text() == "Add data…"
+    more = tmp_path / "more.csv"
+    write_csv(more, 120, seed=9, classes=["banana/real", "lemon/fake"])
+    monkeypatch.setattr(
+        QtWidgets.QFileDialog, "getOpenFileNames", staticmethod(lambda *a, **k: ([str(more)], ""))
+    )
+    qtbot.mouseClick(tab.fix_button, LEFT)
+    qtbot.waitUntil(lambda: len(shown_counts(tab)) == 3, timeout=20000)
+    qtbot.waitUntil(tab.train_button.isEnabled, timeout=5000)
+    assert "one class" not in tab.check_text.text()
+
+
+def test_quick_is_the_default_preset_full_sets_the_wide_grid_and_the_choice_persists(
+    qtbot, tmp_path
+):
+    path = tmp_path / "settings.json"
+
+    def open_tab():
+        store = SettingsStore(path)
+        store.load()
+        widget = TrainingTab(store, default_taxonomy())
+        qtbot.addWidget(widget)
+        widget.show()
+        return widget
+
+    tab = open_tab()
+    assert tab.preset.currentText() == "Quick" and "About a minute" in tab.preset_hint.text()
+    ticked = {name for name, box in tab.model_checks.items() if box.isChecked()}
+    assert ticked == {"logistic", "rbf_svm"}
+    assert tab.config().components == (4, 8, 12) and tab.folds.value() == 3
+    assert not tab.all_preprocessings.isChecked()
+    choose_preset(qtbot, tab, "Full")
+    qtbot.waitUntil(lambda: tab.components_max.value() == 20, timeout=5000)
+    assert (tab.components_min.value(), tab.components_step.value(), tab.folds.value()) == (
+        2,
+        1,
+        5,
+    )
+    assert tab.all_preprocessings.isChecked()
+    assert all(tab.model_checks[m].isChecked() for m in ("logistic", "linear_svm", "mlp"))
+    assert "An hour or more" in tab.preset_hint.text()
+    tab.shutdown()
+    tab.close()
+
+    tab = open_tab()  # the app started again: Full is still chosen
+    assert tab.preset.currentText() == "Full" and tab.components_max.value() == 20
+    type_into(qtbot, tab.folds, 4)  # an own setting: the preset says Custom
+    qtbot.waitUntil(lambda: tab.preset.currentText() == "Custom", timeout=5000)
+    choose_preset(qtbot, tab, "Quick")
+    qtbot.waitUntil(lambda: tab.folds.value() == 3, timeout=5000)
+    assert tab.components_max.value() == 12
+    tab.shutdown()
+    tab.close()
+
+
+def test_training_shows_eta_and_fills_curves_and_table_as_each_fit_finishes(
+    qtbot, monkeypatch, tmp_path, tab
+):
+    csv = tmp_path / "spectra.csv"
+    write_csv(csv, 480, seed=3)
+    add_file(qtbot, monkeypatch, tab, csv)
+    qtbot.waitUntil(tab.train_button.isEnabled, timeout=20000)
+    choose_models(qtbot, tab, {"logistic", "linear_svm", "rbf_svm"})
+    type_into(qtbot, tab.components_min, 2)
+    type_into(qtbot, tab.components_max, 6)
+    type_into(qtbot, tab.components_step, 2)
+    # what the screen shows whenever a Table I row appears
+    seen = []
+
+    def row_appeared(*_args):
+        points = sum(len(c.getData()[0]) for c in tab.curves.curves.values())
+        seen.append(
+            (
+                tab.results_table.rowCount(),
+                points,
+                tab.train_button.isEnabled(),
+                tab.eta_label.text(),
+                tab.progress.value(),
+            )
+        )
+
+    tab.results_table.model().rowsInserted.connect(row_appeared)
+    with qtbot.waitSignal(tab.trainingFinished, timeout=120000) as done:
+        qtbot.mouseClick(tab.train_button, LEFT)
+        assert "elapsed" in tab.eta_label.text()
+    result = done.args[0]
+    assert [s[0] for s in seen] == [1, 2, 3]  # one row per model, each as it was tested
+    for _rows, points, train_enabled, eta, value in seen:
+        assert not train_enabled  # still training
+        assert points >= 3  # the CV curves were drawn before the first refit
+        assert "left" in eta and "elapsed" in eta
+        assert 0 < value < 1000
+    assert "Finished in" in tab.eta_label.text()
+    # the streamed curves are the final ones
+    for name, item in tab.curves.curves.items():
+        xs, ys = item.getData()
+        assert list(xs) == [2, 4, 6]
+        assert np.allclose(ys, [100 * result.curves[name][k] for k in (2, 4, 6)])

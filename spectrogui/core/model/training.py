@@ -312,10 +312,11 @@ def _macro_f1(y_true: np.ndarray, y_pred: np.ndarray, k: int) -> float:
     return float(np.mean(f1s)) if f1s else 0.0
 
 
-def _run_cells(config: TrainingConfig, tasks, cell, cancel: threading.Event):
+def _run_cells(config: TrainingConfig, tasks, cell, cancel: threading.Event, done=None):
     """Run ``cell(task)`` for every (preprocessing, fold, k) task on ``config.n_jobs``
     threads; returns ({task: H}, {(model, preprocessing, k, param index): [fold
-    accuracies]})."""
+    accuracies]}). ``done(task, cv)``, if given, is called on this thread after each task's
+    scores are collected."""
     H_cache: dict[tuple[str, int, int], np.ndarray] = {}
     cv: dict[tuple[str, str, int, int], list[float]] = {}
 
@@ -324,6 +325,8 @@ def _run_cells(config: TrainingConfig, tasks, cell, cancel: threading.Event):
         prep, _f, k = task
         for (m, pi), s in scores.items():
             cv.setdefault((m, prep, k, pi), []).append(s)
+        if done is not None:
+            done(task, cv)
 
     n_jobs = max(1, int(config.n_jobs))
     if n_jobs == 1:
@@ -477,10 +480,16 @@ def train(
     *,
     progress: Callable[[float, str], None] | None = None,
     cancel: threading.Event | None = None,
+    on_fit: Callable[[str, dict], None] | None = None,
 ) -> TrainingResult:
     """Grid-search, refit and evaluate every configured estimator (module docstring).
 
     ``progress(fraction 0..1, message)`` is called from worker threads as work completes.
+    ``on_fit(kind, info)`` reports results as they are known, from a worker thread:
+    ``("cv", {"model", "components", "accuracy"})`` when every fold of a grid cell is
+    done (``accuracy``: the best mean CV accuracy of ``model`` at ``components`` so far,
+    0..1, a point of ``TrainingResult.curves``), and ``("row", {"row": ResultRow})`` when a
+    model is refitted and tested (a row of ``TrainingResult.table``).
     Setting ``cancel`` makes :func:`train` raise :class:`TrainingCancelled` within about a
     second. Bad data or settings raise :class:`TrainingError`.
     """
@@ -489,10 +498,10 @@ def train(
     # one BLAS thread: the matrices are small, and threaded BLAS on a busy machine spins
     # (the eigendecompositions of the NMF compression took seconds instead of ms)
     with threadpool_limits(limits=1, user_api="blas"):
-        return _train(dataset, config, progress, cancel)
+        return _train(dataset, config, progress, cancel, on_fit)
 
 
-def _train(dataset, config, progress, cancel) -> TrainingResult:
+def _train(dataset, config, progress, cancel, on_fit=None) -> TrainingResult:
     t_start = time.perf_counter()
     config = config or TrainingConfig()
     config.validate()
@@ -643,6 +652,20 @@ def _train(dataset, config, progress, cancel) -> TrainingResult:
                 prog.step(1.0, f"{m} {prep} {k} components, fold {f + 1}")
         return task, H, scores
 
+    n_folds = len(folds)
+    shown: dict[tuple[str, int], float] = {}
+
+    def cell_done(task, cv) -> None:  # stream the curve points complete after this task
+        prep, _f, k = task
+        if on_fit is None or not k:
+            return
+        for m in config.models:
+            accs = [cv.get((m, prep, k, pi), []) for pi in range(len(plists[m]))]
+            full = [float(np.mean(a)) for a in accs if len(a) == n_folds]
+            if full and max(full) > shown.get((m, k), -1.0):
+                shown[(m, k)] = max(full)
+                on_fit("cv", {"model": m, "components": k, "accuracy": max(full)})
+
     limiter = None  # train() runs everything with one BLAS thread
     import warnings
 
@@ -653,7 +676,7 @@ def _train(dataset, config, progress, cancel) -> TrainingResult:
             warnings.simplefilter("ignore", ConvergenceWarning)
             warnings.simplefilter("ignore", UserWarning)
             warnings.simplefilter("ignore", RuntimeWarning)
-            H_cache, cv = _run_cells(config, tasks, cell, cancel)
+            H_cache, cv = _run_cells(config, tasks, cell, cancel, cell_done)
     finally:
         if limiter is not None:
             limiter.restore_original_limits()
@@ -858,6 +881,8 @@ def _train(dataset, config, progress, cancel) -> TrainingResult:
         models[m] = model
         extra[m] = sc
         prog.step(1.0, f"{m} done")
+        if on_fit is not None:
+            on_fit("row", {"row": rows[m]})
 
     baselines: dict[str, float] = {}
     if config.baselines and te.size:

@@ -1,15 +1,16 @@
 """The best model's confusion matrix on the test set as a heatmap with class labels.
 
 Rows are the true classes, columns the predicted ones, each row normalised to 1 (so a
-perfect model is a bright diagonal whatever the class sizes); hovering a cell tells its
-counts.
+perfect model is a bright diagonal whatever the class sizes). Every non-empty cell is
+labelled with its count of test spectra, and a colour bar beside the matrix gives the
+scale (the share of the true class); hovering a cell tells its counts in words.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pyqtgraph as pg
-from PySide6 import QtCore, QtWidgets
+from PySide6 import QtCore, QtGui, QtWidgets
 
 from spectrogui.core.taxonomy.classes import Taxonomy
 
@@ -17,6 +18,9 @@ __all__ = ["ConfusionView"]
 
 #: Up to this many classes the columns are named too; beyond, numbered (names would overlap).
 _NAMED_COLUMNS = 8
+#: Up to this many classes every non-empty cell shows its count (beyond, the text would be
+#: unreadably small; the tooltip still tells it).
+_COUNTED_CLASSES = 40
 
 
 def _short(name: str) -> str:
@@ -36,8 +40,18 @@ class ConfusionView(pg.PlotWidget):
         self.setObjectName("confusionView")
         self.taxonomy = taxonomy
         self.image = pg.ImageItem(axisOrder="row-major")
-        self.image.setLookupTable(pg.colormap.get("viridis").getLookupTable(nPts=256))
+        cmap = pg.colormap.get("viridis")
+        self.image.setLookupTable(cmap.getLookupTable(nPts=256))
         self.addItem(self.image)
+        self.colour_bar = pg.ColorBarItem(
+            values=(0.0, 1.0),
+            colorMap=cmap,
+            label="share of the true class",
+            interactive=False,
+            width=12,
+        )
+        self.colour_bar.setImageItem(self.image, insert_in=self.getPlotItem())
+        self.cell_texts: dict[tuple[int, int], pg.TextItem] = {}  # (true, predicted) -> text
         self.setLabel("bottom", "Predicted class")
         self.setLabel("left", "True class")
         self.getViewBox().invertY(True)
@@ -51,6 +65,7 @@ class ConfusionView(pg.PlotWidget):
 
     def show_result(self, result) -> None:
         """Draw ``result.confusion`` over ``result.classes`` (None clears)."""
+        self._clear_texts()
         if result is None or result.confusion is None:
             self.image.clear()
             self.matrix = self.normalised = None
@@ -64,6 +79,9 @@ class ConfusionView(pg.PlotWidget):
         self.matrix, self.normalised, self.classes = m, norm, classes
         self.image.setImage(norm, levels=(0.0, 1.0))
         self.image.setRect(QtCore.QRectF(0, 0, len(classes), len(classes)))
+        self.colour_bar.setLevels((0.0, 1.0))
+        if len(classes) <= _COUNTED_CLASSES:
+            self._label_cells(m, norm)
         names = [_short(self.taxonomy.display_name(c)) for c in classes]
         if len(classes) <= _NAMED_COLUMNS:
             left = bottom = [(i + 0.5, n) for i, n in enumerate(names)]
@@ -78,6 +96,30 @@ class ConfusionView(pg.PlotWidget):
         self.title = f"Confusion matrix{what}, test accuracy {100 * acc:.1f}%"
         self.setTitle(self.title, size="9pt")
         self.getViewBox().autoRange(padding=0.0)
+
+    def cell_text(self, true: int, predicted: int) -> str:
+        """The count written in a cell ("" for an empty cell)."""
+        item = self.cell_texts.get((true, predicted))
+        return "" if item is None else item.toPlainText()
+
+    def _clear_texts(self) -> None:
+        for item in self.cell_texts.values():
+            self.removeItem(item)
+        self.cell_texts.clear()
+
+    def _label_cells(self, counts: np.ndarray, norm: np.ndarray) -> None:
+        k = counts.shape[0]
+        font = QtGui.QFont()
+        font.setPointSize(9 if k <= 10 else (7 if k <= 20 else 5))
+        for (r, c), n in np.ndenumerate(counts):
+            if n <= 0:
+                continue
+            colour = "#000000" if norm[r, c] > 0.6 else "#ffffff"  # viridis: yellow is light
+            item = pg.TextItem(str(int(n)), color=colour, anchor=(0.5, 0.5))
+            item.setFont(font)
+            item.setPos(c + 0.5, r + 0.5)
+            self.addItem(item)
+            self.cell_texts[(r, c)] = item
 
     def _hover(self, pos) -> None:
         if self.matrix is None:

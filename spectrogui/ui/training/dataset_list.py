@@ -120,6 +120,7 @@ class DatasetList(QtWidgets.QWidget):
         self._files[path] = {"loading": True}
         self.controller.load(path, **self.columns())
         self._refresh()
+        self.changed.emit()
 
     def reload(self) -> None:
         """Read the CSV files again (the CSV column choice changed); sessions, which have
@@ -143,7 +144,17 @@ class DatasetList(QtWidgets.QWidget):
         self._refresh()
         self.changed.emit()
 
+    def remove_path(self, path: str) -> None:
+        """Remove one file from the list (nothing happens if it is not listed)."""
+        if self._files.pop(str(path), None) is not None:
+            self._refresh()
+            self.changed.emit()
+
     # -- state ---------------------------------------------------------------------------------
+    def datasets(self) -> list[tuple[str, object]]:
+        """``(path, Dataset)`` of every usable file, in the order added."""
+        return [(p, st["dataset"]) for p, st in self._files.items() if "dataset" in st]
+
     def paths(self) -> list[str]:
         """Usable files (read without error), in the order added."""
         return [p for p, st in self._files.items() if "dataset" in st]

@@ -66,11 +66,22 @@ class ResultsTable(QtWidgets.QTableWidget):
         self.horizontalHeader().setSectionResizeMode(
             QtWidgets.QHeaderView.ResizeMode.ResizeToContents
         )
+        self.rows: list = []  # the ResultRows shown, in order
 
     def show_result(self, result) -> None:
         """Fill the table from a ``TrainingResult`` (None clears it)."""
         rows = [] if result is None else list(result.table)
         best = None if result is None else result.best
+        self._fill(rows, best)
+
+    def add_row(self, row) -> None:
+        """Show one ``ResultRow`` as soon as its model is tested (replaces an earlier row
+        of the same model); the best row is marked when the whole result is shown."""
+        rows = [r for r in self.rows if r.model != row.model] + [row]
+        self._fill(rows, None)
+
+    def _fill(self, rows: list, best) -> None:
+        self.rows = list(rows)
         self.setRowCount(len(rows))
         for r, row in enumerate(rows):
             cells = (
@@ -123,31 +134,51 @@ class CurvesPlot(pg.PlotWidget):
         self.setMouseEnabled(x=False, y=False)
         self.legend = self.addLegend(offset=(-10, -10))
         self.curves: dict[str, pg.PlotDataItem] = {}
+        self.points: dict[str, dict[int, float]] = {}  # model -> {components: accuracy 0..1}
 
     def show_result(self, result) -> None:
         """Draw ``result.curves`` (None clears)."""
+        self.clear_curves()
+        if result is None:
+            return
+        for name, curve in result.curves.items():
+            self.points[name] = dict(curve)
+            self._draw(name)
+        self.enableAutoRange()
+
+    def clear_curves(self) -> None:
+        """Remove every line (a new training starts)."""
         for item in self.curves.values():
             self.removeItem(item)
         self.legend.clear()
         self.curves.clear()
-        if result is None:
-            return
-        for name, curve in result.curves.items():
-            xs = sorted(curve)
-            ys = [100.0 * curve[x] for x in xs]
-            colour = MODEL_COLOURS.get(name, "#555555")
-            item = self.plot(
-                xs,
-                ys,
-                pen=pg.mkPen(colour, width=2),
-                symbol="o",
-                symbolSize=6,
-                symbolBrush=colour,
-                symbolPen=None,
-                name=model_label(name),
-            )
-            self.curves[name] = item
+        self.points.clear()
+
+    def add_point(self, model: str, components: int, accuracy: float) -> None:
+        """Add (or raise) the point of ``model`` at ``components`` (accuracy 0..1) as soon
+        as its cross-validation is done."""
+        self.points.setdefault(model, {})[int(components)] = float(accuracy)
+        self._draw(model)
         self.enableAutoRange()
+
+    def _draw(self, name: str) -> None:
+        curve = self.points[name]
+        xs = sorted(curve)
+        ys = [100.0 * curve[x] for x in xs]
+        if name in self.curves:
+            self.curves[name].setData(xs, ys)
+            return
+        colour = MODEL_COLOURS.get(name, "#555555")
+        self.curves[name] = self.plot(
+            xs,
+            ys,
+            pen=pg.mkPen(colour, width=2),
+            symbol="o",
+            symbolSize=6,
+            symbolBrush=colour,
+            symbolPen=None,
+            name=model_label(name),
+        )
 
 
 class ReliabilityPlot(pg.PlotWidget):

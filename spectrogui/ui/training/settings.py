@@ -30,7 +30,7 @@ def training_settings(store: SettingsStore) -> dict[str, Setting]:
     wanted = [
         Setting(
             f"training.model.{name}",
-            name not in ("plsda", "snv_logistic"),  # measured as baselines on every run
+            name in ("logistic", "rbf_svm"),  # the Quick preset (presets.py)
             label=label,
             description=f"Train and compare {label} models.",
         )
@@ -39,7 +39,7 @@ def training_settings(store: SettingsStore) -> dict[str, Setting]:
     wanted += [
         Setting(
             "training.components_min",
-            2,
+            4,
             minimum=1,
             maximum=100,
             label="NMF components from",
@@ -47,7 +47,7 @@ def training_settings(store: SettingsStore) -> dict[str, Setting]:
         ),
         Setting(
             "training.components_max",
-            20,
+            12,
             minimum=1,
             maximum=100,
             label="NMF components to",
@@ -55,7 +55,7 @@ def training_settings(store: SettingsStore) -> dict[str, Setting]:
         ),
         Setting(
             "training.folds",
-            5,
+            3,
             minimum=2,
             maximum=20,
             label="CV folds",

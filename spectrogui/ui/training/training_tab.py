@@ -12,9 +12,19 @@ from PySide6 import QtCore, QtWidgets
 from spectrogui.core.settings import SettingsStore
 from spectrogui.core.taxonomy.classes import Taxonomy
 from spectrogui.ui.bindings import bind
+from spectrogui.ui.training.checks import SPLIT_WORDS, Problem, check_training
 from spectrogui.ui.training.confusion_view import ConfusionView
 from spectrogui.ui.training.dataset_list import DatasetList
+from spectrogui.ui.training.eta import Eta, format_duration
 from spectrogui.ui.training.model_box import ModelBox
+from spectrogui.ui.training.presets import (
+    PRESET_CHOICES,
+    PRESETS,
+    config_from_values,
+    matching_preset,
+    preset_settings,
+    preset_values,
+)
 from spectrogui.ui.training.results_view import CurvesPlot, ReliabilityPlot, ResultsTable
 from spectrogui.ui.training.settings import MODEL_NAMES, training_settings
 from spectrogui.ui.training.training_worker import TrainingController
@@ -80,12 +90,21 @@ class TrainingTab(QtWidgets.QWidget):
         super().__init__(parent)
         self.taxonomy = taxonomy
         self.settings = training_settings(settings)
+        self.settings.update(preset_settings(settings))
+        self._applying_preset = False
         self.controller = TrainingController(self)
         self.result = None
         self.data = DatasetList(self.controller, taxonomy, columns=self.columns)
 
         # settings
         form = QtWidgets.QFormLayout()
+        self.preset = bind(self.settings["preset"], QtWidgets.QComboBox(), PRESET_CHOICES)
+        self.preset.setObjectName("presetChoice")
+        self.preset_hint = QtWidgets.QLabel("")
+        self.preset_hint.setObjectName("presetHint")
+        self.preset_hint.setWordWrap(True)
+        form.addRow("Preset", self.preset)
+        form.addRow("", self.preset_hint)
         models_row = QtWidgets.QHBoxLayout()
         self.model_checks: dict[str, QtWidgets.QCheckBox] = {}
         for name, label in MODEL_NAMES:
@@ -100,14 +119,25 @@ class TrainingTab(QtWidgets.QWidget):
         comp_row.addWidget(self.components_min)
         comp_row.addWidget(QtWidgets.QLabel("to"))
         comp_row.addWidget(self.components_max)
+        self.components_step = bind(self.settings["components_step"], QtWidgets.QSpinBox())
+        self.components_step.setObjectName("componentsStep")
+        comp_row.addWidget(QtWidgets.QLabel("step"))
+        comp_row.addWidget(self.components_step)
         form.addRow("NMF components", comp_row)
+        self.all_preprocessings = bind(
+            self.settings["all_preprocessings"],
+            QtWidgets.QCheckBox("Also SNV, MSC, Savitzky-Golay derivatives"),
+        )
+        self.all_preprocessings.setObjectName("allPreprocessings")
+        form.addRow("Preprocessing", self.all_preprocessings)
         self.folds = bind(self.settings["folds"], QtWidgets.QSpinBox())
         form.addRow("CV folds", self.folds)
         self.split = bind(
             self.settings["split"],
             QtWidgets.QComboBox(),
-            [("trial", "Whole trials (grouped)"), ("spectrum", "Single spectra (paper)")],
+            list(SPLIT_WORDS.items()),
         )
+        self.split.setObjectName("splitChoice")
         form.addRow("Test split", self.split)
         self.test_size = QtWidgets.QDoubleSpinBox()
         self.test_size.setDecimals(2)
@@ -139,6 +169,25 @@ class TrainingTab(QtWidgets.QWidget):
         self.status = QtWidgets.QLabel("Add data, pick the settings, then Train.")
         self.status.setObjectName("trainingStatus")
         self.status.setWordWrap(True)
+        self.eta_label = QtWidgets.QLabel("")
+        self.eta_label.setObjectName("trainingEta")
+        self.eta = Eta()
+        self.eta_timer = QtCore.QTimer(self)
+        self.eta_timer.setInterval(1000)
+        self.eta_timer.timeout.connect(self._show_eta)
+        # checks before Train: what would stop a training, and a fix where one exists
+        self.check_text = QtWidgets.QLabel("")
+        self.check_text.setObjectName("trainingChecks")
+        self.check_text.setWordWrap(True)
+        self.check_text.setTextFormat(QtCore.Qt.TextFormat.PlainText)
+        self.fix_button = QtWidgets.QPushButton("")
+        self.fix_button.setObjectName("fixButton")
+        self.fix_button.hide()
+        self.problems: list[Problem] = []
+        self._fix = None
+        checks_row = QtWidgets.QHBoxLayout()
+        checks_row.addWidget(self.check_text, 1)
+        checks_row.addWidget(self.fix_button, 0, QtCore.Qt.AlignmentFlag.AlignTop)
         run_row = QtWidgets.QHBoxLayout()
         run_row.addWidget(self.train_button)
         run_row.addWidget(self.cancel_button)
@@ -167,6 +216,8 @@ class TrainingTab(QtWidgets.QWidget):
         lv.addWidget(self.data, 3)
         lv.addWidget(settings_box)
         lv.addLayout(run_row)
+        lv.addLayout(checks_row)
+        lv.addWidget(self.eta_label)
         lv.addWidget(self.status)
         lv.addWidget(self.model_box)
         split = QtWidgets.QSplitter(QtCore.Qt.Orientation.Horizontal)
@@ -180,6 +231,7 @@ class TrainingTab(QtWidgets.QWidget):
         self.train_button.clicked.connect(self.start_training)
         self.cancel_button.clicked.connect(self.cancel_training)
         self.controller.progress.connect(self._progress)
+        self.controller.fitDone.connect(self._fit_done)
         self.controller.finished.connect(self._finished)
         self.controller.failed.connect(self._failed)
         self.controller.cancelled.connect(self._cancelled)
@@ -187,9 +239,25 @@ class TrainingTab(QtWidgets.QWidget):
             self.settings[name].add_listener(self._columns_changed)
             for name in ("label_column", "group_column")
         ]
+        removers.append(self.settings["preset"].add_listener(self._preset_chosen))
+        for name in preset_values("quick"):
+            removers.append(self.settings[name].add_listener(self._preset_value_changed))
+        for name in [n for n in self.settings if n.startswith("model.")] + [
+            "components_min",
+            "components_max",
+            "split",
+        ]:
+            removers.append(self.settings[name].add_listener(self._settings_changed))
         self.destroyed.connect(lambda *_: [remove() for remove in removers])
         self.model_box.message.connect(self.messages.show_message)
         self.model_box.useForLive.connect(self.useForLive)
+        self.fix_button.clicked.connect(self._apply_fix)
+        self.data.changed.connect(self.update_checks)
+        # the preset shown is the one the values are (settings edited elsewhere: Custom)
+        if self.settings["preset"].value != "custom":
+            self.settings["preset"].set(matching_preset(self.values()))
+        self._show_preset_hint()
+        self.update_checks()
 
     # -- data ------------------------------------------------------------------------------------
     def columns(self) -> dict:
@@ -204,46 +272,87 @@ class TrainingTab(QtWidgets.QWidget):
         QtCore.QTimer.singleShot(0, self, self.data.reload)
 
     # -- training ------------------------------------------------------------------------------
+    def values(self) -> dict:
+        """The tab's settings as ``{short name: value}``."""
+        return {name: s.value for name, s in self.settings.items()}
+
     def config(self):
         """A ``TrainingConfig`` from the settings on screen; ValueError says what is wrong."""
-        from spectrogui.core.model.chain import PREPROCESSINGS
-        from spectrogui.core.model.training import TrainingConfig
+        return config_from_values(self.values())
 
-        models = tuple(name for name, _l in MODEL_NAMES if self.settings[f"model.{name}"].value)
-        if not models:
-            raise ValueError("Choose at least one model to train.")
-        lo, hi = self.settings["components_min"].value, self.settings["components_max"].value
-        if lo > hi:
-            raise ValueError(f"NMF components: 'from' ({lo}) is larger than 'to' ({hi}).")
-        return TrainingConfig(
-            models=models,
-            components=tuple(range(lo, hi + 1)),
-            folds=self.settings["folds"].value,
-            split=self.settings["split"].value,
-            test_size=self.settings["test_size"].value,
-            seed=self.settings["seed"].value,
-            preprocessings=tuple(PREPROCESSINGS),  # mean, SNV, MSC, SG 1st/2nd derivative
-            baselines=True,
+    # -- presets -------------------------------------------------------------------------------
+    def _preset_chosen(self, name) -> None:
+        if name in PRESETS and not self._applying_preset:
+            self._applying_preset = True
+            try:
+                for key, value in preset_values(name).items():
+                    self.settings[key].set(value)
+            finally:
+                self._applying_preset = False
+        QtCore.QTimer.singleShot(0, self, self._show_preset_hint)
+
+    def _preset_value_changed(self, _value) -> None:
+        if not self._applying_preset and self.settings["preset"].value != "custom":
+            self.settings["preset"].set(matching_preset(self.values()))
+
+    def _show_preset_hint(self) -> None:
+        name = self.settings["preset"].value
+        self.preset_hint.setText(
+            PRESETS[name].hint if name in PRESETS else "Your own settings (see below)."
         )
+
+    # -- checks before Train -----------------------------------------------------------------
+    def _settings_changed(self, _value) -> None:
+        QtCore.QTimer.singleShot(0, self, self.update_checks)  # after the edit settles
+
+    def update_checks(self) -> None:
+        """Say under the Train button what would stop a training (Train is disabled while
+        anything does) and offer the fix as a button."""
+        self.problems = check_training(
+            self.data.datasets(),
+            self.values(),
+            loading=self.data.loading,
+            display_name=self.taxonomy.display_name,
+        )
+        blocking = [p for p in self.problems if p.blocking]
+        self.check_text.setText("\n".join(p.text for p in self.problems))
+        self.check_text.setStyleSheet("color: #c62828;" if blocking else "color: #8a6d00;")
+        self.check_text.setVisible(bool(self.problems))
+        fix = next((p for p in self.problems if p.fix), None)
+        self._fix = fix.fix if fix else None
+        self.fix_button.setText(fix.fix_label if fix else "")
+        self.fix_button.setVisible(fix is not None)
+        if not self.controller.training:
+            self.train_button.setEnabled(not blocking)
+            self.train_button.setToolTip(blocking[0].text if blocking else "")
+
+    def _apply_fix(self) -> None:
+        fix = self._fix
+        if fix is None:
+            return
+        if fix == "add_data":
+            self.data.choose_files()
+        elif fix == "spectrum_split":
+            self.settings["split"].set("spectrum")
+        elif fix == "swap_components":
+            lo, hi = self.settings["components_min"].value, self.settings["components_max"].value
+            self.settings["components_min"].set(hi)
+            self.settings["components_max"].set(lo)
+        elif fix == "quick_preset":
+            self.settings["preset"].set("quick")
+        elif fix.startswith("remove:"):
+            self.data.remove_path(fix.removeprefix("remove:"))
+        self.update_checks()
 
     def start_training(self) -> None:
         """Train on the data listed with the settings shown (in the background)."""
         if self.controller.training:
             return
         paths = self.data.paths()
-        if self.data.loading:
-            self.messages.show_message(
-                "Some data files are still being read: wait a moment, then Train.", True
-            )
-            return
-        if not paths:
-            self.messages.show_message("No usable data: add session or CSV files first.", True)
-            return
-        counts = self.data.class_counts()
-        if len(counts) < 2:
-            self.messages.show_message(
-                f"Training needs at least two classes; the data has {len(counts)}.", True
-            )
+        self.update_checks()
+        blocking = [p for p in self.problems if p.blocking]
+        if blocking:  # Train is disabled then; a call from code gets the same answer
+            self.messages.show_message(blocking[0].text, True)
             return
         try:
             config = self.config()
@@ -256,6 +365,11 @@ class TrainingTab(QtWidgets.QWidget):
         self.cancel_button.setEnabled(True)
         self.progress.setValue(0)
         self.status.setText("Training…")
+        self.results_table.show_result(None)
+        self.curves.clear_curves()
+        self.eta.start()
+        self._show_eta()
+        self.eta_timer.start()
 
     def cancel_training(self) -> None:
         """Stop the running training (the status then says it was cancelled)."""
@@ -266,17 +380,34 @@ class TrainingTab(QtWidgets.QWidget):
 
     def _progress(self, fraction: float, message: str) -> None:
         self.progress.setValue(int(round(1000 * max(0.0, min(1.0, fraction)))))
+        self.eta.update(fraction)
+        self._show_eta()
         if message:
             self.status.setText(message)
 
+    def _show_eta(self) -> None:
+        if self.controller.training or self.eta_timer.isActive():
+            self.eta_label.setText(self.eta.text())
+
+    def _fit_done(self, kind: str, info: dict) -> None:
+        if not self.controller.training:
+            return  # a late report of a training already over
+        if kind == "cv":
+            self.curves.add_point(info["model"], info["components"], info["accuracy"])
+        elif kind == "row":
+            self.results_table.add_row(info["row"])
+
     def _done(self) -> None:
-        self.train_button.setEnabled(True)
+        self.eta_timer.stop()
         self.cancel_button.setEnabled(False)
+        self.train_button.setEnabled(True)
+        self.update_checks()
 
     def _finished(self, result) -> None:
         self._done()
         self.result = result
         self.progress.setValue(1000)
+        self.eta_label.setText(f"Finished in {format_duration(self.eta.elapsed)}.")
         best = result.best
         self.status.setText(
             f"Trained: best {best.model} with {best.components} NMF components, test "
@@ -294,6 +425,7 @@ class TrainingTab(QtWidgets.QWidget):
 
     def _failed(self, message: str) -> None:
         self._done()
+        self.eta_label.setText("")
         self.progress.setValue(0)
         self.status.setText("Training failed.")
         self.messages.show_message(message, True)
@@ -301,6 +433,9 @@ class TrainingTab(QtWidgets.QWidget):
 
     def _cancelled(self) -> None:
         self._done()
+        self.eta_label.setText("")
+        self.results_table.show_result(None)
+        self.curves.clear_curves()
         self.progress.setValue(0)
         self.status.setText("Training cancelled.")
         self.trainingCancelled.emit()

@@ -30,6 +30,9 @@ class TrainingController(QtCore.QObject):
     Signals (all delivered on the GUI thread):
 
     * ``progress(fraction 0..1, message)`` while training;
+    * ``fitDone(kind, info)`` as results are known during a training: ``("cv", {"model",
+      "components", "accuracy"})`` a point of the CV curves, ``("row", {"row": ResultRow})``
+      a row of Table I (see ``core.model.training.train``'s ``on_fit``);
     * ``finished(TrainingResult)``, ``failed(message)``, ``cancelled()``: how a training
       ended (exactly one of them per :meth:`train`);
     * ``datasetLoaded(path, Dataset)`` / ``datasetFailed(path, message)`` for
@@ -37,6 +40,7 @@ class TrainingController(QtCore.QObject):
     """
 
     progress = QtCore.Signal(float, str)
+    fitDone = QtCore.Signal(str, object)
     finished = QtCore.Signal(object)
     failed = QtCore.Signal(str)
     cancelled = QtCore.Signal()
@@ -91,7 +95,9 @@ class TrainingController(QtCore.QObject):
                 dataset = load_dataset(paths, label_column=label_column, group_column=group_column)
                 if cancel.is_set():
                     raise TrainingCancelled("cancelled")
-                result = train(dataset, config, progress=self._report, cancel=cancel)
+                result = train(
+                    dataset, config, progress=self._report, cancel=cancel, on_fit=self._fit_done
+                )
             except TrainingCancelled:
                 self.cancelled.emit()
             except (DatasetError, ValueError) as err:
@@ -114,6 +120,10 @@ class TrainingController(QtCore.QObject):
 
     def _report(self, fraction: float, message: str) -> None:
         self.progress.emit(float(fraction), str(message))
+
+    def _fit_done(self, kind: str, info: dict) -> None:
+        # called on the training thread: the signal is queued to the GUI thread
+        self.fitDone.emit(str(kind), dict(info))
 
     def cancel(self) -> None:
         """Ask the running training to stop (it ends with ``cancelled``)."""
