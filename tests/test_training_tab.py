@@ -140,7 +140,7 @@ def test_train_save_load_and_bad_file(qtbot, monkeypatch, tmp_path, tab):
     for (r, c), n in np.ndenumerate(counts):
         assert conf.cell_text(r, c) == (str(n) if n else "")
     assert conf.colour_bar.isVisible() and tuple(conf.colour_bar.levels()) == (0.0, 1.0)
-    assert conf.colour_bar.getAxis("left").labelText == "share of the true class"
+    assert conf.colour_bar.axis.labelText == "share of the true class"
     # calibration: ECE in the reliability plot's title, one point per confidence bin used
     assert f"ECE {100 * result.ece:.1f} %" in tab.reliability.title
     xs, _ys = tab.reliability.points.getData()
@@ -391,7 +391,7 @@ def test_quick_is_the_default_preset_full_sets_the_wide_grid_and_the_choice_pers
     )
     assert tab.all_preprocessings.isChecked()
     assert all(tab.model_checks[m].isChecked() for m in ("logistic", "linear_svm", "mlp"))
-    assert "An hour or more" in tab.preset_hint.text()
+    assert "an hour or more" in tab.preset_hint.text()
     tab.shutdown()
     tab.close()
 

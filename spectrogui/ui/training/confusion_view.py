@@ -48,7 +48,8 @@ class ConfusionView(pg.PlotWidget):
             colorMap=cmap,
             label="share of the true class",
             interactive=False,
-            width=12,
+            width=10,
+            orientation="horizontal",  # below the matrix: the dock is narrower than tall
         )
         self.colour_bar.setImageItem(self.image, insert_in=self.getPlotItem())
         self.cell_texts: dict[tuple[int, int], pg.TextItem] = {}  # (true, predicted) -> text
@@ -92,9 +93,12 @@ class ConfusionView(pg.PlotWidget):
         self.getAxis("bottom").setTicks([bottom])
         best = getattr(result, "best", None)
         acc = float(np.trace(m) / m.sum()) if m.sum() else float("nan")
-        what = f" of {best.model} ({best.components} NMF)" if best is not None else ""
+        what = f" of {best.model}, NMF {best.components}" if best is not None else ""
         self.title = f"Confusion matrix{what}, test accuracy {100 * acc:.1f}%"
-        self.setTitle(self.title, size="9pt")
+        # short lines: the title's width is the plot's minimum width, and a wider plot than
+        # its dock pushes the matrix and the colour bar out of sight
+        who = f"<br>{best.model}, NMF {best.components}" if best is not None else ""
+        self.setTitle(f"Test accuracy {100 * acc:.1f}%{who}", size="8pt")
         self.getViewBox().autoRange(padding=0.0)
 
     def cell_text(self, true: int, predicted: int) -> str:

@@ -47,8 +47,7 @@ class Preset:
 PRESETS: dict[str, Preset] = {
     "quick": Preset(
         label="Quick",
-        hint="About a minute on 10,000 spectra: logistic regression and RBF SVM, "
-        "NMF 4, 8, 12, 3 folds, mean normalisation.",
+        hint="About a minute on 10,000 spectra.",
         models=("logistic", "rbf_svm"),
         components_min=4,
         components_max=12,
@@ -58,8 +57,7 @@ PRESETS: dict[str, Preset] = {
     ),
     "full": Preset(
         label="Full",
-        hint="The paper's wide grid: four models, NMF 2-20, 5 folds, five "
-        "preprocessings. An hour or more on 10,000 spectra.",
+        hint="The paper's wide grid: an hour or more on 10,000 spectra.",
         models=("logistic", "linear_svm", "rbf_svm", "mlp"),
         components_min=2,
         components_max=20,

@@ -212,4 +212,4 @@ class ReliabilityPlot(pg.PlotWidget):
             self.title = ""
         else:
             self.title = f"{result.split} split: ECE {100 * ece:.1f} %"
-        self.setTitle(self.title or None)
+        self.setTitle(self.title or None, size="8pt")

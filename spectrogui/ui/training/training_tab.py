@@ -205,6 +205,7 @@ class TrainingTab(QtWidgets.QWidget):
         plots.addWidget(self.curves)
         plots.addWidget(self.reliability)
         plots.addWidget(self.confusion)
+        plots.setStretchFactor(2, 2)  # the matrix needs room for its class names and counts
         right = QtWidgets.QSplitter(QtCore.Qt.Orientation.Vertical)
         right.addWidget(self.results_table)
         right.addWidget(plots)
