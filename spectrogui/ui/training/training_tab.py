@@ -92,6 +92,7 @@ class TrainingTab(QtWidgets.QWidget):
         self.settings = training_settings(settings)
         self.settings.update(preset_settings(settings))
         self._applying_preset = False
+        self._running = False  # a training was started and has not ended yet
         self.controller = TrainingController(self)
         self.result = None
         self.data = DatasetList(self.controller, taxonomy, columns=self.columns)
@@ -323,7 +324,7 @@ class TrainingTab(QtWidgets.QWidget):
         self._fix = fix.fix if fix else None
         self.fix_button.setText(fix.fix_label if fix else "")
         self.fix_button.setVisible(fix is not None)
-        if not self.controller.training:
+        if not self._running:
             self.train_button.setEnabled(not blocking)
             self.train_button.setToolTip(blocking[0].text if blocking else "")
 
@@ -368,6 +369,7 @@ class TrainingTab(QtWidgets.QWidget):
         self.status.setText("Training…")
         self.results_table.show_result(None)
         self.curves.clear_curves()
+        self._running = True
         self.eta.start()
         self._show_eta()
         self.eta_timer.start()
@@ -387,18 +389,21 @@ class TrainingTab(QtWidgets.QWidget):
             self.status.setText(message)
 
     def _show_eta(self) -> None:
-        if self.controller.training or self.eta_timer.isActive():
+        if self._running:
             self.eta_label.setText(self.eta.text())
 
     def _fit_done(self, kind: str, info: dict) -> None:
-        if not self.controller.training:
-            return  # a late report of a training already over
+        # reports are queued before the training's end signal, so none arrives after it
+        # unless the training was cancelled (then they are dropped)
+        if not self._running:
+            return
         if kind == "cv":
             self.curves.add_point(info["model"], info["components"], info["accuracy"])
         elif kind == "row":
             self.results_table.add_row(info["row"])
 
     def _done(self) -> None:
+        self._running = False
         self.eta_timer.stop()
         self.cancel_button.setEnabled(False)
         self.train_button.setEnabled(True)
