@@ -50,12 +50,13 @@ def check_training(
     *,
     loading: bool = False,
     display_name: Callable[[str], str] = str,
+    order_key: Callable[[str], object] = str,
 ) -> list[Problem]:
     """Problems of training ``datasets`` (``(path, Dataset)`` of every usable file, in
     order) with the tab's settings ``values`` (short names: ``model.<name>``,
     ``components_min``/``components_max``, ``split``). ``loading``: files are still being
-    read. ``display_name`` turns a class id into what the screen calls it. Blocking
-    problems come first."""
+    read. ``display_name`` turns a class id into what the screen calls it, ``order_key``
+    sorts class ids as the screen lists them. Blocking problems come first."""
     from spectrogui.core.model.dataset import Dataset
     from spectrogui.core.model.training import resolve_split
 
@@ -124,6 +125,8 @@ def check_training(
     known = any(ds.objects is not None for ds in usable)
     objects = np.concatenate([ds.object_ids() for ds in usable]) if known else None
     labels, counts = np.unique(y, return_counts=True)
+    order = sorted(range(labels.size), key=lambda i: order_key(str(labels[i])))
+    labels, counts = labels[order], counts[order]
     if labels.size == 1:
         out.append(
             Problem(

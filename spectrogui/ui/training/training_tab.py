@@ -206,7 +206,9 @@ class TrainingTab(QtWidgets.QWidget):
         plots.addWidget(self.curves)
         plots.addWidget(self.reliability)
         plots.addWidget(self.confusion)
-        plots.setStretchFactor(2, 2)  # the matrix needs room for its class names and counts
+        for i, stretch in enumerate((2, 2, 3)):  # the matrix needs room for names and counts
+            plots.setStretchFactor(i, stretch)
+        plots.setSizes([200, 200, 300])
         right = QtWidgets.QSplitter(QtCore.Qt.Orientation.Vertical)
         right.addWidget(self.results_table)
         right.addWidget(plots)
@@ -315,6 +317,7 @@ class TrainingTab(QtWidgets.QWidget):
             self.values(),
             loading=self.data.loading,
             display_name=self.taxonomy.display_name,
+            order_key=self.taxonomy.order_key,
         )
         blocking = [p for p in self.problems if p.blocking]
         self.check_text.setText("\n".join(p.text for p in self.problems))
