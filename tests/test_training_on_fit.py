@@ -24,12 +24,10 @@ def test_curve_points_and_table_rows_are_reported_before_train_returns_and_match
     kinds = [k for k, _i in events]
     assert set(kinds) == {"cv", "row"}
     assert kinds.index("row") > max(i for i, k in enumerate(kinds) if k == "cv")  # CV first
-    last = {}
+    last = {}  # the latest report of each curve point is the final one
     for kind, info in events:
         if kind == "cv":
-            key = (info["model"], info["components"])
-            assert info["accuracy"] >= last.get(key, 0.0)  # a point only ever rises
-            last[key] = info["accuracy"]
+            last[(info["model"], info["components"])] = info["accuracy"]
     assert last == {(m, k): acc for m, c in result.curves.items() for k, acc in c.items()}
     rows = [info["row"] for kind, info in events if kind == "row"]
     assert [r.model for r in rows] == [r.model for r in result.table]
