@@ -449,3 +449,28 @@ def test_training_shows_eta_and_fills_curves_and_table_as_each_fit_finishes(
         xs, ys = item.getData()
         assert list(xs) == [2, 4, 6]
         assert np.allclose(ys, [100 * result.curves[name][k] for k in (2, 4, 6)])
+
+
+def test_no_model_ticked_and_a_reversed_nmf_range_are_said_before_train_with_fixes(
+    qtbot, monkeypatch, tmp_path, tab
+):
+    csv = tmp_path / "spectra.csv"
+    write_csv(csv, 160, seed=10)
+    add_file(qtbot, monkeypatch, tab, csv)
+    qtbot.waitUntil(tab.train_button.isEnabled, timeout=20000)
+    choose_models(qtbot, tab, set())
+    qtbot.waitUntil(lambda: "No model is ticked" in tab.check_text.text(), timeout=5000)
+    assert not tab.train_button.isEnabled() and tab.preset.currentText() == "Custom"
+    assert tab.fix_button.text() == "Use the Quick preset"
+    qtbot.mouseClick(tab.fix_button, LEFT)
+    qtbot.waitUntil(lambda: tab.model_checks["rbf_svm"].isChecked(), timeout=5000)
+    assert tab.preset.currentText() == "Quick" and tab.train_button.isEnabled()
+
+    type_into(qtbot, tab.components_min, 15)  # from 15 to 12
+    qtbot.waitUntil(lambda: "'from' (15) is larger than 'to' (12)" in tab.check_text.text())
+    assert not tab.train_button.isEnabled()
+    assert tab.fix_button.text() == "Swap 'from' and 'to'"
+    qtbot.mouseClick(tab.fix_button, LEFT)
+    qtbot.waitUntil(lambda: tab.components_max.value() == 15, timeout=5000)
+    assert tab.components_min.value() == 12 and tab.train_button.isEnabled()
+    assert tab.check_text.text() == ""

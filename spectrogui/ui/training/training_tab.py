@@ -12,7 +12,8 @@ from PySide6 import QtCore, QtWidgets
 from spectrogui.core.settings import SettingsStore
 from spectrogui.core.taxonomy.classes import Taxonomy
 from spectrogui.ui.bindings import bind
-from spectrogui.ui.training.checks import SPLIT_WORDS, Problem, check_training
+from spectrogui.ui.training.checks import SPLIT_WORDS, check_training
+from spectrogui.ui.training.checks_panel import ChecksPanel
 from spectrogui.ui.training.confusion_view import ConfusionView
 from spectrogui.ui.training.dataset_list import DatasetList
 from spectrogui.ui.training.eta import Eta, format_duration
@@ -177,18 +178,8 @@ class TrainingTab(QtWidgets.QWidget):
         self.eta_timer.setInterval(1000)
         self.eta_timer.timeout.connect(self._show_eta)
         # checks before Train: what would stop a training, and a fix where one exists
-        self.check_text = QtWidgets.QLabel("")
-        self.check_text.setObjectName("trainingChecks")
-        self.check_text.setWordWrap(True)
-        self.check_text.setTextFormat(QtCore.Qt.TextFormat.PlainText)
-        self.fix_button = QtWidgets.QPushButton("")
-        self.fix_button.setObjectName("fixButton")
-        self.fix_button.hide()
-        self.problems: list[Problem] = []
-        self._fix = None
-        checks_row = QtWidgets.QHBoxLayout()
-        checks_row.addWidget(self.check_text, 1)
-        checks_row.addWidget(self.fix_button, 0, QtCore.Qt.AlignmentFlag.AlignTop)
+        self.checks = ChecksPanel()
+        self.check_text, self.fix_button = self.checks.text, self.checks.fix_button
         run_row = QtWidgets.QHBoxLayout()
         run_row.addWidget(self.train_button)
         run_row.addWidget(self.cancel_button)
@@ -220,7 +211,7 @@ class TrainingTab(QtWidgets.QWidget):
         lv.addWidget(self.data, 3)
         lv.addWidget(settings_box)
         lv.addLayout(run_row)
-        lv.addLayout(checks_row)
+        lv.addWidget(self.checks)
         lv.addWidget(self.eta_label)
         lv.addWidget(self.status)
         lv.addWidget(self.model_box)
@@ -255,7 +246,7 @@ class TrainingTab(QtWidgets.QWidget):
         self.destroyed.connect(lambda *_: [remove() for remove in removers])
         self.model_box.message.connect(self.messages.show_message)
         self.model_box.useForLive.connect(self.useForLive)
-        self.fix_button.clicked.connect(self._apply_fix)
+        self.checks.fixRequested.connect(self._apply_fix)
         self.data.changed.connect(self.update_checks)
         # the preset shown is the one the values are (settings edited elsewhere: Custom)
         if self.settings["preset"].value != "custom":
@@ -312,29 +303,21 @@ class TrainingTab(QtWidgets.QWidget):
     def update_checks(self) -> None:
         """Say under the Train button what would stop a training (Train is disabled while
         anything does) and offer the fix as a button."""
-        self.problems = check_training(
-            self.data.datasets(),
-            self.values(),
-            loading=self.data.loading,
-            display_name=self.taxonomy.display_name,
-            order_key=self.taxonomy.order_key,
+        self.checks.show_problems(
+            check_training(
+                self.data.datasets(),
+                self.values(),
+                loading=self.data.loading,
+                display_name=self.taxonomy.display_name,
+                order_key=self.taxonomy.order_key,
+            )
         )
-        blocking = [p for p in self.problems if p.blocking]
-        self.check_text.setText("\n".join(p.text for p in self.problems))
-        self.check_text.setStyleSheet("color: #c62828;" if blocking else "color: #8a6d00;")
-        self.check_text.setVisible(bool(self.problems))
-        fix = next((p for p in self.problems if p.fix), None)
-        self._fix = fix.fix if fix else None
-        self.fix_button.setText(fix.fix_label if fix else "")
-        self.fix_button.setVisible(fix is not None)
+        blocking = self.checks.blocking
         if not self._running:
             self.train_button.setEnabled(not blocking)
             self.train_button.setToolTip(blocking[0].text if blocking else "")
 
-    def _apply_fix(self) -> None:
-        fix = self._fix
-        if fix is None:
-            return
+    def _apply_fix(self, fix: str) -> None:
         if fix == "add_data":
             self.data.choose_files()
         elif fix == "spectrum_split":
@@ -355,7 +338,7 @@ class TrainingTab(QtWidgets.QWidget):
             return
         paths = self.data.paths()
         self.update_checks()
-        blocking = [p for p in self.problems if p.blocking]
+        blocking = self.checks.blocking
         if blocking:  # Train is disabled then; a call from code gets the same answer
             self.messages.show_message(blocking[0].text, True)
             return
