@@ -252,10 +252,12 @@ def build_rig_for(
     camera_fps: float = 30.0,
     replay_speed: float = 1.0,
     replay_loop: bool = False,
+    time_scale: float = 1.0,
 ) -> Rig:
     """The rig ``--rig`` names ("sim", "emulated", "replay:SESSION", a rig file path) or a
     loaded :class:`~spectrogui.devices.config.RigConfig`; devices built, not opened.
-    A replay plays at ``replay_speed`` times real time, in a loop with ``replay_loop``.
+    A replay plays at ``replay_speed`` times real time, in a loop with ``replay_loop``;
+    the simulated rig's arm and fingers move ``time_scale`` times faster than commanded.
 
     Raises ``RigConfigError`` (a ValueError) for a bad rig file and ``DeviceError`` when the
     emulated rig cannot start; both carry a one-line message.
@@ -269,7 +271,11 @@ def build_rig_for(
     if isinstance(rig, RigConfig):
         return build_rig(rig, spectrometer_rate_hz=spectrometer_rate_hz, camera_fps=camera_fps)
     return rig_from_spec(
-        str(rig), seed=seed, spectrometer_rate_hz=spectrometer_rate_hz, camera_fps=camera_fps
+        str(rig),
+        seed=seed,
+        spectrometer_rate_hz=spectrometer_rate_hz,
+        camera_fps=camera_fps,
+        time_scale=time_scale,
     )
 
 
@@ -382,6 +388,7 @@ def build_station(
     calibration_path: Path | None = None,
     replay_speed: float = 1.0,
     replay_loop: bool = False,
+    time_scale: float = 1.0,
 ) -> Station:
     """The :class:`Station` for ``rig`` (see :func:`build_rig_for`); nothing started.
 
@@ -398,6 +405,7 @@ def build_station(
         camera_fps=camera_fps,
         replay_speed=replay_speed,
         replay_loop=replay_loop,
+        time_scale=time_scale,
     )
     source = the_rig.extras.get("replay source")
     if source is not None:

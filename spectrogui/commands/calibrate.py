@@ -26,6 +26,7 @@ HELP = "take dark and white references on the rig (into a session or the app's c
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``spectrogui calibrate``."""
     from spectrogui.commands import calibration_steps
+    from spectrogui.commands.arg_types import add_sim_rig_arguments
 
     parser.add_argument(
         "--rig",
@@ -46,20 +47,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="store them as the app's calibration (the default), in the app's home folder",
     )
     calibration_steps.add_spectrometer_arguments(parser)
-    parser.add_argument(
-        "--rate",
-        type=float,
-        metavar="HZ",
-        default=argparse.SUPPRESS,
-        help="simulated spectrometer rate in spectra/s (default 100)",
-    )
-    parser.add_argument(
-        "--seed",
-        type=int,
-        metavar="N",
-        default=argparse.SUPPRESS,
-        help="seed of the simulated rig (default 0)",
-    )
+    add_sim_rig_arguments(parser)
 
 
 def _fail(message: str, code: int = 2) -> int:
@@ -70,11 +58,15 @@ def _fail(message: str, code: int = 2) -> int:
 def run(args) -> int:
     """Take the references and store them; see the module docstring for the exit codes."""
     from spectrogui.commands import calibration_steps as steps
+    from spectrogui.commands.arg_types import sim_rig_values, time_scale_problem
 
-    rate = float(getattr(args, "rate", 100.0))
-    seed = int(getattr(args, "seed", 0))
-    if not 0 < rate <= 20_000:
-        return _fail(f"--rate must be between 0 and 20000 spectra/s, not {rate:g}.")
+    try:
+        seed, rate, scale = sim_rig_values(args)
+    except ValueError as err:
+        return _fail(str(err))
+    problem = time_scale_problem(getattr(args, "rig", "sim"), scale)
+    if problem:
+        return _fail(problem)
     problem = steps.check_arguments(args)
     if problem:
         return _fail(problem)
@@ -88,6 +80,7 @@ def run(args) -> int:
             seed=seed,
             spectrometer_rate_hz=rate,
             n_scans=steps.n_scans(home),
+            time_scale=scale,
         )
     except ValueError as err:  # RigConfigError: one line naming the file and key
         return _fail(str(err))

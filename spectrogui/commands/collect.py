@@ -1,7 +1,8 @@
 """``spectrogui collect``: run a dataset plan's grasps one after another, headless.
 
 ``spectrogui collect --rig sim|emulated|FILE --plan PLAN.toml --out SESSION [--yes]
-[--roll S | --record-all] [--speed M/S] [--hold S] [--grip-speed F] [--rate HZ] [--frame-rate HZ] [--seed N]`` runs
+[--roll S | --record-all] [--speed M/S] [--hold S] [--grip-speed F] [--rate HZ] [--frame-rate HZ]
+[--seed N] [--time-scale X]`` runs
 every trial of the plan (see ``resources/example_plan.toml``) with the grasp sequence on the
 rig, recording every stream into SESSION during each trial plus ``--roll`` seconds (0.5)
 before and after it; between trials nothing is written (``--record-all`` keeps everything). Before each trial (so also before the first
@@ -37,6 +38,11 @@ import time
 from pathlib import Path
 
 from spectrogui.commands import calibration_steps
+from spectrogui.commands.arg_types import (
+    add_sim_rig_arguments,
+    sim_rig_values,
+    time_scale_problem,
+)
 from spectrogui.commands.termination import Terminated, install_sigterm, restore_sigterm
 
 NAME = "collect"
@@ -92,13 +98,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "during LIFT, HOLD or LOWER",
     )
     parser.add_argument(
-        "--rate",
-        type=float,
-        metavar="HZ",
-        default=argparse.SUPPRESS,
-        help="simulated spectrometer rate in spectra/s (default 100)",
-    )
-    parser.add_argument(
         "--roll",
         type=float,
         default=0.5,
@@ -118,13 +117,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="HZ",
         help="camera frames stored per second per camera (default 10; 0 stores every frame)",
     )
-    parser.add_argument(
-        "--seed",
-        type=int,
-        metavar="N",
-        default=argparse.SUPPRESS,
-        help="seed of the simulated rig (default 0)",
-    )
+    add_sim_rig_arguments(parser)
     parser.add_argument(
         "--adaptive",
         action="store_true",
@@ -265,10 +258,13 @@ def _run(args, owned: list) -> int:
             f"{rig_name}: [waypoints] is missing: a real arm needs HOME, PRE_GRASP "
             "and GRASP (teach them in the grasp wizard or write them in the file)."
         )
-    rate = float(getattr(args, "rate", 100.0))
-    seed = int(getattr(args, "seed", 0))
-    if not 0 < rate <= 20_000:
-        return _fail(f"--rate must be between 0 and 20000 spectra/s, not {rate:g}.")
+    try:
+        seed, rate, scale = sim_rig_values(args)
+    except ValueError as err:
+        return _fail(str(err))
+    problem = time_scale_problem(rig_name, scale)
+    if problem:
+        return _fail(problem)
     if not (args.frame_rate >= 0 and args.frame_rate < float("inf")):
         return _fail(f"--frame-rate must be 0 or more frames/s, not {args.frame_rate:g}.")
     roll = float(getattr(args, "roll", 0.5))
@@ -337,6 +333,7 @@ def _run(args, owned: list) -> int:
             seed=seed,
             spectrometer_rate_hz=rate,
             n_scans=calibration_steps.n_scans(home),
+            time_scale=scale,
         )
     except DeviceError as err:
         return _fail(str(err), 1)

@@ -4,7 +4,7 @@ file, headless. ``spectrogui record --rig replay:SESSION [--speed X] [--loop --s
 references.
 
 ``spectrogui record --sim --seconds S --out FILE [--label CLASS] [--rate HZ]
-[--frame-rate HZ] [--seed N] [--calibration FILE|home | --no-calibration]
+[--frame-rate HZ] [--seed N] [--time-scale X] [--calibration FILE|home | --no-calibration]
 [--integration-time MS] [--scans-to-average N]`` records every stream of the simulated rig
 for S seconds as one trial labelled CLASS (default: the object the simulated table holds,
 "green apple/real" unless ``--label`` names another simulated object, which is then placed
@@ -33,7 +33,12 @@ import time
 from pathlib import Path
 
 from spectrogui.commands import calibration_steps
-from spectrogui.commands.arg_types import non_negative_int
+from spectrogui.commands.arg_types import (
+    MAX_SIM_RATE_HZ,
+    add_sim_rig_arguments,
+    sim_rig_values,
+    time_scale,
+)
 from spectrogui.commands.termination import Terminated, install_sigterm, restore_sigterm
 
 NAME = "record"
@@ -56,10 +61,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--speed",
-        type=float,
+        dest="time_scale",
+        type=time_scale,
         default=argparse.SUPPRESS,
         metavar="X",
-        help="replay speed, times real time (default 1)",
+        help="replay speed, times real time (default 1; the same as --time-scale)",
     )
     parser.add_argument(
         "--loop", action="store_true", default=argparse.SUPPRESS, help="replay in a loop"
@@ -83,14 +89,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="class label of the trial (default: the simulated object on "
         "the table); a simulated object id also puts it on the table",
     )
-    # SUPPRESS: without the option the top-level --rate/--seed (or their defaults) apply.
-    parser.add_argument(
-        "--rate",
-        type=float,
-        metavar="HZ",
-        default=argparse.SUPPRESS,
-        help="simulated spectrometer rate in spectra/s (default 100)",
-    )
     parser.add_argument(
         "--frame-rate",
         type=float,
@@ -98,19 +96,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="HZ",
         help="camera frames stored per second per camera (default 10; 0 stores every frame)",
     )
-    parser.add_argument(
-        "--seed",
-        type=non_negative_int,
-        metavar="N",
-        default=argparse.SUPPRESS,
-        help="seed of the simulated rig (default 0)",
-    )
+    add_sim_rig_arguments(parser)
     calibration_steps.add_arguments(parser)
 
 
 #: Fastest rate the simulated spectrometer reaches: its shortest integration is 0.1 ms and
 #: :func:`integration_for` leaves a fifth of the period free.
-MAX_RATE_HZ = 8000.0
+MAX_RATE_HZ = MAX_SIM_RATE_HZ
 
 
 def integration_for(rate_hz: float) -> float:
@@ -160,16 +152,13 @@ def run(args) -> int:
         return _fail(f"record drives the simulated rig or a replay, not --rig {rig_spec}.")
     if replay is not None:
         return _record_replay(args, rig_spec)
-    rate = float(getattr(args, "rate", 100.0))
-    seed = int(getattr(args, "seed", 0))
+    try:
+        seed, rate, scale = sim_rig_values(args)
+    except ValueError as err:
+        return _fail(str(err))
     seconds = float(10.0 if args.seconds is None else args.seconds)
     if not (seconds > 0 and seconds < float("inf")):
         return _fail(f"--seconds must be a positive number, not {args.seconds:g}.")
-    if not (0 < rate <= MAX_RATE_HZ):
-        return _fail(
-            f"--rate must be above 0 and at most {MAX_RATE_HZ:g} spectra/s (the simulated "
-            f"spectrometer's shortest integration is 0.1 ms), not {rate:g}."
-        )
     if not (args.frame_rate >= 0 and args.frame_rate < float("inf")):
         return _fail(f"--frame-rate must be 0 or more frames/s, not {args.frame_rate:g}.")
     problem = calibration_steps.check_arguments(args)
@@ -187,7 +176,11 @@ def run(args) -> int:
     from spectrogui.core.session.recorder import Recorder, RecorderError
 
     station = build_station(
-        "sim", seed=seed, spectrometer_rate_hz=rate, n_scans=calibration_steps.n_scans(home)
+        "sim",
+        seed=seed,
+        spectrometer_rate_hz=rate,
+        n_scans=calibration_steps.n_scans(home),
+        time_scale=scale,
     )
     rig, hub = station.rig, station.hub
     world = rig.world
@@ -324,10 +317,13 @@ def _record_replay(args, rig_spec: str) -> int:
     from spectrogui.core.session import Session
     from spectrogui.core.session.recorder import Recorder
 
-    speed = float(getattr(args, "speed", 1.0))
+    # --speed/--time-scale of record, else the top-level --speed
+    args.time_scale = getattr(args, "time_scale", getattr(args, "speed", 1.0))
+    try:
+        _, _, speed = sim_rig_values(args)
+    except ValueError as err:
+        return _fail(str(err))
     loop = bool(getattr(args, "loop", False))
-    if not (speed > 0 and speed < float("inf")):
-        return _fail(f"--speed must be above 0, not {speed:g}.")
     if args.seconds is not None and not (0 < args.seconds < float("inf")):
         return _fail(f"--seconds must be a positive number, not {args.seconds:g}.")
     if loop and args.seconds is None:

@@ -253,9 +253,16 @@ def build_rig(
 
 
 def rig_from_spec(
-    spec: str, *, seed: int = 0, spectrometer_rate_hz: float = 100.0, camera_fps: float = 30.0
+    spec: str,
+    *,
+    seed: int = 0,
+    spectrometer_rate_hz: float = 100.0,
+    camera_fps: float = 30.0,
+    time_scale: float = 1.0,
 ) -> Rig:
     """The rig named on the command line (``--rig``): "sim", "emulated" or a rig file path.
+    ``time_scale``: the simulated rig's arm and fingers move that many times faster (1 on
+    any other rig: real and emulated devices keep real time).
 
     Raises :class:`RigConfigError` (a ValueError) for a file that is missing or invalid,
     :class:`~spectrogui.devices.base.DeviceError` when the emulated rig cannot start.
@@ -265,7 +272,10 @@ def rig_from_spec(
         from spectrogui.devices.sim import build_sim_rig
 
         return build_sim_rig(
-            seed=seed, spectrometer_rate_hz=spectrometer_rate_hz, camera_fps=camera_fps
+            seed=seed,
+            spectrometer_rate_hz=spectrometer_rate_hz,
+            camera_fps=camera_fps,
+            time_scale=time_scale,
         )
     if spec == "emulated":
         from spectrogui.devices.emulated_rig import build_emulated_rig
