@@ -7,13 +7,18 @@ stamps samples with):
 
 * **with -wal**: the session as left (file + ``-wal``), what the app reopens;
 * **file only**: a copy of just the ``.sgsession``, what a technician gets who copies "the
-  session file" — issue 11's targets: <= 250 ms with the -wal, <= 2 s without it.
+  session file" — issue 11's targets: <= 250 ms with the -wal, <= 2 s without it. It is
+  taken once the recorder's checkpointing child (:mod:`spectrogui.wal_guard`, which
+  outlives the kill and folds the WAL into the main file) has exited; the time it took is
+  printed too;
+* **file at the kill** (``--group``: the child is killed too, with the whole process
+  group, so nothing folds after the kill): what the periodic checkpoints alone leave.
 
 Also whether the file alone passes ``PRAGMA integrity_check``. Then the cost of the periodic
 checkpoint: commit p50/p99 and MB/s of an in-process recording with checkpoints every 1 s
 against one with checkpoints off (SQLite's own 4 MB autocheckpoint only)::
 
-    python bench/crash_consistency.py [--runs 20] [--cost-seconds 8] [--json]
+    python bench/crash_consistency.py [--runs 20] [--cost-seconds 8] [--group] [--json]
 """
 
 from __future__ import annotations
@@ -55,7 +60,30 @@ def newest_spectrum_ns(path: Path, with_wal: bool) -> int | None | str:
         return None if row is None or row[0] is None else int(row[0])
 
 
-def one_run(folder: Path, k: int, rng: random.Random) -> dict:
+def guard_pids(path: Path) -> list[int]:
+    """Process ids of checkpointing children (spectrogui.wal_guard) of ``path`` (Linux)."""
+    pids = []
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit():
+            continue
+        try:
+            argv = (proc / "cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if b"spectrogui.wal_guard" in argv and str(path).encode() in argv:
+            pids.append(int(proc.name))
+    return pids
+
+
+def wait_for_guards(path: Path, timeout_s: float = 30.0) -> float:
+    """Wait until no checkpointing child of ``path`` runs; seconds waited."""
+    t0 = time.monotonic()
+    while guard_pids(path) and time.monotonic() - t0 < timeout_s:
+        time.sleep(0.005)
+    return time.monotonic() - t0
+
+
+def one_run(folder: Path, k: int, rng: random.Random, group: bool = False) -> dict:
     out = folder / f"k{k}.sgsession"
     proc = subprocess.Popen(
         [
@@ -72,6 +100,7 @@ def one_run(folder: Path, k: int, rng: random.Random) -> dict:
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
         text=True,
+        start_new_session=group,
     )
     assert proc.stdout is not None
     start_ns = None
@@ -82,10 +111,13 @@ def one_run(folder: Path, k: int, rng: random.Random) -> dict:
     delay = rng.uniform(0.3, 4.0)
     time.sleep(delay)
     kill_ns = time.monotonic_ns()
-    os.kill(proc.pid, signal.SIGKILL)
+    if group:
+        os.killpg(proc.pid, signal.SIGKILL)
+    else:
+        os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     proc.stdout.close()
-    res = {"delay_s": round(delay, 2)}
+    res = {"delay_s": round(delay, 2), "fold_s": round(wait_for_guards(out), 3)}
     for key, with_wal in (("with_wal_ms", True), ("file_only_ms", False)):
         t = newest_spectrum_ns(out, with_wal)
         if t is None or t == "damaged":  # nothing kept: everything since the start is lost
@@ -149,25 +181,37 @@ def main() -> int:
     p.add_argument("--runs", type=int, default=20)
     p.add_argument("--cost-seconds", type=float, default=8.0)
     p.add_argument("--seed", type=int, default=11)
+    p.add_argument(
+        "--group",
+        action="store_true",
+        help="kill the whole process group (the checkpointing child too)",
+    )
     p.add_argument("--json", action="store_true")
     a = p.parse_args()
     rng = random.Random(a.seed)
     runs = []
     with tempfile.TemporaryDirectory(prefix="crashbench.") as tmp:
         for k in range(a.runs):
-            r = one_run(Path(tmp), k, rng)
+            r = one_run(Path(tmp), k, rng, a.group)
             runs.append(r)
             print(
                 f"run {k + 1:2d}: killed after {r['delay_s']:.2f} s: newest spectrum "
                 f"{r['with_wal_ms']:6.0f} ms old with -wal, {r['file_only_ms']:6.0f} ms old "
-                f"file only{' (file alone DAMAGED)' if r.get('file_only_damaged') else ''}",
+                f"file only{' (file alone DAMAGED)' if r.get('file_only_damaged') else ''}"
+                f" (fold after the kill {1000 * r['fold_s']:.0f} ms)",
                 flush=True,
             )
     wal = [r["with_wal_ms"] for r in runs]
     alone = [r["file_only_ms"] for r in runs]
-    print(f"\n{a.runs} SIGKILLs of `spectrogui record --sim` (newest committed spectrum vs kill):")
+    who = "process group" if a.group else "recorder process"
+    print(
+        f"\n{a.runs} SIGKILLs of the `spectrogui record --sim` {who} (newest committed "
+        "spectrum vs kill):"
+    )
     print(f"  with -wal   {dist(wal)}   over 250 ms: {sum(v > 250 for v in wal)}")
     print(f"  file only   {dist(alone)}   over 2 s: {sum(v > 2000 for v in alone)}")
+    folds = [1000 * r["fold_s"] for r in runs]
+    print(f"  fold by the checkpointing child after the kill: {dist(folds)}")
     damaged = sum(bool(r.get("file_only_damaged")) for r in runs)
     print(f"  file alone failing integrity_check: {damaged} of {a.runs}")
     cost = {}

@@ -10,9 +10,12 @@ frames through :class:`~spectrogui.core.session.frames.FrameDecimator` and
 :class:`~spectrogui.core.session.frames.JpegEncoder`; rows into a
 :class:`~spectrogui.core.session.recorder_batch.Batch`, committed with the recorder's
 progress in one transaction. A commit is due ``commit_interval_s`` after the *arrival* of
-the oldest uncommitted item, less what a commit has lately taken, so a sample is committed
-within the interval even when commits are slow; after a commit the session folds its WAL into
-the main file once a second (``Session.checkpoint_if_due``). A failed write keeps the batch
+the oldest uncommitted item, less half the interval (more when commits lately take longer),
+so a sample is committed within the interval even when commits are slow or the thread is
+starved; spectra and states are staged before frames, whose JPEG encoding yields to a
+commit that is due; after a commit the session folds its WAL into
+the main file once a second (``Session.checkpoint_if_due``, in a child process that also
+folds it after a crash). A failed write keeps the batch
 and retries (waiting ``retry_interval_s``, doubling up to 2 s). Every 0.5 s it also registers
 newly opened devices, records device errors and losses as events, and checks the free space
 of the session's disk.
@@ -270,16 +273,18 @@ class RecordingWriter:
 
     # -- the thread ----------------------------------------------------------------------------
     def _commit_due(self) -> bool:
-        """True once the oldest uncommitted item arrived ``commit_interval_s`` ago, less
-        what a commit lately takes (the median of the last 16) and 30 ms for the loop's
-        wake-up, at most half the interval."""
+        """True once the oldest uncommitted item arrived ``commit_interval_s`` ago, less a
+        margin for the commit itself and a starved thread: half the interval, or more when
+        commits lately take longer (the 90th percentile of the last 16, plus 30 ms for the
+        loop's wake-up), at most three quarters of it."""
         oldest = self._batch_oldest_ns
         if oldest is None:
             return False
         recent = sorted(self._recent_commit_s)
-        took = recent[len(recent) // 2] if recent else 0.0
-        margin = min(self.commit_interval_s / 2, took + 0.03)
-        return time.monotonic_ns() >= oldest + int((self.commit_interval_s - margin) * 1e9)
+        took = recent[(len(recent) * 9) // 10] if recent else 0.0
+        interval = self.commit_interval_s
+        margin = min(0.75 * interval, max(interval / 2, took + 0.03))
+        return time.monotonic_ns() >= oldest + int((interval - margin) * 1e9)
 
     def run(self) -> None:
         """The writer thread: drain, batch and commit until stopped (the recorder starts it)."""
@@ -365,8 +370,20 @@ class RecordingWriter:
                 if st is None:
                     st = staging[item.stream] = deque()
                 st.append(item)
-        for st in staging.values():
+        # Spectra and states first (cheap), then frames (JPEG encoding is the slow part):
+        # once a commit is due, the frames left wait for the next pass, so a starved thread
+        # still commits the spectra on time.
+        frames = []
+        for name, st in staging.items():
+            if _STREAM_KINDS.get(name) == "frame":
+                frames.append(st)
+                continue
             while st and st[0].t_ns < horizon:
+                self._add_sample(st.popleft())
+        for st in frames:
+            while st and st[0].t_ns < horizon:
+                if horizon != _FOREVER and self._batch.pending and self._commit_due():
+                    return
                 self._add_sample(st.popleft())
 
     def _state_at(self, t_ns: int) -> tuple[TimelineTrial | None, str | None]:

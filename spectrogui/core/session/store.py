@@ -11,10 +11,13 @@ least every 250 ms). Annotation calls commit at once: a relabel is never lost.
 Every problem with a file is a :class:`SessionError` naming the file: missing, empty,
 truncated, not SQLite, not a session, or from a newer app.
 
-The file alone is (nearly) the whole session: while recording, :meth:`Session.checkpoint_if_due`
-folds the write-ahead log (``-wal``) into the main file every ``CHECKPOINT_INTERVAL_S``, so a
-copy of just the ``.sgsession`` after a crash lacks at most the last ~2 s; a clean close, and
-opening for writing after a crash, fold it in completely and truncate it. A session in a
+The file alone is the whole session: while recording, :meth:`Session.checkpoint_if_due`
+folds the write-ahead log (``-wal``) into the main file every ``CHECKPOINT_INTERVAL_S`` in a
+child process that outlives a crash of the recorder (:mod:`.checkpointer`,
+:mod:`spectrogui.wal_guard`): a checkpoint is never cut off half-way, and after a kill the
+child folds the whole ``-wal`` in, so a copy of just the ``.sgsession`` holds everything
+committed; a clean close, and opening for writing after a crash, fold it in completely and
+truncate it. A session in a
 read-only place (a CD, a write-protected share, another user's folder) opens read-only
 without SQLite writing anything beside it.
 """
@@ -160,19 +163,30 @@ class Session:
         busy, log_pages, done = row if row else (1, -1, -1)
         return not busy and log_pages == done
 
+    def start_checkpointer(self) -> None:
+        """Start the background checkpointer now (:meth:`checkpoint_if_due` does at the
+        recorder's first commit), so its crash-surviving child (:mod:`spectrogui.wal_guard`)
+        runs from then on."""
+        if self.read_only or self._checkpointer is not None:
+            return
+        try:
+            self._checkpointer = Checkpointer(self.path)
+        except sqlite3.Error:
+            pass
+
     def checkpoint_if_due(self) -> bool:
         """Ask for a checkpoint if ``CHECKPOINT_INTERVAL_S`` has passed since the last one
         (the recorder calls this after each commit). It runs on a thread of its own
         (:class:`~.checkpointer.Checkpointer`), so a slow disk never delays a commit.
         Returns True if one was requested."""
-        if self.read_only or time.monotonic() - self._last_checkpoint < CHECKPOINT_INTERVAL_S:
+        if self.read_only:
+            return False
+        self.start_checkpointer()  # from the first commit on: its child outlives a crash
+        if time.monotonic() - self._last_checkpoint < CHECKPOINT_INTERVAL_S:
             return False
         self._last_checkpoint = time.monotonic()
         if self._checkpointer is None:
-            try:
-                self._checkpointer = Checkpointer(self.path)
-            except sqlite3.Error:
-                return False
+            return False
         self._checkpointer.request()
         return True
 
