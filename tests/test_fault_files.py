@@ -212,14 +212,71 @@ def test_network_filesystems_are_recognised_from_the_mount_table(monkeypatch):
     assert filesystem_type("/mnt/nasty/x") == "ext4"  # a prefix of a name is not its mount
 
 
-def test_recording_onto_a_network_filesystem_is_refused_before_anything_is_written(
+def _fake_share(monkeypatch, tmp_path) -> Path:
+    """A folder the network-filesystem check takes for an NFS share (a fake mount table)."""
+    import spectrogui.core.session.file_access as fa
+
+    share = tmp_path / "nas"
+    share.mkdir()
+    mounts = [("/", "ext4"), (os.path.realpath(share), "nfs4")]
+    monkeypatch.setattr(fa, "_mounts", lambda: mounts)
+    monkeypatch.delenv("SPECTROGUI_ASSUME_NETWORK_FS", raising=False)
+    monkeypatch.setenv("SPECTROGUI_STAGING_DIR", str(tmp_path / "local"))
+    return share
+
+
+def test_recording_onto_a_network_share_records_locally_then_moves_the_finished_file(
+    tmp_path, monkeypatch, capsys
+):
+    share = _fake_share(monkeypatch, tmp_path)
+    out = share / "n.sgsession"
+    assert cli.main(["record", "--sim", "--seconds", "0.5", "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "is on a network filesystem (nfs4)" in err and "recording it in" in err
+    assert f"moved the session to {out}" in err
+    # one file on the share, nothing of SQLite beside it, nothing left in the local folder
+    assert sorted(p.name for p in share.iterdir()) == ["n.sgsession"]
+    assert list((tmp_path / "local").iterdir()) == []
+    with Session.open(out, read_only=True) as s:
+        (trial,) = s.trials()
+        assert trial.status == "completed" and trial.counts["spectrometer"] > 0
+
+    # recording into it again: a local copy is recorded into and moved back, one more trial
+    assert cli.main(["record", "--sim", "--seconds", "0.5", "--out", str(out)]) == 0
+    assert "recording a copy of it in" in capsys.readouterr().err
+    with Session.open(out, read_only=True) as s:
+        assert [t.status for t in s.trials()] == ["completed", "completed"]
+    assert sorted(p.name for p in share.iterdir()) == ["n.sgsession"]
+
+
+def test_a_session_that_cannot_be_moved_to_the_share_is_kept_locally_and_named(
+    tmp_path, monkeypatch, capsys
+):
+    share = _fake_share(monkeypatch, tmp_path)
+    out = share / "n.sgsession"
+    import spectrogui.core.session.staging as staging
+
+    def unplugged(*_args, **_kw):
+        raise OSError(5, "Input/output error", str(out))
+
+    monkeypatch.setattr(staging.os, "replace", unplugged)
+    assert cli.main(["record", "--sim", "--seconds", "0.5", "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    (kept,) = (tmp_path / "local").glob("*n.sgsession")
+    assert f"it is kept in {kept}" in err and "Traceback" not in err
+    assert not out.exists() and list(share.iterdir()) == []
+    with Session.open(kept, read_only=True) as s:
+        assert s.trials()[0].counts["spectrometer"] > 0
+
+
+def test_with_every_folder_taken_for_a_network_one_recording_is_refused(
     tmp_path, monkeypatch, capsys
 ):
     monkeypatch.setenv("SPECTROGUI_ASSUME_NETWORK_FS", "1")
     out = tmp_path / "n.sgsession"
     assert cli.main(["record", "--sim", "--seconds", "1", "--out", str(out)]) == 1
     err = capsys.readouterr().err
-    assert "network filesystem" in err and "local folder" in err
+    assert "no local folder to record in" in err and "SPECTROGUI_STAGING_DIR" in err
     assert not out.exists()
 
 

@@ -257,10 +257,52 @@ def test_record_and_collect_take_a_replay_on_the_command_line(recorded, tmp_path
     with Session.open(recorded, read_only=True) as a, Session.open(out, read_only=True) as b:
         assert b.counts()["spectrometer"] == a.counts()["spectrometer"]
         assert b.calibration() == a.calibration()
-    code = main(["collect", "--rig", f"replay:{recorded}", "--plan", "x.toml", "--out", "y"])
-    err = capsys.readouterr().err
-    assert code == 2 and "cannot grasp" in err and "Traceback" not in err
     missing = tmp_path / "missing.sgsession"
     code = main(["--home", str(tmp_path), "--rig", f"replay:{missing}", "--speed", "10"])
     err = capsys.readouterr().err
     assert code == 2 and "does not exist" in err
+
+
+def test_collect_on_a_replay_stores_the_recorded_trials_of_the_plans_classes(
+    recorded, tmp_path, capsys
+):
+    """A replay cannot grasp: the plan's trials are the recorded trials of its classes,
+    replayed with their labels; a class the recording lacks stays pending (exit 1)."""
+    from spectrogui.cli import main
+    from spectrogui.core.session.importers import trial_attributes
+
+    plan = tmp_path / "plan.toml"
+    plan.write_text(
+        'format = "spectrogui-plan"\nversion = 1\nrepeats = 1\n'
+        'classes = ["green apple/fake", "banana/real", "kiwi/real"]\n'
+    )
+    out = tmp_path / "collected.sgsession"
+    argv = ["collect", "--rig", f"replay:{recorded}", "--plan", plan, "--out", out]
+    code = main([str(a) for a in [*argv, "--time-scale", "10"]])
+    printed = capsys.readouterr()
+    assert code == 1, printed.err
+    assert "Traceback" not in printed.err
+    assert "trial 3/3 kiwi/real rotated 0°: not in the replay" in printed.out
+    with Session.open(recorded, read_only=True) as a, Session.open(out, read_only=True) as b:
+        source = {t.label: t for t in a.trials()}
+        trials = b.trials()
+        # in the order they were recorded, each as the plan entry of its class
+        assert [(t.label, t.plan_index, t.status) for t in trials] == [
+            ("banana/real", 1, "completed"),
+            ("green apple/fake", 0, "completed"),
+        ]
+        for t in trials:
+            recorded_trial = source[t.label]
+            n = recorded_trial.counts["spectrometer"]
+            # boundaries are applied before the spectrum that passes them: exactly its spectra
+            assert t.counts["spectrometer"] == n, (t.label, t.counts, n)
+            attrs = trial_attributes(b)[t.id]
+            assert attrs["replayed_from_trial"] == recorded_trial.id
+            assert attrs["replayed_from_session"] == recorded.name
+            assert t.duration_s == pytest.approx(recorded_trial.duration_s / 10, abs=0.05)
+        assert b.calibration() == a.calibration()
+
+    # run again: the plan resumes; nothing new is found for kiwi/real
+    code = main([str(a) for a in [*argv, "--time-scale", "10"]])
+    printed = capsys.readouterr()
+    assert code == 1 and "0 found, 1 not in the replay" in printed.out

@@ -4,7 +4,8 @@
 [--roll S | --record-all] [--speed M/S] [--hold S] [--grip-speed F] [--rate HZ] [--frame-rate HZ]
 [--seed N] [--time-scale X]`` runs
 every trial of the plan (see ``resources/example_plan.toml``) with the grasp sequence on the
-rig, recording every stream into SESSION during each trial plus ``--roll`` seconds (0.5)
+rig (on ``--rig replay:SESSION`` the plan's trials are SESSION's recorded trials of the same
+classes, replayed at ``--time-scale``: see :mod:`spectrogui.commands.collect_replay`), recording every stream into SESSION during each trial plus ``--roll`` seconds (0.5)
 before and after it; between trials nothing is written (``--record-all`` keeps everything). Before each trial (so also before the first
 motion) it asks on the terminal: "Place Kiwi (real), rotated 20°, then press Enter".
 ``--yes`` answers every prompt (allowed only on the simulated rig). On the simulated rig,
@@ -214,7 +215,14 @@ class _Calibrating:
 
 
 def run(args) -> int:
-    """Run the plan; see the module docstring for the exit codes."""
+    """Run the plan; see the module docstring for the exit codes. ``--out`` on a network
+    folder is recorded locally and moved there when finished."""
+    from spectrogui.commands.staged_output import run_staged
+
+    return run_staged(args, NAME, _run_owning)
+
+
+def _run_owning(args) -> int:
     owned: list = []  # the station (the emulated rig's emulators too) and the live
     try:  # classifier, stopped on every way out, the classifier first
         return _run(args, owned)
@@ -225,8 +233,8 @@ def run(args) -> int:
 
 
 def _rig_config(rig_name: str):
-    """The RigConfig of ``--rig FILE`` (None for "sim" and "emulated")."""
-    if rig_name in ("sim", "emulated"):
+    """The RigConfig of ``--rig FILE`` (None for "sim", "emulated" and a replay)."""
+    if rig_name in ("sim", "emulated") or str(rig_name).startswith("replay:"):
         return None
     from spectrogui.devices.config import RigConfig
 
@@ -235,13 +243,8 @@ def _rig_config(rig_name: str):
 
 def _run(args, owned: list) -> int:
     rig_name = getattr(args, "rig", "sim")
-    if str(rig_name).startswith("replay:"):
-        return _fail(
-            f"{rig_name}: a replay plays a recording and cannot grasp; collect on 'sim', "
-            "'emulated' or a rig file, or record the replay with 'spectrogui record --rig "
-            f"{rig_name} --out FILE'."
-        )
-    if args.yes and rig_name != "sim":
+    replay = str(rig_name).startswith("replay:")
+    if args.yes and not replay and rig_name != "sim":
         return _fail(
             "--yes is allowed only on the simulated rig ('--rig sim'): on a real "
             "rig the operator answers every prompt."
@@ -270,6 +273,10 @@ def _run(args, owned: list) -> int:
     roll = float(getattr(args, "roll", 0.5))
     if not 0 <= roll < float("inf"):
         return _fail(f"--roll must be 0 or more seconds, not {roll:g}.")
+    if replay:  # the plan's trials are the recorded ones, replayed (see collect_replay)
+        from spectrogui.commands.collect_replay import run_replay_collect
+
+        return run_replay_collect(args, rig_name, speed=scale, roll=roll)
     problem = calibration_steps.check_arguments(args)
     if problem:
         return _fail(problem)

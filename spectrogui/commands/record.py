@@ -139,7 +139,14 @@ def _counts_line(counts: dict[str, int]) -> str:
 
 def run(args) -> int:
     """Record; returns 0 on success, 130 after Ctrl+C, 1 if samples could not be written,
-    2 for bad arguments."""
+    2 for bad arguments. ``--out`` on a network folder is recorded locally and moved there
+    when finished (:mod:`spectrogui.commands.staged_output`)."""
+    from spectrogui.commands.staged_output import run_staged
+
+    return run_staged(args, NAME, _run)
+
+
+def _run(args) -> int:
     from spectrogui.composition import replay_path
 
     rig_spec = str(getattr(args, "rig", "sim"))

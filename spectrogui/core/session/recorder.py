@@ -21,9 +21,11 @@ Nothing is dropped silently:
   samples not yet written are counted as ``dropped`` and released (memory stays bounded),
   the open trial is stopped as "failed", and everything committed stays in the file.
 
-Commits are due ``commit_interval_s`` after the *arrival* of the oldest uncommitted sample,
-less the time a commit (and its checkpoint) has lately taken, so a sample is committed
-within the interval even when commits are slow.
+Commits are due half ``commit_interval_s`` after the *arrival* of the oldest uncommitted
+sample (earlier when commits lately take longer), spectra and states staged before camera
+frames, so a sample is committed within the interval even when commits are slow or the
+writer thread is starved; the WAL is checkpointed by a child process that survives a crash
+(:mod:`.checkpointer`).
 
 Trial control (:meth:`Recorder.start_trial`, :meth:`Recorder.stop_trial`,
 :meth:`Recorder.mark_phase`), events and calibrations travel through the same queue as the

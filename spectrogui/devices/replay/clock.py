@@ -49,6 +49,7 @@ class ReplayClock:
         self._origin_ns: int | None = None
         self._next_trial = (0, 0)  # (lap, index) of the next trial start to report
         self._listeners: list[Callable[[int], None]] = []
+        self._pass_listeners: list[Callable[[int, int], None]] = []
         self.last_trial_start_ns: int | None = None
 
     # ------------------------------------------------------------------ clock
@@ -91,9 +92,20 @@ class ReplayClock:
         """Call ``listener(t_ns on the hub's clock)`` when the replay passes a trial start."""
         self._listeners.append(listener)
 
+    def on_pass(self, listener: Callable[[int, int], None]) -> None:
+        """Call ``listener(lap, recorded t_ns)`` on the spectrometer's thread just before
+        each replayed spectrum is delivered (after the trial starts up to it): whatever the
+        listener does then (start or stop a trial) is stamped before the spectrum arrives."""
+        self._pass_listeners.append(listener)
+
     def passed(self, lap: int, t_ns: int) -> None:
         """The spectrometer is about to deliver recorded ``t_ns`` of ``lap``: report every
         trial start up to it (once each), before the spectrum reaches anyone."""
+        self._report_trial_starts(lap, t_ns)
+        for listener in self._pass_listeners:
+            listener(lap, int(t_ns))
+
+    def _report_trial_starts(self, lap: int, t_ns: int) -> None:
         due: list[int] = []
         with self._lock:
             n_lap, i = self._next_trial
