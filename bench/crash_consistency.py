@@ -134,7 +134,7 @@ def one_run(folder: Path, k: int, rng: random.Random, group: bool = False) -> di
 def recording_cost(seconds: float, checkpoint_s: float) -> dict:
     """Commit p50/p99 (ms) and MB/s of ``seconds`` of the simulated rig recorded in this
     process with checkpoints every ``checkpoint_s`` (inf: off)."""
-    import spectrogui.core.session.store as store
+    import spectrogui.core.session.session_file as store
     from spectrogui.core.acquisition.hub import AcquisitionHub
     from spectrogui.core.session import Session
     from spectrogui.core.session.recorder import Recorder

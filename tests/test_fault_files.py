@@ -93,7 +93,7 @@ def test_opening_a_crashed_session_for_writing_folds_its_wal_into_the_file(tmp_p
 
 
 def test_a_periodic_checkpoint_keeps_the_main_file_current(tmp_path, monkeypatch):
-    import spectrogui.core.session.store as store
+    import spectrogui.core.session.session_file as store
 
     monkeypatch.setattr(store, "CHECKPOINT_INTERVAL_S", 0.0)
     s = Session.create(tmp_path / "p.sgsession")
@@ -247,6 +247,24 @@ def test_recording_onto_a_network_share_records_locally_then_moves_the_finished_
     with Session.open(out, read_only=True) as s:
         assert [t.status for t in s.trials()] == ["completed", "completed"]
     assert sorted(p.name for p in share.iterdir()) == ["n.sgsession"]
+
+
+def test_collect_onto_a_network_share_also_records_locally_and_moves_the_file(
+    tmp_path, monkeypatch, capsys
+):
+    share = _fake_share(monkeypatch, tmp_path)
+    plan = tmp_path / "plan.toml"
+    plan.write_text(
+        'format = "spectrogui-plan"\nversion = 1\nrepeats = 1\nclasses = ["kiwi/real"]\n'
+    )
+    out = share / "c.sgsession"
+    argv = ["collect", "--plan", plan, "--out", out, "--yes", "--time-scale", "4"]
+    assert cli.main([str(a) for a in argv]) == 0
+    err = capsys.readouterr().err
+    assert "is on a network filesystem (nfs4)" in err and f"moved the session to {out}" in err
+    assert sorted(p.name for p in share.iterdir()) == ["c.sgsession"]
+    with Session.open(out, read_only=True) as s:
+        assert [(t.label, t.status) for t in s.trials()] == [("kiwi/real", "completed")]
 
 
 def test_a_session_that_cannot_be_moved_to_the_share_is_kept_locally_and_named(
