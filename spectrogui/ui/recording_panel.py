@@ -166,7 +166,7 @@ class RecordingPanel(QtWidgets.QWidget):
         """Redraw if the recording's state changed, its figures at most STATS_HZ times a
         second (cheap otherwise; called by the display timer)."""
         c = self.control
-        key = (c.recording, c.stopping, c.path, c.trial_open, c.last_error)
+        key = (c.recording, c.stopping, c.path, c.trial_open, c.last_error, c.notice)
         now = time.monotonic()
         if key == self._shown and not (c.recording and now >= self._stats_due):
             return
@@ -200,6 +200,8 @@ class RecordingPanel(QtWidgets.QWidget):
                 stats += " (samples kept in memory)</span>"
             elif st.disk_warning:
                 stats += f"<br><span style='color:#e65100'><b>{st.disk_warning}</b></span>"
+        if c.notice:  # a network folder: recorded locally, moved there when stopped
+            info += f"\n{c.notice}"
         if c.last_error and self.error_label.text() != c.last_error:
             self.error_label.setText(c.last_error)
         if self.file_label.text() != info:

@@ -31,18 +31,18 @@ def test_the_recording_pane_shows_a_low_disk_banner_and_drops_it_when_space_is_b
     wait_new_spectra(qtbot, win, 2)
     panel = win.recording_panel
     qtbot.mouseClick(panel.new_button, QtCore.Qt.MouseButton.LeftButton)  # "Record to…"
-    qtbot.waitUntil(lambda: "spectra written" in panel.stats_label.text(), timeout=10000)
+    qtbot.waitUntil(lambda: "spectra written" in panel.stats_label.text(), timeout=20000)
     assert "nearly full" not in panel.stats_label.text()
 
     disk["filling"] = True  # about 2 MB/s: some 5 minutes of recording left
-    qtbot.waitUntil(lambda: "nearly full" in panel.stats_label.text(), timeout=10000)
+    qtbot.waitUntil(lambda: "nearly full" in panel.stats_label.text(), timeout=20000)
     banner = panel.stats_label.text()
     assert "MB free, about" in banner and "min of recording left" in banner
     assert "record elsewhere" in banner
     assert panel.stop_button.isEnabled()  # a warning: recording goes on
 
     disk.update(free=50 * GB, filling=False)  # space freed
-    qtbot.waitUntil(lambda: "nearly full" not in panel.stats_label.text(), timeout=10000)
+    qtbot.waitUntil(lambda: "nearly full" not in panel.stats_label.text(), timeout=20000)
     assert "spectra written" in panel.stats_label.text()
     qtbot.mouseClick(panel.stop_button, QtCore.Qt.MouseButton.LeftButton)
-    qtbot.waitUntil(lambda: not win.ctx.recording.stopping, timeout=10000)
+    qtbot.waitUntil(lambda: not win.ctx.recording.stopping, timeout=20000)

@@ -4,6 +4,10 @@
 live window. Stopping flushes and closes on a thread of its own (a flush can take a few
 commits), which :meth:`RecordingControl.shutdown` joins.
 
+A session for a network folder is recorded in a local folder and moved there once it is
+closed (:mod:`.staging`): :attr:`RecordingControl.notice` says so while it records,
+:attr:`RecordingControl.path` is the local file until the move and the network one after.
+
 It also owns the app's :class:`~.timeline.TrialTimeline` (every recording it starts writes
 it, so it outlives them: a lookup by sample time works whether or not a recording runs) and
 is the live classifier's :class:`~.predictions.PredictionSink` (predictions go into the
@@ -21,6 +25,7 @@ from spectrogui.core.acquisition.hub import AcquisitionHub
 from spectrogui.core.session.errors import SessionError
 from spectrogui.core.session.predictions import LivePrediction
 from spectrogui.core.session.recorder import Recorder, RecordingStats
+from spectrogui.core.session.staging import Staging, stage_for
 from spectrogui.core.session.store import Session
 from spectrogui.core.session.timeline import TrialTimeline
 
@@ -42,6 +47,10 @@ class RecordingControl:
         self.session: Session | None = None
         self.path: Path | None = None
         self.last_error = ""
+        #: One line about where the session goes (a network folder: recorded locally, then
+        #: moved there), or "".
+        self.notice = ""
+        self._staging: Staging | None = None
         self._stopper: threading.Thread | None = None
 
     @property
@@ -72,6 +81,9 @@ class RecordingControl:
             raise SessionError(self.path, "is already being recorded; stop it first.")
         self._join_stopper()
         path = Path(path)
+        staging = stage_for(path)  # a network folder: record locally, move when closed
+        if staging is not None:
+            path = staging.local
         session = Session.open_or_create(path, metadata=metadata)
         recorder = Recorder(
             self.hub,
@@ -93,6 +105,8 @@ class RecordingControl:
                 session.close()
                 raise
         self.session, self.recorder, self.path = session, recorder, path
+        self._staging = staging
+        self.notice = staging.announce() if staging is not None else ""
         self.last_error = ""
 
     def start_trial(self, label: str | None, **fields) -> None:
@@ -142,9 +156,22 @@ class RecordingControl:
                     )
             finally:
                 session.close()
+                if staging is not None:
+                    self._publish(staging)
 
+        staging, self._staging = self._staging, None
         self._stopper = threading.Thread(target=finish, name="recording-stop", daemon=False)
         self._stopper.start()
+
+    def _publish(self, staging: Staging) -> None:
+        """Move a closed, locally recorded session to its network folder (on the stopper
+        thread); a failed move keeps it local and says where in :attr:`last_error`."""
+        try:
+            self.path = staging.publish()
+            self.notice = f"Moved the session to {self.path}."
+        except SessionError as err:
+            self.last_error = str(err)
+            self.notice = ""
 
     def _join_stopper(self, timeout_s: float = 15.0) -> None:
         if self._stopper is not None:
