@@ -267,6 +267,21 @@ def test_collect_onto_a_network_share_also_records_locally_and_moves_the_file(
         assert [(t.label, t.status) for t in s.trials()] == [("kiwi/real", "completed")]
 
 
+def test_a_local_recording_for_the_share_left_by_a_crash_is_named_at_the_next_recording(
+    tmp_path, monkeypatch, capsys
+):
+    share = _fake_share(monkeypatch, tmp_path)
+    dead = 2**22 + 12345  # above pid_max's default: no such process
+    (tmp_path / "local").mkdir()
+    stranded = make_session(tmp_path / "local" / f"{dead}-n.sgsession")
+    assert (
+        cli.main(["record", "--sim", "--seconds", "0.3", "--out", str(share / "n.sgsession")]) == 0
+    )
+    err = capsys.readouterr().err
+    assert f"An earlier recording for it was never moved: {stranded}" in err
+    assert stranded.exists()  # never removed: it holds a recording
+
+
 def test_a_session_that_cannot_be_moved_to_the_share_is_kept_locally_and_named(
     tmp_path, monkeypatch, capsys
 ):

@@ -66,14 +66,24 @@ class Staging:
     local: Path
     fstype: str
     existed: bool
+    #: Local files of earlier recordings for the same target that never got moved (the
+    #: process that recorded them is gone: it crashed or was killed).
+    stranded: tuple[Path, ...] = ()
 
     def announce(self) -> str:
         """One line saying what happens."""
         what = "a copy of it" if self.existed else "it"
+        earlier = ""
+        if self.stranded:
+            earlier = (
+                f" An earlier recording for it was never moved: {', '.join(map(str, self.stranded))}"
+                " (check it with spectrogui check, move it with spectrogui copy)."
+            )
         return (
             f"{self.target} is on a network filesystem ({self.fstype}), where SQLite's "
             f"write-ahead log is unsafe: recording {what} in {self.local} and moving the "
             f"finished file there (should this stop before, the session stays in {self.local})."
+            + earlier
         )
 
     def publish(self) -> Path:
@@ -141,6 +151,9 @@ def stage_for(target: str | os.PathLike) -> Staging | None:
     local = folder / f"{os.getpid()}-{target.name}"
     for suffix in ("", "-wal", "-shm"):
         Path(f"{local}{suffix}").unlink(missing_ok=True)
+    stranded = tuple(
+        p for p in sorted(folder.glob(f"*-{target.name}")) if _stranded(p, target.name)
+    )
     existed = target.exists()
     if existed:
         try:
@@ -156,4 +169,18 @@ def stage_for(target: str | os.PathLike) -> Staging | None:
         except sqlite3.Error as err:
             local.unlink(missing_ok=True)
             raise SessionError(target, f"could not be copied to {local} ({err}).") from None
-    return Staging(target, local, fstype, existed)
+    return Staging(target, local, fstype, existed, stranded)
+
+
+def _stranded(path: Path, name: str) -> bool:
+    """``PID-NAME`` of a process that is gone."""
+    pid = path.name[: -len(name) - 1]
+    if not pid.isdigit() or int(pid) == os.getpid():
+        return False
+    try:
+        os.kill(int(pid), 0)
+    except ProcessLookupError:
+        return True
+    except OSError:
+        return False
+    return False
