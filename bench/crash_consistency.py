@@ -12,13 +12,16 @@ stamps samples with):
   outlives the kill and folds the WAL into the main file) has exited; the time it took is
   printed too;
 * **file at the kill** (``--group``: the child is killed too, with the whole process
-  group, so nothing folds after the kill): what the periodic checkpoints alone leave.
+  group, so nothing folds after the kill): what the periodic checkpoints alone leave;
+* ``--in-process``: the baseline, checkpoints on a thread of the recorder
+  (``SPECTROGUI_CHECKPOINT_IN_PROCESS=1``), as before the child.
 
 Also whether the file alone passes ``PRAGMA integrity_check``. Then the cost of the periodic
 checkpoint: commit p50/p99 and MB/s of an in-process recording with checkpoints every 1 s
 against one with checkpoints off (SQLite's own 4 MB autocheckpoint only)::
 
-    python bench/crash_consistency.py [--runs 20] [--cost-seconds 8] [--group] [--json]
+    python bench/crash_consistency.py [--runs 20] [--cost-seconds 8] [--group | --in-process]
+        [--json]
 """
 
 from __future__ import annotations
@@ -83,7 +86,9 @@ def wait_for_guards(path: Path, timeout_s: float = 30.0) -> float:
     return time.monotonic() - t0
 
 
-def one_run(folder: Path, k: int, rng: random.Random, group: bool = False) -> dict:
+def one_run(
+    folder: Path, k: int, rng: random.Random, group: bool = False, in_process: bool = False
+) -> dict:
     out = folder / f"k{k}.sgsession"
     proc = subprocess.Popen(
         [
@@ -101,6 +106,7 @@ def one_run(folder: Path, k: int, rng: random.Random, group: bool = False) -> di
         stderr=subprocess.DEVNULL,
         text=True,
         start_new_session=group,
+        env={**os.environ, "SPECTROGUI_CHECKPOINT_IN_PROCESS": "1" if in_process else "0"},
     )
     assert proc.stdout is not None
     start_ns = None
@@ -186,13 +192,18 @@ def main() -> int:
         action="store_true",
         help="kill the whole process group (the checkpointing child too)",
     )
+    p.add_argument(
+        "--in-process",
+        action="store_true",
+        help="baseline: checkpoints on a thread of the recorder (no crash-surviving child)",
+    )
     p.add_argument("--json", action="store_true")
     a = p.parse_args()
     rng = random.Random(a.seed)
     runs = []
     with tempfile.TemporaryDirectory(prefix="crashbench.") as tmp:
         for k in range(a.runs):
-            r = one_run(Path(tmp), k, rng, a.group)
+            r = one_run(Path(tmp), k, rng, a.group, a.in_process)
             runs.append(r)
             print(
                 f"run {k + 1:2d}: killed after {r['delay_s']:.2f} s: newest spectrum "
@@ -204,6 +215,8 @@ def main() -> int:
     wal = [r["with_wal_ms"] for r in runs]
     alone = [r["file_only_ms"] for r in runs]
     who = "process group" if a.group else "recorder process"
+    if a.in_process:
+        who += ", checkpoints in-process (baseline)"
     print(
         f"\n{a.runs} SIGKILLs of the `spectrogui record --sim` {who} (newest committed "
         "spectrum vs kill):"

@@ -142,7 +142,9 @@ class SessionFile:
         if self.read_only or self._checkpointer is not None:
             return
         try:
-            self._checkpointer = Checkpointer(self.path)
+            # SPECTROGUI_CHECKPOINT_IN_PROCESS=1: the old way, for comparison (the bench)
+            in_process = os.environ.get("SPECTROGUI_CHECKPOINT_IN_PROCESS") == "1"
+            self._checkpointer = Checkpointer(self.path, use_child=not in_process)
         except sqlite3.Error:
             pass
 
