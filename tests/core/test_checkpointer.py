@@ -94,3 +94,23 @@ def test_when_its_parent_is_killed_the_child_folds_the_wal_into_the_main_file(tm
     finally:
         conn.close()
     assert rows == list(range(500))  # every committed row, not the uncommitted one
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="watches the child in /proc")
+def test_a_program_that_never_closes_its_session_still_exits_and_its_wal_is_folded(tmp_path):
+    path = tmp_path / "open.db"
+    never_closed = WRITER.replace("os.kill(os.getpid(), signal.SIGKILL)", "conn.rollback()")
+    proc = subprocess.run(
+        [sys.executable, "-c", never_closed, str(path)], capture_output=True, text=True, timeout=60
+    )
+    assert proc.returncode == 0, proc.stderr  # the checkpoint thread does not hold it up
+    child = int(proc.stdout.split()[0])
+    deadline = time.monotonic() + 30
+    while _alive(child) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert not _alive(child)
+    conn = sqlite3.connect(f"file:{path}?mode=ro&immutable=1", uri=True)  # main file only
+    try:
+        assert conn.execute("SELECT count(*) FROM t").fetchone()[0] == 500
+    finally:
+        conn.close()

@@ -54,7 +54,9 @@ class Checkpointer:
         self._stop = False
         self._child: subprocess.Popen | None = None
         self._conn: sqlite3.Connection | None = None
-        self._thread = threading.Thread(target=self._run, name="session-checkpoint", daemon=False)
+        # daemon: a session never closed must not keep the app from exiting; its child then
+        # sees the end of input and folds the WAL in.
+        self._thread = threading.Thread(target=self._run, name="session-checkpoint", daemon=True)
         self._thread.start()
 
     def request(self) -> None:
