@@ -1,12 +1,14 @@
 """``spectrogui train DATA... --out MODEL``: grid-search, train and save a classifier.
 
-DATA are session files and/or spectra CSV files (see :func:`spectrogui.core.model.dataset.
-load_dataset`). Progress goes to stderr as a text bar; Table I (per estimator: NMF
-components, CV/train/test accuracy, test macro-F1, size, latency) to stdout, then the
-saved model's path. ``--json`` ends stdout with one JSON object (the training summary:
+DATA are session files, spectra CSV files and/or Parquet dataset folders (see
+:func:`spectrogui.core.model.dataset.load_dataset`; a folder is streamed and at most
+``--max-train-spectra`` of its spectra, a stratified sample, are trained on). Progress
+goes to stderr as a text bar; Table I (per estimator: NMF components, CV/train/test
+accuracy, test macro-F1, size, latency) to stdout, then the saved model's path. ``--json`` ends stdout with one JSON object (the training summary:
 ``split``, ``test_accuracy``, ``baselines``, ``ece``, ``confident_wrong_rate``,
 ``unknown_rate``, ``table``, ..., and ``protocols`` with the same figures per split).
-Bad input is one line on stderr and exit status 1.
+Bad input is one line on stderr and exit status 1 (2 for a Parquet folder that cannot be
+read: empty, unfinished, truncated, not our layout).
 """
 
 from __future__ import annotations
@@ -59,7 +61,8 @@ def add_arguments(parser) -> None:
         "data",
         nargs="+",
         metavar="DATA",
-        help="session files (.sgsession) and/or spectra CSV files",
+        help="session files (.sgsession), spectra CSV files and/or Parquet dataset folders "
+        "(spectrogui export --format parquet)",
     )
     parser.add_argument(
         "--out", required=True, metavar="MODEL", help="model file to write (.sgmodel)"
@@ -102,6 +105,15 @@ def add_arguments(parser) -> None:
     )
     parser.add_argument("--folds", type=int, default=5, help="CV folds (default 5)")
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    parser.add_argument(
+        "--max-train-spectra",
+        type=int,
+        default=20_000,  # = parquet_dataset.DEFAULT_MAX_SPECTRA (a test checks)
+        metavar="N",
+        help="Parquet folders: read at most N spectra (default 20000), a stratified sample "
+        "that keeps every class and trial and thins long trials evenly, so memory stays "
+        "flat however large the folder; 0 = all",
+    )
     parser.add_argument(
         "--json", action="store_true", help="end with one JSON object summarising the run"
     )
@@ -147,13 +159,14 @@ def run(args) -> int:
 
     from spectrogui.core.model.dataset import DatasetError, load_dataset
     from spectrogui.core.model.model_file import save_model
+    from spectrogui.core.model.parquet_dataset import ParquetDatasetError
     from spectrogui.core.model.training import TrainingConfig, TrainingError, train
 
-    def fail(msg: str) -> int:
+    def fail(msg: str, code: int = 1) -> int:
         sys.stderr.write(
             f"\nspectrogui train: {msg}\n" if bar.last >= 0 else f"spectrogui train: {msg}\n"
         )
-        return 1
+        return code
 
     bar = _Bar(sys.stderr)
     problem = _out_problem(args.out)
@@ -163,13 +176,18 @@ def run(args) -> int:
         comps = parse_components(args.components)
     except ValueError as err:
         return fail(f"--components: {err}.")
+    if args.max_train_spectra < 0:
+        return fail("--max-train-spectra must be 0 (all) or a number of spectra.", 2)
     try:
         ds = load_dataset(
             args.data,
             label_column=args.label_column,
             group_column=args.group_column,
             object_column=args.object_column,
+            max_spectra=args.max_train_spectra or None,
         )
+    except ParquetDatasetError as err:
+        return fail(str(err), 2)
     except (DatasetError, ValueError) as err:
         return fail(str(err))
     for note in ds.notes:

@@ -1,4 +1,5 @@
-"""Labelled reflectance spectra for training and evaluation, from sessions and CSV files.
+"""Labelled reflectance spectra for training and evaluation, from sessions, CSV files and
+Parquet datasets.
 
 :func:`load_dataset` reads any mix of session files (``.sgsession``, recognised by content:
 an SQLite file) and generic spectra CSV files into one :class:`Dataset` on one wavelength
@@ -14,6 +15,9 @@ grid:
   group), values taken as reflectance, or as raw counts when ``dark``/``white`` (a
   :class:`~spectrogui.core.spectra.calibration.Calibration`, or dark and white count arrays) are given.
   Rows with NaN/empty values are dropped and counted in :attr:`Dataset.notes`.
+* Parquet dataset folders (``spectrogui export --format parquet``): streamed record batch by
+  record batch, at most ``max_spectra`` of them kept as a stratified sample (every class and
+  trial kept, long trials thinned evenly): :mod:`~spectrogui.core.model.parquet_dataset`.
 * every source is interpolated linearly onto the grid (``wavelengths`` or the first
   source's), over the overlap of the grids: wavelengths outside a source's range become NaN.
 
@@ -482,13 +486,15 @@ def load_dataset(
     dark=None,
     white=None,
     progress: Callable[[float, str], None] | None = None,
+    max_spectra: int | None = 20_000,  # = parquet_dataset.DEFAULT_MAX_SPECTRA (a test checks)
 ) -> Dataset:
-    """Read session files and spectra CSV files into one :class:`Dataset`.
+    """Read session files, spectra CSV files and Parquet dataset folders into one
+    :class:`Dataset`.
 
     Parameters
     ----------
-    paths : file paths; sessions are recognised by content (SQLite), anything else is read
-        as a spectra CSV.
+    paths : file paths; sessions are recognised by content (SQLite), folders are Parquet
+        datasets (:mod:`.parquet_dataset`, streamed), anything else is read as a spectra CSV.
     label_column, group_column : CSV column names (see the module docstring).
     object_column : CSV column naming the physical object of each row (for the object
         split); sessions use their trials' ``object_id``.
@@ -498,6 +504,9 @@ def load_dataset(
         For CSV files of raw counts: a ``Calibration`` (as ``dark``), or dark and white
         count arrays (n_pixels,) or (n_scans, n_pixels) on the CSV's own grid.
     progress : callable(fraction 0..1, message), optional
+    max_spectra : int or None
+        Per Parquet folder, read at most this many spectra, a stratified sample
+        (:data:`~.parquet_dataset.DEFAULT_MAX_SPECTRA`; None = all). Files are read whole.
 
     Raises
     ------
@@ -519,9 +528,11 @@ def load_dataset(
             progress(k / len(paths), f"reading {p.name}")
         if not p.exists():
             raise DatasetError(f"{p}: does not exist.")
-        if p.is_dir():
-            raise DatasetError(f"{p}: is a folder, not a session or CSV file.")
-        if is_session_file(p):
+        if p.is_dir():  # a Parquet dataset (spectrogui export --format parquet), streamed
+            from spectrogui.core.model.parquet_dataset import load_parquet_dataset
+
+            part = load_parquet_dataset(p, max_spectra=max_spectra)
+        elif is_session_file(p):
             part = _load_session(p)
         else:
             part = _load_csv(p, label_column, group_column, calibration, object_column)
