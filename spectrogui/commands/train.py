@@ -178,6 +178,8 @@ def run(args) -> int:
         return fail(f"--components: {err}.")
     if args.max_train_spectra < 0:
         return fail("--max-train-spectra must be 0 (all) or a number of spectra.", 2)
+    from pathlib import Path
+
     try:
         ds = load_dataset(
             args.data,
@@ -185,6 +187,8 @@ def run(args) -> int:
             group_column=args.group_column,
             object_column=args.object_column,
             max_spectra=args.max_train_spectra or None,
+            # a Parquet folder may take minutes to stream: show it (files are quick)
+            progress=bar if any(Path(d).is_dir() for d in args.data) else None,
         )
     except ParquetDatasetError as err:
         return fail(str(err), 2)
@@ -193,6 +197,8 @@ def run(args) -> int:
     for note in ds.notes:
         if "dropped" in note or "left out" in note or "reflectance values" in note:
             sys.stderr.write(f"spectrogui train: warning: {note}\n")
+        elif "--max-train-spectra" in note:  # a Parquet folder was sampled: say how much
+            sys.stderr.write(f"spectrogui train: note: {note}\n")
     from spectrogui.core.model.chain import PREPROCESSINGS
 
     preps = tuple(args.preprocessing) if args.preprocessing else tuple(PREPROCESSINGS)

@@ -179,7 +179,8 @@ class Dataset:
                 raise DatasetError("datasets to join have different wavelength grids.")
         known = any(p.objects is not None for p in parts)
         return Dataset(
-            np.concatenate([p.X for p in parts]),
+            # one part (one Parquet folder of many spectra): no copy of its X
+            parts[0].X if len(parts) == 1 else np.concatenate([p.X for p in parts]),
             wl,
             np.concatenate([p.y for p in parts]),
             np.concatenate([p.groups for p in parts]),
@@ -524,14 +525,20 @@ def load_dataset(
         calibration = _calibration_from(dark, white, "references")
     parts: list[Dataset] = []
     for k, p in enumerate(paths):
-        if progress is not None:
+        if progress is not None and not p.is_dir():  # a folder reports its own progress
             progress(k / len(paths), f"reading {p.name}")
         if not p.exists():
             raise DatasetError(f"{p}: does not exist.")
         if p.is_dir():  # a Parquet dataset (spectrogui export --format parquet), streamed
             from spectrogui.core.model.parquet_dataset import load_parquet_dataset
 
-            part = load_parquet_dataset(p, max_spectra=max_spectra)
+            sub = None
+            if progress is not None:  # the folder's own progress, within this path's share
+
+                def sub(f, msg, k=k):
+                    progress((k + 0.99 * f) / len(paths), msg)
+
+            part = load_parquet_dataset(p, max_spectra=max_spectra, progress=sub)
         elif is_session_file(p):
             part = _load_session(p)
         else:

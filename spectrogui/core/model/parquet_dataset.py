@@ -7,8 +7,9 @@ batches, file by file in path order:
 1. only the small columns (``label``, ``excluded``, ``session``, ``trial_id``,
    ``object_id``): which spectra are usable (labelled, not excluded) and the stratum of
    each, its (class, trial) - a few bytes per spectrum, no spectra;
-2. only the ``reflectance`` column, batch by batch (a row group at a time, 4,096 spectra):
-   the chosen spectra are copied into one preallocated array, the rest is dropped at once.
+2. only the ``reflectance`` column, one row group at a time (4,096 spectra, 32 MiB; row
+   groups without a chosen spectrum are not read): the chosen spectra are copied into one
+   preallocated array, the rest is dropped at once.
 
 Which spectra (a stratified sample, capped by ``max_spectra``, default
 :data:`DEFAULT_MAX_SPECTRA`): when the usable spectra are more than the cap, every
@@ -196,6 +197,10 @@ def _load(root, files, max_spectra, progress) -> Dataset:
     import pyarrow.compute as pc
 
     wl = _wavelengths(root, files)
+    for f in files[1:]:  # every footer first: a damaged file fails before any progress
+        other = _wavelengths(root, [f])
+        if other.shape != wl.shape or not np.allclose(other, wl, rtol=0, atol=1e-9):
+            raise ParquetDatasetError(f"{f}: has another wavelength grid than {files[0]}.")
     total_bytes = sum(f.stat().st_size for f in files) or 1
     # ---- pass 1: which rows, which stratum (small columns only)
     keys: dict[tuple, int] = {}
@@ -205,9 +210,6 @@ def _load(root, files, max_spectra, progress) -> Dataset:
     has_objects = False
     for f, session, pf in _fragments(root, files):
         names = pf.schema_arrow.names
-        other = _wavelengths(root, [f])
-        if other.shape != wl.shape or not np.allclose(other, wl, rtol=0, atol=1e-9):
-            raise ParquetDatasetError(f"{f}: has another wavelength grid than {files[0]}.")
         cols = [c for c in _SMALL_COLUMNS if c in names]
         for batch in pf.iter_batches(columns=cols, batch_size=65536):
             n = batch.num_rows
@@ -282,16 +284,22 @@ def _load(root, files, max_spectra, progress) -> Dataset:
     row = out = 0
     done_bytes = 0
     for f, _session, pf in _fragments(root, files):
-        for batch in pf.iter_batches(columns=["reflectance"], batch_size=4096):
-            n = batch.num_rows
+        for g in range(pf.metadata.num_row_groups):
+            # one row group at a time (iter_batches would buffer a whole file's column),
+            # and none read whose spectra were all left out
+            n = pf.metadata.row_group(g).num_rows
             pick = np.flatnonzero(chosen[row : row + n])
             if pick.size:
-                col = batch.column(0).take(pick)
+                col = pf.read_row_group(g, columns=["reflectance"]).column(0)
+                if col.length() != n:
+                    raise ParquetDatasetError(f"{f}: row group {g} is damaged.")
+                col = col.take(pick).combine_chunks()
                 if col.null_count:
                     raise ParquetDatasetError(f"{f}: holds spectra without values (null).")
                 vals = col.flatten().to_numpy(zero_copy_only=False)
                 X[out : out + pick.size] = vals.reshape(pick.size, wl.size)
                 out += pick.size
+                del col, vals
             row += n
         done_bytes += f.stat().st_size
         if progress is not None:
