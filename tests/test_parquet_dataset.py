@@ -22,6 +22,7 @@ from tests.conftest import CLI_CLASSES
 
 pa = pytest.importorskip("pyarrow")
 pads = pytest.importorskip("pyarrow.dataset")
+pq = pytest.importorskip("pyarrow.parquet")
 CLASSES = list(CLI_CLASSES)
 N_WL = 2048  # the simulated rig's wavelength axis
 
@@ -320,10 +321,35 @@ def test_an_empty_partial_or_corrupt_folder_is_one_clear_line(exported, tmp_path
 
     foreign = tmp_path / "foreign"
     foreign.mkdir()
-    import pyarrow.parquet as pq
-
     pq.write_table(pa.table({"x": [1.0, 2.0]}), foreign / "t.parquet")
     assert "not a SpectroGUI spectra dataset" in train(foreign)
+
+
+def test_damaged_bytes_inside_a_file_stop_training_with_one_line_not_wrong_spectra(
+    exported, tmp_path, run_cli
+):
+    """The footer is intact, so the damage shows only when the spectra are read: the
+    pages' checksums catch it (the 0xff bytes would otherwise read as NaN, masked pixels)."""
+    import shutil
+
+    _a, _b, out = exported
+    damaged = tmp_path / "damaged"
+    shutil.copytree(out, damaged)
+    f = next(damaged.glob("session=b/*.parquet"))
+    chunk = pq.ParquetFile(f).metadata.row_group(0).column(0)  # the reflectance
+    start = min(x for x in (chunk.dictionary_page_offset, chunk.data_page_offset) if x)
+    data = bytearray(f.read_bytes())
+    at = start + 4096  # inside the first page's values, not a header
+    data[at : at + 64] = b"\xff" * 64
+    f.write_bytes(bytes(data))
+    res = run_cli("train", damaged, "--out", tmp_path / "m.sgmodel")
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    # the progress bar of the read so far, then the one line
+    lines = [ln for ln in res.stderr.strip().splitlines() if ln.strip()]
+    assert [ln for ln in lines if not ln.startswith("[")] == [lines[-1]]
+    assert lines[-1].startswith(f"spectrogui train: {damaged}: is not a readable Parquet")
+    assert "checksum" in lines[-1] and "damaged" in lines[-1]
+    assert not (tmp_path / "m.sgmodel").exists()
 
 
 def test_export_never_overwrites_and_a_failed_export_leaves_nothing(exported, tmp_path, run_cli):

@@ -158,7 +158,9 @@ def _fragments(root: Path, files: list[Path]):
         for part in f.relative_to(root).parts[:-1]:
             if part.startswith("session="):
                 session = unquote(part[len("session=") :])
-        yield f, session or f.stem, pq.ParquetFile(f)
+        # the pages' CRC-32 (written by the export) checked: damaged bytes are an error,
+        # not other reflectance values
+        yield f, session or f.stem, pq.ParquetFile(f, page_checksum_verification=True)
 
 
 def _wavelengths(root: Path, files: list[Path]) -> np.ndarray:

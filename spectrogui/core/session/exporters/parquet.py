@@ -51,6 +51,11 @@ increasing), ``spectrogui.reflectance`` (how it was computed); per file also
 ``spectrogui.calibrations`` (``{id: {"dark": [...], "white": [...],
 "integration_time_ms": ...}}``).
 
+Every data page carries its CRC-32 checksum (Parquet's page checksum), so damaged bytes
+inside a file are found by readers that verify them (``spectrogui train DIR`` does;
+``pyarrow.parquet.ParquetFile(..., page_checksum_verification=True)``) instead of being read
+as other values.
+
 Atomic like the other exporters: everything is written into ``.<name>.<pid>.partial``
 beside ``out_dir`` and renamed to ``out_dir`` at the end, so a failed or killed export
 leaves no half dataset (and ``spectrogui`` removes such leftovers of dead processes). An
@@ -171,7 +176,8 @@ def partition_dir(root: Path, session: str) -> Path:
 def write_partition(root: Path, session: str, tables, *, part: int = 0) -> Path:
     """Write ``tables`` (an iterable of ``pyarrow.Table`` of one schema) as
     ``root/session=<session>/part-<part>.parquet`` in row groups of :data:`ROW_GROUP_ROWS`,
-    table by table (never all in memory); returns the file."""
+    table by table (never all in memory), every page with its CRC-32 (so readers that check
+    them, as ``spectrogui train DIR`` does, notice damaged bytes); returns the file."""
     import pyarrow.parquet as pq
 
     d = partition_dir(root, session)
@@ -181,7 +187,7 @@ def write_partition(root: Path, session: str, tables, *, part: int = 0) -> Path:
     try:
         for t in tables:
             if writer is None:
-                writer = pq.ParquetWriter(path, t.schema)
+                writer = pq.ParquetWriter(path, t.schema, write_page_checksum=True)
             writer.write_table(t, row_group_size=ROW_GROUP_ROWS)
     finally:
         if writer is not None:
