@@ -253,10 +253,10 @@ def test_the_cap_default_is_the_same_everywhere():
     )
 
 
-def test_train_on_a_parquet_folder_saves_a_model_that_classifies_the_sessions(
+def test_train_on_a_parquet_folder_saves_a_model_that_classifies_a_new_session(
     exported, tmp_path, run_cli
 ):
-    a, _b, out = exported
+    _a, _b, out = exported
     model = tmp_path / "m.sgmodel"
     res = run_cli(
         "train",
@@ -277,9 +277,12 @@ def test_train_on_a_parquet_folder_saves_a_model_that_classifies_the_sessions(
     assert res.returncode == 0, res.stderr
     assert "note: ds: trained on 300 of its 900" in res.stderr
     assert "saved" in res.stdout
-    res = run_cli("evaluate", model, a, "--json")  # the full-resolution session spectra
+    # a session recorded later (another seed and spectrometer unit), never exported
+    new = record_session(tmp_path / "new.sgsession", seed=5)
+    res = run_cli("evaluate", model, new, "--json")
     assert res.returncode == 0, res.stderr
-    assert json.loads(res.stdout.strip().splitlines()[-1])["accuracy"] > 0.8
+    report = json.loads(res.stdout.strip().splitlines()[-1])
+    assert report["n"] == 450 and report["accuracy"] > 0.8
 
 
 def _one_line_exit_2(res):
