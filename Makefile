@@ -25,8 +25,8 @@ run: $(STAMP) system-deps
 	  echo "No display found (DISPLAY is empty): run this on a desktop, or try 'xvfb-run make run'."
 	$(PY) -m spectrogui $(ARGS)
 
-# Two test processes (pytest-xdist); a module's tests, and modules sharing a trained model,
-# stay in one (tests/conftest.py). PYTHONDONTWRITEBYTECODE is cleared so the many child
+# Two test processes (pytest-xdist); tests sharing a module or session fixture (a trained
+# model, an emulator) stay in one, the others spread (tests/conftest.py). PYTHONDONTWRITEBYTECODE is cleared so the many child
 # processes (`spectrogui record`, emulators) reuse compiled bytecode instead of compiling
 # the package each time. PYTEST_ARGS="-n 0" runs everything in one process.
 test: $(STAMP) lint
@@ -59,10 +59,11 @@ bundle: $(BUNDLE_TOOLS) system-deps
 	  --noconfirm --log-level WARN --distpath dist --workpath build/bundle/work packaging/spectrogui.spec
 	@du -sh dist/spectrogui
 
-# Starts the bundle under Xvfb: --version, its window, its ur_rtde worker (a few minutes
-# with the build; not part of `make test`).
+# Starts the bundle under Xvfb: --version, its window, its ur_rtde worker; builds the sdist
+# and wheel and runs them from a fresh venv (a few minutes with the build; not part of
+# `make test`; CI runs both: .ci/run).
 bundle-test: bundle test-deps
-	$(PY) -m pytest -m bundle -p no:cacheprovider $(PYTEST_ARGS) tests/test_bundle.py
+	$(PY) -m pytest -m bundle -p no:cacheprovider $(PYTEST_ARGS) tests/test_bundle.py tests/test_wheel_install.py
 
 bench: $(STAMP)
 	QT_QPA_PLATFORM=offscreen $(PY) bench/acquisition.py

@@ -15,8 +15,15 @@ from hypothesis import settings as hypothesis_settings
 
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 # These machines stall for 100 ms at times: no hypothesis example may fail on its duration.
-hypothesis_settings.register_profile("spectrogui", deadline=None)
-hypothesis_settings.load_profile("spectrogui")
+# ``make test`` runs FUZZ_EXAMPLES examples per property (fuzzers: per reader); the
+# "thorough" profile (HYPOTHESIS_PROFILE=thorough) runs 10x as many, for a fuzzing session.
+#: Examples per hypothesis test in ``make test``.
+FUZZ_EXAMPLES = 40
+hypothesis_settings.register_profile("spectrogui", deadline=None, max_examples=FUZZ_EXAMPLES)
+hypothesis_settings.register_profile(
+    "thorough", deadline=None, max_examples=10 * FUZZ_EXAMPLES, print_blob=True
+)
+hypothesis_settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "spectrogui"))
 
 #: ../shared/data beside the repository (present on developer machines and in CI).
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
@@ -30,28 +37,84 @@ def shared_data(*parts: str) -> Path:
     return path
 
 
-#: Test modules that share a session-wide fixture: run in one process under pytest-xdist,
-#: so the fixture is built once (``make test`` runs ``-n 2 --dist loadgroup``).
-SHARED_FIXTURE_GROUPS = {
-    "test_live_classification.py": "live_model",
-    "test_belief_chart.py": "live_model",
-    "test_model_file.py": "four_estimators",
-    "test_evaluate_command.py": "four_estimators",
-}
+#: Where the suite's own fixtures live: only these tie tests together under pytest-xdist.
+TESTS_DIR = Path(__file__).resolve().parent
+
+
+def _shared_fixture_keys(item) -> list[str]:
+    """The suite's module-, class-, package- and session-scoped fixtures ``item`` uses
+    (directly or through other fixtures), as keys: a session fixture is one key for the
+    whole run, a module fixture one key per module."""
+    info = getattr(item, "_fixtureinfo", None)
+    if info is None:
+        return []
+    keys = []
+    for name in info.names_closure:
+        defs = info.name2fixturedefs.get(name)
+        if not defs:
+            continue
+        fdef = defs[-1]
+        if fdef.scope == "function":
+            continue
+        code = getattr(fdef.func, "__code__", None)
+        if code is None or not Path(code.co_filename).resolve().is_relative_to(TESTS_DIR):
+            continue  # a plugin's (qapp, tmp_path_factory): cheap, not ours to share
+        if fdef.scope == "session":
+            keys.append(f"session:{name}")
+        else:
+            keys.append(f"{fdef.scope}:{item.path}:{name}")
+    return keys
+
+
+def shared_fixture_groups(items) -> dict[object, str]:
+    """``{item: group}`` for the items that share one of the suite's wider-scoped fixtures
+    (:func:`_shared_fixture_keys`): items tied through any chain of shared fixtures get one
+    group, named after the first such fixture. Items sharing nothing get no group."""
+    parent: dict[str, str] = {}
+
+    def find(key: str) -> str:
+        while parent.setdefault(key, key) != key:
+            parent[key] = parent[parent[key]]
+            key = parent[key]
+        return key
+
+    item_keys = {}
+    for item in items:
+        keys = _shared_fixture_keys(item)
+        if keys:
+            item_keys[item] = keys
+            for key in keys[1:]:
+                parent[find(key)] = find(keys[0])
+    return {item: find(keys[0]) for item, keys in item_keys.items()}
 
 
 @pytest.hookimpl(tryfirst=True)
 def pytest_collection_modifyitems(config, items):
-    """Under pytest-xdist, keep each module's tests in one process (its module fixtures are
-    built once) and modules sharing a session fixture together (:data:`SHARED_FIXTURE_GROUPS`)."""
+    """Under pytest-xdist (``make test``: ``-n 2 --dist loadgroup``), tests that share a
+    module- or session-scoped fixture of the suite run in one process, so it is built once
+    (a trained model, an emulator process); every other test is scheduled on its own, so
+    the two processes finish together. A test's own ``xdist_group`` mark wins."""
     if not config.pluginmanager.hasplugin("xdist"):
         return
-    for item in items:
+    for item, group in shared_fixture_groups(items).items():
         if item.get_closest_marker("xdist_group") is None:
-            name = item.path.name
-            item.add_marker(
-                pytest.mark.xdist_group(SHARED_FIXTURE_GROUPS.get(name, str(item.path)))
-            )
+            item.add_marker(pytest.mark.xdist_group(group))
+
+
+@pytest.fixture
+def fast_sim(monkeypatch):
+    """Simulated rigs built during the test run their arm moves and fingers
+    :data:`FAST_SIM_SCALE` times faster than commanded (``$SPECTROGUI_SIM_TIME_SCALE``, so
+    also in the ``spectrogui`` processes the test starts): grasps take a fraction of real
+    time. For tests that do not act in the middle of a move they do not wait for."""
+    from spectrogui.devices.sim import TIME_SCALE_ENV
+
+    monkeypatch.setenv(TIME_SCALE_ENV, str(FAST_SIM_SCALE))
+    return FAST_SIM_SCALE
+
+
+#: Speed-up of :func:`fast_sim`.
+FAST_SIM_SCALE = 4.0
 
 
 @pytest.fixture(autouse=True)

@@ -8,11 +8,21 @@ import subprocess
 import sys
 import time
 
+import pytest
+
 from spectrogui.core.grasp.plan import load_plan, next_entry
 from spectrogui.core.session import Session
 
+# Simulated grasps faster than real time in the collect processes (they stop in HOLD or
+# at a phase's start, never in the middle of a move): tests/conftest.py::fast_sim.
+pytestmark = pytest.mark.usefixtures("fast_sim")
+
 FAST = ["--speed", "1.0", "--hold", "0.1", "--grip-speed", "1.0", "--rate", "150"]
-ENV = dict(os.environ, QT_QPA_PLATFORM="offscreen")
+
+
+def _env() -> dict[str, str]:
+    """This process's environment (as the test's fixtures left it), offscreen."""
+    return dict(os.environ, QT_QPA_PLATFORM="offscreen")
 
 
 def write_plan(path, classes='["kiwi/real", "banana/fake"]', extra=""):
@@ -29,7 +39,7 @@ def collect(*args, timeout=90):
         capture_output=True,
         text=True,
         timeout=timeout,
-        env=ENV,
+        env=_env(),
     )
 
 
@@ -53,7 +63,7 @@ def test_killed_during_trial_3_a_second_run_resumes_and_finishes_the_plan(tmp_pa
         "1.5",
     ]
     with open(tmp_path / "stderr.txt", "w") as err:
-        proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=err, text=True, env=ENV)
+        proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=err, text=True, env=_env())
         seen = []
         try:
             deadline = time.monotonic() + 60
@@ -137,7 +147,7 @@ def test_without_yes_the_prompts_wait_for_the_operator_and_q_quits(tmp_path):
         capture_output=True,
         text=True,
         timeout=60,
-        env=ENV,
+        env=_env(),
     )
     assert res.returncode == 0, res.stderr
     assert "trial 1/4 kiwi/real rotated 0°: completed" in res.stdout
@@ -167,7 +177,7 @@ def test_ctrl_c_aborts_the_trial_in_progress_and_keeps_its_data(tmp_path):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
-        env=ENV,
+        env=_env(),
     )
     try:
         for line in proc.stdout:
@@ -202,7 +212,7 @@ def test_a_plan_records_its_trials_and_their_roll_not_the_idle_time_between_them
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
-        env=ENV,
+        env=_env(),
     )
     try:
         seen, answered = "", 0
@@ -231,7 +241,7 @@ def test_a_plan_records_its_trials_and_their_roll_not_the_idle_time_between_them
         capture_output=True,
         text=True,
         timeout=60,
-        env=ENV,
+        env=_env(),
     )
     assert info.returncode == 0, info.stderr
     assert len(json.loads(info.stdout)["trials"]) == 4

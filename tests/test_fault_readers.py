@@ -309,13 +309,23 @@ def test_a_zip_bomb_is_refused_before_it_is_unpacked(model_file, tmp_path):
     import resource
 
     from spectrogui.core.model import ModelFileError, load_model
+    from spectrogui.core.model.model_file import wrap_payload
 
     entries = _entries(model_file)
     name = next(n for n in entries if n.startswith("a."))
     header = entries[name][:128]
-    entries[name] = header + b"\x00" * 400_000_000  # compresses to ~0.4 MB
+    buf = io.BytesIO()  # the array entry: its header, then 400 MB of zeros (~1.7 MB packed)
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED, compresslevel=1) as z:
+        for n, b in entries.items():
+            if n != name:
+                z.writestr(n, b)
+        with z.open(name, "w", force_zip64=True) as f:
+            f.write(header)
+            zeros = bytes(1 << 22)
+            for _ in range(400_000_000 // len(zeros)):
+                f.write(zeros)
     path = tmp_path / "bomb.sgmodel"
-    path.write_bytes(_pack(entries))
+    path.write_bytes(wrap_payload(buf.getvalue()))
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     with pytest.raises(ModelFileError, match="bomb.sgmodel"):
         load_model(path)

@@ -5,6 +5,9 @@ this venv's setuptools). The fresh venv gets the wheel with ``--no-deps``; the l
 needs come from this venv through a ``.pth`` line (a plain path: this venv's editable
 install of the checkout is not activated there), so nothing is downloaded. Every command
 runs from an empty folder, and spectrogui must be imported from the fresh venv.
+
+Marked ``bundle`` (building the sdist and wheel takes a minute of CPU): ``make bundle-test``
+runs it beside the bundle's tests, and CI (``.ci/run``) runs that after ``make test``.
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ from spectrogui import __version__
 
 ROOT = Path(__file__).resolve().parents[1]
 
-pytestmark = pytest.mark.slow
+pytestmark = pytest.mark.bundle
 
 SHIPPED = [
     "spectrogui/resources/taxonomy.toml",

@@ -611,7 +611,9 @@ def _fuzz_one(data: bytes, run) -> None:
         assert leftovers(tmp) in (["in.csv"], ["in.csv", "out.sgsession"])
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(
+    deadline=None, suppress_health_check=[HealthCheck.too_slow]
+)  # examples: conftest FUZZ_EXAMPLES
 @given(
     st.one_of(texts(CSV_HEADERS, ["label", "g"]).map(str.encode), st.binary(max_size=300)),
     st.booleans(),
@@ -625,7 +627,9 @@ def test_fuzz_spectra_csv_gives_a_session_or_one_clear_error(data, grouped):
     )
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(
+    deadline=None, suppress_health_check=[HealthCheck.too_slow]
+)  # examples: conftest FUZZ_EXAMPLES
 @given(
     st.one_of(texts(LAB_HEADERS, ["", "time"]).map(str.encode), st.binary(max_size=300)),
     st.one_of(

@@ -566,7 +566,9 @@ def test_savgol_leaves_short_runs_and_handles_batches():
 
 
 # --------------------------------------------------------------------------- properties
-PROPS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+PROPS = settings(
+    deadline=None, suppress_health_check=[HealthCheck.too_slow]
+)  # examples: conftest FUZZ_EXAMPLES
 
 
 @PROPS

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from PySide6 import QtCore, QtWidgets
 
+from spectrogui.core.grasp.sequence import PHASES
 from spectrogui.core.session import Session
 
 from ..grasp_checks import check_grasp_trials
@@ -103,7 +104,9 @@ def trial_statuses(qtbot, win, path) -> list[str]:
         s.close()
 
 
-def test_a_2x2_plan_through_the_wizard_gives_4_labelled_trials(qtbot, open_window, tmp_path):
+def test_a_2x2_plan_through_the_wizard_gives_4_labelled_trials(
+    qtbot, open_window, tmp_path, fast_sim
+):
     win = open_window()
     wiz = win.wizard
     path = tmp_path / "plan.sgsession"
@@ -119,16 +122,23 @@ def test_a_2x2_plan_through_the_wizard_gives_4_labelled_trials(qtbot, open_windo
         ("Banana (fake)", "0 / 2"),
     ]
 
+    seq, entered = wiz.run.sequence, []
+    remove = seq.add_listener(lambda *_: seq.running and entered.append(seq.phase))
     seen_phases = []
     timer = QtCore.QTimer()
     timer.timeout.connect(lambda: seen_phases.append(wiz.phases.lit_text()))
     timer.start(10)
     assert run_trial(qtbot, wiz, confirm=True) == "completed"
     timer.stop()
+    remove()
+    # The grasp went through every phase in order; the strip lit them in that order (a
+    # phase shorter than a redraw may pass unseen; HOLD lasts 0.2 s: 6 redraws).
+    entered = [p for p in entered if p is not None]
+    assert [p for i, p in enumerate(entered) if i == 0 or p != entered[i - 1]] == list(PHASES)
     lit = [p for i, p in enumerate(seen_phases) if p and (i == 0 or p != seen_phases[i - 1])]
-    assert lit[:8] == ["HOME", "PRE-GRASP", "GRASP", "CLOSE", "LIFT", "HOLD", "LOWER", "RELEASE"], (
-        lit
-    )
+    strip = [p.replace("_", "-") for p in PHASES]
+    positions = [strip.index(p, 1 if i and p == "HOME" else 0) for i, p in enumerate(lit)]
+    assert lit[0] == "HOME" and "HOLD" in lit and positions == sorted(positions), lit
     wiz.refresh()
     assert "Rotate the Kiwi (real) by 20° (to 20°)" in wiz.prompt_label.text()
     assert "Trial 2 of 4" in wiz.detail_label.text()
@@ -251,7 +261,9 @@ def test_gripper_fault_mid_trial_fails_it_with_the_reason_then_skip_needs_one(
         s.close()
 
 
-def test_protective_stop_mid_trial_fails_it_and_retry_completes(qtbot, open_window, tmp_path):
+def test_protective_stop_mid_trial_fails_it_and_retry_completes(
+    qtbot, open_window, tmp_path, fast_sim
+):
     win = open_window()
     wiz = win.wizard
     path = tmp_path / "pstop.sgsession"
@@ -271,7 +283,7 @@ def test_protective_stop_mid_trial_fails_it_and_retry_completes(qtbot, open_wind
 
 
 def test_an_object_slipping_out_fails_the_trial_unless_the_check_is_off(
-    qtbot, open_window, tmp_path
+    qtbot, open_window, tmp_path, fast_sim
 ):
     win = open_window()
     wiz = win.wizard
@@ -298,7 +310,9 @@ def test_an_object_slipping_out_fails_the_trial_unless_the_check_is_off(
     assert trial_statuses(qtbot, win, path) == ["failed", "completed"]
 
 
-def test_a_variety_renamed_during_a_plan_is_named_anew_in_the_prompts(qtbot, open_window, tmp_path):
+def test_a_variety_renamed_during_a_plan_is_named_anew_in_the_prompts(
+    qtbot, open_window, tmp_path, fast_sim
+):
     win = open_window()
     wiz = win.wizard
     plan_by_clicks(qtbot, wiz, ["kiwi/real"], 2, tmp_path / "rename.sgsession")
@@ -310,7 +324,7 @@ def test_a_variety_renamed_during_a_plan_is_named_anew_in_the_prompts(qtbot, ope
     assert "Rotate the Gold kiwi (real) by 20°" in wiz.prompt_label.text()
 
 
-def test_relabel_during_the_trial_becomes_a_label_event(qtbot, open_window, tmp_path):
+def test_relabel_during_the_trial_becomes_a_label_event(qtbot, open_window, tmp_path, fast_sim):
     win = open_window()
     wiz = win.wizard
     panel = win.labelling_panel
@@ -335,7 +349,7 @@ def test_relabel_during_the_trial_becomes_a_label_event(qtbot, open_window, tmp_
 
 
 def test_killed_during_trial_3_the_wizard_offers_to_resume_at_trial_3(
-    qtbot, open_window, app_home, tmp_path
+    qtbot, open_window, app_home, tmp_path, fast_sim
 ):
     import os
     import signal
@@ -402,7 +416,9 @@ def test_killed_during_trial_3_the_wizard_offers_to_resume_at_trial_3(
         s.close()
 
 
-def test_dry_run_runs_the_plan_on_the_simulated_rig_in_the_background(qtbot, open_window, tmp_path):
+def test_dry_run_runs_the_plan_on_the_simulated_rig_in_the_background(
+    qtbot, open_window, tmp_path, fast_sim
+):
     win = open_window()
     wiz = win.wizard
     plan_by_clicks(qtbot, wiz, ["avocado/real"], 2, tmp_path / "unused.sgsession")

@@ -1,7 +1,8 @@
 """Run the real main window with the wizard on a plan, clicking Start after every trial.
 
 ``python tests/ui/wizard_driver.py HOME SESSION CLASS[,CLASS] REPEATS`` prints ``PHASE n P``
-lines (trial n, 1-based, entering phase P) so a test can kill the process mid-trial.
+lines (trial n, 1-based, entering phase P; from the grasp sequence's change listener, so no
+phase is missed however short) so a test can kill the process mid-trial.
 """
 
 from __future__ import annotations
@@ -32,18 +33,22 @@ def main(home: str, session: str, classes: str, repeats: str) -> int:
         print("BEGIN FAILED", wiz.message.text(), flush=True)
         return 1
     wiz.run.confirm_first_motion()
-    state = {"last": None}
+    run, state = wiz.run, {"last": None}
+
+    def changed(_state, _message) -> None:  # on the sequence's thread, at every phase entry
+        current, phase = run.current, run.sequence.phase
+        key = (current.index if current is not None else None, phase)
+        if run.sequence.running and current is not None and key != state["last"]:
+            state["last"] = key
+            print(f"PHASE {current.index + 1} {phase}", flush=True)
+
+    run.sequence.add_listener(changed)
 
     def tick():
         run = wiz.run
         if run is None:
             return
-        if run.running and run.current is not None:
-            key = (run.current.index, run.sequence.phase)
-            if key != state["last"]:
-                state["last"] = key
-                print(f"PHASE {run.current.index + 1} {run.sequence.phase}", flush=True)
-        elif not run.running and run.current is not None and wiz.start_button.isEnabled():
+        if not run.running and run.current is not None and wiz.start_button.isEnabled():
             wiz.start_trial()
         elif run.current is None:
             print("DONE", flush=True)

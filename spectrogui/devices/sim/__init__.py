@@ -7,6 +7,7 @@ pyqtgraph or ``spectrogui.core``.
 from __future__ import annotations
 
 import math
+import os
 
 from spectrogui.devices.rig import Rig
 from spectrogui.devices.sim.arm import SimArm
@@ -40,7 +41,30 @@ __all__ = [
     "DARK_CAP",
     "material_ids",
     "get_target",
+    "TIME_SCALE_ENV",
+    "default_time_scale",
 ]
+
+#: Environment variable naming the default ``time_scale`` of :func:`build_sim_rig` (1 when
+#: unset): the test suite sets it so every simulated grasp, in the test process and in the
+#: ``spectrogui`` processes it starts, runs faster than real time.
+TIME_SCALE_ENV = "SPECTROGUI_SIM_TIME_SCALE"
+
+
+def default_time_scale() -> float:
+    """The simulated rig's default time scale: ``$SPECTROGUI_SIM_TIME_SCALE``, else 1.0.
+
+    Raises ValueError (one line, naming the variable) when it is not a positive number."""
+    text = os.environ.get(TIME_SCALE_ENV, "").strip()
+    if not text:
+        return 1.0
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"${TIME_SCALE_ENV} must be a positive number, not {text!r}")
+    return value
 
 
 def build_sim_rig(
@@ -51,7 +75,7 @@ def build_sim_rig(
     initial_target: str | None = "green apple/real",
     gripper_activation_s: float = 0.5,
     spectrometer_buffer_s: float = 0.25,
-    time_scale: float = 1.0,
+    time_scale: float | None = None,
 ) -> Rig:
     """A :class:`~spectrogui.devices.rig.Rig` of simulated devices sharing one world.
 
@@ -71,7 +95,10 @@ def build_sim_rig(
     ``time_scale`` > 1 runs the arm's moves and the fingers that many times faster than
     commanded, so tests run simulated grasps faster than real time; the spectrometer and the
     cameras keep their real rates, and every timestamp stays on ``time.monotonic_ns``.
+    None (the default) takes :func:`default_time_scale` (``$SPECTROGUI_SIM_TIME_SCALE`` or 1).
     """
+    if time_scale is None:
+        time_scale = default_time_scale()
     fifo_depth = max(64, math.ceil(spectrometer_buffer_s * spectrometer_rate_hz))
     world = SimWorld(seed=seed, target=initial_target)
     spectrometer = SimSpectrometer(
