@@ -43,7 +43,9 @@ def write_plan(path, extra=""):
     return path
 
 
-def test_collect_on_the_sim_rig_calibrates_by_itself_and_the_session_trains(tmp_path, capsys):
+def test_collect_on_the_sim_rig_calibrates_by_itself_and_the_session_trains(
+    tmp_path, capsys, fast_sim
+):
     plan = write_plan(tmp_path / "plan.toml", extra='recalibrate_every = "1 trial"\n')
     out = tmp_path / "c.sgsession"
     code, stdout, err = main(

@@ -149,7 +149,9 @@ def _plan(tmp_path):
     return path
 
 
-def test_collect_takes_limits_waypoints_and_force_from_the_rig_file(tmp_path, app_home, capsys):
+def test_collect_takes_limits_waypoints_and_force_from_the_rig_file(
+    tmp_path, app_home, capsys, fast_sim
+):
     plan = _plan(tmp_path)
     out = tmp_path / "c.sgsession"
     rig_file = write(

@@ -80,7 +80,7 @@ def test_taxonomy_edits_show_at_once_and_survive_a_restart(
 
 
 def test_set_from_robot_after_a_jog_stores_the_pose_and_refuses_outside_the_workspace(
-    qtbot, open_window, app_home
+    qtbot, open_window, app_home, fast_sim
 ):
     win = open_window()
     wp = win.waypoints_panel

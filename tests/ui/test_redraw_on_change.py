@@ -44,7 +44,9 @@ def test_idle_panes_do_not_redraw_while_the_plot_keeps_drawing(qtbot, open_windo
     assert panel.redraws >= after_click + 3
 
 
-def test_the_wizard_redraws_through_a_grasp_and_stops_when_it_ends(qtbot, open_window, tmp_path):
+def test_the_wizard_redraws_through_a_grasp_and_stops_when_it_ends(
+    qtbot, open_window, tmp_path, fast_sim
+):
     win = open_window()
     wiz = win.wizard
     plan_by_clicks(qtbot, wiz, ["kiwi/real"], 2, tmp_path / "redraw.sgsession")
