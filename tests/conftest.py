@@ -147,15 +147,19 @@ def no_leaked_widgets(request):
     app = QtWidgets.QApplication.instance()
     if app is None or "qtbot" not in request.fixturenames:
         return
-    for _ in range(3):
+    leaked = []
+    for attempt in range(4):  # a full collection (~0.2 s) only while something looks leaked
+        if attempt:
+            gc.collect()
         app.sendPostedEvents(None, QtCore.QEvent.Type.DeferredDelete)
         app.processEvents()
-        gc.collect()
-    leaked = [
-        w
-        for w in app.topLevelWidgets()
-        if id(w) not in before and w.isVisible() and not isinstance(w, (QtWidgets.QMenu,))
-    ]
+        leaked = [
+            w
+            for w in app.topLevelWidgets()
+            if id(w) not in before and w.isVisible() and not isinstance(w, (QtWidgets.QMenu,))
+        ]
+        if not leaked:
+            break
     assert not leaked, f"widgets left open: {[type(w).__name__ for w in leaked]}"
 
 

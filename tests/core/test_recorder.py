@@ -509,7 +509,9 @@ def test_trials_only_recording_stores_each_trial_with_its_roll_and_nothing_betwe
     wanted = [s for s in delivered if any(a <= s.t_ns < b for a, b in spans)]
     rows = spectra_rows(session)
     assert [(r[0], r[1]) for r in rows] == [(s.seq, s.t_ns) for s in wanted]
-    assert len(rows) < len(delivered) / 2, "the idle time is not stored"
+    # 3 idle stretches of > 200 spectra each (counted, not timed: a loaded machine delivers
+    # in bursts), of which only the 0.1 s rolls beside the trials are stored.
+    assert len(delivered) - len(rows) > 400, "the idle time is not stored"
     assert rec.between_trials[SPECTRUM] == len(delivered) - len(rows), "counted, not lost"
     assert rec.queue_depth == 0
     for tid in trials:
