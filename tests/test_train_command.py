@@ -101,7 +101,7 @@ def make_session(path: Path, seed: int) -> Path:
     return path
 
 
-def test_train_and_evaluate_on_csv(tmp_path):
+def test_train_and_evaluate_on_csv(tmp_path, run_cli):
     """The two commands as processes (the other tests here call them in-process)."""
     data = write_csv(tmp_path / "train.csv", seed=1, nan_rows=3)
     model = tmp_path / "m.sgmodel"
@@ -134,7 +134,7 @@ def test_train_and_evaluate_on_csv(tmp_path):
     assert len(out["sequence_accuracy"]) == 10
     assert out["sequence_accuracy"][-1] >= out["sequence_accuracy"][0]
 
-    res = cli("evaluate", model, test, "--json")  # no groups: each row alone
+    res = run_cli("evaluate", model, test, "--json")  # no groups: each row alone (in-process)
     out = json.loads(res.stdout.strip().splitlines()[-1])
     assert out["sequence_accuracy"] is None
 
@@ -197,10 +197,10 @@ def test_bad_input_gives_one_clear_line(tmp_path, run_cli):
     assert "t.sgmodel" in one_clear_line(run_cli("evaluate", tampered, data), "evaluate")
 
 
-def test_train_json_has_the_honest_figures_and_evaluate_warns_on_training_data(tmp_path):
+def test_train_json_has_the_honest_figures_and_evaluate_warns_on_training_data(tmp_path, run_cli):
     data = write_csv(tmp_path / "a.csv", seed=5)
     model = tmp_path / "m.sgmodel"
-    res = cli(
+    res = run_cli(
         "train", data, "--out", model, "--group-column", "trial", "--models", "logistic",
         *FAST, "--json",
     )  # fmt: skip
@@ -211,7 +211,7 @@ def test_train_json_has_the_honest_figures_and_evaluate_warns_on_training_data(t
     assert d["split"] == "trial" and "unknown_rate" in d
     assert set(d["baselines"]) >= {"nmf10_rbf_svm", "snv_logistic", "plsda"}
     assert "baselines (same split)" in res.stdout
-    res = cli("evaluate", model, data, "--group-column", "trial", "--json")
+    res = run_cli("evaluate", model, data, "--group-column", "trial", "--json")
     assert res.returncode == 0, res.stderr
     e = json.loads(res.stdout.strip().splitlines()[-1])
     for key in ("accuracy", "macro_f1", "n", "sequence_accuracy", "confident_wrong_rate"):
