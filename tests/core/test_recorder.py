@@ -368,7 +368,9 @@ def test_controls_need_a_running_recorder_and_one_trial_at_a_time(hub, session):
 
 
 # -- the ``spectrogui record`` command -------------------------------------------------------------
-def run_cli(*args, timeout=60):
+def spectrogui_process(*args, timeout=60):
+    """``spectrogui ARGS`` as a child process (where the process boundary matters; the
+    ``run_cli`` fixture runs a command in this process)."""
     env = dict(os.environ, QT_QPA_PLATFORM="offscreen")
     return subprocess.run(
         [sys.executable, "-m", "spectrogui", *args],
@@ -379,16 +381,18 @@ def run_cli(*args, timeout=60):
     )
 
 
-def test_record_command_writes_a_trial_and_appends_the_next(tmp_path):
+def test_record_command_writes_a_trial_and_appends_the_next(tmp_path, run_cli):
     out = tmp_path / "cli.sgsession"
-    first = run_cli("record", "--sim", "--seconds", "1", "--out", str(out), "--rate", "300")
+    first = spectrogui_process(
+        "record", "--sim", "--seconds", "1", "--out", str(out), "--rate", "300"
+    )
     assert first.returncode == 0, first.stderr
     lines = first.stdout.splitlines()
     committed = [ln for ln in lines if ln.startswith("committed ")]
     assert committed and committed[-1].split()[1].startswith("spectrometer=")
     assert "trial 1 (green apple/real) completed" in lines[-1]
     assert "spectra committed" in first.stderr and "Traceback" not in first.stderr
-    second = run_cli(
+    second = run_cli(  # in-process: appending needs no second process
         "record",
         "--sim",
         "--seconds",
@@ -417,7 +421,7 @@ def test_record_command_writes_a_trial_and_appends_the_next(tmp_path):
         assert np.abs(a - b).max() > 1000
 
 
-def test_record_command_refuses_bad_input_with_one_line(tmp_path):
+def test_record_command_refuses_bad_input_with_one_line(tmp_path, run_cli):
     out = tmp_path / "x.sgsession"
     no_sim = run_cli("record", "--seconds", "1", "--out", str(out))
     assert no_sim.returncode == 2 and "only the simulated rig" in no_sim.stderr
