@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import sqlite3
+
 import numpy as np
 from PySide6 import QtCore, QtWidgets
 
 from spectrogui.core.grasp.sequence import PHASES
-from spectrogui.core.session import Session
+from spectrogui.core.session import Session, SessionError
 
 from ..grasp_checks import check_grasp_trials
 from .test_main_window import type_value
@@ -122,6 +124,7 @@ def test_a_2x2_plan_through_the_wizard_gives_4_labelled_trials(
         ("Banana (fake)", "0 / 2"),
     ]
 
+    type_value(qtbot, wiz.hold, "1")  # the first trial: HOLD long enough to be drawn
     seq, entered = wiz.run.sequence, []
     remove = seq.add_listener(lambda *_: seq.running and entered.append(seq.phase))
     seen_phases = []
@@ -131,8 +134,9 @@ def test_a_2x2_plan_through_the_wizard_gives_4_labelled_trials(
     assert run_trial(qtbot, wiz, confirm=True) == "completed"
     timer.stop()
     remove()
+    type_value(qtbot, wiz.hold, "0.2")
     # The grasp went through every phase in order; the strip lit them in that order (a
-    # phase shorter than a redraw may pass unseen; HOLD lasts 0.2 s: 6 redraws).
+    # phase shorter than a redraw may pass unseen; HOLD lasts 1 s: 30 redraws).
     entered = [p for p in entered if p is not None]
     assert [p for i, p in enumerate(entered) if i == 0 or p != entered[i - 1]] == list(PHASES)
     lit = [p for i, p in enumerate(seen_phases) if p and (i == 0 or p != seen_phases[i - 1])]
@@ -231,7 +235,12 @@ def test_gripper_fault_mid_trial_fails_it_with_the_reason_then_skip_needs_one(
     type_value(qtbot, wiz.grip_speed, "0.05")
     seq = begin_and_start(qtbot, wiz)
     qtbot.waitUntil(lambda: seq.phase == "CLOSE", timeout=20000)
-    qtbot.wait(300)  # well into CLOSE: the trial has spectra to keep
+    hub = win.ctx.hub
+    at_close = hub.latest("spectrometer").seq
+    # Into CLOSE (about 1 s at this finger speed) by 3 spectra: the trial has data to keep
+    # (counted, not timed: on a loaded machine 300 ms of waiting outlasted CLOSE).
+    qtbot.waitUntil(lambda: hub.latest("spectrometer").seq >= at_close + 3, timeout=5000)
+    assert seq.phase == "CLOSE"
     win.ctx.rig.gripper.inject_fault(0x0B)  # a major fault, as the Robotiq reports it
     qtbot.waitUntil(lambda: seq.result is not None, timeout=5000)
     wiz.refresh()
@@ -348,6 +357,15 @@ def test_relabel_during_the_trial_becomes_a_label_event(qtbot, open_window, tmp_
         s.close()
 
 
+def _has_trial(path, *, plan_index: int) -> bool:
+    """True once the session being recorded at ``path`` stores a trial of ``plan_index``."""
+    try:
+        with Session.open(path, read_only=True) as s:
+            return any(t.plan_index == plan_index for t in s.trials())
+    except (SessionError, sqlite3.Error):  # not created yet, or mid-write: not yet
+        return False
+
+
 def test_killed_during_trial_3_the_wizard_offers_to_resume_at_trial_3(
     qtbot, open_window, app_home, tmp_path, fast_sim
 ):
@@ -355,6 +373,7 @@ def test_killed_during_trial_3_the_wizard_offers_to_resume_at_trial_3(
     import signal
     import subprocess
     import sys
+    import time
     from pathlib import Path
 
     path = tmp_path / "resume.sgsession"
@@ -375,6 +394,11 @@ def test_killed_during_trial_3_the_wizard_offers_to_resume_at_trial_3(
                 break
             seen.append(line.strip())
             if line.strip() == "PHASE 3 HOLD":
+                # HOLD lasts 1 s in the driver: kill once trial 3 is stored (the recorder
+                # writes a trial's row behind the sequence; under load that takes a while).
+                deadline = time.monotonic() + 20
+                while not _has_trial(path, plan_index=2) and time.monotonic() < deadline:
+                    time.sleep(0.02)
                 proc.send_signal(signal.SIGKILL)
                 break
     finally:

@@ -19,7 +19,7 @@ def main(home: str, session: str, classes: str, repeats: str) -> int:
 
     ctx = build_context(home=home)
     ctx.settings["sequence.speed_m_s"].set(0.5)
-    ctx.settings["sequence.hold_s"].set(0.2)
+    ctx.settings["sequence.hold_s"].set(1.0)  # long enough to kill the process in HOLD
     ctx.settings["sequence.grip_speed"].set(1.0)
     win = MainWindow(ctx)
     win.show()
