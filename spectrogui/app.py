@@ -206,11 +206,20 @@ def _rig_config_collection(rig: Rig) -> dict:
     }
 
 
-def _motion(settings: SettingsStore, limits: dict | None = None, profiles=None):
-    """The grasp settings from ``settings`` (and the rig's speed/force limits); adaptive
-    grasps use ``profiles()`` (the taxonomy's grasp profiles)."""
+class SettingsMotion:
+    """The grasp settings in force (a
+    :class:`~spectrogui.core.grasp.collection_control.MotionSource`): speed, hold, finger
+    speed and the held check from ``settings``, capped by the rig's ``limits`` (a rig
+    file's speed/force limits); adaptive grasps get the force cap and the grasp
+    ``profiles`` of the taxonomy in force (a
+    :class:`~spectrogui.core.grasp.collection_control.TaxonomySource`)."""
 
-    def motion() -> dict:
+    def __init__(self, settings: SettingsStore, limits: dict | None = None, profiles=None):
+        self.settings, self.limits, self.profiles = settings, dict(limits or {}), profiles
+
+    def sequence_kwargs(self) -> dict:
+        """SequenceConfig keyword arguments from the settings now (a new dict)."""
+        settings = self.settings
         kw = {
             "speed_m_s": settings["sequence.speed_m_s"].value,
             "hold_s": settings["sequence.hold_s"].value,
@@ -220,13 +229,12 @@ def _motion(settings: SettingsStore, limits: dict | None = None, profiles=None):
         if settings["sequence.adaptive"].value:
             kw["adaptive"] = True
             kw["force_cap_n"] = settings["sequence.force_cap_n"].value
-            kw["profiles"] = profiles() if profiles is not None else None
-        kw.update(limits or {})
+            source = self.profiles
+            kw["profiles"] = source.taxonomy.profiles if source is not None else None
+        kw.update(self.limits)
         if "max_speed_m_s" in kw:
             kw["speed_m_s"] = min(kw["speed_m_s"], kw["max_speed_m_s"])
         return kw
-
-    return motion
 
 
 def _add_collection(
@@ -270,8 +278,8 @@ def _add_collection(
         ctx.hub,
         ctx.recording,
         ctx.waypoints,
-        taxonomy=lambda: ctx.taxonomy.taxonomy,
-        motion=_motion(ctx.settings, limits, lambda: ctx.taxonomy.taxonomy.profiles),
+        taxonomy=ctx.taxonomy,
+        motion=SettingsMotion(ctx.settings, limits, profiles=ctx.taxonomy),
         calibration=ctx.calibration,
         place=station.place,
     )

@@ -13,7 +13,7 @@ import logging
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 from spectrogui.core.grasp.plan import Plan, PlanError, entry_status, stored_plan
 from spectrogui.core.grasp.plan_run import PlanRun, PlanRunError
@@ -22,10 +22,57 @@ from spectrogui.core.session import SESSION_SUFFIX, Session, SessionError
 
 if TYPE_CHECKING:
     from spectrogui.core.spectra.calibration_procedure import CalibrationSource
+    from spectrogui.core.taxonomy.classes import Taxonomy
 
 log = logging.getLogger(__name__)
 
-__all__ = ["CollectionControl", "UnfinishedPlan", "find_unfinished"]
+__all__ = [
+    "CollectionControl",
+    "UnfinishedPlan",
+    "find_unfinished",
+    "TaxonomySource",
+    "MotionSource",
+    "FixedMotion",
+]
+
+
+@runtime_checkable
+class TaxonomySource(Protocol):
+    """Where the taxonomy in force is read each time it is needed (it changes while the
+    app runs: a variety renamed during a plan is named anew). The app's
+    :class:`~spectrogui.core.taxonomy.editing.TaxonomyStore` is one."""
+
+    @property
+    def taxonomy(self) -> Taxonomy:
+        """The current taxonomy."""
+        ...
+
+
+class MotionSource(Protocol):
+    """The grasp motion settings in force, read before each run: keyword arguments of
+    :class:`SequenceConfig` (``speed_m_s`` in m/s, ``hold_s`` in s, ``grip_speed`` 0..1,
+    ``force_threshold_n`` in N, limits...), without the waypoints."""
+
+    def sequence_kwargs(self) -> dict[str, Any]:
+        """The current settings, a new dict each call."""
+        ...
+
+
+@dataclass(frozen=True)
+class FixedMotion:
+    """A :class:`MotionSource` that never changes (headless callers, tests)."""
+
+    kwargs: tuple[tuple[str, Any], ...] = ()
+
+    @classmethod
+    def of(cls, **kwargs: Any) -> FixedMotion:
+        """``FixedMotion.of(speed_m_s=0.5, hold_s=0.2)``."""
+        return cls(tuple(kwargs.items()))
+
+    def sequence_kwargs(self) -> dict[str, Any]:
+        """A copy of the fixed settings."""
+        return dict(self.kwargs)
+
 
 #: Seconds a plan's recording keeps before each trial's start and after its stop; the time
 #: between trials (the operator placing the next object) and after the plan is not stored.
@@ -80,10 +127,11 @@ class CollectionControl:
     """Starts and ends plan runs on the rig for the wizard.
 
     ``recording``: the app's :class:`~spectrogui.core.session.recording.RecordingControl`;
-    ``waypoints``: the :class:`~spectrogui.core.grasp.waypoints.WaypointBook`; ``motion()`` returns
-    the current :class:`SequenceConfig` keyword arguments (speeds, hold, force...);
-    ``calibration`` holds the calibration in force (a ``CalibrationFlow``; stored with the
-    session when recording starts); ``place`` puts a
+    ``waypoints``: the :class:`~spectrogui.core.grasp.waypoints.WaypointBook`; ``motion``
+    (a :class:`MotionSource`) gives the current :class:`SequenceConfig` settings (speeds,
+    hold, force...; None: the defaults); ``taxonomy`` (a :class:`TaxonomySource`) names
+    classes in the prompts; ``calibration`` holds the calibration in force (a
+    ``CalibrationFlow``; stored with the session when recording starts); ``place`` puts a
     class's object on the simulated table (None on a real rig).
     """
 
@@ -94,8 +142,8 @@ class CollectionControl:
         recording,
         waypoints,
         *,
-        taxonomy=None,
-        motion: Callable[[], dict] = dict,
+        taxonomy: TaxonomySource | None = None,
+        motion: MotionSource | None = None,
         calibration: CalibrationSource | None = None,
         place: Callable[[str], None] | None = None,
     ) -> None:
@@ -104,7 +152,7 @@ class CollectionControl:
         self.recording = recording
         self.waypoints = waypoints
         self.taxonomy = taxonomy
-        self.motion = motion
+        self.motion: MotionSource = motion if motion is not None else FixedMotion()
         self.calibration = calibration
         self.place = place
         self.run: PlanRun | None = None
@@ -118,7 +166,8 @@ class CollectionControl:
 
     def sequence_config(self) -> SequenceConfig:
         """The grasp settings for the next run: waypoints + motion settings, checked."""
-        return SequenceConfig(waypoints=self.waypoints.poses(), **self.motion()).checked()
+        kwargs = self.motion.sequence_kwargs()
+        return SequenceConfig(waypoints=self.waypoints.poses(), **kwargs).checked()
 
     def begin(self, plan: Plan, path: str | Path) -> PlanRun:
         """Record into ``path`` (created, or resumed if it holds ``plan``) and return the run.

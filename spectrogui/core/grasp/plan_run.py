@@ -135,8 +135,9 @@ class PlanRun:
     motion settings, or ``config_source()`` returns them afresh before each trial (settings
     changed between trials apply to the next one); ``place(label)`` is called before each
     trial on the simulated rig (puts the class's object on the simulated table);
-    ``taxonomy`` (a ``Taxonomy``, or a callable returning the current one, so a variety
-    renamed during a run is named anew) names classes in prompts.
+    ``taxonomy`` (a ``Taxonomy``, or a source with a ``taxonomy`` property such as the
+    app's ``TaxonomyStore``, read each time so a variety renamed during a run is named
+    anew) names classes in prompts.
     The owner calls :meth:`close`. Thread-safe: the sequence's worker settles trials.
     """
 
@@ -250,7 +251,9 @@ class PlanRun:
 
     def name(self, label: str | None) -> str:
         """Display name of a class."""
-        taxonomy = self.taxonomy() if callable(self.taxonomy) else self.taxonomy
+        taxonomy = self.taxonomy
+        if taxonomy is not None and not hasattr(taxonomy, "display_name"):
+            taxonomy = taxonomy.taxonomy  # a TaxonomySource: the one in force now
         return taxonomy.display_name(label) if taxonomy is not None else str(label)
 
     def describe(self, entry: PlanEntry) -> str:
