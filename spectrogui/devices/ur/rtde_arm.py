@@ -71,6 +71,14 @@ from spectrogui.devices.base import (
     DeviceTimeout,
 )
 from spectrogui.devices.ur.rtde_client import RemoteError, RTDEWorkerProcess, WorkerDied
+from spectrogui.devices.ur.safety import (
+    ESTOP_HINT,
+    PSTOP_HINT,
+    REMOTE_HINT,
+    ROBOT_MODES,
+    SAFETY_BITS,
+    stop_reason,
+)
 from spectrogui.devices.workspace import WorkspaceBox
 
 __all__ = ["ROBOT_MODES", "URArm"]
@@ -81,63 +89,6 @@ DASHBOARD_PORT = 29999
 SCRIPT_PORT = 30003  # ur_rtde uploads its control script here
 RTDE_PORT = 30004
 
-#: RTDE ``safety_status_bits`` (RTDE guide).
-SAFETY_BITS = {
-    "normal": 0,
-    "reduced": 1,
-    "protective": 2,
-    "recovery": 3,
-    "safeguard": 4,
-    "system_estop": 5,
-    "robot_estop": 6,
-    "estop": 7,
-    "violation": 8,
-    "fault": 9,
-    "stopped_by_safety": 10,
-}
-#: RTDE ``safety_mode`` values that stop the arm, with the ArmState mode name.
-SAFETY_MODES = {
-    2: "reduced",
-    3: "protective_stop",
-    4: "recovery",
-    5: "safeguard_stop",
-    6: "system_emergency_stop",
-    7: "robot_emergency_stop",
-    8: "violation",
-    9: "fault",
-    12: "automatic_mode_safeguard_stop",
-    13: "three_position_enabling_stop",
-}
-
-#: RTDE ``robot_mode`` values.
-ROBOT_MODES = {
-    -1: "no_controller",
-    0: "disconnected",
-    1: "confirm_safety",
-    2: "booting",
-    3: "power_off",
-    4: "power_on",
-    5: "idle",
-    6: "backdrive",
-    7: "running",
-    8: "updating_firmware",
-}
-
-_REMOTE_HINT = "Switch the pendant to Remote Control (top right of the teach pendant)."
-_PSTOP_HINT = (
-    "Check the arm's surroundings, then release the protective stop (teach "
-    "pendant, or Clear protective stop in the app)."
-)
-_ESTOP_HINT = "Release the emergency stop button, then re-enable the arm on the teach pendant."
-_SAFEGUARD_HINT = (
-    "A safeguard input (door switch, light curtain, enabling device) stopped the arm: clear "
-    "what tripped it and reset the input; the program resumes by itself."
-)
-_SAFETY_FAULT_HINT = (
-    "Read the pendant's log, fix the cause, then restart the safety system on the pendant "
-    "(or power-cycle the controller) and reconnect."
-)
-_POWER_HINT = "Power the arm on and release the brakes on the teach pendant, then reconnect."
 _SCRIPT_HINT = (
     "The controller did not run ur_rtde's control script: check that the arm is powered on "
     "with brakes released, that port 30003 is open (PolyScope Settings > Security > "
@@ -293,10 +244,10 @@ class URArm(Arm):
             return self._err(
                 DeviceConfigError,
                 f"the robot is not in Remote Control ({text}).",
-                hint=_REMOTE_HINT,
+                hint=REMOTE_HINT,
             )
         if "protective" in low:
-            return self._err(DeviceFault, f"{doing} failed: {text}", hint=_PSTOP_HINT)
+            return self._err(DeviceFault, f"{doing} failed: {text}", hint=PSTOP_HINT)
         if "control script" in low or "register" in low:
             return self._err(DeviceError, f"{doing} failed: {text}", hint=_SCRIPT_HINT)
         if any(
@@ -386,7 +337,7 @@ class URArm(Arm):
                 raise self._err(
                     DeviceConfigError,
                     "the robot is in Local Control; programs from the network are refused.",
-                    hint=_REMOTE_HINT,
+                    hint=REMOTE_HINT,
                 )
             if self.remote_control is None:
                 log.info(
@@ -704,45 +655,8 @@ class URArm(Arm):
             raise self._err(DeviceError, "the controller refused the joint move.")
 
     def _safety(self, link: dict) -> tuple[str, str, str]:
-        """(mode name, stop reason, hint) from a worker reply; ("", "", "") when the arm
-        may move. Mode and reason follow the safety status bits, then the safety mode,
-        then the robot mode."""
-        bits = int(link.get("safety_bits") or 0)
-        smode = int(link.get("safety_mode") or 1)
-        rmode = link.get("robot_mode")
-
-        def bit(name: str) -> bool:
-            return bool(bits >> SAFETY_BITS[name] & 1)
-
-        if link.get("estop") or bit("estop") or bit("robot_estop") or bit("system_estop"):
-            return "emergency_stop", "is in an emergency stop.", _ESTOP_HINT
-        if bit("violation") or smode == 8:
-            return "violation", "the safety system reports a violation.", _SAFETY_FAULT_HINT
-        if bit("fault") or smode == 9:
-            return "fault", "the safety system reports a fault.", _SAFETY_FAULT_HINT
-        if link.get("protective") or bit("protective") or smode == 3:
-            return "protective_stop", "is in a protective stop.", _PSTOP_HINT
-        if bit("safeguard") or smode in (5, 12):
-            return "safeguard_stop", "is in a safeguard stop.", _SAFEGUARD_HINT
-        if smode == 13:
-            return (
-                "three_position_enabling_stop",
-                "the three-position enabling device stopped the arm.",
-                "Hold the enabling device in its middle position to move.",
-            )
-        if bit("recovery") or smode == 4:
-            return (
-                "recovery",
-                "is in recovery mode (a joint is outside its safety limits).",
-                "Move the arm back inside its limits on the teach pendant.",
-            )
-        if rmode is not None and int(rmode) != 7 and int(rmode) in ROBOT_MODES:
-            name = ROBOT_MODES[int(rmode)]
-            if int(rmode) in (3, 4, 5):
-                what = {3: "is powered off", 4: "is powering on", 5: "has its brakes engaged"}
-                return name, f"{what[int(rmode)]} (robot mode {name}).", _POWER_HINT
-            return name, f"is not ready (robot mode {name}).", "Check the teach pendant."
-        return "", "", ""
+        """(mode name, stop reason, hint) from a worker reply: :func:`safety.stop_reason`."""
+        return stop_reason(link)
 
     def _check_safety(self, link: dict) -> None:
         """Raise :class:`DeviceFault` if ``link`` (a worker reply) shows anything that stops
@@ -858,7 +772,7 @@ class URArm(Arm):
             raise self._err(
                 DeviceFault,
                 "is in an emergency stop; it cannot be released remotely.",
-                hint=_ESTOP_HINT,
+                hint=ESTOP_HINT,
             )
         self._probe()
         worker = self._worker if is_open else self._start_worker()
