@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+import pytest
 
 from spectrogui.devices.base import ObjectDetection
 from spectrogui.devices.rig import Rig
@@ -80,3 +81,31 @@ def test_rig_shows_a_signal_at_once_and_follows_a_grasp():
     finally:
         rig.close_all()
     assert not any(d.is_open for d in rig.devices)
+
+
+def test_the_time_scale_variable_speeds_up_every_sim_rig_and_a_bad_value_names_it(monkeypatch):
+    from spectrogui.devices.sim import TIME_SCALE_ENV, default_time_scale
+
+    monkeypatch.delenv(TIME_SCALE_ENV, raising=False)
+    assert default_time_scale() == 1.0
+
+    def closing_s(**kw) -> float:
+        """How long the simulated fingers take to close fully from open at full speed."""
+        rig = build_sim_rig(gripper_activation_s=0.01, initial_target=None, **kw)
+        motions = []
+        set_motion = rig.world.set_finger_motion
+        rig.world.set_finger_motion = lambda m, **k: (motions.append(m), set_motion(m, **k))
+        rig.gripper.open()
+        rig.gripper.activate()
+        rig.gripper.move(0.0, speed=1.0, force_n=20.0)
+        rig.close_all()
+        return motions[-1].duration_ns / 1e9
+
+    real = closing_s()
+    monkeypatch.setenv(TIME_SCALE_ENV, "4")
+    assert closing_s() == pytest.approx(real / 4)  # every sim rig built now: 4x faster
+    assert closing_s(time_scale=1.0) == pytest.approx(real)  # an explicit scale wins
+    for bad in ("fast", "0", "-2", "nan"):
+        monkeypatch.setenv(TIME_SCALE_ENV, bad)
+        with pytest.raises(ValueError, match=f"SPECTROGUI_SIM_TIME_SCALE must be .*{bad!r}"):
+            build_sim_rig()
