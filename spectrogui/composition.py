@@ -252,12 +252,13 @@ def build_rig_for(
     camera_fps: float = 30.0,
     replay_speed: float = 1.0,
     replay_loop: bool = False,
-    time_scale: float = 1.0,
+    time_scale: float | None = None,
 ) -> Rig:
     """The rig ``--rig`` names ("sim", "emulated", "replay:SESSION", a rig file path) or a
     loaded :class:`~spectrogui.devices.config.RigConfig`; devices built, not opened.
     A replay plays at ``replay_speed`` times real time, in a loop with ``replay_loop``;
-    the simulated rig's arm and fingers move ``time_scale`` times faster than commanded.
+    the simulated rig's arm and fingers move ``time_scale`` times faster than commanded
+    (None: the sim rig's default, 1 or ``$SPECTROGUI_SIM_TIME_SCALE``).
 
     Raises ``RigConfigError`` (a ValueError) for a bad rig file and ``DeviceError`` when the
     emulated rig cannot start; both carry a one-line message.
@@ -388,7 +389,7 @@ def build_station(
     calibration_path: Path | None = None,
     replay_speed: float = 1.0,
     replay_loop: bool = False,
-    time_scale: float = 1.0,
+    time_scale: float | None = None,
 ) -> Station:
     """The :class:`Station` for ``rig`` (see :func:`build_rig_for`); nothing started.
 

@@ -107,29 +107,35 @@ def add_sim_rig_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def sim_rig_values(args: argparse.Namespace) -> tuple[int, float, float]:
+def sim_rig_values(args: argparse.Namespace) -> tuple[int, float, float | None]:
     """``(seed, rate_hz, time_scale)`` of parsed ``args``, checked as
     :func:`add_sim_rig_arguments` checks them (a value may come from the top-level
-    ``--seed``/``--rate``, parsed with laxer types). ValueError: one line naming the option."""
+    ``--seed``/``--rate``, parsed with laxer types). ValueError: one line naming the option.
+    ``time_scale`` is None without ``--time-scale``: the simulated rig's own default (1,
+    or ``$SPECTROGUI_SIM_TIME_SCALE``, which the test suite sets)."""
     out = []
     for option, attr, default, check in (
         ("--seed", "seed", 0, non_negative_int),
         ("--rate", "rate", 100.0, sim_rate),
-        ("--time-scale", "time_scale", 1.0, time_scale),
+        ("--time-scale", "time_scale", None, time_scale),
     ):
         value = getattr(args, attr, default)
+        if value is None:
+            out.append(None)
+            continue
         try:
             out.append(check(str(value)))
         except argparse.ArgumentTypeError as err:
             raise ValueError(f"{option} {err}.") from None
-    return int(out[0]), float(out[1]), float(out[2])
+    scale = None if out[2] is None else float(out[2])
+    return int(out[0]), float(out[1]), scale
 
 
-def time_scale_problem(rig: object, scale: float) -> str | None:
+def time_scale_problem(rig: object, scale: float | None) -> str | None:
     """Why ``--time-scale`` ``scale`` cannot apply to ``--rig`` ``rig``, or None: only the
     simulated rig and replays run on a clock of their own."""
     name = str(rig)
-    if scale == 1.0 or name == "sim" or name.startswith("replay:"):
+    if scale is None or scale == 1.0 or name == "sim" or name.startswith("replay:"):
         return None
     return (
         f"--time-scale applies to the simulated rig and to replays, not to --rig {name} "

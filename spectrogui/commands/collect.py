@@ -276,7 +276,9 @@ def _run(args, owned: list) -> int:
     if replay:  # the plan's trials are the recorded ones, replayed (see collect_replay)
         from spectrogui.commands.collect_replay import run_replay_collect
 
-        return run_replay_collect(args, rig_name, speed=scale, roll=roll)
+        return run_replay_collect(
+            args, rig_name, speed=scale if scale is not None else 1.0, roll=roll
+        )
     problem = calibration_steps.check_arguments(args)
     if problem:
         return _fail(problem)

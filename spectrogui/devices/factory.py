@@ -258,11 +258,12 @@ def rig_from_spec(
     seed: int = 0,
     spectrometer_rate_hz: float = 100.0,
     camera_fps: float = 30.0,
-    time_scale: float = 1.0,
+    time_scale: float | None = None,
 ) -> Rig:
     """The rig named on the command line (``--rig``): "sim", "emulated" or a rig file path.
     ``time_scale``: the simulated rig's arm and fingers move that many times faster (1 on
-    any other rig: real and emulated devices keep real time).
+    any other rig: real and emulated devices keep real time); None: the sim rig's default
+    (:func:`~spectrogui.devices.sim.default_time_scale`).
 
     Raises :class:`RigConfigError` (a ValueError) for a file that is missing or invalid,
     :class:`~spectrogui.devices.base.DeviceError` when the emulated rig cannot start.
