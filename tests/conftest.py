@@ -90,10 +90,10 @@ def shared_fixture_groups(items) -> dict[object, str]:
 
 @pytest.hookimpl(tryfirst=True)
 def pytest_collection_modifyitems(config, items):
-    """Under pytest-xdist (``make test``: ``-n 2 --dist loadgroup``), tests that share a
+    """Under pytest-xdist (``make test``: ``-n 3 --dist loadgroup``), tests that share a
     module- or session-scoped fixture of the suite run in one process, so it is built once
     (a trained model, an emulator process); every other test is scheduled on its own, so
-    the two processes finish together. A test's own ``xdist_group`` mark wins."""
+    the processes finish together. A test's own ``xdist_group`` mark wins."""
     if not config.pluginmanager.hasplugin("xdist"):
         return
     for item, group in shared_fixture_groups(items).items():
