@@ -44,7 +44,8 @@ def plan_by_clicks(qtbot, wiz, classes, repeats: int, session_path) -> None:
     wiz.session_path.selectAll()
     qtbot.keyClicks(wiz.session_path, str(session_path))
     assert editor.checked_classes() == list(classes)
-    assert f"= {len(classes) * repeats} trials" in editor.summary.text()
+    n = len(classes) * repeats
+    assert f"= {n} trial{'s' if n != 1 else ''}" in editor.summary.text()
 
 
 def run_trial(qtbot, wiz, *, confirm: bool = False) -> str:

@@ -11,16 +11,48 @@ from __future__ import annotations
 import logging
 import queue
 import threading
+import time
 from collections import deque
 from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
 
 from spectrogui.devices.base import PAPER_GRIP_FORCE_N, Arm, DeviceError, Gripper
 
 log = logging.getLogger(__name__)
 
-__all__ = ["ManualControl"]
+__all__ = ["ManualControl", "MoveTicket", "ARRIVED_M"]
 
 _STOP = object()
+
+#: A move has arrived when the TCP stands within this distance of its target (m), as the
+#: grasp sequence's moves do.
+ARRIVED_M = 2e-3
+#: A move counts as stopped short once the arm stood still off its target this long (s):
+#: STOP (or a safeguard) halted it.
+_STOPPED_SHORT_S = 0.3
+_POLL_S = 0.02  # 50 Hz, like the grasp sequence
+
+
+@dataclass
+class MoveTicket:
+    """How one move the operator asked for is going, for the screen to poll.
+
+    ``what``: what was asked ("move to HOME"); ``state``: "queued", "moving", "arrived"
+    (ended where asked, fingers opened too for a place-back), "stopped" (STOP or a
+    safeguard halted it short of its target) or "failed" (the device refused or timed out);
+    ``message``: one line for the operator. Written by the worker thread only.
+    """
+
+    what: str
+    state: str = "queued"
+    message: str = ""
+
+    @property
+    def done(self) -> bool:
+        """True once the move ended, one way or another."""
+        return self.state in ("arrived", "stopped", "failed")
 
 
 class ManualControl:
@@ -78,6 +110,109 @@ class ManualControl:
             self.arm.move_linear(target, speed=speed)
 
         self._submit(go, "move the arm")
+
+    def go_to(
+        self,
+        pose,
+        *,
+        name: str,
+        speed: float = 0.05,
+        open_after: bool = False,
+        timeout_s: float = 60.0,
+    ) -> MoveTicket:
+        """Move the TCP linearly to ``pose`` (6,) at ``speed`` m/s and follow it to the end;
+        ``name`` says where ("HOME", "GRASP"). With ``open_after`` the fingers open once the
+        arm arrived (placing a held object back), never when it stopped short. Returns the
+        :class:`MoveTicket` the screen polls for "arrived"."""
+        target = np.array([float(x) for x in pose], dtype=float)
+        what = f"place the object back at {name}" if open_after else f"move to {name}"
+        ticket = MoveTicket(what)
+
+        def go() -> None:
+            ticket.state = "moving"
+            ticket.message = f"Moving to {name}…"
+            try:
+                self.arm.move_linear(list(target), speed=speed)
+                ok, why = self._follow(target, timeout_s)
+                if not ok:
+                    ticket.state, ticket.message = why
+                    return
+                if open_after:
+                    ticket.message = f"At {name}: opening the fingers…"
+                    self.gripper.open_fingers()
+                    end = time.monotonic() + 10.0
+                    time.sleep(_POLL_S)
+                    while self.gripper.status().moving:
+                        if time.monotonic() > end:
+                            ticket.state = "failed"
+                            ticket.message = f"At {name}, but the fingers did not open in 10 s."
+                            return
+                        time.sleep(_POLL_S)
+                    ticket.message = f"Placed back: the arm is at {name}, the fingers are open."
+                else:
+                    ticket.message = f"Arrived at {name}."
+                ticket.state = "arrived"
+            except DeviceError as err:
+                ticket.state, ticket.message = "failed", f"Could not {what}: {err}"
+                raise
+
+        self._submit(go, what)
+        return ticket
+
+    def open_fingers(self) -> MoveTicket:
+        """Open the fingers fully (activating the gripper first if needed) and follow them
+        until they stand still; returns the :class:`MoveTicket`."""
+        ticket = MoveTicket("open the gripper")
+
+        def go() -> None:
+            ticket.state, ticket.message = "moving", "Opening the fingers…"
+            try:
+                if not self.gripper.status().activated:
+                    self.gripper.activate()
+                self.gripper.open_fingers()
+                end = time.monotonic() + 10.0
+                time.sleep(_POLL_S)
+                while self.gripper.status().moving:
+                    if time.monotonic() > end:
+                        ticket.state = "failed"
+                        ticket.message = "The fingers did not open within 10 s."
+                        return
+                    time.sleep(_POLL_S)
+                st = self.gripper.status()
+                ticket.state = "arrived"
+                ticket.message = f"The fingers are open ({st.position_mm:.0f} mm)."
+            except DeviceError as err:
+                ticket.state, ticket.message = "failed", f"Could not open the gripper: {err}"
+                raise
+
+        self._submit(go, "open the gripper")
+        return ticket
+
+    def _follow(self, target: np.ndarray, timeout_s: float) -> tuple[bool, tuple[str, str]]:
+        """Poll the arm until it stands at ``target`` (True), or stood still elsewhere, was
+        stopped for safety or ran out of time (False, with the ticket's state and message)."""
+        end = time.monotonic() + timeout_s
+        still_since = None
+        while True:
+            st = self.arm.state()
+            off = float(np.linalg.norm(np.asarray(st.tcp_pose[:3], dtype=float) - target[:3]))
+            if not st.moving and off < ARRIVED_M:
+                return True, ("arrived", "")
+            if st.stop_reason or st.protective_stop or st.emergency_stop:
+                why = st.stop_reason or (
+                    "emergency stop" if st.emergency_stop else "protective stop"
+                )
+                return False, ("failed", f"The arm stopped {off * 1000:.0f} mm short: {why}")
+            now = time.monotonic()
+            if st.moving:
+                still_since = None
+            elif still_since is None:
+                still_since = now
+            elif now - still_since >= _STOPPED_SHORT_S:
+                return False, ("stopped", f"Stopped {off * 1000:.0f} mm before the target.")
+            if now > end:
+                return False, ("failed", f"The arm did not arrive within {timeout_s:g} s.")
+            time.sleep(_POLL_S)
 
     def jog_arm(
         self, dx_m: float = 0.0, dy_m: float = 0.0, dz_m: float = 0.0, *, speed: float = 0.02

@@ -76,7 +76,8 @@ class ClassProgress:
     label: str
     done: int
     total: int
-    failed: int = 0
+    failed: int = 0  # trials whose last attempt failed (a device fault, a slip...)
+    stopped: int = 0  # trials whose last attempt the operator stopped (aborted)
 
 
 @dataclass(frozen=True)
@@ -238,8 +239,9 @@ class PlanRun:
         for label in self.plan.classes:
             mine = [e for e in self.plan.entries if e.label == label]
             done = sum(1 for e in mine if self.status[e.index] in ("completed", "skipped"))
-            failed = sum(1 for e in mine if self.status[e.index] in ("failed", "aborted"))
-            out.append(ClassProgress(label, done, len(mine), failed))
+            failed = sum(1 for e in mine if self.status[e.index] == "failed")
+            stopped = sum(1 for e in mine if self.status[e.index] == "aborted")
+            out.append(ClassProgress(label, done, len(mine), failed, stopped))
         return out
 
     def eta_s(self) -> float:

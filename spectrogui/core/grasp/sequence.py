@@ -49,6 +49,7 @@ __all__ = [
     "SequenceError",
     "GraspSequence",
     "DEFAULT_TIMEOUTS_S",
+    "phase_name",
 ]
 
 #: The phases in order (HOME appears twice: the start and the return).
@@ -69,6 +70,13 @@ PHASES: tuple[str, ...] = (
     "RELEASE",
     "HOME",
 )
+
+
+def phase_name(text: str | None) -> str:
+    """A phase (or a message naming phases) as the operator reads it everywhere: the
+    identifier ``PRE_GRASP`` written ``PRE-GRASP``; None gives ""."""
+    return "" if text is None else str(text).replace("PRE_GRASP", "PRE-GRASP")
+
 
 #: Default longest duration of each phase, seconds (a phase that takes longer fails).
 DEFAULT_TIMEOUTS_S: dict[str, float] = {

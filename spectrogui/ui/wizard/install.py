@@ -31,7 +31,9 @@ def install_wizard(window: PaneHost, ctx) -> WizardPanes:
     ``window`` (a :class:`~spectrogui.ui.main_window.MainWindow`, through its public
     ``add_dock`` / ``menu`` / ``add_stop_key``); returns the panes."""
     store = ctx.taxonomy
-    wizard = WizardPanel(ctx.collection, ctx.settings, lambda: store.taxonomy)
+    wizard = WizardPanel(
+        ctx.collection, ctx.settings, lambda: store.taxonomy, manual=getattr(ctx, "manual", None)
+    )
     labelling = LabellingPanel(store)
 
     def arm_state():

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from PySide6 import QtWidgets
 
-from spectrogui.core.grasp.sequence import PHASES
+from spectrogui.core.grasp.sequence import PHASES, phase_name
 
 __all__ = ["PhaseStrip"]
 
@@ -24,7 +24,7 @@ class PhaseStrip(QtWidgets.QWidget):
         layout.setSpacing(2)
         self.labels: list[QtWidgets.QLabel] = []
         for phase in PHASES:
-            label = QtWidgets.QLabel(phase.replace("_", "-"))
+            label = QtWidgets.QLabel(phase_name(phase))
             label.setMargin(4)
             layout.addWidget(label)
             self.labels.append(label)

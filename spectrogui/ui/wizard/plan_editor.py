@@ -185,9 +185,10 @@ class PlanEditor(QtWidgets.QWidget):
     def _changed(self, *_args) -> None:
         n = len(self._order)
         if n:
+            r = self.repeats.value()
             self.summary.setText(
-                f"{n} class{'es' if n != 1 else ''} x {self.repeats.value()} "
-                f"repeats = {n * self.repeats.value()} trials"
+                f"{n} class{'es' if n != 1 else ''} x {r} repeat{'s' if r != 1 else ''} "
+                f"= {n * r} trial{'s' if n * r != 1 else ''}"
             )
         else:
             self.summary.setText("Tick the classes to collect.")

@@ -74,7 +74,10 @@ class PlanTable(QtWidgets.QWidget):
                 pix = QtGui.QPixmap(12, 12)
                 pix.fill(QtGui.QColor(colours(row.label)))
                 name.setIcon(QtGui.QIcon(pix))
-            count = f"{row.done} / {row.total}" + (f"  ({row.failed} failed)" if row.failed else "")
+            notes = [f"{row.failed} failed"] if row.failed else []
+            if getattr(row, "stopped", 0):
+                notes.append(f"{row.stopped} stopped")
+            count = f"{row.done} / {row.total}" + (f"  ({', '.join(notes)})" if notes else "")
             self.table.item(r, 1).setText(count)
             bar = self.table.cellWidget(r, 2)
             bar.setMaximum(row.total)

@@ -15,10 +15,11 @@ from pathlib import Path
 
 from PySide6 import QtCore, QtGui, QtWidgets
 
+from spectrogui.core.acquisition.hub import GRIPPER
 from spectrogui.core.grasp.collection_control import CollectionControl, find_unfinished
 from spectrogui.core.grasp.plan import PlanError
 from spectrogui.core.grasp.plan_run import PlanRun, PlanRunError
-from spectrogui.core.grasp.sequence import PHASES, SequenceState
+from spectrogui.core.grasp.sequence import PHASES, SequenceState, phase_name
 from spectrogui.core.session import SESSION_SUFFIX, SessionError
 from spectrogui.core.session.recording import default_session_path
 from spectrogui.ui.bindings import bind
@@ -41,7 +42,10 @@ class WizardPanel(QtWidgets.QWidget):
     """The technician's main workflow over ``control``.
 
     ``settings`` (a SettingsStore) keeps the session path for the resume offer
-    (``wizard.session_path``); ``taxonomy()`` returns the taxonomy in use.
+    (``wizard.session_path``); ``taxonomy()`` returns the taxonomy in use. ``manual`` (a
+    :class:`~spectrogui.core.grasp.manual_control.ManualControl`, optional) carries the
+    moves offered after a stop with an object held: open the gripper, or place the object
+    back (the arm to the trial's grasp pose, then open), each confirmed first.
     Signals: :attr:`trialShown` ``(label, object_id, rotation_deg)`` whenever the current
     trial changes (the labelling panel shows it); :attr:`trialEnded` ``(status)`` once per
     trial that ended, :attr:`planFinished` when the last one did (both emitted by the next
@@ -59,9 +63,14 @@ class WizardPanel(QtWidgets.QWidget):
         settings,
         taxonomy,
         parent: QtWidgets.QWidget | None = None,
+        *,
+        manual=None,
     ) -> None:
         super().__init__(parent)
         self.control = control
+        self.manual = manual
+        self._ticket = None  # the MoveTicket of an open / place-back in progress
+        self._confirm_action = None  # what the confirmation box's Yes does
         self.settings = settings
         self.taxonomy = taxonomy
         self._shown_entry = None
@@ -195,6 +204,28 @@ class WizardPanel(QtWidgets.QWidget):
         al.addLayout(row)
         self.attention_box.hide()
 
+        self.held_box = QtWidgets.QFrame()
+        self.held_box.setObjectName("heldBox")
+        self.held_box.setStyleSheet(_BOX_STYLE % ("heldBox", "#ef6c00", "#fff3e0"))
+        self.held_text = QtWidgets.QLabel("")
+        self.held_text.setObjectName("heldText")
+        self.held_text.setWordWrap(True)
+        self.open_button = QtWidgets.QPushButton("Open gripper")
+        self.open_button.setObjectName("openGripper")
+        self.open_button.setToolTip("Open the fingers where the arm stands")
+        self.place_back_button = QtWidgets.QPushButton("Place back")
+        self.place_back_button.setObjectName("placeBack")
+        self.place_back_button.setToolTip(
+            "Move the arm down to the trial's grasp pose, then open the fingers"
+        )
+        hl = QtWidgets.QVBoxLayout(self.held_box)
+        hl.addWidget(self.held_text)
+        row = QtWidgets.QHBoxLayout()
+        row.addWidget(self.open_button)
+        row.addWidget(self.place_back_button)
+        hl.addLayout(row)
+        self.held_box.hide()
+
         self.start_button = QtWidgets.QPushButton("Start trial ▶")
         self.start_button.setObjectName("startTrial")
         self.start_button.setToolTip("Run the grasp of the current trial (Ctrl+Return)")
@@ -247,6 +278,7 @@ class WizardPanel(QtWidgets.QWidget):
         layout.addWidget(self.next_label)
         layout.addWidget(self.confirm_box)
         layout.addWidget(self.attention_box)
+        layout.addWidget(self.held_box)
         layout.addWidget(self.start_button)
         layout.addWidget(self.stop_button)
 
@@ -260,6 +292,8 @@ class WizardPanel(QtWidgets.QWidget):
         self.stop_button.pressed.connect(self.stop)  # on press, not release: no delay
         self.confirm_yes.clicked.connect(self._confirmed)
         self.confirm_no.clicked.connect(self.confirm_box.hide)
+        self.open_button.clicked.connect(self.offer_open_gripper)
+        self.place_back_button.clicked.connect(self.offer_place_back)
         self.safe_button.clicked.connect(self.confirm_safe)
         self.retry_button.clicked.connect(self.retry)
         self.skip_button.clicked.connect(self.skip)
@@ -353,8 +387,9 @@ class WizardPanel(QtWidgets.QWidget):
             )
         else:
             self._say(
-                f"Plan open: {run.total} trials into {self.control.recording.path.name}."
-                + (" Dry run on the simulated rig." if self.control.simulated else "")
+                f"Plan open: {run.total} trial{'s' if run.total != 1 else ''} into "
+                f"{self.control.recording.path.name}"
+                + (" (on the simulated rig)." if self.control.simulated else ".")
             )
         self._shown_entry = None
         self.refresh()
@@ -416,13 +451,13 @@ class WizardPanel(QtWidgets.QWidget):
             return
         if not run.confirmed:
             sim = " (simulated rig: a dry run)" if self.control.simulated else ""
-            self.confirm_text.setText(
+            self._ask(
                 "Before the first motion of this plan" + sim + ": the arm will move to HOME, "
                 "above the object, lower the fingers around it, close, lift, hold, lower, "
-                "open and return HOME. Is the workspace clear of people and obstacles?"
+                "open and return HOME. Is the workspace clear of people and obstacles?",
+                "Yes, the workspace is clear: move",
+                self._first_motion_confirmed,
             )
-            self.confirm_box.show()
-            self.confirm_yes.setFocus()
             return
         try:
             run.start_current()
@@ -433,11 +468,74 @@ class WizardPanel(QtWidgets.QWidget):
         self.stop_button.setFocus()
         self.refresh()
 
+    def _ask(self, text: str, yes: str, action) -> None:
+        """Show the confirmation box: ``text``, a ``yes`` button that calls ``action``."""
+        self.confirm_text.setText(text)
+        self.confirm_yes.setText(yes)
+        self._confirm_action = action
+        self.confirm_box.show()
+        self.confirm_yes.setFocus()
+
     def _confirmed(self) -> None:
         self.confirm_box.hide()
+        action, self._confirm_action = self._confirm_action, None
+        if action is not None:
+            action()
+
+    def _first_motion_confirmed(self) -> None:
         if self.run is not None:
             self.run.confirm_first_motion()
             self.start_trial()
+
+    # -- after a stop with the object in the fingers ------------------------------------------
+    def object_held(self) -> bool:
+        """True when the gripper's newest reported state (from the hub) holds an object."""
+        sample = self.control.hub.latest(GRIPPER) if self.control.hub is not None else None
+        return bool(sample is not None and getattr(sample.data, "object_held", False))
+
+    def _grasp_pose(self):
+        """(name, pose) the trial put the object down at: its LOWER target (GRASP)."""
+        config = self.run.sequence.config
+        return config.lower_to, config.poses()[config.lower_to]
+
+    def offer_open_gripper(self) -> None:
+        """Ask before opening the fingers where the arm stands."""
+        if self.manual is None or self.run is None:
+            return
+        self._ask(
+            "Open the fingers where the arm stands now? If the object is lifted it will "
+            "drop: hold it with your hand first.",
+            "Yes, open the gripper",
+            self._open_gripper,
+        )
+
+    def offer_place_back(self) -> None:
+        """Ask before moving the arm to the grasp pose and opening there."""
+        if self.manual is None or self.run is None:
+            return
+        name, _pose = self._grasp_pose()
+        self._ask(
+            f"Place the object back: the arm moves slowly down to {phase_name(name)} (the "
+            "trial's grasp pose), then the fingers open. Is the workspace clear of people "
+            "and obstacles?",
+            f"Yes, move to {phase_name(name)} and open",
+            self._place_back,
+        )
+
+    def _open_gripper(self) -> None:
+        self._ticket = self.manual.open_fingers()
+        self._shown = None
+        self.refresh()
+
+    def _place_back(self) -> None:
+        if self.run is None:
+            return
+        name, pose = self._grasp_pose()
+        speed = min(float(self.settings["sequence.speed_m_s"].value), 0.05)
+        self._ticket = self.manual.go_to(pose, name=phase_name(name), speed=speed, open_after=True)
+        self.stop_button.setFocus()
+        self._shown = None
+        self.refresh()
 
     def stop(self) -> None:
         """Stop the arm now (the grasp in progress ends "aborted", its data kept)."""
@@ -511,22 +609,54 @@ class WizardPanel(QtWidgets.QWidget):
         self.skip_button.setEnabled(False)
         self.attention_box.show()
 
+    def _show_held(self, held: bool, ticket) -> None:
+        """The open / place-back offer while the fingers hold the object after a stop, and
+        how the move asked for is going."""
+        busy = ticket is not None and not ticket.done
+        if ticket is not None:
+            self._say(ticket.message, error=ticket.state in ("stopped", "failed"))
+            if ticket.done:
+                self._ticket = None
+        if not held and not busy:
+            self.held_box.hide()
+            return
+        self.held_text.setText(
+            "The fingers still hold the object. Open the gripper where it stands, or place "
+            "the object back (the arm moves to the grasp pose, then opens)."
+            if not busy
+            else "Moving… STOP (Esc) halts it."
+        )
+        self.open_button.setEnabled(not busy)
+        self.place_back_button.setEnabled(not busy)
+        self.held_box.show()
+
     def refresh(self) -> None:
         """Show the run's state if it changed; call often (it only reads)."""
         run = self.run
         snap = run.snapshot() if run is not None else None
         taxonomy = self.taxonomy()
+        ticket = self._ticket
+        moving = (ticket.state, ticket.message) if ticket is not None else None
+        held = (
+            self.manual is not None
+            and snap is not None
+            and not snap.running
+            and (snap.needs_attention or snap.needs_confirmation)
+            and self.object_held()
+        )
         shown = self._shown
         if (
             shown is not None
             and shown[0] is run
             and shown[1] == (snap.version if snap is not None else -1)
             and shown[2] is taxonomy
+            and shown[3:] == (held, moving)
         ):
             return
         if shown is None or shown[0] is not run:
             self._ended_seen = 0
-        self._shown = (run, snap.version if snap is not None else -1, taxonomy)
+        self._shown = (run, snap.version if snap is not None else -1, taxonomy, held, moving)
+        self._show_held(held, ticket)
         self.redraws += 1
         self.begin_button.setEnabled(run is None)
         self.close_button.setEnabled(run is not None)
@@ -594,13 +724,13 @@ class WizardPanel(QtWidgets.QWidget):
             if snap.phase == "HOME" and self.phases.current > 0:
                 idx = len(PHASES) - 1
             self.phases.show_phase(idx)
-            self.prompt_label.setText(f"Running: {(snap.phase or '').replace('_', '-')}")
+            self.prompt_label.setText(f"Running: {phase_name(snap.phase)}")
         elif snap.state in (SequenceState.ABORTED, SequenceState.FAILED) or snap.needs_attention:
             self.phases.show_phase(self.phases.current, stopped=True)
             self.prompt_label.setText("")
         else:
             self.prompt_label.setText(snap.prompt)
-        self.next_label.setText("Next: " + snap.next_action)
+        self.next_label.setText("Next: " + phase_name(snap.next_action))
         attention = not snap.running and snap.current_status in ("failed", "aborted")
         if not snap.running and not attention and snap.needs_confirmation:
             self._show_stopped_after_trial(entry.index + 1)
@@ -611,7 +741,7 @@ class WizardPanel(QtWidgets.QWidget):
         if attention:
             res = snap.last_result
             why = (
-                f"{res.status} in {res.phase}: {res.reason}"
+                f"{res.status} in {phase_name(res.phase)}: {phase_name(res.reason)}"
                 if res
                 else f"the last attempt {snap.current_status}"
             )
