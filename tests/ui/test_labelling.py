@@ -127,3 +127,39 @@ def test_set_from_robot_after_a_jog_stores_the_pose_and_refuses_outside_the_work
     win.close()
     win2 = open_window()
     assert np.isclose(win2.ctx.waypoints.pose("HOME")[2], start[2] + 0.02, atol=1e-3)
+
+
+def test_go_to_asks_before_the_arm_moves_then_says_arrived(qtbot, open_window):
+    win = open_window()
+    wp = win.waypoints_panel
+    arm = win.ctx.rig.arm
+    start = arm.state().tcp_pose.copy()
+    target = win.ctx.waypoints.pose("PRE_GRASP")
+    assert np.linalg.norm(start[:3] - target[:3]) > 0.01, "the arm starts elsewhere"
+    qtbot.mouseClick(wp.go_buttons["PRE_GRASP"], LEFT)
+    assert wp.confirm_box.isVisible(), "Go to moved without asking"
+    assert "PRE-GRASP" in wp.confirm_text.text() and "workspace" in wp.confirm_text.text()
+    qtbot.wait(200)
+    assert np.allclose(arm.state().tcp_pose, start), "the arm moved before the confirmation"
+    qtbot.mouseClick(wp.confirm_no, LEFT)  # Cancel: nothing moves
+    assert not wp.confirm_box.isVisible()
+    qtbot.wait(200)
+    assert np.allclose(arm.state().tcp_pose, start)
+    qtbot.mouseClick(wp.go_buttons["PRE_GRASP"], LEFT)
+    qtbot.mouseClick(wp.confirm_yes, LEFT)
+    assert "Moving to PRE-GRASP" in wp.message.text()
+    qtbot.waitUntil(lambda: "Arrived at PRE-GRASP." in wp.message.text(), timeout=20000)
+    assert np.linalg.norm(arm.state().tcp_pose[:3] - target[:3]) < 2e-3
+
+
+def test_go_to_halted_by_stop_says_it_stopped_short(qtbot, open_window):
+    win = open_window()
+    wp = win.waypoints_panel
+    arm = win.ctx.rig.arm
+    qtbot.mouseClick(wp.go_buttons["HOME"], LEFT)  # the simulated arm starts at GRASP
+    qtbot.mouseClick(wp.confirm_yes, LEFT)
+    qtbot.waitUntil(lambda: arm.state().moving, timeout=5000)
+    qtbot.mousePress(win.wizard.stop_button, LEFT)
+    qtbot.mouseRelease(win.wizard.stop_button, LEFT)
+    qtbot.waitUntil(lambda: "before the target" in wp.message.text(), timeout=10000)
+    assert "Arrived" not in wp.message.text()

@@ -1,12 +1,20 @@
-"""Teach the grasp waypoints: jog the arm, then *Set from robot*; values shown in mm/deg."""
+"""Teach the grasp waypoints: jog the arm, then *Set from robot*; values shown in mm/deg.
+
+*Go to* is a move outside any plan: it asks first (is the workspace clear?), then says
+when the arm arrived, or that it stopped short.
+"""
 
 from __future__ import annotations
 
 from PySide6 import QtCore, QtWidgets
 
+from spectrogui.core.grasp.sequence import phase_name
 from spectrogui.core.grasp.waypoints import WAYPOINT_NAMES, WaypointBook, WaypointError
 
-__all__ = ["WaypointsPanel"]
+__all__ = ["WaypointsPanel", "GO_TO_SPEED_M_S"]
+
+#: Speed of a *Go to* move (m/s): slow, the operator watches it.
+GO_TO_SPEED_M_S = 0.05
 
 
 class WaypointsPanel(QtWidgets.QWidget):
@@ -31,13 +39,16 @@ class WaypointsPanel(QtWidgets.QWidget):
             0, QtWidgets.QHeaderView.ResizeMode.Stretch
         )
         self.set_buttons: dict[str, QtWidgets.QPushButton] = {}
+        self.go_buttons: dict[str, QtWidgets.QPushButton] = {}
         for row, name in enumerate(WAYPOINT_NAMES):
             self.table.setItem(row, 0, QtWidgets.QTableWidgetItem())
             set_button = QtWidgets.QPushButton("Set from robot")
             set_button.setObjectName(f"setFromRobot_{name}")
             set_button.clicked.connect(lambda _c=False, n=name: self.set_from_robot(n))
             go_button = QtWidgets.QPushButton("Go to")
+            go_button.setObjectName(f"goTo_{name}")
             go_button.clicked.connect(lambda _c=False, n=name: self.go_to(n))
+            self.go_buttons[name] = go_button
             self.table.setCellWidget(row, 1, set_button)
             self.table.setCellWidget(row, 2, go_button)
             self.set_buttons[name] = set_button
@@ -57,9 +68,35 @@ class WaypointsPanel(QtWidgets.QWidget):
         self.message = QtWidgets.QLabel("")
         self.message.setObjectName("waypointMessage")
         self.message.setWordWrap(True)
+        self.confirm_box = QtWidgets.QFrame()
+        self.confirm_box.setObjectName("goToConfirm")
+        self.confirm_box.setStyleSheet(
+            "QFrame#goToConfirm { border: 2px solid #ef6c00; border-radius: 6px; "
+            "background: #fff3e0; }"
+        )
+        self.confirm_text = QtWidgets.QLabel("")
+        self.confirm_text.setWordWrap(True)
+        self.confirm_yes = QtWidgets.QPushButton("Move")
+        self.confirm_yes.setObjectName("confirmGoTo")
+        self.confirm_no = QtWidgets.QPushButton("Cancel")
+        cl = QtWidgets.QVBoxLayout(self.confirm_box)
+        cl.addWidget(self.confirm_text)
+        row = QtWidgets.QHBoxLayout()
+        row.addWidget(self.confirm_yes)
+        row.addWidget(self.confirm_no)
+        cl.addLayout(row)
+        self.confirm_box.hide()
+        self.confirm_yes.clicked.connect(self._move_confirmed)
+        self.confirm_no.clicked.connect(self._move_cancelled)
+        self._asked: str | None = None  # the waypoint the confirmation is about
+        self.ticket = None  # the MoveTicket of the go-to in progress
+        self._follow = QtCore.QTimer(self)
+        self._follow.setInterval(100)
+        self._follow.timeout.connect(self._show_move)
         layout = QtWidgets.QVBoxLayout(self)
         layout.addWidget(self.table)
         layout.addLayout(jog)
+        layout.addWidget(self.confirm_box)
         layout.addWidget(self.message)
         layout.addStretch(1)
         for problem in book.load_problems:
@@ -97,9 +134,43 @@ class WaypointsPanel(QtWidgets.QWidget):
         self._say(f"{name.replace('_', '-')} set to {WaypointBook.describe(pose)}.")
 
     def go_to(self, name: str) -> None:
-        """Move the arm to waypoint ``name`` (slowly)."""
-        self.manual.move_arm(self.book.pose(name))
-        self._say(f"Moving to {name.replace('_', '-')}…")
+        """Ask whether the arm may move to waypoint ``name`` (it moves once confirmed)."""
+        self._asked = name
+        self.confirm_text.setText(
+            f"Move the arm to {phase_name(name)} now, slowly ({GO_TO_SPEED_M_S * 1000:.0f} "
+            "mm/s)? This move is not part of a plan. Is the workspace clear of people and "
+            "obstacles? STOP (Esc) halts it."
+        )
+        self.confirm_yes.setText(f"Move to {phase_name(name)}")
+        self.confirm_box.show()
+        self.confirm_yes.setFocus()
+
+    def _move_cancelled(self) -> None:
+        self._asked = None
+        self.confirm_box.hide()
+
+    def _move_confirmed(self) -> None:
+        name, self._asked = self._asked, None
+        self.confirm_box.hide()
+        if name is None:
+            return
+        self.ticket = self.manual.go_to(
+            self.book.pose(name), name=phase_name(name), speed=GO_TO_SPEED_M_S
+        )
+        self._say(f"Moving to {phase_name(name)}…")
+        self._follow.start()
+
+    def _show_move(self) -> None:
+        """Follow the go-to in progress: "Arrived at HOME." or why it stopped."""
+        ticket = self.ticket
+        if ticket is None:
+            self._follow.stop()
+            return
+        if ticket.message:
+            self._say(ticket.message, error=ticket.state in ("stopped", "failed"))
+        if ticket.done:
+            self._follow.stop()
+            self.ticket = None
 
     def jog(self, axis: int, sign: int) -> None:
         """Move the arm by one step along ``axis`` (0 x, 1 y, 2 z)."""
