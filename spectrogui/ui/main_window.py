@@ -86,6 +86,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self._dock_home: dict[str, tuple] = {}  # key -> (area, tab_with) for Reset layout
         self._menus: dict[str, QtWidgets.QMenu] = {}
         self._shutdown_hooks: list[Callable[[], None]] = []
+        self._quit_checks: list[Callable[[], str | None]] = []
         #: Keyboard shortcuts that stop the arm anywhere in the window (:meth:`add_stop_key`).
         self.stop_keys: list[QtGui.QShortcut] = []
         self._tabs_pending = False
@@ -198,6 +199,42 @@ class MainWindow(QtWidgets.QMainWindow):
         and devices (a pane stops its timers and workers there). Hooks run once, in order."""
         self._shutdown_hooks.append(hook)
 
+    def add_quit_check(self, check: Callable[[], str | None]) -> None:
+        """Before quitting (Ctrl+Q, File > Quit, the window's close button) call
+        ``check()``; a text it returns (a plan is open...) is asked: quit anyway?"""
+        self._quit_checks.append(check)
+
+    def request_quit(self) -> bool:
+        """Quit unless a quit check asks and the operator says No; True if closed."""
+        if not self._may_quit():
+            return False
+        self.close()
+        return True
+
+    def _may_quit(self) -> bool:
+        questions = []
+        for check in self._quit_checks:
+            try:
+                question = check()
+            except Exception:  # a pane's bug must not keep the app from quitting
+                log.exception("main window: a quit check failed")
+                question = None
+            if question:
+                questions.append(question)
+        if not questions:
+            return True
+        yes, no = QtWidgets.QMessageBox.StandardButton.Yes, QtWidgets.QMessageBox.StandardButton.No
+        box = QtWidgets.QMessageBox(
+            QtWidgets.QMessageBox.Icon.Warning,
+            "Quit SpectroGUI?",
+            "\n\n".join(questions) + "\n\nQuit anyway?",
+            yes | no,
+            self,
+        )
+        box.setObjectName("quitQuestion")
+        box.setDefaultButton(no)
+        return box.exec() == yes
+
     def _make_stop_bar(self) -> QtWidgets.QToolBar:
         """The STOP bar: a toolbar at the top that has no close, move or hide handle."""
         bar = QtWidgets.QToolBar("STOP", self)
@@ -221,8 +258,10 @@ class MainWindow(QtWidgets.QMainWindow):
         )
         file_menu.addSeparator()
         quit_action = file_menu.addAction("&Quit")
-        quit_action.setShortcut(QtGui.QKeySequence.StandardKey.Quit)
-        quit_action.triggered.connect(self.close)
+        # Ctrl+Q even where the platform names no Quit key (offscreen, bare X servers)
+        quit_keys = QtGui.QKeySequence.keyBindings(QtGui.QKeySequence.StandardKey.Quit)
+        quit_action.setShortcuts(quit_keys or [QtGui.QKeySequence("Ctrl+Q")])
+        quit_action.triggered.connect(self.request_quit)
 
         view = self.menu("View")
         group = QtGui.QActionGroup(self)
@@ -319,6 +358,10 @@ class MainWindow(QtWidgets.QMainWindow):
         self.ctx.shutdown()
 
     def closeEvent(self, event: QtGui.QCloseEvent) -> None:  # noqa: N802 (Qt API)
+        # The window manager's close button asks like Ctrl+Q; close() from code does not.
+        if event.spontaneous() and not self._shut_down and not self._may_quit():
+            event.ignore()
+            return
         self.hide()  # the window goes at once; threads are joined behind it
         self.shutdown()
         super().closeEvent(event)

@@ -65,3 +65,8 @@ class PaneHost(Protocol):
     def add_shutdown_hook(self, hook: Callable[[], None]) -> None:
         """Call ``hook()`` when the window shuts down, before the devices close."""
         ...
+
+    def add_quit_check(self, check: Callable[[], str | None]) -> None:
+        """Ask ``check()`` before the window quits; a text returned is put to the operator
+        as a question (quit anyway?)."""
+        ...

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from PySide6 import QtCore, QtWidgets
 
+from spectrogui.core.grasp.sequence import phase_name
 from spectrogui.core.session import Session
 
 from ..grasp_checks import check_grasp_trials
@@ -111,7 +112,8 @@ def test_a_2x2_plan_through_the_wizard_gives_4_labelled_trials(qtbot, open_windo
     plan_by_clicks(qtbot, wiz, ["kiwi/real", "banana/fake"], 2, path)
     click(qtbot, wiz.begin_button)
     assert "4 trials" in wiz.message.text()
-    assert "Dry run" in wiz.message.text()
+    # It says where the plan runs, without a second "Dry run" beside the Dry run button.
+    assert "simulated rig" in wiz.message.text() and "Dry run" not in wiz.message.text()
     assert wiz.place_label.text() == "Place: Kiwi (real)"
     assert "Trial 1 of 4" in wiz.detail_label.text()
     assert win.labelling_panel.current.text() == "Kiwi (real)"
@@ -507,7 +509,7 @@ def test_stop_in_every_phase_stores_what_the_wizard_shows_and_no_extra_trial(
             assert wiz.place_label.text() == "Plan complete"
             assert not wiz.attention_box.isVisible()
         else:
-            assert ended[-1] == "aborted" and f"aborted in {phase}" in text, target
+            assert ended[-1] == "aborted" and f"aborted in {phase_name(phase)}" in text, target
             if phase in ("HOME", "PRE_GRASP", "GRASP"):
                 assert "Nothing was recorded" in text, target
             else:

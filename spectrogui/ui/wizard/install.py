@@ -51,10 +51,11 @@ def install_wizard(window: PaneHost, ctx) -> WizardPanes:
     for key in STOP_KEYS:
         window.add_stop_key(key, wizard.stop)
     window.add_shutdown_hook(wizard.shutdown)
+    window.add_quit_check(wizard.quit_question)
 
     menu = window.menu("Grasp")
     begin = menu.addAction("Begin plan")
-    begin.triggered.connect(wizard.begin)
+    begin.triggered.connect(lambda: wizard.begin())
     start = menu.addAction("Start trial")
     start.setShortcut(QtGui.QKeySequence("Ctrl+Return"))
     start.setShortcutContext(QtCore.Qt.ShortcutContext.WidgetShortcut)  # the panel owns it

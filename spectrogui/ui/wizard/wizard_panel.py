@@ -143,6 +143,24 @@ class WizardPanel(QtWidgets.QWidget):
         rl.addWidget(self.resume_button)
         self.resume_box.hide()
 
+        self.stale_box = QtWidgets.QFrame()
+        self.stale_box.setObjectName("staleBox")
+        self.stale_box.setStyleSheet(_BOX_STYLE % ("staleBox", "#d97a00", "#fff8e1"))
+        self.stale_text = QtWidgets.QLabel("")
+        self.stale_text.setObjectName("staleText")
+        self.stale_text.setWordWrap(True)
+        self.begin_anyway = QtWidgets.QPushButton("Begin anyway")
+        self.begin_anyway.setObjectName("beginAnyway")
+        self.begin_anyway.setToolTip("Record this plan on the references as they are")
+        self.stale_cancel = QtWidgets.QPushButton("Calibrate first")
+        sl = QtWidgets.QVBoxLayout(self.stale_box)
+        sl.addWidget(self.stale_text)
+        row = QtWidgets.QHBoxLayout()
+        row.addWidget(self.stale_cancel)
+        row.addWidget(self.begin_anyway)
+        sl.addLayout(row)
+        self.stale_box.hide()
+
         self.plan_table = PlanTable()
         self.place_label = QtWidgets.QLabel("No plan open")
         self.place_label.setObjectName("placeLabel")
@@ -270,6 +288,7 @@ class WizardPanel(QtWidgets.QWidget):
         srow.addWidget(self.begin_button)
         srow.addWidget(self.close_button)
         layout.addLayout(srow)
+        layout.addWidget(self.stale_box)
         layout.addWidget(self.message)
         layout.addWidget(self.place_label)
         layout.addWidget(self.detail_label)
@@ -284,7 +303,9 @@ class WizardPanel(QtWidgets.QWidget):
 
         # -- behaviour -----------------------------------------------------------------------
         self.browse_button.clicked.connect(self.choose_session)
-        self.begin_button.clicked.connect(self.begin)
+        self.begin_button.clicked.connect(lambda: self.begin())
+        self.begin_anyway.clicked.connect(lambda: self.begin(anyway=True))
+        self.stale_cancel.clicked.connect(self._calibrate_first)
         self.dry_button.clicked.connect(self.start_dry_run)
         self.close_button.clicked.connect(self.close_plan)
         self.resume_button.clicked.connect(self.resume)
@@ -349,14 +370,42 @@ class WizardPanel(QtWidgets.QWidget):
         if path:
             self.session_path.setText(path)
 
-    def begin(self) -> bool:
-        """Open the session with the plan on screen (resuming it if the file holds it)."""
+    def stale_references(self) -> list[str]:
+        """Why the references in force should be retaken before a plan records on them
+        (older than the configured age, other integration time...); [] when fresh or
+        when there are none (the recording then stores raw counts only)."""
+        flow = self.control.calibration
+        staleness = getattr(flow, "staleness", None)
+        if staleness is None or getattr(flow, "calibration", None) is None:
+            return []
+        max_age_min = self.settings["calibration.max_age_min"].value
+        return list(staleness(max_age_s=float(max_age_min) * 60.0))
+
+    def begin(self, *, anyway: bool = False) -> bool:
+        """Open the session with the plan on screen (resuming it if the file holds it).
+        On stale references it warns and waits for *Begin anyway* (``anyway``)."""
         try:
             plan = self.editor.plan()
         except PlanError as err:
             self._say(err.problem, error=True)
             return False
+        stale = [] if anyway else self.stale_references()
+        if stale:
+            self.stale_text.setText(
+                "<b>The references are stale</b>: "
+                + "; ".join(stale)
+                + ". Reflectance recorded on them may be wrong: calibrate first (Ctrl+K), "
+                "or begin anyway."
+            )
+            self.stale_box.show()
+            self.begin_anyway.setFocus()
+            return False
+        self.stale_box.hide()
         return self._begin(plan, self.session_path.text().strip())
+
+    def _calibrate_first(self) -> None:
+        self.stale_box.hide()
+        self._say("Calibrate (Calibration > Start calibration, Ctrl+K), then Begin plan.")
 
     def resume(self) -> bool:
         """Resume the unfinished plan offered."""
@@ -435,6 +484,24 @@ class WizardPanel(QtWidgets.QWidget):
         self.dry_button.setText("Dry run (simulated)")
         self.dry_label.setStyleSheet("" if ok else "color: #c62828;")
         self.dry_label.setText(summary)
+
+    def quit_question(self) -> str | None:
+        """What to ask before the app quits with a plan open (None: nothing to ask)."""
+        run = self.run
+        if run is None:
+            return None
+        snap = run.snapshot()
+        if snap.running:
+            return (
+                f"A grasp is running (trial {snap.current.index + 1} of {snap.total}): "
+                "quitting stops the arm where it is and ends the trial aborted."
+            )
+        if snap.finished:
+            return None
+        return (
+            f"A plan is open: {snap.done} of {snap.total} trials done. Its session keeps "
+            "them; Resume continues it when SpectroGUI starts again."
+        )
 
     def shutdown(self) -> None:
         """Stop what the panel owns (a dry run)."""
