@@ -45,7 +45,11 @@ class ReviewController(QtCore.QObject):
     trial list after a poll or an annotation); ``trialLoaded(TrialData)``;
     ``frameReady(stream, frame_id, rgb)``; ``overviewReady(variety, ClassOverview)``;
     ``message(text)`` for the status line; ``annotated(list_name, text)`` after a write
-    succeeded (``list_name``: "history", "exclusions" or "notes").
+    succeeded (``list_name``: "history", "exclusions" or "notes"); ``undoChanged(text)``
+    when what :meth:`undo` would take back changed ("" when nothing).
+
+    Relabels and exclusions made in this review are kept on an undo stack: :meth:`undo`
+    (Edit > Undo, Ctrl+Z) reverts the newest, as revert events in the file's history.
     """
 
     opened = QtCore.Signal(object)
@@ -56,6 +60,7 @@ class ReviewController(QtCore.QObject):
     overviewReady = QtCore.Signal(str, object)
     message = QtCore.Signal(str)
     annotated = QtCore.Signal(str, str)
+    undoChanged = QtCore.Signal(str)
 
     def __init__(
         self,
@@ -87,6 +92,8 @@ class ReviewController(QtCore.QObject):
         self._decoding: dict[str, int] = {}
         self._frame_wanted: dict[str, int] = {}
         self._closed = False
+        #: (what was done, revert(session, result), list name, result) newest last.
+        self._undo: list[tuple[str, object, str, object]] = []
 
     # -- opening -----------------------------------------------------------------------------
     def open(self) -> None:
@@ -245,23 +252,48 @@ class ReviewController(QtCore.QObject):
         self.message.emit(f"Frame {frame_id} ({stream}) cannot be shown: {err}")
 
     # -- annotations ---------------------------------------------------------------------------
-    def _write(self, action, done_text: str, list_name: str) -> None:
-        """Run ``action(session)`` then re-read the trial list; reload the open trial."""
+    def _write(self, action, done_text: str, list_name: str, revert=None) -> None:
+        """Run ``action(session)`` then re-read the trial list; reload the open trial.
+        ``revert(session, result)`` undoes it (``result``: what ``action`` returned); with
+        one the change goes on the undo stack."""
         if not self.writable:
             self.message.emit("This session is open read-only: annotations are off.")
             return
 
         def job(session: Session):
-            action(session)
-            return session.trials()
+            result = action(session)
+            return result, session.trials()
 
-        def done(trials) -> None:
+        def done(answer) -> None:
+            result, trials = answer
+            if revert is not None:
+                self._undo.append((done_text, revert, list_name, result))
+                self.undoChanged.emit(self.undo_text)
             self.trialsChanged.emit(trials)
             self.reload_trial()
             self.annotated.emit(list_name, done_text)
             self.message.emit(done_text)
 
         self.worker.submit(job, done, lambda e: self.message.emit(f"Not saved: {e}"))
+
+    @property
+    def undo_text(self) -> str:
+        """What :meth:`undo` takes back ("Relabelled trial 2 as Pear (real)."), or ""."""
+        return self._undo[-1][0] if self._undo else ""
+
+    def undo(self) -> None:
+        """Revert the newest relabel or exclusion of this review (revert events in the
+        file, so the history shows both)."""
+        if not self._undo or not self.writable:
+            self.message.emit("Nothing to undo.")
+            return
+        text, revert, list_name, result = self._undo.pop()
+        self.undoChanged.emit(self.undo_text)
+        self._write(
+            lambda s: revert(s, result),
+            f"Undone: {text[:1].lower()}{text[1:]}",
+            list_name,
+        )
 
     def relabel(self, trial_ids: list[int], label: str, reason: str) -> None:
         """Give ``trial_ids`` the class ``label`` (one label event each)."""
@@ -272,7 +304,15 @@ class ReviewController(QtCore.QObject):
             lambda s: s.set_labels(ids, label, reason=reason, author=self.author),
             f"Relabelled {what} as {name}.",
             "history",
+            revert=self._revert_labels,
         )
+
+    def _revert_labels(self, session: Session, event_ids) -> None:
+        for event_id in reversed(list(event_ids)):
+            session.revert_label_event(event_id, author=self.author, reason="undone")
+
+    def _revert_exclusion(self, session: Session, exclusion_id) -> None:
+        session.revert_exclusion(int(exclusion_id), author=self.author, reason="undone")
 
     def revert_label(self, event_id: int) -> None:
         """Undo label event ``event_id``."""
@@ -292,6 +332,7 @@ class ReviewController(QtCore.QObject):
             ),
             f"Excluded {n_spectra} spectra of trial {trial_id}.",
             "exclusions",
+            revert=self._revert_exclusion,
         )
 
     def exclude_trial(self, trial_id: int, reason: str) -> None:
@@ -300,6 +341,7 @@ class ReviewController(QtCore.QObject):
             lambda s: s.exclude(trial_id, reason=reason, author=self.author),
             f"Excluded trial {trial_id}.",
             "exclusions",
+            revert=self._revert_exclusion,
         )
 
     def revert_exclusion(self, exclusion_id: int) -> None:

@@ -23,7 +23,8 @@ def _swatch(colour: str) -> QtGui.QIcon:
 
 class RelabelDialog(QtWidgets.QDialog):
     """Choose the new class of ``trial_ids``; read :attr:`chosen_label` and :attr:`reason`
-    after ``accepted``. ``current`` lists their labels now, for the heading."""
+    after ``accepted``. ``current`` lists their labels now, for the heading; when they
+    share one label the list starts on it (typing moves to the best match)."""
 
     def __init__(
         self,
@@ -40,6 +41,8 @@ class RelabelDialog(QtWidgets.QDialog):
         )
         self.setObjectName("relabelDialog")
         names = sorted({taxonomy.display_name(c) for c in current})
+        labels = {c for c in current if c}
+        self._current = labels.pop() if len(labels) == 1 else None
         which = (
             f"trial {trial_ids[0]}"
             if len(trial_ids) == 1
@@ -111,7 +114,12 @@ class RelabelDialog(QtWidgets.QDialog):
             item.setToolTip(cls.id)
             self.list.addItem(item)
         if self.list.count():
-            self.list.setCurrentRow(0)
+            row = 0
+            if not text.strip() and self._current is not None:  # start on the label now
+                ids = [self.list.item(i).data(CLASS_ROLE) for i in range(self.list.count())]
+                row = ids.index(self._current) if self._current in ids else 0
+            self.list.setCurrentRow(row)
+            self.list.scrollToItem(self.list.currentItem())
         self._update_ok()
 
     def eventFilter(self, obj, ev) -> bool:  # noqa: N802 (Qt API)

@@ -131,6 +131,9 @@ class TimelineView(pg.GraphicsLayoutWidget):
             self.selections.append(region)
 
         self._band_items: list[pg.GraphicsObject] = []
+        self._band_labels: list[tuple[pg.TextItem, float, float]] = []
+        self.spectra_plot.getViewBox().sigRangeChanged.connect(self._layout_band_labels)
+        self.spectra_plot.getViewBox().sigResized.connect(self._layout_band_labels)
         self._excluded_items: list[pg.GraphicsObject] = []
         self._phase_key: list = []
         self._excluded_key: list = []
@@ -202,9 +205,10 @@ class TimelineView(pg.GraphicsLayoutWidget):
         if key == self._phase_key:
             return
         self._phase_key = key
-        for item in self._band_items:
+        for item in self._band_items + [lab for lab, _a, _b in self._band_labels]:
             item.getViewBox() and item.getViewBox().removeItem(item)
         self._band_items = []
+        self._band_labels = []
         for band in bands:
             colour = phase_colour(band.name)
             fill = QtGui.QColor(colour)
@@ -228,15 +232,42 @@ class TimelineView(pg.GraphicsLayoutWidget):
             )
             edge.setZValue(10)
             self.spectra_plot.addItem(edge, ignoreBounds=True)
-            label = pg.InfLineLabel(
-                edge,
-                band.name,
-                position=0.97,
-                anchor=(0, 0),
-                color="#202020",
-                fill=pg.mkBrush(255, 255, 255, 170),
+            label = pg.TextItem(
+                band.name, color="#202020", fill=pg.mkBrush(255, 255, 255, 170), anchor=(0.5, 0)
             )
-            self._band_items.extend([edge, label])
+            label.setZValue(11)
+            self.spectra_plot.addItem(label, ignoreBounds=True)
+            self._band_items.append(edge)
+            self._band_labels.append((label, band.start_s, band.end_s))
+        self._layout_band_labels()
+
+    @property
+    def band_labels(self) -> list[tuple[str, float, float, QtCore.QRectF | None]]:
+        """``(phase, start_s, end_s, scene rect of its label or None when hidden)`` per
+        phase band, as drawn now (a label sits inside its band, or is hidden)."""
+        return [
+            (
+                label.toPlainText(),
+                a,
+                b,
+                label.sceneBoundingRect() if label.isVisible() else None,
+            )
+            for label, a, b in self._band_labels
+        ]
+
+    def _layout_band_labels(self, *_args) -> None:
+        """Centre each phase's name at the top of the visible part of its band; hide it
+        when the band is narrower on screen than the name (its tooltip still names it)."""
+        vb = self.spectra_plot.getViewBox()
+        (x0, x1), (_y0, y1) = vb.viewRange()
+        px = vb.viewPixelSize()[0] or 1.0  # seconds per pixel
+        for label, a, b in self._band_labels:
+            lo, hi = max(a, x0), min(b, x1)
+            width_px = (hi - lo) / px
+            fits = width_px >= label.boundingRect().width() + 4
+            label.setVisible(bool(fits))
+            if fits:
+                label.setPos((lo + hi) / 2, y1)
 
     def _draw_decision(self, decision: dict | None) -> None:
         """The adaptive grasp's decision point: a line on every plot, labelled on the

@@ -139,6 +139,11 @@ class ReviewWindow(QtWidgets.QMainWindow):
         close.triggered.connect(self.close)
 
         edit = bar.addMenu("&Edit")
+        self.undo_action = edit.addAction("&Undo")
+        self.undo_action.setShortcut(QtGui.QKeySequence("Ctrl+Z"))
+        self.undo_action.setEnabled(False)
+        self.undo_action.triggered.connect(self.controller.undo)
+        edit.addSeparator()
         self.relabel_action = edit.addAction("&Relabel selected trials\u2026")
         self.relabel_action.setShortcut(QtGui.QKeySequence("Ctrl+L"))
         self.relabel_action.triggered.connect(self.open_relabel_dialog)
@@ -192,6 +197,7 @@ class ReviewWindow(QtWidgets.QMainWindow):
         self.class_panel.wanted.connect(c.overview)
         self.docks["classes"].visibilityChanged.connect(self._classes_shown)
         c.annotated.connect(self._annotated)
+        c.undoChanged.connect(self._undo_changed)
 
     # -- session -------------------------------------------------------------------------------
     def _opened(self, summary) -> None:
@@ -356,6 +362,10 @@ class ReviewWindow(QtWidgets.QMainWindow):
         if list_name == "history":
             self._refresh_overview_if_shown()
 
+    def _undo_changed(self, text: str) -> None:
+        self.undo_action.setEnabled(bool(text))
+        self.undo_action.setText(f"&Undo: {text.rstrip('.')}" if text else "&Undo")
+
     def _refresh_overview_if_shown(self) -> None:
         dock = self.docks["classes"]
         if dock.isVisible() and not dock.visibleRegion().isEmpty():
@@ -390,6 +400,7 @@ class ReviewWindow(QtWidgets.QMainWindow):
                 "click or drag the red line to scrub, Shift+drag to mark a range to exclude,\n"
                 "mouse wheel to zoom time.\n\n"
                 "Ctrl+L: relabel the selected trials\nCtrl+E: mark a range to exclude\n"
+                "Ctrl+Z: undo the last relabel or exclusion\n"
                 "Ctrl+N: write a note\nCtrl+W: close the review"
             ),
             QtWidgets.QMessageBox.StandardButton.Ok,
