@@ -36,6 +36,8 @@ class CalibrationPanel(QtWidgets.QWidget):
         self._shown: tuple | None = None  # (flow version, staleness inputs) on screen
         #: Redraws so far (a tick where nothing shown changed is not one).
         self.redraws = 0
+        # Focus rests on the panel (not on the next pane) when its buttons are disabled.
+        self.setFocusPolicy(QtCore.Qt.FocusPolicy.ClickFocus)
         self.prompt = QtWidgets.QLabel(flow.prompt)
         self.prompt.setObjectName("calibrationPrompt")
         self.prompt.setWordWrap(True)
@@ -49,6 +51,10 @@ class CalibrationPanel(QtWidgets.QWidget):
         self.progress = QtWidgets.QProgressBar()
         self.progress.setRange(0, 100)
         self.progress.setTextVisible(True)
+        self.recorded_label = QtWidgets.QLabel("")
+        self.recorded_label.setObjectName("calibrationRecorded")
+        self.recorded_label.setWordWrap(True)
+        self.recorded_label.setStyleSheet("color: #2e7d32;")
         self.state_label = QtWidgets.QLabel("")
         self.state_label.setObjectName("calibrationState")
         self.state_label.setWordWrap(True)
@@ -65,6 +71,7 @@ class CalibrationPanel(QtWidgets.QWidget):
         layout.addWidget(self.prompt)
         layout.addLayout(buttons)
         layout.addWidget(self.progress)
+        layout.addWidget(self.recorded_label)
         layout.addWidget(self.state_label)
         layout.addWidget(self.error_label)
         layout.addStretch(1)
@@ -75,6 +82,24 @@ class CalibrationPanel(QtWidgets.QWidget):
         if flow.load_error:
             self.error_label.setText(f"Stored calibration not loaded: {flow.load_error}")
         self.refresh()
+
+    def showEvent(self, event) -> None:  # noqa: N802 (Qt API)
+        super().showEvent(event)
+        self._fit_scroll_area()
+
+    def _fit_scroll_area(self) -> None:
+        """The pane scrolls up and down, never sideways: the scroll area it sits in (its
+        dock's) is kept at least as wide as the buttons, so the prompt wraps in view
+        instead of running out of the pane's right edge."""
+        parent = self.parentWidget()
+        area = parent.parentWidget() if parent is not None else None  # viewport -> area
+        if not isinstance(area, QtWidgets.QScrollArea):
+            return
+        bar = area.verticalScrollBar().sizeHint().width()
+        width = self.minimumSizeHint().width() + bar
+        if area.minimumWidth() < width:
+            area.setMinimumWidth(width)
+        area.setHorizontalScrollBarPolicy(QtCore.Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
 
     def start(self) -> None:
         """Begin at the dark step."""
@@ -114,6 +139,7 @@ class CalibrationPanel(QtWidgets.QWidget):
         )
         if self.prompt.styleSheet() != style:  # re-styling is costly
             self.prompt.setStyleSheet(style)
+        self._keep_focus_off(self.record_button, prompting)
         self.record_button.setEnabled(prompting)
         _set_text(
             self.record_button,
@@ -121,8 +147,14 @@ class CalibrationPanel(QtWidgets.QWidget):
             if step in (CalibrationStep.WHITE_PROMPT, CalibrationStep.WHITE_RECORDING)
             else "Record dark",
         )
-        self.cancel_button.setEnabled(step not in (CalibrationStep.IDLE, CalibrationStep.DONE))
+        cancellable = step not in (CalibrationStep.IDLE, CalibrationStep.DONE)
+        self._keep_focus_off(self.cancel_button, cancellable)
+        self.cancel_button.setEnabled(cancellable)
+        self._keep_focus_off(self.start_button, not snap.recording)
         self.start_button.setEnabled(not snap.recording)
+        if prompting and self._holds_focus():
+            self.record_button.setFocus()  # the next reference is what to do next
+        _set_text(self.recorded_label, self._describe_recorded(snap))
         self.progress.setVisible(snap.recording)
         self.progress.setValue(int(snap.progress * 100))
         if snap.error:
@@ -130,6 +162,36 @@ class CalibrationPanel(QtWidgets.QWidget):
         elif not snap.load_error:
             _set_text(self.error_label, "")
         _set_text(self.state_label, self._describe_state(snap.calibration))
+
+    def _keep_focus_off(self, button: QtWidgets.QWidget, enabled: bool) -> None:
+        """A button about to be disabled hands keyboard focus to the panel itself, so it
+        never jumps on into the next pane (the integration time: a key would change it)."""
+        if not enabled and button.hasFocus():
+            self.setFocus(QtCore.Qt.FocusReason.OtherFocusReason)
+
+    def _holds_focus(self) -> bool:
+        focus = QtWidgets.QApplication.focusWidget()
+        return focus is self or (focus is not None and self.isAncestorOf(focus))
+
+    @staticmethod
+    def _describe_recorded(snap) -> str:
+        """What was recorded in this calibration: 'Dark recorded at 08:21, 20 spectra.'"""
+
+        def line(kind: str, ref) -> str:
+            at = time.strftime("%H:%M", time.localtime(ref.acquired_at))
+            n = ref.n_scans
+            return f"✓ {kind} recorded at {at}, {n} spectr{'um' if n == 1 else 'a'}."
+
+        step = snap.step
+        if step is CalibrationStep.DONE and snap.calibration is not None:
+            cal = snap.calibration
+            return line("Dark", cal.dark) + " " + line("White", cal.white)
+        if snap.dark is not None and step in (
+            CalibrationStep.WHITE_PROMPT,
+            CalibrationStep.WHITE_RECORDING,
+        ):
+            return line("Dark", snap.dark)
+        return ""
 
     def _staleness_inputs(self, cal) -> tuple:
         """What the state line of calibration ``cal`` depends on besides the flow: the

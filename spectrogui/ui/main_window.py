@@ -292,7 +292,7 @@ class MainWindow(QtWidgets.QMainWindow):
         cal = self.menu("Calibration")
         start = cal.addAction("Start calibration")
         start.setShortcut(QtGui.QKeySequence("Ctrl+K"))
-        start.triggered.connect(self.calibration_panel.start)
+        start.triggered.connect(self._start_calibration)
         record = cal.addAction("Record reference")
         record.setShortcut(QtGui.QKeySequence("Ctrl+R"))
         record.triggered.connect(self.calibration_panel.record)
@@ -308,6 +308,15 @@ class MainWindow(QtWidgets.QMainWindow):
         keys = help_menu.addAction("Keyboard shortcuts")
         keys.setShortcut(QtGui.QKeySequence.StandardKey.HelpContents)
         keys.triggered.connect(self._show_shortcuts)
+
+    def _start_calibration(self) -> None:
+        """Calibration > Start (Ctrl+K): bring the calibration pane to the front (it shares
+        a tab with the spectrometer's), begin, and give its Record button the keys."""
+        dock = self.docks["calibration"]
+        dock.show()
+        dock.raise_()
+        self.calibration_panel.start()
+        self.calibration_panel.record_button.setFocus()
 
     @QtCore.Slot()
     def _sync_mode_actions(self) -> None:
@@ -339,6 +348,7 @@ class MainWindow(QtWidgets.QMainWindow):
     def start(self) -> None:
         """Start acquisition and the display timer."""
         self.ctx.start()
+        self._refresh_status()  # device names and settings on screen from the start
         self.display_timer.start()
         self.layout_keeper.start()
 
@@ -474,7 +484,7 @@ class MainWindow(QtWidgets.QMainWindow):
             if st.state != "running" and st.error:
                 view.show_message(st.error)
         self.status.update_stats(stats, hub.identities())
-        self.device_panel.show_applied(*hub.spectrometer_settings())
+        self.device_panel.show_applied(*hub.spectrometer_settings(), hub.identities().get(SPECTRUM))
 
 
 def _scrolling(widget: QtWidgets.QWidget) -> QtWidgets.QScrollArea:

@@ -33,6 +33,7 @@ from typing import Protocol
 from spectrogui.core.acquisition.hub import SPECTRUM, AcquisitionHub, Sample, Subscription
 from spectrogui.core.spectra.calibration import (
     Calibration,
+    Reference,
     ReferenceAccumulator,
     white_saturation,
 )
@@ -71,12 +72,15 @@ PROMPTS = {
     CalibrationStep.WHITE_RECORDING: "Recording the white reference: keep the tile still.",
     CalibrationStep.DONE: "Calibrated.",
 }
+#: The idle prompt when references are in force (loaded from the last run or just taken).
+PROMPT_LOADED = "References in force: reflectance is available. Calibrate again to retake them."
 
 
 @dataclass(frozen=True)
 class CalibrationSnapshot:
     """What the calibration panel shows, copied out at one moment. ``version`` increases
-    with every change of the fields below; ``progress`` 0..1 of the reference recorded."""
+    with every change of the fields below; ``progress`` 0..1 of the reference recorded;
+    ``dark`` the dark reference of the calibration under way (None before it is taken)."""
 
     version: int
     step: CalibrationStep
@@ -86,6 +90,7 @@ class CalibrationSnapshot:
     error: str
     load_error: str
     calibration: Calibration | None
+    dark: Reference | None = None
 
 
 class _Collection:
@@ -139,7 +144,9 @@ class CalibrationFlow:
     # -- what the panel shows ---------------------------------------------------------------
     @property
     def prompt(self) -> str:
-        """The instruction for the current step."""
+        """The instruction for the current step (idle: whether references are in force)."""
+        if self.step is CalibrationStep.IDLE and self.calibration is not None:
+            return PROMPT_LOADED
         return PROMPTS[self.step]
 
     @property
@@ -169,6 +176,7 @@ class CalibrationFlow:
                 self.error,
                 self.load_error,
                 self.calibration,
+                self._dark if self.step is not CalibrationStep.IDLE else None,
             )
 
     def wait_for(self, step: CalibrationStep, timeout_s: float | None = None) -> bool:
@@ -193,6 +201,7 @@ class CalibrationFlow:
         self.cancel()
         with self._lock:
             self.error = ""
+            self._dark = None
             self._goto(CalibrationStep.DARK_PROMPT)
 
     def record(self) -> None:
