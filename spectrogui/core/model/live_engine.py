@@ -58,7 +58,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from spectrogui.core.acquisition.hub import SPECTRUM, AcquisitionHub, Sample
+from spectrogui.core.acquisition.hub import GRIPPER, SPECTRUM, AcquisitionHub, Sample
 from spectrogui.core.session.predictions import LivePrediction, ModelRecord, PredictionSink
 from spectrogui.core.session.timeline import PhaseLookup
 from spectrogui.core.spectra.spectrum import SpectrumError
@@ -94,6 +94,16 @@ _MESSAGES = {
     "white references).",
     "waiting": "Waiting for an object between the fingers.",
 }
+#: Why nothing is classified while waiting (the hint under the banner).
+BELOW_LEVEL = (
+    "Waiting for an object: the NIR level is below the in-view level {level:g} (a small or "
+    "dark object may need a lower in-view level)."
+)
+OUT_OF_PHASE = "Waiting for the grasp: spectra count from CLOSE to RELEASE."
+RELEASED = (
+    "Object released: waiting for the next one (classifying again once the probe saw "
+    "nothing, or the fingers grasp again)."
+)
 
 
 class SignalGate:
@@ -190,6 +200,14 @@ class LiveSnapshot:
     unknown: bool = False
     #: spectra of this trial the open set rejected
     n_unknown: int = 0
+    #: the object left since the belief started (the fingers let go, or out of view for
+    #: ``rearm_s``): the decision (if any) is the last object's; after a release nothing
+    #: is classified until a new approach or grasp
+    released: bool = False
+    #: mean NIR reflectance of the newest spectrum (default gate only; NaN before one)
+    level: float = float("nan")
+    #: the in-view level of the default gate (NaN with another gate)
+    min_level: float = float("nan")
 
 
 class LiveClassification:
@@ -278,6 +296,13 @@ class LiveClassification:
         self._compute: deque[float] = deque(maxlen=1024)
         self._snapshot_cache: LiveSnapshot | None = None
         self._pending_starts: deque[int] = deque()  # trial_starts_at(), in order
+        self._pending_grips: deque[tuple[int, bool]] = deque()  # (t_ns, held) changes
+        self._held = False  # the gripper's last report (reader thread)
+        self._released = False  # since a release: in-view spectra wait for a new approach
+        self._ended = False  # the decided object left (fingers let go / out of view)
+        self._level = float("nan")
+        self._gripper_subscription = None
+        self._last_calibration = None  # the references the belief was built on
 
     # -- life cycle ------------------------------------------------------------------------
     @property
@@ -295,12 +320,17 @@ class LiveClassification:
         self._thread = threading.Thread(target=self._run, name="live-classification", daemon=False)
         self._thread.start()
         self._subscription = self.hub.subscribe(self._on_sample, [SPECTRUM])
+        if GRIPPER in getattr(self.hub, "streams", ()):
+            self._gripper_subscription = self.hub.subscribe(self._on_gripper, [GRIPPER])
 
     def stop(self, timeout_s: float = 5.0) -> None:
         """Unsubscribe, end the worker thread and wait for it. Safe to call twice."""
         if self._subscription is not None:
             self._subscription.close()
             self._subscription = None
+        if self._gripper_subscription is not None:
+            self._gripper_subscription.close()
+            self._gripper_subscription = None
         thread = self._thread
         if thread is None:
             return
@@ -426,7 +456,18 @@ class LiveClassification:
         with self._lock:
             self._pending_starts.append(int(t_ns))
 
+    def _on_gripper(self, sample: Sample) -> None:
+        """The gripper's state (its reader thread): when the fingers let go of the object
+        the decision on it is over (shown as the last one; spectra from then on wait for
+        a new approach); a grasp after that starts a new belief."""
+        held = bool(getattr(sample.data, "object_held", False))
+        if held != self._held:
+            with self._lock:
+                self._pending_grips.append((int(sample.t_ns), held))
+        self._held = held
+
     def _clear_trial(self, t_ns: int) -> None:
+        self._released = self._ended = False
         self._reset_at_ns = t_ns
         if self._filter is not None:
             self._filter.reset()
@@ -510,6 +551,18 @@ class LiveClassification:
                 if self._state == "decided":
                     self._set_state("waiting")
                 self._bump()
+            while self._pending_grips and self._pending_grips[0][0] <= taken:
+                t_grip, held = self._pending_grips.popleft()  # the fingers changed
+                if t_grip <= self._reset_at_ns:
+                    continue
+                if held and self._released:  # a new grasp after a release: a new belief
+                    self._clear_trial(t_grip)
+                    self._set_state("waiting")
+                    self._bump()
+                elif not held:  # the object left the fingers: its decision is over
+                    self._released = self._ended = True
+                    self._set_state("waiting", RELEASED)
+                    self._bump()
             if taken < self._reset_at_ns:
                 return  # taken before the trial started
             cal = self._calibration()
@@ -517,6 +570,13 @@ class LiveClassification:
             if cal is None:
                 self._set_state("needs calibration")
                 return
+            if cal is not self._last_calibration:  # new references: a new belief
+                had = self._last_calibration is not None
+                self._last_calibration = cal
+                if had and (self._decision is not None or self._filter.n_updates):
+                    self._clear_trial(sample.t_ns)
+                    self._set_state("waiting")
+                    self._bump()
             try:
                 refl = cal.reflectance(
                     reading.counts, integration_time_ms=reading.integration_time_ms
@@ -525,17 +585,34 @@ class LiveClassification:
                 self._set_state("needs calibration", str(err))
                 return
             wl = self.hub.wavelengths
-            in_view = bool(self.gate(wl, refl))
+            if isinstance(self.gate, SignalGate):
+                self._level = self.gate.level(wl, refl)
+                seen = bool(np.isfinite(self._level) and self._level >= self.gate.min_level)
+            else:
+                seen = bool(self.gate(wl, refl))
             phase = None if phases is None else phases.phase_at(sample.t_ns)
-            if phase is not None and phase not in CLASSIFY_PHASES:
-                in_view = False
+            in_phase = phase is None or phase in CLASSIFY_PHASES
+            if not seen and self._released:
+                self._released = False  # the probe saw nothing: a new approach may start
+                self._bump()
+            in_view = seen and in_phase and not self._released
             if not in_view:
                 self._out_of_view += 1
                 if self._in_view:
                     self._in_view = False
                     self._bump()
-                if self._decision is None:  # a decision stays on screen until the next trial
-                    self._set_state("waiting")
+                last = self._last_in_view_ns
+                if (
+                    self._decision is not None
+                    and not self._ended
+                    and self.rearm_s is not None
+                    and last is not None
+                    and sample.t_ns - last > self.rearm_s * 1e9
+                ):
+                    self._ended = True  # the object left the view a while ago
+                    self._bump()
+                if self._decision is None or self._ended:
+                    self._set_state("waiting", self._why_waiting(seen, in_phase))
                 return
             last = self._last_in_view_ns
             if (
@@ -594,6 +671,19 @@ class LiveClassification:
             sink.add_prediction(
                 LivePrediction(sample.t_ns, sample.seq, record, p, belief, decision)
             )
+
+    def _why_waiting(self, seen: bool, in_phase: bool) -> str:
+        """The hint of the waiting state: released, out of the grasp's phases, or nothing
+        in view (below the in-view level)."""
+        if self._released:
+            return RELEASED
+        if self._ended and not seen:
+            return "The object left the view: waiting for the next one."
+        if not in_phase:
+            return OUT_OF_PHASE
+        if not seen and isinstance(self.gate, SignalGate):
+            return BELOW_LEVEL.format(level=self.gate.min_level)
+        return _MESSAGES["waiting"]
 
     def _on_model_axis(self, wl: np.ndarray, refl: np.ndarray) -> np.ndarray:
         """The reflectance on the model's wavelength axis (interpolated when they differ)."""
@@ -665,7 +755,11 @@ class LiveClassification:
                 counts = (self._processed, self._dropped, self._out_of_view)
                 if counts != (cached.processed, cached.dropped, cached.out_of_view):
                     cached = dataclasses.replace(
-                        cached, processed=counts[0], dropped=counts[1], out_of_view=counts[2]
+                        cached,
+                        processed=counts[0],
+                        dropped=counts[1],
+                        out_of_view=counts[2],
+                        level=self._level,
                     )
                     self._snapshot_cache = cached
                 return cached
@@ -716,6 +810,9 @@ class LiveClassification:
                 processed=self._processed,
                 dropped=self._dropped,
                 out_of_view=self._out_of_view,
+                released=self._ended,
+                level=self._level,
+                min_level=self.gate.min_level if isinstance(self.gate, SignalGate) else np.nan,
             )
             self._snapshot_cache = snap
             return snap

@@ -1,7 +1,8 @@
 """The decision banner: the class decided for this grasp, in big letters, with confidence.
 
 Shown once the belief passes kappa (or after n samples); cleared when the next trial starts
-(the engine's snapshot then carries no decision).
+(the engine's snapshot then carries no decision); greyed as "Last: ..." once the object
+left (the fingers let go, or it was out of view for a while).
 """
 
 from __future__ import annotations
@@ -43,7 +44,12 @@ class DecisionBanner(QtWidgets.QLabel):
 
     def show_snapshot(self, snap) -> None:
         """Update from a ``LiveSnapshot``."""
-        if snap.decision is not None:
+        if snap.decision is not None and getattr(snap, "released", False):
+            # The object left (fingers opened, or out of view): greyed, until the next one.
+            name = self.taxonomy.display_name(snap.decision)
+            text = f"Last: {name} — {100 * (snap.confidence or 0.0):.0f}%"
+            self._restyle("#eeeeee", "#777777")
+        elif snap.decision is not None:
             name = self.taxonomy.display_name(snap.decision)
             conf = 100 * (snap.confidence or 0.0)
             n = snap.decided_after

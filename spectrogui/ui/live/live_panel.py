@@ -28,13 +28,18 @@ def _ms(value: float) -> str:
 
 def latency_text(snap: LiveSnapshot) -> str:
     """One line of live-path figures: latency p50/p99 (arrival to belief), compute p50,
-    spectra classified, dropped and out of view."""
+    spectra classified, dropped and out of view, and the newest spectrum's NIR level
+    against the in-view level (why nothing is classified)."""
     lat = snap.latency
-    return (
+    text = (
         f"Latency p50 {_ms(lat.p50_ms)}, p99 {_ms(lat.p99_ms)} (compute p50 "
         f"{_ms(lat.compute_p50_ms)}) · {snap.processed} classified, {snap.dropped} "
         f"dropped, {snap.out_of_view} out of view"
     )
+    level, min_level = getattr(snap, "level", math.nan), getattr(snap, "min_level", math.nan)
+    if math.isfinite(level) and math.isfinite(min_level):
+        text += f" · NIR level {level:.2f} (in view from {min_level:.2f})"
+    return text
 
 
 class LivePanel(QtWidgets.QWidget):
