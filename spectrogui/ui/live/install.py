@@ -12,6 +12,7 @@ from __future__ import annotations
 from PySide6 import QtGui, QtWidgets
 
 from spectrogui.ui.live.live_panel import LivePanel
+from spectrogui.ui.live.restore import restore_training_and_live
 from spectrogui.ui.pane_host import DockArea, PaneHost
 from spectrogui.ui.training import TrainingTab
 
@@ -67,6 +68,7 @@ def install_training_and_live(win: PaneHost, ctx) -> tuple[TrainingTab, LivePane
         show_live.setShortcut(QtGui.QKeySequence(LIVE_SHORTCUT))
         show_live.triggered.connect(lambda: _show_dock(win.docks["live"]))
         menu.addAction("New trial (reset the belief)").triggered.connect(lambda: engine.reset())
+    restore_training_and_live(ctx, tab, panel)  # files and live model of the last run
     win.add_shutdown_hook(tab.shutdown)
     if panel is not None:
         win.add_shutdown_hook(panel.stop)

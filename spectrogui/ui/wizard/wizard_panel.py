@@ -325,8 +325,39 @@ class WizardPanel(QtWidgets.QWidget):
         self.session_path.setText(
             last or str(default_session_path(Path(settings["recording.folder"].value)))
         )
+        self._keep_plan_on_screen()
         self.offer_resume()
         self.refresh()
+
+    def _keep_plan_on_screen(self) -> None:
+        """The plan being edited survives a restart: kept in the settings
+        (``wizard.plan``, JSON) whenever it changes and is valid, shown again here."""
+        import json
+
+        from spectrogui.core.grasp.plan import Plan
+        from spectrogui.core.settings import Setting
+
+        if "wizard.plan" not in self.settings:
+            self.settings.add(Setting("wizard.plan", "", label="Plan being edited"))
+        kept = self.settings["wizard.plan"]
+        if kept.value:
+            try:
+                self.editor.set_plan(
+                    Plan.from_dict(json.loads(kept.value), "the last run", self.taxonomy())
+                )
+            except (PlanError, ValueError, TypeError) as err:
+                self._say(f"The plan of the last run could not be shown again: {err}")
+
+        def save() -> None:
+            try:
+                plan = self.editor.plan()
+            except PlanError:
+                if not self.editor.checked_classes():
+                    kept.set("")  # emptied on purpose: nothing to bring back
+                return  # half edited: the last good plan stays kept
+            kept.set(json.dumps(plan.to_dict(), sort_keys=True))
+
+        self.editor.planChanged.connect(save)
 
     # -- state ----------------------------------------------------------------------------------
     @property
