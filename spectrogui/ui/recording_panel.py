@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 import time
 from pathlib import Path
 
@@ -12,7 +13,32 @@ from spectrogui.core.session.recording import RecordingControl, default_session_
 from spectrogui.core.settings import SettingsStore
 from spectrogui.core.taxonomy.classes import Taxonomy
 
-__all__ = ["RecordingPanel"]
+__all__ = ["RecordingPanel", "disk_use_text"]
+
+
+def _size(n_bytes: float) -> str:
+    for unit in ("B", "kB", "MB", "GB"):
+        if n_bytes < 1000 or unit == "GB":
+            return f"{n_bytes:.0f} {unit}" if unit == "B" else f"{n_bytes:.1f} {unit}"
+        n_bytes /= 1000.0
+    return f"{n_bytes:.1f} TB"  # pragma: no cover
+
+
+def disk_use_text(path: Path) -> str:
+    """'Session 12.3 MB on disk · 41.2 GB free' for the session file ``path`` (with its
+    write-ahead log), or "" when neither can be read."""
+    path = Path(path)
+    used = 0
+    for part in (path, path.with_name(path.name + "-wal")):
+        try:
+            used += part.stat().st_size
+        except OSError:
+            pass
+    try:
+        free = shutil.disk_usage(path.parent).free
+    except OSError:
+        return f"Session {_size(used)} on disk" if used else ""
+    return f"Session {_size(used)} on disk · {_size(free)} free"
 
 
 class RecordingPanel(QtWidgets.QWidget):
@@ -73,6 +99,10 @@ class RecordingPanel(QtWidgets.QWidget):
         self.stats_label = QtWidgets.QLabel("")
         self.stats_label.setObjectName("recordingStats")
         self.stats_label.setWordWrap(True)
+        self.disk_label = QtWidgets.QLabel("")
+        self.disk_label.setObjectName("sessionDiskUse")
+        self.disk_label.setWordWrap(True)
+        self.disk_label.setStyleSheet("color: #555;")
         self.error_label = QtWidgets.QLabel("")
         self.error_label.setWordWrap(True)
         self.error_label.setStyleSheet("color: #c62828;")
@@ -89,6 +119,7 @@ class RecordingPanel(QtWidgets.QWidget):
         layout.addWidget(self.file_label)
         layout.addLayout(trial)
         layout.addWidget(self.stats_label)
+        layout.addWidget(self.disk_label)
         layout.addWidget(self.error_label)
         layout.addStretch(1)
 
@@ -208,3 +239,6 @@ class RecordingPanel(QtWidgets.QWidget):
             self.file_label.setText(info)
         if self.stats_label.text() != stats:
             self.stats_label.setText(stats)
+        disk = disk_use_text(c.path) if c.path is not None else ""
+        if self.disk_label.text() != disk:
+            self.disk_label.setText(disk)

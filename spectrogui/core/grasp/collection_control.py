@@ -108,6 +108,8 @@ class CollectionControl:
         self.calibration = calibration
         self.place = place
         self.run: PlanRun | None = None
+        #: Seconds recorded before and after each trial of a plan (nothing in between).
+        self.trial_roll_s: float = PLAN_ROLL_S
         #: ``decision(since_ns)`` of the live classifier, asked by adaptive grasps.
         self.decision: Callable[[int], tuple[str, float] | None] | None = None
 
@@ -146,7 +148,7 @@ class CollectionControl:
                     "created_by": "spectrogui grasp wizard",
                 },
                 calibration=cal.to_dict() if cal is not None else None,
-                trial_roll_s=PLAN_ROLL_S,  # a plan records its trials, not the idle time
+                trial_roll_s=self.trial_roll_s,  # a plan records its trials, not idle time
             )
             started_here = True
         try:

@@ -16,12 +16,17 @@ from pathlib import Path
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from spectrogui.core.acquisition.hub import GRIPPER
-from spectrogui.core.grasp.collection_control import CollectionControl, find_unfinished
+from spectrogui.core.grasp.collection_control import (
+    PLAN_ROLL_S,
+    CollectionControl,
+    find_unfinished,
+)
 from spectrogui.core.grasp.plan import PlanError
 from spectrogui.core.grasp.plan_run import PlanRun, PlanRunError
 from spectrogui.core.grasp.sequence import PHASES, SequenceState, phase_name
 from spectrogui.core.session import SESSION_SUFFIX, SessionError
 from spectrogui.core.session.recording import default_session_path
+from spectrogui.core.settings import Setting
 from spectrogui.ui.bindings import bind
 from spectrogui.ui.wizard.dry_run import DryRun
 from spectrogui.ui.wizard.phase_strip import PhaseStrip
@@ -106,6 +111,23 @@ class WizardPanel(QtWidgets.QWidget):
         self.force_cap = bind(settings["sequence.force_cap_n"], QtWidgets.QDoubleSpinBox())
         self.force_cap.setObjectName("forceCap")
         self.force_cap.setToolTip(settings["sequence.force_cap_n"].description)
+        if "recording.trial_roll_s" not in settings:
+            settings.add(
+                Setting(
+                    "recording.trial_roll_s",
+                    PLAN_ROLL_S,
+                    minimum=0.0,
+                    maximum=30.0,
+                    unit="s",
+                    label="Pre/post roll",
+                    description="Seconds of every stream kept before each trial starts and "
+                    "after it ends; nothing is recorded between a plan's trials.",
+                )
+            )
+        self.trial_roll = bind(settings["recording.trial_roll_s"], QtWidgets.QDoubleSpinBox())
+        self.trial_roll.setObjectName("trialRoll")
+        self.trial_roll.setSingleStep(0.1)
+        self.trial_roll.setToolTip(settings["recording.trial_roll_s"].description)
         self.session_path = QtWidgets.QLineEdit()
         self.session_path.setObjectName("wizardSessionPath")
         self.session_path.setPlaceholderText("Session file for this plan")
@@ -267,6 +289,7 @@ class WizardPanel(QtWidgets.QWidget):
         motion.addRow("", self.check_held)
         motion.addRow("", self.adaptive)
         motion.addRow("Grip force cap", self.force_cap)
+        motion.addRow("Pre/post roll", self.trial_roll)
         pl.addLayout(motion)
         drow = QtWidgets.QHBoxLayout()
         drow.addWidget(self.dry_button)
@@ -335,7 +358,6 @@ class WizardPanel(QtWidgets.QWidget):
         import json
 
         from spectrogui.core.grasp.plan import Plan
-        from spectrogui.core.settings import Setting
 
         if "wizard.plan" not in self.settings:
             self.settings.add(Setting("wizard.plan", "", label="Plan being edited"))
@@ -451,6 +473,8 @@ class WizardPanel(QtWidgets.QWidget):
         if not path:
             self._say("Choose a session file for the plan.", error=True)
             return False
+        if hasattr(self.control, "trial_roll_s"):
+            self.control.trial_roll_s = float(self.settings["recording.trial_roll_s"].value)
         try:
             run = self.control.begin(plan, path)
         except (SessionError, PlanError, PlanRunError) as err:
