@@ -114,3 +114,64 @@ def test_each_phase_name_sits_inside_its_own_band_or_is_hidden(qtbot, open_revie
     timeline.spectra_plot.setXRange(hold_end - 0.05, hold_end + 0.1, padding=0)
     qtbot.waitUntil(lambda: "LOWER" in check(), timeout=3000)
     assert check()["LOWER"].left() >= scene_x(hold_end)
+
+
+def adaptive_session(path):
+    """Four trials of two classes, three of them adaptive with their decisions stored."""
+    s = make_session(
+        path,
+        trials=(
+            ("kiwi/real", "completed"),
+            ("kiwi/real", "completed"),
+            ("kiwi/fake", "completed"),
+            ("kiwi/fake", "completed"),
+        ),
+    )
+
+    def decided(cls, t_s, opening, force, before=True):
+        return {
+            "adaptive": True,
+            "decided_class": cls,
+            "decision_belief": 0.97,
+            "decision_time_s": t_s,
+            "decision_opening_mm": opening,
+            "decided_before_contact": before,
+            "grip_force_n": force,
+        }
+
+    s.set_meta(
+        "trial_attributes",
+        {
+            "1": decided("kiwi/real", 0.4, 60.0, 25.0),
+            "2": decided("kiwi/real", 0.6, 50.0, 25.0),
+            "3": decided("kiwi/fake", 0.3, 70.0, 90.0),
+            # trial 4 was not adaptive
+        },
+    )
+    s.commit()
+    s.close()
+    return path
+
+
+def test_the_review_of_an_adaptive_session_shows_decisions_per_class(qtbot, open_review, tmp_path):
+    win = open_review(adaptive_session(tmp_path / "adaptive.sgsession"))
+    panel = win.decisions_panel
+    win.docks["decisions"].raise_()
+    qtbot.waitUntil(lambda: panel.table.rowCount() == 2, timeout=5000)
+    assert [panel.cell(r, "Class") for r in range(2)] == ["Kiwi (fake)", "Kiwi (real)"]
+    real = 1
+    assert panel.cell(real, "Trials") == "2"
+    assert panel.cell(real, "Decided before contact") == "2 of 2"
+    assert panel.cell(real, "Right") == "2 of 2"
+    assert panel.cell(real, "Decision time (s)") == "0.50"  # median of 0.4 and 0.6
+    assert panel.cell(real, "Opening at decision (mm)") == "55.0"
+    assert panel.cell(real, "Grip force (N)") == "25"
+    assert panel.cell(0, "Grip force (N)") == "90"
+    assert "3 adaptive trials" in panel.note.text()
+
+
+def test_a_session_without_adaptive_trials_says_so(qtbot, open_review, session_path):
+    win = open_review(session_path)
+    panel = win.decisions_panel
+    qtbot.waitUntil(lambda: "No adaptive trials" in panel.note.text(), timeout=5000)
+    assert panel.table.rowCount() == 0

@@ -44,6 +44,7 @@ class ReviewController(QtCore.QObject):
     Signals: ``opened(summary)``; ``openFailed(message)``; ``trialsChanged(list)`` (the
     trial list after a poll or an annotation); ``trialLoaded(TrialData)``;
     ``frameReady(stream, frame_id, rgb)``; ``overviewReady(variety, ClassOverview)``;
+    ``decisionsReady(list of ClassDecisions)`` (adaptive trials per class);
     ``message(text)`` for the status line; ``annotated(list_name, text)`` after a write
     succeeded (``list_name``: "history", "exclusions" or "notes"); ``undoChanged(text)``
     when what :meth:`undo` would take back changed ("" when nothing).
@@ -58,6 +59,7 @@ class ReviewController(QtCore.QObject):
     trialLoaded = QtCore.Signal(object)
     frameReady = QtCore.Signal(str, int, object)
     overviewReady = QtCore.Signal(str, object)
+    decisionsReady = QtCore.Signal(object)
     message = QtCore.Signal(str)
     annotated = QtCore.Signal(str, str)
     undoChanged = QtCore.Signal(str)
@@ -358,6 +360,19 @@ class ReviewController(QtCore.QObject):
             lambda s: s.add_note(text, trial_id=trial_id, t_ns=t_ns, author=self.author),
             "Note added.",
             "notes",
+        )
+
+    # -- adaptive decisions ----------------------------------------------------------------------
+    def decisions(self) -> None:
+        """Read the adaptive trials' decisions per class (answers with decisionsReady)."""
+        if self.summary is None:
+            return
+        from spectrogui.core.review.decisions import decision_overview
+
+        self.worker.submit(
+            decision_overview,
+            self.decisionsReady.emit,
+            lambda e: self.message.emit(f"Adaptive decisions not read: {e}"),
         )
 
     # -- class overview ------------------------------------------------------------------------

@@ -18,6 +18,7 @@ from spectrogui.core.taxonomy.classes import Taxonomy, default_taxonomy
 from spectrogui.ui.review.annotations import EventListPanel, NotesPanel
 from spectrogui.ui.review.class_overview import ClassOverviewPanel
 from spectrogui.ui.review.controller import ReviewController
+from spectrogui.ui.review.decisions_panel import DecisionsPanel
 from spectrogui.ui.review.relabel_dialog import RelabelDialog
 from spectrogui.ui.review.trial_list import TrialListPanel
 from spectrogui.ui.review.trial_view import TrialView
@@ -28,8 +29,8 @@ log = logging.getLogger(__name__)
 __all__ = ["ReviewWindow", "POLL_INTERVAL_MS"]
 
 POLL_INTERVAL_MS = 1000
-LAYOUT_VERSION = 1
-_BOTTOM_DOCKS = ("history", "exclusions", "notes", "classes")
+LAYOUT_VERSION = 2  # 2: the adaptive decisions pane
+_BOTTOM_DOCKS = ("history", "exclusions", "notes", "classes", "decisions")
 
 
 class ReviewWindow(QtWidgets.QMainWindow):
@@ -79,6 +80,7 @@ class ReviewWindow(QtWidgets.QMainWindow):
         self.exclusions_panel = EventListPanel("No exclusions.")
         self.notes_panel = NotesPanel()
         self.class_panel = ClassOverviewPanel(self.taxonomy)
+        self.decisions_panel = DecisionsPanel(self.taxonomy)
         self.placeholder = QtWidgets.QLabel(f"Opening {self.path}\u2026")
         self.placeholder.setAlignment(QtCore.Qt.AlignmentFlag.AlignCenter)
         self.placeholder.setWordWrap(True)
@@ -95,6 +97,7 @@ class ReviewWindow(QtWidgets.QMainWindow):
         self._add_dock("exclusions", "Exclusions", self.exclusions_panel, bottom)
         self._add_dock("notes", "Notes", self.notes_panel, bottom)
         self._add_dock("classes", "Class overview", self.class_panel, bottom)
+        self._add_dock("decisions", "Adaptive decisions", self.decisions_panel, bottom)
         self._tabify_bottom()
 
         self.mode_label = QtWidgets.QLabel("")
@@ -184,6 +187,7 @@ class ReviewWindow(QtWidgets.QMainWindow):
         c.trialLoaded.connect(self._trial_loaded)
         c.frameReady.connect(tv.show_frame)
         c.overviewReady.connect(self.class_panel.show_overview)
+        c.decisionsReady.connect(self.decisions_panel.show_overview)
         c.message.connect(self.show_message)
         tl.currentTrialChanged.connect(lambda tid: c.show_trial(None if tid < 0 else tid))
         tl.relabelRequested.connect(self.open_relabel_dialog)
@@ -228,6 +232,7 @@ class ReviewWindow(QtWidgets.QMainWindow):
             self.trial_list.select_trial(summary.trials[0].id)
         else:
             self.trial_view.set_data(None)
+        self.controller.decisions()
         self.poll_timer.start()
         self.layout_keeper.start()
         if (
@@ -361,6 +366,7 @@ class ReviewWindow(QtWidgets.QMainWindow):
             dock.raise_()
         if list_name == "history":
             self._refresh_overview_if_shown()
+            self.controller.decisions()  # a relabel changes which decisions were right
 
     def _undo_changed(self, text: str) -> None:
         self.undo_action.setEnabled(bool(text))
