@@ -86,6 +86,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self._dock_home: dict[str, tuple] = {}  # key -> (area, tab_with) for Reset layout
         self._menus: dict[str, QtWidgets.QMenu] = {}
         self._shutdown_hooks: list[Callable[[], None]] = []
+        self._quit_checks: list[Callable[[], str | None]] = []
         #: Keyboard shortcuts that stop the arm anywhere in the window (:meth:`add_stop_key`).
         self.stop_keys: list[QtGui.QShortcut] = []
         self._tabs_pending = False
@@ -198,6 +199,42 @@ class MainWindow(QtWidgets.QMainWindow):
         and devices (a pane stops its timers and workers there). Hooks run once, in order."""
         self._shutdown_hooks.append(hook)
 
+    def add_quit_check(self, check: Callable[[], str | None]) -> None:
+        """Before quitting (Ctrl+Q, File > Quit, the window's close button) call
+        ``check()``; a text it returns (a plan is open...) is asked: quit anyway?"""
+        self._quit_checks.append(check)
+
+    def request_quit(self) -> bool:
+        """Quit unless a quit check asks and the operator says No; True if closed."""
+        if not self._may_quit():
+            return False
+        self.close()
+        return True
+
+    def _may_quit(self) -> bool:
+        questions = []
+        for check in self._quit_checks:
+            try:
+                question = check()
+            except Exception:  # a pane's bug must not keep the app from quitting
+                log.exception("main window: a quit check failed")
+                question = None
+            if question:
+                questions.append(question)
+        if not questions:
+            return True
+        yes, no = QtWidgets.QMessageBox.StandardButton.Yes, QtWidgets.QMessageBox.StandardButton.No
+        box = QtWidgets.QMessageBox(
+            QtWidgets.QMessageBox.Icon.Warning,
+            "Quit SpectroGUI?",
+            "\n\n".join(questions) + "\n\nQuit anyway?",
+            yes | no,
+            self,
+        )
+        box.setObjectName("quitQuestion")
+        box.setDefaultButton(no)
+        return box.exec() == yes
+
     def _make_stop_bar(self) -> QtWidgets.QToolBar:
         """The STOP bar: a toolbar at the top that has no close, move or hide handle."""
         bar = QtWidgets.QToolBar("STOP", self)
@@ -221,8 +258,10 @@ class MainWindow(QtWidgets.QMainWindow):
         )
         file_menu.addSeparator()
         quit_action = file_menu.addAction("&Quit")
-        quit_action.setShortcut(QtGui.QKeySequence.StandardKey.Quit)
-        quit_action.triggered.connect(self.close)
+        # Ctrl+Q even where the platform names no Quit key (offscreen, bare X servers)
+        quit_keys = QtGui.QKeySequence.keyBindings(QtGui.QKeySequence.StandardKey.Quit)
+        quit_action.setShortcuts(quit_keys or [QtGui.QKeySequence("Ctrl+Q")])
+        quit_action.triggered.connect(self.request_quit)
 
         view = self.menu("View")
         group = QtGui.QActionGroup(self)
@@ -253,7 +292,7 @@ class MainWindow(QtWidgets.QMainWindow):
         cal = self.menu("Calibration")
         start = cal.addAction("Start calibration")
         start.setShortcut(QtGui.QKeySequence("Ctrl+K"))
-        start.triggered.connect(self.calibration_panel.start)
+        start.triggered.connect(self._start_calibration)
         record = cal.addAction("Record reference")
         record.setShortcut(QtGui.QKeySequence("Ctrl+R"))
         record.triggered.connect(self.calibration_panel.record)
@@ -269,6 +308,15 @@ class MainWindow(QtWidgets.QMainWindow):
         keys = help_menu.addAction("Keyboard shortcuts")
         keys.setShortcut(QtGui.QKeySequence.StandardKey.HelpContents)
         keys.triggered.connect(self._show_shortcuts)
+
+    def _start_calibration(self) -> None:
+        """Calibration > Start (Ctrl+K): bring the calibration pane to the front (it shares
+        a tab with the spectrometer's), begin, and give its Record button the keys."""
+        dock = self.docks["calibration"]
+        dock.show()
+        dock.raise_()
+        self.calibration_panel.start()
+        self.calibration_panel.record_button.setFocus()
 
     @QtCore.Slot()
     def _sync_mode_actions(self) -> None:
@@ -300,6 +348,7 @@ class MainWindow(QtWidgets.QMainWindow):
     def start(self) -> None:
         """Start acquisition and the display timer."""
         self.ctx.start()
+        self._refresh_status()  # device names and settings on screen from the start
         self.display_timer.start()
         self.layout_keeper.start()
 
@@ -319,6 +368,10 @@ class MainWindow(QtWidgets.QMainWindow):
         self.ctx.shutdown()
 
     def closeEvent(self, event: QtGui.QCloseEvent) -> None:  # noqa: N802 (Qt API)
+        # The window manager's close button asks like Ctrl+Q; close() from code does not.
+        if event.spontaneous() and not self._shut_down and not self._may_quit():
+            event.ignore()
+            return
         self.hide()  # the window goes at once; threads are joined behind it
         self.shutdown()
         super().closeEvent(event)
@@ -431,7 +484,7 @@ class MainWindow(QtWidgets.QMainWindow):
             if st.state != "running" and st.error:
                 view.show_message(st.error)
         self.status.update_stats(stats, hub.identities())
-        self.device_panel.show_applied(*hub.spectrometer_settings())
+        self.device_panel.show_applied(*hub.spectrometer_settings(), hub.identities().get(SPECTRUM))
 
 
 def _scrolling(widget: QtWidgets.QWidget) -> QtWidgets.QScrollArea:

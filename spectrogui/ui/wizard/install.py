@@ -31,7 +31,9 @@ def install_wizard(window: PaneHost, ctx) -> WizardPanes:
     ``window`` (a :class:`~spectrogui.ui.main_window.MainWindow`, through its public
     ``add_dock`` / ``menu`` / ``add_stop_key``); returns the panes."""
     store = ctx.taxonomy
-    wizard = WizardPanel(ctx.collection, ctx.settings, lambda: store.taxonomy)
+    wizard = WizardPanel(
+        ctx.collection, ctx.settings, lambda: store.taxonomy, manual=getattr(ctx, "manual", None)
+    )
     labelling = LabellingPanel(store)
 
     def arm_state():
@@ -49,10 +51,11 @@ def install_wizard(window: PaneHost, ctx) -> WizardPanes:
     for key in STOP_KEYS:
         window.add_stop_key(key, wizard.stop)
     window.add_shutdown_hook(wizard.shutdown)
+    window.add_quit_check(wizard.quit_question)
 
     menu = window.menu("Grasp")
     begin = menu.addAction("Begin plan")
-    begin.triggered.connect(wizard.begin)
+    begin.triggered.connect(lambda: wizard.begin())
     start = menu.addAction("Start trial")
     start.setShortcut(QtGui.QKeySequence("Ctrl+Return"))
     start.setShortcutContext(QtCore.Qt.ShortcutContext.WidgetShortcut)  # the panel owns it
