@@ -31,7 +31,9 @@ from spectrogui.ui.sim_table_panel import SimTablePanel
 from spectrogui.ui.spectrum_plot import SpectrumPlot
 from spectrogui.ui.status_bar import DeviceStatusBar
 from spectrogui.ui.window_layout import WindowLayout
+from spectrogui.ui.window_title import window_title
 from spectrogui.ui.wizard.install import install_wizard
+from spectrogui.ui.workspaces import install_workspaces
 
 log = logging.getLogger(__name__)
 
@@ -39,7 +41,7 @@ __all__ = ["MainWindow", "DockArea"]
 
 DISPLAY_HZ = 30
 STATUS_EVERY_TICKS = 6  # status bar and panels at 5 Hz: numbers people read, not watch
-LAYOUT_VERSION = 3  # 3: STOP bar, tabbed left docks, scrolling panes
+LAYOUT_VERSION = 4  # 3: STOP bar, tabbed left docks, scrolling panes; 4: workspaces
 
 
 class MainWindow(QtWidgets.QMainWindow):
@@ -52,7 +54,7 @@ class MainWindow(QtWidgets.QMainWindow):
     def __init__(self, ctx: AppContext, parent: QtWidgets.QWidget | None = None) -> None:
         super().__init__(parent)
         self.ctx = ctx
-        self.setWindowTitle("SpectroGUI" + (" — simulated rig" if ctx.rig.is_simulated else ""))
+        self.setWindowTitle(window_title(ctx.rig))
         self.setObjectName("SpectroGUIMainWindow")
         self.setDockOptions(
             QtWidgets.QMainWindow.DockOption.AnimatedDocks
@@ -109,6 +111,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.setStatusBar(self.status)
         self.wizard, self.labelling_panel, self.waypoints_panel = install_wizard(self, ctx)
         self.training_tab, self.live_panel = install_training_and_live(self, ctx)
+        self.workspaces = install_workspaces(self, ctx)  # Collect/Review/Train/Demo, Alt+1..4
         install_help(self, ctx)  # Help > About SpectroGUI, Open log file
         self._fit_screen()
         self._restore_layout()
@@ -147,7 +150,7 @@ class MainWindow(QtWidgets.QMainWindow):
         # A pane scrolls inside its dock rather than forcing its full height on the window:
         # the window then fits a 1366x768 screen with every pane reachable.
         dock.setWidget(_scrolling(widget))
-        # Tabs are made once the window is shown (_apply_tabs): QMainWindow (Qt 6.x) leaves
+        # Tabs are made once the window is shown (tabify_home): QMainWindow (Qt 6.x) leaves
         # stale, visible tab bars behind when docks of several areas are tabified before.
         self.addDockWidget(self._dock_home[tab_with][0].qt if tab_with else area.qt, dock)
         self.docks[key] = dock
@@ -292,6 +295,7 @@ class MainWindow(QtWidgets.QMainWindow):
                 "Ctrl+Return: start the wizard's next trial\nEsc or Space: stop the arm\n"
                 "Ctrl+L: pick the class (type, arrows, Enter)\n"
                 "Ctrl+Shift+T / Ctrl+Shift+L: training / live classification\n"
+                "Alt+1 / Alt+2 / Alt+3 / Alt+4: workspace Collect / Review / Train / Demo\n"
                 "F11: full screen\nCtrl+Q: quit"
             ),
         )
@@ -329,20 +333,17 @@ class MainWindow(QtWidgets.QMainWindow):
             self._tabs_pending = True
             self._default_sizes()
 
-    def _apply_tabs(self) -> None:
-        """Tab the docks that share a place by default; raise the ones to see first."""
+    def tabify_home(self) -> None:
+        """Tab the docks that share a place by default (the workspace raises its own)."""
         for key, (_area, tab_with) in self._dock_home.items():
             if tab_with is not None:
                 self.tabifyDockWidget(self.docks[tab_with], self.docks[key])
-        for key in ("wizard", "endoscope", "live"):
-            if key in self.docks:
-                self.docks[key].raise_()
 
     def showEvent(self, event: QtGui.QShowEvent) -> None:  # noqa: N802 (Qt API)
         super().showEvent(event)
         if self._tabs_pending:
             self._tabs_pending = False
-            self._apply_tabs()
+            self.workspaces.arrange(place=False)
 
     def createPopupMenu(self) -> QtWidgets.QMenu:  # noqa: N802 (Qt API)
         """The panes' context menu, without an entry that would hide the STOP bar."""
@@ -358,7 +359,12 @@ class MainWindow(QtWidgets.QMainWindow):
         self.resizeDocks([self.docks["calibration"]], [300], horizontal)
 
     def reset_layout(self) -> None:
-        """Put every pane back where it starts."""
+        """Put the current workspace back as it starts: each of its panes shown, docked in
+        its place (View > Reset layout)."""
+        self.workspaces.arrange(place=True)
+
+    def place_docks_home(self) -> None:
+        """Dock every pane (un-floated, shown) in the place it was added to."""
         for dock in self.docks.values():
             dock.setFloating(False)
             self.removeDockWidget(dock)
@@ -366,9 +372,12 @@ class MainWindow(QtWidgets.QMainWindow):
             area, tab_with = self._dock_home[key]
             self.addDockWidget((self._dock_home[tab_with][0] if tab_with else area).qt, dock)
             dock.show()
-        self._apply_tabs()
+
+    def settle_layout(self) -> None:
+        """After docks were re-tabbed: hide stale tab bars now and once the layout settled,
+        restore the default sizes and save."""
         self._hide_stale_tab_bars()
-        QtCore.QTimer.singleShot(50, self, self._hide_stale_tab_bars)  # once the layout settled
+        QtCore.QTimer.singleShot(50, self, self._hide_stale_tab_bars)
 
     def _hide_stale_tab_bars(self) -> None:
         """Hide tab bars QMainWindow left behind after re-tabbing: empty ones, and ones

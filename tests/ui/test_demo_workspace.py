@@ -25,6 +25,8 @@ def test_demo_workspace_replays_with_the_model_loaded_and_the_live_panel_large(
     win = open_window(
         rig=f"replay:{src}", replay_loop=True, model_path=tmp_path / "m.sgmodel", demo=True
     )
+    assert win.windowTitle() == "SpectroGUI — replay: src.sgsession"
+    assert win.workspaces.button("demo").isChecked()
     dock = win.docks["live"]
     qtbot.waitUntil(lambda: dock.isVisible() and dock.height() > 0.3 * win.height(), timeout=5000)
     assert win.ctx.live.model is not None

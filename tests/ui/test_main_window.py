@@ -279,7 +279,7 @@ def test_reset_layout_puts_floated_and_closed_panes_back_in_their_tabs(qtbot, op
     win = open_window()
     groups = visible_tab_groups(win)
     assert (
-        {"Recording", "Simulated table", "Grasp wizard"} in groups
+        {"Recording", "Simulated table", "Grasp wizard", "Sessions"} in groups
         and {"Calibration", "Spectrometer"} in groups
         and {"Live classification", "Training"} in groups
         and {"Endoscope camera", "Labelling", "Waypoints"} in groups

@@ -70,18 +70,4 @@ def install_training_and_live(win: PaneHost, ctx) -> tuple[TrainingTab, LivePane
     win.add_shutdown_hook(tab.shutdown)
     if panel is not None:
         win.add_shutdown_hook(panel.stop)
-        if getattr(ctx, "demo", False):
-            _demo_workspace(win, win.docks["live"])
     return tab, panel
-
-
-def _demo_workspace(win, dock: QtWidgets.QDockWidget) -> None:
-    """The demo workspace: the live panel in front, taking most of the window's height
-    (once the window has its size)."""
-    from PySide6 import QtCore
-
-    def arrange() -> None:
-        _show_dock(dock)
-        win.resizeDocks([dock], [int(win.height() * 0.7)], QtCore.Qt.Orientation.Vertical)
-
-    QtCore.QTimer.singleShot(0, arrange)
