@@ -41,7 +41,8 @@ __all__ = ["MainWindow", "DockArea"]
 
 DISPLAY_HZ = 30
 STATUS_EVERY_TICKS = 6  # status bar and panels at 5 Hz: numbers people read, not watch
-LAYOUT_VERSION = 4  # 3: STOP bar, tabbed left docks, scrolling panes; 4: workspaces
+LAYOUT_VERSION = 5  # 3: STOP bar, tabbed left docks, scrolling panes; 4: workspaces; 5: tall left
+LEFT_COLUMN_PX = 320  # the control column's least width (wider when its forms need it)
 
 
 class MainWindow(QtWidgets.QMainWindow):
@@ -93,8 +94,10 @@ class MainWindow(QtWidgets.QMainWindow):
         self._tabs_pending = False
         self.stop_bar = self._make_stop_bar()
         self._build_menus()
-        self.add_dock("scene", "Scene camera", self.scene_view, DockArea.RIGHT)
-        self.add_dock("endoscope", "Endoscope camera", self.endoscope_view, DockArea.RIGHT)
+        self.add_dock("scene", "Scene camera", self.scene_view, DockArea.RIGHT, scroll=False)
+        self.add_dock(
+            "endoscope", "Endoscope camera", self.endoscope_view, DockArea.RIGHT, scroll=False
+        )
         self.add_dock("calibration", "Calibration", self.calibration_panel, DockArea.LEFT)
         self.add_dock(
             "device", "Spectrometer", self.device_panel, DockArea.LEFT, tab_with="calibration"
@@ -114,6 +117,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.workspaces = install_workspaces(self, ctx)  # Collect/Review/Train/Demo, Alt+1..4
         install_help(self, ctx)  # Help > About SpectroGUI, Open log file
         self._fit_screen()
+        self._dock_corners()
         self._restore_layout()
 
         self.display_timer = QtCore.QTimer(self)
@@ -126,6 +130,13 @@ class MainWindow(QtWidgets.QMainWindow):
         free = screen.availableGeometry() if screen is not None else QtCore.QRect(0, 0, 1400, 860)
         self.resize(min(1400, free.width()), min(860, free.height()))
 
+    def _dock_corners(self) -> None:
+        """The left column runs the window's full height (the wizard's forms get it on a
+        768 px screen); the bottom panes (live, training) span the middle and the right."""
+        self.setCorner(
+            QtCore.Qt.Corner.BottomLeftCorner, QtCore.Qt.DockWidgetArea.LeftDockWidgetArea
+        )
+
     # -- construction ----------------------------------------------------------------------
     def add_dock(
         self,
@@ -135,11 +146,14 @@ class MainWindow(QtWidgets.QMainWindow):
         area: DockArea = DockArea.LEFT,
         *,
         tab_with: str | None = None,
+        scroll: bool = True,
     ) -> QtWidgets.QDockWidget:
         """Add ``widget`` as the pane ``key`` (unique; it names the pane in the saved
         layout) titled ``title``, in ``area`` or as a tab beside the pane ``tab_with``
         (remembered, so *Reset layout* puts it back there). Its show/hide toggle goes into
-        the View menu. Returns the dock; :attr:`docks` ``[key]`` finds it later."""
+        the View menu. ``scroll``: the pane scrolls in its dock (forms); False for a pane
+        that scales to any size (video, plots). Returns the dock; :attr:`docks` ``[key]``
+        finds it later."""
         if key in self.docks:
             raise ValueError(f"the window already has a pane {key!r}")
         if tab_with is not None and tab_with not in self.docks:
@@ -149,7 +163,7 @@ class MainWindow(QtWidgets.QMainWindow):
         dock.setObjectName(f"dock_{key}")  # saveState() identifies docks by objectName
         # A pane scrolls inside its dock rather than forcing its full height on the window:
         # the window then fits a 1366x768 screen with every pane reachable.
-        dock.setWidget(_scrolling(widget))
+        dock.setWidget(_scrolling(widget) if scroll else widget)
         # Tabs are made once the window is shown (tabify_home): QMainWindow (Qt 6.x) leaves
         # stale, visible tab bars behind when docks of several areas are tabified before.
         self.addDockWidget(self._dock_home[tab_with][0].qt if tab_with else area.qt, dock)
@@ -353,10 +367,26 @@ class MainWindow(QtWidgets.QMainWindow):
         return menu
 
     def _default_sizes(self) -> None:
-        """Camera column wide enough for 4:3 video, control column for the forms."""
+        """Control column as wide as its widest form needs (up to 38 % of the window),
+        camera column for 4:3 video (up to 21 %), calibration short above the wizard."""
         horizontal = QtCore.Qt.Orientation.Horizontal
-        self.resizeDocks([self.docks["scene"]], [420], horizontal)
-        self.resizeDocks([self.docks["calibration"]], [300], horizontal)
+        width = max(self.width(), 800)
+        left_area = QtCore.Qt.DockWidgetArea.LeftDockWidgetArea
+        scroll_bar = self.style().pixelMetric(QtWidgets.QStyle.PixelMetric.PM_ScrollBarExtent)
+        needed = max(
+            (
+                d.widget().widget().minimumSizeHint().width() + scroll_bar + 16
+                for d in self.docks.values()
+                if self.dockWidgetArea(d) == left_area and d.isVisibleTo(self)
+            ),
+            default=LEFT_COLUMN_PX,
+        )
+        left = min(max(LEFT_COLUMN_PX, needed), int(0.38 * width))
+        self.resizeDocks([self.docks["scene"]], [min(420, int(0.21 * width))], horizontal)
+        self.resizeDocks([self.docks["calibration"]], [left], horizontal)
+        calibration, wizard = self.docks["calibration"], self.docks.get("wizard")
+        if wizard is not None and calibration.isVisibleTo(self) and wizard.isVisibleTo(self):
+            self.resizeDocks([calibration], [200], QtCore.Qt.Orientation.Vertical)
 
     def reset_layout(self) -> None:
         """Put the current workspace back as it starts: each of its panes shown, docked in

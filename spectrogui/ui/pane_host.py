@@ -44,8 +44,10 @@ class PaneHost(Protocol):
         area: DockArea = DockArea.LEFT,
         *,
         tab_with: str | None = None,
+        scroll: bool = True,
     ) -> QtWidgets.QDockWidget:
-        """Add ``widget`` as pane ``key``; its toggle goes into the View menu."""
+        """Add ``widget`` as pane ``key`` (in a scroll area unless ``scroll`` is False);
+        its toggle goes into the View menu."""
         ...
 
     def menu(self, name: str) -> QtWidgets.QMenu:

@@ -53,7 +53,7 @@ class SpectrumPlot(QtWidgets.QWidget):
         self.smooth_spin.setSingleStep(2)
         self.readout = QtWidgets.QLabel("")
         self.readout.setObjectName("crosshairReadout")
-        self.readout.setMinimumWidth(220)
+        self.readout.setMinimumWidth(160)  # "812.3 nm  12345": leaves room at 1366 px
         self.note = QtWidgets.QLabel("")
         self.note.setObjectName("plotNote")
         self.note.setStyleSheet("color: #b35900;")

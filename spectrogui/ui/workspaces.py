@@ -23,8 +23,9 @@ class Workspace:
     """One job's arrangement of the main window's panes (keys of ``window.docks``).
 
     ``panes``: shown (None: every pane); ``front``: raised in their tab groups;
-    ``tall``: (pane, share of the window's height) for the one pane that gets most of it;
-    ``big_banner``: the live decision banner in large letters (a demo seen from afar).
+    ``tall``: (pane, share of the window's height) for the one pane sized on arrival;
+    ``big_banner``: the live decision banner in large letters (a demo seen from afar);
+    ``spectrum``: the live spectrum plot in the middle (False: the panes take its room).
     """
 
     key: str
@@ -35,6 +36,7 @@ class Workspace:
     front: tuple[str, ...]
     tall: tuple[str, float] | None = None
     big_banner: bool = False
+    spectrum: bool = True
 
 
 WORKSPACES: tuple[Workspace, ...] = (
@@ -44,7 +46,8 @@ WORKSPACES: tuple[Workspace, ...] = (
         "Alt+1",
         "Calibrate and record: cameras, calibration, wizard, labelling and every other pane",
         None,
-        ("wizard", "endoscope", "live"),
+        ("calibration", "wizard", "endoscope", "live"),
+        tall=("live", 0.4),
     ),
     Workspace(
         "review",
@@ -58,19 +61,19 @@ WORKSPACES: tuple[Workspace, ...] = (
         "train",
         "Train",
         "Alt+3",
-        "Train a model on sessions and try it on live spectra",
-        frozenset({"training", "live", "sessions"}),
-        ("training", "sessions"),
-        tall=("training", 0.68),
+        "Train a model on sessions and try it on live spectra: the training tab fills the window",
+        frozenset({"training", "live"}),
+        ("training",),
+        spectrum=False,
     ),
     Workspace(
         "demo",
         "Demo",
         "Alt+4",
         "Live classification for an audience: big belief chart and decision banner",
-        frozenset({"live", "scene", "endoscope"}),
-        ("live", "endoscope"),
-        tall=("live", 0.62),
+        frozenset({"live", "scene"}),
+        ("live", "scene"),
+        tall=("live", 0.68),
         big_banner=True,
     ),
 )
@@ -156,19 +159,24 @@ class WorkspaceBar(QtWidgets.QToolBar):
             dock = win.docks.get(key)
             if dock is not None and dock.isVisibleTo(win):
                 dock.raise_()
-        self._style_banner(ws.big_banner)
+        self.apply_look()
         win.settle_layout()
+        # Once the docks are laid out: a size given before that is overridden.
+        QtCore.QTimer.singleShot(60, win, self._size_tall_pane)
+
+    def _size_tall_pane(self) -> None:
+        ws, win = self.current, self.win
         if ws.tall is not None and ws.tall[0] in win.docks:
             dock = win.docks[ws.tall[0]]
-            share = ws.tall[1]
-            # Once the docks are laid out: a size given before that is overridden.
-            QtCore.QTimer.singleShot(
-                60,
-                win,
-                lambda: win.resizeDocks(
-                    [dock], [int(win.height() * share)], QtCore.Qt.Orientation.Vertical
-                ),
-            )
+            height = int(win.height() * ws.tall[1])
+            win.resizeDocks([dock], [height], QtCore.Qt.Orientation.Vertical)
+
+    def apply_look(self) -> None:
+        """What the window's saved layout does not keep: whether the live spectrum plot
+        is shown and how big the decision banner is, for the current workspace."""
+        ws = self.current
+        self.win.centralWidget().setVisible(ws.spectrum)
+        self._style_banner(ws.big_banner)
 
     def _style_banner(self, big: bool) -> None:
         if self.banner is None or self._banner_font is None:
@@ -208,6 +216,7 @@ def install_workspaces(win, ctx) -> WorkspaceBar:
         setting.set("demo")
     live = getattr(win, "live_panel", None)
     bar = WorkspaceBar(win, setting, banner=live.banner if live is not None else None)
+    bar.apply_look()  # also when the saved layout is restored instead of arranged
     win.insertToolBar(win.stop_bar, bar)
     view = win.menu("View")
     submenu = QtWidgets.QMenu("&Workspace", view)

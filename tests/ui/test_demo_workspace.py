@@ -3,6 +3,8 @@ the model classifying the replayed spectra and the live belief chart and banner 
 
 from __future__ import annotations
 
+from PySide6 import QtCore
+
 from spectrogui.core.model.model_file import save_model
 
 from ..test_live_classification import model  # noqa: F401  (fixture)
@@ -34,3 +36,10 @@ def test_demo_workspace_replays_with_the_model_loaded_and_the_live_panel_large(
     qtbot.waitUntil(
         lambda: win.ctx.live.snapshot().state in ("classifying", "decided"), timeout=15000
     )
+    panel = win.live_panel
+    big = panel.banner.font().pointSizeF()
+    qtbot.waitUntil(lambda: panel.banner.text().startswith(("Classifying", "Banana")), timeout=5000)
+    assert panel.chart.height() > 0.25 * win.height(), "the belief chart is big"
+    assert not win.docks["wizard"].isVisible() and not win.docks["training"].isVisible()
+    qtbot.mouseClick(win.workspaces.button("collect"), QtCore.Qt.MouseButton.LeftButton)
+    assert panel.banner.font().pointSizeF() <= big / 1.9, "Demo's banner is twice Collect's"

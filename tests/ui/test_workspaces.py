@@ -89,11 +89,20 @@ def test_demo_shows_the_live_pane_tall_with_a_bigger_banner_and_collect_undoes_i
 def test_the_chosen_workspace_and_its_arrangement_survive_a_restart(qtbot, open_window):
     win = open_window()
     click_workspace(qtbot, win, "train")
+    assert not win.spectrum_plot.isVisible(), "Train gives the spectrum's room to training"
     win.close()
     again = open_window()
     assert again.workspaces.button("train").isChecked()
     assert in_front(again, "training")
     assert not again.docks["wizard"].isVisible() and not again.docks["scene"].isVisible()
+    assert not again.spectrum_plot.isVisible()
+    normal = again.live_panel.banner.font().pointSizeF()
+    click_workspace(qtbot, again, "demo")
+    again.close()
+    third = open_window()
+    assert third.workspaces.button("demo").isChecked() and in_front(third, "live")
+    assert third.spectrum_plot.isVisible()
+    assert third.live_panel.banner.font().pointSizeF() >= 1.9 * normal, "the big banner too"
 
 
 def test_reset_layout_brings_back_every_pane_of_the_workspace_docked(qtbot, open_window):

@@ -10,19 +10,34 @@ from PySide6 import QtCore, QtGui, QtWidgets
 
 from spectrogui.core.taxonomy.classes import Taxonomy
 
-__all__ = ["DecisionBanner"]
+__all__ = ["DecisionBanner", "FittingLabel"]
 
 
-class DecisionBanner(QtWidgets.QLabel):
+class FittingLabel(QtWidgets.QLabel):
+    """A word-wrapped label that takes the height its pane gives it.
+
+    A pane in a scroll area with a height-for-width child is made as tall as it *prefers*
+    (here: the belief plots' full size hint), which scrolls the plots out of a dock that
+    fits the screen.
+    """
+
+    def __init__(self, text: str = "", parent: QtWidgets.QWidget | None = None) -> None:
+        super().__init__(text, parent)
+        self.setWordWrap(True)
+
+    def hasHeightForWidth(self) -> bool:  # noqa: N802 (Qt API)
+        return False
+
+
+class DecisionBanner(FittingLabel):
     """``show_snapshot(snapshot)`` shows the decision (display name, confidence, time) on
     the variety's colour, or, before a decision, what the classifier is doing."""
 
     def __init__(self, taxonomy: Taxonomy, parent: QtWidgets.QWidget | None = None) -> None:
-        super().__init__(parent)
+        super().__init__("", parent)
         self.setObjectName("decisionBanner")
         self.taxonomy = taxonomy
         self.setAlignment(QtCore.Qt.AlignmentFlag.AlignCenter)
-        self.setWordWrap(True)
         self.setMinimumHeight(56)
         font = self.font()
         font.setPointSizeF(max(font.pointSizeF(), 9.0) * 2.0)
@@ -61,7 +76,8 @@ class DecisionBanner(QtWidgets.QLabel):
             if snap.state == "classifying":
                 text = f"Classifying… {snap.n_updates} spectra"
             else:
-                text = snap.message or snap.state
+                # The headline only ("No model"): the panel's state line says the rest.
+                text = (snap.message or snap.state).split(":", 1)[0]
             self._restyle("#eeeeee", "#555555")
         self.decision = snap.decision
         if self.text() != text:

@@ -14,7 +14,7 @@ from spectrogui.core.taxonomy.classes import Taxonomy
 from spectrogui.ui.bindings import bind
 from spectrogui.ui.live.belief_chart import BeliefChart
 from spectrogui.ui.live.belief_history import BeliefHistory
-from spectrogui.ui.live.decision_banner import DecisionBanner
+from spectrogui.ui.live.decision_banner import DecisionBanner, FittingLabel
 from spectrogui.ui.live.live_settings import apply_live_settings, live_settings
 
 __all__ = ["LivePanel", "REFRESH_HZ", "latency_text"]
@@ -59,9 +59,8 @@ class LivePanel(QtWidgets.QWidget):
         self.model_label.setTextInteractionFlags(
             QtCore.Qt.TextInteractionFlag.TextSelectableByMouse
         )
-        self.state_label = QtWidgets.QLabel("")
+        self.state_label = FittingLabel("")
         self.state_label.setObjectName("liveState")
-        self.state_label.setWordWrap(True)
         self.latency_label = QtWidgets.QLabel("")
         self.latency_label.setObjectName("liveLatency")
         self.reset_button = QtWidgets.QPushButton("New trial")
