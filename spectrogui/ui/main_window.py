@@ -115,7 +115,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.wizard, self.labelling_panel, self.waypoints_panel = install_wizard(self, ctx)
         self.training_tab, self.live_panel = install_training_and_live(self, ctx)
         self.workspaces = install_workspaces(self, ctx)  # Collect/Review/Train/Demo, Alt+1..4
-        install_help(self, ctx)  # Help > About SpectroGUI, Open log file
+        install_help(self, ctx)  # Help: guide, log file/folder, About; the error dialog
         self._fit_screen()
         self._dock_corners()
         self._restore_layout()
