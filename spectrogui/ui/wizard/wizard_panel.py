@@ -22,6 +22,7 @@ from spectrogui.core.grasp.sequence import PHASES, SequenceState
 from spectrogui.core.session import SESSION_SUFFIX, SessionError
 from spectrogui.core.session.recording import default_session_path
 from spectrogui.ui.bindings import bind
+from spectrogui.ui.path_edit import PathEdit
 from spectrogui.ui.wizard.dry_run import DryRun
 from spectrogui.ui.wizard.phase_strip import PhaseStrip
 from spectrogui.ui.wizard.plan_editor import PlanEditor
@@ -97,7 +98,7 @@ class WizardPanel(QtWidgets.QWidget):
         self.force_cap = bind(settings["sequence.force_cap_n"], QtWidgets.QDoubleSpinBox())
         self.force_cap.setObjectName("forceCap")
         self.force_cap.setToolTip(settings["sequence.force_cap_n"].description)
-        self.session_path = QtWidgets.QLineEdit()
+        self.session_path = PathEdit()  # a long path elided in the middle, not cut
         self.session_path.setObjectName("wizardSessionPath")
         self.session_path.setPlaceholderText("Session file for this plan")
         self.browse_button = QtWidgets.QPushButton("…")
