@@ -67,8 +67,10 @@ bundle-test: bundle test-deps
 bench: $(STAMP)
 	QT_QPA_PLATFORM=offscreen $(PY) bench/acquisition.py
 
+# The user guide's pictures (docs/guide/*.png, docs/screenshot.png) at 1366x768, under Xvfb
+# when it is installed (make test-deps), offscreen otherwise; a few minutes.
 screenshot: $(STAMP)
-	QT_QPA_PLATFORM=offscreen $(PY) packaging/screenshot.py docs/screenshot.png
+	$(PY) packaging/screenshot.py docs/guide
 
 clean:
 	rm -rf $(VENV) build dist *.egg-info .pytest_cache

@@ -59,6 +59,12 @@ class LivePanel(QtWidgets.QWidget):
         self.model_label.setTextInteractionFlags(
             QtCore.Qt.TextInteractionFlag.TextSelectableByMouse
         )
+        # A long model name is cut at the pane's edge (whole in the tooltip) rather than
+        # widening the pane past a 1366 px screen.
+        self.model_label.setSizePolicy(
+            QtWidgets.QSizePolicy.Policy.Ignored, QtWidgets.QSizePolicy.Policy.Preferred
+        )
+        self.model_label.setMinimumWidth(120)
         self.state_label = FittingLabel("")
         self.state_label.setObjectName("liveState")
         self.latency_label = QtWidgets.QLabel("")
@@ -139,6 +145,7 @@ class LivePanel(QtWidgets.QWidget):
             text = "No model"
         if self.model_label.text() != text:
             self.model_label.setText(text)
+            self.model_label.setToolTip(text)
         if self.state_label.text() != snap.message:
             self.state_label.setText(snap.message)
         self.stop_button.setEnabled(bool(snap.model_id))

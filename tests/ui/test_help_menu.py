@@ -1,9 +1,12 @@
 """An uncaught error, in a slot or a thread, shows a dialog naming the log file, and the log
-file has its traceback; Help > Open log folder opens the app's home."""
+file has its traceback; Help > Open log folder opens the app's home, Help > User guide the
+guide."""
 
 from __future__ import annotations
 
+import re
 import threading
+from pathlib import Path
 
 import pytest
 from PySide6 import QtCore, QtGui, QtWidgets
@@ -103,3 +106,20 @@ def test_closing_the_window_gives_back_the_exception_hooks(qtbot, open_window):
     assert sys.excepthook is not before[0]
     win.close()
     assert (sys.excepthook, threading.excepthook) == before
+
+
+def test_help_user_guide_opens_the_guide_with_its_pictures(qtbot, open_window, monkeypatch):
+    win = open_window()
+    opened = []
+    monkeypatch.setattr(QtGui.QDesktopServices, "openUrl", lambda url: opened.append(url) or True)
+    open_menu_item(qtbot, win, "Help", "User guide")
+    qtbot.waitUntil(lambda: bool(opened), timeout=3000)
+    guide = Path(opened[0].toLocalFile())
+    assert guide.name == "user-guide.md" and guide.is_file()
+    text = guide.read_text()
+    pictures = re.findall(r"!\[[^\]]+\]\(([^)]+)\)", text)
+    steps = ("calibrate", "collect", "review", "train", "demo")
+    assert [next(p for p in pictures if s in p) for s in steps], "a picture for every step"
+    files = [guide.parent / p for p in pictures]
+    assert all(f.is_file() for f in files), [str(f) for f in files if not f.is_file()]
+    assert sum(f.stat().st_size for f in files) < 600_000, "the guide's pictures stay small"
