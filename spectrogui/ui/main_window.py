@@ -31,7 +31,9 @@ from spectrogui.ui.sim_table_panel import SimTablePanel
 from spectrogui.ui.spectrum_plot import SpectrumPlot
 from spectrogui.ui.status_bar import DeviceStatusBar
 from spectrogui.ui.window_layout import WindowLayout
+from spectrogui.ui.window_title import window_title
 from spectrogui.ui.wizard.install import install_wizard
+from spectrogui.ui.workspaces import install_workspaces
 
 log = logging.getLogger(__name__)
 
@@ -39,7 +41,8 @@ __all__ = ["MainWindow", "DockArea"]
 
 DISPLAY_HZ = 30
 STATUS_EVERY_TICKS = 6  # status bar and panels at 5 Hz: numbers people read, not watch
-LAYOUT_VERSION = 3  # 3: STOP bar, tabbed left docks, scrolling panes
+LAYOUT_VERSION = 5  # 3: STOP bar, tabbed left docks, scrolling panes; 4: workspaces; 5: tall left
+LEFT_COLUMN_PX = 320  # the control column's least width (wider when its forms need it)
 
 
 class MainWindow(QtWidgets.QMainWindow):
@@ -52,7 +55,7 @@ class MainWindow(QtWidgets.QMainWindow):
     def __init__(self, ctx: AppContext, parent: QtWidgets.QWidget | None = None) -> None:
         super().__init__(parent)
         self.ctx = ctx
-        self.setWindowTitle("SpectroGUI" + (" — simulated rig" if ctx.rig.is_simulated else ""))
+        self.setWindowTitle(window_title(ctx.rig))
         self.setObjectName("SpectroGUIMainWindow")
         self.setDockOptions(
             QtWidgets.QMainWindow.DockOption.AnimatedDocks
@@ -92,8 +95,10 @@ class MainWindow(QtWidgets.QMainWindow):
         self._tabs_pending = False
         self.stop_bar = self._make_stop_bar()
         self._build_menus()
-        self.add_dock("scene", "Scene camera", self.scene_view, DockArea.RIGHT)
-        self.add_dock("endoscope", "Endoscope camera", self.endoscope_view, DockArea.RIGHT)
+        self.add_dock("scene", "Scene camera", self.scene_view, DockArea.RIGHT, scroll=False)
+        self.add_dock(
+            "endoscope", "Endoscope camera", self.endoscope_view, DockArea.RIGHT, scroll=False
+        )
         self.add_dock("calibration", "Calibration", self.calibration_panel, DockArea.LEFT)
         self.add_dock(
             "device", "Spectrometer", self.device_panel, DockArea.LEFT, tab_with="calibration"
@@ -110,8 +115,10 @@ class MainWindow(QtWidgets.QMainWindow):
         self.setStatusBar(self.status)
         self.wizard, self.labelling_panel, self.waypoints_panel = install_wizard(self, ctx)
         self.training_tab, self.live_panel = install_training_and_live(self, ctx)
-        install_help(self, ctx)  # Help > About SpectroGUI, Open log file
+        self.workspaces = install_workspaces(self, ctx)  # Collect/Review/Train/Demo, Alt+1..4
+        install_help(self, ctx)  # Help: guide, log file/folder, About; the error dialog
         self._fit_screen()
+        self._dock_corners()
         self._restore_layout()
 
         self.display_timer = QtCore.QTimer(self)
@@ -124,6 +131,13 @@ class MainWindow(QtWidgets.QMainWindow):
         free = screen.availableGeometry() if screen is not None else QtCore.QRect(0, 0, 1400, 860)
         self.resize(min(1400, free.width()), min(860, free.height()))
 
+    def _dock_corners(self) -> None:
+        """The left column runs the window's full height (the wizard's forms get it on a
+        768 px screen); the bottom panes (live, training) span the middle and the right."""
+        self.setCorner(
+            QtCore.Qt.Corner.BottomLeftCorner, QtCore.Qt.DockWidgetArea.LeftDockWidgetArea
+        )
+
     # -- construction ----------------------------------------------------------------------
     def add_dock(
         self,
@@ -133,11 +147,14 @@ class MainWindow(QtWidgets.QMainWindow):
         area: DockArea = DockArea.LEFT,
         *,
         tab_with: str | None = None,
+        scroll: bool = True,
     ) -> QtWidgets.QDockWidget:
         """Add ``widget`` as the pane ``key`` (unique; it names the pane in the saved
         layout) titled ``title``, in ``area`` or as a tab beside the pane ``tab_with``
         (remembered, so *Reset layout* puts it back there). Its show/hide toggle goes into
-        the View menu. Returns the dock; :attr:`docks` ``[key]`` finds it later."""
+        the View menu. ``scroll``: the pane scrolls in its dock (forms); False for a pane
+        that scales to any size (video, plots). Returns the dock; :attr:`docks` ``[key]``
+        finds it later."""
         if key in self.docks:
             raise ValueError(f"the window already has a pane {key!r}")
         if tab_with is not None and tab_with not in self.docks:
@@ -147,8 +164,8 @@ class MainWindow(QtWidgets.QMainWindow):
         dock.setObjectName(f"dock_{key}")  # saveState() identifies docks by objectName
         # A pane scrolls inside its dock rather than forcing its full height on the window:
         # the window then fits a 1366x768 screen with every pane reachable.
-        dock.setWidget(_scrolling(widget))
-        # Tabs are made once the window is shown (_apply_tabs): QMainWindow (Qt 6.x) leaves
+        dock.setWidget(_scrolling(widget) if scroll else widget)
+        # Tabs are made once the window is shown (tabify_home): QMainWindow (Qt 6.x) leaves
         # stale, visible tab bars behind when docks of several areas are tabified before.
         self.addDockWidget(self._dock_home[tab_with][0].qt if tab_with else area.qt, dock)
         self.docks[key] = dock
@@ -340,6 +357,7 @@ class MainWindow(QtWidgets.QMainWindow):
                 "Ctrl+Return: start the wizard's next trial\nEsc or Space: stop the arm\n"
                 "Ctrl+L: pick the class (type, arrows, Enter)\n"
                 "Ctrl+Shift+T / Ctrl+Shift+L: training / live classification\n"
+                "Alt+1 / Alt+2 / Alt+3 / Alt+4: workspace Collect / Review / Train / Demo\n"
                 "F11: full screen\nCtrl+Q: quit"
             ),
         )
@@ -382,20 +400,17 @@ class MainWindow(QtWidgets.QMainWindow):
             self._tabs_pending = True
             self._default_sizes()
 
-    def _apply_tabs(self) -> None:
-        """Tab the docks that share a place by default; raise the ones to see first."""
+    def tabify_home(self) -> None:
+        """Tab the docks that share a place by default (the workspace raises its own)."""
         for key, (_area, tab_with) in self._dock_home.items():
             if tab_with is not None:
                 self.tabifyDockWidget(self.docks[tab_with], self.docks[key])
-        for key in ("wizard", "endoscope", "live"):
-            if key in self.docks:
-                self.docks[key].raise_()
 
     def showEvent(self, event: QtGui.QShowEvent) -> None:  # noqa: N802 (Qt API)
         super().showEvent(event)
         if self._tabs_pending:
             self._tabs_pending = False
-            self._apply_tabs()
+            self.workspaces.arrange(place=False)
 
     def createPopupMenu(self) -> QtWidgets.QMenu:  # noqa: N802 (Qt API)
         """The panes' context menu, without an entry that would hide the STOP bar."""
@@ -405,13 +420,34 @@ class MainWindow(QtWidgets.QMainWindow):
         return menu
 
     def _default_sizes(self) -> None:
-        """Camera column wide enough for 4:3 video, control column for the forms."""
+        """Control column as wide as its widest form needs (up to 38 % of the window),
+        camera column for 4:3 video (up to 21 %), calibration short above the wizard."""
         horizontal = QtCore.Qt.Orientation.Horizontal
-        self.resizeDocks([self.docks["scene"]], [420], horizontal)
-        self.resizeDocks([self.docks["calibration"]], [300], horizontal)
+        width = max(self.width(), 800)
+        left_area = QtCore.Qt.DockWidgetArea.LeftDockWidgetArea
+        scroll_bar = self.style().pixelMetric(QtWidgets.QStyle.PixelMetric.PM_ScrollBarExtent)
+        needed = max(
+            (
+                d.widget().widget().minimumSizeHint().width() + scroll_bar + 16
+                for d in self.docks.values()
+                if self.dockWidgetArea(d) == left_area and d.isVisibleTo(self)
+            ),
+            default=LEFT_COLUMN_PX,
+        )
+        left = min(max(LEFT_COLUMN_PX, needed), int(0.38 * width))
+        self.resizeDocks([self.docks["scene"]], [min(420, int(0.21 * width))], horizontal)
+        self.resizeDocks([self.docks["calibration"]], [left], horizontal)
+        calibration, wizard = self.docks["calibration"], self.docks.get("wizard")
+        if wizard is not None and calibration.isVisibleTo(self) and wizard.isVisibleTo(self):
+            self.resizeDocks([calibration], [200], QtCore.Qt.Orientation.Vertical)
 
     def reset_layout(self) -> None:
-        """Put every pane back where it starts."""
+        """Put the current workspace back as it starts: each of its panes shown, docked in
+        its place (View > Reset layout)."""
+        self.workspaces.arrange(place=True)
+
+    def place_docks_home(self) -> None:
+        """Dock every pane (un-floated, shown) in the place it was added to."""
         for dock in self.docks.values():
             dock.setFloating(False)
             self.removeDockWidget(dock)
@@ -419,9 +455,12 @@ class MainWindow(QtWidgets.QMainWindow):
             area, tab_with = self._dock_home[key]
             self.addDockWidget((self._dock_home[tab_with][0] if tab_with else area).qt, dock)
             dock.show()
-        self._apply_tabs()
+
+    def settle_layout(self) -> None:
+        """After docks were re-tabbed: hide stale tab bars now and once the layout settled,
+        restore the default sizes and save."""
         self._hide_stale_tab_bars()
-        QtCore.QTimer.singleShot(50, self, self._hide_stale_tab_bars)  # once the layout settled
+        QtCore.QTimer.singleShot(50, self, self._hide_stale_tab_bars)
 
     def _hide_stale_tab_bars(self) -> None:
         """Hide tab bars QMainWindow left behind after re-tabbing: empty ones, and ones

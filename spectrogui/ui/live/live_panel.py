@@ -14,7 +14,7 @@ from spectrogui.core.taxonomy.classes import Taxonomy
 from spectrogui.ui.bindings import bind
 from spectrogui.ui.live.belief_chart import BeliefChart
 from spectrogui.ui.live.belief_history import BeliefHistory
-from spectrogui.ui.live.decision_banner import DecisionBanner
+from spectrogui.ui.live.decision_banner import DecisionBanner, FittingLabel
 from spectrogui.ui.live.live_settings import apply_live_settings, live_settings
 
 __all__ = ["LivePanel", "REFRESH_HZ", "latency_text"]
@@ -64,9 +64,14 @@ class LivePanel(QtWidgets.QWidget):
         self.model_label.setTextInteractionFlags(
             QtCore.Qt.TextInteractionFlag.TextSelectableByMouse
         )
-        self.state_label = QtWidgets.QLabel("")
+        # A long model name is cut at the pane's edge (whole in the tooltip) rather than
+        # widening the pane past a 1366 px screen.
+        self.model_label.setSizePolicy(
+            QtWidgets.QSizePolicy.Policy.Ignored, QtWidgets.QSizePolicy.Policy.Preferred
+        )
+        self.model_label.setMinimumWidth(120)
+        self.state_label = FittingLabel("")
         self.state_label.setObjectName("liveState")
-        self.state_label.setWordWrap(True)
         self.latency_label = QtWidgets.QLabel("")
         self.latency_label.setObjectName("liveLatency")
         self.reset_button = QtWidgets.QPushButton("New trial")
@@ -145,6 +150,7 @@ class LivePanel(QtWidgets.QWidget):
             text = "No model"
         if self.model_label.text() != text:
             self.model_label.setText(text)
+            self.model_label.setToolTip(text)
         if self.state_label.text() != snap.message:
             self.state_label.setText(snap.message)
         self.stop_button.setEnabled(bool(snap.model_id))

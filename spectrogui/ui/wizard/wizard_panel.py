@@ -28,6 +28,7 @@ from spectrogui.core.session import SESSION_SUFFIX, SessionError
 from spectrogui.core.session.recording import default_session_path
 from spectrogui.core.settings import Setting
 from spectrogui.ui.bindings import bind
+from spectrogui.ui.path_edit import PathEdit
 from spectrogui.ui.wizard.dry_run import DryRun
 from spectrogui.ui.wizard.phase_strip import PhaseStrip
 from spectrogui.ui.wizard.plan_editor import PlanEditor
@@ -128,7 +129,7 @@ class WizardPanel(QtWidgets.QWidget):
         self.trial_roll.setObjectName("trialRoll")
         self.trial_roll.setSingleStep(0.1)
         self.trial_roll.setToolTip(settings["recording.trial_roll_s"].description)
-        self.session_path = QtWidgets.QLineEdit()
+        self.session_path = PathEdit()  # a long path elided in the middle, not cut
         self.session_path.setObjectName("wizardSessionPath")
         self.session_path.setPlaceholderText("Session file for this plan")
         self.browse_button = QtWidgets.QPushButton("…")
