@@ -8,8 +8,9 @@ each on stderr, and ``warnings`` in the JSON): the data covers < 90 % of the mod
 wavelengths, it is on another grid (instrument), or it holds the model's training spectra.
 ``--json`` ends stdout with one JSON object: ``accuracy``, ``macro_f1``, ``n``,
 ``sequence_accuracy`` (list, index i = i + 1 spectra; null without groups),
-``confident_wrong_rate``, ``unknown_rate``, ``warnings``, ``confusion``, ``classes``, ... A missing, damaged or modified model, or bad data, is one line on stderr and
-exit status 1.
+``confident_wrong_rate``, ``decision_rate`` (fraction of trials decided), ``unknown_rate``,
+``warnings``, ``confusion``, ``classes``, ... A missing, damaged or modified model, or bad
+data, is one line on stderr and exit status 1.
 """
 
 from __future__ import annotations
@@ -99,7 +100,7 @@ def run(args) -> int:
     if res.trials:
         print(
             f"Bayes filter per trial (kappa {args.kappa:g}): decided {res.decided} of "
-            f"{res.trials}, right {100 * (res.decision_accuracy or 0):.1f} % of trials, "
+            f"{res.trials} ({100 * (res.decision_rate or 0):.0f} %), right {100 * (res.decision_accuracy or 0):.1f} % of trials, "
             f"confident-wrong {100 * res.confident_wrong_rate:.1f} % of decided, "
             f"{res.unknown_trials} unknown"
         )

@@ -68,9 +68,10 @@ def add_arguments(parser) -> None:
         "--models",
         nargs="+",
         choices=MODEL_CHOICES,
-        default=list(NMF_MODEL_CHOICES),
-        help="estimators to try (default: the four on NMF features; plsda and snv_logistic "
-        "are measured as baselines on every run anyway)",
+        default=list(MODEL_CHOICES),
+        help="estimators to try (default: all: the four on NMF features, PLS-DA and SNV + "
+        "logistic on the spectra; the best by grouped CV on the training part is saved; "
+        "the plain baselines are measured on every run)",
     )
     parser.add_argument(
         "--split",
@@ -221,6 +222,7 @@ def run(args) -> int:
                     "reliability",
                     "confident_wrong_rate",
                     "decision_accuracy",
+                    "decision_rate",
                     "unknown_rate",
                     "table",
                 )

@@ -34,10 +34,19 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["BayesFilter", "PresenceGate", "fit_temper", "run_filter", "TEMPERS"]
+__all__ = [
+    "BayesFilter",
+    "PresenceGate",
+    "fit_temper",
+    "run_filter",
+    "TEMPERS",
+    "MAX_CONFIDENT_WRONG",
+]
 
-#: Temper exponents :func:`fit_temper` chooses from.
-TEMPERS = (1.0, 0.5, 0.3, 0.2, 0.1, 0.05, 0.03, 0.02, 0.01)
+#: Temper exponents :func:`fit_temper` chooses from (log-spaced, 1 = independent spectra).
+TEMPERS = tuple(float(f"{t:.3g}") for t in np.logspace(0.0, -3.0, 31))
+#: Largest share of decided held-out trials :func:`fit_temper` lets be wrong.
+MAX_CONFIDENT_WRONG = 0.10
 
 
 class BayesFilter:
@@ -206,31 +215,41 @@ def fit_temper(
     *,
     floor: float = 1e-3,
     kappa: float = 0.95,
+    max_wrong: float = MAX_CONFIDENT_WRONG,
     tempers=TEMPERS,
+    unknown: list[np.ndarray] | None = None,
 ) -> float:
-    """The temper that makes a belief of ``kappa`` mean what it says on held-out trials.
+    """The temper that decides the most held-out trials while keeping the belief honest.
 
     ``sequences``: per held-out trial ``(P (n, k) consecutive probabilities, y (n,) true
-    class indices)``. Candidates are tried from the largest (1 = independent spectra) down;
-    the first whose decisions at ``kappa`` are wrong for at most ``1 - kappa`` of the decided
-    trials wins (ties to evidence: the largest such temper decides soonest). Without data
-    1.0; when none qualifies, the smallest candidate."""
+    class indices)``; ``unknown``: per trial the (n,) open-set flags (skipped spectra, as
+    live). For every candidate temper the filter runs over each trial, deciding at
+    ``kappa`` only; among the tempers whose wrong decisions are at most ``max_wrong`` of the
+    decided trials, the one deciding the most trials wins (ties: the largest, which decides
+    soonest). Without data 1.0; when none qualifies, the smallest candidate (the fewest
+    decisions)."""
     seqs = [(np.asarray(P, float), np.asarray(y)) for P, y in sequences if len(y)]
+    masks = (
+        [None] * len(seqs)
+        if unknown is None
+        else [np.asarray(u, bool) for (u, (_P, y)) in zip(unknown, sequences) if len(y)]
+    )
     if not seqs:
         return 1.0
     k = seqs[0][0].shape[1]
     pr = np.full(k, 1.0 / k) if prior is None else np.asarray(prior, float) / np.sum(prior)
     ordered = sorted((float(t) for t in tempers), reverse=True)
+    best, best_decided = ordered[-1], 0
     for t in ordered:
         decided = wrong = 0
-        for P, y in seqs:
-            dec, _b, _n, _u = run_filter(P, prior=pr, temper=t, floor=floor, kappa=kappa)
+        for (P, y), u in zip(seqs, masks):
+            dec, _b, _n, _u = run_filter(P, prior=pr, temper=t, floor=floor, kappa=kappa, unknown=u)
             if dec is not None:
                 decided += 1
                 wrong += int(dec != np.bincount(y).argmax())
-        if decided and wrong <= (1.0 - kappa) * decided + 1e-9:
-            return t
-    return ordered[-1]
+        if decided > best_decided and wrong <= max_wrong * decided + 1e-9:
+            best, best_decided = t, decided
+    return best
 
 
 class PresenceGate:

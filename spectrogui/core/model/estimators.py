@@ -70,14 +70,21 @@ BASELINES = {
 
 
 def default_grids() -> dict[str, dict[str, list]]:
-    """Hyperparameter grids per estimator (on standardised NMF features)."""
+    """Hyperparameter grids per estimator (on standardised NMF features; the direct models
+    on the chain's standardised bins). Every baseline's configuration is in its model's
+    grid, so model selection can always choose it. ``class_weight`` "balanced" weighs the
+    classes equally (SLURP is 45:1 imbalanced); None = as many as the spectra."""
     return {
-        "logistic": {"C": [0.1, 1.0, 10.0, 100.0]},
-        "linear_svm": {"C": [0.01, 0.1, 1.0, 10.0]},
-        "rbf_svm": {"C": [1.0, 10.0, 100.0, 1000.0], "gamma": [0.03, 0.1, 0.3]},
+        "logistic": {"C": [0.1, 1.0, 10.0, 100.0], "class_weight": [None, "balanced"]},
+        "linear_svm": {"C": [0.01, 0.1, 1.0, 10.0], "class_weight": [None, "balanced"]},
+        "rbf_svm": {
+            "C": [1.0, 10.0, 100.0, 1000.0],
+            "gamma": [0.03, 0.1, 0.3],
+            "class_weight": [None, "balanced"],
+        },
         "mlp": {"hidden_layer_sizes": [[64], [128], [64, 64]]},
         "plsda": {"n_components": [5, 10, 20]},
-        "snv_logistic": {"C": [0.1, 1.0]},
+        "snv_logistic": {"C": [0.1, 1.0, 10.0], "class_weight": [None, "balanced"]},
     }
 
 
@@ -92,18 +99,36 @@ def param_list(grid: dict[str, list]) -> list[dict[str, Any]]:
     return out
 
 
+def _class_weight(params: dict[str, Any]) -> str | None:
+    cw = params.get("class_weight")
+    if cw not in (None, "balanced"):
+        raise ValueError(f"class_weight must be None or 'balanced', got {cw!r}.")
+    return cw
+
+
 def make_estimator(model: str, params: dict[str, Any], seed: int = 0):
     """An unfitted scikit-learn estimator for ``model`` with ``params``."""
     if model in ("logistic", "snv_logistic"):
         from sklearn.linear_model import LogisticRegression
 
-        return LogisticRegression(C=float(params.get("C", 1.0)), max_iter=300, tol=1e-3)
+        return LogisticRegression(
+            C=float(params.get("C", 1.0)),
+            max_iter=300,
+            tol=1e-3,
+            class_weight=_class_weight(params),
+        )
     if model == "plsda":
         return PLSDA(int(params.get("n_components", 10)))
     if model == "linear_svm":
         from sklearn.svm import LinearSVC
 
-        return LinearSVC(C=float(params.get("C", 1.0)), dual=False, max_iter=2000, tol=1e-4)
+        return LinearSVC(
+            C=float(params.get("C", 1.0)),
+            dual=False,
+            max_iter=2000,
+            tol=1e-4,
+            class_weight=_class_weight(params),
+        )
     if model == "rbf_svm":
         from sklearn.svm import SVC
 
@@ -114,6 +139,7 @@ def make_estimator(model: str, params: dict[str, Any], seed: int = 0):
             decision_function_shape="ovo",
             cache_size=500,
             tol=1e-3,
+            class_weight=_class_weight(params),
         )
     if model == "mlp":
         from sklearn.neural_network import MLPClassifier

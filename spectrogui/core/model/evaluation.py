@@ -41,6 +41,8 @@ class EvaluationResult:
     #: Bayes filter per trial, decided at kappa only (see :func:`~.training.trial_outcomes`)
     confident_wrong_rate: float = 0.0
     decision_accuracy: float | None = None
+    #: fraction of trials decided at kappa (None without trials)
+    decision_rate: float | None = None
     trials: int = 0
     decided: int = 0
     unknown_trials: int = 0
@@ -64,6 +66,7 @@ class EvaluationResult:
             "unknown_rate": self.unknown_rate,
             "confident_wrong_rate": self.confident_wrong_rate,
             "decision_accuracy": self.decision_accuracy,
+            "decision_rate": self.decision_rate,
             "trials": self.trials,
             "decided": self.decided,
             "unknown_trials": self.unknown_trials,
@@ -242,6 +245,7 @@ def evaluate(
         unknown_rate=float(unk.mean()),
         confident_wrong_rate=float(outcomes["confident_wrong_rate"]),
         decision_accuracy=outcomes["decision_accuracy"],
+        decision_rate=outcomes["decision_rate"] if outcomes["trials"] else None,
         trials=int(outcomes["trials"]),
         decided=int(outcomes["decided"]),
         unknown_trials=int(outcomes["unknown_trials"]),

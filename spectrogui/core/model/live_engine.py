@@ -20,13 +20,17 @@ classification never slows acquisition. The worker, for each spectrum:
    recording control for whatever recording runs), which stores it with the model's id in
    the trial in force when the spectrum arrived.
 
-The gate (documented choice). By default an object is in view when the mean reflectance
-over 780-1000 nm reaches ``min_level`` (0.1). With nothing near the probe, the reading is
-room light only (the overhead LED), which has almost nothing beyond 750 nm (reflectance
-~0.01 there on the simulated rig), while an object under the probe's halogen lamp returns
-0.1-0.8 from about 40 mm to the 10 mm grasp distance: the NIR level is the probe distance
-made visible in the spectrum, on the real rig as on the simulated one, with no robot state
-needed. When a phase lookup is set (``phases=``, a
+The gate (documented choice). The default is :class:`~.bayes.PresenceGate`: an object is in
+view when the reading departs from the *empty probe's* (room light only) - it reflects the
+probe's lamp, diffusely or as a glint, or shadows the room light. That sees bare metal,
+glass and clear plastic, which reflect as little diffuse light as the empty probe
+(SLURP: aluminium and steel ~0.01-0.02, glass and PET ~0.02-0.04 - the NIR-level rule
+:class:`SignalGate` missed all of the metal and most of the glass). The empty reading is
+learnt from every spectrum of the PRE_GRASP phase (fingers open, 100 mm above the object:
+the probe sees the room) when a phase lookup is set, or on request (:meth:`learn_empty`:
+the next spectrum). Until it has one the gate uses the level rule: median reflectance over
+450-1000 nm >= ``min_level`` (0.1; the empty probe reads ~0.01 on the simulated rig, 100 mm
+above an object ~0.03, an object under the lamp 0.1-0.8). When a phase lookup is set (``phases=``, a
 :class:`~spectrogui.core.session.timeline.PhaseLookup` such as the recording's
 :class:`~spectrogui.core.session.timeline.TrialTimeline`), each spectrum's grasp phase is
 looked up by the spectrum's own arrival time ``t_ns``, never "the phase now" (the worker may
@@ -59,6 +63,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from spectrogui.core.acquisition.hub import SPECTRUM, AcquisitionHub, Sample
+from spectrogui.core.model.bayes import PresenceGate
 from spectrogui.core.session.predictions import LivePrediction, ModelRecord, PredictionSink
 from spectrogui.core.session.timeline import PhaseLookup
 from spectrogui.core.spectra.spectrum import SpectrumError
@@ -75,11 +80,15 @@ __all__ = [
     "LatencyStats",
     "SignalGate",
     "CLASSIFY_PHASES",
+    "EMPTY_PHASES",
     "STATES",
 ]
 
 #: Grasp phases whose spectra update the belief when a phase lookup is set.
 CLASSIFY_PHASES = frozenset({"CLOSE", "LIFT", "HOLD", "LOWER", "RELEASE"})
+#: Grasp phases whose spectra the default gate learns as the empty probe's reading (100 mm
+#: above the object, fingers open: the probe sees the room, not the object).
+EMPTY_PHASES = frozenset({"PRE_GRASP"})
 #: Every value of :attr:`LiveSnapshot.state`.
 STATES = ("stopped", "no model", "needs calibration", "waiting", "classifying", "decided", "error")
 
@@ -200,7 +209,9 @@ class LiveClassification:
     a :class:`PredictionSink` that stores each prediction (None: not stored). ``phases``: a
     :class:`PhaseLookup` (the trial timeline) giving each spectrum's grasp phase and trial
     by its arrival time (None: the spectral gate alone, resets by hand only).
-    ``gate``: ``gate(wavelengths, reflectance) -> bool``, default :class:`SignalGate`.
+    ``gate``: ``gate(wavelengths, reflectance) -> bool``, default
+    :class:`~.bayes.PresenceGate` (its level rule at ``min_level`` 0.1 until it has the
+    empty probe's reading: see the module docstring).
     ``floor``,
     ``kappa``, ``max_samples``: the Bayes filter's. ``queue_size``: spectra waiting at
     most. ``history_len``: belief history kept per trial. ``top_k``: classes in the
@@ -234,7 +245,8 @@ class LiveClassification:
         self.hub = hub
         self._calibration_source = calibration
         self._sink = predictions
-        self.gate = gate if gate is not None else SignalGate()
+        self.gate = gate if gate is not None else PresenceGate(min_level=0.1)
+        self._learn_next = False
         self._phases = phases
         self.floor, self.kappa, self.max_samples = float(floor), float(kappa), int(max_samples)
         self.history_len = int(history_len)
@@ -363,7 +375,10 @@ class LiveClassification:
             if min_level is not None:
                 if not float(min_level) > 0:
                     raise ValueError(f"in-view level must be above 0, got {min_level}.")
-                if isinstance(self.gate, SignalGate) and self.gate.min_level != min_level:
+                if (
+                    isinstance(self.gate, (SignalGate, PresenceGate))
+                    and self.gate.min_level != min_level
+                ):
                     self.gate.min_level = float(min_level)
                     changed = True
             if changed:
@@ -374,6 +389,11 @@ class LiveClassification:
                 if self._state == "decided":
                     self._set_state("waiting")
             self._bump()
+
+    def learn_empty(self) -> None:
+        """The next spectrum is the empty probe's (nothing between the fingers): the default
+        gate calls an object in view when a reading departs from it (any thread)."""
+        self._learn_next = True
 
     def set_phase_lookup(self, phases: PhaseLookup | None) -> None:
         """Look each spectrum's grasp phase and trial up in ``phases`` from now on (None:
@@ -525,8 +545,12 @@ class LiveClassification:
                 self._set_state("needs calibration", str(err))
                 return
             wl = self.hub.wavelengths
-            in_view = bool(self.gate(wl, refl))
             phase = None if phases is None else phases.phase_at(sample.t_ns)
+            learn = getattr(self.gate, "learn_empty", None)
+            if learn is not None and (self._learn_next or phase in EMPTY_PHASES):
+                learn(wl, refl)  # the empty probe's reading: what "in view" departs from
+                self._learn_next = False
+            in_view = bool(self.gate(wl, refl))
             if phase is not None and phase not in CLASSIFY_PHASES:
                 in_view = False
             if not in_view:

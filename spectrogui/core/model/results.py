@@ -63,6 +63,8 @@ class TrainingResult:
     #: fraction of decided trials, right decisions as a fraction of all trials
     confident_wrong_rate: float = float("nan")
     decision_accuracy: float = float("nan")
+    #: fraction of held-out trials the filter decided (at kappa)
+    decision_rate: float = float("nan")
     #: fraction of test spectra the open set calls unknown
     unknown_rate: float = float("nan")
     held_out_trials: int = 0
@@ -90,6 +92,7 @@ class TrainingResult:
             "reliability": self.reliability,
             "confident_wrong_rate": self.confident_wrong_rate,
             "decision_accuracy": self.decision_accuracy,
+            "decision_rate": self.decision_rate,
             "unknown_rate": self.unknown_rate,
             "held_out_trials": self.held_out_trials,
             "decided_trials": self.decided_trials,
@@ -129,7 +132,7 @@ class TrainingResult:
                 f"best model on held-out trials: ECE {100 * self.ece:.1f} %, unknown "
                 f"{100 * self.unknown_rate:.1f} % of spectra; Bayes filter (temper "
                 f"{getattr(self.model, 'temper', 1.0):g}) decided {self.decided_trials} of "
-                f"{self.held_out_trials} trials, right {100 * self.decision_accuracy:.1f} % "
+                f"{self.held_out_trials} trials ({100 * self.decision_rate:.0f} %), right {100 * self.decision_accuracy:.1f} % "
                 f"of trials, confident-wrong {100 * self.confident_wrong_rate:.1f} % of "
                 "decided"
             )

@@ -114,6 +114,8 @@ class TrainingConfig:
     tab search all five). ``baselines``: also measure the plain baselines (the CLI and the
     training tab always do).
     ``kappa``: the Bayes filter's decision belief for the held-out trial figures.
+    ``max_confident_wrong``: the temper is fitted (on held-out trials of the inner CV) to
+    decide as many trials as it can with at most this fraction of decisions wrong.
     """
 
     models: tuple[str, ...] = NMF_MODELS
@@ -132,6 +134,7 @@ class TrainingConfig:
     preprocessings: tuple[str, ...] = ("mean",)
     baselines: bool = False
     kappa: float = 0.95
+    max_confident_wrong: float = 0.10
 
     def resolved_grids(self) -> dict[str, dict[str, list]]:
         """The grid of every selected model."""
@@ -157,6 +160,7 @@ class TrainingConfig:
             "preprocessings": list(self.preprocessings),
             "baselines": self.baselines,
             "kappa": self.kappa,
+            "max_confident_wrong": self.max_confident_wrong,
         }
 
     def validate(self) -> None:
@@ -179,6 +183,10 @@ class TrainingConfig:
                 raise TrainingError(
                     f"unknown preprocessing {p!r}; choose from {', '.join(PREPROCESSINGS)}."
                 )
+        if not 0.0 <= float(self.max_confident_wrong) < 1.0:
+            raise TrainingError(
+                f"max confident-wrong rate must be in [0, 1), got {self.max_confident_wrong}."
+            )
         if not 0.0 < float(self.test_size) < 1.0:
             raise TrainingError(f"test size must be between 0 and 1, got {self.test_size}.")
         for m, g in self.resolved_grids().items():
@@ -410,7 +418,7 @@ def trial_outcomes(
 ) -> dict[str, Any]:
     """The Bayes filter over each trial's consecutive spectra (rows of one group, in
     order), decided at ``kappa`` only: ``trials``, ``decided``, ``decision_accuracy``
-    (right decisions / trials), ``confident_wrong_rate`` (wrong decisions / decided trials,
+    (right decisions / trials), ``decision_rate`` (decided / trials), ``confident_wrong_rate`` (wrong decisions / decided trials,
     0 without decisions), ``unknown_trials``, ``median_spectra_to_decide``. Labels < 0 (not
     known to the model) make every decision wrong."""
     from spectrogui.core.model.bayes import run_filter
@@ -444,6 +452,7 @@ def trial_outcomes(
         "trials": n,
         "decided": decided,
         "decision_accuracy": right / n if n else float("nan"),
+        "decision_rate": decided / n if n else float("nan"),
         "confident_wrong_rate": wrong / decided if decided else 0.0,
         "unknown_trials": unk,
         "median_spectra_to_decide": float(np.median(steps)) if steps else None,
@@ -733,10 +742,9 @@ def _train(dataset, config, progress, cancel) -> TrainingResult:
                 present[np.unique(ytr[thinned[f]])] = True
                 Fv = (Ztr[v] @ A.T - mu_f) / sd_f
                 os_f = OpenSet.fit((Fa - mu_f) / sd_f, ytr[thinned[f]], K)
-                known = present[ytr[v]]
-                d_oof.append(os_f.nearest(Fv[known]))
+                d_oof.append(os_f.nearest(Fv))
                 if k:
-                    r_oof.append(relative_residual(Ztr[v][known], Hf, A))
+                    r_oof.append(relative_residual(Ztr[v], Hf, A))
                 D_oof.append(_fold_decisions(m, est_f, Fv, K))
                 y_oof.append(np.where(present[ytr[v]], ytr[v], -1))
                 g_oof.append(trials_tr[v])
@@ -752,18 +760,29 @@ def _train(dataset, config, progress, cancel) -> TrainingResult:
             ok = yc >= 0  # rows whose class the fold's model knew
             calib = Softmax.fit(Dc[ok], yc[ok], K)
             Pc = calib(Dc)
-            seqs = []
-            for g in np.unique(gc[ok]):
-                r = np.flatnonzero((gc == g) & ok)
-                seqs.append((Pc[r], yc[r]))
-            temper = fit_temper(seqs, prior, kappa=config.kappa)
         else:
             calib = Softmax.fit(Decision(m, arrays, K)(Fs), ytr, K)
         openset = OpenSet.fit(Fs, ytr, K)
         if d_oof:
-            openset.threshold = calibrate_threshold(np.concatenate(d_oof))
-        if r_oof:
-            openset.residual_threshold = calibrate_threshold(np.concatenate(r_oof))
+            dc = np.concatenate(d_oof)
+            openset.threshold = calibrate_threshold(dc[ok])
+            rejected = dc > openset.threshold
+            if r_oof:
+                rc = np.concatenate(r_oof)
+                openset.residual_threshold = calibrate_threshold(rc[ok])
+                rejected |= rc > openset.residual_threshold
+            seqs, masks = [], []
+            for g in np.unique(gc[ok]):
+                r = np.flatnonzero((gc == g) & ok)
+                seqs.append((Pc[r], yc[r]))
+                masks.append(rejected[r])
+            temper = fit_temper(
+                seqs,
+                prior,
+                kappa=config.kappa,
+                max_wrong=config.max_confident_wrong,
+                unknown=masks,
+            )
         chain = chains[prep]
         return TrainedModel(
             classes=classes,
@@ -870,7 +889,8 @@ def _train(dataset, config, progress, cancel) -> TrainingResult:
             prog.step(1.0, f"baseline {name}")
 
     table = [rows[m] for m in config.models]
-    best = max(table, key=lambda r: (r.cv_accuracy, np.nan_to_num(r.test_accuracy)))
+    # by CV accuracy alone (ties: the first in Table I order): the test split never chooses
+    best = max(table, key=lambda r: r.cv_accuracy)
     model = models[best.model]
     conf = np.zeros((K, K), dtype=np.int64)
     per_class: dict[str, float] = {}
@@ -903,6 +923,7 @@ def _train(dataset, config, progress, cancel) -> TrainingResult:
         reliability=sc.get("reliability", []),
         confident_wrong_rate=sc.get("confident_wrong_rate", float("nan")),
         decision_accuracy=sc.get("decision_accuracy", float("nan")),
+        decision_rate=sc.get("decision_rate", float("nan")),
         unknown_rate=sc.get("unknown_rate", float("nan")),
         held_out_trials=int(sc.get("trials", 0)),
         decided_trials=int(sc.get("decided", 0)),

@@ -40,8 +40,10 @@ def live_settings(store: SettingsStore) -> dict[str, Setting]:
             minimum=0.01,
             maximum=2.0,
             label="In view above",
-            description="Mean reflectance over 780-1000 nm above which an object counts "
-            "as in view (the empty gripper reads about 0.01).",
+            description="Until the empty probe's reading is known (learnt at PRE-GRASP): "
+            "median reflectance over 450-1000 nm above which an object counts as in view "
+            "(the empty gripper reads about 0.01). Once it is known, any change from it "
+            "counts, so dim metal and glass are seen too.",
         ),
     ]
     return {

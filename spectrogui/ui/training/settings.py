@@ -30,7 +30,7 @@ def training_settings(store: SettingsStore) -> dict[str, Setting]:
     wanted = [
         Setting(
             f"training.model.{name}",
-            name not in ("plsda", "snv_logistic"),  # measured as baselines on every run
+            True,  # every model is a candidate: the best by CV is kept
             label=label,
             description=f"Train and compare {label} models.",
         )
