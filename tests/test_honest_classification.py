@@ -192,6 +192,33 @@ def test_the_temper_fitted_on_trials_with_consistent_errors_keeps_kappa_honest()
     assert decided == 0 or wrong / decided <= 0.05
 
 
+def test_the_fitted_temper_decides_most_trials_and_keeps_confident_wrong_under_ten_percent():
+    rng = np.random.default_rng(1)
+    seqs = []
+    for t in range(40):
+        truth = t % 4
+        wrong = t % 4 == 3  # a quarter of the trials lean (weakly) to a wrong class
+        said, strength = ((truth + 1) % 4, 0.40) if wrong else (truth, 0.4 + 0.3 * rng.random())
+        P = np.full((30, 4), (1 - strength) / 3)
+        P[:, said] = strength
+        P += 0.01 * rng.random(P.shape)
+        P /= P.sum(axis=1, keepdims=True)
+        seqs.append((P, np.full(30, truth)))
+
+    def outcome(t):
+        out = [run_filter(P, temper=t, kappa=0.95)[0] for P, _y in seqs]
+        decided = [(d, y[0]) for d, (_P, y) in zip(out, seqs) if d is not None]
+        return len(decided), sum(d != y for d, y in decided)
+
+    t = fit_temper(seqs, kappa=0.95)
+    decided, wrong = outcome(t)
+    assert decided >= 0.6 * len(seqs)  # the belief does decide
+    assert wrong <= 0.10 * decided
+    assert outcome(1.0)[1] > 0.10 * outcome(1.0)[0]  # untempered it is confidently wrong
+    strict = fit_temper(seqs, kappa=0.95, max_wrong=0.0)
+    assert outcome(strict)[1] == 0
+
+
 def test_the_presence_gate_sees_dim_metal_and_glass_but_not_the_empty_probe():
     from spectrogui.core.model.synthetic import sim_calibration
     from spectrogui.devices.sim.optics import wavelength_axis
@@ -236,6 +263,32 @@ def test_training_reports_baselines_calibration_and_held_out_decisions():
     np.testing.assert_array_equal(
         m.predict_proba(ds.X).argmax(axis=1), m.decision_scores(ds.X).argmax(axis=1)
     )
+
+
+def test_every_baseline_is_a_candidate_and_the_saved_model_is_the_best_by_inner_cv():
+    from spectrogui.core.model.estimators import BASELINES, default_grids, param_list
+
+    grids = default_grids()
+    for name, (m, _prep, _k, params) in BASELINES.items():
+        options = [{**p, "class_weight": p.get("class_weight")} for p in param_list(grids[m])]
+        assert {**params, "class_weight": None} in options, name
+        if m != "plsda":
+            assert any(p["class_weight"] == "balanced" for p in options), name
+    ds = make_sim_dataset(
+        480, classes=FOUR, trials_per_class=6, objects_per_class=3, seed=12, variability="field"
+    )
+    cfg = TrainingConfig(
+        models=("logistic", "snv_logistic", "plsda"),
+        components=(6,),
+        folds=3,
+        baselines=True,
+        measure_latency=False,
+    )
+    res = train(ds, cfg)
+    assert {r.model for r in res.table} == {"logistic", "snv_logistic", "plsda"}
+    assert res.best.cv_accuracy == max(r.cv_accuracy for r in res.table)
+    assert res.model.estimator == res.best.model
+    assert 0.0 <= res.decision_rate <= 1.0
 
 
 def test_the_field_simulator_is_much_harder_than_the_lab():

@@ -387,3 +387,33 @@ def test_configure_changes_gate_and_threshold_and_refuses_bad_values(make_rig, m
     rig.live.configure(min_level=0.1, kappa=0.99)
     assert wait_for(lambda: rig.live.snapshot().decision == "banana/fake", timeout=10)
     assert rig.live.snapshot().kappa == 0.99
+
+
+def test_after_a_grasp_the_default_gate_tells_the_empty_gripper_from_an_object(make_rig, model):
+    """The default gate learns the empty probe at HOME and PRE-GRASP during a recorded
+    grasp; afterwards, with nothing placed, neither pose updates the belief, while an
+    object held at the probe still is classified."""
+    from spectrogui.core.model.bayes import PresenceGate
+
+    rig = make_rig(record=True)
+    assert isinstance(rig.live.gate, PresenceGate)
+    rig.calibrate()
+    rig.live.set_model(model)
+    rig.world.place(None)
+    rig.world.tcp_pose = rig.world.HOME
+    rig.grasp("banana/real")
+    assert wait_for(lambda: rig.live.snapshot().decision == "banana/real", timeout=5)
+    assert {"HOME", "PRE_GRASP"} <= set(rig.live.gate.signatures)
+    rig.world.place(None)
+    for pose in (rig.world.HOME, rig.world.PRE_GRASP):
+        rig.world.tcp_pose = pose
+        rig.live.on_trial_start()
+        seen = rig.live.snapshot().out_of_view
+        assert wait_for(lambda: rig.live.snapshot().out_of_view > seen + 20, timeout=10)
+        snap = rig.live.snapshot()
+        assert snap.n_updates == 0 and snap.decision is None and not snap.in_view
+    rig.world.place("kiwi/real")
+    rig.world.tcp_pose = rig.world.GRASP
+    rig.world.finger_opening_mm = rig.world.target_object.width_mm
+    rig.live.on_trial_start()
+    assert wait_for(lambda: rig.live.snapshot().decision == "kiwi/real", timeout=10)

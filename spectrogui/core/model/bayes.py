@@ -261,11 +261,13 @@ class PresenceGate:
     reading from the empty probe's (room light only): it reflects the probe's lamp
     (diffusely or as a glint), shadows the room light, or both. So the gate keeps the empty
     probe's reflectance as its signature (:meth:`learn_empty`: a reading with nothing in
-    view, e.g. at the start of a trial with the fingers open) and calls an object in view
-    when the reading departs from it by ``min_change`` (median absolute difference over
-    ``band_nm``, reflectance units) or its level changes by more than ``min_ratio`` either
-    way. Without a signature it falls back to the level rule: median reflectance over
-    ``band_nm`` >= ``min_level``. Called as ``gate(wavelengths (n,), reflectance (n,)) ->
+    view, e.g. at HOME or PRE-GRASP with the fingers open; one signature per ``key``, so the
+    room seen from HOME and from 100 mm above an object are both "empty") and calls an
+    object in view when the reading departs from *every* signature by ``min_change``
+    (median absolute difference over ``band_nm``, reflectance units) or its level changes
+    by more than ``min_ratio`` either way. Without a signature it falls back to the level
+    rule: median reflectance over ``band_nm`` >= ``min_level``. Called as ``gate(wavelengths
+    (n,), reflectance (n,)) ->
     bool``; NaN pixels are ignored.
     """
 
@@ -283,7 +285,7 @@ class PresenceGate:
         self.min_level = float(min_level)
         self.min_change = float(min_change)
         self.min_ratio = float(min_ratio)
-        self.empty: np.ndarray | None = None
+        self.signatures: dict[str, np.ndarray] = {}
         self._cache: tuple[int, np.ndarray] | None = None
 
     def _mask(self, wavelengths: np.ndarray) -> np.ndarray:
@@ -293,9 +295,26 @@ class PresenceGate:
             self._cache = (key, (wl >= self.band_nm[0]) & (wl <= self.band_nm[1]))
         return self._cache[1]
 
-    def learn_empty(self, wavelengths: np.ndarray, reflectance: np.ndarray) -> None:
-        """Remember ``reflectance`` (n,) as the empty probe's (nothing in view)."""
-        self.empty = np.array(reflectance, dtype=np.float64)[self._mask(wavelengths)]
+    def learn_empty(
+        self, wavelengths: np.ndarray, reflectance: np.ndarray, key: str = "empty"
+    ) -> None:
+        """Remember ``reflectance`` (n,) as the empty probe's (nothing in view) under ``key``
+        (e.g. the grasp phase it was read in; a new reading replaces the key's old one)."""
+        self.signatures[str(key)] = np.array(reflectance, dtype=np.float64)[self._mask(wavelengths)]
+
+    @property
+    def empty(self) -> np.ndarray | None:
+        """The last learnt empty signature (band pixels), None before any."""
+        return next(reversed(self.signatures.values())) if self.signatures else None
+
+    def _departs(self, vals: np.ndarray, empty: np.ndarray) -> bool:
+        ok = np.isfinite(vals) & np.isfinite(empty)
+        if ok.sum() < 4:
+            return False
+        diff = float(np.median(np.abs(vals[ok] - empty[ok])))
+        e, v = float(np.mean(empty[ok])), float(np.mean(vals[ok]))
+        ratio = abs(v - e) / max(abs(e), 1e-6)
+        return diff >= self.min_change or ratio >= self.min_ratio
 
     def level(self, wavelengths: np.ndarray, reflectance: np.ndarray) -> float:
         """Median reflectance in the band (NaN when no pixel there is usable)."""
@@ -305,13 +324,8 @@ class PresenceGate:
 
     def __call__(self, wavelengths: np.ndarray, reflectance: np.ndarray) -> bool:
         vals = np.asarray(reflectance, dtype=np.float64)[self._mask(wavelengths)]
-        if self.empty is None or self.empty.shape != vals.shape:
+        sigs = [e for e in self.signatures.values() if e.shape == vals.shape]
+        if not sigs:
             level = vals[np.isfinite(vals)]
             return bool(level.size >= 4 and np.median(level) >= self.min_level)
-        ok = np.isfinite(vals) & np.isfinite(self.empty)
-        if ok.sum() < 4:
-            return False
-        diff = float(np.median(np.abs(vals[ok] - self.empty[ok])))
-        e, v = float(np.mean(self.empty[ok])), float(np.mean(vals[ok]))
-        ratio = abs(v - e) / max(abs(e), 1e-6)
-        return bool(diff >= self.min_change or ratio >= self.min_ratio)
+        return all(self._departs(vals, e) for e in sigs)

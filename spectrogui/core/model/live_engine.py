@@ -25,10 +25,10 @@ view when the reading departs from the *empty probe's* (room light only) - it re
 probe's lamp, diffusely or as a glint, or shadows the room light. That sees bare metal,
 glass and clear plastic, which reflect as little diffuse light as the empty probe
 (SLURP: aluminium and steel ~0.01-0.02, glass and PET ~0.02-0.04 - the NIR-level rule
-:class:`SignalGate` missed all of the metal and most of the glass). The empty reading is
-learnt from every spectrum of the PRE_GRASP phase (fingers open, 100 mm above the object:
-the probe sees the room) when a phase lookup is set, or on request (:meth:`learn_empty`:
-the next spectrum). Until it has one the gate uses the level rule: median reflectance over
+:class:`SignalGate` missed all of the metal and most of the glass). The empty readings are
+learnt from the spectra of the HOME and PRE_GRASP phases (fingers open, nothing between
+them: the probe sees the room; one signature each, an object must depart from both) when a
+phase lookup is set, or on request (:meth:`learn_empty`: the next spectrum). Until it has one the gate uses the level rule: median reflectance over
 450-1000 nm >= ``min_level`` (0.1; the empty probe reads ~0.01 on the simulated rig, 100 mm
 above an object ~0.03, an object under the lamp 0.1-0.8). When a phase lookup is set (``phases=``, a
 :class:`~spectrogui.core.session.timeline.PhaseLookup` such as the recording's
@@ -86,9 +86,10 @@ __all__ = [
 
 #: Grasp phases whose spectra update the belief when a phase lookup is set.
 CLASSIFY_PHASES = frozenset({"CLOSE", "LIFT", "HOLD", "LOWER", "RELEASE"})
-#: Grasp phases whose spectra the default gate learns as the empty probe's reading (100 mm
-#: above the object, fingers open: the probe sees the room, not the object).
-EMPTY_PHASES = frozenset({"PRE_GRASP"})
+#: Grasp phases whose spectra the default gate learns as the empty probe's reading (HOME,
+#: and 100 mm above the object with the fingers open: the probe sees the room, not the
+#: object), one signature per phase.
+EMPTY_PHASES = frozenset({"HOME", "PRE_GRASP"})
 #: Every value of :attr:`LiveSnapshot.state`.
 STATES = ("stopped", "no model", "needs calibration", "waiting", "classifying", "decided", "error")
 
@@ -548,7 +549,8 @@ class LiveClassification:
             phase = None if phases is None else phases.phase_at(sample.t_ns)
             learn = getattr(self.gate, "learn_empty", None)
             if learn is not None and (self._learn_next or phase in EMPTY_PHASES):
-                learn(wl, refl)  # the empty probe's reading: what "in view" departs from
+                # the empty probe's reading: what "in view" departs from
+                learn(wl, refl, "manual" if self._learn_next else phase)
                 self._learn_next = False
             in_view = bool(self.gate(wl, refl))
             if phase is not None and phase not in CLASSIFY_PHASES:
