@@ -148,9 +148,14 @@ def test_snv_removes_gain_and_offset_and_a_derivative_removes_offset():
 def test_dividing_out_the_prior_leaves_an_uninformative_spectrum_uninformative():
     prior = np.array([0.9, 0.05, 0.05])
     f = BayesFilter(3, prior=prior, max_samples=None)
+    np.testing.assert_allclose(f.belief, prior)  # the prior counts once: at the start
     for _ in range(20):
         b = f.update(prior)  # the classifier says only "the training data was 90 % A"
-    np.testing.assert_allclose(b, 1 / 3, atol=1e-9)
+    np.testing.assert_allclose(b, prior, atol=1e-9)
+    assert f.decision is None
+    one = BayesFilter(3, prior=prior, max_samples=None)
+    p = np.array([0.5, 0.3, 0.2])
+    np.testing.assert_allclose(one.update(p), p, atol=1e-9)  # one spectrum: its posterior
     plain = BayesFilter(3, max_samples=None)
     for _ in range(20):
         plain.update(prior)

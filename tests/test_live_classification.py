@@ -177,17 +177,19 @@ def test_grasp_classifies_the_placed_object_and_records_predictions(make_rig, mo
         snap = rig.live.snapshot()
         assert snap.decision == label, (label, snap.decision, snap.belief)
         assert snap.decided_by == "kappa" and snap.confidence >= 0.95
-        # the belief rose from the uniform prior at the trial start to above kappa
+        # the belief rose from the training prior at the trial start to above kappa
         j = snap.history_classes.index(label)
-        assert snap.history_t[0] == 0 and snap.history[0, j] == pytest.approx(1 / 6)
+        prior = dict(zip(model.classes, model.class_prior))
+        assert snap.history_t[0] == 0 and snap.history[0, j] == pytest.approx(prior[label])
         assert snap.history[-1, j] >= 0.95
         assert np.all(np.diff(snap.history_t) >= 0)
         assert snap.latency.n > 0 and snap.latency.p50_ms > 0
         assert snap.dropped <= snap.processed  # counted, never silent
         assert result.trial_id is not None
 
-    # the second trial started from a uniform prior, not from the first one's belief
-    assert np.allclose(rig.live.snapshot().history[0], 1 / 6)
+    # the second trial started from the prior, not from the first one's belief
+    snap = rig.live.snapshot()
+    assert np.allclose(snap.history[0], [prior[c] for c in snap.history_classes])
 
     rig.stop_recording()
     with Session.open(rig.path, read_only=True) as s:

@@ -1,20 +1,23 @@
 """The discrete Bayes (histogram) filter that turns per-spectrum probabilities into a decision.
 
-At trial start the belief is uniform (:meth:`BayesFilter.reset`). Each spectrum's class
-probabilities ``p`` (the calibrated classifier output, a *posterior* under the training
-class frequencies) update it::
+At trial start the belief is the training class prior (:meth:`BayesFilter.reset`; uniform
+without one). Each spectrum's class probabilities ``p`` (the calibrated classifier output, a
+*posterior* under the training class frequencies) update it::
 
     belief <- belief * (max(p, floor) / prior) ** temper,   normalised
 
+so the prior is counted once, at the start, and after one untempered spectrum the belief is
+the classifier's own posterior ``p``:
+
 * ``p / prior`` is the likelihood ``p(z | x)`` up to a constant (Bayes' rule backwards):
   without the division the training prior (SLURP is 45:1 imbalanced) would be multiplied
-  in again at every update;
+  in again at every update; starting from a uniform belief instead would drop it altogether
+  (on SLURP's trial split that made the filter's trial verdict worse than the classifier's);
 * ``temper`` (0 < t <= 1) discounts evidence: consecutive spectra of one grasp are nearly the
   same measurement, not independent ones, so ``n`` of them carry far less than ``n`` times
-  the evidence of one. Training fits it on held-out trials (:func:`fit_temper`: the
-  largest value whose decisions at ``kappa`` are wrong for at most ``1 - kappa`` of the
-  decided trials), so a belief of 0.95 is right about 95 % of the time instead of after
-  three spectra whatever they say;
+  the evidence of one. Training fits it on held-out trials (:func:`fit_temper`: the value
+  that decides the most trials at ``kappa`` with at most 10 % of the decisions wrong), so a
+  belief of 0.95 is not reached after three spectra whatever they say;
 * the floor keeps one bad spectrum from zeroing a class for good.
 
 There is no motion step: the material does not change during a grasp. A decision is made
@@ -105,8 +108,9 @@ class BayesFilter:
         self.reset()
 
     def reset(self) -> None:
-        """Uniform prior, no updates, no decision (call at the start of every trial)."""
-        self._belief.fill(1.0 / self.n_classes)
+        """Belief = the training prior, no updates, no decision (call at the start of every
+        trial)."""
+        self._belief[:] = self.prior
         self.n_updates = 0
         self.n_unknown = 0
         self._decision: int | None = None
@@ -197,7 +201,7 @@ def run_filter(
     L = temper * _log_likelihood(P[~mask], pr, floor)
     if is_unknown or L.shape[0] == 0:
         return None, float("nan"), 0, is_unknown
-    C = np.cumsum(L, axis=0)
+    C = np.log(pr)[None, :] + np.cumsum(L, axis=0)  # the prior once, at the start
     C -= C.max(axis=1, keepdims=True)
     B = np.exp(C)
     B /= B.sum(axis=1, keepdims=True)

@@ -11,7 +11,7 @@ classification never slows acquisition. The worker, for each spectrum:
    classified and the belief is left as it is;
 3. resamples the reflectance onto the model's wavelength axis when the axes differ, asks the
    model for class probabilities (``LiveClassifier.predict_proba_one``) and updates the
-   Bayes filter (uniform prior at trial start, floored likelihoods with the model's
+   Bayes filter (the training prior at trial start, floored likelihoods with the model's
    training prior divided out and its fitted temper applied, spectra the model's open set
    calls unknown left out - mostly unknown: the snapshot's ``unknown`` -, decision once one
    class passes ``kappa`` or after ``max_samples`` updates);
@@ -37,7 +37,7 @@ looked up by the spectrum's own arrival time ``t_ns``, never "the phase now" (th
 run behind the reader thread), and when it has one, updates are further limited to the
 phases CLOSE..RELEASE; a spectrum outside any grasp phase is left to the spectral gate.
 
-Trial start (uniform prior again): :meth:`on_trial_start` (call it when a trial starts or
+Trial start (the prior again): :meth:`on_trial_start` (call it when a trial starts or
 the sequence enters CLOSE); with a phase lookup the engine also resets by itself at the
 start of the trial a spectrum arrived in, when that trial started after the current belief
 did. Spectra taken before the reset (device timestamp where there is one, else hub arrival)
@@ -416,7 +416,7 @@ class LiveClassification:
 
     # -- trial boundaries (any thread) ---------------------------------------------------------
     def reset(self, t_ns: int | None = None) -> None:
-        """Start a new belief (uniform prior) now, or at ``t_ns`` (monotonic ns): spectra that
+        """Start a new belief (the model's training prior) now, or at ``t_ns`` (monotonic ns): spectra that
         arrived earlier no longer update it. Clears the decision."""
         with self._lock:
             self._clear_trial(time.monotonic_ns() if t_ns is None else int(t_ns))
@@ -464,7 +464,9 @@ class LiveClassification:
         self._hist_n = 0
         self._last_in_view_ns = None
         if k:
-            self._append_history(0.0, np.full(k, 1.0 / k))  # the history starts at the prior
+            prior = getattr(self._model, "class_prior", None)
+            start = np.full(k, 1.0 / k) if prior is None else np.asarray(prior, float)
+            self._append_history(0.0, start / start.sum())  # the history starts at the prior
 
     # -- the hub's callback (reader thread): enqueue only ----------------------------------
     def _on_sample(self, sample: Sample) -> None:
