@@ -86,7 +86,10 @@ def test_negative_reflectance_is_counted_and_reported(slurp):
     reason="known limitation (issue 14, measured): on SLURP a container material left out "
     "of training falls inside the spread of the known ones (contents vary more than "
     "materials), so the open set calls at most ~half of its spectra unknown (Acrylic "
-    "0.50, Silicone 0.33, Wood and Styrofoam 0.0)",
+    "0.50, Silicone 0.33, Wood and Styrofoam 0.0; with 12 NMF components Wood 0.0, "
+    "Silicone 0.11, Acrylic 0.70). A nearest-spectrum distance does no better (Wood 0.17, "
+    "Styrofoam 0.0): a new container of a known material is as far from training as a "
+    "new material",
 )
 def test_a_slurp_material_left_out_comes_out_unknown_and_the_others_keep_accuracy(slurp):
     keep = np.isin(slurp.y, ["Silicone", "Wood", "Styrofoam", "Acrylic"])
