@@ -86,7 +86,10 @@ def test_negative_reflectance_is_counted_and_reported(slurp):
     reason="known limitation (issue 14, measured): on SLURP a container material left out "
     "of training falls inside the spread of the known ones (contents vary more than "
     "materials), so the open set calls at most ~half of its spectra unknown (Acrylic "
-    "0.50, Silicone 0.33, Wood and Styrofoam 0.0)",
+    "0.50, Silicone 0.33, Wood and Styrofoam 0.0; with 12 NMF components Wood 0.0, "
+    "Silicone 0.11, Acrylic 0.70). A nearest-spectrum distance does no better (Wood 0.17, "
+    "Styrofoam 0.0): a new container of a known material is as far from training as a "
+    "new material",
 )
 def test_a_slurp_material_left_out_comes_out_unknown_and_the_others_keep_accuracy(slurp):
     keep = np.isin(slurp.y, ["Silicone", "Wood", "Styrofoam", "Acrylic"])
@@ -148,9 +151,14 @@ def test_snv_removes_gain_and_offset_and_a_derivative_removes_offset():
 def test_dividing_out_the_prior_leaves_an_uninformative_spectrum_uninformative():
     prior = np.array([0.9, 0.05, 0.05])
     f = BayesFilter(3, prior=prior, max_samples=None)
+    np.testing.assert_allclose(f.belief, prior)  # the prior counts once: at the start
     for _ in range(20):
         b = f.update(prior)  # the classifier says only "the training data was 90 % A"
-    np.testing.assert_allclose(b, 1 / 3, atol=1e-9)
+    np.testing.assert_allclose(b, prior, atol=1e-9)
+    assert f.decision is None
+    one = BayesFilter(3, prior=prior, max_samples=None)
+    p = np.array([0.5, 0.3, 0.2])
+    np.testing.assert_allclose(one.update(p), p, atol=1e-9)  # one spectrum: its posterior
     plain = BayesFilter(3, max_samples=None)
     for _ in range(20):
         plain.update(prior)
@@ -190,6 +198,33 @@ def test_the_temper_fitted_on_trials_with_consistent_errors_keeps_kappa_honest()
             decided += 1
             wrong += dec != y[0]
     assert decided == 0 or wrong / decided <= 0.05
+
+
+def test_the_fitted_temper_decides_most_trials_and_keeps_confident_wrong_under_ten_percent():
+    rng = np.random.default_rng(1)
+    seqs = []
+    for t in range(40):
+        truth = t % 4
+        wrong = t % 4 == 3  # a quarter of the trials lean (weakly) to a wrong class
+        said, strength = ((truth + 1) % 4, 0.40) if wrong else (truth, 0.4 + 0.3 * rng.random())
+        P = np.full((30, 4), (1 - strength) / 3)
+        P[:, said] = strength
+        P += 0.01 * rng.random(P.shape)
+        P /= P.sum(axis=1, keepdims=True)
+        seqs.append((P, np.full(30, truth)))
+
+    def outcome(t):
+        out = [run_filter(P, temper=t, kappa=0.95)[0] for P, _y in seqs]
+        decided = [(d, y[0]) for d, (_P, y) in zip(out, seqs) if d is not None]
+        return len(decided), sum(d != y for d, y in decided)
+
+    t = fit_temper(seqs, kappa=0.95)
+    decided, wrong = outcome(t)
+    assert decided >= 0.6 * len(seqs)  # the belief does decide
+    assert wrong <= 0.10 * decided
+    assert outcome(1.0)[1] > 0.10 * outcome(1.0)[0]  # untempered it is confidently wrong
+    strict = fit_temper(seqs, kappa=0.95, max_wrong=0.0)
+    assert outcome(strict)[1] == 0
 
 
 def test_the_presence_gate_sees_dim_metal_and_glass_but_not_the_empty_probe():
@@ -236,6 +271,32 @@ def test_training_reports_baselines_calibration_and_held_out_decisions():
     np.testing.assert_array_equal(
         m.predict_proba(ds.X).argmax(axis=1), m.decision_scores(ds.X).argmax(axis=1)
     )
+
+
+def test_every_baseline_is_a_candidate_and_the_saved_model_is_the_best_by_inner_cv():
+    from spectrogui.core.model.estimators import BASELINES, default_grids, param_list
+
+    grids = default_grids()
+    for name, (m, _prep, _k, params) in BASELINES.items():
+        options = [{**p, "class_weight": p.get("class_weight")} for p in param_list(grids[m])]
+        assert {**params, "class_weight": None} in options, name
+        if m != "plsda":
+            assert any(p["class_weight"] == "balanced" for p in options), name
+    ds = make_sim_dataset(
+        480, classes=FOUR, trials_per_class=6, objects_per_class=3, seed=12, variability="field"
+    )
+    cfg = TrainingConfig(
+        models=("logistic", "snv_logistic", "plsda"),
+        components=(6,),
+        folds=3,
+        baselines=True,
+        measure_latency=False,
+    )
+    res = train(ds, cfg)
+    assert {r.model for r in res.table} == {"logistic", "snv_logistic", "plsda"}
+    assert res.best.cv_accuracy == max(r.cv_accuracy for r in res.table)
+    assert res.model.estimator == res.best.model
+    assert 0.0 <= res.decision_rate <= 1.0
 
 
 def test_the_field_simulator_is_much_harder_than_the_lab():

@@ -177,17 +177,19 @@ def test_grasp_classifies_the_placed_object_and_records_predictions(make_rig, mo
         snap = rig.live.snapshot()
         assert snap.decision == label, (label, snap.decision, snap.belief)
         assert snap.decided_by == "kappa" and snap.confidence >= 0.95
-        # the belief rose from the uniform prior at the trial start to above kappa
+        # the belief rose from the training prior at the trial start to above kappa
         j = snap.history_classes.index(label)
-        assert snap.history_t[0] == 0 and snap.history[0, j] == pytest.approx(1 / 6)
+        prior = dict(zip(model.classes, model.class_prior))
+        assert snap.history_t[0] == 0 and snap.history[0, j] == pytest.approx(prior[label])
         assert snap.history[-1, j] >= 0.95
         assert np.all(np.diff(snap.history_t) >= 0)
         assert snap.latency.n > 0 and snap.latency.p50_ms > 0
         assert snap.dropped <= snap.processed  # counted, never silent
         assert result.trial_id is not None
 
-    # the second trial started from a uniform prior, not from the first one's belief
-    assert np.allclose(rig.live.snapshot().history[0], 1 / 6)
+    # the second trial started from the prior, not from the first one's belief
+    snap = rig.live.snapshot()
+    assert np.allclose(snap.history[0], [prior[c] for c in snap.history_classes])
 
     rig.stop_recording()
     with Session.open(rig.path, read_only=True) as s:
@@ -387,3 +389,33 @@ def test_configure_changes_gate_and_threshold_and_refuses_bad_values(make_rig, m
     rig.live.configure(min_level=0.1, kappa=0.99)
     assert wait_for(lambda: rig.live.snapshot().decision == "banana/fake", timeout=10)
     assert rig.live.snapshot().kappa == 0.99
+
+
+def test_after_a_grasp_the_default_gate_tells_the_empty_gripper_from_an_object(make_rig, model):
+    """The default gate learns the empty probe at HOME and PRE-GRASP during a recorded
+    grasp; afterwards, with nothing placed, neither pose updates the belief, while an
+    object held at the probe still is classified."""
+    from spectrogui.core.model.bayes import PresenceGate
+
+    rig = make_rig(record=True)
+    assert isinstance(rig.live.gate, PresenceGate)
+    rig.calibrate()
+    rig.live.set_model(model)
+    rig.world.place(None)
+    rig.world.tcp_pose = rig.world.HOME
+    rig.grasp("banana/real")
+    assert wait_for(lambda: rig.live.snapshot().decision == "banana/real", timeout=5)
+    assert {"HOME", "PRE_GRASP"} <= set(rig.live.gate.signatures)
+    rig.world.place(None)
+    for pose in (rig.world.HOME, rig.world.PRE_GRASP):
+        rig.world.tcp_pose = pose
+        rig.live.on_trial_start()
+        seen = rig.live.snapshot().out_of_view
+        assert wait_for(lambda: rig.live.snapshot().out_of_view > seen + 20, timeout=10)
+        snap = rig.live.snapshot()
+        assert snap.n_updates == 0 and snap.decision is None and not snap.in_view
+    rig.world.place("kiwi/real")
+    rig.world.tcp_pose = rig.world.GRASP
+    rig.world.finger_opening_mm = rig.world.target_object.width_mm
+    rig.live.on_trial_start()
+    assert wait_for(lambda: rig.live.snapshot().decision == "kiwi/real", timeout=10)

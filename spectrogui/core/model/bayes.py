@@ -1,20 +1,23 @@
 """The discrete Bayes (histogram) filter that turns per-spectrum probabilities into a decision.
 
-At trial start the belief is uniform (:meth:`BayesFilter.reset`). Each spectrum's class
-probabilities ``p`` (the calibrated classifier output, a *posterior* under the training
-class frequencies) update it::
+At trial start the belief is the training class prior (:meth:`BayesFilter.reset`; uniform
+without one). Each spectrum's class probabilities ``p`` (the calibrated classifier output, a
+*posterior* under the training class frequencies) update it::
 
     belief <- belief * (max(p, floor) / prior) ** temper,   normalised
 
+so the prior is counted once, at the start, and after one untempered spectrum the belief is
+the classifier's own posterior ``p``:
+
 * ``p / prior`` is the likelihood ``p(z | x)`` up to a constant (Bayes' rule backwards):
   without the division the training prior (SLURP is 45:1 imbalanced) would be multiplied
-  in again at every update;
+  in again at every update; starting from a uniform belief instead would drop it altogether
+  (on SLURP's trial split that made the filter's trial verdict worse than the classifier's);
 * ``temper`` (0 < t <= 1) discounts evidence: consecutive spectra of one grasp are nearly the
   same measurement, not independent ones, so ``n`` of them carry far less than ``n`` times
-  the evidence of one. Training fits it on held-out trials (:func:`fit_temper`: the
-  largest value whose decisions at ``kappa`` are wrong for at most ``1 - kappa`` of the
-  decided trials), so a belief of 0.95 is right about 95 % of the time instead of after
-  three spectra whatever they say;
+  the evidence of one. Training fits it on held-out trials (:func:`fit_temper`: the value
+  that decides the most trials at ``kappa`` with at most 10 % of the decisions wrong), so a
+  belief of 0.95 is not reached after three spectra whatever they say;
 * the floor keeps one bad spectrum from zeroing a class for good.
 
 There is no motion step: the material does not change during a grasp. A decision is made
@@ -34,10 +37,19 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["BayesFilter", "PresenceGate", "fit_temper", "run_filter", "TEMPERS"]
+__all__ = [
+    "BayesFilter",
+    "PresenceGate",
+    "fit_temper",
+    "run_filter",
+    "TEMPERS",
+    "MAX_CONFIDENT_WRONG",
+]
 
-#: Temper exponents :func:`fit_temper` chooses from.
-TEMPERS = (1.0, 0.5, 0.3, 0.2, 0.1, 0.05, 0.03, 0.02, 0.01)
+#: Temper exponents :func:`fit_temper` chooses from (log-spaced, 1 = independent spectra).
+TEMPERS = tuple(float(f"{t:.3g}") for t in np.logspace(0.0, -3.0, 31))
+#: Largest share of decided held-out trials :func:`fit_temper` lets be wrong.
+MAX_CONFIDENT_WRONG = 0.10
 
 
 class BayesFilter:
@@ -96,8 +108,9 @@ class BayesFilter:
         self.reset()
 
     def reset(self) -> None:
-        """Uniform prior, no updates, no decision (call at the start of every trial)."""
-        self._belief.fill(1.0 / self.n_classes)
+        """Belief = the training prior, no updates, no decision (call at the start of every
+        trial)."""
+        self._belief[:] = self.prior
         self.n_updates = 0
         self.n_unknown = 0
         self._decision: int | None = None
@@ -188,7 +201,7 @@ def run_filter(
     L = temper * _log_likelihood(P[~mask], pr, floor)
     if is_unknown or L.shape[0] == 0:
         return None, float("nan"), 0, is_unknown
-    C = np.cumsum(L, axis=0)
+    C = np.log(pr)[None, :] + np.cumsum(L, axis=0)  # the prior once, at the start
     C -= C.max(axis=1, keepdims=True)
     B = np.exp(C)
     B /= B.sum(axis=1, keepdims=True)
@@ -206,31 +219,41 @@ def fit_temper(
     *,
     floor: float = 1e-3,
     kappa: float = 0.95,
+    max_wrong: float = MAX_CONFIDENT_WRONG,
     tempers=TEMPERS,
+    unknown: list[np.ndarray] | None = None,
 ) -> float:
-    """The temper that makes a belief of ``kappa`` mean what it says on held-out trials.
+    """The temper that decides the most held-out trials while keeping the belief honest.
 
     ``sequences``: per held-out trial ``(P (n, k) consecutive probabilities, y (n,) true
-    class indices)``. Candidates are tried from the largest (1 = independent spectra) down;
-    the first whose decisions at ``kappa`` are wrong for at most ``1 - kappa`` of the decided
-    trials wins (ties to evidence: the largest such temper decides soonest). Without data
-    1.0; when none qualifies, the smallest candidate."""
+    class indices)``; ``unknown``: per trial the (n,) open-set flags (skipped spectra, as
+    live). For every candidate temper the filter runs over each trial, deciding at
+    ``kappa`` only; among the tempers whose wrong decisions are at most ``max_wrong`` of the
+    decided trials, the one deciding the most trials wins (ties: the largest, which decides
+    soonest). Without data 1.0; when none qualifies, the smallest candidate (the fewest
+    decisions)."""
     seqs = [(np.asarray(P, float), np.asarray(y)) for P, y in sequences if len(y)]
+    masks = (
+        [None] * len(seqs)
+        if unknown is None
+        else [np.asarray(u, bool) for (u, (_P, y)) in zip(unknown, sequences) if len(y)]
+    )
     if not seqs:
         return 1.0
     k = seqs[0][0].shape[1]
     pr = np.full(k, 1.0 / k) if prior is None else np.asarray(prior, float) / np.sum(prior)
     ordered = sorted((float(t) for t in tempers), reverse=True)
+    best, best_decided = ordered[-1], 0
     for t in ordered:
         decided = wrong = 0
-        for P, y in seqs:
-            dec, _b, _n, _u = run_filter(P, prior=pr, temper=t, floor=floor, kappa=kappa)
+        for (P, y), u in zip(seqs, masks):
+            dec, _b, _n, _u = run_filter(P, prior=pr, temper=t, floor=floor, kappa=kappa, unknown=u)
             if dec is not None:
                 decided += 1
                 wrong += int(dec != np.bincount(y).argmax())
-        if decided and wrong <= (1.0 - kappa) * decided + 1e-9:
-            return t
-    return ordered[-1]
+        if decided > best_decided and wrong <= max_wrong * decided + 1e-9:
+            best, best_decided = t, decided
+    return best
 
 
 class PresenceGate:
@@ -242,11 +265,13 @@ class PresenceGate:
     reading from the empty probe's (room light only): it reflects the probe's lamp
     (diffusely or as a glint), shadows the room light, or both. So the gate keeps the empty
     probe's reflectance as its signature (:meth:`learn_empty`: a reading with nothing in
-    view, e.g. at the start of a trial with the fingers open) and calls an object in view
-    when the reading departs from it by ``min_change`` (median absolute difference over
-    ``band_nm``, reflectance units) or its level changes by more than ``min_ratio`` either
-    way. Without a signature it falls back to the level rule: median reflectance over
-    ``band_nm`` >= ``min_level``. Called as ``gate(wavelengths (n,), reflectance (n,)) ->
+    view, e.g. at HOME or PRE-GRASP with the fingers open; one signature per ``key``, so the
+    room seen from HOME and from 100 mm above an object are both "empty") and calls an
+    object in view when the reading departs from *every* signature by ``min_change``
+    (median absolute difference over ``band_nm``, reflectance units) or its level changes
+    by more than ``min_ratio`` either way. Without a signature it falls back to the level
+    rule: median reflectance over ``band_nm`` >= ``min_level``. Called as ``gate(wavelengths
+    (n,), reflectance (n,)) ->
     bool``; NaN pixels are ignored.
     """
 
@@ -264,7 +289,7 @@ class PresenceGate:
         self.min_level = float(min_level)
         self.min_change = float(min_change)
         self.min_ratio = float(min_ratio)
-        self.empty: np.ndarray | None = None
+        self.signatures: dict[str, np.ndarray] = {}
         self._cache: tuple[int, np.ndarray] | None = None
 
     def _mask(self, wavelengths: np.ndarray) -> np.ndarray:
@@ -274,9 +299,26 @@ class PresenceGate:
             self._cache = (key, (wl >= self.band_nm[0]) & (wl <= self.band_nm[1]))
         return self._cache[1]
 
-    def learn_empty(self, wavelengths: np.ndarray, reflectance: np.ndarray) -> None:
-        """Remember ``reflectance`` (n,) as the empty probe's (nothing in view)."""
-        self.empty = np.array(reflectance, dtype=np.float64)[self._mask(wavelengths)]
+    def learn_empty(
+        self, wavelengths: np.ndarray, reflectance: np.ndarray, key: str = "empty"
+    ) -> None:
+        """Remember ``reflectance`` (n,) as the empty probe's (nothing in view) under ``key``
+        (e.g. the grasp phase it was read in; a new reading replaces the key's old one)."""
+        self.signatures[str(key)] = np.array(reflectance, dtype=np.float64)[self._mask(wavelengths)]
+
+    @property
+    def empty(self) -> np.ndarray | None:
+        """The last learnt empty signature (band pixels), None before any."""
+        return next(reversed(self.signatures.values())) if self.signatures else None
+
+    def _departs(self, vals: np.ndarray, empty: np.ndarray) -> bool:
+        ok = np.isfinite(vals) & np.isfinite(empty)
+        if ok.sum() < 4:
+            return False
+        diff = float(np.median(np.abs(vals[ok] - empty[ok])))
+        e, v = float(np.mean(empty[ok])), float(np.mean(vals[ok]))
+        ratio = abs(v - e) / max(abs(e), 1e-6)
+        return diff >= self.min_change or ratio >= self.min_ratio
 
     def level(self, wavelengths: np.ndarray, reflectance: np.ndarray) -> float:
         """Median reflectance in the band (NaN when no pixel there is usable)."""
@@ -286,13 +328,8 @@ class PresenceGate:
 
     def __call__(self, wavelengths: np.ndarray, reflectance: np.ndarray) -> bool:
         vals = np.asarray(reflectance, dtype=np.float64)[self._mask(wavelengths)]
-        if self.empty is None or self.empty.shape != vals.shape:
+        sigs = [e for e in self.signatures.values() if e.shape == vals.shape]
+        if not sigs:
             level = vals[np.isfinite(vals)]
             return bool(level.size >= 4 and np.median(level) >= self.min_level)
-        ok = np.isfinite(vals) & np.isfinite(self.empty)
-        if ok.sum() < 4:
-            return False
-        diff = float(np.median(np.abs(vals[ok] - self.empty[ok])))
-        e, v = float(np.mean(self.empty[ok])), float(np.mean(vals[ok]))
-        ratio = abs(v - e) / max(abs(e), 1e-6)
-        return bool(diff >= self.min_change or ratio >= self.min_ratio)
+        return all(self._departs(vals, e) for e in sigs)

@@ -11,7 +11,7 @@ classification never slows acquisition. The worker, for each spectrum:
    classified and the belief is left as it is;
 3. resamples the reflectance onto the model's wavelength axis when the axes differ, asks the
    model for class probabilities (``LiveClassifier.predict_proba_one``) and updates the
-   Bayes filter (uniform prior at trial start, floored likelihoods with the model's
+   Bayes filter (the training prior at trial start, floored likelihoods with the model's
    training prior divided out and its fitted temper applied, spectra the model's open set
    calls unknown left out - mostly unknown: the snapshot's ``unknown`` -, decision once one
    class passes ``kappa`` or after ``max_samples`` updates);
@@ -20,20 +20,24 @@ classification never slows acquisition. The worker, for each spectrum:
    recording control for whatever recording runs), which stores it with the model's id in
    the trial in force when the spectrum arrived.
 
-The gate (documented choice). By default an object is in view when the mean reflectance
-over 780-1000 nm reaches ``min_level`` (0.1). With nothing near the probe, the reading is
-room light only (the overhead LED), which has almost nothing beyond 750 nm (reflectance
-~0.01 there on the simulated rig), while an object under the probe's halogen lamp returns
-0.1-0.8 from about 40 mm to the 10 mm grasp distance: the NIR level is the probe distance
-made visible in the spectrum, on the real rig as on the simulated one, with no robot state
-needed. When a phase lookup is set (``phases=``, a
+The gate (documented choice). The default is :class:`~.bayes.PresenceGate`: an object is in
+view when the reading departs from the *empty probe's* (room light only) - it reflects the
+probe's lamp, diffusely or as a glint, or shadows the room light. That sees bare metal,
+glass and clear plastic, which reflect as little diffuse light as the empty probe
+(SLURP: aluminium and steel ~0.01-0.02, glass and PET ~0.02-0.04 - the NIR-level rule
+:class:`SignalGate` missed all of the metal and most of the glass). The empty readings are
+learnt from the spectra of the HOME and PRE_GRASP phases (fingers open, nothing between
+them: the probe sees the room; one signature each, an object must depart from both) when a
+phase lookup is set, or on request (:meth:`learn_empty`: the next spectrum). Until it has one the gate uses the level rule: median reflectance over
+450-1000 nm >= ``min_level`` (0.1; the empty probe reads ~0.01 on the simulated rig, 100 mm
+above an object ~0.03, an object under the lamp 0.1-0.8). When a phase lookup is set (``phases=``, a
 :class:`~spectrogui.core.session.timeline.PhaseLookup` such as the recording's
 :class:`~spectrogui.core.session.timeline.TrialTimeline`), each spectrum's grasp phase is
 looked up by the spectrum's own arrival time ``t_ns``, never "the phase now" (the worker may
 run behind the reader thread), and when it has one, updates are further limited to the
 phases CLOSE..RELEASE; a spectrum outside any grasp phase is left to the spectral gate.
 
-Trial start (uniform prior again): :meth:`on_trial_start` (call it when a trial starts or
+Trial start (the prior again): :meth:`on_trial_start` (call it when a trial starts or
 the sequence enters CLOSE); with a phase lookup the engine also resets by itself at the
 start of the trial a spectrum arrived in, when that trial started after the current belief
 did. Spectra taken before the reset (device timestamp where there is one, else hub arrival)
@@ -59,6 +63,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from spectrogui.core.acquisition.hub import GRIPPER, SPECTRUM, AcquisitionHub, Sample
+from spectrogui.core.model.bayes import PresenceGate
 from spectrogui.core.session.predictions import LivePrediction, ModelRecord, PredictionSink
 from spectrogui.core.session.timeline import PhaseLookup
 from spectrogui.core.spectra.spectrum import SpectrumError
@@ -75,11 +80,16 @@ __all__ = [
     "LatencyStats",
     "SignalGate",
     "CLASSIFY_PHASES",
+    "EMPTY_PHASES",
     "STATES",
 ]
 
 #: Grasp phases whose spectra update the belief when a phase lookup is set.
 CLASSIFY_PHASES = frozenset({"CLOSE", "LIFT", "HOLD", "LOWER", "RELEASE"})
+#: Grasp phases whose spectra the default gate learns as the empty probe's reading (HOME,
+#: and 100 mm above the object with the fingers open: the probe sees the room, not the
+#: object), one signature per phase.
+EMPTY_PHASES = frozenset({"HOME", "PRE_GRASP"})
 #: Every value of :attr:`LiveSnapshot.state`.
 STATES = ("stopped", "no model", "needs calibration", "waiting", "classifying", "decided", "error")
 
@@ -218,7 +228,9 @@ class LiveClassification:
     a :class:`PredictionSink` that stores each prediction (None: not stored). ``phases``: a
     :class:`PhaseLookup` (the trial timeline) giving each spectrum's grasp phase and trial
     by its arrival time (None: the spectral gate alone, resets by hand only).
-    ``gate``: ``gate(wavelengths, reflectance) -> bool``, default :class:`SignalGate`.
+    ``gate``: ``gate(wavelengths, reflectance) -> bool``, default
+    :class:`~.bayes.PresenceGate` (its level rule at ``min_level`` 0.1 until it has the
+    empty probe's reading: see the module docstring).
     ``floor``,
     ``kappa``, ``max_samples``: the Bayes filter's. ``queue_size``: spectra waiting at
     most. ``history_len``: belief history kept per trial. ``top_k``: classes in the
@@ -252,7 +264,8 @@ class LiveClassification:
         self.hub = hub
         self._calibration_source = calibration
         self._sink = predictions
-        self.gate = gate if gate is not None else SignalGate()
+        self.gate = gate if gate is not None else PresenceGate(min_level=0.1)
+        self._learn_next = False
         self._phases = phases
         self.floor, self.kappa, self.max_samples = float(floor), float(kappa), int(max_samples)
         self.history_len = int(history_len)
@@ -393,7 +406,10 @@ class LiveClassification:
             if min_level is not None:
                 if not float(min_level) > 0:
                     raise ValueError(f"in-view level must be above 0, got {min_level}.")
-                if isinstance(self.gate, SignalGate) and self.gate.min_level != min_level:
+                if (
+                    isinstance(self.gate, (SignalGate, PresenceGate))
+                    and self.gate.min_level != min_level
+                ):
                     self.gate.min_level = float(min_level)
                     changed = True
             if changed:
@@ -404,6 +420,11 @@ class LiveClassification:
                 if self._state == "decided":
                     self._set_state("waiting")
             self._bump()
+
+    def learn_empty(self) -> None:
+        """The next spectrum is the empty probe's (nothing between the fingers): the default
+        gate calls an object in view when a reading departs from it (any thread)."""
+        self._learn_next = True
 
     def set_phase_lookup(self, phases: PhaseLookup | None) -> None:
         """Look each spectrum's grasp phase and trial up in ``phases`` from now on (None:
@@ -425,7 +446,7 @@ class LiveClassification:
 
     # -- trial boundaries (any thread) ---------------------------------------------------------
     def reset(self, t_ns: int | None = None) -> None:
-        """Start a new belief (uniform prior) now, or at ``t_ns`` (monotonic ns): spectra that
+        """Start a new belief (the model's training prior) now, or at ``t_ns`` (monotonic ns): spectra that
         arrived earlier no longer update it. Clears the decision."""
         with self._lock:
             self._clear_trial(time.monotonic_ns() if t_ns is None else int(t_ns))
@@ -484,7 +505,9 @@ class LiveClassification:
         self._hist_n = 0
         self._last_in_view_ns = None
         if k:
-            self._append_history(0.0, np.full(k, 1.0 / k))  # the history starts at the prior
+            prior = getattr(self._model, "class_prior", None)
+            start = np.full(k, 1.0 / k) if prior is None else np.asarray(prior, float)
+            self._append_history(0.0, start / start.sum())  # the history starts at the prior
 
     # -- the hub's callback (reader thread): enqueue only ----------------------------------
     def _on_sample(self, sample: Sample) -> None:
@@ -585,12 +608,15 @@ class LiveClassification:
                 self._set_state("needs calibration", str(err))
                 return
             wl = self.hub.wavelengths
-            if isinstance(self.gate, SignalGate):
-                self._level = self.gate.level(wl, refl)
-                seen = bool(np.isfinite(self._level) and self._level >= self.gate.min_level)
-            else:
-                seen = bool(self.gate(wl, refl))
             phase = None if phases is None else phases.phase_at(sample.t_ns)
+            learn = getattr(self.gate, "learn_empty", None)
+            if learn is not None and (self._learn_next or phase in EMPTY_PHASES):
+                # the empty probe's reading: what "in view" departs from
+                learn(wl, refl, "manual" if self._learn_next else phase)
+                self._learn_next = False
+            level = getattr(self.gate, "level", None)
+            self._level = float(level(wl, refl)) if level is not None else float("nan")
+            seen = bool(self.gate(wl, refl))
             in_phase = phase is None or phase in CLASSIFY_PHASES
             if not seen and self._released:
                 self._released = False  # the probe saw nothing: a new approach may start
@@ -681,9 +707,18 @@ class LiveClassification:
             return "The object left the view: waiting for the next one."
         if not in_phase:
             return OUT_OF_PHASE
-        if not seen and isinstance(self.gate, SignalGate):
-            return BELOW_LEVEL.format(level=self.gate.min_level)
+        if not seen and not np.isnan(self._level_rule()):
+            return BELOW_LEVEL.format(level=self._level_rule())
         return _MESSAGES["waiting"]
+
+    def _level_rule(self) -> float:
+        """The in-view level the gate decides by now (NaN when it does not: a presence gate
+        that has learnt the empty probe decides by change from it, not by level)."""
+        if isinstance(self.gate, SignalGate) or (
+            isinstance(self.gate, PresenceGate) and not self.gate.signatures
+        ):
+            return float(self.gate.min_level)
+        return float("nan")
 
     def _on_model_axis(self, wl: np.ndarray, refl: np.ndarray) -> np.ndarray:
         """The reflectance on the model's wavelength axis (interpolated when they differ)."""
@@ -812,7 +847,7 @@ class LiveClassification:
                 out_of_view=self._out_of_view,
                 released=self._ended,
                 level=self._level,
-                min_level=self.gate.min_level if isinstance(self.gate, SignalGate) else np.nan,
+                min_level=self._level_rule(),
             )
             self._snapshot_cache = snap
             return snap
