@@ -44,7 +44,7 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor, as_completed
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
@@ -69,6 +69,7 @@ from spectrogui.core.model.estimators import (
 from spectrogui.core.model.nmf import Compressed, fit_nmf, ls_projection
 from spectrogui.core.model.openset import OpenSet, calibrate_threshold, relative_residual
 from spectrogui.core.model.results import ResultRow, TrainingResult
+from spectrogui.core.model.sweep import SEARCHES, SweepCancelled, run_sweep, thin_rows
 from spectrogui.core.model.trained import TrainedModel, row_hashes
 
 __all__ = [
@@ -114,6 +115,14 @@ class TrainingConfig:
     tab search all five). ``baselines``: also measure the plain baselines (the CLI and the
     training tab always do).
     ``kappa``: the Bayes filter's decision belief for the held-out trial figures.
+    ``search``: ``"halving"`` (successive halving, the default) or ``"exhaustive"`` (every
+    candidate on every fold), see :mod:`.sweep`; ``halving_factor``: candidates kept per
+    rung (1 in this many) and growth of the rows; ``halving_min_rows``: fitting spectra in
+    the first rung (None: 10 per class); ``nystroem_above``: rank RBF SVMs on a Nystroem
+    kernel approximation when a fit has more spectra than this.
+    ``cluster``: run the search on Dask (:mod:`.cluster`): a scheduler address
+    (``tcp://host:8786``), ``"local"`` (a ``distributed.LocalCluster`` of ``n_jobs``
+    worker processes) or a ``distributed.Client``; None: ``n_jobs`` threads here.
     """
 
     models: tuple[str, ...] = NMF_MODELS
@@ -132,6 +141,11 @@ class TrainingConfig:
     preprocessings: tuple[str, ...] = ("mean",)
     baselines: bool = False
     kappa: float = 0.95
+    search: str = "halving"
+    halving_factor: float = 3.0
+    halving_min_rows: int | None = None
+    nystroem_above: int = 4000
+    cluster: Any = None
 
     def resolved_grids(self) -> dict[str, dict[str, list]]:
         """The grid of every selected model."""
@@ -157,6 +171,10 @@ class TrainingConfig:
             "preprocessings": list(self.preprocessings),
             "baselines": self.baselines,
             "kappa": self.kappa,
+            "search": self.search,
+            "halving_factor": self.halving_factor,
+            "halving_min_rows": self.halving_min_rows,
+            "nystroem_above": self.nystroem_above,
         }
 
     def validate(self) -> None:
@@ -170,6 +188,12 @@ class TrainingConfig:
             raise TrainingError("NMF components must be whole numbers of at least 1.")
         if int(self.folds) < 2:
             raise TrainingError(f"cross-validation needs at least 2 folds, got {self.folds}.")
+        if self.search not in SEARCHES:
+            raise TrainingError(
+                f"search must be one of {', '.join(SEARCHES)}, got {self.search!r}."
+            )
+        if float(self.halving_factor) <= 1.0:
+            raise TrainingError(f"halving factor must be above 1, got {self.halving_factor}.")
         if self.split not in SPLITS:
             raise TrainingError(f"split must be one of {', '.join(SPLITS)}, got {self.split!r}.")
         if not self.preprocessings:
@@ -260,22 +284,6 @@ def cv_folds(
 
 
 # ----------------------------------------------------------------------------- helpers
-def _thin(rows: np.ndarray, y: np.ndarray, max_rows: int | None) -> np.ndarray:
-    """At most ``max_rows`` of ``rows`` (indices), the same fraction of every class,
-    evenly spaced in data order (so every trial keeps some spectra)."""
-    if max_rows is None or rows.size <= max_rows:
-        return rows
-    frac = max_rows / rows.size
-    keep = []
-    for c in np.unique(y[rows]):
-        r = rows[y[rows] == c]
-        n = max(2, int(round(frac * r.size)))
-        keep.append(
-            r[np.unique(np.linspace(0, r.size - 1, min(n, r.size)).round().astype(np.int64))]
-        )
-    return np.sort(np.concatenate(keep))
-
-
 def _standardise(F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     mu = F.mean(axis=0)
     sd = F.std(axis=0)
@@ -310,37 +318,6 @@ def _macro_f1(y_true: np.ndarray, y_pred: np.ndarray, k: int) -> float:
             continue  # class absent from both: not counted
         f1s.append(2 * tp / (2 * tp + fp + fn))
     return float(np.mean(f1s)) if f1s else 0.0
-
-
-def _run_cells(config: TrainingConfig, tasks, cell, cancel: threading.Event):
-    """Run ``cell(task)`` for every (preprocessing, fold, k) task on ``config.n_jobs``
-    threads; returns ({task: H}, {(model, preprocessing, k, param index): [fold
-    accuracies]})."""
-    H_cache: dict[tuple[str, int, int], np.ndarray] = {}
-    cv: dict[tuple[str, str, int, int], list[float]] = {}
-
-    def collect(task, H, scores):
-        H_cache[task] = H
-        prep, _f, k = task
-        for (m, pi), s in scores.items():
-            cv.setdefault((m, prep, k, pi), []).append(s)
-
-    n_jobs = max(1, int(config.n_jobs))
-    if n_jobs == 1:
-        for task in tasks:
-            collect(*cell(task))
-        return H_cache, cv
-    pool = ThreadPoolExecutor(max_workers=n_jobs, thread_name_prefix="train-cv")
-    try:
-        futs = [pool.submit(cell, task) for task in tasks]
-        for fut in as_completed(futs):
-            collect(*fut.result())
-    except BaseException:
-        cancel.set()  # stop the other cells quickly
-        pool.shutdown(wait=True, cancel_futures=True)
-        raise
-    pool.shutdown(wait=True)
-    return H_cache, cv
 
 
 # ----------------------------------------------------------------------------- protocol
@@ -569,132 +546,109 @@ def _train(dataset, config, progress, cancel) -> TrainingResult:
         if not comps and nmf_models:
             raise TrainingError("too few spectra or wavelengths for any NMF size.")
     folds = cv_folds(ytr, gtr, split, config.folds, config.seed)
-    thinned = [_thin(a, ytr, config.search_max_rows) for a, _ in folds]
+    thinned = [thin_rows(a, ytr, config.search_max_rows) for a, _ in folds]
 
-    # one cell = (preprocessing, fold, NMF size); k = 0: the chain's bins (direct models)
-    tasks = [(p, f, k) for p in preps for k in comps for f in range(len(folds))]
-    tasks += [
-        (DIRECT_MODELS[m], f, 0)
-        for m in direct_models
-        for f in range(len(folds))
-        if (DIRECT_MODELS[m], f, 0) not in tasks
-    ]
-    n_fits = sum(len(plists[m]) for m in config.models)
-    total = len(tasks) * (1.0 + n_fits) + len(config.models) * (len(folds) + 3) + 6
-    prog = _Progress(progress, total)
+    n_final = len(config.models) * (len(folds) + 3) + 6
+    if config.baselines:
+        n_final += len(BASELINES)
+    # the search is ~90 % of the work on the bar; refits, calibration and tests the rest
+    search_share = 0.9
+    prog = _Progress(progress, n_final / (1.0 - search_share))
     prog.step(0.0, "preparing")
     rank = min(60, (max(comps) if comps else 10) + 25)
     compressed: dict[tuple[str, int], Compressed] = {}
+    compressed_lock = threading.Lock()
 
     def compressed_for(prep: str, f: int) -> Compressed:
-        key = (prep, f)
-        if key not in compressed:  # built before the threads start (see below)
-            a = folds[f][0]
-            compressed[key] = Compressed(
-                np.maximum(Zs[prep][tr][a], 0.0),
-                rank=rank,
-                max_rows=config.nmf_max_rows,
-                seed=config.seed,
-            )
-        return compressed[key]
-
-    for p, f, k in tasks:
-        if k:
-            compressed_for(p, f)
+        with compressed_lock:
+            key = (prep, f)
+            if key not in compressed:
+                a = folds[f][0]
+                compressed[key] = Compressed(
+                    np.maximum(Zs[prep][tr][a], 0.0),
+                    rank=rank,
+                    max_rows=config.nmf_max_rows,
+                    seed=config.seed,
+                )
+            return compressed[key]
 
     def on_cancel():
         raise TrainingCancelled("training cancelled")
 
-    def projection(prep: str, f: int, k: int) -> tuple[np.ndarray, np.ndarray]:
-        if k == 0:
-            H = np.eye(chains[prep].n_out)
-            return H, H
-        H = fit_nmf(
-            compressed_for(prep, f),
-            k,
-            max_iter=config.nmf_max_iter,
-            seed=config.seed,
-            cancel=cancel,
-            on_cancel=on_cancel,
-        )
-        return H, ls_projection(H)
+    def search_progress(frac: float, message: str) -> None:
+        if progress is not None:
+            with prog.lock:
+                prog.done = frac * search_share * prog.total
+            progress(min(1.0, frac * search_share), message)
 
-    def cell(task):
-        prep, f, k = task
-        a, v = folds[f]
-        check()
-        Ztr = Zs[prep][tr]
-        H, A = projection(prep, f, k)
-        a_fit = thinned[f]
-        Fa = Ztr[a_fit] @ A.T
-        Fv = Ztr[v] @ A.T
-        mu, sd = _standardise(Fa)
-        Fa = (Fa - mu) / sd
-        Fv = (Fv - mu) / sd
-        prog.step(1.0, f"{prep}: {'bins' if k == 0 else f'NMF {k}'}, fold {f + 1}")
-        scores = {}
-        for m in config.models:
-            if (k == 0) != (m in DIRECT_MODELS) or (k == 0 and DIRECT_MODELS[m] != prep):
-                continue
-            for pi, p in enumerate(plists[m]):
-                check()
-                est = fit_quietly(make_estimator(m, p, config.seed), Fa, ytr[a_fit], guard=False)
-                scores[(m, pi)] = float(np.mean(est.predict(Fv) == ytr[v]))
-                prog.step(1.0, f"{m} {prep} {k} components, fold {f + 1}")
-        return task, H, scores
-
-    limiter = None  # train() runs everything with one BLAS thread
     import warnings
 
     from sklearn.exceptions import ConvergenceWarning
 
-    try:
-        with warnings.catch_warnings():  # once here: worker threads must not touch filters
-            warnings.simplefilter("ignore", ConvergenceWarning)
-            warnings.simplefilter("ignore", UserWarning)
-            warnings.simplefilter("ignore", RuntimeWarning)
-            H_cache, cv = _run_cells(config, tasks, cell, cancel)
-    finally:
-        if limiter is not None:
-            limiter.restore_original_limits()
-    check()
+    from spectrogui.core.model.cluster import open_client
 
-    # -- selection (mean CV accuracy of predict: the decision rule used everywhere) -------
-    curves: dict[str, dict[int, float]] = {}
-    best_cfg: dict[str, tuple[str, int, int, float]] = {}
-    for m in config.models:
-        curves[m] = {}
-        cells = sorted({(p, k) for (mm, p, k, _pi) in cv if mm == m})
-        for p, k in cells:
-            accs = [float(np.mean(cv[(m, p, k, pi)])) for pi in range(len(plists[m]))]
-            pi = int(np.argmax(accs))
-            if k:
-                curves[m][k] = max(curves[m].get(k, 0.0), accs[pi])
-            if m not in best_cfg or accs[pi] > best_cfg[m][3] + 1e-12:
-                best_cfg[m] = (p, k, pi, accs[pi])
+    Z_train = {p: Zs[p][tr] for p in sorted(set(preps) | {DIRECT_MODELS[m] for m in direct_models})}
+    with open_client(config.cluster, config.n_jobs) as client:
+        try:
+            with warnings.catch_warnings():  # once here: worker threads must not touch filters
+                warnings.simplefilter("ignore", ConvergenceWarning)
+                warnings.simplefilter("ignore", UserWarning)
+                warnings.simplefilter("ignore", RuntimeWarning)
+                found = run_sweep(
+                    Z_train,
+                    ytr,
+                    folds,
+                    models=list(config.models),
+                    plists=plists,
+                    preps=preps,
+                    comps=comps,
+                    compressed=compressed_for,
+                    search=config.search,
+                    max_rows=config.search_max_rows,
+                    factor=config.halving_factor,
+                    min_rows=config.halving_min_rows,
+                    n_jobs=config.n_jobs,
+                    seed=config.seed,
+                    nmf_max_iter=config.nmf_max_iter,
+                    nystroem_above=config.nystroem_above,
+                    client=client,
+                    progress=search_progress,
+                    cancel=cancel,
+                )
+        except SweepCancelled:
+            raise TrainingCancelled("training cancelled") from None
+    check()
+    H_cache, curves, best_cfg = found.H, found.curves, found.best
+    notes.append(
+        f"search: {config.search}, {found.fits} fits in "
+        + ", ".join(f"{r['candidates']} x {r['folds']} folds x {r['rows']}" for r in found.rungs)
+        + (f" on {found.workers} Dask workers" if client is not None else "")
+    )
 
     # -- refit, calibrate, test --------------------------------------------------------
     full_H: dict[tuple[str, int], np.ndarray] = {}
+    full_lock = threading.Lock()  # refits run on threads: one NMF per (prep, k)
 
     def full_projection(prep: str, k: int) -> tuple[np.ndarray, np.ndarray]:
         if k == 0:
             H = np.eye(chains[prep].n_out)
             return H, H
-        if (prep, k) not in full_H:
-            comp = Compressed(
-                np.maximum(Zs[prep][tr], 0.0),
-                rank=rank,
-                max_rows=config.nmf_max_rows,
-                seed=config.seed,
-            )
-            full_H[(prep, k)] = fit_nmf(
-                comp,
-                k,
-                max_iter=config.nmf_max_iter,
-                seed=config.seed,
-                cancel=cancel,
-                on_cancel=on_cancel,
-            )
+        with full_lock:
+            if (prep, k) not in full_H:
+                comp = Compressed(
+                    np.maximum(Zs[prep][tr], 0.0),
+                    rank=rank,
+                    max_rows=config.nmf_max_rows,
+                    seed=config.seed,
+                )
+                full_H[(prep, k)] = fit_nmf(
+                    comp,
+                    k,
+                    max_iter=config.nmf_max_iter,
+                    seed=config.seed,
+                    cancel=cancel,
+                    on_cancel=on_cancel,
+                )
         H = full_H[(prep, k)]
         return H, ls_projection(H)
 
@@ -726,7 +680,10 @@ def _train(dataset, config, progress, cancel) -> TrainingResult:
                 Fa = Ztr[thinned[f]] @ A.T
                 mu_f, sd_f = _standardise(Fa)
                 est_f = fit_quietly(
-                    make_estimator(m, params, config.seed), (Fa - mu_f) / sd_f, ytr[thinned[f]]
+                    make_estimator(m, params, config.seed),
+                    (Fa - mu_f) / sd_f,
+                    ytr[thinned[f]],
+                    guard=False,
                 )
                 prog.step(1.0, f"calibrating {m}")
                 present = np.zeros(K, bool)
@@ -744,7 +701,7 @@ def _train(dataset, config, progress, cancel) -> TrainingResult:
         F = Ztr @ A.T
         mu, sd = _standardise(F)
         Fs = (F - mu) / sd
-        est = fit_quietly(make_estimator(m, params, config.seed), Fs, ytr)
+        est = fit_quietly(make_estimator(m, params, config.seed), Fs, ytr, guard=False)
         arrays = compile_estimator(m, est, K)
         temper = 1.0
         if D_oof:
@@ -810,17 +767,56 @@ def _train(dataset, config, progress, cancel) -> TrainingResult:
             out.update(test_accuracy=float("nan"), test_macro_f1=float("nan"))
         return out
 
+    def refit(m: str) -> tuple[TrainedModel, dict[str, Any]]:
+        prep, k, pi, _cv = best_cfg[m]
+        check()
+        model = build(m, prep, k, plists[m][pi], with_oof=True)
+        prog.step(1.0, f"refitting {m}")
+        sc = score(model)
+        prog.step(1.0, f"testing {m}")
+        return model, sc
+
+    def baseline(name: str) -> float:
+        m, prep, k, params = BASELINES[name]
+        check()
+        k = min(k, max_k) if k else 0
+        bm = build(m, prep, k, params, with_oof=False)
+        pred = bm.predict_proba(X[te]).argmax(axis=1)
+        prog.step(1.0, f"baseline {name}")
+        return float(np.mean(pred == y[te]))
+
+    # refits, calibrations and baselines in parallel (the slowest, the MLP, first)
+    jobs = [("model", m) for m in sorted(config.models, key=lambda m: m != "mlp")]
+    if config.baselines and te.size:
+        jobs += [("baseline", name) for name in BASELINES]
+
+    def run_job(job):
+        kind, name = job
+        return refit(name) if kind == "model" else baseline(name)
+
+    with warnings.catch_warnings():  # once here: worker threads must not touch filters
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        warnings.simplefilter("ignore", UserWarning)
+        warnings.simplefilter("ignore", RuntimeWarning)
+        if max(1, int(config.n_jobs)) == 1:
+            done = {job: run_job(job) for job in jobs}
+        else:
+            with ThreadPoolExecutor(int(config.n_jobs), thread_name_prefix="train-fit") as pool:
+                futs = {job: pool.submit(run_job, job) for job in jobs}
+                try:
+                    done = {job: fut.result() for job, fut in futs.items()}
+                except BaseException:
+                    cancel.set()  # stop the other fits quickly
+                    raise
+    check()
+
     models: dict[str, TrainedModel] = {}
     rows: dict[str, ResultRow] = {}
     extra: dict[str, dict[str, Any]] = {}
     for m in config.models:
         prep, k, pi, cv_acc = best_cfg[m]
         params = plists[m][pi]
-        check()
-        model = build(m, prep, k, params, with_oof=True)
-        prog.step(1.0, f"refitting {m}")
-        sc = score(model)
-        prog.step(1.0, f"testing {m}")
+        model, sc = done[("model", m)]
         latency = 0.0
         if config.measure_latency:
             live = model.live_classifier()
@@ -859,15 +855,9 @@ def _train(dataset, config, progress, cancel) -> TrainingResult:
         extra[m] = sc
         prog.step(1.0, f"{m} done")
 
-    baselines: dict[str, float] = {}
-    if config.baselines and te.size:
-        for name, (m, prep, k, params) in BASELINES.items():
-            check()
-            k = min(k, max_k) if k else 0
-            bm = build(m, prep, k, params, with_oof=False)
-            pred = bm.predict_proba(X[te]).argmax(axis=1)
-            baselines[name] = float(np.mean(pred == y[te]))
-            prog.step(1.0, f"baseline {name}")
+    baselines: dict[str, float] = {
+        name: done[(kind, name)] for kind, name in jobs if kind == "baseline"
+    }
 
     table = [rows[m] for m in config.models]
     best = max(table, key=lambda r: (r.cv_accuracy, np.nan_to_num(r.test_accuracy)))
