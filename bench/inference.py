@@ -10,18 +10,28 @@ time:
   ``Pipeline([chain (FunctionTransformer), NMF(10), StandardScaler(), SVC(C=100,
   gamma=0.1, probability=True)])`` and ``pipeline.predict_proba(x[None])`` (the
   conservative baseline in the JSON), and the same with
-  ``CalibratedClassifierCV(SVC(...), cv=3)`` (calibrated as ours is).
+  ``CalibratedClassifierCV(SVC(...), cv=3)`` (calibrated as ours is); almost all of their
+  cost is scikit-learn's one-row ``NMF.transform`` (an iterative solve per spectrum);
+* fair baseline (the headline ratio): what a competent scikit-learn user would deploy,
+  ``Pipeline([chain (FunctionTransformer), fixed linear projection (FunctionTransformer:
+  the trained model's own NMF pseudo-inverse/ridge projection matrix, ``Z @ A.T``),
+  StandardScaler(), SVC(C=100, gamma=0.1)])`` and ``pipeline.decision_function(x[None])``
+  (the SVM decision only: no probabilities, so it does less than ours).
 
     python bench/inference.py [--json] [--n N] [--repeats R]
 
-Prints p50/p99 in microseconds and the p50 ratio (BLAS limited to one thread for both). With --json the last line is one JSON
-object with keys p50_us, p99_us, baseline_p50_us, speedup (and baseline_p99_us).
+Prints p50/p99 in microseconds and the p50 ratios (BLAS limited to one thread for all).
+With --json the last line is one JSON object with keys p50_us, p99_us,
+fair_baseline_p50_us, fair_baseline_p99_us, speedup_vs_fair (against the fixed-projection
+pipeline), baseline_p50_us and speedup (against the SVC(probability=True) NMF pipeline),
+calibrated_baseline_p50_us, calibrated_speedup, load_1min (os.getloadavg()).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 import warnings
@@ -93,10 +103,21 @@ def main() -> int:
             ("svm", SVC(C=100.0, gamma=0.1, probability=True, random_state=0)),
         ]
     )
+    # the fair baseline: the same chain and the trained model's projection matrix, fixed
+    A = model.projection.copy()
+    fair = Pipeline(
+        [
+            ("chain", FunctionTransformer(chain.transform)),
+            ("project", FunctionTransformer(lambda Z: Z @ A.T)),
+            ("scale", StandardScaler()),
+            ("svm", SVC(C=100.0, gamma=0.1, decision_function_shape="ovo")),
+        ]
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
         pipe.fit(ds.X, y)
         plain.fit(ds.X, y)
+        fair.fit(ds.X, y)
     X = test.X
     # BLAS limited to one thread for both sides, as on a live thread: these products are
     # tiny, and idle BLAS workers spinning after the training would steal the 2 cores
@@ -123,8 +144,17 @@ def main() -> int:
         t0 = time.perf_counter()
         plain.predict_proba(x[None, :])
         light.append(time.perf_counter() - t0)
+    fast = []
+    for x in X[:50]:
+        fair.decision_function(x[None, :])
+    for _ in range(args.repeats):
+        for x in X:
+            t0 = time.perf_counter()
+            fair.decision_function(x[None, :])
+            fast.append(time.perf_counter() - t0)
     limiter.restore_original_limits()
     p50, p99 = percentiles(ours)
+    f50, f99 = percentiles(fast)
     c50, c99 = percentiles(base)  # calibrated (CalibratedClassifierCV) pipeline
     b50, b99 = percentiles(light)
     agree = float(np.mean(model.predict_proba(X).argmax(1) == pipe.predict_proba(X).argmax(1)))
@@ -138,12 +168,21 @@ def main() -> int:
         f"({len(ours)} calls)"
     )
     print(
+        f"fair     Pipeline(chain, fixed projection, scaler, SVC).decision_function:   "
+        f"p50 {f50:7.1f} us  p99 {f99:7.1f} us ({len(fast)} calls)"
+    )
+    print(
         f"baseline Pipeline(chain, NMF, scaler, SVC(probability=True)).predict_proba: "
         f"p50 {b50:7.1f} us  p99 {b99:7.1f} us ({len(light)} calls)"
     )
     print(
         f"         same with CalibratedClassifierCV(SVC, cv=3):                   "
         f"p50 {c50:7.1f} us  p99 {c99:7.1f} us ({len(base)} calls)"
+    )
+    fair_agree = float(np.mean(model.predict_proba(X).argmax(1) == fair.predict(X)))
+    print(
+        f"speedup (p50) vs the fair fixed-projection pipeline: {f50 / p50:.1f}x (it agrees "
+        f"with ours on {100 * fair_agree:.1f} % of test spectra; load {os.getloadavg()[0]:.1f})"
     )
     print(
         f"speedup (p50) vs the SVC(probability=True) pipeline: {b50 / p50:.1f}x, vs the "
@@ -156,12 +195,16 @@ def main() -> int:
                 {
                     "p50_us": round(p50, 2),
                     "p99_us": round(p99, 2),
+                    "fair_baseline_p50_us": round(f50, 2),
+                    "fair_baseline_p99_us": round(f99, 2),
+                    "speedup_vs_fair": round(f50 / p50, 2),
                     "baseline_p50_us": round(b50, 2),
                     "baseline_p99_us": round(b99, 2),
                     "speedup": round(b50 / p50, 2),
                     "calibrated_baseline_p50_us": round(c50, 2),
                     "calibrated_speedup": round(c50 / p50, 2),
                     "n_support_vectors": n_sv,
+                    "load_1min": round(os.getloadavg()[0], 2),
                 }
             )
         )

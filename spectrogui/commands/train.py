@@ -54,7 +54,8 @@ def parse_components(text: str) -> tuple[int, ...]:
 
 def add_arguments(parser) -> None:
     """Arguments: DATA..., --out, --models, --split, --preprocessing, --label-column,
-    --group-column, --object-column, --components, --folds, --seed, --json."""
+    --group-column, --object-column, --components, --folds, --seed, --search, --cluster,
+    --json."""
     parser.add_argument(
         "data",
         nargs="+",
@@ -103,6 +104,20 @@ def add_arguments(parser) -> None:
     parser.add_argument("--folds", type=int, default=5, help="CV folds (default 5)")
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     parser.add_argument(
+        "--search",
+        choices=("halving", "exhaustive"),
+        default="halving",
+        help="grid search: successive halving (default: drops hopeless settings after small "
+        "fits) or exhaustive (every setting on every fold)",
+    )
+    parser.add_argument(
+        "--cluster",
+        metavar="ADDRESS",
+        default=None,
+        help="run the grid search on Dask: a scheduler address (tcp://host:8786) or 'local' "
+        "(worker processes on this machine); needs pip install 'spectrogui[cluster]'",
+    )
+    parser.add_argument(
         "--json", action="store_true", help="end with one JSON object summarising the run"
     )
 
@@ -142,7 +157,32 @@ def _out_problem(out) -> str | None:
 
 
 def run(args) -> int:
-    """Load, train, save, print; 0 on success, 1 on bad input."""
+    """Load, train, save, print; 0 on success, 1 on bad input. With ``--cluster`` the
+    Dask client is connected first (a wrong address fails in seconds, before any data is
+    read) and closed at the end."""
+    if not getattr(args, "cluster", None):
+        return _run(args, None)
+    from spectrogui.core.model.cluster import ClusterError, connect
+
+    try:
+        client, local = connect(args.cluster)
+    except ClusterError as err:
+        sys.stderr.write(f"spectrogui train: {err}\n")
+        return 1
+    try:
+        workers = len(client.scheduler_info().get("workers", {}))
+        sys.stderr.write(
+            f"spectrogui train: grid search on the Dask cluster at "
+            f"{client.scheduler.address} ({workers} workers)\n"
+        )
+        return _run(args, client)
+    finally:
+        client.close()
+        if local is not None:
+            local.close()
+
+
+def _run(args, client) -> int:
     import numpy as np
 
     from spectrogui.core.model.dataset import DatasetError, load_dataset
@@ -178,7 +218,12 @@ def run(args) -> int:
     from spectrogui.core.model.chain import PREPROCESSINGS
 
     preps = tuple(args.preprocessing) if args.preprocessing else tuple(PREPROCESSINGS)
-    extra = {"preprocessings": preps, "baselines": True}
+    extra = {
+        "preprocessings": preps,
+        "baselines": True,
+        "search": getattr(args, "search", "halving"),
+        "cluster": client,
+    }
     results = []
     for split in dict.fromkeys(args.split):
         config = TrainingConfig(

@@ -101,23 +101,25 @@ def fit_nmf(
     if not 1 <= k <= min(n, m):
         raise ValueError(f"NMF needs 1 <= components <= min(samples, features), got {k}.")
     W, H = _init(X, k, seed)
-    W = np.maximum(W, _EPS)
+    # W is kept transposed (k, n): every HALS row update then reads contiguous memory
+    Wt = np.ascontiguousarray(np.maximum(W, _EPS).T)
     H = np.maximum(H, _EPS)
+    Yt = np.ascontiguousarray(Y.T)
     for it in range(max_iter):
         if cancel is not None and cancel.is_set() and on_cancel is not None:
             on_cancel()
-        # W update: needs X H^T ~= Y (V^T H^T)
-        XHt = Y @ (V.T @ H.T)
+        # W update: needs (X H^T)^T ~= (H V) Y^T
+        HXt = (H @ V) @ Yt
         HHt = H @ H.T
         for j in range(k):
             hjj = HHt[j, j]
             if hjj <= 0:
                 continue
-            W[:, j] += (XHt[:, j] - W @ HHt[:, j]) / hjj
-            np.maximum(W[:, j], _EPS, out=W[:, j])
+            Wt[j] += (HXt[j] - HHt[j] @ Wt) / hjj
+            np.maximum(Wt[j], _EPS, out=Wt[j])
         # H update: needs W^T X ~= (W^T Y) V^T
-        WtX = (W.T @ Y) @ V.T
-        WtW = W.T @ W
+        WtX = (Wt @ Y) @ V.T
+        WtW = Wt @ Wt.T
         H_old = H.copy()
         for j in range(k):
             wjj = WtW[j, j]
@@ -128,6 +130,7 @@ def fit_nmf(
         delta = np.linalg.norm(H - H_old) / max(np.linalg.norm(H), _EPS)
         if delta < tol and it > 5:
             break
+    W = Wt.T
     scale = H.max(axis=1)
     scale[scale <= 0] = 1.0
     H = H / scale[:, None]
