@@ -116,3 +116,16 @@ def test_the_dask_cluster_chooses_the_same_model_as_the_local_threads():
     for a, b in zip(local.table, remote.table):
         assert (a.model, a.components, a.cv_accuracy) == (b.model, b.components, b.cv_accuracy)
     assert remote.best.test_accuracy == local.best.test_accuracy
+
+
+def test_train_with_an_unreachable_cluster_is_one_clear_line_and_writes_no_model(tmp_path, run_cli):
+    pytest.importorskip("distributed", reason="dask[distributed] is not installed")
+    from tests.test_train_command import one_clear_line, write_csv
+
+    data = write_csv(tmp_path / "d.csv", seed=1)
+    out = tmp_path / "m.sgmodel"
+    # port 9 (discard) on this machine: nothing listens, the connection is refused
+    line = one_clear_line(run_cli("train", data, "--out", out, "--cluster", "127.0.0.1:9"), "train")
+    assert "cannot reach the Dask scheduler at tcp://127.0.0.1:9" in line
+    assert "--cluster local" in line
+    assert not out.exists()
