@@ -23,7 +23,8 @@ time:
 Prints p50/p99 in microseconds and the p50 ratios (BLAS limited to one thread for all).
 With --json the last line is one JSON object with keys p50_us, p99_us,
 fair_baseline_p50_us, fair_baseline_p99_us, speedup_vs_fair (against the fixed-projection
-pipeline), baseline_p50_us and speedup (against the SVC(probability=True) NMF pipeline),
+pipeline, timed interleaved with ours), p50_cpu_us, fair_baseline_p50_cpu_us,
+speedup_vs_fair_cpu (the same from the thread's CPU time per call: robust to load), baseline_p50_us and speedup (against the SVC(probability=True) NMF pipeline),
 calibrated_baseline_p50_us, calibrated_speedup, load_1min (os.getloadavg()).
 """
 
@@ -53,6 +54,9 @@ def main() -> int:
     ap.add_argument("--n", type=int, default=3200, help="training spectra (default 3200)")
     ap.add_argument("--repeats", type=int, default=5, help="passes over the test spectra")
     args = ap.parse_args()
+    from sklearn.exceptions import ConvergenceWarning as _CW
+
+    warnings.simplefilter("ignore", _CW)  # the one-row NMF.transform of the baselines
 
     from sklearn.calibration import CalibratedClassifierCV
     from sklearn.decomposition import NMF
@@ -127,12 +131,24 @@ def main() -> int:
     for x in X[:50]:  # warm up both
         live.predict_proba_one(x)
         pipe.predict_proba(x[None, :])
-    ours, base = [], []
+    # ours and the fair baseline interleaved spectrum by spectrum, so both meet the same
+    # load; wall time (what the live view waits) and the thread's CPU time (what the call
+    # costs, robust on a shared, loaded machine)
+    ours, fast, ours_cpu, fast_cpu = [], [], [], []
+    for x in X[:50]:
+        fair.decision_function(x[None, :])
     for _ in range(args.repeats):
         for x in X:
-            t0 = time.perf_counter()
+            c0, t0 = time.thread_time(), time.perf_counter()
             live.predict_proba_one(x)
-            ours.append(time.perf_counter() - t0)
+            t1, c1 = time.perf_counter(), time.thread_time()
+            fair.decision_function(x[None, :])
+            t2, c2 = time.perf_counter(), time.thread_time()
+            ours.append(t1 - t0)
+            fast.append(t2 - t1)
+            ours_cpu.append(c1 - c0)
+            fast_cpu.append(c2 - c1)
+    base = []
     for x in X:
         t0 = time.perf_counter()
         pipe.predict_proba(x[None, :])
@@ -144,17 +160,11 @@ def main() -> int:
         t0 = time.perf_counter()
         plain.predict_proba(x[None, :])
         light.append(time.perf_counter() - t0)
-    fast = []
-    for x in X[:50]:
-        fair.decision_function(x[None, :])
-    for _ in range(args.repeats):
-        for x in X:
-            t0 = time.perf_counter()
-            fair.decision_function(x[None, :])
-            fast.append(time.perf_counter() - t0)
     limiter.restore_original_limits()
     p50, p99 = percentiles(ours)
     f50, f99 = percentiles(fast)
+    pc50, _ = percentiles(ours_cpu)
+    fc50, _ = percentiles(fast_cpu)
     c50, c99 = percentiles(base)  # calibrated (CalibratedClassifierCV) pipeline
     b50, b99 = percentiles(light)
     agree = float(np.mean(model.predict_proba(X).argmax(1) == pipe.predict_proba(X).argmax(1)))
@@ -181,8 +191,10 @@ def main() -> int:
     )
     fair_agree = float(np.mean(model.predict_proba(X).argmax(1) == fair.predict(X)))
     print(
-        f"speedup (p50) vs the fair fixed-projection pipeline: {f50 / p50:.1f}x (it agrees "
-        f"with ours on {100 * fair_agree:.1f} % of test spectra; load {os.getloadavg()[0]:.1f})"
+        f"speedup (p50) vs the fair fixed-projection pipeline: {f50 / p50:.1f}x wall, "
+        f"{fc50 / pc50:.1f}x CPU (p50 CPU per call: ours {pc50:.1f} us, fair {fc50:.1f} us; "
+        f"it agrees with ours on {100 * fair_agree:.1f} % of test spectra; load "
+        f"{os.getloadavg()[0]:.1f})"
     )
     print(
         f"speedup (p50) vs the SVC(probability=True) pipeline: {b50 / p50:.1f}x, vs the "
@@ -198,6 +210,9 @@ def main() -> int:
                     "fair_baseline_p50_us": round(f50, 2),
                     "fair_baseline_p99_us": round(f99, 2),
                     "speedup_vs_fair": round(f50 / p50, 2),
+                    "p50_cpu_us": round(pc50, 2),
+                    "fair_baseline_p50_cpu_us": round(fc50, 2),
+                    "speedup_vs_fair_cpu": round(fc50 / pc50, 2),
                     "baseline_p50_us": round(b50, 2),
                     "baseline_p99_us": round(b99, 2),
                     "speedup": round(b50 / p50, 2),

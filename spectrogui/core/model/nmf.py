@@ -76,6 +76,37 @@ def _init(X: np.ndarray, k: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(W, dtype=np.float64), np.asarray(H, dtype=np.float64)
 
 
+def _init_compressed(comp: Compressed, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """NNDSVDa initialisation (as :func:`_init`) from the compression's exact top singular
+    vectors: ``X V = U S`` (``V`` are eigenvectors of ``X^T X``), so no randomized SVD of
+    ``X`` is needed. NNDSVD does not depend on the singular vectors' signs."""
+    X, V, Y = comp.X, comp.V, comp.Y
+    S = np.sqrt(np.einsum("ij,ij->j", Y[:, :k], Y[:, :k]))
+    U = Y[:, :k] / np.maximum(S, _EPS)
+    Vt = V[:, :k].T
+    W = np.zeros((X.shape[0], k))
+    H = np.zeros((k, X.shape[1]))
+    W[:, 0] = np.sqrt(S[0]) * np.abs(U[:, 0])
+    H[0] = np.sqrt(S[0]) * np.abs(Vt[0])
+    for j in range(1, k):
+        x, y = U[:, j], Vt[j]
+        x_p, y_p = np.maximum(x, 0), np.maximum(y, 0)
+        x_n, y_n = np.maximum(-x, 0), np.maximum(-y, 0)
+        xp, yp, xn, yn = (float(np.linalg.norm(a)) for a in (x_p, y_p, x_n, y_n))
+        m_p, m_n = xp * yp, xn * yn
+        if m_p > m_n:
+            u, v, sigma = x_p / max(xp, _EPS), y_p / max(yp, _EPS), m_p
+        else:
+            u, v, sigma = x_n / max(xn, _EPS), y_n / max(yn, _EPS), m_n
+        lbd = np.sqrt(S[j] * sigma)
+        W[:, j] = lbd * u
+        H[j] = lbd * v
+    avg = X.mean()
+    W[W < 1e-6] = avg
+    H[H < 1e-6] = avg
+    return W, H
+
+
 def fit_nmf(
     data: Compressed | np.ndarray,
     k: int,
@@ -100,7 +131,7 @@ def fit_nmf(
     k = int(k)
     if not 1 <= k <= min(n, m):
         raise ValueError(f"NMF needs 1 <= components <= min(samples, features), got {k}.")
-    W, H = _init(X, k, seed)
+    W, H = _init_compressed(comp, k) if k <= V.shape[1] else _init(X, k, seed)
     # W is kept transposed (k, n): every HALS row update then reads contiguous memory
     Wt = np.ascontiguousarray(np.maximum(W, _EPS).T)
     H = np.maximum(H, _EPS)
