@@ -177,6 +177,7 @@ def main() -> int:
         help="simulated integration time: shorter = noisier spectra (default 1 ms)",
     )
     ap.add_argument("--components", default="2-20", help="NMF sizes for every run (default 2-20)")
+    ap.add_argument("--skip-baselines", action="store_true", help="ours (and exhaustive) only")
     ap.add_argument("--skip-exhaustive", action="store_true", help="no exhaustive reference")
     args = ap.parse_args()
 
@@ -228,78 +229,91 @@ def main() -> int:
 
     ours_clock, ours = run_ours("halving")
 
-    # -- the same split, folds and fitting rows for the plain baselines -----------------
-    index = {c: i for i, c in enumerate(ds.classes)}
-    y = np.array([index[c] for c in ds.y])
-    _protocol, units, _notes = resolve_split("trial", ds)
-    tr, te = split_indices(y, units, "trial", cfg.test_size, cfg.seed)
-    folds = cv_folds(y[tr], units[tr], "trial", cfg.folds, cfg.seed)
-    cv = [(thin_rows(a, y[tr], cfg.search_max_rows), v) for a, v in folds]
-    chain = (cfg.chain or ChainConfig()).fit(ds.X[tr], ds.wavelengths)
-    Zb = np.maximum(chain.transform(ds.X), 0.0)  # sklearn's NMF refuses tiny negatives
-    grids = cfg.resolved_grids()
-    plists = {m: param_list(grids[m]) for m in cfg.models}
-    comps = sorted(cfg.components)
-    ks = comps
-    scale = 1.0
-    if 0 < args.baseline_ks < len(comps):
-        pick = np.unique(np.linspace(0, len(comps) - 1, args.baseline_ks).round().astype(int))
-        ks = [comps[i] for i in pick]
-        scale = len(comps) / len(ks)
-        print(
-            f"fair baselines on {len(ks)} of {len(comps)} component counts {ks}: their "
-            f"times are scaled by {scale:.2f} (an estimate)",
-            flush=True,
-        )
-
-    def test_accuracy(found) -> tuple[str, float]:
-        m = max(found, key=lambda m: found[m].best_score_)
-        return m, float(np.mean(found[m].predict(Zb[te]) == y[te]))
-
-    results = {}
-    with tempfile.TemporaryDirectory(prefix="bench-training-") as cache:
-        for kind, label in (("grid", "gridsearch+memory"), ("halving", "halving gridsearch")):
-            print(f"{label}: {len(cfg.models)} GridSearchCVs, n_jobs={args.jobs}", flush=True)
-            clock, found = sklearn_search(
-                kind, Zb[tr], y[tr], cv, cfg.models, plists, ks, args.jobs, cfg.seed, cache
-            )
-            m, acc = test_accuracy(found)
-            results[label] = (clock.wall * scale, clock.cpu_s * scale, acc, clock.load)
+    def run_baselines():
+        """``(results {label: (wall, cpu, test accuracy, load)}, raw-pixel seconds)``."""
+        # the same split, folds and fitting rows for the plain baselines -----------------
+        index = {c: i for i, c in enumerate(ds.classes)}
+        y = np.array([index[c] for c in ds.y])
+        _protocol, units, _notes = resolve_split("trial", ds)
+        tr, te = split_indices(y, units, "trial", cfg.test_size, cfg.seed)
+        folds = cv_folds(y[tr], units[tr], "trial", cfg.folds, cfg.seed)
+        cv = [(thin_rows(a, y[tr], cfg.search_max_rows), v) for a, v in folds]
+        chain = (cfg.chain or ChainConfig()).fit(ds.X[tr], ds.wavelengths)
+        Zb = np.maximum(chain.transform(ds.X), 0.0)  # sklearn's NMF refuses tiny negatives
+        grids = cfg.resolved_grids()
+        plists = {m: param_list(grids[m]) for m in cfg.models}
+        comps = sorted(cfg.components)
+        ks = comps
+        scale = 1.0
+        if 0 < args.baseline_ks < len(comps):
+            pick = np.unique(np.linspace(0, len(comps) - 1, args.baseline_ks).round().astype(int))
+            ks = [comps[i] for i in pick]
+            scale = len(comps) / len(ks)
             print(
-                f"{label}: {clock.wall * scale:.1f} s wall, {clock.cpu_s * scale:.1f} s CPU"
-                f"{' (scaled estimate)' if scale != 1 else ''}, load {clock.load:.1f}; "
-                f"chose {m}, test accuracy {100 * acc:.2f} %",
+                f"fair baselines on {len(ks)} of {len(comps)} component counts {ks}: their "
+                f"times are scaled by {scale:.2f} (an estimate)",
                 flush=True,
             )
 
-    # -- raw pixels: estimated from a few timed fits -------------------------------------
-    cols = np.isfinite(ds.X[tr]).all(axis=0)
-    Xr = np.clip(ds.X[tr][:, cols], 0, None)
-    rng = np.random.default_rng(0)
-    raw_total = 0.0
-    n_raw = 0
-    for m in cfg.models:
-        n_fits = len(plists[m]) * len(comps) * len(folds)
-        times = []
-        for k in sorted(rng.choice(comps, size=args.raw_samples, replace=False).tolist()):
-            p = plists[m][int(rng.integers(len(plists[m])))]
-            times.append(raw_fit_seconds(Xr, y[tr], cv, m, p, int(k), cfg.seed))
-            print(f"  raw pixels {m} k={k} {p}: {times[-1]:.1f} s", flush=True)
-        raw_total += float(np.mean(times)) * n_fits
-        n_raw += n_fits
-    raw_seconds = raw_total / max(1, args.jobs)
-    print(
-        f"raw-pixel GridSearchCV ({Xr.shape[1]} columns, no memory): {n_raw} fits, "
-        f"ESTIMATED from {args.raw_samples} timed fits per estimator: {raw_seconds:.0f} s "
-        f"on {args.jobs} workers",
-        flush=True,
-    )
+        def test_accuracy(found) -> tuple[str, float]:
+            m = max(found, key=lambda m: found[m].best_score_)
+            return m, float(np.mean(found[m].predict(Zb[te]) == y[te]))
+
+        results = {}
+        with tempfile.TemporaryDirectory(prefix="bench-training-") as cache:
+            for kind, label in (("grid", "gridsearch+memory"), ("halving", "halving gridsearch")):
+                print(f"{label}: {len(cfg.models)} GridSearchCVs, n_jobs={args.jobs}", flush=True)
+                clock, found = sklearn_search(
+                    kind, Zb[tr], y[tr], cv, cfg.models, plists, ks, args.jobs, cfg.seed, cache
+                )
+                m, acc = test_accuracy(found)
+                results[label] = (clock.wall * scale, clock.cpu_s * scale, acc, clock.load)
+                print(
+                    f"{label}: {clock.wall * scale:.1f} s wall, {clock.cpu_s * scale:.1f} s CPU"
+                    f"{' (scaled estimate)' if scale != 1 else ''}, load {clock.load:.1f}; "
+                    f"chose {m}, test accuracy {100 * acc:.2f} %",
+                    flush=True,
+                )
+
+        # -- raw pixels: estimated from a few timed fits -------------------------------------
+        cols = np.isfinite(ds.X[tr]).all(axis=0)
+        Xr = np.clip(ds.X[tr][:, cols], 0, None)
+        rng = np.random.default_rng(0)
+        raw_total = 0.0
+        n_raw = 0
+        for m in cfg.models:
+            n_fits = len(plists[m]) * len(comps) * len(folds)
+            times = []
+            for k in sorted(rng.choice(comps, size=args.raw_samples, replace=False).tolist()):
+                p = plists[m][int(rng.integers(len(plists[m])))]
+                times.append(raw_fit_seconds(Xr, y[tr], cv, m, p, int(k), cfg.seed))
+                print(f"  raw pixels {m} k={k} {p}: {times[-1]:.1f} s", flush=True)
+            raw_total += float(np.mean(times)) * n_fits
+            n_raw += n_fits
+        raw_seconds = raw_total / max(1, args.jobs)
+        print(
+            f"raw-pixel GridSearchCV ({Xr.shape[1]} columns, no memory): {n_raw} fits, "
+            f"ESTIMATED from {args.raw_samples} timed fits per estimator: {raw_seconds:.0f} s "
+            f"on {args.jobs} workers",
+            flush=True,
+        )
+
+        return results, raw_seconds, ks, scale
+
+    results, raw_seconds, ks, scale = ({}, float("nan"), [], 1.0)
+    if not args.skip_baselines:
+        results, raw_seconds, ks, scale = run_baselines()
 
     # the accuracy reference last: the speed figures above are printed even if it is cut short
     exh_clock, exh = (None, None) if args.skip_exhaustive else run_ours("exhaustive")
 
-    fair_name = min(results, key=lambda k: results[k][0])
-    fair = results[fair_name][0]
+    nan = float("nan")
+    fair_name = min(results, key=lambda k: results[k][0]) if results else None
+    fair, fair_cpu = results[fair_name][:2] if results else (nan, nan)
+
+    def res(label: str, i: int):
+        return round(results[label][i], 2) if label in results else None
+
     ours_s = ours_clock.wall
     print()
     print(f"{'run':<24}{'wall s':>10}{'CPU s':>10}{'vs ours':>9}{'test acc %':>12}{'load':>7}")
@@ -317,7 +331,8 @@ def main() -> int:
             )
         )
     rows += [(k, v[0], v[1], v[2], v[3]) for k, v in results.items()]
-    rows.append(("raw-pixel gridsearch*", raw_seconds, float("nan"), float("nan"), float("nan")))
+    if results:
+        rows.append(("raw-pixel gridsearch*", raw_seconds, nan, nan, nan))
     for name, wall, cpu, acc, load in rows:
         print(
             f"{name:<24}{wall:>10.1f}{cpu:>10.1f}{wall / ours_s:>8.1f}x{100 * acc:>12.2f}{load:>7.1f}"
@@ -325,8 +340,14 @@ def main() -> int:
     print("(* estimated from timed fits; every run on the same data, split, folds, grid, jobs)")
     print(
         f"speedup vs the fastest fair baseline ({fair_name}): {fair / ours_s:.1f}x wall, "
-        f"{results[fair_name][1] / max(ours_clock.cpu_s, 1e-9):.1f}x CPU"
+        f"{fair_cpu / max(ours_clock.cpu_s, 1e-9):.1f}x CPU"
     )
+    if exh is not None:
+        print(
+            f"chosen model's test accuracy: halving {100 * ours.best.test_accuracy:.2f} %, "
+            f"exhaustive {100 * exh.best.test_accuracy:.2f} % "
+            f"({100 * (ours.best.test_accuracy - exh.best.test_accuracy):+.2f} points)"
+        )
     if args.json:
         print(
             json.dumps(
@@ -334,27 +355,27 @@ def main() -> int:
                     "seconds": round(ours_s, 2),
                     "cpu_seconds": round(ours_clock.cpu_s, 2),
                     "exhaustive_seconds": round(exh_clock.wall, 2) if exh else None,
-                    "fair_baseline_seconds": round(fair, 2),
+                    "fair_baseline_seconds": round(fair, 2) if results else None,
                     "fair_baseline": fair_name,
-                    "fair_baseline_cpu_seconds": round(results[fair_name][1], 2),
-                    "speedup_vs_fair": round(fair / ours_s, 2),
-                    "speedup_vs_fair_cpu": round(
-                        results[fair_name][1] / max(ours_clock.cpu_s, 1e-9), 2
+                    "fair_baseline_cpu_seconds": round(fair_cpu, 2) if results else None,
+                    "speedup_vs_fair": round(fair / ours_s, 2) if results else None,
+                    "speedup_vs_fair_cpu": (
+                        round(fair_cpu / max(ours_clock.cpu_s, 1e-9), 2) if results else None
                     ),
-                    "gridsearch_memory_seconds": round(results["gridsearch+memory"][0], 2),
-                    "halving_gridsearch_seconds": round(results["halving gridsearch"][0], 2),
+                    "gridsearch_memory_seconds": res("gridsearch+memory", 0),
+                    "halving_gridsearch_seconds": res("halving gridsearch", 0),
                     "baseline_scaled_from_ks": ks if scale != 1 else None,
-                    "raw_gridsearch_seconds": round(raw_seconds, 1),
+                    "raw_gridsearch_seconds": round(raw_seconds, 1) if results else None,
                     "raw_gridsearch_estimated": True,
                     "best_model": ours.best.model,
                     "best_components": ours.best.components,
                     "best_test_accuracy": ours.best.test_accuracy,
                     "exhaustive_test_accuracy": exh.best.test_accuracy if exh else None,
-                    "gridsearch_memory_test_accuracy": results["gridsearch+memory"][2],
-                    "halving_gridsearch_test_accuracy": results["halving gridsearch"][2],
+                    "gridsearch_memory_test_accuracy": res("gridsearch+memory", 2),
+                    "halving_gridsearch_test_accuracy": res("halving gridsearch", 2),
                     "jobs": args.jobs,
                     "n_spectra": int(ds.X.shape[0]),
-                    "load_1min": [round(r[4], 2) for r in rows[:-1]],
+                    "load_1min": [round(r[4], 2) for r in rows if r[4] == r[4]],
                 }
             )
         )
