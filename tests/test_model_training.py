@@ -110,6 +110,20 @@ def test_trial_split_never_puts_a_trial_on_both_sides():
     assert not set(ds.groups[tr2]).isdisjoint(ds.groups[te2])  # the paper's protocol mixes
 
 
+def test_two_trials_per_class_train_with_single_spectrum_cv_and_a_grouped_test():
+    """A plan of 2 trials per class (the user guide's day) leaves one training trial per
+    class after the trial test split: CV by trial would train folds on one class, so model
+    selection uses single spectra, says so, and the test is still on held-out trials."""
+    ds = make_sim_dataset(800, classes=["kiwi/real", "kiwi/fake"], trials_per_class=2, seed=2)
+    cfg = TrainingConfig(
+        models=("logistic",), components=(4,), folds=3, split="trial", measure_latency=False
+    )
+    res = train(ds, cfg)
+    assert res.split == "trial"
+    assert any("model selection by single spectra" in n for n in res.notes)
+    assert res.table[0].test_accuracy > 0.9
+
+
 def test_cancel_stops_training_promptly():
     """Cancelled at its first progress report, a sweep of minutes ends after a small part of
     its work (measured as the progress it reported, not in seconds)."""

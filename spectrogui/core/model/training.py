@@ -80,6 +80,7 @@ __all__ = [
     "train",
     "split_indices",
     "cv_folds",
+    "grouped_cv_possible",
     "trial_outcomes",
 ]
 
@@ -264,10 +265,21 @@ def split_indices(
     return np.sort(tr), np.sort(te)
 
 
+def grouped_cv_possible(y: np.ndarray, groups: np.ndarray) -> bool:
+    """Whether every class of ``y (n,)`` has at least two ``groups (n,)``: else a grouped
+    fold would hold out the class's only group and train without it."""
+    return all(np.unique(groups[y == c]).size >= 2 for c in np.unique(y))
+
+
 def cv_folds(
     y: np.ndarray, groups: np.ndarray, split: str, folds: int, seed: int
 ) -> list[tuple[np.ndarray, np.ndarray]]:
-    """CV folds (train, validation) within the training split, same protocol as the split."""
+    """CV folds (train, validation) within the training split, same protocol as the split.
+
+    A grouped split whose training part has a class with a single trial (or object) cannot
+    keep that class in every fold's training part: its CV falls back to folds of single
+    spectra (see :func:`grouped_cv_possible`); the test split stays grouped.
+    """
     import warnings
 
     from sklearn.model_selection import StratifiedGroupKFold, StratifiedKFold
@@ -275,7 +287,7 @@ def cv_folds(
     n = y.shape[0]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
-        if split in ("trial", "object"):
+        if split in ("trial", "object") and grouped_cv_possible(y, groups):
             k = min(int(folds), np.unique(groups).size)
             if k < 2:
                 raise TrainingError(
@@ -561,6 +573,11 @@ def _train(dataset, config, progress, cancel, on_fit=None) -> TrainingResult:
         if not comps and nmf_models:
             raise TrainingError("too few spectra or wavelengths for any NMF size.")
     folds = cv_folds(ytr, gtr, split, config.folds, config.seed)
+    if split in ("trial", "object") and not grouped_cv_possible(ytr, gtr):
+        notes.append(
+            f"model selection by single spectra: a class has one {split} in the training "
+            f"part, too few to hold one out (the test is still on held-out {split}s)."
+        )
     thinned = [thin_rows(a, ytr, config.search_max_rows) for a, _ in folds]
 
     n_final = len(config.models) * (len(folds) + 3) + 6
