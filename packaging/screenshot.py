@@ -234,7 +234,14 @@ def take(out: Path) -> int:
         wiz.run.confirm_first_motion()
         wiz.start_trial()
         until(lambda: wiz.run.sequence.phase == "HOLD", "the demo's HOLD", 90)
-        until(lambda: ctx.live.snapshot().decision is not None, "a live decision", 30)
+        try:
+            until(lambda: ctx.live.snapshot().decision is not None, "a live decision", 30)
+        except TimeoutError:
+            snap = ctx.live.snapshot()
+            raise TimeoutError(
+                f"screenshot: no live decision in 30 s: {snap.state}, {snap.message!r}, "
+                f"{snap.processed} classified, {snap.out_of_view} out of view"
+            ) from None
         shot("5-demo", win)
         win.close()
     shutil.copyfile(out / "2-collect.png", ROOT / "docs" / "screenshot.png")

@@ -122,6 +122,12 @@ def test_two_trials_per_class_train_with_single_spectrum_cv_and_a_grouped_test()
     assert res.split == "trial"
     assert any("model selection by single spectra" in n for n in res.notes)
     assert res.table[0].test_accuracy > 0.9
+    # thresholds set on neighbours of training spectra would call a new trial of a known
+    # class unknown: without held-out trials the model has no unknown outcome
+    new_trials = make_sim_dataset(200, classes=["kiwi/real"], trials_per_class=2, seed=7)
+    live = res.model.live_classifier()
+    unknown = [live.predict_proba_one(x) is not None and live.last_unknown for x in new_trials.X]
+    assert not any(unknown)
 
 
 def test_cancel_stops_training_promptly():

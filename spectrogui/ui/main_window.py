@@ -462,6 +462,21 @@ class MainWindow(QtWidgets.QMainWindow):
         self._hide_stale_tab_bars()
         QtCore.QTimer.singleShot(50, self, self._hide_stale_tab_bars)
 
+    def _bar_beside_its_docks(self, bar: QtWidgets.QTabBar) -> bool:
+        """Whether ``bar`` lies against the edge of a shown pane it has a tab for (as the
+        live bar of a tab group does)."""
+        titles = {bar.tabText(i) for i in range(bar.count())}
+        g = bar.geometry()
+        for dock in self.docks.values():
+            if dock.windowTitle() not in titles or not dock.isVisible():
+                continue
+            d = dock.geometry()
+            if abs(g.left() - d.left()) <= 2 and (
+                abs(g.top() - d.bottom()) <= 6 or abs(g.bottom() - d.top()) <= 6
+            ):
+                return True
+        return False
+
     def _hide_stale_tab_bars(self) -> None:
         """Hide tab bars QMainWindow left behind after re-tabbing: empty ones, and ones
         showing part of a group that a later bar shows whole."""
@@ -471,10 +486,20 @@ class MainWindow(QtWidgets.QMainWindow):
             if b.parent() is self and b.isVisibleTo(self)
         ]
         tabs = [{b.tabText(i) for i in range(b.count())} for b in bars]
-        for i, bar in enumerate(bars):
+        stale = set()
+        for i in range(len(bars)):
             later = tabs[i + 1 :]
             if not tabs[i] or any(tabs[i] < other for other in later):
-                bar.hide()
+                stale.add(i)
+        # Two bars with the same tabs: the one QMainWindow placed at the edge of its
+        # panes is live, the other was left where the group used to be.
+        for i in range(len(bars)):
+            twins = [j for j in range(len(bars)) if j not in stale and tabs[j] == tabs[i]]
+            if len(twins) > 1:
+                beside = [j for j in twins if self._bar_beside_its_docks(bars[j])]
+                stale.update(j for j in twins if j not in (beside or twins[-1:]))
+        for i in stale:
+            bars[i].hide()
         self._default_sizes()
         self.layout_keeper.save()
 

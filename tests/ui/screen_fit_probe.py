@@ -31,6 +31,14 @@ def main(home: str, out: str) -> None:
     # A window manager would maximize it; without one the probe does (no WM under Xvfb).
     win.setGeometry(win.screen().availableGeometry())
     reports: dict = {}
+    # what the Train column says after a training run (its longest state)
+    win.training_tab.status.setText(
+        "Trained: best logistic with 4 NMF components, test accuracy 97.3% (779 training / "
+        "261 test spectra, trial split). ECE 2.7%, unknown 0.0% of test spectra, "
+        "confident-wrong 0.0% of decided held-out trials. model selection by single spectra "
+        "and no 'unknown' outcome: a class has one trial in the training part, too few to "
+        "hold one out. search: halving, 50 fits in 16 x 2 folds x 100, 6 x 2 folds x 200."
+    )
     todo = [w.key for w in WORKSPACES]
     Path(out).mkdir(parents=True, exist_ok=True)
 
@@ -39,6 +47,8 @@ def main(home: str, out: str) -> None:
         stop = win.wizard.stop_button
         top_left = stop.mapToGlobal(QtCore.QPoint(0, 0))
         minimum = win.minimumSizeHint().expandedTo(win.minimumSize())
+        train = win.training_tab.train_button
+        train_at = train.mapToGlobal(QtCore.QPoint(0, 0))
         reports[key] = dict(
             screen=[screen.x(), screen.y(), screen.width(), screen.height()],
             minimum=[minimum.width(), minimum.height()],
@@ -47,6 +57,18 @@ def main(home: str, out: str) -> None:
             stop_visible=stop.isVisible(),
             stop_enabled=stop.isEnabled(),
             checked=win.workspaces.button(key).isChecked(),
+            train_button=[train_at.x(), train_at.y(), train.width(), train.height()],
+            # not scrolled or cut away: the part of the button that is drawn is all of it
+            train_button_whole=train.isVisible()
+            and train.visibleRegion().boundingRect().size() == train.size(),
+            # fields drawn shorter than they can be (their text cut) in the training pane
+            squeezed=[
+                f"{type(w).__name__} {w.objectName()}".strip()
+                for w in win.training_tab.findChildren(QtWidgets.QWidget)
+                if isinstance(w, (QtWidgets.QAbstractSpinBox, QtWidgets.QComboBox))
+                and w.isVisible()
+                and w.height() < w.minimumSizeHint().height()
+            ],
             shown=sorted(k for k, d in win.docks.items() if d.isVisible()),
         )
         win.screen().grabWindow(0).save(str(Path(out) / f"{key}.png"))

@@ -85,6 +85,13 @@ def test_the_main_window_fits_the_screen_with_stop_in_view_in_every_workspace(
         )
         shot = shots / f"{workspace}.png"
         assert shot.stat().st_size > 10_000, f"{where}: a screenshot of what a person sees"
+    train = reports["train"]
+    x, y, w, h = train["train_button"]
+    assert train["train_button_whole"] and x + w <= width and y + h <= height, (
+        f"train at {width}x{height}: the Train button {train['train_button']} is in view "
+        "without scrolling"
+    )
+    assert not train["squeezed"], f"train at {width}x{height}: fields cut {train['squeezed']}"
     assert "wizard" in reports["collect"]["shown"] and "wizard" not in reports["demo"]["shown"]
     assert "sessions" in reports["review"]["shown"] and reports["train"]["shown"] == [
         "live",

@@ -573,10 +573,15 @@ def _train(dataset, config, progress, cancel, on_fit=None) -> TrainingResult:
         if not comps and nmf_models:
             raise TrainingError("too few spectra or wavelengths for any NMF size.")
     folds = cv_folds(ytr, gtr, split, config.folds, config.seed)
-    if split in ("trial", "object") and not grouped_cv_possible(ytr, gtr):
+    # The open set's thresholds come from held-out trials (objects): spectra of a trial
+    # seen in training would set them far too tight, so without two of every class there
+    # is no "unknown" outcome.
+    calibrate_open = split == "spectrum" or grouped_cv_possible(ytr, gtr)
+    if not calibrate_open:
         notes.append(
-            f"model selection by single spectra: a class has one {split} in the training "
-            f"part, too few to hold one out (the test is still on held-out {split}s)."
+            f"model selection by single spectra and no 'unknown' outcome: a class has one "
+            f"{split} in the training part, too few to hold one out (the test is still on "
+            f"held-out {split}s)."
         )
     thinned = [thin_rows(a, ytr, config.search_max_rows) for a, _ in folds]
 
@@ -750,9 +755,11 @@ def _train(dataset, config, progress, cancel, on_fit=None) -> TrainingResult:
         openset = OpenSet.fit(Fs, ytr, K)
         if d_oof:
             dc = np.concatenate(d_oof)
-            openset.threshold = calibrate_threshold(dc[ok])
-            rejected = dc > openset.threshold
-            if r_oof:
+            rejected = np.zeros(dc.shape[0], dtype=bool)
+            if calibrate_open:
+                openset.threshold = calibrate_threshold(dc[ok])
+                rejected = dc > openset.threshold
+            if r_oof and calibrate_open:
                 rc = np.concatenate(r_oof)
                 openset.residual_threshold = calibrate_threshold(rc[ok])
                 rejected |= rc > openset.residual_threshold

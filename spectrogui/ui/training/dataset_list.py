@@ -25,6 +25,16 @@ FILE_FILTER = (
 )
 
 
+class _ShortTable(QtWidgets.QTableWidget):
+    """A table that asks for a few rows' height (it scrolls, and grows into spare room): on
+    a 1366x768 screen the settings and *Train* below it stay in view."""
+
+    def sizeHint(self) -> QtCore.QSize:  # noqa: N802 (Qt API)
+        hint = super().sizeHint()
+        rows = 3 * max(self.verticalHeader().defaultSectionSize(), 1)
+        return QtCore.QSize(hint.width(), self.horizontalHeader().height() + rows + 4)
+
+
 class DatasetList(QtWidgets.QWidget):
     """File list (Add…, Remove) over a per-class count table.
 
@@ -56,7 +66,7 @@ class DatasetList(QtWidgets.QWidget):
         self.remove_button = QtWidgets.QPushButton("Remove")
         self.remove_button.setObjectName("removeDataButton")
         self.remove_button.setEnabled(False)
-        self.files_table = QtWidgets.QTableWidget(0, 4)
+        self.files_table = _ShortTable(0, 4)
         self.files_table.setObjectName("dataFiles")
         self.files_table.setHorizontalHeaderLabels(["File", "Spectra", "Classes", "Groups"])
         self.files_table.horizontalHeaderItem(3).setToolTip(
@@ -71,7 +81,7 @@ class DatasetList(QtWidgets.QWidget):
             0, QtWidgets.QHeaderView.ResizeMode.Stretch
         )
         self.files_table.verticalHeader().setVisible(False)
-        self.class_table = QtWidgets.QTableWidget(0, 2)
+        self.class_table = _ShortTable(0, 2)
         self.class_table.setObjectName("classCounts")
         self.class_table.setHorizontalHeaderLabels(["Class", "Spectra"])
         self.class_table.setEditTriggers(QtWidgets.QAbstractItemView.EditTrigger.NoEditTriggers)

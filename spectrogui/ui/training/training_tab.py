@@ -156,6 +156,11 @@ class TrainingTab(QtWidgets.QWidget):
         form.addRow("CSV group column", self.group_column)
         settings_box = QtWidgets.QGroupBox("Settings")
         settings_box.setLayout(form)
+        # its rows keep their height on a short screen: the file and class lists give way
+        # (they scroll), and the pane's scroll bar takes the rest
+        settings_box.setSizePolicy(
+            QtWidgets.QSizePolicy.Policy.Preferred, QtWidgets.QSizePolicy.Policy.Fixed
+        )
 
         # run
         self.train_button = QtWidgets.QPushButton("Train")
@@ -210,13 +215,28 @@ class TrainingTab(QtWidgets.QWidget):
         lv.setContentsMargins(0, 0, 0, 0)
         lv.addWidget(self.data, 3)
         lv.addWidget(settings_box)
-        lv.addLayout(run_row)
-        lv.addWidget(self.checks)
-        lv.addWidget(self.eta_label)
         lv.addWidget(self.status)
         lv.addWidget(self.model_box)
+        # The data, settings and results scroll on their own (their wrapped messages need
+        # more height the narrower the column is, which a splitter does not pass on to the
+        # pane's scroll area); Train, its checks and the time left stay in view below.
+        left_scroll = QtWidgets.QScrollArea()
+        left_scroll.setObjectName("trainingControls")
+        left_scroll.setWidgetResizable(True)
+        left_scroll.setFrameShape(QtWidgets.QFrame.Shape.NoFrame)
+        left_scroll.setWidget(left)
+        bar = left_scroll.style().pixelMetric(QtWidgets.QStyle.PixelMetric.PM_ScrollBarExtent)
+        left_scroll.setMinimumWidth(left.minimumSizeHint().width() + bar + 4)  # no side scroll
+        left_scroll.setHorizontalScrollBarPolicy(QtCore.Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
+        column = QtWidgets.QWidget()
+        cv = QtWidgets.QVBoxLayout(column)
+        cv.setContentsMargins(0, 0, 0, 0)
+        cv.addWidget(left_scroll, 1)
+        cv.addWidget(self.checks)
+        cv.addLayout(run_row)
+        cv.addWidget(self.eta_label)
         split = QtWidgets.QSplitter(QtCore.Qt.Orientation.Horizontal)
-        split.addWidget(left)
+        split.addWidget(column)
         split.addWidget(right)
         split.setStretchFactor(1, 2)
         layout = QtWidgets.QVBoxLayout(self)
