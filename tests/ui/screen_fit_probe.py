@@ -61,6 +61,12 @@ def main(home: str, out: str) -> None:
             # not scrolled or cut away: the part of the button that is drawn is all of it
             train_button_whole=train.isVisible()
             and train.visibleRegion().boundingRect().size() == train.size(),
+            # the tab bars drawn (empty ones are parked off-screen): one per group of panes
+            tab_groups=[
+                sorted(b.tabText(i) for i in range(b.count()))
+                for b in win.findChildren(QtWidgets.QTabBar)
+                if b.parent() is win and b.isVisible() and b.count()
+            ],
             # fields drawn shorter than they can be (their text cut) in the training pane
             squeezed=[
                 f"{type(w).__name__} {w.objectName()}".strip()

@@ -83,6 +83,10 @@ def test_the_main_window_fits_the_screen_with_stop_in_view_in_every_workspace(
         assert sx <= x and sy <= y and x + w <= sx + sw and y + h <= sy + sh, (
             f"{where}: STOP at {report['stop']} is outside the screen"
         )
+        groups = report["tab_groups"]
+        assert len(groups) == len({tuple(g) for g in groups}), (
+            f"{where}: a group of panes shows two tab bars (one left behind): {groups}"
+        )
         shot = shots / f"{workspace}.png"
         assert shot.stat().st_size > 10_000, f"{where}: a screenshot of what a person sees"
     train = reports["train"]
