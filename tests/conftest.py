@@ -133,6 +133,17 @@ def no_leaked_threads():
     assert not leaked, f"threads left running: {[t.name for t in leaked]}"
 
 
+@pytest.fixture(scope="session", autouse=True)
+def frozen_imports():
+    """Every module the tests imported is moved out of the collector's sight (gc.freeze), so
+    the collections after each GUI test look at that test's objects only (~10 ms, not
+    ~150 ms for the ~200,000 objects of Qt, numpy, scikit-learn and the app)."""
+    gc.collect()
+    gc.freeze()
+    yield
+    gc.unfreeze()
+
+
 @pytest.fixture(autouse=True)
 def no_leaked_widgets(request):
     """Fail a GUI test that leaves top-level widgets alive after it closed its windows."""
@@ -148,9 +159,11 @@ def no_leaked_widgets(request):
     if app is None or "qtbot" not in request.fixturenames:
         return
     leaked = []
-    for attempt in range(4):  # a full collection (~0.2 s) only while something looks leaked
-        if attempt:
-            gc.collect()
+    for _attempt in range(4):
+        # Collect the test's widget cycles here, on the GUI thread: left to the automatic
+        # collector they would be destroyed on whichever thread allocates next (a device
+        # thread of the next test), which deadlocks Qt (see ui/gui_thread_gc.py).
+        gc.collect()
         app.sendPostedEvents(None, QtCore.QEvent.Type.DeferredDelete)
         app.processEvents()
         leaked = [

@@ -22,6 +22,7 @@ from spectrogui.core.spectra.display import DisplayMode
 from spectrogui.ui.calibration_panel import CalibrationPanel
 from spectrogui.ui.camera_view import CameraView
 from spectrogui.ui.device_settings_panel import DeviceSettingsPanel
+from spectrogui.ui.gui_thread_gc import GuiThreadCollection
 from spectrogui.ui.help import install_help
 from spectrogui.ui.live import install_training_and_live
 from spectrogui.ui.pane_host import DockArea
@@ -55,6 +56,9 @@ class MainWindow(QtWidgets.QMainWindow):
     def __init__(self, ctx: AppContext, parent: QtWidgets.QWidget | None = None) -> None:
         super().__init__(parent)
         self.ctx = ctx
+        # cycles (with their Qt widgets) are collected here, never on a device thread
+        self.gui_gc = GuiThreadCollection()
+        self.gui_gc.start()
         self.setWindowTitle(window_title(ctx.rig))
         self.setObjectName("SpectroGUIMainWindow")
         self.setDockOptions(
@@ -384,6 +388,7 @@ class MainWindow(QtWidgets.QMainWindow):
             except Exception:  # one pane's bug must not keep the devices running
                 log.exception("main window: a shutdown hook failed")
         self.ctx.shutdown()
+        self.gui_gc.stop()  # its threads are joined: automatic collection is safe again
 
     def closeEvent(self, event: QtGui.QCloseEvent) -> None:  # noqa: N802 (Qt API)
         # The window manager's close button asks like Ctrl+Q; close() from code does not.

@@ -15,6 +15,7 @@ from PySide6 import QtCore, QtGui, QtWidgets
 
 from spectrogui.core.review import count_in_range, exclusion_rows, label_rows, note_rows
 from spectrogui.core.taxonomy.classes import Taxonomy, default_taxonomy
+from spectrogui.ui.gui_thread_gc import GuiThreadCollection
 from spectrogui.ui.review.annotations import EventListPanel, NotesPanel
 from spectrogui.ui.review.class_overview import ClassOverviewPanel
 from spectrogui.ui.review.controller import ReviewController
@@ -57,6 +58,8 @@ class ReviewWindow(QtWidgets.QMainWindow):
         if parent is not None:
             self.setWindowFlag(QtCore.Qt.WindowType.Window, True)
         self.path = Path(path)
+        self.gui_gc = GuiThreadCollection()  # cycles collected here, not on the worker
+        self.gui_gc.start()
         self.taxonomy = taxonomy or default_taxonomy()
         self.setObjectName("SpectroGUIReviewWindow")
         self.setWindowTitle(f"{self.path.name} \u2014 SpectroGUI review")
@@ -431,6 +434,7 @@ class ReviewWindow(QtWidgets.QMainWindow):
                 except RuntimeError:  # already deleted
                     pass
         self.controller.close()
+        self.gui_gc.stop()
 
     def closeEvent(self, event: QtGui.QCloseEvent) -> None:  # noqa: N802 (Qt API)
         self.hide()
