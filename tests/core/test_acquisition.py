@@ -125,6 +125,19 @@ def test_settings_apply_between_readings_and_bad_ones_are_reported(hub):
     assert hub.spectrometer_settings() == (3.0, 2)
 
 
+def test_a_queued_setting_is_what_the_spectrometer_is_about_to_run_with(hub):
+    """A check made just after a change (stale references before a plan) sees the change
+    before the reader applies it."""
+    applied = hub.spectrometer_settings()
+    hub.configure_spectrometer(integration_time_ms=12.0)  # not started: waits for a reading
+    assert hub.spectrometer_settings() == applied
+    assert hub.requested_spectrometer_settings() == (12.0, applied[1])
+    hub.start()
+    assert wait_for(lambda: hub.spectrometer_settings()[0] == 12.0)
+    assert hub.requested_spectrometer_settings() == hub.spectrometer_settings()
+    hub.stop()
+
+
 def test_unplugged_spectrometer_shows_message_then_reconnects():
     rig = build_sim_rig(seed=2, spectrometer_rate_hz=200.0)
     h = AcquisitionHub(rig, reconnect_interval_s=0.2)

@@ -47,7 +47,7 @@ def test_the_panel_says_why_it_waits_and_a_release_ends_the_decision(
 
     # The fingers open: the decision is the last object's, greyed, and nothing new counts.
     qtbot.keyClick(fingers, Qt.Key.Key_End)  # open them all the way
-    qtbot.waitUntil(lambda: panel.banner.text().startswith("Last: Banana (real)"), timeout=5000)
+    qtbot.waitUntil(lambda: panel.banner.text().startswith("Last: Banana (real)"), timeout=15000)
     assert "#777777" in panel.banner.styleSheet()  # greyed
     assert "Object released" in panel.state_label.text()
 

@@ -530,6 +530,17 @@ class AcquisitionHub:
         spec = self.rig.spectrometer
         return spec.integration_time_ms, spec.scans_to_average
 
+    def requested_spectrometer_settings(self) -> tuple[float, int]:
+        """(integration time in ms, scans to average) the spectrometer runs with once the
+        queued change (if any) is applied: what a check made just after a change must see."""
+        it, n = self.spectrometer_settings()
+        with self._settings_lock:
+            pending = dict(self._pending_settings or {})
+        return (
+            float(pending.get("integration_time_ms", it)),
+            int(pending.get("scans_to_average", n)),
+        )
+
     def _apply_pending_settings(self) -> None:
         with self._settings_lock:
             pending, self._pending_settings = self._pending_settings, None

@@ -190,7 +190,8 @@ class CalibrationFlow:
         cal = self.calibration
         if cal is None:
             return []
-        it, n = self.hub.spectrometer_settings()
+        # a change just typed counts, even before the reader applied it
+        it, n = self.hub.requested_spectrometer_settings()
         return cal.staleness(
             now=now, integration_time_ms=it, scans_to_average=n, max_age_s=max_age_s
         )
