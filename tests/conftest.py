@@ -39,6 +39,8 @@ def shared_data(*parts: str) -> Path:
 
 #: Where the suite's own fixtures live: only these tie tests together under pytest-xdist.
 TESTS_DIR = Path(__file__).resolve().parent
+#: Wider-scoped fixtures every process sets up for itself (autouse): they tie no tests.
+PER_PROCESS_FIXTURES = frozenset({"frozen_imports"})
 
 
 def _shared_fixture_keys(item) -> list[str]:
@@ -54,7 +56,7 @@ def _shared_fixture_keys(item) -> list[str]:
         if not defs:
             continue
         fdef = defs[-1]
-        if fdef.scope == "function":
+        if fdef.scope == "function" or name in PER_PROCESS_FIXTURES:
             continue
         code = getattr(fdef.func, "__code__", None)
         if code is None or not Path(code.co_filename).resolve().is_relative_to(TESTS_DIR):
