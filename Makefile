@@ -25,14 +25,15 @@ run: $(STAMP) system-deps
 	  echo "No display found (DISPLAY is empty): run this on a desktop, or try 'xvfb-run make run'."
 	$(PY) -m spectrogui $(ARGS)
 
-# Test processes (pytest-xdist): three on two cores, as most tests wait on simulated or
-# emulated devices (with two, the suite kept the two cores about 40 % busy), so a third
-# overlaps the waits; TEST_WORKERS=2 on a smaller machine. Tests sharing a module or
+# Test processes (pytest-xdist): four on two cores, as most tests wait on simulated or
+# emulated devices (with two, the suite kept the two cores about 40 % busy), so more
+# overlap the waits (idle 2-core machine: 5 min 10 s with three, 4 min 37 s with four);
+# TEST_WORKERS=2 on a smaller machine. Tests sharing a module or
 # session fixture (a trained model, an emulator) stay in one process, the others spread
 # (tests/conftest.py). PYTHONDONTWRITEBYTECODE is cleared so the many child processes
 # (`spectrogui record`, emulators) reuse compiled bytecode instead of compiling the
 # package each time. PYTEST_ARGS="-n 0" runs everything in one process.
-TEST_WORKERS ?= 3
+TEST_WORKERS ?= 4
 test: $(STAMP) lint
 	QT_QPA_PLATFORM=offscreen PYTHONDONTWRITEBYTECODE= $(PY) -m pytest -n $(TEST_WORKERS) --dist loadgroup $(PYTEST_ARGS)
 

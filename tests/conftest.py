@@ -92,7 +92,7 @@ def shared_fixture_groups(items) -> dict[object, str]:
 
 @pytest.hookimpl(tryfirst=True)
 def pytest_collection_modifyitems(config, items):
-    """Under pytest-xdist (``make test``: ``-n 3 --dist loadgroup``), tests that share a
+    """Under pytest-xdist (``make test``: ``-n 4 --dist loadgroup``), tests that share a
     module- or session-scoped fixture of the suite run in one process, so it is built once
     (a trained model, an emulator process); every other test is scheduled on its own, so
     the processes finish together. A test's own ``xdist_group`` mark wins."""

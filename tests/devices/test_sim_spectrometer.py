@@ -245,10 +245,12 @@ def test_readings_at_2000_spectra_per_second_are_paced_on_the_devices_clock():
 
 def test_a_late_reader_loses_scans_and_the_gap_shows_in_device_seq():
     w = SimWorld(target="kiwi/real")
-    s = SimSpectrometer(w, rate_hz=2000.0, integration_time_ms=0.4)  # 64-scan FIFO
+    # 64-scan FIFO = 320 ms at 200/s: reading the backlog below takes far less, even with
+    # the reader preempted on a loaded machine (at 2 kHz the FIFO held only 32 ms)
+    s = SimSpectrometer(w, rate_hz=200.0, integration_time_ms=1.0)
     with opened(s):
         last = s.read_spectrum().device_seq
-        time.sleep(0.1)  # 200 scans at 2 kHz: more than the FIFO holds
+        time.sleep(1.0)  # 200 scans at 200/s: more than the FIFO holds
         first_late = s.read_spectrum()
         assert first_late.device_seq - last > 100
         # the scans still in the FIFO come at once, in sequence, oldest first
