@@ -180,3 +180,30 @@ def test_bayes_filter_floor_decision_and_reset():
     assert f.decided and f.decision == 0  # after max_samples even below kappa
     with pytest.raises(ValueError):
         f.update([0.5, 0.5])
+
+
+def test_balanced_classes_search_class_weight_none_only_imbalanced_ones_both():
+    """On classes of equal size "balanced" weights are all 1: the same fits twice, left out
+    of the search; when one class has far more spectra both are candidates."""
+    import re
+
+    def candidates(ds) -> int:
+        cfg = TrainingConfig(
+            models=("logistic",),
+            components=(4,),
+            folds=2,
+            split="spectrum",
+            measure_latency=False,
+            search="exhaustive",
+        )
+        note = next(n for n in train(ds, cfg).notes if n.startswith("search:"))
+        return int(re.search(r"fits in (\d+) x", note).group(1))
+
+    classes = ["kiwi/real", "kiwi/fake"]
+    even = make_sim_dataset(400, classes=classes, trials_per_class=2, seed=3)
+    uneven_rows = np.concatenate(
+        [np.flatnonzero(even.y == "kiwi/real"), np.flatnonzero(even.y == "kiwi/fake")[:40]]
+    )
+    uneven = even.subset(uneven_rows)
+    assert candidates(even) == 4  # C in 0.1..100
+    assert candidates(uneven) == 8  # x class_weight None, balanced

@@ -340,6 +340,11 @@ def _macro_f1(y_true: np.ndarray, y_pred: np.ndarray, k: int) -> float:
     return float(np.mean(f1s)) if f1s else 0.0
 
 
+#: Training classes whose spectrum counts are within this ratio are balanced: the grids'
+#: class_weight="balanced" candidates (weights within ~1.2 of 1) are left out of the search.
+BALANCED_WITHIN = 1.5
+
+
 # ----------------------------------------------------------------------------- protocol
 def resolve_split(split: str, dataset: Dataset) -> tuple[str, np.ndarray, list[str]]:
     """``(protocol, unit of each spectrum (n,), notes)`` for ``split`` on ``dataset``:
@@ -535,10 +540,17 @@ def _train(dataset, config, progress, cancel, on_fit=None) -> TrainingResult:
     y = np.array([index[c] for c in y_str.tolist()], dtype=np.int64)
     K = len(classes)
     grids = config.resolved_grids()
-    plists = {m: param_list(grids[m]) for m in config.models}
     comps = sorted({int(k) for k in config.components})
 
     tr, te = split_indices(y, units, split, config.test_size, config.seed)
+    counts = np.bincount(y[tr], minlength=K)
+    if counts.min() > 0 and counts.max() <= BALANCED_WITHIN * counts.min():
+        # "balanced" weights equal 1 on balanced classes: the same fits twice
+        own = config.grids or {}
+        for m, grid in grids.items():
+            if "class_weight" in grid and "class_weight" not in own.get(m, {}):
+                grids[m] = {**grid, "class_weight": [None]}
+    plists = {m: param_list(grids[m]) for m in config.models}
     missing = sorted(set(range(K)) - set(y[tr].tolist()))
     if missing:
         raise TrainingError(
