@@ -187,7 +187,10 @@ def test_bundle_window_comes_up_and_drives_the_arm_through_its_ur_rtde_worker(
             time.sleep(1)
         assert proc.poll() is None, proc.stdout.read()
         tree = windows(xvfb)
-        assert '"SpectroGUI": ("spectrogui" "SpectroGUI")' in tree, tree  # title and WM_CLASS
+        # the title names the app and the rig, WM_CLASS is the desktop entry's
+        assert '"SpectroGUI — bundle test rig (rig.toml)": ("spectrogui" "SpectroGUI")' in tree, (
+            tree
+        )
         # ur_rtde runs in the worker the bundle started from itself with -m.
         kids = children(proc.pid)
         assert any("-m spectrogui.devices.ur.rtde_worker" in k for k in kids), kids
