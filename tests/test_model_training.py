@@ -16,7 +16,7 @@ from spectrogui.core.model import (
     train,
 )
 from spectrogui.core.model.synthetic import make_sim_dataset
-from spectrogui.core.model.training import cv_folds, split_indices
+from spectrogui.core.model.training import cv_folds, folds_are_grouped, split_indices
 
 NOISY = dict(integration_time_ms=0.1, min_coupling=0.03)
 
@@ -207,3 +207,17 @@ def test_balanced_classes_search_class_weight_none_only_imbalanced_ones_both():
     uneven = even.subset(uneven_rows)
     assert candidates(even) == 4  # C in 0.1..100
     assert candidates(uneven) == 8  # x class_weight None, balanced
+
+
+def test_a_class_with_one_training_object_keeps_the_cv_grouped():
+    """Folds may train without a class whose only object they hold out (how held-out objects
+    of unseen classes calibrate "unknown", as on SLURP where 8 of 11 materials have one
+    container); only folds that would train on a single class fall back to spectra."""
+    y = np.repeat([0, 1, 2], 60)
+    groups = np.repeat(["a1", "a2", "a3", "b1", "b2", "c1"], [20, 20, 20, 30, 30, 60])
+    folds = cv_folds(y, groups, "object", 3, seed=0)
+    assert folds_are_grouped(folds, groups)
+    two = np.repeat([0, 1], 40)  # one object each: every grouped fold trains on one class
+    folds = cv_folds(two, np.repeat(["a", "b"], 40), "object", 3, seed=0)
+    assert not folds_are_grouped(folds, np.repeat(["a", "b"], 40))
+    assert all(np.unique(two[a]).size == 2 for a, _v in folds)

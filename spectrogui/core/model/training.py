@@ -80,7 +80,7 @@ __all__ = [
     "train",
     "split_indices",
     "cv_folds",
-    "grouped_cv_possible",
+    "folds_are_grouped",
     "trial_outcomes",
 ]
 
@@ -265,10 +265,9 @@ def split_indices(
     return np.sort(tr), np.sort(te)
 
 
-def grouped_cv_possible(y: np.ndarray, groups: np.ndarray) -> bool:
-    """Whether every class of ``y (n,)`` has at least two ``groups (n,)``: else a grouped
-    fold would hold out the class's only group and train without it."""
-    return all(np.unique(groups[y == c]).size >= 2 for c in np.unique(y))
+def folds_are_grouped(folds, groups: np.ndarray) -> bool:
+    """Whether no group (trial or object) of ``groups (n,)`` is on both sides of a fold."""
+    return all(set(groups[a].tolist()).isdisjoint(groups[v].tolist()) for a, v in folds)
 
 
 def cv_folds(
@@ -276,9 +275,11 @@ def cv_folds(
 ) -> list[tuple[np.ndarray, np.ndarray]]:
     """CV folds (train, validation) within the training split, same protocol as the split.
 
-    A grouped split whose training part has a class with a single trial (or object) cannot
-    keep that class in every fold's training part: its CV falls back to folds of single
-    spectra (see :func:`grouped_cv_possible`); the test split stays grouped.
+    A grouped fold may train without a class whose only trial (or object) it holds out: that
+    is how held-out objects of unknown classes are scored. But a grouped fold that would
+    train on a single class (two trials per class, one of each kept for the test) cannot
+    train at all: then the CV falls back to folds of single spectra (:func:`folds_are_grouped`
+    tells); the test split stays grouped.
     """
     import warnings
 
@@ -287,14 +288,16 @@ def cv_folds(
     n = y.shape[0]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
-        if split in ("trial", "object") and grouped_cv_possible(y, groups):
+        if split in ("trial", "object"):
             k = min(int(folds), np.unique(groups).size)
             if k < 2:
                 raise TrainingError(
                     f"cross-validation by {split} needs at least 2 training {split}s."
                 )
             cv = StratifiedGroupKFold(n_splits=k, shuffle=True, random_state=seed)
-            return list(cv.split(np.zeros(n), y, groups))
+            grouped = list(cv.split(np.zeros(n), y, groups))
+            if all(np.unique(y[a]).size >= 2 for a, _v in grouped):
+                return grouped
         k = min(int(folds), n)
         counts = np.unique(y, return_counts=True)[1]
         if counts.max() < k:
@@ -588,12 +591,12 @@ def _train(dataset, config, progress, cancel, on_fit=None) -> TrainingResult:
     # The open set's thresholds come from held-out trials (objects): spectra of a trial
     # seen in training would set them far too tight, so without two of every class there
     # is no "unknown" outcome.
-    calibrate_open = split == "spectrum" or grouped_cv_possible(ytr, gtr)
+    calibrate_open = split == "spectrum" or folds_are_grouped(folds, gtr)
     if not calibrate_open:
         notes.append(
-            f"model selection by single spectra and no 'unknown' outcome: a class has one "
-            f"{split} in the training part, too few to hold one out (the test is still on "
-            f"held-out {split}s)."
+            f"model selection by single spectra and no 'unknown' outcome: too few {split}s "
+            f"per class in the training part to hold one out (the test is still on held-out "
+            f"{split}s)."
         )
     thinned = [thin_rows(a, ytr, config.search_max_rows) for a, _ in folds]
 
