@@ -67,7 +67,7 @@ def plain_baseline(ds, split: str, seed: int = 0, extra: np.ndarray | None = Non
     from sklearn.pipeline import make_pipeline
     from sklearn.svm import SVC
 
-    from spectrogui.core.model.training import split_indices
+    from spectrogui.core.model.splits import split_indices
 
     index = {c: i for i, c in enumerate(ds.classes)}
     y = np.array([index[c] for c in ds.y])

@@ -184,9 +184,9 @@ def main() -> int:
     from spectrogui.core.model import TrainingConfig, train
     from spectrogui.core.model.chain import ChainConfig
     from spectrogui.core.model.estimators import param_list
+    from spectrogui.core.model.splits import cv_folds, resolve_split, split_indices
     from spectrogui.core.model.sweep import thin_rows
     from spectrogui.core.model.synthetic import make_sim_dataset
-    from spectrogui.core.model.training import cv_folds, resolve_split, split_indices
 
     print(f"load average at start: {os.getloadavg()} on {os.cpu_count()} cores", flush=True)
     t0 = time.perf_counter()

@@ -147,6 +147,20 @@ def frozen_imports():
 
 
 @pytest.fixture(autouse=True)
+def collect_on_the_main_thread():
+    """No automatic cycle collection during a test, one full collection on the main thread
+    after it: Qt objects a GUI test left in cycles must not be destroyed later on a thread of
+    another test (a live-classification or recorder thread), which deadlocks Qt against the
+    main thread (see ui/gui_thread_gc.py; the windows do the same for the app)."""
+    was_enabled = gc.isenabled()
+    gc.disable()
+    yield
+    gc.collect()
+    if was_enabled:
+        gc.enable()
+
+
+@pytest.fixture(autouse=True)
 def no_leaked_widgets(request):
     """Fail a GUI test that leaves top-level widgets alive after it closed its windows."""
     try:

@@ -11,8 +11,8 @@ from spectrogui.core.model import BayesFilter, TrainingConfig, evaluate, load_sl
 from spectrogui.core.model.bayes import PresenceGate, fit_temper, run_filter
 from spectrogui.core.model.chain import PREPROCESSINGS, ChainConfig
 from spectrogui.core.model.dataset import Dataset, reflectance_counts
+from spectrogui.core.model.splits import resolve_split, split_indices
 from spectrogui.core.model.synthetic import make_sim_dataset
-from spectrogui.core.model.training import resolve_split, split_indices
 from tests.conftest import shared_data
 
 FOUR = ["kiwi/real", "kiwi/fake", "plum/real", "plum/fake"]

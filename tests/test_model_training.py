@@ -15,8 +15,8 @@ from spectrogui.core.model import (
     evaluate,
     train,
 )
+from spectrogui.core.model.splits import cv_folds, folds_are_grouped, split_indices
 from spectrogui.core.model.synthetic import make_sim_dataset
-from spectrogui.core.model.training import cv_folds, folds_are_grouped, split_indices
 
 NOISY = dict(integration_time_ms=0.1, min_coupling=0.03)
 

@@ -22,6 +22,7 @@ class _Cycle:
 
 
 def test_while_the_window_is_open_cycles_are_collected_on_the_gui_thread_only(qtbot, open_window):
+    gc.enable()  # as in the app before its window opens (the suite turns it off per test)
     win = open_window()
     assert not gc.isenabled(), "automatic collection would run on any thread"
     where: list[str] = []

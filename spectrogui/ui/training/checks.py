@@ -3,7 +3,7 @@
 :func:`check_training` looks at the data files read so far and the settings on screen and
 returns :class:`Problem` s: blocking ones (Train stays disabled) and notes. Where a fix
 exists it is named (``fix``, ``fix_label``) so the tab can offer it as a button. The split
-is resolved by the same rule as the training (``core.model.training.resolve_split``), on
+is resolved by the same rule as the training (``core.model.splits.resolve_split``), on
 the labels and groups only (no spectra are copied). Qt-free.
 """
 
@@ -58,7 +58,7 @@ def check_training(
     read. ``display_name`` turns a class id into what the screen calls it, ``order_key``
     sorts class ids as the screen lists them. Blocking problems come first."""
     from spectrogui.core.model.dataset import Dataset
-    from spectrogui.core.model.training import resolve_split
+    from spectrogui.core.model.splits import resolve_split
 
     out: list[Problem] = []
     if not any(k.startswith("model.") and v for k, v in values.items()):
