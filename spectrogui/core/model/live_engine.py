@@ -44,6 +44,20 @@ did. Spectra taken before the reset (device timestamp where there is one, else h
 do not update the new belief. Without trials (a demonstrator moving the fingers by hand) an
 object coming into view after ``rearm_s`` out of view starts a new belief too.
 
+Grasps and releases (gripper stream, when the hub has one). The hub calls
+:meth:`LiveClassification._on_gripper` on the gripper's reader thread for every status it
+polls (50 Hz); that callback keeps its own state (that thread only, no lock), turns the
+statuses into grasp and release edges (:class:`GripEdges`) and only takes the engine's lock
+to queue an edge, with the status's arrival time. The worker applies the queued edges in
+order with the first spectrum taken at or after them, so spectra taken earlier still count
+for the state before. A release (the fingers let go: the decision is the last object's,
+spectra wait for a new approach) follows the first status without the object held after
+one with it; a grasp after a release starts a new belief. A hold shorter than the poll
+period (the fingers closed on the object and were opened again between two polls) is
+never seen as held: a closing move that neither stopped on its own nor held anything and
+is followed by the fingers being opened past where they were counts as a grasp and its
+release.
+
 The UI pulls :meth:`snapshot` on its timer; ``version`` tells it whether anything changed.
 Latency per classified spectrum (hub arrival to belief updated, and compute only) is kept
 over the last 1024 spectra, as p50/p99 in ms. Qt-free.
@@ -76,6 +90,7 @@ log = logging.getLogger(__name__)
 
 __all__ = [
     "LiveClassification",
+    "GripEdges",
     "LiveSnapshot",
     "LatencyStats",
     "SignalGate",
@@ -146,6 +161,63 @@ class SignalGate:
     def __call__(self, wavelengths: np.ndarray, reflectance: np.ndarray) -> bool:
         level = self.level(wavelengths, reflectance)
         return bool(np.isfinite(level) and level >= self.min_level)
+
+
+class GripEdges:
+    """Grasp and release edges from the gripper's polled statuses (one thread only).
+
+    ``update(status, t_ns)`` returns the edges the status shows, as ``(t_ns, held)``
+    pairs: ``(t, True)`` a grasp (the object held, :attr:`GripperStatus.object_held`),
+    ``(t, False)`` a release (the first status without it after one with it).
+
+    Polled statuses miss a hold shorter than the poll period: the fingers are seen
+    closing, then opening, never holding. So a closing move (the request below the
+    fingers' opening) is remembered until it holds something or stops (at its request:
+    nothing between the fingers, or stopped by hand); when, instead, the next status asks
+    the fingers to open past where they were, the move held something unseen: a grasp just
+    after the previous status and its release at this one. The request a hold was made
+    with counts no more once it held (fingers that close on to it after a slip are no new
+    grasp) until the fingers are asked to open. Statuses without ``position_mm`` and
+    ``requested_mm`` give the held edges only.
+    """
+
+    #: Finger travel (mm) below which a request is no move (the registers' resolution).
+    TOLERANCE_MM = 1.0
+
+    def __init__(self) -> None:
+        self.held = False
+        self._closing = False  # a closing move seen that has neither held nor stopped
+        self._spent: float | None = None  # the request of the last hold (no new closing)
+        self._position: float | None = None  # the previous status's opening, mm
+        self._t_ns = 0  # the previous status's arrival
+
+    def update(self, status, t_ns: int) -> list[tuple[int, bool]]:
+        held = bool(getattr(status, "object_held", False))
+        pos = getattr(status, "position_mm", None)
+        req = getattr(status, "requested_mm", None)
+        tol = self.TOLERANCE_MM
+        edges: list[tuple[int, bool]] = []
+        if held != self.held:
+            edges.append((t_ns, held))
+        if pos is not None and req is not None:
+            pos, req = float(pos), float(req)
+            last = self._position
+            if held:
+                self._closing = False
+                self._spent = req
+            elif last is not None and req > last + tol:  # asked to open past where they were
+                if self._closing and not self.held:  # the hold fell between two polls
+                    edges += [(min(self._t_ns + 1, t_ns), True), (t_ns, False)]
+                self._closing = False
+                self._spent = None
+            elif not getattr(status, "moving", True):
+                self._closing = False  # stopped without holding: nothing was held
+            elif req < pos - tol and (self._spent is None or abs(req - self._spent) > tol):
+                self._closing = True
+            self._position = pos
+        self.held = held
+        self._t_ns = t_ns
+        return edges
 
 
 @dataclass(frozen=True)
@@ -310,7 +382,7 @@ class LiveClassification:
         self._snapshot_cache: LiveSnapshot | None = None
         self._pending_starts: deque[int] = deque()  # trial_starts_at(), in order
         self._pending_grips: deque[tuple[int, bool]] = deque()  # (t_ns, held) changes
-        self._held = False  # the gripper's last report (reader thread)
+        self._grips = GripEdges()  # the gripper's statuses so far (its reader thread only)
         self._released = False  # since a release: in-view spectra wait for a new approach
         self._ended = False  # the decided object left (fingers let go / out of view)
         self._level = float("nan")
@@ -480,12 +552,12 @@ class LiveClassification:
     def _on_gripper(self, sample: Sample) -> None:
         """The gripper's state (its reader thread): when the fingers let go of the object
         the decision on it is over (shown as the last one; spectra from then on wait for
-        a new approach); a grasp after that starts a new belief."""
-        held = bool(getattr(sample.data, "object_held", False))
-        if held != self._held:
+        a new approach); a grasp after that starts a new belief (see :class:`GripEdges`:
+        also a hold too short for the poll to see)."""
+        edges = self._grips.update(sample.data, int(sample.t_ns))
+        if edges:  # the lock only for a change: a busy worker must not hold up the reader
             with self._lock:
-                self._pending_grips.append((int(sample.t_ns), held))
-        self._held = held
+                self._pending_grips.extend(edges)
 
     def _clear_trial(self, t_ns: int) -> None:
         self._released = self._ended = False
