@@ -93,7 +93,11 @@ def pipeline(k_est, memory, seed):
 
     return Pipeline(
         [
-            ("nmf", NMF(n_components=2, init="nndsvda", max_iter=200, random_state=seed)),
+            # max_iter=1000, not the default 200: at 200 the coordinate descent has not
+            # converged on these spectra (ConvergenceWarning), and the features the estimator
+            # is fitted on (fit_transform's W) differ from those it is scored on (transform):
+            # 78.7 % instead of 98.3 % on a fold (logistic, k=8). It converges in ~480.
+            ("nmf", NMF(n_components=2, init="nndsvda", max_iter=1000, random_state=seed)),
             ("scale", StandardScaler()),
             ("est", k_est),
         ],

@@ -74,6 +74,38 @@ def test_halving_rungs_grow_to_the_exhaustive_grids_rows_and_folds():
     assert plan_rungs("exhaustive", 2000, 5, 32, 3.0) == [rungs[-1]]
 
 
+def test_early_rungs_score_on_as_few_validation_spectra_as_they_fit_and_the_last_on_all():
+    from spectrogui.core.model.nmf import Compressed
+    from spectrogui.core.model.sweep import run_sweep
+
+    rng = np.random.default_rng(3)
+    centres = np.abs(rng.normal(size=(4, 12))) + 0.5
+    y = np.repeat(np.arange(4), 300)
+    Z = np.abs(centres[y] + 0.3 * rng.normal(size=(y.size, 12)))
+    order = rng.permutation(y.size)
+    folds = [(np.setdiff1d(order, order[i::3]), np.sort(order[i::3])) for i in range(3)]
+    comp = {f: Compressed(Z[a], rank=8, seed=0) for f, (a, _v) in enumerate(folds)}
+    found = run_sweep(
+        {"mean": Z},
+        y,
+        folds,
+        models=["logistic"],
+        plists={"logistic": param_list({"C": [0.1, 1.0, 10.0]})},
+        preps=["mean"],
+        comps=[2, 3, 4, 5],
+        compressed=lambda p, f: comp[f],
+        max_rows=600,
+        min_rows=60,
+        n_jobs=1,
+    )
+    rungs = found.rungs
+    assert len(rungs) >= 2
+    for r in rungs[:-1]:
+        assert r["validation"] <= r["rows"] + 4  # thinned per class, like the fitting rows
+    assert rungs[-1]["validation"] == max(v.size for _a, v in folds)  # every one at the end
+    assert found.best["logistic"][3] > 0.9
+
+
 def test_the_shared_kernel_svm_decides_exactly_as_scikit_learns_rbf_svc():
     rng = np.random.default_rng(0)
     centres = rng.normal(size=(4, 6)) * 2.0

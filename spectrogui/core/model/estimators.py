@@ -145,10 +145,13 @@ def make_estimator(model: str, params: dict[str, Any], seed: int = 0):
         from sklearn.neural_network import MLPClassifier
 
         layers = tuple(int(v) for v in params.get("hidden_layer_sizes", (64,)))
+        # 40 epochs: the default sweep's MLP fits hold the GIL (per-batch Python work) and
+        # were a third of its CPU time at 80; on the 10,443-spectrum bench 40 costs 0.05
+        # points of the MLP's test accuracy (bench/training.py). A grid may set max_iter.
         return MLPClassifier(
             hidden_layer_sizes=layers,
             alpha=float(params.get("alpha", 1e-4)),
-            max_iter=int(params.get("max_iter", 80)),
+            max_iter=int(params.get("max_iter", 40)),
             batch_size=512,
             learning_rate_init=5e-3,
             tol=1e-4,

@@ -9,9 +9,11 @@ the fold's training and validation spectra. Two strategies (``TrainingConfig.sea
 * ``"exhaustive"``: every candidate on every fold, fitted on ``search_max_rows`` spectra of
   the fold (the reference grid).
 * ``"halving"`` (default): successive halving. Rung ``r`` fits the surviving candidates on
-  ``rows_r`` spectra of the first ``folds_r`` folds (rows and folds grow by the factor
-  ``halving_factor`` rung by rung, the last rung is the exhaustive grid's: all folds,
-  ``search_max_rows``); after each rung only the best ``1/halving_factor`` of every
+  ``rows_r`` spectra of the first ``folds_r`` folds and scores them on as many of the
+  fold's validation spectra (rows and folds grow by the factor ``halving_factor`` rung by
+  rung, the last rung is the exhaustive grid's: all folds, ``search_max_rows``, every
+  validation spectrum; scoring a 320-spectrum fit on 1,700 validation spectra cost more
+  than the fit); after each rung only the best ``1/halving_factor`` of every
   estimator's candidates go on, so hopeless cells (too few components, a C far off) cost
   a few small fits instead of five full ones. Within a cell the work is shared:
   logistic regressions are warm-started along increasing C, the RBF SVMs of one gamma
@@ -69,7 +71,7 @@ class SweepResult:
     the chain's bins). ``curves``: per model ``{k: best CV accuracy at k}`` (from the
     deepest rung each k reached). ``H``: NMF components per ``(preprocessing, fold, k)``
     (the identity for k = 0). ``rungs``: per rung ``rows``, ``folds``, ``candidates``,
-    ``fits``, ``seconds``. ``fits``: estimator fits in all.
+    ``fits``, ``validation`` (validation spectra per fold, at most), ``seconds``. ``fits``: estimator fits in all.
     """
 
     best: dict[str, tuple[str, int, int, float]]
@@ -349,6 +351,11 @@ def run_sweep(
         for ri, rung in enumerate(rungs):
             t0 = time.perf_counter()
             rows_f = [thin_rows(fits_rows[f], y, rung.rows) for f in range(rung.folds)]
+            last_rung = ri == len(rungs) - 1
+            val_f = [
+                folds[f][1] if last_rung else thin_rows(folds[f][1], y, rung.rows)
+                for f in range(rung.folds)
+            ]
             cells: dict[tuple[str, int, int], list[tuple[str, int, dict]]] = {}
             for m, p, k, pi in alive:
                 for f in range(rung.folds):
@@ -358,7 +365,7 @@ def run_sweep(
             for p, f, k in order:
                 h = H.get((p, f, k))
                 comp = mapper.compressed(compressed, p, f) if (k and h is None) else None
-                jobs.append(((p, f, k), (p, rows_f[f], folds[f][1], k, h, comp, cells[(p, f, k)])))
+                jobs.append(((p, f, k), (p, rows_f[f], val_f[f], k, h, comp, cells[(p, f, k)])))
             scores: dict[tuple[str, str, int, int], list[float]] = {}
             unit = rung.rows / rows_max
             n_done = 0
@@ -392,6 +399,7 @@ def run_sweep(
                     "folds": rung.folds,
                     "candidates": len(alive),
                     "fits": int(sum(len(v) for v in cells.values())),
+                    "validation": int(max(v.size for v in val_f)),
                     "seconds": round(time.perf_counter() - t0, 2),
                 }
             )
