@@ -10,6 +10,7 @@ from PySide6 import QtCore, QtWidgets
 
 from spectrogui.core.grasp.sequence import phase_name
 from spectrogui.core.grasp.waypoints import WAYPOINT_NAMES, WaypointBook, WaypointError
+from spectrogui.ui.wizard.confirm_box import ConfirmBox
 
 __all__ = ["WaypointsPanel", "GO_TO_SPEED_M_S"]
 
@@ -68,24 +69,10 @@ class WaypointsPanel(QtWidgets.QWidget):
         self.message = QtWidgets.QLabel("")
         self.message.setObjectName("waypointMessage")
         self.message.setWordWrap(True)
-        self.confirm_box = QtWidgets.QFrame()
-        self.confirm_box.setObjectName("goToConfirm")
-        self.confirm_box.setStyleSheet(
-            "QFrame#goToConfirm { border: 2px solid #ef6c00; border-radius: 6px; "
-            "background: #fff3e0; }"
-        )
-        self.confirm_text = QtWidgets.QLabel("")
-        self.confirm_text.setWordWrap(True)
-        self.confirm_yes = QtWidgets.QPushButton("Move")
-        self.confirm_yes.setObjectName("confirmGoTo")
-        self.confirm_no = QtWidgets.QPushButton("Cancel")
-        cl = QtWidgets.QVBoxLayout(self.confirm_box)
-        cl.addWidget(self.confirm_text)
-        row = QtWidgets.QHBoxLayout()
-        row.addWidget(self.confirm_yes)
-        row.addWidget(self.confirm_no)
-        cl.addLayout(row)
-        self.confirm_box.hide()
+        self.confirm_box = ConfirmBox("goToConfirm", "Move", "confirmGoTo")
+        self.confirm_text = self.confirm_box.text
+        self.confirm_yes = self.confirm_box.yes
+        self.confirm_no = self.confirm_box.no
         self.confirm_yes.clicked.connect(self._move_confirmed)
         self.confirm_no.clicked.connect(self._move_cancelled)
         self._asked: str | None = None  # the waypoint the confirmation is about

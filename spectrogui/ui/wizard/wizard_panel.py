@@ -29,6 +29,7 @@ from spectrogui.core.session.recording import default_session_path
 from spectrogui.core.settings import Setting
 from spectrogui.ui.bindings import bind
 from spectrogui.ui.path_edit import PathEdit
+from spectrogui.ui.wizard.confirm_box import BOX_STYLE, ConfirmBox
 from spectrogui.ui.wizard.dry_run import DryRun
 from spectrogui.ui.wizard.phase_strip import PhaseStrip
 from spectrogui.ui.wizard.plan_editor import PlanEditor
@@ -41,7 +42,6 @@ _STOP_STYLE = (
     "font-weight: bold; border-radius: 8px; padding: 14px; }"
     "QPushButton:pressed { background: #8e0000; }"
 )
-_BOX_STYLE = "QFrame#%s { border: 2px solid %s; border-radius: 6px; background: %s; }"
 
 
 class WizardPanel(QtWidgets.QWidget):
@@ -155,7 +155,7 @@ class WizardPanel(QtWidgets.QWidget):
         self.message.setWordWrap(True)
         self.resume_box = QtWidgets.QFrame()
         self.resume_box.setObjectName("resumeBox")
-        self.resume_box.setStyleSheet(_BOX_STYLE % ("resumeBox", "#1565c0", "#e3f2fd"))
+        self.resume_box.setStyleSheet(BOX_STYLE % ("resumeBox", "#1565c0", "#e3f2fd"))
         self.resume_text = QtWidgets.QLabel("")
         self.resume_text.setObjectName("resumeText")
         self.resume_text.setWordWrap(True)
@@ -168,7 +168,7 @@ class WizardPanel(QtWidgets.QWidget):
 
         self.stale_box = QtWidgets.QFrame()
         self.stale_box.setObjectName("staleBox")
-        self.stale_box.setStyleSheet(_BOX_STYLE % ("staleBox", "#d97a00", "#fff8e1"))
+        self.stale_box.setStyleSheet(BOX_STYLE % ("staleBox", "#d97a00", "#fff8e1"))
         self.stale_text = QtWidgets.QLabel("")
         self.stale_text.setObjectName("staleText")
         self.stale_text.setWordWrap(True)
@@ -202,25 +202,16 @@ class WizardPanel(QtWidgets.QWidget):
         self.next_label.setWordWrap(True)
         self.phases = PhaseStrip()
 
-        self.confirm_box = QtWidgets.QFrame()
-        self.confirm_box.setObjectName("confirmBox")
-        self.confirm_box.setStyleSheet(_BOX_STYLE % ("confirmBox", "#ef6c00", "#fff3e0"))
-        self.confirm_text = QtWidgets.QLabel("")
-        self.confirm_text.setWordWrap(True)
-        self.confirm_yes = QtWidgets.QPushButton("Yes, the workspace is clear: move")
-        self.confirm_yes.setObjectName("confirmMotion")
-        self.confirm_no = QtWidgets.QPushButton("Cancel")
-        cl = QtWidgets.QVBoxLayout(self.confirm_box)
-        cl.addWidget(self.confirm_text)
-        row = QtWidgets.QHBoxLayout()
-        row.addWidget(self.confirm_yes)
-        row.addWidget(self.confirm_no)
-        cl.addLayout(row)
-        self.confirm_box.hide()
+        self.confirm_box = ConfirmBox(
+            "confirmBox", "Yes, the workspace is clear: move", "confirmMotion"
+        )
+        self.confirm_text = self.confirm_box.text
+        self.confirm_yes = self.confirm_box.yes
+        self.confirm_no = self.confirm_box.no
 
         self.attention_box = QtWidgets.QFrame()
         self.attention_box.setObjectName("attentionBox")
-        self.attention_box.setStyleSheet(_BOX_STYLE % ("attentionBox", "#c62828", "#ffebee"))
+        self.attention_box.setStyleSheet(BOX_STYLE % ("attentionBox", "#c62828", "#ffebee"))
         self.attention_text = QtWidgets.QLabel("")
         self.attention_text.setObjectName("attentionText")
         self.attention_text.setWordWrap(True)
@@ -247,7 +238,7 @@ class WizardPanel(QtWidgets.QWidget):
 
         self.held_box = QtWidgets.QFrame()
         self.held_box.setObjectName("heldBox")
-        self.held_box.setStyleSheet(_BOX_STYLE % ("heldBox", "#ef6c00", "#fff3e0"))
+        self.held_box.setStyleSheet(BOX_STYLE % ("heldBox", "#ef6c00", "#fff3e0"))
         self.held_text = QtWidgets.QLabel("")
         self.held_text.setObjectName("heldText")
         self.held_text.setWordWrap(True)
