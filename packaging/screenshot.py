@@ -27,29 +27,17 @@ _CHILD = "SPECTROGUI_SCREENSHOT_CHILD"
 
 def _under_xvfb(argv: list[str]) -> int | None:
     """Re-run this script on a private Xvfb screen; None when Xvfb is missing."""
-    if shutil.which("Xvfb") is None:
+    from tests import xvfb
+
+    if not xvfb.available() or (started := xvfb.start(*SCREEN)) is None:
         return None
-    read, write = os.pipe()
-    xvfb = subprocess.Popen(
-        ["Xvfb", "-displayfd", str(write), "-screen", "0", f"{SCREEN[0]}x{SCREEN[1]}x24"]
-        + ["-nolisten", "tcp"],
-        pass_fds=(write,),
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    os.close(write)
-    with os.fdopen(read) as f:
-        number = f.readline().strip()
-    if not number:
-        xvfb.kill()
-        return None
-    env = {**os.environ, "DISPLAY": f":{number}", "QT_QPA_PLATFORM": "xcb", _CHILD: "1"}
-    env.pop("WAYLAND_DISPLAY", None)
+    server, display = started
+    env = {**xvfb.environment(display), _CHILD: "1"}
     try:
         return subprocess.run([sys.executable, __file__, *argv], env=env).returncode
     finally:
-        xvfb.terminate()
-        xvfb.wait(timeout=30)
+        server.terminate()
+        server.wait(timeout=30)
 
 
 def _save(image, path: Path) -> int:

@@ -19,6 +19,7 @@ import pytest
 
 from spectrogui import __version__
 from spectrogui.devices.emulators.rtde_process import RTDEEmulatorProcess, pick_free_host
+from tests import xvfb as xvfb_server
 
 ROOT = Path(__file__).resolve().parents[1]
 BUNDLE = ROOT / "dist" / "spectrogui" / "spectrogui"
@@ -100,20 +101,8 @@ def xvfb():
     """A virtual X server; its DISPLAY."""
     if shutil.which("Xvfb") is None or shutil.which("xwininfo") is None:
         pytest.fail("Xvfb / xwininfo missing: run `make test-deps` (packaging/test-deps.sh)")
-    read, write = os.pipe()
-    proc = subprocess.Popen(
-        ["Xvfb", "-displayfd", str(write), "-screen", "0", "1400x900x24", "-nolisten", "tcp"],
-        pass_fds=(write,),
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    os.close(write)
-    with os.fdopen(read) as f:
-        number = f.readline().strip()
-    assert number, "Xvfb did not start"
-    yield f":{number}"
-    proc.terminate()
-    proc.wait(timeout=30)
+    with xvfb_server.display(1400, 900) as display:
+        yield display
 
 
 def windows(display: str) -> str:

@@ -16,25 +16,9 @@ from pathlib import Path
 
 import pytest
 
+from tests import xvfb
+
 PROBE = Path(__file__).with_name("screen_fit_probe.py")
-
-
-def _xvfb(width: int, height: int):
-    read, write = os.pipe()
-    proc = subprocess.Popen(
-        ["Xvfb", "-displayfd", str(write), "-screen", "0", f"{width}x{height}x24"]
-        + ["-nolisten", "tcp"],
-        pass_fds=(write,),
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    os.close(write)
-    with os.fdopen(read) as f:
-        number = f.readline().strip()
-    if not number:
-        proc.kill()
-        pytest.fail("Xvfb did not start")
-    return proc, f":{number}"
 
 
 WORKSPACES = ("collect", "review", "train", "demo")
@@ -43,28 +27,22 @@ KEEP_SHOTS = os.environ.get("SPECTROGUI_SCREEN_FIT_SHOTS")
 
 
 @pytest.mark.skipif(
-    shutil.which("Xvfb") is None,
+    not xvfb.available(),
     reason="Xvfb missing: run `make test-deps` (packaging/test-deps.sh installs xvfb)",
 )
 @pytest.mark.parametrize("width,height", [(1366, 768), (1920, 1080)])
 def test_the_main_window_fits_the_screen_with_stop_in_view_in_every_workspace(
     tmp_path, width, height
 ):
-    proc, display = _xvfb(width, height)
     shots = tmp_path / f"{width}x{height}"
-    env = {**os.environ, "DISPLAY": display, "QT_QPA_PLATFORM": "xcb"}
-    env.pop("WAYLAND_DISPLAY", None)
-    try:
+    with xvfb.display(width, height) as display:
         run = subprocess.run(
             [sys.executable, str(PROBE), str(tmp_path / "home"), str(shots)],
-            env=env,
+            env=xvfb.environment(display),
             capture_output=True,
             text=True,
             timeout=180,
         )
-    finally:
-        proc.terminate()
-        proc.wait(timeout=30)
     assert run.returncode == 0, run.stderr[-2000:]
     reports = json.loads(run.stdout.strip().splitlines()[-1])
     assert sorted(reports) == sorted(WORKSPACES), "every workspace was shown"
