@@ -89,7 +89,13 @@ def test_negative_reflectance_is_counted_and_reported(slurp):
     "0.50, Silicone 0.33, Wood and Styrofoam 0.0; with 12 NMF components Wood 0.0, "
     "Silicone 0.11, Acrylic 0.70). A nearest-spectrum distance does no better (Wood 0.17, "
     "Styrofoam 0.0): a new container of a known material is as far from training as a "
-    "new material",
+    "new material. Re-measured with bench/slurp_openset.py (4 split seeds): SIMCA (per-class "
+    "PCA Q/T2), per-class-covariance Mahalanobis, PCA10 of the chain output or of the "
+    "unnormalised reflectance, kNN distance ratios, per-class thresholds and ORs of these "
+    "reach > 0.5 on three of the four materials on no more than 2 of 4 seeds with the known "
+    "unknown rate < 0.3; Styrofoam lies inside the known classes in every space (AUROC "
+    "0.03-0.73), Wood (2 trials) is found only on some splits (AUROC 0.3-0.9 in the NMF "
+    "features; in the raw reflectance 0.06-0.16 by Mahalanobis, 0.6-0.74 by kNN)",
 )
 def test_a_slurp_material_left_out_comes_out_unknown_and_the_others_keep_accuracy(slurp):
     keep = np.isin(slurp.y, ["Silicone", "Wood", "Styrofoam", "Acrylic"])
