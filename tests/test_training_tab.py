@@ -377,7 +377,7 @@ def test_quick_is_the_default_preset_full_sets_the_wide_grid_and_the_choice_pers
         return widget
 
     tab = open_tab()
-    assert tab.preset.currentText() == "Quick" and "About a minute" in tab.preset_hint.text()
+    assert tab.preset.currentText() == "Quick" and "Under a minute" in tab.preset_hint.text()
     ticked = {name for name, box in tab.model_checks.items() if box.isChecked()}
     assert ticked == {"logistic", "rbf_svm"}
     assert tab.config().components == (4, 8, 12) and tab.folds.value() == 3
@@ -391,7 +391,7 @@ def test_quick_is_the_default_preset_full_sets_the_wide_grid_and_the_choice_pers
     )
     assert tab.all_preprocessings.isChecked()
     assert all(tab.model_checks[m].isChecked() for m in ("logistic", "linear_svm", "mlp"))
-    assert "an hour or more" in tab.preset_hint.text()
+    assert "about ten minutes" in tab.preset_hint.text()
     tab.shutdown()
     tab.close()
 

@@ -47,7 +47,7 @@ class Preset:
 PRESETS: dict[str, Preset] = {
     "quick": Preset(
         label="Quick",
-        hint="About a minute on 10,000 spectra.",
+        hint="Under a minute on 10,000 spectra (about 15 s on two cores).",
         models=("logistic", "rbf_svm"),
         components_min=4,
         components_max=12,
@@ -57,7 +57,7 @@ PRESETS: dict[str, Preset] = {
     ),
     "full": Preset(
         label="Full",
-        hint="The paper's wide grid: an hour or more on 10,000 spectra.",
+        hint="The paper's wide grid, every preprocessing: about ten minutes on 10,000 spectra.",
         models=("logistic", "linear_svm", "rbf_svm", "mlp"),
         components_min=2,
         components_max=20,
@@ -82,8 +82,8 @@ def preset_settings(store: SettingsStore) -> dict[str, Setting]:
             "quick",
             choices=tuple(name for name, _l in PRESET_CHOICES),
             label="Preset",
-            description="Quick: about a minute on 10,000 spectra. Full: the wide grid "
-            "(an hour or more). Custom: your own settings below.",
+            description="Quick: under a minute on 10,000 spectra. Full: the wide grid "
+            "(about ten minutes). Custom: your own settings below.",
         ),
         Setting(
             "training.components_step",
