@@ -248,3 +248,16 @@ def test_the_gripper_callback_never_waits_for_a_busy_worker(bench):
         t.start()
         assert done.wait(10)
     t.join()
+
+
+def test_a_release_is_shown_even_when_no_spectrum_comes_after_it(bench):
+    """The spectrometer stops (unplugged) and then the fingers let go: with no spectrum to
+    apply it in step, the release is applied on its own a moment later."""
+    decided_on_the_banana(bench)
+    bench.gripper(100, closing(50.0))
+    bench.gripper(120, holding())
+    bench.spectra_until(100, 140)
+    bench.gripper(160, opening(38.0))  # no spectrum from here on
+    assert wait_for(lambda: bench.live.snapshot().released, timeout=10)
+    snap = bench.live.snapshot()
+    assert snap.decision == "banana/real" and snap.message == RELEASED, snap

@@ -50,7 +50,8 @@ polls (50 Hz); that callback keeps its own state (that thread only, no lock), tu
 statuses into grasp and release edges (:class:`GripEdges`) and only takes the engine's lock
 to queue an edge, with the status's arrival time. The worker applies the queued edges in
 order with the first spectrum taken at or after them, so spectra taken earlier still count
-for the state before. A release (the fingers let go: the decision is the last object's,
+for the state before; one that no spectrum has applied within :data:`GRIP_GRACE_S` (the
+spectrometer stopped) the worker applies alone. A release (the fingers let go: the decision is the last object's,
 spectra wait for a new approach) follows the first status without the object held after
 one with it; a grasp after a release starts a new belief. A hold shorter than the poll
 period (the fingers closed on the object and were opened again between two polls) is
@@ -109,6 +110,10 @@ EMPTY_PHASES = frozenset({"HOME", "PRE_GRASP"})
 STATES = ("stopped", "no model", "needs calibration", "waiting", "classifying", "decided", "error")
 
 #: Start of the message while most of a trial's spectra are unlike the training data.
+#: Seconds a queued finger change waits for a spectrum taken after it (which applies it in
+#: step with the spectra) before the worker applies it alone.
+GRIP_GRACE_S = 0.5
+
 UNKNOWN_MESSAGE = "Unknown material: unlike anything the model was trained on"
 
 _MESSAGES = {
@@ -381,7 +386,8 @@ class LiveClassification:
         self._compute: deque[float] = deque(maxlen=1024)
         self._snapshot_cache: LiveSnapshot | None = None
         self._pending_starts: deque[int] = deque()  # trial_starts_at(), in order
-        self._pending_grips: deque[tuple[int, bool]] = deque()  # (t_ns, held) changes
+        # (t_ns, held, queued at: monotonic ns) changes of the fingers, in order
+        self._pending_grips: deque[tuple[int, bool, int]] = deque()
         self._grips = GripEdges()  # the gripper's statuses so far (its reader thread only)
         self._released = False  # since a release: in-view spectra wait for a new approach
         self._ended = False  # the decided object left (fingers let go / out of view)
@@ -557,7 +563,8 @@ class LiveClassification:
         edges = self._grips.update(sample.data, int(sample.t_ns))
         if edges:  # the lock only for a change: a busy worker must not hold up the reader
             with self._lock:
-                self._pending_grips.extend(edges)
+                now = time.monotonic_ns()
+                self._pending_grips.extend((t, held, now) for t, held in edges)
 
     def _clear_trial(self, t_ns: int) -> None:
         self._released = self._ended = False
@@ -597,12 +604,15 @@ class LiveClassification:
     def _run(self) -> None:
         while True:
             with self._cv:
-                while not self._queue and not self._stopping:
-                    self._cv.wait(0.5)
+                if not self._queue and not self._stopping:
+                    self._cv.wait(GRIP_GRACE_S)
                 if self._stopping:
                     return
                 batch = list(self._queue)
                 self._queue.clear()
+            if not batch:
+                self._apply_stale_grips()
+                continue
             for sample in batch:
                 try:
                     self._process(sample)
@@ -646,18 +656,7 @@ class LiveClassification:
                 if self._state == "decided":
                     self._set_state("waiting")
                 self._bump()
-            while self._pending_grips and self._pending_grips[0][0] <= taken:
-                t_grip, held = self._pending_grips.popleft()  # the fingers changed
-                if t_grip <= self._reset_at_ns:
-                    continue
-                if held and self._released:  # a new grasp after a release: a new belief
-                    self._clear_trial(t_grip)
-                    self._set_state("waiting")
-                    self._bump()
-                elif not held:  # the object left the fingers: its decision is over
-                    self._released = self._ended = True
-                    self._set_state("waiting", RELEASED)
-                    self._bump()
+            self._apply_grips(lambda t_grip, _queued: t_grip <= taken)
             if taken < self._reset_at_ns:
                 return  # taken before the trial started
             cal = self._calibration()
@@ -769,6 +768,33 @@ class LiveClassification:
             sink.add_prediction(
                 LivePrediction(sample.t_ns, sample.seq, record, p, belief, decision)
             )
+
+    def _apply_grips(self, due) -> None:
+        """Apply the queued finger changes, oldest first, while ``due(t_ns, queued_at_ns)``
+        (the lock held): a grasp after a release starts a new belief, a release ends the
+        decision."""
+        while self._pending_grips and due(*self._pending_grips[0][::2]):
+            t_grip, held, _queued = self._pending_grips.popleft()
+            if t_grip <= self._reset_at_ns:
+                continue
+            if held and self._released:  # a new grasp after a release: a new belief
+                self._clear_trial(t_grip)
+                self._set_state("waiting")
+                self._bump()
+            elif not held:  # the object left the fingers: its decision is over
+                self._released = self._ended = True
+                self._set_state("waiting", RELEASED)
+                self._bump()
+
+    def _apply_stale_grips(self) -> None:
+        """Apply finger changes queued more than :data:`GRIP_GRACE_S` ago that no spectrum
+        has come to apply (the spectrometer stopped or was unplugged after the fingers
+        opened): the banner must not show a released object as held."""
+        with self._lock:
+            if not self._pending_grips:
+                return
+            oldest = time.monotonic_ns() - int(GRIP_GRACE_S * 1e9)
+            self._apply_grips(lambda _t, queued: queued <= oldest)
 
     def _why_waiting(self, seen: bool, in_phase: bool) -> str:
         """The hint of the waiting state: released, out of the grasp's phases, or nothing
