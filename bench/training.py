@@ -171,7 +171,8 @@ def main() -> int:
         type=int,
         default=0,
         help="time the fair baselines on this many of the component counts and scale "
-        "(default 0: all of them)",
+        "(default 0: all of them). Linear scaling fits GridSearchCV; it overstates "
+        "HalvingGridSearchCV, whose cost grows less than the number of candidates",
     )
     ap.add_argument("--raw-samples", type=int, default=2, help="raw-pixel fits timed per estimator")
     ap.add_argument(
@@ -183,6 +184,14 @@ def main() -> int:
     ap.add_argument("--components", default="2-20", help="NMF sizes for every run (default 2-20)")
     ap.add_argument("--skip-baselines", action="store_true", help="ours (and exhaustive) only")
     ap.add_argument("--skip-exhaustive", action="store_true", help="no exhaustive reference")
+    ap.add_argument(
+        "--baselines",
+        nargs="+",
+        choices=("grid", "halving"),
+        default=["grid", "halving"],
+        help="which plain searches to run (default both; 'halving' alone with "
+        "--baseline-ks 0 times the fastest one on the whole grid, unscaled)",
+    )
     args = ap.parse_args()
 
     from spectrogui.core.model import TrainingConfig, train
@@ -255,7 +264,7 @@ def main() -> int:
             scale = len(comps) / len(ks)
             print(
                 f"fair baselines on {len(ks)} of {len(comps)} component counts {ks}: their "
-                f"times are scaled by {scale:.2f} (an estimate)",
+                f"times are scaled by {scale:.2f} (an estimate; too high for the halving search)",
                 flush=True,
             )
 
@@ -265,7 +274,8 @@ def main() -> int:
 
         results = {}
         with tempfile.TemporaryDirectory(prefix="bench-training-") as cache:
-            for kind, label in (("grid", "gridsearch+memory"), ("halving", "halving gridsearch")):
+            kinds = (("grid", "gridsearch+memory"), ("halving", "halving gridsearch"))
+            for kind, label in (k for k in kinds if k[0] in args.baselines):
                 print(f"{label}: {len(cfg.models)} GridSearchCVs, n_jobs={args.jobs}", flush=True)
                 clock, found = sklearn_search(
                     kind, Zb[tr], y[tr], cv, cfg.models, plists, ks, args.jobs, cfg.seed, cache
