@@ -326,7 +326,8 @@ def main() -> int:
     fair, fair_cpu = results[fair_name][:2] if results else (nan, nan)
 
     def res(label: str, i: int):
-        return round(results[label][i], 2) if label in results else None
+        digits = 4 if i == 2 else 2  # accuracy as a fraction: 0.9976, not 1.0
+        return round(results[label][i], digits) if label in results else None
 
     ours_s = ours_clock.wall
     print()
