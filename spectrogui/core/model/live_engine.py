@@ -72,13 +72,14 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from spectrogui.core.acquisition.hub import GRIPPER, SPECTRUM, AcquisitionHub, Sample
 from spectrogui.core.model.bayes import PresenceGate
+from spectrogui.core.model.grip_edges import GripEdges
+from spectrogui.core.model.live_snapshot import LatencyStats, LiveSnapshot
 from spectrogui.core.session.predictions import LivePrediction, ModelRecord, PredictionSink
 from spectrogui.core.session.timeline import PhaseLookup
 from spectrogui.core.spectra.spectrum import SpectrumError
@@ -166,135 +167,6 @@ class SignalGate:
     def __call__(self, wavelengths: np.ndarray, reflectance: np.ndarray) -> bool:
         level = self.level(wavelengths, reflectance)
         return bool(np.isfinite(level) and level >= self.min_level)
-
-
-class GripEdges:
-    """Grasp and release edges from the gripper's polled statuses (one thread only).
-
-    ``update(status, t_ns)`` returns the edges the status shows, as ``(t_ns, held)``
-    pairs: ``(t, True)`` a grasp (the object held, :attr:`GripperStatus.object_held`),
-    ``(t, False)`` a release (the first status without it after one with it).
-
-    Polled statuses miss a hold shorter than the poll period: the fingers are seen
-    closing, then opening, never holding. So a closing move (the request below the
-    fingers' opening) is remembered until it holds something or stops (at its request:
-    nothing between the fingers, or stopped by hand); when, instead, the next status asks
-    the fingers to open past where they were, the move held something unseen: a grasp just
-    after the previous status and its release at this one. The request a hold was made
-    with counts no more once it held (fingers that close on to it after a slip are no new
-    grasp) until the fingers are asked to open. Statuses without ``position_mm`` and
-    ``requested_mm`` give the held edges only.
-    """
-
-    #: Finger travel (mm) below which a request is no move (the registers' resolution).
-    TOLERANCE_MM = 1.0
-
-    def __init__(self) -> None:
-        self.held = False
-        self._closing = False  # a closing move seen that has neither held nor stopped
-        self._spent: float | None = None  # the request of the last hold (no new closing)
-        self._position: float | None = None  # the previous status's opening, mm
-        self._t_ns = 0  # the previous status's arrival
-
-    def update(self, status, t_ns: int) -> list[tuple[int, bool]]:
-        held = bool(getattr(status, "object_held", False))
-        pos = getattr(status, "position_mm", None)
-        req = getattr(status, "requested_mm", None)
-        tol = self.TOLERANCE_MM
-        edges: list[tuple[int, bool]] = []
-        if held != self.held:
-            edges.append((t_ns, held))
-        if pos is not None and req is not None:
-            pos, req = float(pos), float(req)
-            last = self._position
-            if held:
-                self._closing = False
-                self._spent = req
-            elif last is not None and req > last + tol:  # asked to open past where they were
-                if self._closing and not self.held:  # the hold fell between two polls
-                    edges += [(min(self._t_ns + 1, t_ns), True), (t_ns, False)]
-                self._closing = False
-                self._spent = None
-            elif not getattr(status, "moving", True):
-                self._closing = False  # stopped without holding: nothing was held
-            elif req < pos - tol and (self._spent is None or abs(req - self._spent) > tol):
-                self._closing = True
-            self._position = pos
-        self.held = held
-        self._t_ns = t_ns
-        return edges
-
-
-@dataclass(frozen=True)
-class LatencyStats:
-    """Latency of the live path over the last ``n`` classified spectra, ms (NaN before any).
-
-    ``p50_ms``/``p99_ms``: from the spectrum's arrival at the hub to the belief updated
-    (includes waiting in the queue); ``compute_p50_ms``/``compute_p99_ms``: reflectance,
-    model and filter only.
-    """
-
-    p50_ms: float = float("nan")
-    p99_ms: float = float("nan")
-    compute_p50_ms: float = float("nan")
-    compute_p99_ms: float = float("nan")
-    n: int = 0
-
-
-@dataclass(frozen=True)
-class LiveSnapshot:
-    """What the live panel shows, copied out under the engine's lock.
-
-    ``version`` increases with every change worth a redraw (the counters below may change
-    without it). ``state`` is one of :data:`STATES`,
-    ``message`` one line for the operator. ``classes``: the model's class ids (empty without
-    a model); ``probabilities``/``belief``: (k,) float arrays (None before the first update
-    since the reset). ``decision``: class id or None; ``confidence``: the belief of the
-    decided class when it was decided; ``decided_by``: "kappa" or "samples";
-    ``decided_at_s``: seconds from the trial start (reset) to the decision,
-    ``decided_after``: the spectra it took.
-    ``n_updates``: filter updates since the reset. ``history_t``: (m,) seconds since the
-    reset, starting with the uniform prior at 0 s; ``history``: (m, len(history_classes))
-    belief of the top classes (by current belief). ``processed``/``dropped``/``out_of_view``: spectra classified, dropped by the
-    full queue, and skipped because nothing was in view, since :meth:`start`.
-    """
-
-    version: int
-    state: str
-    message: str
-    model_name: str = ""
-    model_id: str = ""
-    classes: tuple[str, ...] = ()
-    probabilities: np.ndarray | None = None
-    belief: np.ndarray | None = None
-    decision: str | None = None
-    confidence: float | None = None
-    decided_by: str | None = None
-    decided_at_s: float | None = None
-    decided_after: int = 0
-    n_updates: int = 0
-    kappa: float = 0.95
-    max_samples: int = 30
-    in_view: bool = False
-    history_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    history_classes: tuple[str, ...] = ()
-    history: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-    latency: LatencyStats = field(default_factory=LatencyStats)
-    processed: int = 0
-    dropped: int = 0
-    out_of_view: int = 0
-    #: most of this trial's spectra are unlike anything the model was trained on
-    unknown: bool = False
-    #: spectra of this trial the open set rejected
-    n_unknown: int = 0
-    #: the object left since the belief started (the fingers let go, or out of view for
-    #: ``rearm_s``): the decision (if any) is the last object's; after a release nothing
-    #: is classified until a new approach or grasp
-    released: bool = False
-    #: mean NIR reflectance of the newest spectrum (default gate only; NaN before one)
-    level: float = float("nan")
-    #: the in-view level of the default gate (NaN with another gate)
-    min_level: float = float("nan")
 
 
 class LiveClassification:
