@@ -51,9 +51,9 @@ statuses into grasp and release edges (:class:`GripEdges`) and only takes the en
 to queue an edge, with the status's arrival time. The worker applies the queued edges in
 order with the first spectrum taken at or after them, so spectra taken earlier still count
 for the state before; one that no spectrum has applied within :data:`GRIP_GRACE_S` (the
-spectrometer stopped) the worker applies alone. A release (the fingers let go: the decision is the last object's,
-spectra wait for a new approach) follows the first status without the object held after
-one with it; a grasp after a release starts a new belief. A hold shorter than the poll
+spectrometer stopped) the worker applies alone. A release (the fingers let go: the
+decision is the last object's, spectra wait for a new approach) follows the first status
+without the object held after one with it; a grasp after a release starts a new belief. A hold shorter than the poll
 period (the fingers closed on the object and were opened again between two polls) is
 never seen as held: a closing move that neither stopped on its own nor held anything and
 is followed by the fingers being opened past where they were counts as a grasp and its
@@ -645,8 +645,11 @@ class LiveClassification:
         """Apply the queued finger changes, oldest first, while ``due(t_ns, queued_at_ns)``
         (the lock held): a grasp after a release starts a new belief, a release ends the
         decision."""
-        while self._pending_grips and due(*self._pending_grips[0][::2]):
-            t_grip, held, _queued = self._pending_grips.popleft()
+        while self._pending_grips:
+            t_grip, held, queued = self._pending_grips[0]
+            if not due(t_grip, queued):
+                break
+            self._pending_grips.popleft()
             if t_grip <= self._reset_at_ns:
                 continue
             if held and self._released:  # a new grasp after a release: a new belief
