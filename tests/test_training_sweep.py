@@ -161,3 +161,44 @@ def test_train_with_an_unreachable_cluster_is_one_clear_line_and_writes_no_model
     assert "cannot reach the Dask scheduler at tcp://127.0.0.1:9" in line
     assert "--cluster local" in line
     assert not out.exists()
+
+
+def test_a_failing_cell_ends_the_sweep_only_after_the_other_running_cells_stopped(monkeypatch):
+    """A cell's error stops the search, and the cells running beside it have stopped by the
+    time it is raised: nothing of theirs (a fit's warning, a result) lands after train()
+    has moved on."""
+    import threading
+    import time
+
+    from spectrogui.core.model import sweep
+
+    started, stopped = threading.Event(), threading.Event()
+
+    def cell(Z, y, fit_rows, val_rows, k, H, compressed, candidates, options, cancel=None):
+        if k == 2:  # the failing cell, once the other one is running
+            assert started.wait(10)
+            raise ValueError("this cell's data is bad")
+        started.set()
+        while not cancel.is_set():  # a long fit, stopping at its next check
+            time.sleep(0.01)
+        time.sleep(0.2)  # finishing the fit in progress
+        stopped.set()
+        raise sweep.SweepCancelled()
+
+    monkeypatch.setattr(sweep, "fit_cell", cell)
+    y = np.repeat(np.arange(2), 20)
+    folds = [(np.arange(0, 40, 2), np.arange(1, 40, 2))]
+    with pytest.raises(ValueError, match="bad"):
+        sweep.run_sweep(
+            {"mean": np.ones((40, 4))},
+            y,
+            folds,
+            models=["logistic"],
+            plists={"logistic": [{}]},
+            preps=["mean"],
+            comps=[3, 2],
+            compressed=lambda p, f: None,
+            search="exhaustive",
+            n_jobs=2,
+        )
+    assert stopped.is_set(), "the other cell was still running when the error came out"

@@ -31,6 +31,7 @@ grid entry), so the exhaustive strategy picks exactly what the grid search alway
 
 from __future__ import annotations
 
+import itertools
 import math
 import threading
 import time
@@ -487,14 +488,8 @@ class _Mapper:
                 yield call(key, *a)
             return
         else:
-            par = Parallel(
-                n_jobs=self.n_jobs,
-                backend="threading",
-                return_as="generator_unordered",
-                pre_dispatch="n_jobs",
-                batch_size=1,
-            )
-            tasks = (delayed(call)(key, *a) for key, a in jobs)
+            yield from self._on_threads(jobs, call)
+            return
         gen = par(tasks)
         try:
             for out in gen:
@@ -507,6 +502,36 @@ class _Mapper:
             raise
         finally:
             gen.close()
+
+    def _on_threads(self, jobs, call):
+        """``call(key, *args)`` of every job on ``n_jobs`` threads, at most that many at a
+        time (big cells first, as ordered), yielded as they finish. However the caller
+        leaves (done, an error, cancelled, the generator closed), no cell outlives this
+        generator: the running ones are told to stop (the cancel event, checked between
+        fits) and waited for, so nothing they do lands after :func:`run_sweep` returned
+        (a fit's warning after the caller's warning filters are gone)."""
+        from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+
+        queue = iter(jobs)
+        pool = ThreadPoolExecutor(self.n_jobs, thread_name_prefix="train-sweep")
+        running = {pool.submit(call, key, *a) for key, a in itertools.islice(queue, self.n_jobs)}
+        finished = False
+        try:
+            while running:
+                done, running = wait(running, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    out = fut.result()  # a cell's error (or SweepCancelled) ends the sweep
+                    if self.cancel.is_set():
+                        raise SweepCancelled()
+                    nxt = next(queue, None)
+                    if nxt is not None:
+                        running.add(pool.submit(call, nxt[0], *nxt[1]))
+                    yield out
+            finished = True
+        finally:
+            if not finished:
+                self.cancel.set()  # the running cells stop at their next check
+            pool.shutdown(wait=True, cancel_futures=True)
 
     def compressed(self, make, prep: str, fold: int):
         """The fold's Compressed data as a cell argument: the object itself for threads;
