@@ -106,14 +106,21 @@ class RTDEWorkerProcess:
             if slot is not None:
                 slot.reply = message
                 slot.done.set()
-        code = proc.wait()
-        reason = f"it crashed (signal {-code})" if code < 0 else f"it exited (code {code})"
+        reason = _exit_reason(proc.wait())
         with self._lock:
             if self._dead is None:
                 self._dead = reason
             waiting, self._pending = list(self._pending.values()), {}
         for slot in [*waiting, self._ready]:
             slot.done.set()
+
+    def _ended_now(self, within_s: float = 0.5) -> str | None:
+        """Why the worker ended, if it has within ``within_s`` (a broken pipe: it is gone or
+        going), else None."""
+        try:
+            return _exit_reason(self._proc.wait(timeout=within_s))
+        except subprocess.TimeoutExpired:
+            return None
 
     def call(self, op: str, *args, timeout_s: float):
         """Run ``op(*args)`` in the worker and return its value.
@@ -134,7 +141,10 @@ class RTDEWorkerProcess:
                 self._proc.stdin.flush()
             except (OSError, ValueError):
                 self._pending.pop(rid, None)
-                raise WorkerDied(self._dead or "the ur_rtde worker closed its input") from None
+                # the pipe broke before the reply reader saw the exit: ask the process
+                raise WorkerDied(
+                    self._dead or self._ended_now() or "the ur_rtde worker closed its input"
+                ) from None
         if not slot.done.wait(timeout_s):
             with self._lock:
                 self._pending.pop(rid, None)
@@ -181,3 +191,8 @@ class RTDEWorkerProcess:
                 pipe.close()
             except OSError:
                 pass
+
+
+def _exit_reason(code: int) -> str:
+    """The worker's exit code as a reason: "it crashed (signal 11)", "it exited (code 1)"."""
+    return f"it crashed (signal {-code})" if code < 0 else f"it exited (code {code})"
