@@ -72,7 +72,8 @@ class SweepResult:
     the chain's bins). ``curves``: per model ``{k: best CV accuracy at k}`` (from the
     deepest rung each k reached). ``H``: NMF components per ``(preprocessing, fold, k)``
     (the identity for k = 0). ``rungs``: per rung ``rows``, ``folds``, ``candidates``,
-    ``fits``, ``validation`` (validation spectra per fold, at most), ``seconds``. ``fits``: estimator fits in all.
+    ``fits``, ``validation`` (validation spectra per fold, at most), ``seconds``.
+    ``fits``: estimator fits in all.
     """
 
     best: dict[str, tuple[str, int, int, float]]
@@ -465,41 +466,37 @@ class _Mapper:
 
     def map(self, jobs, options):
         """Yield ``(key, fit_cell(...))`` for every ``(key, args)`` of ``jobs``."""
-        from joblib import Parallel, delayed
-
-        remote = self.client is not None
-        cancel = None if remote else self.cancel
+        if self.client is not None:
+            yield from self._on_cluster(jobs, options)
+            return
 
         def call(key, p, fit_rows, val_rows, k, h, comp, cands):
             return key, fit_cell(
-                self.Zs[p], self.y, fit_rows, val_rows, k, h, comp, cands, options, cancel
+                self.Zs[p], self.y, fit_rows, val_rows, k, h, comp, cands, options, self.cancel
             )
 
-        if remote:
-            par = Parallel(n_jobs=-1, return_as="generator_unordered")
-            tasks = (
-                delayed(_remote_cell)(key, self.Zs[a[0]], self.y, *a[1:], options)
-                for key, a in jobs
-            )
-        elif self.n_jobs == 1:
-            for key, a in jobs:
-                if self.cancel.is_set():
-                    raise SweepCancelled()
-                yield call(key, *a)
-            return
-        else:
+        if self.n_jobs > 1:
             yield from self._on_threads(jobs, call)
             return
-        gen = par(tasks)
+        for key, a in jobs:
+            if self.cancel.is_set():
+                raise SweepCancelled()
+            yield call(key, *a)
+
+    def _on_cluster(self, jobs, options):
+        """The cells on the Dask cluster through joblib, yielded as they finish (no cancel
+        event reaches the workers: a cancel ends the sweep at the next result)."""
+        from joblib import Parallel, delayed
+
+        par = Parallel(n_jobs=-1, return_as="generator_unordered")
+        gen = par(
+            delayed(_remote_cell)(key, self.Zs[a[0]], self.y, *a[1:], options) for key, a in jobs
+        )
         try:
             for out in gen:
                 if self.cancel.is_set():
                     raise SweepCancelled()
                 yield out
-        except BaseException:
-            if not remote:
-                self.cancel.set()  # the running cells stop at their next check
-            raise
         finally:
             gen.close()
 
