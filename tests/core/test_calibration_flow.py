@@ -9,9 +9,12 @@ import numpy as np
 import pytest
 
 from spectrogui.app import build_context
-from spectrogui.core.acquisition.hub import SPECTRUM
+from spectrogui.core.acquisition.hub import SPECTRUM, Sample
 from spectrogui.core.spectra.calibration import Calibration
-from spectrogui.core.spectra.calibration_procedure import CalibrationStep
+from spectrogui.core.spectra.calibration_procedure import CalibrationFlow, CalibrationStep
+from spectrogui.devices.base import SpectrumReading
+
+MS = 1_000_000
 
 
 def run_until(flow, step, timeout=10.0):
@@ -140,3 +143,76 @@ def test_closing_the_flow_mid_reference_stops_its_worker(ctx):
     flow.close()
     assert flow.step is CalibrationStep.IDLE
     assert not any(t.name.startswith("calibration-") for t in threading.enumerate())
+
+
+class OneSpectrometerHub:
+    """Stands in for the hub so the test decides when each scan was taken: the flow
+    subscribes to it and the test delivers the spectra."""
+
+    def __init__(self) -> None:
+        self.callbacks: list = []
+        self.seq = 0
+
+    def identities(self):
+        return {SPECTRUM: None}
+
+    def subscribe(self, callback, streams):
+        hub = self
+
+        class Subscription:
+            def close(self) -> None:
+                hub.callbacks.remove(callback)
+
+        self.callbacks.append(callback)
+        return Subscription()
+
+    def deliver(self, level: float, finished_ns: int) -> None:
+        """A 10 ms scan of flat ``level`` counts that the device finished at ``finished_ns``."""
+        reading = SpectrumReading(np.full(16, float(level)), 10.0, 1)
+        sample = Sample(SPECTRUM, self.seq, time.monotonic_ns(), reading, self.seq, finished_ns)
+        self.seq += 1
+        for callback in list(self.callbacks):
+            callback(sample)
+
+
+def test_a_scan_begun_before_record_was_pressed_is_not_part_of_the_reference():
+    # The probe was uncovered (an apple in front of it) while these scans ran; they reach
+    # the flow only after the technician covered the probe and pressed Record.
+    hub = OneSpectrometerHub()
+    flow = CalibrationFlow(hub, n_scans=5)
+    flow.start()
+    before_record = time.monotonic_ns()
+    flow.record()
+    hub.deliver(30000.0, finished_ns=before_record)  # taken with the apple in view
+    hub.deliver(30000.0, finished_ns=before_record + 5 * MS)  # begun 5 ms before Record
+    time.sleep(0.02)
+    for _ in range(5):
+        hub.deliver(1500.0, finished_ns=time.monotonic_ns())  # the covered probe
+    run_until(flow, CalibrationStep.WHITE_PROMPT)
+    flow.record()
+    time.sleep(0.02)
+    for _ in range(5):
+        hub.deliver(30000.0, finished_ns=time.monotonic_ns())
+    run_until(flow, CalibrationStep.DONE)
+    np.testing.assert_allclose(flow.calibration.dark.counts, 1500.0)
+
+
+def test_whoever_sees_a_prompt_finds_the_simulated_table_ready_for_it():
+    hub = OneSpectrometerHub()
+    shown_first = []
+    flow = None
+
+    def prepare(step):  # the simulated technician acting out the step
+        shown_first.append(flow.step is step)
+
+    flow = CalibrationFlow(hub, n_scans=1, prepare_step=prepare)
+    flow.start()
+    flow.record()
+    time.sleep(0.02)
+    hub.deliver(1500.0, finished_ns=time.monotonic_ns())
+    run_until(flow, CalibrationStep.WHITE_PROMPT)
+    flow.record()
+    time.sleep(0.02)
+    hub.deliver(30000.0, finished_ns=time.monotonic_ns())
+    run_until(flow, CalibrationStep.DONE)
+    assert len(shown_first) == 5 and not any(shown_first), "a step showed before the sim acted"

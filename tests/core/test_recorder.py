@@ -136,8 +136,11 @@ def test_every_spectrum_is_in_the_file_once_in_order_with_its_trial_and_phase(
     np.testing.assert_array_equal(session.wavelengths(), hub.wavelengths)
     assert streams[SPECTRUM]["identity"]["serial"] == hub.rig.spectrometer.identity.serial
     assert streams[SCENE]["kind"] == "frame" and streams[ARM]["kind"] == "arm"
-    # Batched: a few commits a second, not one per sample.
-    assert rec.stats().commits < len(delivered) / 20
+    # Batched, not one commit per sample. A commit waits at least a quarter of the commit
+    # interval after its oldest sample arrived (62 ms: 6 spectra at 100 Hz), or takes in
+    # what arrived during a slow commit before it, so even a loaded machine that commits
+    # early stays above 4 spectra a commit (14.7 measured beside a busy loop, 20+ idle).
+    assert rec.stats().commits < len(delivered) / 4
 
 
 def test_the_hub_stopping_before_the_recorder_keeps_the_device_identities(hub, session):

@@ -32,7 +32,13 @@ def test_the_panel_says_why_it_waits_and_a_release_ends_the_decision(
     world.tcp_pose = world.HOME
     qtbot.mouseClick(panel.reset_button, LEFT)  # New trial: forget the white tile
     qtbot.waitUntil(lambda: "below the in-view level 0.1" in panel.state_label.text(), timeout=5000)
-    qtbot.waitUntil(lambda: "NIR level 0.0" in panel.latency_label.text(), timeout=3000)
+
+    # The empty probe reads ~0.01 above the covered one. A negative level (what CI once
+    # showed) was a dark reference with light in it: a scan begun before Record counted.
+    def shows_empty_level():
+        assert "NIR level 0.0" in panel.latency_label.text(), panel.latency_label.text()
+
+    qtbot.waitUntil(shows_empty_level, timeout=3000)
     assert "in view from 0.10" in panel.latency_label.text()
 
     # An object between the closed fingers is classified and decided.

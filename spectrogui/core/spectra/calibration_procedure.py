@@ -23,6 +23,7 @@ prompts ask a person to do it.
 from __future__ import annotations
 
 import enum
+import math
 import threading
 import time
 from collections.abc import Callable
@@ -91,6 +92,22 @@ class CalibrationSnapshot:
     load_error: str
     calibration: Calibration | None
     dark: Reference | None = None
+
+
+def _scan_started_ns(sample: Sample) -> int:
+    """When the spectrometer began the scan(s) of ``sample`` (monotonic ns): the device's
+    completion time (the arrival time where it has none) less the exposure, integration
+    time times the scans averaged. A reading with no exposure fields counts as begun at
+    its completion."""
+    done = sample.t_ns if sample.device_time_ns is None else min(sample.t_ns, sample.device_time_ns)
+    reading = sample.data
+    try:
+        exposure_ms = float(reading.integration_time_ms) * int(reading.scans_averaged)
+    except (AttributeError, TypeError, ValueError):
+        exposure_ms = 0.0
+    if not (math.isfinite(exposure_ms) and exposure_ms > 0):
+        exposure_ms = 0.0  # the accumulator refuses such a reading with a clear message
+    return int(done - exposure_ms * 1e6)
 
 
 class _Collection:
@@ -207,7 +224,9 @@ class CalibrationFlow:
 
     def record(self) -> None:
         """Start collecting the reference the current prompt asks for (returns at once;
-        the flow moves on by itself when the reference is complete)."""
+        the flow moves on by itself when the reference is complete). Only scans begun after
+        this call count: one already under way, or delivered late, may show the probe
+        before the cap or the tile was on."""
         with self._lock:
             if self.step is CalibrationStep.DARK_PROMPT:
                 self._begin("dark", CalibrationStep.DARK_RECORDING)
@@ -231,10 +250,11 @@ class CalibrationFlow:
         ident = self.hub.identities().get(SPECTRUM)
         acc = ReferenceAccumulator(kind, self.n_scans, device_serial=ident.serial if ident else "")
         coll = _Collection(kind, acc)
+        pressed_ns = time.monotonic_ns()
 
         def collect(sample: Sample) -> None:  # on the spectrometer's reader thread
-            if coll.ready.is_set():
-                return
+            if coll.ready.is_set() or _scan_started_ns(sample) < pressed_ns:
+                return  # a scan begun before Record: the cap or tile may not have been on
             try:
                 acc.add(sample.data)
             except SpectrumError as err:
@@ -321,7 +341,9 @@ class CalibrationFlow:
             self._changed.notify_all()
 
     def _goto(self, step: CalibrationStep) -> None:
-        self.step = step
+        # The simulated technician acts before the step shows: whoever sees a prompt (or
+        # DONE) finds the cap on, the tile presented, or the object back on the table.
         if self.prepare_step is not None:
             self.prepare_step(step)
+        self.step = step
         self._bump()
