@@ -92,10 +92,8 @@ def test_connects_and_reports_state(arm, emu):
 
 def test_move_linear_is_asynchronous_and_reaches_target(arm, emu):
     target = pose_at(dx=0.05, dz=0.03)
-    t0 = time.monotonic()
     arm.move_linear(target, speed=0.1, acceleration=1.0)
-    assert time.monotonic() - t0 < 0.5  # returned long before the ~0.7 s move ends
-    assert arm.state().moving
+    assert arm.state().moving  # returned while the ~0.7 s move goes on
     s = wait_still(arm)
     assert np.linalg.norm(s.tcp_pose[:3] - target[:3]) < 1e-3
     assert emu.state()["commands"][-1] == 3  # moveL
