@@ -84,6 +84,15 @@ class Sample:
     device_seq: int | None = None
     device_time_ns: int | None = None
 
+    @property
+    def taken_ns(self) -> int:
+        """When the device finished the reading (monotonic ns): its own time where it has
+        one, never later than the arrival (a reading buffered in the device arrives late but
+        shows the world as it was)."""
+        if self.device_time_ns is None:
+            return self.t_ns
+        return min(self.t_ns, self.device_time_ns)
+
 
 @dataclass(frozen=True)
 class StreamStats:

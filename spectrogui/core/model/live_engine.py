@@ -513,13 +513,8 @@ class LiveClassification:
             if trial_start is not None and trial_start > self._reset_at_ns:
                 self._clear_trial(trial_start)  # it arrived in a new trial: uniform again
                 self._bump()
-            # When the spectrum was taken: the device's time where it has one (a scan
-            # buffered in the device arrives late but shows the world before the reset).
-            taken = (
-                sample.t_ns
-                if sample.device_time_ns is None
-                else min(sample.t_ns, sample.device_time_ns)
-            )
+            # a scan buffered in the device arrives late but shows the world before the reset
+            taken = sample.taken_ns
             started = None
             while self._pending_starts and self._pending_starts[0] <= taken:
                 started = self._pending_starts.popleft()

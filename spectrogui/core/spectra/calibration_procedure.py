@@ -95,11 +95,9 @@ class CalibrationSnapshot:
 
 
 def _scan_started_ns(sample: Sample) -> int:
-    """When the spectrometer began the scan(s) of ``sample`` (monotonic ns): the device's
-    completion time (the arrival time where it has none) less the exposure, integration
-    time times the scans averaged. A reading with no exposure fields counts as begun at
-    its completion."""
-    done = sample.t_ns if sample.device_time_ns is None else min(sample.t_ns, sample.device_time_ns)
+    """When the spectrometer began the scan(s) of ``sample`` (monotonic ns): when it took
+    them (:attr:`Sample.taken_ns`) less the exposure, integration time times the scans
+    averaged. A reading with no exposure fields counts as begun when it was taken."""
     reading = sample.data
     try:
         exposure_ms = float(reading.integration_time_ms) * int(reading.scans_averaged)
@@ -107,7 +105,7 @@ def _scan_started_ns(sample: Sample) -> int:
         exposure_ms = 0.0
     if not (math.isfinite(exposure_ms) and exposure_ms > 0):
         exposure_ms = 0.0  # the accumulator refuses such a reading with a clear message
-    return int(done - exposure_ms * 1e6)
+    return int(sample.taken_ns - exposure_ms * 1e6)
 
 
 class _Collection:
