@@ -87,3 +87,21 @@ def test_the_free_space_monitor_warns_then_calls_the_disk_full(tmp_path, monkeyp
     full = mon.check()
     assert full.level == "full" and "x.sgsession stopped" in full.message
     assert os.fspath(tmp_path) not in full.message or "disk at" in full.message
+
+
+def test_a_step_in_free_space_seen_just_after_a_look_does_not_call_the_disk_full(tmp_path):
+    # A checkpoint frees nothing and writes 1 MB at once; the next look comes 5 ms later.
+    # Measured over those 5 ms the disk fills at 200 MB/s, whose 3 s reserve (600 MB) would
+    # stop the recording with 599 MB free.
+    clock = {"t": 0.0}
+    free = {"n": 600_000_000}
+    mon = FreeSpaceMonitor(tmp_path / "x.sgsession", clock=lambda: clock["t"])
+    mon._statvfs = lambda: (free["n"], 100_000_000_000)
+    assert mon.check().level == "ok"
+    clock["t"], free["n"] = 0.005, 599_000_000
+    assert mon.check().level == "ok"
+    clock["t"], free["n"] = 2.0, 598_000_000  # 1 MB/s over 2 s: ten minutes left
+    assert mon.check().level == "ok"
+    clock["t"], free["n"] = 3.0, 588_000_000  # now 10 MB/s: a minute left
+    low = mon.check()
+    assert low.level == "low" and "min of recording left" in low.message

@@ -4,6 +4,8 @@ space is back."""
 
 from __future__ import annotations
 
+import time
+
 from PySide6 import QtCore, QtWidgets
 
 from spectrogui.core.session.disk_space import FreeSpaceMonitor
@@ -17,12 +19,12 @@ GB = 1000 * MB
 def test_the_recording_pane_shows_a_low_disk_banner_and_drops_it_when_space_is_back(
     qtbot, open_window, tmp_path, monkeypatch
 ):
-    disk = {"free": 600 * MB, "filling": False}
+    disk = {"free": 600 * MB, "filling_since": None}
 
-    def probe(_monitor):  # what statvfs says: 1 MB less at each look while the disk fills
-        if disk["filling"]:
-            disk["free"] -= MB
-        return disk["free"], 100 * GB
+    def probe(_monitor):  # what statvfs says: 3 MB less each second while the disk fills
+        since = disk["filling_since"]
+        filled = 0 if since is None else int(3 * MB * (time.monotonic() - since))
+        return disk["free"] - filled, 100 * GB
 
     monkeypatch.setattr(FreeSpaceMonitor, "_statvfs", probe)
     path = tmp_path / "low.sgsession"
@@ -34,14 +36,14 @@ def test_the_recording_pane_shows_a_low_disk_banner_and_drops_it_when_space_is_b
     qtbot.waitUntil(lambda: "spectra written" in panel.stats_label.text(), timeout=20000)
     assert "nearly full" not in panel.stats_label.text()
 
-    disk["filling"] = True  # about 2 MB/s: some 5 minutes of recording left
+    disk["filling_since"] = time.monotonic()  # 3 MB/s: some 3 minutes of recording left
     qtbot.waitUntil(lambda: "nearly full" in panel.stats_label.text(), timeout=20000)
     banner = panel.stats_label.text()
     assert "MB free, about" in banner and "min of recording left" in banner
     assert "record elsewhere" in banner
     assert panel.stop_button.isEnabled()  # a warning: recording goes on
 
-    disk.update(free=50 * GB, filling=False)  # space freed
+    disk.update(free=50 * GB, filling_since=None)  # space freed
     qtbot.waitUntil(lambda: "nearly full" not in panel.stats_label.text(), timeout=20000)
     assert "spectra written" in panel.stats_label.text()
     qtbot.mouseClick(panel.stop_button, QtCore.Qt.MouseButton.LeftButton)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -66,6 +67,10 @@ class FreeSpaceMonitor:
     ``warn_seconds`` of recording at the current rate is left. ``reserve_bytes``: "full"
     below this (default: 3 s of recording at the current rate, at least 256 kB and at most a
     quarter of the filesystem), room for the stop row and the last checkpoint.
+    ``rate_window_s``: the fill rate is measured over at least this long. Free space drops
+    in steps (a checkpoint writes megabytes at once), so a step seen a few ms after the last
+    look is not a disk filling at hundreds of MB/s, whose reserve would call it full.
+    ``clock``: seconds, ``time.monotonic`` by default.
     """
 
     def __init__(
@@ -75,14 +80,18 @@ class FreeSpaceMonitor:
         warn_bytes: int = 500_000_000,
         warn_seconds: float = 300.0,
         reserve_bytes: int | None = None,
+        rate_window_s: float = 1.0,
+        clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self.path = Path(path)
         self.folder = self.path.parent if str(self.path.parent) else Path(".")
         self.warn_bytes = int(warn_bytes)
         self.warn_seconds = float(warn_seconds)
         self.reserve_bytes = reserve_bytes
+        self.rate_window_s = float(rate_window_s)
+        self._clock = clock
         self.disk = disk_name(self.path)
-        self._last: tuple[float, int] | None = None
+        self._since: tuple[float, int] | None = None  # (time, free) the rate is measured from
         self._rate = 0.0  # bytes/s the disk fills at (smoothed)
 
     def _statvfs(self) -> tuple[int, int]:
@@ -95,11 +104,13 @@ class FreeSpaceMonitor:
             free, total = self._statvfs()
         except OSError:
             return DiskState("ok", -1)
-        now = time.monotonic()
-        if self._last is not None and now > self._last[0]:
-            used = max(0, self._last[1] - free) / (now - self._last[0])
+        now = self._clock()
+        if self._since is None:
+            self._since = (now, free)
+        elif now - self._since[0] >= self.rate_window_s:
+            used = max(0, self._since[1] - free) / (now - self._since[0])
             self._rate = used if self._rate == 0 else 0.7 * self._rate + 0.3 * used
-        self._last = (now, free)
+            self._since = (now, free)
         reserve = self.reserve_bytes
         if reserve is None:
             reserve = int(min(max(256_000, 3 * self._rate), total / 4))
